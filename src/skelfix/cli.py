@@ -1,0 +1,219 @@
+"""The ``skelfix`` command line.
+
+Every command exits 0 on success, 2 with a one-line ``skelfix: error: ...`` message on bad input
+or usage (never a traceback), and 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .errors import SkelfixError
+from .formats import FORMATS, ReadOptions, detect_format, read, write
+from .formats._text import read_text
+from .formats.kinect_v1 import read_utkinect_labels
+from .mapping import to_kinect_v2
+from .metrics import bone_length_cv, state_shares
+from .recording import Recording
+from .skeleton import KINECT_V2, topology_by_name
+from .synthetic import waving
+
+__all__ = ["info_dict", "main"]
+
+log = logging.getLogger("skelfix")
+
+
+def _read_options(args: argparse.Namespace) -> ReadOptions:
+    topo = topology_by_name(args.topology) if getattr(args, "topology", None) else None
+    return ReadOptions(bvh_unit_m=getattr(args, "bvh_unit", None), topology=topo)
+
+
+def info_dict(rec: Recording) -> dict[str, Any]:
+    """The figures ``skelfix info`` prints, as plain JSON-able values (percentages in %)."""
+    shares = state_shares(rec)
+    cvs = bone_length_cv(rec)
+    bodies = []
+    for b in rec.bodies:
+        span = b.span
+        bodies.append({"id": b.id, "first_frame": span[0] if span else None,
+                       "last_frame": span[1] if span else None,
+                       "frames": int(b.present.sum())})
+    cv_block: dict[str, Any] = {"bones": len(cvs), "median_pct": None, "worst_pct": None,
+                                "worst_bone": None, "worst_body": None}
+    if cvs:
+        values = np.array([c.cv for c in cvs])
+        worst = cvs[int(np.argmax(values))]
+        cv_block.update(median_pct=float(np.median(values)) * 100, worst_pct=worst.cv * 100,
+                        worst_bone=worst.bone, worst_body=worst.body)
+    rate = rec.frame_rate
+    out: dict[str, Any] = {
+        "file": rec.meta.get("source"),
+        "format": rec.meta.get("format"),
+        "topology": rec.topology.name,
+        "joints": rec.topology.n_joints,
+        "has_bones": rec.topology.has_bones,
+        "frames": rec.n_frames,
+        "duration_s": rec.duration,
+        "frame_rate_hz": rate,
+        "bodies": bodies,
+        "has_states": bool(rec.meta.get("has_states", True)),
+        "states_pct": {k: v * 100 for k, v in shares.items()},
+        "bone_length_cv": cv_block,
+    }
+    if "truncated_at_frame" in rec.meta:
+        out["truncated_at_frame"] = rec.meta["truncated_at_frame"]
+    return out
+
+
+def _fmt_pct(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.2f} %"
+
+
+def _print_info(d: dict[str, Any]) -> None:
+    rate = d["frame_rate_hz"]
+    print(f"file        {d['file']}")
+    print(f"format      {d['format']}")
+    print(f"topology    {d['topology']} ({d['joints']} joints)")
+    print(f"frames      {d['frames']}")
+    print(f"duration    {d['duration_s']:.3f} s")
+    print(f"frame rate  {'n/a' if rate is None else f'{rate:.2f} Hz'}")
+    ids = ", ".join(f"{b['id']} (frames {b['first_frame']}-{b['last_frame']})" for b in d["bodies"])
+    print(f"bodies      {len(d['bodies'])}: {ids or 'none'}")
+    s = d["states_pct"]
+    note = "" if d["has_states"] else "  (no states in the file: present joints count as tracked)"
+    print(f"states      tracked {s['tracked']:.2f} %, inferred {s['inferred']:.2f} %, "
+          f"not tracked {s['not_tracked']:.2f} %{note}")
+    cv = d["bone_length_cv"]
+    if not d["has_bones"]:
+        print("bone CV     n/a (a marker set: no bones)")
+    elif cv["bones"]:
+        print(f"bone CV     median {_fmt_pct(cv['median_pct'])}, worst {_fmt_pct(cv['worst_pct'])} "
+              f"({cv['worst_bone']}, body {cv['worst_body']}) over {cv['bones']} tracked bones")
+    else:
+        print("bone CV     n/a (no bone tracked at both ends in enough frames)")
+    if "truncated_at_frame" in d:
+        print(f"truncated   at frame {d['truncated_at_frame']} (kept what was read)")
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    path = Path(args.file)
+    fmt = args.format
+    if fmt is None:
+        fmt = detect_format(path, read_text(path))
+    if fmt == "utkinect-labels":
+        labels = read_utkinect_labels(path, read_text(path))
+        d: dict[str, Any] = {"file": str(path), "format": fmt, "sequences": len(labels),
+                             "actions": sorted({a for seq in labels.values() for a, _, _ in seq})}
+        if args.json:
+            print(json.dumps(d, indent=2))
+        else:
+            print(f"file        {path}\nformat      {fmt} (action labels, no skeletons)")
+            print(f"sequences   {d['sequences']}\nactions     {', '.join(d['actions'])}")
+        return 0
+    rec = read(path, fmt, partial=args.partial, options=_read_options(args))
+    info = info_dict(rec)
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        _print_info(info)
+    return 0
+
+
+def _cmd_convert(args: argparse.Namespace) -> int:
+    rec = read(args.input, args.from_, partial=args.partial, options=_read_options(args))
+    if args.body is not None:
+        b = rec.body(args.body)
+        rec = Recording(times=rec.times, topology=rec.topology, bodies=[b], meta=rec.meta)
+    wants_v2 = args.to in ("kinect-csv", "ntu") or Path(args.output).suffix.lower() == ".skeleton"
+    if (wants_v2 or args.kinect_v2) and rec.topology is not KINECT_V2:
+        rec = to_kinect_v2(rec)
+    fmt = write(rec, args.output, args.to)
+    print(f"wrote {args.output} ({fmt}, {rec.n_frames} frames, {len(rec.bodies)} bodies)")
+    return 0
+
+
+def _cmd_example(args: argparse.Namespace) -> int:
+    rec = waving(seconds=args.seconds, seed=args.seed)
+    fmt = write(rec, args.output, args.to)
+    print(f"wrote {args.output} ({fmt}, {rec.n_frames} frames)")
+    return 0
+
+
+def _add_read_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--partial", action="store_true",
+                   help="on a truncated file keep the frames read before the break")
+    p.add_argument("--bvh-unit", type=float, default=None, metavar="M",
+                   help="metres per BVH unit (default: CMU ASF unit, 0.05644)")
+    p.add_argument("--topology", default=None, help="topology of a skelfix CSV when ambiguous")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    readers = ", ".join(n for n, f in FORMATS.items() if f.reader is not None)
+    writers = ", ".join(n for n, f in FORMATS.items() if f.writer is not None)
+    parser = argparse.ArgumentParser(
+        prog="skelfix",
+        description="Clean, steady skeletons from a single depth camera, live and offline.",
+    )
+    parser.add_argument("--version", action="version", version=f"skelfix {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log more")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("info", help="describe a recording: format, frames, bodies, states, bones",
+                       description=f"Describe a recording. Readers: {readers}.")
+    p.add_argument("file")
+    p.add_argument("--format", default=None, help="the reader to use (default: detected)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    _add_read_args(p)
+    p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser("convert", help="convert a recording from any reader to any writer",
+                       description=f"Readers: {readers}. Writers: {writers}. '.csv' output is "
+                       "the skelfix CSV unless --to says otherwise.")
+    p.add_argument("input")
+    p.add_argument("output")
+    p.add_argument("--from", dest="from_", default=None, help="reader (default: detected)")
+    p.add_argument("--to", default=None, help="writer (default: from the extension)")
+    p.add_argument("--body", default=None, help="keep only this body id")
+    p.add_argument("--kinect-v2", action="store_true",
+                   help="map the skeleton onto Kinect v2 joints (automatic for kinect-csv, ntu)")
+    _add_read_args(p)
+    p.set_defaults(func=_cmd_convert)
+
+    p = sub.add_parser("example", help="write a small seeded synthetic recording",
+                       description="A person waving, Kinect v2 joints with noise.")
+    p.add_argument("-o", "--output", required=True)
+    p.add_argument("--to", default=None, help="writer (default: from the extension)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seconds", type=float, default=4.0)
+    p.set_defaults(func=_cmd_example)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
+                        format="skelfix: %(levelname)s: %(message)s")
+    try:
+        code: int = args.func(args)
+        return code
+    except (SkelfixError, OSError, KeyError, ValueError) as e:
+        msg = str(e).strip("'\"").splitlines()[0] if str(e) else type(e).__name__
+        print(f"skelfix: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

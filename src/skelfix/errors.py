@@ -1,0 +1,91 @@
+"""Errors raised by skelfix.
+
+Hierarchy::
+
+    SkelfixError                 base of everything skelfix raises on purpose
+    ├── FormatError              a file's content is not what its format allows
+    │   └── TruncatedFileError   the file ends early; ``partial`` holds what was read
+    ├── UnknownFormatError       no reader or writer for the file / name given
+    └── RecordingError           a recording breaks the data model's rules
+
+The command line turns any :class:`SkelfixError` into exit code 2 and a one-line message.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .recording import Recording
+
+__all__ = [
+    "FormatError",
+    "RecordingError",
+    "SkelfixError",
+    "TruncatedFileError",
+    "UnknownFormatError",
+]
+
+
+class SkelfixError(Exception):
+    """Base class of the errors skelfix raises on purpose."""
+
+
+class RecordingError(SkelfixError, ValueError):
+    """A recording (arrays, ids, times) breaks the data model's rules."""
+
+
+class UnknownFormatError(SkelfixError, ValueError):
+    """No reader or writer matches the file or format name."""
+
+
+class FormatError(SkelfixError, ValueError):
+    """The content of a file does not follow its format.
+
+    Attributes name the place: ``path``, 1-based ``line`` (when known), 0-based ``frame`` (when
+    known), and what was ``expected`` and ``found``.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        path: str = "<input>",
+        line: int | None = None,
+        frame: int | None = None,
+        expected: str | None = None,
+        found: str | None = None,
+    ) -> None:
+        self.path = path
+        self.line = line
+        self.frame = frame
+        self.expected = expected
+        self.found = found
+        self.reason = message
+        super().__init__(self._compose())
+
+    def _compose(self) -> str:
+        where = self.path
+        if self.line is not None:
+            where += f":{self.line}"
+        parts = [f"{where}: {self.reason}"]
+        if self.frame is not None:
+            parts.append(f"frame {self.frame}")
+        if self.expected is not None:
+            parts.append(f"expected {self.expected}")
+        if self.found is not None:
+            found = self.found if len(self.found) <= 60 else self.found[:57] + "..."
+            parts.append(f"found {found!r}")
+        return "; ".join(parts)
+
+
+class TruncatedFileError(FormatError):
+    """The file ends before its content is complete.
+
+    ``partial`` is the recording of every frame read completely before the break (``None`` when
+    not even one frame was complete); ``frame`` is the 0-based index of the frame that broke.
+    """
+
+    def __init__(self, message: str, *, partial: Recording | None = None, **kw: object) -> None:
+        self.partial = partial
+        super().__init__(message, **kw)  # type: ignore[arg-type]

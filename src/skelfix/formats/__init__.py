@@ -1,0 +1,210 @@
+"""Readers and writers of skeleton recordings, one module per format.
+
+:func:`read` picks a reader from the file's extension and, where an extension is shared
+(``.csv``, ``.txt``), from its content; :func:`write` picks a writer from the extension, with
+``.csv`` meaning the project's CSV unless ``fmt`` says otherwise. Both raise
+:class:`~skelfix.errors.SkelfixError` subclasses with the file and place named.
+
+==================  ============  ====  =====  ============================================
+name                extensions    read  write  what
+==================  ============  ====  =====  ============================================
+``skelfix-csv``     .csv          yes   yes    the project's tidy CSV (:mod:`.table`)
+``kinect-csv``      .csv          yes   yes    Microsoft KinectReader Kinect v2 CSV
+``ntu``             .skeleton     yes   yes    NTU RGB+D skeleton text
+``bvh``             .bvh          yes   no     Biovision hierarchy (mocap)
+``utkinect``        .txt          yes   no     UTKinect-Action3D joints (Kinect v1)
+``utkinect-labels`` .txt          yes   no     UTKinect ``actionLabel.txt`` (no skeletons)
+``msr-action3d``    .txt          yes   no     MSR Action3D real-world skeletons (Kinect v1)
+``uiprmd-kinect``   .txt          yes   no     UI-PRMD Kinect positions + angles pair
+``uiprmd-vicon``    .txt          yes   no     UI-PRMD Vicon marker positions + angles pair
+==================  ============  ====  =====  ============================================
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from ..errors import FormatError, TruncatedFileError, UnknownFormatError
+from ..recording import Recording
+from ..skeleton import Topology
+from ._text import read_text
+from .bvh import read_bvh
+from .kinect_csv import read_kinect_csv, write_kinect_csv
+from .kinect_v1 import read_msr_action3d, read_utkinect
+from .ntu import read_ntu, write_ntu
+from .table import HEADER, read_table, write_table
+from .uiprmd import read_uiprmd_kinect, read_uiprmd_vicon
+
+__all__ = ["FORMATS", "Format", "ReadOptions", "detect_format", "read", "write"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ReadOptions:
+    """Reader settings: ``bvh_unit_m`` metres per BVH unit (None: CMU), CSV ``topology``."""
+
+    bvh_unit_m: float | None = None
+    topology: Topology | None = None
+
+
+Reader = Callable[[Path, str, ReadOptions], Recording]
+Writer = Callable[[Recording, TextIO], None]
+
+
+@dataclass(frozen=True)
+class Format:
+    name: str
+    extensions: tuple[str, ...]
+    description: str
+    reader: Reader | None = None
+    writer: Writer | None = None
+
+
+FORMATS: dict[str, Format] = {
+    f.name: f
+    for f in (
+        Format("skelfix-csv", (".csv",), "skelfix tidy CSV",
+               lambda p, t, o: read_table(p, t, o.topology), write_table),
+        Format("kinect-csv", (".csv",), "Microsoft Kinect v2 CSV (KinectReader)",
+               lambda p, t, o: read_kinect_csv(p, t), write_kinect_csv),
+        Format("ntu", (".skeleton",), "NTU RGB+D .skeleton", lambda p, t, o: read_ntu(p, t),
+               write_ntu),
+        Format("bvh", (".bvh",), "Biovision hierarchy", lambda p, t, o: read_bvh(p, t, o.bvh_unit_m)),
+        Format("utkinect", (".txt",), "UTKinect-Action3D joints", lambda p, t, o: read_utkinect(p, t)),
+        Format("utkinect-labels", (".txt",), "UTKinect action labels (no skeletons)"),
+        Format("msr-action3d", (".txt",), "MSR Action3D skeletons",
+               lambda p, t, o: read_msr_action3d(p, t)),
+        Format("uiprmd-kinect", (".txt",), "UI-PRMD Kinect positions/angles pair",
+               lambda p, t, o: read_uiprmd_kinect(p, t)),
+        Format("uiprmd-vicon", (".txt",), "UI-PRMD Vicon positions/angles pair",
+               lambda p, t, o: read_uiprmd_vicon(p, t)),
+    )
+}
+
+
+def _first_line(text: str) -> str:
+    for line in text.splitlines():
+        if line.strip():
+            return line.strip()
+    return ""
+
+
+def _sniff(text: str) -> str | None:
+    """The format a file's content looks like, from its first non-blank line."""
+    first = _first_line(text)
+    if not first:
+        return None
+    if first.split(",")[:2] == list(HEADER[:2]):
+        return "skelfix-csv"
+    if first.split()[0] == "HIERARCHY":
+        return "bvh"
+    if "," in first:
+        fields = first.rstrip(",").split(",")
+        if len(fields) == 101:
+            return "kinect-csv"
+        if len(fields) == 66:
+            return "uiprmd-kinect"
+        if len(fields) == 117:
+            return "uiprmd-vicon"
+        return None
+    words = first.split()
+    if len(words) == 61:
+        return "utkinect"
+    if len(words) == 4:
+        return "msr-action3d"
+    if len(words) == 1 and first.startswith("s") and "_e" in first:
+        return "utkinect-labels"
+    if len(words) == 1 and first.isdigit():
+        return "ntu"
+    return None
+
+
+def detect_format(path: Path, text: str) -> str:
+    """Format name for a file: by unique extension, else by content; raises when unknown."""
+    ext = path.suffix.lower()
+    by_ext = [f.name for f in FORMATS.values() if ext in f.extensions]
+    if len(by_ext) == 1:
+        return by_ext[0]
+    sniffed = _sniff(text)
+    if sniffed is not None and (not by_ext or sniffed in by_ext):
+        return sniffed
+    if not text.strip():
+        raise FormatError("empty file", path=str(path), expected="a skeleton recording")
+    known = ", ".join(sorted(FORMATS))
+    raise UnknownFormatError(
+        f"{path}: cannot tell the format from the name or the content; give it (one of {known})"
+    )
+
+
+def read(
+    path: str | os.PathLike[str],
+    fmt: str | None = None,
+    *,
+    partial: bool = False,
+    options: ReadOptions | None = None,
+) -> Recording:
+    """Read a recording.
+
+    Args:
+        path: the file.
+        fmt: a name from :data:`FORMATS`; detected when ``None``.
+        partial: when the file is truncated, return the frames read before the break (with
+            ``meta["truncated_at_frame"]``) instead of raising :class:`TruncatedFileError`.
+        options: reader settings.
+    """
+    p = Path(path)
+    text = read_text(p)
+    name = fmt or detect_format(p, text)
+    spec = FORMATS.get(name)
+    if spec is None:
+        raise UnknownFormatError(f"unknown format {name!r}; known: {', '.join(sorted(FORMATS))}")
+    if spec.reader is None:
+        raise UnknownFormatError(f"{p}: {spec.description}: holds no skeletons to read")
+    try:
+        return spec.reader(p, text, options or ReadOptions())
+    except TruncatedFileError as e:
+        if not partial or e.partial is None:
+            raise
+        log.warning("%s; keeping the %d complete frames read before it", e, e.partial.n_frames)
+        e.partial.meta["truncated_at_frame"] = e.frame
+        return e.partial
+
+
+def _writer_for(path: Path, fmt: str | None) -> Format:
+    if fmt is None:
+        ext = path.suffix.lower()
+        cands = [f for f in FORMATS.values() if ext in f.extensions and f.writer is not None]
+        if not cands:
+            raise UnknownFormatError(f"{path}: no writer for extension {ext!r}")
+        return cands[0]  # .csv -> skelfix-csv (listed first)
+    spec = FORMATS.get(fmt)
+    if spec is None or spec.writer is None:
+        writable = ", ".join(n for n, f in FORMATS.items() if f.writer is not None)
+        raise UnknownFormatError(f"no writer named {fmt!r}; writers: {writable}")
+    return spec
+
+
+def write(rec: Recording, path: str | os.PathLike[str], fmt: str | None = None) -> str:
+    """Write a recording atomically (a temporary file renamed into place). Returns the format."""
+    p = Path(path)
+    spec = _writer_for(p, fmt)
+    assert spec.writer is not None
+    buf = io.StringIO()
+    spec.writer(rec, buf)
+    fd, tmp = tempfile.mkstemp(dir=p.parent or Path("."), prefix=f".{p.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(buf.getvalue())
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return spec.name

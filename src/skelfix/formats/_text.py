@@ -1,0 +1,66 @@
+"""Helpers shared by the text readers: decoding, number parsing with precise errors."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from ..errors import FormatError
+
+__all__ = ["decode", "fmt_float", "parse_float", "parse_floats", "parse_int", "read_text"]
+
+
+def read_text(path: Path) -> str:
+    """The file's text; ``FormatError`` when it is not text (binary, bad UTF-8)."""
+    data = path.read_bytes()
+    return decode(data, str(path))
+
+
+def decode(data: bytes, where: str) -> str:
+    if b"\x00" in data[:65536]:
+        raise FormatError("binary data where text was expected", path=where)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise FormatError(f"not UTF-8 text (byte {e.start})", path=where) from None
+
+
+def parse_float(token: str, *, path: str, line: int, what: str, finite: bool = True) -> float:
+    """A float from one token; ``FormatError`` naming ``what`` when it is not a finite number."""
+    try:
+        value = float(token)
+    except ValueError:
+        raise FormatError(
+            f"{what} is not a number", path=path, line=line, expected="a number", found=token
+        ) from None
+    if finite and not math.isfinite(value):
+        raise FormatError(
+            f"{what} is not finite", path=path, line=line, expected="a finite number", found=token
+        )
+    return value
+
+
+def parse_int(token: str, *, path: str, line: int, what: str) -> int:
+    try:
+        return int(token)
+    except ValueError:
+        raise FormatError(
+            f"{what} is not an integer", path=path, line=line, expected="an integer", found=token
+        ) from None
+
+
+def fmt_float(value: float) -> str:
+    """Shortest text that reads back to exactly the same float (``repr``); NaN as empty."""
+    if math.isnan(value):
+        return ""
+    return repr(float(value))
+
+
+def parse_floats(
+    tokens: list[str], *, path: str, line: int, what: str, finite: bool = True
+) -> list[float]:
+    """Floats from tokens; the error names the 1-based field within ``what``."""
+    out: list[float] = []
+    for k, tok in enumerate(tokens):
+        out.append(parse_float(tok, path=path, line=line, what=f"{what} field {k + 1}", finite=finite))
+    return out

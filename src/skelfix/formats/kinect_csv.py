@@ -1,0 +1,145 @@
+"""Microsoft Kinect v2 CSV, the layout written by the KinectReader tool (LabanotationSuite).
+
+No header; one frame a line: ``timestamp`` (sensor time in 100 ns ticks) then 25 joints in
+``JointType`` order, each ``x,y,z,trackingState`` (camera space, metres), and a trailing comma.
+One body per file. A joint with state 0 or at exactly (0, 0, 0) has no position (NaN here).
+
+Reading: times are seconds since the first frame; the first tick count is kept in
+``meta["time_origin_ticks"]`` so that writing reproduces the original timestamps. Writing: one body
+(frames where it is absent are left out); a joint without a position is written ``0,0,0,0``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from ..errors import FormatError, TruncatedFileError
+from ..frames import CAMERA
+from ..recording import Body, Recording, State
+from ..skeleton import KINECT_V2
+from ._text import fmt_float, parse_floats, parse_int
+
+__all__ = ["TICKS_PER_SECOND", "read_kinect_csv", "write_kinect_csv"]
+
+TICKS_PER_SECOND = 10_000_000
+_J = KINECT_V2.n_joints
+_FIELDS = 1 + 4 * _J
+
+
+def _frames_to_recording(
+    ticks: list[int], rows: list[list[float]], path: str
+) -> Recording:
+    n = len(ticks)
+    data = np.asarray(rows, dtype=np.float64).reshape(n, _J, 4)
+    body = Body.empty("0", n, _J)
+    states = data[..., 3].astype(np.int8)
+    xyz = data[..., :3]
+    missing = (states == State.NOT_TRACKED) | np.all(xyz == 0.0, axis=-1)
+    body.positions = np.where(missing[..., None], np.nan, xyz)
+    body.states = np.where(missing, State.NOT_TRACKED, states).astype(np.int8)
+    body.present[:] = True
+    origin = ticks[0] if ticks else 0
+    times = (np.asarray(ticks, dtype=np.int64) - origin) / TICKS_PER_SECOND
+    return Recording(
+        times=times,
+        topology=KINECT_V2,
+        bodies=[body] if n else [],
+        meta={
+            "format": "kinect-csv",
+            "source": path,
+            "frame": CAMERA,
+            "units": "m",
+            "frame_rate_hz": 30.0,
+            "has_states": True,
+            "time_origin_ticks": origin,
+        },
+    )
+
+
+def read_kinect_csv(path: Path, text: str) -> Recording:
+    where = str(path)
+    ticks: list[int] = []
+    rows: list[list[float]] = []
+    lines = text.splitlines()
+    ends_cleanly = text.endswith(("\n", "\r"))
+    for ln, raw in enumerate(lines, start=1):
+        line = raw.strip()
+        if not line:
+            continue
+        fields = line.split(",")
+        if fields and fields[-1].strip() == "":
+            fields = fields[:-1]
+        if len(fields) != _FIELDS:
+            last = ln == len(lines)
+            msg = f"a frame line has {len(fields)} fields"
+            expected = f"{_FIELDS} fields (timestamp + 25 x (x,y,z,state))"
+            if last and not ends_cleanly and len(fields) < _FIELDS:
+                partial = _frames_to_recording(ticks, rows, where) if ticks else None
+                raise TruncatedFileError(
+                    "file ends inside a frame line",
+                    path=where,
+                    line=ln,
+                    frame=len(ticks),
+                    expected=expected,
+                    found=f"{len(fields)} fields",
+                    partial=partial,
+                )
+            raise FormatError(msg, path=where, line=ln, frame=len(ticks), expected=expected)
+        tick = parse_int(fields[0].strip(), path=where, line=ln, what="timestamp")
+        if ticks and tick <= ticks[-1]:
+            raise FormatError(
+                "timestamp does not increase",
+                path=where,
+                line=ln,
+                frame=len(ticks),
+                expected=f"more than {ticks[-1]}",
+                found=str(tick),
+            )
+        values = parse_floats(fields[1:], path=where, line=ln, what="joint")
+        for j in range(_J):
+            state = values[4 * j + 3]
+            if state not in (0.0, 1.0, 2.0):
+                raise FormatError(
+                    f"tracking state of {KINECT_V2.joints[j]} is not 0, 1 or 2",
+                    path=where,
+                    line=ln,
+                    frame=len(ticks),
+                    found=fields[1 + 4 * j + 3],
+                )
+        ticks.append(tick)
+        rows.append(values)
+    if not ticks:
+        raise FormatError("no frames", path=where, expected="at least one frame line")
+    return _frames_to_recording(ticks, rows, where)
+
+
+def write_kinect_csv(rec: Recording, out: TextIO) -> None:
+    """Write the recording's only body; ``FormatError`` when it has several or another topology."""
+    if rec.topology is not KINECT_V2:
+        raise FormatError(
+            "Kinect v2 CSV holds Kinect v2 joints only",
+            expected="topology kinect_v2",
+            found=rec.topology.name,
+        )
+    if len(rec.bodies) != 1:
+        raise FormatError(
+            "Kinect v2 CSV holds exactly one body",
+            expected="1 body (choose one with --body)",
+            found=f"{len(rec.bodies)} bodies",
+        )
+    body = rec.bodies[0]
+    origin = int(rec.meta.get("time_origin_ticks", 0))
+    for f in np.flatnonzero(body.present):
+        tick = origin + round(float(rec.times[f]) * TICKS_PER_SECOND)
+        parts = [str(tick)]
+        for j in range(_J):
+            p = body.positions[f, j]
+            state = int(body.states[f, j])
+            if not np.all(np.isfinite(p)):
+                parts.append("0,0,0,0")
+            else:
+                parts.append(f"{fmt_float(p[0])},{fmt_float(p[1])},{fmt_float(p[2])},{state}")
+        out.write(",".join(parts) + ",\n")

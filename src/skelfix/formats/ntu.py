@@ -1,0 +1,223 @@
+"""NTU RGB+D ``.skeleton`` files (Kinect v2, plain text, no timestamps: 30 Hz nominal).
+
+Layout: line 1 the frame count; per frame the body count (0 is legal); per body a 10-field info
+line ``bodyID clippedEdges handLeftConfidence handLeftState handRightConfidence handRightState
+isRestricted leanX leanY trackingState``, a joint-count line (25) and 25 joint lines ``x y z depthX
+depthY colorX colorY orientationW orientationX orientationY orientationZ trackingState``. Lines
+are split on whitespace, so CRLF and LF both read.
+
+Bodies are matched across frames by ``bodyID`` (the 64-bit Kinect tracking id, kept as decimal
+text in ``Body.id``). Per-joint extras kept for writing back: ``depth_xy`` ``(T, J, 2)`` pixels,
+``color_xy`` ``(T, J, 2)`` pixels, ``orientation_wxyz`` ``(T, J, 4)``; per frame ``ntu_info``
+``(T, 9)``: the info line after ``bodyID``. A joint with state 0 has no position (NaN).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from ..errors import FormatError, TruncatedFileError
+from ..frames import CAMERA
+from ..recording import Body, Recording, State
+from ..skeleton import KINECT_V2
+from ._text import fmt_float, parse_floats, parse_int
+
+__all__ = ["read_ntu", "write_ntu"]
+
+_J = KINECT_V2.n_joints
+_INFO_INT = (True, True, True, True, True, True, False, False, True)  # after bodyID
+_MAX_BODIES = 64
+
+
+class _Lines:
+    """Non-blank lines as token lists, with 1-based line numbers."""
+
+    def __init__(self, text: str, path: str) -> None:
+        self.lines = text.splitlines()
+        self.k = 0
+        self.path = path
+        self.frame = 0
+        self.partial: Recording | None = None
+
+    def next(self, expected: str) -> tuple[int, list[str]]:
+        while self.k < len(self.lines):
+            self.k += 1
+            toks = self.lines[self.k - 1].split()
+            if toks:
+                return self.k, toks
+        raise TruncatedFileError(
+            "file ends early",
+            path=self.path,
+            line=len(self.lines) + 1,
+            frame=self.frame,
+            expected=expected,
+            found="end of file",
+            partial=self.partial,
+        )
+
+    def rest_is_blank(self) -> int | None:
+        for k in range(self.k, len(self.lines)):
+            if self.lines[k].strip():
+                return k + 1
+        return None
+
+
+def _count(lines: _Lines, what: str, limit: int) -> int:
+    ln, toks = lines.next(what)
+    if len(toks) != 1:
+        raise FormatError(
+            f"expected {what}", path=lines.path, line=ln, frame=lines.frame,
+            expected="one integer", found=" ".join(toks),
+        )
+    n = parse_int(toks[0], path=lines.path, line=ln, what=what)
+    if n < 0 or n > limit:
+        raise FormatError(
+            f"{what} out of range", path=lines.path, line=ln, frame=lines.frame,
+            expected=f"0..{limit}", found=toks[0],
+        )
+    return n
+
+
+class _Builder:
+    def __init__(self, n_frames: int) -> None:
+        self.n = n_frames
+        self.bodies: dict[str, Body] = {}
+
+    def body(self, body_id: str) -> Body:
+        b = self.bodies.get(body_id)
+        if b is None:
+            b = Body.empty(body_id, self.n, _J)
+            b.extras = {
+                "depth_xy": np.zeros((self.n, _J, 2)),
+                "color_xy": np.zeros((self.n, _J, 2)),
+                "orientation_wxyz": np.zeros((self.n, _J, 4)),
+                "ntu_info": np.zeros((self.n, 9)),
+            }
+            self.bodies[body_id] = b
+        return b
+
+    def recording(self, n_frames: int, path: str) -> Recording:
+        bodies = [b.take(slice(0, n_frames)) for b in self.bodies.values()]
+        return Recording(
+            times=np.arange(n_frames) / 30.0,
+            topology=KINECT_V2,
+            bodies=[b for b in bodies if b.present.any()],
+            meta={
+                "format": "ntu",
+                "source": path,
+                "frame": CAMERA,
+                "units": "m",
+                "frame_rate_hz": 30.0,
+                "has_states": True,
+            },
+        )
+
+
+def read_ntu(path: Path, text: str) -> Recording:
+    where = str(path)
+    lines = _Lines(text, where)
+    if not text.strip():
+        raise FormatError("empty file", path=where, expected="the frame count on line 1")
+    n_frames = _count(lines, "frame count", 10_000_000)
+    build = _Builder(n_frames)
+    for f in range(n_frames):
+        lines.frame = f
+        lines.partial = build.recording(f, where) if f else None
+        n_bodies = _count(lines, "body count", _MAX_BODIES)
+        seen: set[str] = set()
+        for _ in range(n_bodies):
+            ln, info = lines.next("a body info line")
+            if len(info) != 10:
+                raise FormatError(
+                    "body info line has the wrong number of fields", path=where, line=ln,
+                    frame=f, expected="10 fields", found=f"{len(info)} fields",
+                )
+            body_id = str(parse_int(info[0], path=where, line=ln, what="bodyID"))
+            if body_id in seen:
+                raise FormatError(
+                    f"body {body_id} appears twice in one frame", path=where, line=ln, frame=f
+                )
+            seen.add(body_id)
+            info_vals = parse_floats(info[1:], path=where, line=ln, what="body info")
+            n_joints = _count(lines, "joint count", 1000)
+            if n_joints != _J:
+                raise FormatError(
+                    "wrong joint count", path=where, line=lines.k, frame=f,
+                    expected=str(_J), found=str(n_joints),
+                )
+            body = build.body(body_id)
+            body.present[f] = True
+            body.extras["ntu_info"][f] = info_vals
+            for j in range(_J):
+                ln, toks = lines.next(f"joint line for {KINECT_V2.joints[j]}")
+                if len(toks) != 12:
+                    raise FormatError(
+                        f"joint line for {KINECT_V2.joints[j]} has {len(toks)} fields",
+                        path=where, line=ln, frame=f, expected="12 fields",
+                    )
+                v = parse_floats(toks, path=where, line=ln, what=KINECT_V2.joints[j])
+                state = v[11]
+                if state not in (0.0, 1.0, 2.0):
+                    raise FormatError(
+                        f"tracking state of {KINECT_V2.joints[j]} is not 0, 1 or 2",
+                        path=where, line=ln, frame=f, found=toks[11],
+                    )
+                xyz = v[0:3]
+                if state == State.NOT_TRACKED or xyz == [0.0, 0.0, 0.0]:
+                    body.states[f, j] = State.NOT_TRACKED
+                else:
+                    body.positions[f, j] = xyz
+                    body.states[f, j] = int(state)
+                body.extras["depth_xy"][f, j] = v[3:5]
+                body.extras["color_xy"][f, j] = v[5:7]
+                body.extras["orientation_wxyz"][f, j] = v[7:11]
+    extra = lines.rest_is_blank()
+    if extra is not None:
+        raise FormatError(
+            "content after the last frame", path=where, line=extra,
+            expected=f"{n_frames} frames as declared on line 1",
+        )
+    return build.recording(n_frames, where)
+
+
+def _ntu_id(body_id: str, k: int) -> str:
+    return body_id if body_id.isdigit() else str(k + 1)
+
+
+def write_ntu(rec: Recording, out: TextIO) -> None:
+    """Write every body; missing extras are written as zeros, unknown ids as 1, 2, ..."""
+    if rec.topology is not KINECT_V2:
+        raise FormatError(
+            "NTU .skeleton holds Kinect v2 joints only",
+            expected="topology kinect_v2",
+            found=rec.topology.name,
+        )
+    zeros = {"depth_xy": 2, "color_xy": 2, "orientation_wxyz": 4}
+    out.write(f"{rec.n_frames}\n")
+    for f in range(rec.n_frames):
+        here = [(k, b) for k, b in enumerate(rec.bodies) if b.present[f]]
+        out.write(f"{len(here)}\n")
+        for k, b in here:
+            info = b.extras.get("ntu_info")
+            vals = info[f] if info is not None else np.array([0, 0, 0, 0, 0, 0, 0, 0, 2.0])
+            text = [
+                str(int(v)) if is_int else fmt_float(v)
+                for v, is_int in zip(vals, _INFO_INT, strict=True)
+            ]
+            out.write(_ntu_id(b.id, k) + " " + " ".join(text) + "\n")
+            out.write(f"{_J}\n")
+            ex = {name: b.extras.get(name) for name in zeros}
+            for j in range(_J):
+                p = b.positions[f, j]
+                state = int(b.states[f, j])
+                xyz = [0.0, 0.0, 0.0] if not np.all(np.isfinite(p)) else list(p)
+                if not np.all(np.isfinite(p)):
+                    state = 0
+                cols = list(xyz)
+                for name, width in zeros.items():
+                    arr = ex[name]
+                    cols.extend(arr[f, j] if arr is not None else [0.0] * width)
+                out.write(" ".join(fmt_float(c) for c in cols) + f" {state}\n")

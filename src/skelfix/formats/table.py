@@ -1,0 +1,207 @@
+"""The project's own CSV: tidy, one row per joint per body per frame.
+
+Header ``frame,time_s,body,joint,x,y,z,state,provenance``:
+
+- ``frame``: 0-based frame index, rows in ascending frame order, every frame from 0 to the last
+  present; a frame without bodies is one row with ``body`` and ``joint`` empty;
+- ``time_s``: seconds, the same on every row of a frame;
+- ``body``: the body id (text); ``joint``: the joint's name in the topology;
+- ``x,y,z``: metres, in the recording's frame; empty where the joint has no position;
+- ``state``: ``tracked`` / ``inferred`` / ``not_tracked``;
+- ``provenance``: empty for raw input, else ``tracked``, ``untracked``, ``fitted``,
+  ``estimated``, ``predicted`` or ``swapped``.
+
+Numbers are written as the shortest text that reads back to the same float, so a write → read
+round trip is exact. The topology is the one whose joint names the file uses (every body-frame
+lists every joint); give it explicitly when names are ambiguous.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from ..errors import FormatError, TruncatedFileError
+from ..frames import CAMERA
+from ..recording import PROVENANCE_WORDS, STATE_WORDS, Body, Provenance, Recording
+from ..skeleton import TOPOLOGIES, Topology
+from ._text import fmt_float, parse_float, parse_int
+
+__all__ = ["HEADER", "read_table", "write_table"]
+
+HEADER = ("frame", "time_s", "body", "joint", "x", "y", "z", "state", "provenance")
+_STATE_OF = {w: s for s, w in STATE_WORDS.items()}
+_PROV_OF = {w: p for p, w in PROVENANCE_WORDS.items()}
+
+
+def _infer_topology(names: set[str], path: str) -> Topology:
+    exact = [t for t in TOPOLOGIES.values() if set(t.joints) == names]
+    if len(exact) == 1:
+        return exact[0]
+    supersets = [t for t in TOPOLOGIES.values() if names <= set(t.joints)]
+    if len(supersets) == 1:
+        return supersets[0]
+    if not supersets:
+        sample = ", ".join(sorted(names)[:5])
+        raise FormatError(
+            "joint names match no known topology", path=path, found=sample,
+            expected="names of one of: " + ", ".join(sorted(TOPOLOGIES)),
+        )
+    raise FormatError(
+        "joint names fit several topologies; name one",
+        path=path,
+        found=", ".join(t.name for t in supersets),
+    )
+
+
+def read_table(path: Path, text: str, topology: Topology | None = None) -> Recording:
+    where = str(path)
+    reader = csv.reader(io.StringIO(text))
+    try:
+        header = next(reader)
+    except StopIteration:
+        raise FormatError("empty file", path=where, expected="the header line") from None
+    except csv.Error as e:
+        raise FormatError(f"bad CSV: {e}", path=where, line=1) from None
+    if tuple(h.strip() for h in header) != HEADER:
+        raise FormatError(
+            "not a skelfix CSV header", path=where, line=1,
+            expected=",".join(HEADER), found=",".join(header),
+        )
+    rows: list[tuple[int, list[str]]] = []
+    try:
+        for row in reader:
+            if row:
+                rows.append((reader.line_num, row))
+    except csv.Error as e:
+        raise FormatError(f"bad CSV: {e}", path=where, line=reader.line_num) from None
+    ends_cleanly = text.endswith(("\n", "\r"))
+    # Parse rows into per-frame records before knowing the topology.
+    frames: list[float] = []
+    entries: list[tuple[int, str, str, float, float, float, int, int, int]] = []
+    names: set[str] = set()
+    for k, (ln, row) in enumerate(rows):
+        if len(row) != len(HEADER):
+            if k == len(rows) - 1 and not ends_cleanly and len(row) < len(HEADER):
+                partial = None
+                if len(frames) > 1:
+                    complete = len(frames) - 1
+                    kept = "\n".join(",".join(r) for _, r in rows[:k])
+                    body_text = ",".join(HEADER) + "\n" + kept + "\n"
+                    partial = read_table(path, body_text, topology).take(slice(0, complete))
+                raise TruncatedFileError(
+                    "file ends inside a row", path=where, line=ln, frame=max(len(frames) - 1, 0),
+                    expected=f"{len(HEADER)} fields", found=f"{len(row)} fields", partial=partial,
+                )
+            raise FormatError(
+                "row has the wrong number of fields", path=where, line=ln,
+                expected=f"{len(HEADER)} fields", found=f"{len(row)} fields",
+            )
+        frame = parse_int(row[0], path=where, line=ln, what="frame")
+        t = parse_float(row[1], path=where, line=ln, what="time_s")
+        if frame == len(frames):
+            if frames and t < frames[-1]:
+                raise FormatError(
+                    "time goes backwards", path=where, line=ln, frame=frame,
+                    expected=f"time_s >= {frames[-1]}", found=row[1],
+                )
+            frames.append(t)
+        elif frame != len(frames) - 1:
+            raise FormatError(
+                "frames out of order", path=where, line=ln,
+                expected=f"frame {len(frames) - 1} or {len(frames)}", found=row[0],
+            )
+        elif t != frames[-1]:
+            raise FormatError(
+                "time_s differs within one frame", path=where, line=ln, frame=frame,
+                expected=repr(frames[-1]), found=row[1],
+            )
+        body_id, joint = row[2], row[3]
+        if body_id == "" and joint == "":
+            continue  # a frame without bodies
+        if body_id == "" or joint == "":
+            raise FormatError("body and joint must both be given", path=where, line=ln)
+        xyz_text = row[4:7]
+        if all(v.strip() == "" for v in xyz_text):
+            xyz = (np.nan, np.nan, np.nan)
+        else:
+            xs = [parse_float(v, path=where, line=ln, what=n) for v, n in zip(xyz_text, "xyz")]
+            xyz = (xs[0], xs[1], xs[2])
+        state = _STATE_OF.get(row[7].strip())
+        if state is None:
+            raise FormatError(
+                "unknown state", path=where, line=ln,
+                expected="tracked, inferred or not_tracked", found=row[7],
+            )
+        prov = _PROV_OF.get(row[8].strip())
+        if prov is None:
+            raise FormatError(
+                "unknown provenance", path=where, line=ln,
+                expected="empty or one of " + ", ".join(w for w in _PROV_OF if w), found=row[8],
+            )
+        names.add(joint)
+        entries.append((frame, body_id, joint, *xyz, state, prov, ln))
+    if not frames:
+        raise FormatError("no rows after the header", path=where, expected="at least one frame")
+    topo = topology if topology is not None else _infer_topology(names, where)
+    n = len(frames)
+    bodies: dict[str, Body] = {}
+    seen: set[tuple[int, str, int]] = set()
+    for frame, body_id, joint, x, y, z, state, prov, ln in entries:
+        try:
+            j = topo.index(joint)
+        except KeyError:
+            raise FormatError(
+                f"joint {joint!r} is not in topology {topo.name}", path=where, line=ln
+            ) from None
+        key = (frame, body_id, j)
+        if key in seen:
+            raise FormatError(f"{joint} of body {body_id} given twice", path=where, line=ln)
+        seen.add(key)
+        b = bodies.get(body_id)
+        if b is None:
+            b = bodies[body_id] = Body.empty(body_id, n, topo.n_joints)
+            b.provenance = np.zeros((n, topo.n_joints), dtype=np.uint8)
+        b.present[frame] = True
+        b.positions[frame, j] = (x, y, z)
+        b.states[frame, j] = state
+        b.provenance[frame, j] = prov  # type: ignore[index]
+    for b in bodies.values():
+        if b.provenance is not None and not np.any(b.provenance != Provenance.NONE):
+            b.provenance = None
+    return Recording(
+        times=np.asarray(frames),
+        topology=topo,
+        bodies=list(bodies.values()),
+        meta={"format": "skelfix-csv", "source": where, "frame": CAMERA, "units": "m",
+              "has_states": True},
+    )
+
+
+def write_table(rec: Recording, out: TextIO) -> None:
+    out.write(",".join(HEADER) + "\n")
+    names = rec.topology.joints
+    for f in range(rec.n_frames):
+        t = fmt_float(rec.times[f])
+        here = [b for b in rec.bodies if b.present[f]]
+        if not here:
+            out.write(f"{f},{t},,,,,,,\n")
+            continue
+        lines = []
+        for b in here:
+            bid = b.id.replace(",", "_").replace("\n", "_")
+            pos = b.positions[f]
+            states = b.states[f]
+            prov = b.provenance[f] if b.provenance is not None else None
+            for j, name in enumerate(names):
+                p = pos[j]
+                word = PROVENANCE_WORDS[int(prov[j])] if prov is not None else ""
+                lines.append(
+                    f"{f},{t},{bid},{name},{fmt_float(p[0])},{fmt_float(p[1])},"
+                    f"{fmt_float(p[2])},{STATE_WORDS[int(states[j])]},{word}\n"
+                )
+        out.write("".join(lines))

@@ -1,0 +1,83 @@
+"""Metrics from ``design/method.md`` §6 that need no ground truth.
+
+All functions are pure; positions are ``(T, J, 3)`` metres, states ``(T, J)`` Kinect states.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .recording import Body, Recording, State
+from .skeleton import Topology
+
+__all__ = ["BoneCV", "bone_lengths", "bone_length_cv", "state_shares"]
+
+MIN_SAMPLES = 10
+
+
+@dataclass(frozen=True)
+class BoneCV:
+    """Coefficient of variation (std/mean) of one bone's length over one body's frames."""
+
+    body: str
+    bone: str
+    cv: float
+    mean_m: float
+    samples: int
+
+
+def bone_lengths(
+    positions: npt.NDArray[np.float64], topology: Topology
+) -> npt.NDArray[np.float64]:
+    """``(T, B)`` lengths in metres of :attr:`Topology.bones` (NaN where an end is missing)."""
+    bones = np.asarray(topology.bones, dtype=np.intp).reshape(-1, 2)
+    d = positions[:, bones[:, 1]] - positions[:, bones[:, 0]]
+    return np.asarray(np.linalg.norm(d, axis=-1), dtype=np.float64)
+
+
+def _body_cvs(body: Body, topology: Topology, tracked_only: bool, min_samples: int) -> list[BoneCV]:
+    lengths = bone_lengths(body.positions, topology)
+    bones = topology.bones
+    names = topology.bone_names()
+    out = []
+    for k, (p, j) in enumerate(bones):
+        ok = body.present & np.isfinite(lengths[:, k])
+        if tracked_only:
+            ok &= (body.states[:, p] == State.TRACKED) & (body.states[:, j] == State.TRACKED)
+        x = lengths[ok, k]
+        if x.size < min_samples or x.mean() <= 0:
+            continue
+        out.append(BoneCV(body.id, names[k], float(x.std() / x.mean()), float(x.mean()), x.size))
+    return out
+
+
+def bone_length_cv(
+    rec: Recording, *, tracked_only: bool = True, min_samples: int = MIN_SAMPLES
+) -> list[BoneCV]:
+    """Per body and bone, std/mean of the bone's length over the recording.
+
+    With ``tracked_only`` a frame counts for a bone only when both its ends are ``Tracked``.
+    Bones with fewer than ``min_samples`` counted frames are left out (too few to estimate).
+    Population standard deviation (``ddof=0``).
+    """
+    out: list[BoneCV] = []
+    for b in rec.bodies:
+        out.extend(_body_cvs(b, rec.topology, tracked_only, min_samples))
+    return out
+
+
+def state_shares(rec: Recording) -> dict[str, float]:
+    """Shares (0–1) of tracked / inferred / not-tracked joints over present body-frames."""
+    counts = np.zeros(3)
+    for b in rec.bodies:
+        s = b.states[b.present]
+        counts += [np.sum(s == State.TRACKED), np.sum(s == State.INFERRED),
+                   np.sum(s == State.NOT_TRACKED)]
+    total = counts.sum()
+    if total == 0:
+        return {"tracked": 0.0, "inferred": 0.0, "not_tracked": 0.0}
+    return {"tracked": counts[0] / total, "inferred": counts[1] / total,
+            "not_tracked": counts[2] / total}
