@@ -13,7 +13,8 @@ Header ``frame,time_s,body,joint,x,y,z,state,provenance``:
 
 Numbers are written as the shortest text that reads back to the same float, so a write → read
 round trip is exact. The topology is the one whose joint names the file uses (every body-frame
-lists every joint); give it explicitly when names are ambiguous.
+lists every joint); give it explicitly when names are ambiguous. A file with no body at all
+names no joint and reads as Kinect v2 unless a topology is given.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ import numpy as np
 from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
 from ..recording import PROVENANCE_WORDS, STATE_WORDS, Body, Provenance, Recording
-from ..skeleton import TOPOLOGIES, Topology
+from ..skeleton import KINECT_V2, TOPOLOGIES, Topology
 from ._text import fmt_float, parse_float, parse_int
 
 __all__ = ["HEADER", "read_table", "write_table"]
@@ -39,6 +40,8 @@ _PROV_OF = {w: p for p, w in PROVENANCE_WORDS.items()}
 
 
 def _infer_topology(names: set[str], path: str) -> Topology:
+    if not names:
+        return KINECT_V2  # no body in any frame: nothing tells the topology; the default
     exact = [t for t in TOPOLOGIES.values() if set(t.joints) == names]
     if len(exact) == 1:
         return exact[0]
