@@ -70,8 +70,10 @@ def make_samples(folder: Path) -> dict[str, Path]:
     put("sample_kinect.csv", "kinect-csv", _writer_text(write_kinect_csv))
     put("sample.skeleton", "ntu", _writer_text(write_ntu))
     put("sample.bvh", "bvh", TINY_BVH)
-    rows = [" ".join([str(10 + 3 * k)] + [f"{v:.6f}" for v in rng.normal(size=60) + 2])
-            for k in range(4)]
+    rows = [
+        " ".join([str(10 + 3 * k)] + [f"{v:.6f}" for v in rng.normal(size=60) + 2])
+        for k in range(4)
+    ]
     put("joints_s01_e01.txt", "utkinect", "\n".join(rows) + "\n")
     msr = [f"{x:.6f} {y:.6f} {z:.6f} {c:.6f}" for x, y, z, c in rng.random((40, 4))]
     put("a01_s01_e01_skeleton3D.txt", "msr-action3d", "\n".join(msr) + "\n")

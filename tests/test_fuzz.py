@@ -20,10 +20,19 @@ from skelfix.errors import FormatError, SkelfixError, TruncatedFileError
 from .conftest import shared_files
 from .samples import make_samples
 
-FORMATS = ["skelfix-csv", "kinect-csv", "ntu", "bvh", "utkinect", "msr-action3d",
-           "uiprmd-kinect", "uiprmd-vicon"]
-_fuzz = settings(max_examples=60, deadline=None,
-                 suppress_health_check=[HealthCheck.function_scoped_fixture])
+FORMATS = [
+    "skelfix-csv",
+    "kinect-csv",
+    "ntu",
+    "bvh",
+    "utkinect",
+    "msr-action3d",
+    "uiprmd-kinect",
+    "uiprmd-vicon",
+]
+_fuzz = settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 _NUMBER = re.compile(r"(?<![\w.])-?\d+\.\d+")
 
 
@@ -43,8 +52,9 @@ def _read_ok_or_format_error(path: Path, fmt: str) -> skelfix.Recording | Format
     try:
         return skelfix.read(path, fmt)
     except FormatError as e:
-        assert str(e).startswith(str(path.parent)) or str(path.name) in str(e) or e.path
-        return e
+        error = e
+    assert str(path.name) in str(error) or error.path, "the error must name the file"
+    return error
 
 
 @pytest.mark.parametrize("fmt", FORMATS)
@@ -119,7 +129,7 @@ def _corrupt_and_check(path: Path, fmt: str, data: st.DataObject) -> None:
             end = m.end() + 1 if m.end() < len(line) and line[m.end()] in ", " else m.end()
             lines[k] = line[: m.start()] + line[end:]
         else:
-            lines[k] = line[: m.start()] + repl + line[m.end():]
+            lines[k] = line[: m.start()] + repl + line[m.end() :]
     path.write_text("".join(lines))
     result = _read_ok_or_format_error(path, fmt)
     if how == "nan":
@@ -150,7 +160,8 @@ def test_wrong_joint_count_is_named(samples: dict[str, Path], fmt: str) -> None:
 
 
 @pytest.mark.parametrize(
-    "path", [p for p in shared_files() if p.suffix in (".csv", ".skeleton", ".bvh")][:6],
+    "path",
+    [p for p in shared_files() if p.suffix in (".csv", ".skeleton", ".bvh")][:6],
     ids=lambda p: p.name,
 )
 def test_real_files_cut_in_half_fail_cleanly_in_the_cli(
@@ -161,7 +172,8 @@ def test_real_files_cut_in_half_fail_cleanly_in_the_cli(
     cut.write_bytes(data[: len(data) // 2])
     assert main(["info", str(cut)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("skelfix: error: ")
+    assert err.count("\n") == 1
+    assert err.startswith("skelfix: error: ")
     assert "frame" in err
     assert main(["info", str(cut), "--partial"]) == 0
 
@@ -184,7 +196,9 @@ def test_random_bytes_never_escape_as_another_exception(blob: bytes) -> None:
         for name in ("r.csv", "r.skeleton", "r.bvh", "r.txt"):
             p = Path(d) / name
             p.write_bytes(blob)
+            message = "read"
             try:
                 skelfix.read(p)
             except SkelfixError as e:
-                assert str(e)
+                message = str(e)
+            assert message

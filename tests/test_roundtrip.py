@@ -16,8 +16,9 @@ from skelfix.skeleton import AZURE_KINECT, BLAZEPOSE, KINECT_V1, KINECT_V2
 from .conftest import shared_files
 from .strategies import recordings
 
-_settings = settings(max_examples=40, deadline=None,
-                     suppress_health_check=[HealthCheck.function_scoped_fixture])
+_settings = settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 
 
 def assert_same(a: Recording, b: Recording, *, times_atol: float = 0.0) -> None:

@@ -3,6 +3,7 @@ with an independent computation (plain Python over the raw text, not skelfix's r
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import statistics
@@ -31,7 +32,8 @@ def test_every_shared_file_loads(path: Path, capsys: pytest.CaptureFixture[str])
     info = _info(path, capsys)
     assert info["format"]
     if info["format"] != "utkinect-labels":
-        assert isinstance(info["frames"], int) and info["frames"] > 0
+        assert isinstance(info["frames"], int)
+        assert info["frames"] > 0
 
 
 def _frames_kinect_csv(path: Path) -> list[list[tuple[float, float, float, int]]]:
@@ -40,8 +42,12 @@ def _frames_kinect_csv(path: Path) -> list[list[tuple[float, float, float, int]]
         f = line.strip().rstrip(",").split(",")
         if len(f) < 101:
             continue
-        frames.append([(float(f[1 + 4 * j]), float(f[2 + 4 * j]), float(f[3 + 4 * j]),
-                        int(f[4 + 4 * j])) for j in range(25)])
+        frames.append(
+            [
+                (float(f[1 + 4 * j]), float(f[2 + 4 * j]), float(f[3 + 4 * j]), int(f[4 + 4 * j]))
+                for j in range(25)
+            ]
+        )
     return frames
 
 
@@ -56,7 +62,9 @@ def _frames_ntu(path: Path) -> dict[str, list[list[tuple[float, float, float, in
         for _ in range(nb):
             bid = lines[k][0]
             k += 2
-            joints = [(float(v[0]), float(v[1]), float(v[2]), int(v[11])) for v in lines[k : k + 25]]
+            joints = [
+                (float(v[0]), float(v[1]), float(v[2]), int(v[11])) for v in lines[k : k + 25]
+            ]
             k += 25
             bodies.setdefault(bid, []).append(joints)
     return bodies
@@ -70,17 +78,24 @@ def _expected(bodies: dict[str, list[list[tuple[float, float, float, int]]]]) ->
             for *_, s in fr:
                 counts[2 - s] += 1
         for p, c in _BONES:
-            lengths = [math.dist(fr[p][:3], fr[c][:3]) for fr in frames
-                       if fr[p][3] == 2 and fr[c][3] == 2]
+            lengths = [
+                math.dist(fr[p][:3], fr[c][:3]) for fr in frames if fr[p][3] == 2 and fr[c][3] == 2
+            ]
             if len(lengths) >= 10:
                 cvs.append(statistics.pstdev(lengths) / statistics.fmean(lengths))
     total = sum(counts)
-    return {"tracked": 100 * counts[0] / total, "inferred": 100 * counts[1] / total,
-            "median": 100 * statistics.median(cvs), "worst": 100 * max(cvs),
-            "frames": len(next(iter(bodies.values())))}
+    return {
+        "tracked": 100 * counts[0] / total,
+        "inferred": 100 * counts[1] / total,
+        "median": 100 * statistics.median(cvs),
+        "worst": 100 * max(cvs),
+        "frames": len(next(iter(bodies.values()))),
+    }
 
 
-_KINECT_V2_FILES = shared_files("kinect2_msft_labanotation/*.csv") + shared_files("ntu_*/*.skeleton")
+_KINECT_V2_FILES = shared_files("kinect2_msft_labanotation/*.csv") + shared_files(
+    "ntu_*/*.skeleton"
+)
 
 
 @pytest.mark.parametrize("path", _KINECT_V2_FILES, ids=lambda p: p.name)
@@ -92,7 +107,8 @@ def test_info_figures_match_an_independent_computation(
     want = _expected(bodies)
     states = info["states_pct"]
     cv = info["bone_length_cv"]
-    assert isinstance(states, dict) and isinstance(cv, dict)
+    assert isinstance(states, dict)
+    assert isinstance(cv, dict)
     assert states["tracked"] == pytest.approx(want["tracked"], abs=1e-9)
     assert states["inferred"] == pytest.approx(want["inferred"], abs=1e-9)
     assert cv["median_pct"] == pytest.approx(want["median"], rel=1e-9)
@@ -101,12 +117,14 @@ def test_info_figures_match_an_independent_computation(
     assert len(info["bodies"]) == len(bodies)  # type: ignore[arg-type]
 
 
-@pytest.mark.parametrize("path", shared_files("kinect2_msft_labanotation/*.csv"), ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "path", shared_files("kinect2_msft_labanotation/*.csv"), ids=lambda p: p.name
+)
 def test_kinect_csv_timing_comes_from_the_ticks(
     path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     ticks = [int(line.split(",")[0]) for line in path.read_text().splitlines() if line.strip()]
     info = _info(path, capsys)
     assert info["duration_s"] == pytest.approx((ticks[-1] - ticks[0]) / 1e7, abs=1e-9)
-    gaps = sorted(b - a for a, b in zip(ticks, ticks[1:], strict=False))
+    gaps = sorted(b - a for a, b in itertools.pairwise(ticks))
     assert info["frame_rate_hz"] == pytest.approx(1e7 / statistics.median(gaps), rel=1e-9)

@@ -7,7 +7,13 @@ The public API::
     skelfix.write(rec, "take.csv")             # the tidy skelfix CSV
 """
 
-from .errors import FormatError, RecordingError, SkelfixError, TruncatedFileError, UnknownFormatError
+from .errors import (
+    FormatError,
+    RecordingError,
+    SkelfixError,
+    TruncatedFileError,
+    UnknownFormatError,
+)
 from .formats import FORMATS, ReadOptions, read, write
 from .mapping import to_kinect_v2
 from .metrics import bone_length_cv, state_shares

@@ -44,16 +44,30 @@ def info_dict(rec: Recording) -> dict[str, Any]:
     bodies = []
     for b in rec.bodies:
         span = b.span
-        bodies.append({"id": b.id, "first_frame": span[0] if span else None,
-                       "last_frame": span[1] if span else None,
-                       "frames": int(b.present.sum())})
-    cv_block: dict[str, Any] = {"bones": len(cvs), "median_pct": None, "worst_pct": None,
-                                "worst_bone": None, "worst_body": None}
+        bodies.append(
+            {
+                "id": b.id,
+                "first_frame": span[0] if span else None,
+                "last_frame": span[1] if span else None,
+                "frames": int(b.present.sum()),
+            }
+        )
+    cv_block: dict[str, Any] = {
+        "bones": len(cvs),
+        "median_pct": None,
+        "worst_pct": None,
+        "worst_bone": None,
+        "worst_body": None,
+    }
     if cvs:
         values = np.array([c.cv for c in cvs])
         worst = cvs[int(np.argmax(values))]
-        cv_block.update(median_pct=float(np.median(values)) * 100, worst_pct=worst.cv * 100,
-                        worst_bone=worst.bone, worst_body=worst.body)
+        cv_block.update(
+            median_pct=float(np.median(values)) * 100,
+            worst_pct=worst.cv * 100,
+            worst_bone=worst.bone,
+            worst_body=worst.body,
+        )
     rate = rec.frame_rate
     out: dict[str, Any] = {
         "file": rec.meta.get("source"),
@@ -90,14 +104,18 @@ def _print_info(d: dict[str, Any]) -> None:
     print(f"bodies      {len(d['bodies'])}: {ids or 'none'}")
     s = d["states_pct"]
     note = "" if d["has_states"] else "  (no states in the file: present joints count as tracked)"
-    print(f"states      tracked {s['tracked']:.2f} %, inferred {s['inferred']:.2f} %, "
-          f"not tracked {s['not_tracked']:.2f} %{note}")
+    print(
+        f"states      tracked {s['tracked']:.2f} %, inferred {s['inferred']:.2f} %, "
+        f"not tracked {s['not_tracked']:.2f} %{note}"
+    )
     cv = d["bone_length_cv"]
     if not d["has_bones"]:
         print("bone CV     n/a (a marker set: no bones)")
     elif cv["bones"]:
-        print(f"bone CV     median {_fmt_pct(cv['median_pct'])}, worst {_fmt_pct(cv['worst_pct'])} "
-              f"({cv['worst_bone']}, body {cv['worst_body']}) over {cv['bones']} tracked bones")
+        print(
+            f"bone CV     median {_fmt_pct(cv['median_pct'])}, worst {_fmt_pct(cv['worst_pct'])} "
+            f"({cv['worst_bone']}, body {cv['worst_body']}) over {cv['bones']} tracked bones"
+        )
     else:
         print("bone CV     n/a (no bone tracked at both ends in enough frames)")
     if "truncated_at_frame" in d:
@@ -111,8 +129,12 @@ def _cmd_info(args: argparse.Namespace) -> int:
         fmt = detect_format(path, read_text(path))
     if fmt == "utkinect-labels":
         labels = read_utkinect_labels(path, read_text(path))
-        d: dict[str, Any] = {"file": str(path), "format": fmt, "sequences": len(labels),
-                             "actions": sorted({a for seq in labels.values() for a, _, _ in seq})}
+        d: dict[str, Any] = {
+            "file": str(path),
+            "format": fmt,
+            "sequences": len(labels),
+            "actions": sorted({a for seq in labels.values() for a, _, _ in seq}),
+        }
         if args.json:
             print(json.dumps(d, indent=2))
         else:
@@ -149,10 +171,18 @@ def _cmd_example(args: argparse.Namespace) -> int:
 
 
 def _add_read_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--partial", action="store_true",
-                   help="on a truncated file keep the frames read before the break")
-    p.add_argument("--bvh-unit", type=float, default=None, metavar="M",
-                   help="metres per BVH unit (default: CMU ASF unit, 0.05644)")
+    p.add_argument(
+        "--partial",
+        action="store_true",
+        help="on a truncated file keep the frames read before the break",
+    )
+    p.add_argument(
+        "--bvh-unit",
+        type=float,
+        default=None,
+        metavar="M",
+        help="metres per BVH unit (default: CMU ASF unit, 0.05644)",
+    )
     p.add_argument("--topology", default=None, help="topology of a skelfix CSV when ambiguous")
 
 
@@ -168,29 +198,41 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
-    p = sub.add_parser("info", help="describe a recording: format, frames, bodies, states, bones",
-                       description=f"Describe a recording. Readers: {readers}.")
+    p = sub.add_parser(
+        "info",
+        help="describe a recording: format, frames, bodies, states, bones",
+        description=f"Describe a recording. Readers: {readers}.",
+    )
     p.add_argument("file")
     p.add_argument("--format", default=None, help="the reader to use (default: detected)")
     p.add_argument("--json", action="store_true", help="print JSON")
     _add_read_args(p)
     p.set_defaults(func=_cmd_info)
 
-    p = sub.add_parser("convert", help="convert a recording from any reader to any writer",
-                       description=f"Readers: {readers}. Writers: {writers}. '.csv' output is "
-                       "the skelfix CSV unless --to says otherwise.")
+    p = sub.add_parser(
+        "convert",
+        help="convert a recording from any reader to any writer",
+        description=f"Readers: {readers}. Writers: {writers}. '.csv' output is "
+        "the skelfix CSV unless --to says otherwise.",
+    )
     p.add_argument("input")
     p.add_argument("output")
     p.add_argument("--from", dest="from_", default=None, help="reader (default: detected)")
     p.add_argument("--to", default=None, help="writer (default: from the extension)")
     p.add_argument("--body", default=None, help="keep only this body id")
-    p.add_argument("--kinect-v2", action="store_true",
-                   help="map the skeleton onto Kinect v2 joints (automatic for kinect-csv, ntu)")
+    p.add_argument(
+        "--kinect-v2",
+        action="store_true",
+        help="map the skeleton onto Kinect v2 joints (automatic for kinect-csv, ntu)",
+    )
     _add_read_args(p)
     p.set_defaults(func=_cmd_convert)
 
-    p = sub.add_parser("example", help="write a small seeded synthetic recording",
-                       description="A person waving, Kinect v2 joints with noise.")
+    p = sub.add_parser(
+        "example",
+        help="write a small seeded synthetic recording",
+        description="A person waving, Kinect v2 joints with noise.",
+    )
     p.add_argument("-o", "--output", required=True)
     p.add_argument("--to", default=None, help="writer (default: from the extension)")
     p.add_argument("--seed", type=int, default=0)
@@ -202,8 +244,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
-                        format="skelfix: %(levelname)s: %(message)s")
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.WARNING,
+        format="skelfix: %(levelname)s: %(message)s",
+    )
     try:
         code: int = args.func(args)
         return code

@@ -34,11 +34,13 @@ def uiprmd_kinect_to_camera(xyz_cm: npt.NDArray[np.float64]) -> npt.NDArray[np.f
     Returns:
         ``(..., 3)`` metres in ``CAMERA``: a half turn about Y, ``(x, y, z) -> (-x, y, -z)``.
     """
-    out = np.asarray(xyz_cm, dtype=np.float64) * 0.01
-    return out * np.array([-1.0, 1.0, -1.0])
+    flip = np.array([-0.01, 0.01, -0.01])
+    out: npt.NDArray[np.float64] = np.asarray(xyz_cm, dtype=np.float64) * flip
+    return out
 
 
 def z_up_to_y_up(xyz: npt.NDArray[np.float64], scale: float = 1.0) -> npt.NDArray[np.float64]:
     """Z-up right-handed coordinates to Y-up right-handed: ``(x, y, z) -> (x, z, -y) * scale``."""
     a = np.asarray(xyz, dtype=np.float64)
-    return np.stack([a[..., 0], a[..., 2], -a[..., 1]], axis=-1) * scale
+    out: npt.NDArray[np.float64] = np.stack([a[..., 0], a[..., 2], -a[..., 1]], axis=-1) * scale
+    return out

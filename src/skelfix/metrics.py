@@ -13,7 +13,7 @@ import numpy.typing as npt
 from .recording import Body, Recording, State
 from .skeleton import Topology
 
-__all__ = ["BoneCV", "bone_lengths", "bone_length_cv", "state_shares"]
+__all__ = ["BoneCV", "bone_length_cv", "bone_lengths", "state_shares"]
 
 MIN_SAMPLES = 10
 
@@ -29,9 +29,7 @@ class BoneCV:
     samples: int
 
 
-def bone_lengths(
-    positions: npt.NDArray[np.float64], topology: Topology
-) -> npt.NDArray[np.float64]:
+def bone_lengths(positions: npt.NDArray[np.float64], topology: Topology) -> npt.NDArray[np.float64]:
     """``(T, B)`` lengths in metres of :attr:`Topology.bones` (NaN where an end is missing)."""
     bones = np.asarray(topology.bones, dtype=np.intp).reshape(-1, 2)
     d = positions[:, bones[:, 1]] - positions[:, bones[:, 0]]
@@ -74,10 +72,16 @@ def state_shares(rec: Recording) -> dict[str, float]:
     counts = np.zeros(3)
     for b in rec.bodies:
         s = b.states[b.present]
-        counts += [np.sum(s == State.TRACKED), np.sum(s == State.INFERRED),
-                   np.sum(s == State.NOT_TRACKED)]
+        counts += [
+            np.sum(s == State.TRACKED),
+            np.sum(s == State.INFERRED),
+            np.sum(s == State.NOT_TRACKED),
+        ]
     total = counts.sum()
     if total == 0:
         return {"tracked": 0.0, "inferred": 0.0, "not_tracked": 0.0}
-    return {"tracked": counts[0] / total, "inferred": counts[1] / total,
-            "not_tracked": counts[2] / total}
+    return {
+        "tracked": counts[0] / total,
+        "inferred": counts[1] / total,
+        "not_tracked": counts[2] / total,
+    }

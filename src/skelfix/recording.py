@@ -3,8 +3,8 @@
 Shape rule, stated once: **the first dimension of every array is time**, the last of a position
 array is xyz. For a recording of ``T`` frames and a topology of ``J`` joints, each body holds
 
-- ``positions``: ``(T, J, 3)`` float64, metres, in the recording's frame (see :mod:`skelfix.frames`);
-  ``NaN`` wherever the joint has no position (never ``(0, 0, 0)``);
+- ``positions``: ``(T, J, 3)`` float64, metres, in the recording's frame
+  (see :mod:`skelfix.frames`); ``NaN`` wherever the joint has no position (never ``(0, 0, 0)``);
 - ``states``: ``(T, J)`` int8, the Kinect tracking state (:class:`State`); ``NOT_TRACKED`` where
   the body is absent;
 - ``present``: ``(T,)`` bool, the frames in which the body exists;

@@ -9,7 +9,7 @@ __all__ = ["axis_rotation", "euler_matrix"]
 
 
 def axis_rotation(axis: str, angle_rad: npt.ArrayLike) -> npt.NDArray[np.float64]:
-    """``(..., 3, 3)`` rotations by ``angle_rad`` ``(...)`` radians about ``"X"``, ``"Y"`` or ``"Z"``."""
+    """``(..., 3, 3)`` rotations by ``angle_rad`` ``(...)`` radians about axis X, Y or Z."""
     a = np.asarray(angle_rad, dtype=np.float64)
     c, s = np.cos(a), np.sin(a)
     one, zero = np.ones_like(a), np.zeros_like(a)

@@ -146,6 +146,10 @@ def _tree(
     return Topology(name, joints, parents, tuple(mirror), description)
 
 
+def _left_right(*parts: str) -> tuple[tuple[str, str], ...]:
+    return tuple((f"{part}Left", f"{part}Right") for part in parts)
+
+
 KINECT_V2 = Topology(
     "kinect_v2",
     (
@@ -176,11 +180,11 @@ KINECT_V2 = Topology(
         "ThumbRight",
     ),
     (-1, 0, 20, 2, 20, 4, 5, 6, 20, 8, 9, 10, 0, 12, 13, 14, 0, 16, 17, 18, 1, 7, 6, 11, 10),
-    tuple(
-        (f"{part}Left", f"{part}Right")
-        for part in ("Shoulder", "Elbow", "Wrist", "Hand", "Hip", "Knee", "Ankle", "Foot")
-    )
-    + (("HandTipLeft", "HandTipRight"), ("ThumbLeft", "ThumbRight")),
+    (
+        *_left_right("Shoulder", "Elbow", "Wrist", "Hand", "Hip", "Knee", "Ankle", "Foot"),
+        ("HandTipLeft", "HandTipRight"),
+        ("ThumbLeft", "ThumbRight"),
+    ),
     "Microsoft Kinect v2 JointType (25 joints); parents from the SDK BodyBasics bone list",
 )
 
@@ -209,10 +213,7 @@ KINECT_V1 = Topology(
         "FootRight",
     ),
     (-1, 0, 1, 2, 2, 4, 5, 6, 2, 8, 9, 10, 0, 12, 13, 14, 0, 16, 17, 18),
-    tuple(
-        (f"{part}Left", f"{part}Right")
-        for part in ("Shoulder", "Elbow", "Wrist", "Hand", "Hip", "Knee", "Ankle", "Foot")
-    ),
+    _left_right("Shoulder", "Elbow", "Wrist", "Hand", "Hip", "Knee", "Ankle", "Foot"),
     "Kinect for Windows SDK 1.x NUI skeleton (20 joints)",
 )
 
@@ -253,11 +254,11 @@ _AZURE_NAMES = (
 AZURE_KINECT = Topology(
     "azure_kinect",
     _AZURE_NAMES,
-    (-1, 0, 1, 2, 2, 4, 5, 6, 7, 8, 7, 2, 11, 12, 13, 14, 15, 14, 0, 18, 19, 20, 0, 22, 23, 24, 3)
-    + (26, 26, 26, 26, 26),
-    tuple(
-        (n, n.replace("_LEFT", "_RIGHT")) for n in _AZURE_NAMES if n.endswith("_LEFT")
+    (
+        *(-1, 0, 1, 2, 2, 4, 5, 6, 7, 8, 7, 2, 11, 12, 13, 14, 15, 14, 0, 18, 19, 20, 0, 22),
+        *(23, 24, 3, 26, 26, 26, 26, 26),
     ),
+    tuple((n, n.replace("_LEFT", "_RIGHT")) for n in _AZURE_NAMES if n.endswith("_LEFT")),
     "Azure Kinect Body Tracking SDK (32 joints)",
 )
 

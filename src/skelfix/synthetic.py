@@ -71,10 +71,20 @@ def waving(
     sway = 0.01 * np.sin(2 * np.pi * 0.3 * t)
     for j in topo.order():
         p = topo.parents[j]
-        pos[:, j] = (root + np.stack([sway, 0 * t, 0 * t], -1)) if p < 0 else pos[:, p] + local[:, j]
+        pos[:, j] = (
+            (root + np.stack([sway, 0 * t, 0 * t], -1)) if p < 0 else pos[:, p] + local[:, j]
+        )
     noise_m = np.full(topo.n_joints, 0.004)
-    for name in ("HandLeft", "HandRight", "HandTipLeft", "HandTipRight", "ThumbLeft",
-                 "ThumbRight", "FootLeft", "FootRight"):
+    for name in (
+        "HandLeft",
+        "HandRight",
+        "HandTipLeft",
+        "HandTipRight",
+        "ThumbLeft",
+        "ThumbRight",
+        "FootLeft",
+        "FootRight",
+    ):
         noise_m[topo.index(name)] = 0.010
     pos = pos + rng.normal(size=pos.shape) * noise_m[None, :, None]
     states = np.full((n, topo.n_joints), State.TRACKED, dtype=np.int8)
@@ -83,9 +93,19 @@ def waving(
     gone = rng.random((n, topo.n_joints)) < 0.005
     states[gone] = State.NOT_TRACKED
     pos[gone] = np.nan
-    body = Body(id="72057594037931101", positions=pos, states=states,
-                present=np.ones(n, dtype=bool))
-    return Recording(times=t, topology=topo, bodies=[body],
-                     meta={"format": "synthetic", "source": f"waving(seed={seed})",
-                           "frame": CAMERA, "units": "m", "frame_rate_hz": rate_hz,
-                           "has_states": True})
+    body = Body(
+        id="72057594037931101", positions=pos, states=states, present=np.ones(n, dtype=bool)
+    )
+    return Recording(
+        times=t,
+        topology=topo,
+        bodies=[body],
+        meta={
+            "format": "synthetic",
+            "source": f"waving(seed={seed})",
+            "frame": CAMERA,
+            "units": "m",
+            "frame_rate_hz": rate_hz,
+            "has_states": True,
+        },
+    )

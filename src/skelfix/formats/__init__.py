@@ -71,21 +71,48 @@ class Format:
 FORMATS: dict[str, Format] = {
     f.name: f
     for f in (
-        Format("skelfix-csv", (".csv",), "skelfix tidy CSV",
-               lambda p, t, o: read_table(p, t, o.topology), write_table),
-        Format("kinect-csv", (".csv",), "Microsoft Kinect v2 CSV (KinectReader)",
-               lambda p, t, o: read_kinect_csv(p, t), write_kinect_csv),
-        Format("ntu", (".skeleton",), "NTU RGB+D .skeleton", lambda p, t, o: read_ntu(p, t),
-               write_ntu),
-        Format("bvh", (".bvh",), "Biovision hierarchy", lambda p, t, o: read_bvh(p, t, o.bvh_unit_m)),
-        Format("utkinect", (".txt",), "UTKinect-Action3D joints", lambda p, t, o: read_utkinect(p, t)),
+        Format(
+            "skelfix-csv",
+            (".csv",),
+            "skelfix tidy CSV",
+            lambda p, t, o: read_table(p, t, o.topology),
+            write_table,
+        ),
+        Format(
+            "kinect-csv",
+            (".csv",),
+            "Microsoft Kinect v2 CSV (KinectReader)",
+            lambda p, t, o: read_kinect_csv(p, t),
+            write_kinect_csv,
+        ),
+        Format(
+            "ntu", (".skeleton",), "NTU RGB+D .skeleton", lambda p, t, o: read_ntu(p, t), write_ntu
+        ),
+        Format(
+            "bvh", (".bvh",), "Biovision hierarchy", lambda p, t, o: read_bvh(p, t, o.bvh_unit_m)
+        ),
+        Format(
+            "utkinect", (".txt",), "UTKinect-Action3D joints", lambda p, t, o: read_utkinect(p, t)
+        ),
         Format("utkinect-labels", (".txt",), "UTKinect action labels (no skeletons)"),
-        Format("msr-action3d", (".txt",), "MSR Action3D skeletons",
-               lambda p, t, o: read_msr_action3d(p, t)),
-        Format("uiprmd-kinect", (".txt",), "UI-PRMD Kinect positions/angles pair",
-               lambda p, t, o: read_uiprmd_kinect(p, t)),
-        Format("uiprmd-vicon", (".txt",), "UI-PRMD Vicon positions/angles pair",
-               lambda p, t, o: read_uiprmd_vicon(p, t)),
+        Format(
+            "msr-action3d",
+            (".txt",),
+            "MSR Action3D skeletons",
+            lambda p, t, o: read_msr_action3d(p, t),
+        ),
+        Format(
+            "uiprmd-kinect",
+            (".txt",),
+            "UI-PRMD Kinect positions/angles pair",
+            lambda p, t, o: read_uiprmd_kinect(p, t),
+        ),
+        Format(
+            "uiprmd-vicon",
+            (".txt",),
+            "UI-PRMD Vicon positions/angles pair",
+            lambda p, t, o: read_uiprmd_vicon(p, t),
+        ),
     )
 }
 

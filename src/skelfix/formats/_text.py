@@ -62,5 +62,7 @@ def parse_floats(
     """Floats from tokens; the error names the 1-based field within ``what``."""
     out: list[float] = []
     for k, tok in enumerate(tokens):
-        out.append(parse_float(tok, path=path, line=line, what=f"{what} field {k + 1}", finite=finite))
+        out.append(
+            parse_float(tok, path=path, line=line, what=f"{what} field {k + 1}", finite=finite)
+        )
     return out

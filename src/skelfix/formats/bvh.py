@@ -69,7 +69,10 @@ class _Tokens:
         if self.k >= len(self.toks):
             line = self.toks[-1][1] if self.toks else 1
             raise TruncatedFileError(
-                "file ends inside the hierarchy", path=self.path, line=line, expected=expected,
+                "file ends inside the hierarchy",
+                path=self.path,
+                line=line,
+                expected=expected,
                 found="end of file",
             )
         self.k += 1
@@ -98,13 +101,23 @@ def _parse_joint(tk: _Tokens, name: str, parent: int, joints: list[BvhJoint], n_
         count_tok, ln = tk.next("a channel count")
         count = parse_int(count_tok, path=tk.path, line=ln, what="channel count")
         if not 0 <= count <= 6:
-            raise FormatError("channel count out of range", path=tk.path, line=ln,
-                              expected="0..6", found=count_tok)
+            raise FormatError(
+                "channel count out of range",
+                path=tk.path,
+                line=ln,
+                expected="0..6",
+                found=count_tok,
+            )
         for _ in range(count):
             ch, ln = tk.next("a channel name")
             if ch not in _CHANNELS:
-                raise FormatError("unknown channel", path=tk.path, line=ln,
-                                  expected=" / ".join(_CHANNELS), found=ch)
+                raise FormatError(
+                    "unknown channel",
+                    path=tk.path,
+                    line=ln,
+                    expected=" / ".join(_CHANNELS),
+                    found=ch,
+                )
             joint.channels.append(ch)
         if len(set(joint.channels)) != len(joint.channels):
             raise FormatError(f"joint {name} repeats a channel", path=tk.path, line=ln)
@@ -123,8 +136,13 @@ def _parse_joint(tk: _Tokens, name: str, parent: int, joints: list[BvhJoint], n_
             tk.expect("}")
             joints.append(BvhJoint(f"{name}_End", me, (vals[0], vals[1], vals[2])))
         else:
-            raise FormatError("unexpected word in a joint", path=tk.path, line=ln,
-                              expected="JOINT, End Site or }", found=tok)
+            raise FormatError(
+                "unexpected word in a joint",
+                path=tk.path,
+                line=ln,
+                expected="JOINT, End Site or }",
+                found=tok,
+            )
         tok, ln = tk.next("JOINT, End Site or }")
     return n_ch
 
@@ -141,8 +159,9 @@ def parse_bvh_hierarchy(text: str, path: str = "<input>") -> tuple[list[BvhJoint
     n_ch = _parse_joint(tk, name, -1, joints, 0)
     tok, ln = tk.next("MOTION")
     if tok != "MOTION":
-        raise FormatError("one ROOT per file is supported", path=path, line=ln,
-                          expected="MOTION", found=tok)
+        raise FormatError(
+            "one ROOT per file is supported", path=path, line=ln, expected="MOTION", found=tok
+        )
     names = [j.name for j in joints]
     if len(set(names)) != len(names):
         raise FormatError("joint names repeat", path=path)
@@ -217,13 +236,18 @@ def read_bvh(path: Path, text: str, unit_m: float | None = None) -> Recording:
         while k < len(lines) and not lines[k].strip():
             k += 1
         if k >= len(lines):
-            raise TruncatedFileError("file ends in the MOTION header", path=where,
-                                     line=k, expected=word, found="end of file")
+            raise TruncatedFileError(
+                "file ends in the MOTION header",
+                path=where,
+                line=k,
+                expected=word,
+                found="end of file",
+            )
         line = lines[k].strip()
         k += 1
         if not line.startswith(word):
             raise FormatError("bad MOTION header", path=where, line=k, expected=word, found=line)
-        return line[len(word):].strip(), k
+        return line[len(word) :].strip(), k
 
     count_text, ln = header("Frames:")
     n_frames = parse_int(count_text, path=where, line=ln, what="frame count")
@@ -251,19 +275,30 @@ def read_bvh(path: Path, text: str, unit_m: float | None = None) -> Recording:
         body.present[:] = True
         body.extras["bvh_channels"] = motion
         return Recording(
-            times=np.arange(len(rows)) * dt,
+            times=np.arange(len(rows), dtype=np.float64) * dt,
             topology=topo,
             bodies=[body] if rows else [],
-            meta={"format": "bvh", "source": where, "frame": WORLD, "units": "m",
-                  "frame_rate_hz": 1.0 / dt, "has_states": False, "bvh_unit_m": scale,
-                  "bvh_joints": joints},
+            meta={
+                "format": "bvh",
+                "source": where,
+                "frame": WORLD,
+                "units": "m",
+                "frame_rate_hz": 1.0 / dt,
+                "has_states": False,
+                "bvh_unit_m": scale,
+                "bvh_joints": joints,
+            },
         )
 
     while len(values) < n_frames:
         if k >= len(lines):
             raise TruncatedFileError(
-                "file ends before the declared frame count", path=where, line=k + 1,
-                frame=len(values), expected=f"{n_frames} frames", found=f"{len(values)} frames",
+                "file ends before the declared frame count",
+                path=where,
+                line=k + 1,
+                frame=len(values),
+                expected=f"{n_frames} frames",
+                found=f"{len(values)} frames",
                 partial=build(values) if values else None,
             )
         toks = lines[k].split()
@@ -271,18 +306,31 @@ def read_bvh(path: Path, text: str, unit_m: float | None = None) -> Recording:
         if not toks:
             continue
         if len(toks) != n_ch:
-            if k == len(lines) and len(toks) < n_ch:
+            if k == len(lines) and len(toks) < n_ch and not text.endswith(("\n", "\r")):
                 raise TruncatedFileError(
-                    "file ends inside a frame", path=where, line=k, frame=len(values),
-                    expected=f"{n_ch} values", found=f"{len(toks)} values",
+                    "file ends inside a frame",
+                    path=where,
+                    line=k,
+                    frame=len(values),
+                    expected=f"{n_ch} values",
+                    found=f"{len(toks)} values",
                     partial=build(values) if values else None,
                 )
-            raise FormatError("frame has the wrong number of values", path=where, line=k,
-                              frame=len(values), expected=f"{n_ch} values",
-                              found=f"{len(toks)} values")
+            raise FormatError(
+                "frame has the wrong number of values",
+                path=where,
+                line=k,
+                frame=len(values),
+                expected=f"{n_ch} values",
+                found=f"{len(toks)} values",
+            )
         values.append(parse_floats(toks, path=where, line=k, what="channel"))
     for rest in range(k, len(lines)):
         if lines[rest].strip():
-            raise FormatError("content after the declared frames", path=where, line=rest + 1,
-                              expected=f"{n_frames} frames")
+            raise FormatError(
+                "content after the declared frames",
+                path=where,
+                line=rest + 1,
+                expected=f"{n_frames} frames",
+            )
     return build(values)

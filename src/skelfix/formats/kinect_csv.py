@@ -29,9 +29,7 @@ _J = KINECT_V2.n_joints
 _FIELDS = 1 + 4 * _J
 
 
-def _frames_to_recording(
-    ticks: list[int], rows: list[list[float]], path: str
-) -> Recording:
+def _frames_to_recording(ticks: list[int], rows: list[list[float]], path: str) -> Recording:
     n = len(ticks)
     data = np.asarray(rows, dtype=np.float64).reshape(n, _J, 4)
     body = Body.empty("0", n, _J)

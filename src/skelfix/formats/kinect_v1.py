@@ -59,8 +59,14 @@ def _body_from(xyz: np.ndarray) -> Body:
 
 
 def _meta(fmt: str, path: str, rate: float) -> dict[str, object]:
-    return {"format": fmt, "source": path, "frame": CAMERA, "units": "m",
-            "frame_rate_hz": rate, "has_states": False}
+    return {
+        "format": fmt,
+        "source": path,
+        "frame": CAMERA,
+        "units": "m",
+        "frame_rate_hz": rate,
+        "has_states": False,
+    }
 
 
 def _utk_times(index: np.ndarray) -> np.ndarray:
@@ -94,16 +100,31 @@ def read_utkinect(path: Path, text: str) -> Recording:
                 if rows:
                     partial = _utk_recording(where, path, index, rows)
                 raise TruncatedFileError(
-                    "file ends inside a row", path=where, line=ln, frame=len(rows),
-                    expected="61 numbers", found=f"{len(toks)} numbers", partial=partial,
+                    "file ends inside a row",
+                    path=where,
+                    line=ln,
+                    frame=len(rows),
+                    expected="61 numbers",
+                    found=f"{len(toks)} numbers",
+                    partial=partial,
                 )
-            raise FormatError("row has the wrong number of values", path=where, line=ln,
-                              frame=len(rows), expected="61 numbers (index + 20 joints x 3)",
-                              found=f"{len(toks)} numbers")
+            raise FormatError(
+                "row has the wrong number of values",
+                path=where,
+                line=ln,
+                frame=len(rows),
+                expected="61 numbers (index + 20 joints x 3)",
+                found=f"{len(toks)} numbers",
+            )
         idx = parse_int(toks[0], path=where, line=ln, what="image index")
         if index and idx < index[-1]:
-            raise FormatError("image index goes backwards", path=where, line=ln,
-                              expected=f">= {index[-1]}", found=toks[0])
+            raise FormatError(
+                "image index goes backwards",
+                path=where,
+                line=ln,
+                expected=f">= {index[-1]}",
+                found=toks[0],
+            )
         index.append(idx)
         rows.append(parse_floats(toks[1:], path=where, line=ln, what="joint coordinate"))
     if not rows:
@@ -129,7 +150,9 @@ def _utk_recording(where: str, path: Path, index: list[int], rows: list[list[flo
     return Recording(times=_utk_times(idx), topology=KINECT_V1, bodies=[body], meta=meta)
 
 
-def read_utkinect_labels(path: Path, text: str) -> dict[str, list[tuple[str, int | None, int | None]]]:
+def read_utkinect_labels(
+    path: Path, text: str
+) -> dict[str, list[tuple[str, int | None, int | None]]]:
     """Action segments per sequence: ``{"s01_e01": [("walk", 252, 390), ...], ...}``."""
     where = str(path)
     out: dict[str, list[tuple[str, int | None, int | None]]] = {}
@@ -144,8 +167,13 @@ def read_utkinect_labels(path: Path, text: str) -> dict[str, list[tuple[str, int
         label, sep, rest = s.partition(":")
         nums = rest.split()
         if not sep or len(nums) != 2 or current is None:
-            raise FormatError("not a UTKinect label line", path=where, line=ln,
-                              expected="'sNN_eNN' or 'action: first last'", found=s)
+            raise FormatError(
+                "not a UTKinect label line",
+                path=where,
+                line=ln,
+                expected="'sNN_eNN' or 'action: first last'",
+                found=s,
+            )
         if [n.lower() for n in nums] == ["nan", "nan"]:
             current.append((label.strip(), None, None))  # the action is absent from the take
             continue
@@ -169,9 +197,14 @@ def read_msr_action3d(path: Path, text: str) -> Recording:
             if ln == len(lines) and len(toks) < 4 and not text.endswith("\n"):
                 toks = []  # handled below as truncation
                 break
-            raise FormatError("joint row has the wrong number of values", path=where, line=ln,
-                              frame=len(values) // _J, expected="4 numbers (x y z c)",
-                              found=f"{len(toks)} numbers")
+            raise FormatError(
+                "joint row has the wrong number of values",
+                path=where,
+                line=ln,
+                frame=len(values) // _J,
+                expected="4 numbers (x y z c)",
+                found=f"{len(toks)} numbers",
+            )
         v = parse_floats(toks[:3], path=where, line=ln, what="coordinate")
         v.append(parse_float(toks[3], path=where, line=ln, what="confidence"))
         values.append(v)
@@ -180,9 +213,13 @@ def read_msr_action3d(path: Path, text: str) -> Recording:
     if broken:
         partial = _msr_recording(where, values[: complete * _J]) if complete else None
         raise TruncatedFileError(
-            "file ends inside a frame", path=where, line=len(lines), frame=complete,
+            "file ends inside a frame",
+            path=where,
+            line=len(lines),
+            frame=complete,
             expected=f"a multiple of {_J} joint rows",
-            found=f"{len(values)} rows", partial=partial,
+            found=f"{len(values)} rows",
+            partial=partial,
         )
     if not values:
         raise FormatError("no frames", path=where, expected=f"rows of 'x y z c', {_J} per frame")
@@ -198,5 +235,9 @@ def _msr_recording(where: str, values: list[list[float]]) -> Recording:
     conf[:, order] = arr[..., 3]
     body = _body_from(xyz)
     body.extras["confidence"] = conf
-    return Recording(times=np.arange(arr.shape[0]) / 15.0, topology=KINECT_V1, bodies=[body],
-                     meta=_meta("msr-action3d", where, 15.0))
+    return Recording(
+        times=np.arange(arr.shape[0]) / 15.0,
+        topology=KINECT_V1,
+        bodies=[body],
+        meta=_meta("msr-action3d", where, 15.0),
+    )

@@ -69,14 +69,22 @@ def _count(lines: _Lines, what: str, limit: int) -> int:
     ln, toks = lines.next(what)
     if len(toks) != 1:
         raise FormatError(
-            f"expected {what}", path=lines.path, line=ln, frame=lines.frame,
-            expected="one integer", found=" ".join(toks),
+            f"expected {what}",
+            path=lines.path,
+            line=ln,
+            frame=lines.frame,
+            expected="one integer",
+            found=" ".join(toks),
         )
     n = parse_int(toks[0], path=lines.path, line=ln, what=what)
     if n < 0 or n > limit:
         raise FormatError(
-            f"{what} out of range", path=lines.path, line=ln, frame=lines.frame,
-            expected=f"0..{limit}", found=toks[0],
+            f"{what} out of range",
+            path=lines.path,
+            line=ln,
+            frame=lines.frame,
+            expected=f"0..{limit}",
+            found=toks[0],
         )
     return n
 
@@ -132,8 +140,12 @@ def read_ntu(path: Path, text: str) -> Recording:
             ln, info = lines.next("a body info line")
             if len(info) != 10:
                 raise FormatError(
-                    "body info line has the wrong number of fields", path=where, line=ln,
-                    frame=f, expected="10 fields", found=f"{len(info)} fields",
+                    "body info line has the wrong number of fields",
+                    path=where,
+                    line=ln,
+                    frame=f,
+                    expected="10 fields",
+                    found=f"{len(info)} fields",
                 )
             body_id = str(parse_int(info[0], path=where, line=ln, what="bodyID"))
             if body_id in seen:
@@ -145,8 +157,12 @@ def read_ntu(path: Path, text: str) -> Recording:
             n_joints = _count(lines, "joint count", 1000)
             if n_joints != _J:
                 raise FormatError(
-                    "wrong joint count", path=where, line=lines.k, frame=f,
-                    expected=str(_J), found=str(n_joints),
+                    "wrong joint count",
+                    path=where,
+                    line=lines.k,
+                    frame=f,
+                    expected=str(_J),
+                    found=str(n_joints),
                 )
             body = build.body(body_id)
             body.present[f] = True
@@ -156,14 +172,20 @@ def read_ntu(path: Path, text: str) -> Recording:
                 if len(toks) != 12:
                     raise FormatError(
                         f"joint line for {KINECT_V2.joints[j]} has {len(toks)} fields",
-                        path=where, line=ln, frame=f, expected="12 fields",
+                        path=where,
+                        line=ln,
+                        frame=f,
+                        expected="12 fields",
                     )
                 v = parse_floats(toks, path=where, line=ln, what=KINECT_V2.joints[j])
                 state = v[11]
                 if state not in (0.0, 1.0, 2.0):
                     raise FormatError(
                         f"tracking state of {KINECT_V2.joints[j]} is not 0, 1 or 2",
-                        path=where, line=ln, frame=f, found=toks[11],
+                        path=where,
+                        line=ln,
+                        frame=f,
+                        found=toks[11],
                     )
                 xyz = v[0:3]
                 if state == State.NOT_TRACKED or xyz == [0.0, 0.0, 0.0]:
@@ -177,7 +199,9 @@ def read_ntu(path: Path, text: str) -> Recording:
     extra = lines.rest_is_blank()
     if extra is not None:
         raise FormatError(
-            "content after the last frame", path=where, line=extra,
+            "content after the last frame",
+            path=where,
+            line=extra,
             expected=f"{n_frames} frames as declared on line 1",
         )
     return build.recording(n_frames, where)

@@ -51,7 +51,9 @@ def _infer_topology(names: set[str], path: str) -> Topology:
     if not supersets:
         sample = ", ".join(sorted(names)[:5])
         raise FormatError(
-            "joint names match no known topology", path=path, found=sample,
+            "joint names match no known topology",
+            path=path,
+            found=sample,
             expected="names of one of: " + ", ".join(sorted(TOPOLOGIES)),
         )
     raise FormatError(
@@ -72,8 +74,11 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
         raise FormatError(f"bad CSV: {e}", path=where, line=1) from None
     if tuple(h.strip() for h in header) != HEADER:
         raise FormatError(
-            "not a skelfix CSV header", path=where, line=1,
-            expected=",".join(HEADER), found=",".join(header),
+            "not a skelfix CSV header",
+            path=where,
+            line=1,
+            expected=",".join(HEADER),
+            found=",".join(header),
         )
     rows: list[tuple[int, list[str]]] = []
     try:
@@ -97,31 +102,50 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
                     body_text = ",".join(HEADER) + "\n" + kept + "\n"
                     partial = read_table(path, body_text, topology).take(slice(0, complete))
                 raise TruncatedFileError(
-                    "file ends inside a row", path=where, line=ln, frame=max(len(frames) - 1, 0),
-                    expected=f"{len(HEADER)} fields", found=f"{len(row)} fields", partial=partial,
+                    "file ends inside a row",
+                    path=where,
+                    line=ln,
+                    frame=max(len(frames) - 1, 0),
+                    expected=f"{len(HEADER)} fields",
+                    found=f"{len(row)} fields",
+                    partial=partial,
                 )
             raise FormatError(
-                "row has the wrong number of fields", path=where, line=ln,
-                expected=f"{len(HEADER)} fields", found=f"{len(row)} fields",
+                "row has the wrong number of fields",
+                path=where,
+                line=ln,
+                expected=f"{len(HEADER)} fields",
+                found=f"{len(row)} fields",
             )
         frame = parse_int(row[0], path=where, line=ln, what="frame")
         t = parse_float(row[1], path=where, line=ln, what="time_s")
         if frame == len(frames):
             if frames and t < frames[-1]:
                 raise FormatError(
-                    "time goes backwards", path=where, line=ln, frame=frame,
-                    expected=f"time_s >= {frames[-1]}", found=row[1],
+                    "time goes backwards",
+                    path=where,
+                    line=ln,
+                    frame=frame,
+                    expected=f"time_s >= {frames[-1]}",
+                    found=row[1],
                 )
             frames.append(t)
         elif frame != len(frames) - 1:
             raise FormatError(
-                "frames out of order", path=where, line=ln,
-                expected=f"frame {len(frames) - 1} or {len(frames)}", found=row[0],
+                "frames out of order",
+                path=where,
+                line=ln,
+                expected=f"frame {len(frames) - 1} or {len(frames)}",
+                found=row[0],
             )
         elif t != frames[-1]:
             raise FormatError(
-                "time_s differs within one frame", path=where, line=ln, frame=frame,
-                expected=repr(frames[-1]), found=row[1],
+                "time_s differs within one frame",
+                path=where,
+                line=ln,
+                frame=frame,
+                expected=repr(frames[-1]),
+                found=row[1],
             )
         body_id, joint = row[2], row[3]
         if body_id == "" and joint == "":
@@ -132,19 +156,28 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
         if all(v.strip() == "" for v in xyz_text):
             xyz = (np.nan, np.nan, np.nan)
         else:
-            xs = [parse_float(v, path=where, line=ln, what=n) for v, n in zip(xyz_text, "xyz")]
+            xs = [
+                parse_float(v, path=where, line=ln, what=n)
+                for v, n in zip(xyz_text, "xyz", strict=True)
+            ]
             xyz = (xs[0], xs[1], xs[2])
         state = _STATE_OF.get(row[7].strip())
         if state is None:
             raise FormatError(
-                "unknown state", path=where, line=ln,
-                expected="tracked, inferred or not_tracked", found=row[7],
+                "unknown state",
+                path=where,
+                line=ln,
+                expected="tracked, inferred or not_tracked",
+                found=row[7],
             )
         prov = _PROV_OF.get(row[8].strip())
         if prov is None:
             raise FormatError(
-                "unknown provenance", path=where, line=ln,
-                expected="empty or one of " + ", ".join(w for w in _PROV_OF if w), found=row[8],
+                "unknown provenance",
+                path=where,
+                line=ln,
+                expected="empty or one of " + ", ".join(w for w in _PROV_OF if w),
+                found=row[8],
             )
         names.add(joint)
         entries.append((frame, body_id, joint, *xyz, state, prov, ln))
@@ -180,8 +213,13 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
         times=np.asarray(frames),
         topology=topo,
         bodies=list(bodies.values()),
-        meta={"format": "skelfix-csv", "source": where, "frame": CAMERA, "units": "m",
-              "has_states": True},
+        meta={
+            "format": "skelfix-csv",
+            "source": where,
+            "frame": CAMERA,
+            "units": "m",
+            "has_states": True,
+        },
     )
 
 

@@ -49,7 +49,8 @@ def uiprmd_pair(path: Path) -> tuple[Path, Path]:
     m = _NAME.match(path.name)
     if m is None:
         raise FormatError(
-            "not a UI-PRMD file name", path=str(path),
+            "not a UI-PRMD file name",
+            path=str(path),
             expected="<episode>_positions[_inc].txt or <episode>_angles[_inc].txt",
             found=path.name,
         )
@@ -71,9 +72,14 @@ def _table(path: Path, text: str, columns: int) -> tuple[npt.NDArray[np.float64]
         if len(fields) != columns:
             if ln == len(lines) and len(fields) < columns and not text.endswith("\n"):
                 return np.asarray(rows).reshape(len(rows), columns), True
-            raise FormatError("row has the wrong number of values", path=where, line=ln,
-                              frame=len(rows), expected=f"{columns} comma-separated numbers",
-                              found=f"{len(fields)} values")
+            raise FormatError(
+                "row has the wrong number of values",
+                path=where,
+                line=ln,
+                frame=len(rows),
+                expected=f"{columns} comma-separated numbers",
+                found=f"{len(fields)} values",
+            )
         rows.append(parse_floats([f.strip() for f in fields], path=where, line=ln, what="column"))
     if not rows:
         raise FormatError("no frames", path=where, expected=f"rows of {columns} numbers")
@@ -98,27 +104,36 @@ def uiprmd_forward_kinematics(
     return pos
 
 
-def _load_pair(path: Path, columns: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
-                                                  bool, Path]:
+def _load_pair(
+    path: Path, columns: int
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], bool, Path]:
     pos_path, ang_path = uiprmd_pair(path)
     for p in (pos_path, ang_path):
         if not p.is_file():
-            raise FormatError("the other file of the UI-PRMD pair is missing", path=str(path),
-                              expected=str(p))
+            raise FormatError(
+                "the other file of the UI-PRMD pair is missing", path=str(path), expected=str(p)
+            )
     pos, cut_p = _table(pos_path, read_text(pos_path), columns)
     ang, cut_a = _table(ang_path, read_text(ang_path), columns)
     n = min(len(pos), len(ang))
     if len(pos) != len(ang) and not (cut_p or cut_a):
-        raise FormatError("positions and angles files differ in frame count", path=str(path),
-                          expected=f"{len(pos)} frames in {ang_path.name}",
-                          found=f"{len(ang)} frames")
+        raise FormatError(
+            "positions and angles files differ in frame count",
+            path=str(path),
+            expected=f"{len(pos)} frames in {ang_path.name}",
+            found=f"{len(ang)} frames",
+        )
     return pos[:n], ang[:n], cut_p or cut_a, pos_path
 
 
 def _finish(rec: Recording, cut: bool, path: Path) -> Recording:
     if cut:
-        raise TruncatedFileError("file ends inside a row", path=str(path), frame=rec.n_frames,
-                                 partial=rec if rec.n_frames else None)
+        raise TruncatedFileError(
+            "file ends inside a row",
+            path=str(path),
+            frame=rec.n_frames,
+            partial=rec if rec.n_frames else None,
+        )
     return rec
 
 
@@ -141,9 +156,17 @@ def read_uiprmd_kinect(path: Path, text: str) -> Recording:
     body.extras["angles_deg"] = ang.reshape(n, j, 3)
     body.extras["local_cm"] = local.reshape(n, j, 3)
     rec = Recording(
-        times=np.arange(n) / 30.0, topology=UIPRMD_KINECT, bodies=[body],
-        meta={"format": "uiprmd-kinect", "source": str(pos_path), "frame": CAMERA, "units": "m",
-              "frame_rate_hz": 30.0, "has_states": False},
+        times=np.arange(n) / 30.0,
+        topology=UIPRMD_KINECT,
+        bodies=[body],
+        meta={
+            "format": "uiprmd-kinect",
+            "source": str(pos_path),
+            "frame": CAMERA,
+            "units": "m",
+            "frame_rate_hz": 30.0,
+            "has_states": False,
+        },
     )
     return _finish(rec, cut, path)
 
@@ -156,8 +179,16 @@ def read_uiprmd_vicon(path: Path, text: str) -> Recording:
     body = _single_body(z_up_to_y_up(pos.reshape(n, j, 3), 0.001))
     body.extras["angles_deg"] = ang.reshape(n, j, 3)
     rec = Recording(
-        times=np.arange(n) / VICON_RATE_HZ, topology=VICON_PLUGIN_GAIT_39, bodies=[body],
-        meta={"format": "uiprmd-vicon", "source": str(pos_path), "frame": WORLD, "units": "m",
-              "frame_rate_hz": VICON_RATE_HZ, "has_states": False},
+        times=np.arange(n) / VICON_RATE_HZ,
+        topology=VICON_PLUGIN_GAIT_39,
+        bodies=[body],
+        meta={
+            "format": "uiprmd-vicon",
+            "source": str(pos_path),
+            "frame": WORLD,
+            "units": "m",
+            "frame_rate_hz": VICON_RATE_HZ,
+            "has_states": False,
+        },
     )
     return _finish(rec, cut, path)
