@@ -4,10 +4,24 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from ..errors import FormatError
 
-__all__ = ["decode", "fmt_float", "parse_float", "parse_floats", "parse_int", "read_text"]
+if TYPE_CHECKING:
+    from ..recording import Recording
+    from ..skeleton import Topology
+
+__all__ = [
+    "decode",
+    "fmt_float",
+    "parse_float",
+    "parse_floats",
+    "parse_int",
+    "read_text",
+    "recording_meta",
+    "require_topology",
+]
 
 
 def read_text(path: Path) -> str:
@@ -66,3 +80,30 @@ def parse_floats(
             parse_float(tok, path=path, line=line, what=f"{what} field {k + 1}", finite=finite)
         )
     return out
+
+
+def recording_meta(
+    fmt: str, source: str, frame: str, rate_hz: float | None, has_states: bool, **extra: Any
+) -> dict[str, Any]:
+    """The ``Recording.meta`` every reader fills in (keys documented on :class:`Recording`)."""
+    meta: dict[str, Any] = {
+        "format": fmt,
+        "source": source,
+        "frame": frame,
+        "units": "m",
+        "has_states": has_states,
+    }
+    if rate_hz is not None:
+        meta["frame_rate_hz"] = rate_hz
+    meta.update(extra)
+    return meta
+
+
+def require_topology(rec: Recording, topology: Topology, what: str) -> None:
+    """``FormatError`` unless a writer's recording has the topology its format holds."""
+    if rec.topology is not topology:
+        raise FormatError(
+            f"{what} holds {topology.name} joints only",
+            expected=f"topology {topology.name}",
+            found=rec.topology.name,
+        )

@@ -31,7 +31,7 @@ from ..frames import WORLD
 from ..recording import Body, Recording, State
 from ..rotations import axis_rotation
 from ..skeleton import Topology
-from ._text import parse_float, parse_floats, parse_int
+from ._text import parse_float, parse_floats, parse_int, recording_meta
 
 __all__ = ["CMU_UNIT_M", "BvhJoint", "parse_bvh_hierarchy", "read_bvh"]
 
@@ -278,16 +278,9 @@ def read_bvh(path: Path, text: str, unit_m: float | None = None) -> Recording:
             times=np.arange(len(rows), dtype=np.float64) * dt,
             topology=topo,
             bodies=[body] if rows else [],
-            meta={
-                "format": "bvh",
-                "source": where,
-                "frame": WORLD,
-                "units": "m",
-                "frame_rate_hz": 1.0 / dt,
-                "has_states": False,
-                "bvh_unit_m": scale,
-                "bvh_joints": joints,
-            },
+            meta=recording_meta(
+                "bvh", where, WORLD, 1.0 / dt, False, bvh_unit_m=scale, bvh_joints=joints
+            ),
         )
 
     while len(values) < n_frames:

@@ -20,7 +20,7 @@ from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
 from ..recording import Body, Recording, State
 from ..skeleton import KINECT_V2
-from ._text import fmt_float, parse_floats, parse_int
+from ._text import fmt_float, parse_floats, parse_int, recording_meta, require_topology
 
 __all__ = ["TICKS_PER_SECOND", "read_kinect_csv", "write_kinect_csv"]
 
@@ -45,15 +45,7 @@ def _frames_to_recording(ticks: list[int], rows: list[list[float]], path: str) -
         times=times,
         topology=KINECT_V2,
         bodies=[body] if n else [],
-        meta={
-            "format": "kinect-csv",
-            "source": path,
-            "frame": CAMERA,
-            "units": "m",
-            "frame_rate_hz": 30.0,
-            "has_states": True,
-            "time_origin_ticks": origin,
-        },
+        meta=recording_meta("kinect-csv", path, CAMERA, 30.0, True, time_origin_ticks=origin),
     )
 
 
@@ -116,12 +108,7 @@ def read_kinect_csv(path: Path, text: str) -> Recording:
 
 def write_kinect_csv(rec: Recording, out: TextIO) -> None:
     """Write the recording's only body; ``FormatError`` when it has several or another topology."""
-    if rec.topology is not KINECT_V2:
-        raise FormatError(
-            "Kinect v2 CSV holds Kinect v2 joints only",
-            expected="topology kinect_v2",
-            found=rec.topology.name,
-        )
+    require_topology(rec, KINECT_V2, "Kinect v2 CSV")
     if len(rec.bodies) != 1:
         raise FormatError(
             "Kinect v2 CSV holds exactly one body",

@@ -33,7 +33,7 @@ from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
 from ..recording import Body, Recording, State
 from ..skeleton import KINECT_V1
-from ._text import parse_float, parse_floats, parse_int, read_text
+from ._text import parse_float, parse_floats, parse_int, read_text, recording_meta
 
 __all__ = ["MSR_ORDER", "read_msr_action3d", "read_utkinect", "read_utkinect_labels"]
 
@@ -56,17 +56,6 @@ def _body_from(xyz: np.ndarray) -> Body:
     body.states = np.where(missing, State.NOT_TRACKED, State.TRACKED).astype(np.int8)
     body.present[:] = True
     return body
-
-
-def _meta(fmt: str, path: str, rate: float) -> dict[str, object]:
-    return {
-        "format": fmt,
-        "source": path,
-        "frame": CAMERA,
-        "units": "m",
-        "frame_rate_hz": rate,
-        "has_states": False,
-    }
 
 
 def _utk_times(index: np.ndarray) -> np.ndarray:
@@ -137,7 +126,7 @@ def _utk_recording(where: str, path: Path, index: list[int], rows: list[list[flo
     body = _body_from(xyz)
     idx = np.asarray(index, dtype=np.int64)
     body.extras["image_index"] = idx
-    meta = _meta("utkinect", where, _IMAGE_RATE_HZ)
+    meta = recording_meta("utkinect", where, CAMERA, _IMAGE_RATE_HZ, False)
     labels = path.parent / "actionLabel.txt"
     seq = path.stem.removeprefix("joints_")
     if labels.is_file():
@@ -239,5 +228,5 @@ def _msr_recording(where: str, values: list[list[float]]) -> Recording:
         times=np.arange(arr.shape[0]) / 15.0,
         topology=KINECT_V1,
         bodies=[body],
-        meta=_meta("msr-action3d", where, 15.0),
+        meta=recording_meta("msr-action3d", where, CAMERA, 15.0, False),
     )

@@ -23,7 +23,7 @@ from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
 from ..recording import Body, Recording, State
 from ..skeleton import KINECT_V2
-from ._text import fmt_float, parse_floats, parse_int
+from ._text import fmt_float, parse_floats, parse_int, recording_meta, require_topology
 
 __all__ = ["read_ntu", "write_ntu"]
 
@@ -113,14 +113,7 @@ class _Builder:
             times=np.arange(n_frames) / 30.0,
             topology=KINECT_V2,
             bodies=[b for b in bodies if b.present.any()],
-            meta={
-                "format": "ntu",
-                "source": path,
-                "frame": CAMERA,
-                "units": "m",
-                "frame_rate_hz": 30.0,
-                "has_states": True,
-            },
+            meta=recording_meta("ntu", path, CAMERA, 30.0, True),
         )
 
 
@@ -213,12 +206,7 @@ def _ntu_id(body_id: str, k: int) -> str:
 
 def write_ntu(rec: Recording, out: TextIO) -> None:
     """Write every body; missing extras are written as zeros, unknown ids as 1, 2, ..."""
-    if rec.topology is not KINECT_V2:
-        raise FormatError(
-            "NTU .skeleton holds Kinect v2 joints only",
-            expected="topology kinect_v2",
-            found=rec.topology.name,
-        )
+    require_topology(rec, KINECT_V2, "NTU .skeleton")
     zeros = {"depth_xy": 2, "color_xy": 2, "orientation_wxyz": 4}
     out.write(f"{rec.n_frames}\n")
     for f in range(rec.n_frames):

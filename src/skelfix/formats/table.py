@@ -30,7 +30,7 @@ from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
 from ..recording import PROVENANCE_WORDS, STATE_WORDS, Body, Provenance, Recording
 from ..skeleton import KINECT_V2, TOPOLOGIES, Topology
-from ._text import fmt_float, parse_float, parse_int
+from ._text import fmt_float, parse_float, parse_int, recording_meta
 
 __all__ = ["HEADER", "read_table", "write_table"]
 
@@ -213,13 +213,7 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
         times=np.asarray(frames),
         topology=topo,
         bodies=list(bodies.values()),
-        meta={
-            "format": "skelfix-csv",
-            "source": where,
-            "frame": CAMERA,
-            "units": "m",
-            "has_states": True,
-        },
+        meta=recording_meta("skelfix-csv", where, CAMERA, None, True),
     )
 
 

@@ -35,7 +35,7 @@ from ..frames import CAMERA, WORLD, uiprmd_kinect_to_camera, z_up_to_y_up
 from ..recording import Body, Recording, State
 from ..rotations import euler_matrix
 from ..skeleton import UIPRMD_KINECT, VICON_PLUGIN_GAIT_39, Topology
-from ._text import parse_floats, read_text
+from ._text import parse_floats, read_text, recording_meta
 
 __all__ = ["read_uiprmd_kinect", "read_uiprmd_vicon", "uiprmd_pair"]
 
@@ -159,14 +159,7 @@ def read_uiprmd_kinect(path: Path, text: str) -> Recording:
         times=np.arange(n) / 30.0,
         topology=UIPRMD_KINECT,
         bodies=[body],
-        meta={
-            "format": "uiprmd-kinect",
-            "source": str(pos_path),
-            "frame": CAMERA,
-            "units": "m",
-            "frame_rate_hz": 30.0,
-            "has_states": False,
-        },
+        meta=recording_meta("uiprmd-kinect", str(pos_path), CAMERA, 30.0, False),
     )
     return _finish(rec, cut, path)
 
@@ -182,13 +175,6 @@ def read_uiprmd_vicon(path: Path, text: str) -> Recording:
         times=np.arange(n) / VICON_RATE_HZ,
         topology=VICON_PLUGIN_GAIT_39,
         bodies=[body],
-        meta={
-            "format": "uiprmd-vicon",
-            "source": str(pos_path),
-            "frame": WORLD,
-            "units": "m",
-            "frame_rate_hz": VICON_RATE_HZ,
-            "has_states": False,
-        },
+        meta=recording_meta("uiprmd-vicon", str(pos_path), WORLD, VICON_RATE_HZ, False),
     )
     return _finish(rec, cut, path)
