@@ -13,7 +13,7 @@ from skelfix.formats.bvh import CMU_UNIT_M
 from skelfix.mapping import bvh_family
 from skelfix.skeleton import KINECT_V2
 
-from .conftest import shared_files
+from .conftest import as_params, path_id, shared_files
 from .samples import TINY_BVH
 
 
@@ -87,7 +87,7 @@ def test_bad_bvh_names_the_problem(tmp_path: Path, bad: str, message: str) -> No
         _read(tmp_path, bad)
 
 
-@pytest.mark.parametrize("path", shared_files("cmu_mocap_bvh/*.bvh"), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", as_params(shared_files("cmu_mocap_bvh/*.bvh")), ids=path_id)
 def test_cmu_files_map_to_a_plausible_kinect_v2_body(path: Path) -> None:
     rec = skelfix.read(path)
     assert bvh_family(rec.topology.joints) is not None

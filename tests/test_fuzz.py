@@ -17,7 +17,7 @@ import skelfix
 from skelfix.cli import main
 from skelfix.errors import FormatError, SkelfixError, TruncatedFileError
 
-from .conftest import shared_files
+from .conftest import as_params, path_id, shared_files
 from .samples import make_samples
 
 FORMATS = [
@@ -161,8 +161,8 @@ def test_wrong_joint_count_is_named(samples: dict[str, Path], fmt: str) -> None:
 
 @pytest.mark.parametrize(
     "path",
-    [p for p in shared_files() if p.suffix in (".csv", ".skeleton", ".bvh")][:6],
-    ids=lambda p: p.name,
+    as_params([p for p in shared_files() if p.suffix in (".csv", ".skeleton", ".bvh")][:6]),
+    ids=path_id,
 )
 def test_real_files_cut_in_half_fail_cleanly_in_the_cli(
     tmp_path: Path, path: Path, capsys: pytest.CaptureFixture[str]

@@ -14,7 +14,7 @@ from skelfix.formats.uiprmd import uiprmd_forward_kinematics
 from skelfix.recording import State
 from skelfix.skeleton import KINECT_V1, UIPRMD_KINECT
 
-from .conftest import shared_files
+from .conftest import as_params, path_id, shared_files
 
 
 def test_msr_rows_are_reordered_to_sdk_order(tmp_path: Path) -> None:
@@ -75,7 +75,9 @@ def test_uiprmd_pair_needs_both_files(tmp_path: Path) -> None:
         skelfix.read(p)
 
 
-@pytest.mark.parametrize("path", shared_files("ui_prmd/*/Kinect/*positions*"), ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "path", as_params(shared_files("ui_prmd/*/Kinect/*positions*")), ids=path_id
+)
 def test_uiprmd_kinect_is_a_standing_person_in_camera_space(path: Path) -> None:
     rec = skelfix.read(path)
     p = rec.bodies[0].positions

@@ -13,7 +13,7 @@ import skelfix
 from skelfix.recording import Recording
 from skelfix.skeleton import AZURE_KINECT, BLAZEPOSE, KINECT_V1, KINECT_V2
 
-from .conftest import shared_files
+from .conftest import as_params, path_id, shared_files
 from .strategies import recordings
 
 _settings = settings(
@@ -86,7 +86,7 @@ def test_ntu_round_trip_is_exact(tmp_path: Path, rec: Recording) -> None:
 
 
 @pytest.mark.parametrize(
-    "path", shared_files("kinect2_msft_labanotation/*.csv"), ids=lambda p: p.name
+    "path", as_params(shared_files("kinect2_msft_labanotation/*.csv")), ids=path_id
 )
 def test_real_kinect_csv_rewrites_to_the_same_numbers(tmp_path: Path, path: Path) -> None:
     rec = skelfix.read(path)
@@ -99,7 +99,7 @@ def test_real_kinect_csv_rewrites_to_the_same_numbers(tmp_path: Path, path: Path
         assert [float(v) for v in a[1:]] == [float(v) for v in b[1:]]
 
 
-@pytest.mark.parametrize("path", shared_files("ntu_*/*.skeleton"), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", as_params(shared_files("ntu_*/*.skeleton")), ids=path_id)
 def test_real_ntu_rewrites_to_the_same_numbers(tmp_path: Path, path: Path) -> None:
     rec = skelfix.read(path)
     skelfix.write(rec, tmp_path / "n.skeleton")
@@ -110,7 +110,7 @@ def test_real_ntu_rewrites_to_the_same_numbers(tmp_path: Path, path: Path) -> No
     assert_same(rec, skelfix.read(tmp_path / "n.skeleton"))
 
 
-@pytest.mark.parametrize("path", shared_files("cmu_mocap_bvh/*.bvh")[:1], ids=lambda p: p.name)
+@pytest.mark.parametrize("path", as_params(shared_files("cmu_mocap_bvh/*.bvh")[:1]), ids=path_id)
 def test_bvh_maps_to_kinect_v2_and_writes_as_ntu(tmp_path: Path, path: Path) -> None:
     rec = skelfix.to_kinect_v2(skelfix.read(path))
     assert rec.topology is KINECT_V2

@@ -13,7 +13,7 @@ import pytest
 
 from skelfix.cli import main
 
-from .conftest import shared_files
+from .conftest import as_params, path_id, shared_files
 
 # Kinect v2 bone list (parent, child) by JointType index, written out here independently.
 _BONES = [(0, 1), (1, 20), (20, 2), (2, 3), (20, 4), (4, 5), (5, 6), (6, 7), (7, 21), (6, 22),
@@ -27,7 +27,7 @@ def _info(path: Path, capsys: pytest.CaptureFixture[str]) -> dict[str, object]:
     return out
 
 
-@pytest.mark.parametrize("path", shared_files(), ids=lambda p: str(p.relative_to(p.parents[1])))
+@pytest.mark.parametrize("path", as_params(shared_files()), ids=path_id)
 def test_every_shared_file_loads(path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     info = _info(path, capsys)
     assert info["format"]
@@ -93,12 +93,12 @@ def _expected(bodies: dict[str, list[list[tuple[float, float, float, int]]]]) ->
     }
 
 
-_KINECT_V2_FILES = shared_files("kinect2_msft_labanotation/*.csv") + shared_files(
-    "ntu_*/*.skeleton"
+_KINECT_V2_FILES = as_params(
+    shared_files("kinect2_msft_labanotation/*.csv") + shared_files("ntu_*/*.skeleton")
 )
 
 
-@pytest.mark.parametrize("path", _KINECT_V2_FILES, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", _KINECT_V2_FILES, ids=path_id)
 def test_info_figures_match_an_independent_computation(
     path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -118,7 +118,7 @@ def test_info_figures_match_an_independent_computation(
 
 
 @pytest.mark.parametrize(
-    "path", shared_files("kinect2_msft_labanotation/*.csv"), ids=lambda p: p.name
+    "path", as_params(shared_files("kinect2_msft_labanotation/*.csv")), ids=path_id
 )
 def test_kinect_csv_timing_comes_from_the_ticks(
     path: Path, capsys: pytest.CaptureFixture[str]
