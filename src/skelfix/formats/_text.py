@@ -13,6 +13,7 @@ if TYPE_CHECKING:
     from ..skeleton import Topology
 
 __all__ = [
+    "cut_short",
     "decode",
     "fmt_float",
     "parse_float",
@@ -107,3 +108,8 @@ def require_topology(rec: Recording, topology: Topology, what: str) -> None:
             expected=f"topology {topology.name}",
             found=rec.topology.name,
         )
+
+
+def cut_short(text: str, line_no: int, n_lines: int, found: int, expected: int) -> bool:
+    """Whether a short line is where the file was cut: the last line, no newline after it."""
+    return line_no == n_lines and found < expected and not text.endswith(("\n", "\r"))

@@ -31,7 +31,7 @@ from ..frames import WORLD
 from ..recording import Body, Recording, State
 from ..rotations import axis_rotation
 from ..skeleton import Topology
-from ._text import parse_float, parse_floats, parse_int, recording_meta
+from ._text import cut_short, parse_float, parse_floats, parse_int, recording_meta
 
 __all__ = ["CMU_UNIT_M", "BvhJoint", "parse_bvh_hierarchy", "read_bvh"]
 
@@ -299,7 +299,7 @@ def read_bvh(path: Path, text: str, unit_m: float | None = None) -> Recording:
         if not toks:
             continue
         if len(toks) != n_ch:
-            if k == len(lines) and len(toks) < n_ch and not text.endswith(("\n", "\r")):
+            if cut_short(text, k, len(lines), len(toks), n_ch):
                 raise TruncatedFileError(
                     "file ends inside a frame",
                     path=where,

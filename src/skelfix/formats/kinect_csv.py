@@ -20,7 +20,7 @@ from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
 from ..recording import Body, Recording, State
 from ..skeleton import KINECT_V2
-from ._text import fmt_float, parse_floats, parse_int, recording_meta, require_topology
+from ._text import cut_short, fmt_float, parse_floats, parse_int, recording_meta, require_topology
 
 __all__ = ["TICKS_PER_SECOND", "read_kinect_csv", "write_kinect_csv"]
 
@@ -54,7 +54,6 @@ def read_kinect_csv(path: Path, text: str) -> Recording:
     ticks: list[int] = []
     rows: list[list[float]] = []
     lines = text.splitlines()
-    ends_cleanly = text.endswith(("\n", "\r"))
     for ln, raw in enumerate(lines, start=1):
         line = raw.strip()
         if not line:
@@ -63,10 +62,9 @@ def read_kinect_csv(path: Path, text: str) -> Recording:
         if fields and fields[-1].strip() == "":
             fields = fields[:-1]
         if len(fields) != _FIELDS:
-            last = ln == len(lines)
             msg = f"a frame line has {len(fields)} fields"
             expected = f"{_FIELDS} fields (timestamp + 25 x (x,y,z,state))"
-            if last and not ends_cleanly and len(fields) < _FIELDS:
+            if cut_short(text, ln, len(lines), len(fields), _FIELDS):
                 partial = _frames_to_recording(ticks, rows, where) if ticks else None
                 raise TruncatedFileError(
                     "file ends inside a frame line",

@@ -33,7 +33,7 @@ from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
 from ..recording import Body, Recording, State
 from ..skeleton import KINECT_V1
-from ._text import parse_float, parse_floats, parse_int, read_text, recording_meta
+from ._text import cut_short, parse_float, parse_floats, parse_int, read_text, recording_meta
 
 __all__ = ["MSR_ORDER", "read_msr_action3d", "read_utkinect", "read_utkinect_labels"]
 
@@ -84,7 +84,7 @@ def read_utkinect(path: Path, text: str) -> Recording:
         if not toks:
             continue
         if len(toks) != 1 + 3 * _J:
-            if ln == len(lines) and len(toks) < 1 + 3 * _J and not text.endswith("\n"):
+            if cut_short(text, ln, len(lines), len(toks), 1 + 3 * _J):
                 partial = None
                 if rows:
                     partial = _utk_recording(where, path, index, rows)
@@ -183,7 +183,7 @@ def read_msr_action3d(path: Path, text: str) -> Recording:
         if not toks:
             continue
         if len(toks) != 4:
-            if ln == len(lines) and len(toks) < 4 and not text.endswith("\n"):
+            if cut_short(text, ln, len(lines), len(toks), 4):
                 toks = []  # handled below as truncation
                 break
             raise FormatError(

@@ -30,7 +30,7 @@ from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
 from ..recording import PROVENANCE_WORDS, STATE_WORDS, Body, Provenance, Recording
 from ..skeleton import KINECT_V2, TOPOLOGIES, Topology
-from ._text import fmt_float, parse_float, parse_int, recording_meta
+from ._text import cut_short, fmt_float, parse_float, parse_int, recording_meta
 
 __all__ = ["HEADER", "read_table", "write_table"]
 
@@ -87,14 +87,13 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
                 rows.append((reader.line_num, row))
     except csv.Error as e:
         raise FormatError(f"bad CSV: {e}", path=where, line=reader.line_num) from None
-    ends_cleanly = text.endswith(("\n", "\r"))
     # Parse rows into per-frame records before knowing the topology.
     frames: list[float] = []
     entries: list[tuple[int, str, str, float, float, float, int, int, int]] = []
     names: set[str] = set()
     for k, (ln, row) in enumerate(rows):
         if len(row) != len(HEADER):
-            if k == len(rows) - 1 and not ends_cleanly and len(row) < len(HEADER):
+            if cut_short(text, k + 1, len(rows), len(row), len(HEADER)):
                 partial = None
                 if len(frames) > 1:
                     complete = len(frames) - 1

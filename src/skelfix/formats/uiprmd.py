@@ -35,7 +35,7 @@ from ..frames import CAMERA, WORLD, uiprmd_kinect_to_camera, z_up_to_y_up
 from ..recording import Body, Recording, State
 from ..rotations import euler_matrix
 from ..skeleton import UIPRMD_KINECT, VICON_PLUGIN_GAIT_39, Topology
-from ._text import parse_floats, read_text, recording_meta
+from ._text import cut_short, parse_floats, read_text, recording_meta
 
 __all__ = ["read_uiprmd_kinect", "read_uiprmd_vicon", "uiprmd_pair"]
 
@@ -70,7 +70,7 @@ def _table(path: Path, text: str, columns: int) -> tuple[npt.NDArray[np.float64]
             continue
         fields = line.strip().rstrip(",").split(",")
         if len(fields) != columns:
-            if ln == len(lines) and len(fields) < columns and not text.endswith("\n"):
+            if cut_short(text, ln, len(lines), len(fields), columns):
                 return np.asarray(rows).reshape(len(rows), columns), True
             raise FormatError(
                 "row has the wrong number of values",
