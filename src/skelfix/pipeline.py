@@ -1,0 +1,193 @@
+"""Methods run over bodies: live (one frame at a time) and offline (whole recordings, batched).
+
+Both paths run the same :class:`~skelfix.stage.Stage` code once per frame:
+
+- :class:`LivePipeline` keeps one state per body id, starts it when a body appears, and drops it
+  when the body has been gone for more than ``drop_after_s``; :meth:`LivePipeline.sample` gives
+  every live body at a render time after the last frame.
+- :func:`clean` / :func:`clean_many` stack the bodies of one or many recordings into one batch
+  and step it frame by frame; a body absent from a frame keeps its state untouched, and a body
+  that comes back after more than ``drop_after_s`` starts afresh — exactly what the live
+  pipeline does. With ``rate_hz`` the output is sampled on a regular grid at that rate (render
+  times between frames come from :meth:`Stage.sample`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import RecordingError
+from .methods import make_method
+from .recording import Body, Provenance, Recording
+from .skeleton import Topology
+from .stage import FloatArray, Stage
+
+__all__ = ["BodyFrame", "LivePipeline", "clean", "clean_many"]
+
+DROP_AFTER_S = 1.0
+
+
+@dataclass
+class BodyFrame:
+    """One body in one frame: ``positions`` ``(J, 3)`` m, ``states`` ``(J,)``, provenance."""
+
+    positions: FloatArray
+    states: npt.NDArray[np.int8]
+    provenance: npt.NDArray[np.uint8] | None = None
+
+
+@dataclass
+class _Live:
+    stage: Stage
+    last_seen: float
+
+
+@dataclass
+class LivePipeline:
+    """A method applied live, per body id. Call :meth:`process` once per camera frame."""
+
+    method: str
+    topology: Topology
+    drop_after_s: float = DROP_AFTER_S
+    bodies: dict[str, _Live] = field(default_factory=dict)
+    last_t: float | None = None
+
+    def __post_init__(self) -> None:
+        make_method(self.method, self.topology)  # fail now on a bad spec
+        if not self.drop_after_s > 0:
+            raise ValueError(f"drop_after_s must be positive, got {self.drop_after_s}")
+
+    def process(self, t: float, frame: Mapping[str, BodyFrame]) -> dict[str, BodyFrame]:
+        """Clean one frame of every body present (``t`` seconds, non-decreasing)."""
+        if self.last_t is not None and t < self.last_t:
+            raise ValueError(f"time went backwards: {t} after {self.last_t}")
+        self.last_t = t
+        for bid in [b for b, s in self.bodies.items() if t - s.last_seen > self.drop_after_s]:
+            del self.bodies[bid]
+        out: dict[str, BodyFrame] = {}
+        tt = np.array([t], dtype=np.float64)
+        for bid, bf in frame.items():
+            live = self.bodies.get(bid)
+            if live is None:
+                live = self.bodies[bid] = _Live(make_method(self.method, self.topology), t)
+            pos, prov = live.stage.step(tt, bf.positions[None], bf.states[None])
+            live.last_seen = t
+            out[bid] = BodyFrame(pos[0], bf.states.copy(), prov[0])
+        return out
+
+    def sample(self, t: float) -> dict[str, FloatArray]:
+        """Every live body's output at render time ``t`` (≥ the last frame), ``(J, 3)`` each."""
+        tt = np.array([t], dtype=np.float64)
+        return {bid: np.asarray(live.stage.sample(tt)[0]) for bid, live in self.bodies.items()}
+
+
+def _grid(times: FloatArray, rate_hz: float) -> FloatArray:
+    if not rate_hz > 0:
+        raise ValueError(f"rate must be a positive frequency in Hz, got {rate_hz}")
+    n = max(int(np.floor((times[-1] - times[0]) * rate_hz + 1e-9)) + 1, 1)
+    grid: FloatArray = times[0] + np.arange(n) / rate_hz
+    return grid
+
+
+def clean_many(
+    recordings: Sequence[Recording],
+    method: str,
+    *,
+    rate_hz: float | None = None,
+    drop_after_s: float = DROP_AFTER_S,
+) -> list[Recording]:
+    """Clean several recordings of one topology in one batch (every body of every recording)."""
+    if not recordings:
+        return []
+    topo = recordings[0].topology
+    for r in recordings:
+        if r.topology is not topo:
+            raise RecordingError(
+                f"clean_many needs one topology; got {topo.name} and {r.topology.name}"
+            )
+    slots = [(k, b) for k, r in enumerate(recordings) for b in r.bodies]
+    n_frames = max(r.n_frames for r in recordings)
+    batch = len(slots)
+    stage = make_method(method, topo, max(batch, 1))
+    j = topo.n_joints
+    pos = np.full((batch, n_frames, j, 3), np.nan)
+    st = np.zeros((batch, n_frames, j), dtype=np.int8)
+    present = np.zeros((batch, n_frames), dtype=bool)
+    times = np.full((batch, n_frames), np.inf)
+    for s, (k, b) in enumerate(slots):
+        n = recordings[k].n_frames
+        pos[s, :n], st[s, :n], present[s, :n] = b.positions, b.states, b.present
+        times[s, :n] = recordings[k].times
+    grids = [None if rate_hz is None else _grid(r.times, rate_hz) for r in recordings]
+    out_len = [r.n_frames if g is None else len(g) for r, g in zip(recordings, grids, strict=True)]
+    o_pos = [np.full((out_len[k], j, 3), np.nan) for k, _ in slots]
+    o_prov = [np.zeros((out_len[k], j), dtype=np.uint8) for k, _ in slots]
+    o_present = [np.zeros(out_len[k], dtype=bool) for k, _ in slots]
+    cursor = [0] * batch
+    last_seen = np.full(batch, -np.inf)
+    alive = np.zeros(batch, dtype=bool)
+    for f in range(n_frames):
+        here = present[:, f]
+        if not here.any():
+            continue
+        t = np.where(here, times[:, f], np.where(np.isfinite(times[:, f]), times[:, f], 0.0))
+        gone = here & alive & (t - last_seen > drop_after_s)
+        stage.reset_rows(gone)
+        snap = stage.snapshot() if not here.all() else None
+        res, prov = stage.step(t, pos[:, f], st[:, f])
+        if snap is not None:
+            stage.restore(snap, ~here)
+        last_seen = np.where(here, t, last_seen)
+        alive |= here
+        for s in map(int, np.flatnonzero(here)):
+            k = slots[s][0]
+            g = grids[k]
+            if g is None:
+                o_pos[s][f], o_prov[s][f], o_present[s][f] = res[s], prov[s], True
+                continue
+            end = times[s, f + 1] if f + 1 < recordings[k].n_frames else np.inf
+            c = cursor[s]
+            while c < len(g) and g[c] < times[s, f]:
+                c += 1  # grid points before this body's frame: nothing to show
+            while c < len(g) and g[c] < end:
+                sample = stage.sample(np.full(batch, g[c]))[s]
+                exact = g[c] == times[s, f]
+                o_pos[s][c] = res[s] if exact else sample
+                o_prov[s][c] = prov[s] if exact or not stage.predicts else Provenance.PREDICTED
+                o_present[s][c] = True
+                c += 1
+            cursor[s] = c
+    results = []
+    for k, r in enumerate(recordings):
+        bodies = []
+        for s, (kk, b) in enumerate(slots):
+            if kk != k:
+                continue
+            states = b.states if grids[k] is None else _states_on_grid(b, r.times, grids[k])
+            bodies.append(
+                Body(b.id, o_pos[s], np.asarray(states, dtype=np.int8), o_present[s], o_prov[s])
+            )
+        meta = dict(r.meta, method=method)
+        if rate_hz is not None:
+            meta["frame_rate_hz"] = rate_hz
+        t_out = r.times if grids[k] is None else grids[k]
+        results.append(Recording(times=np.asarray(t_out), topology=topo, bodies=bodies, meta=meta))
+    return results
+
+
+def _states_on_grid(body: Body, times: FloatArray, grid: FloatArray | None) -> npt.NDArray[np.int8]:
+    """The camera's states of the last frame at or before each grid time."""
+    assert grid is not None
+    idx = np.clip(np.searchsorted(times, grid, side="right") - 1, 0, len(times) - 1)
+    return body.states[idx]
+
+
+def clean(
+    rec: Recording, method: str, *, rate_hz: float | None = None, drop_after_s: float = DROP_AFTER_S
+) -> Recording:
+    """One recording cleaned by ``method`` (see :mod:`skelfix.methods` for the names)."""
+    return clean_many([rec], method, rate_hz=rate_hz, drop_after_s=drop_after_s)[0]

@@ -1,0 +1,81 @@
+"""The one interface every clean-up stage and method implements, live and offline alike.
+
+A stage holds state for a batch of ``B`` bodies as named arrays whose first dimension is ``B``.
+:meth:`Stage.step` takes one frame for all ``B`` bodies; :meth:`Stage.sample` evaluates the
+output at a later render time (methods that cannot predict return their last output). The
+offline runner uses :meth:`snapshot`/:meth:`restore` to leave absent bodies untouched and
+:meth:`reset_rows` to forget bodies that were gone too long; live and offline therefore run the
+same code, once per frame.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = ["FloatArray", "Stage", "finite_points"]
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def finite_points(a: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+    """``(...,)`` bool: where a ``(..., 3)`` array has all three coordinates finite."""
+    return np.asarray(np.isfinite(a).all(axis=-1), dtype=bool)
+
+
+class Stage:
+    """Base class: state arrays named in ``STATE``, created by :meth:`initial_state`."""
+
+    STATE: tuple[str, ...] = ()
+    #: whether :meth:`sample` predicts between frames (render-time interpolation)
+    predicts: bool = False
+
+    def __init__(self, n_joints: int, batch: int = 1) -> None:
+        self.n_joints = n_joints
+        self.batch = batch
+        self.last_out = np.full((batch, n_joints, 3), np.nan)
+        self.reset()
+
+    def initial_state(self, batch: int) -> dict[str, npt.NDArray[Any]]:
+        """Fresh state arrays for ``batch`` bodies (override)."""
+        return {}
+
+    def reset(self) -> None:
+        for name, arr in self.initial_state(self.batch).items():
+            setattr(self, name, arr)
+        self.last_out = np.full((self.batch, self.n_joints, 3), np.nan)
+
+    def _arrays(self) -> list[str]:
+        return [*self.STATE, "last_out"]
+
+    def reset_rows(self, rows: npt.NDArray[np.bool_]) -> None:
+        """Forget the bodies where ``rows`` ``(B,)`` is true."""
+        if not rows.any():
+            return
+        fresh = self.initial_state(self.batch)
+        fresh["last_out"] = np.full((self.batch, self.n_joints, 3), np.nan)
+        for name in self._arrays():
+            getattr(self, name)[rows] = fresh[name][rows]
+
+    def snapshot(self) -> dict[str, npt.NDArray[Any]]:
+        return {name: getattr(self, name).copy() for name in self._arrays()}
+
+    def restore(self, snap: dict[str, npt.NDArray[Any]], rows: npt.NDArray[np.bool_]) -> None:
+        """Put back the state of the bodies where ``rows`` is true."""
+        for name in self._arrays():
+            getattr(self, name)[rows] = snap[name][rows]
+
+    def step(
+        self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
+    ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
+        """One frame: ``t`` ``(B,)`` s, positions ``(B, J, 3)`` m, states ``(B, J)``.
+
+        Returns ``(B, J, 3)`` output positions and ``(B, J)`` provenance codes.
+        """
+        raise NotImplementedError
+
+    def sample(self, t: FloatArray) -> FloatArray:
+        """Output at render time ``t`` ``(B,)`` (not before the last step); no state changes."""
+        return self.last_out.copy()
