@@ -125,8 +125,9 @@ class KalmanStage(Stage):
     ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
         """Predict to ``t`` ``(B,)``, then update with ``z`` ``(B, J, 3)`` of std ``sigma``.
 
-        ``sigma`` ``(B, J)`` metres; NaN there (or in ``z``) means no measurement. Returns the filtered positions
-        ``(B, J, 3)`` (NaN where the joint is not alive) and ``(B, J)`` "measured" flags.
+        ``sigma`` ``(B, J)`` metres; NaN there (or in ``z``) means no measurement. Returns the
+        filtered positions ``(B, J, 3)`` (NaN where the joint is not alive) and ``(B, J)``
+        "measured" flags.
         """
         q = self.params.accel_psd
         has = np.isfinite(sigma) & finite_points(z)
