@@ -171,10 +171,11 @@ class BoneCorrection(Stage):
             (tracked & tracked[:, safe_par]) if prm.feed == "tracked" else (has & has[:, safe_par])
         )
         both[:, root] = False
-        self.length_sum += np.where(both, length, 0.0)
-        self.length_count += both
+        # The check uses the average so far; this frame's length joins it afterwards.
         ready = self.length_count >= prm.warmup
         mean = self.mean_length
+        self.length_sum += np.where(both, length, 0.0)
+        self.length_count += both
         with np.errstate(invalid="ignore"):
             inside = np.abs(length - mean) <= prm.band * mean
         fit = ready & meas & has[:, safe_par]
