@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,7 @@ def shared_files(pattern: str = "**/*") -> list[Path]:
     return sorted(p for p in SHARED_DATA.glob(pattern) if p.is_file() and p.name != "SOURCE.md")
 
 
-def as_params(paths: list[Path]) -> list[Any]:
+def as_params(paths: Sequence[Any]) -> list[Any]:
     """Parameters for ``parametrize``: the paths, or one skipped case saying why there are none."""
     if paths:
         return list(paths)

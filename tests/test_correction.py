@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import pytest
 
@@ -11,14 +13,14 @@ from skelfix.skeleton import KINECT_V2, Topology
 
 # root -> a -> b -> c is a chain; root -> d is a branch.
 CHAIN = Topology("chain", ("root", "a", "b", "c", "d"), (-1, 0, 1, 2, 0))
-T, I, N = State.TRACKED, State.INFERRED, State.NOT_TRACKED
+T, INF, N = State.TRACKED, State.INFERRED, State.NOT_TRACKED
 
 
-def _frame(points: list[tuple[float, float, float]]) -> np.ndarray:
+def _frame(points: Sequence[Sequence[float]]) -> np.ndarray:
     return np.asarray(points, dtype=np.float64)[None]
 
 
-REST = [(0, 0, 0), (0, 1, 0), (0, 2, 0), (0, 3, 0), (1, 0, 0)]
+REST: list[Sequence[float]] = [(0, 0, 0), (0, 1, 0), (0, 2, 0), (0, 3, 0), (1, 0, 0)]
 
 
 def _warm(bc: BoneCorrection, frames: int = 3) -> None:
@@ -52,7 +54,7 @@ def test_inside_the_band_is_fitted_and_outside_follows_the_setting(outside: str)
 
 def test_the_average_is_cumulative_over_frames_with_both_ends_tracked() -> None:
     bc = BoneCorrection(CHAIN, CorrectionParams(warmup=1))
-    for length, state in ((1.0, T), (1.02, T), (5.0, I)):
+    for length, state in ((1.0, T), (1.02, T), (5.0, INF)):
         pts = list(REST)
         pts[1] = (0, length, 0)
         states = np.full((1, 5), T, dtype=np.int8)
@@ -76,8 +78,8 @@ def test_untracked_limb_joint_follows_its_parents_direction() -> None:
     bc = BoneCorrection(CHAIN, CorrectionParams(warmup=3))
     _warm(bc)
     # Bend the chain at b: b tracked going sideways, c not tracked (and its raw guess is junk).
-    pts = [(0, 0, 0), (0, 1, 0), (1, 1, 0), (9, 9, 9), (1, 0, 0)]
-    states = np.array([[T, T, T, I, T]], dtype=np.int8)
+    pts: list[Sequence[float]] = [(0, 0, 0), (0, 1, 0), (1, 1, 0), (9, 9, 9), (1, 0, 0)]
+    states = np.array([[T, T, T, INF, T]], dtype=np.int8)
     out, prov = bc.step(np.zeros(1), _frame(pts), states)
     assert prov[0, 3] == Provenance.ESTIMATED
     # c continues b's corrected bone (a -> b, along +x) at c's average length 1.
@@ -87,10 +89,12 @@ def test_untracked_limb_joint_follows_its_parents_direction() -> None:
 def test_untracked_fixed_joint_keeps_its_last_direction() -> None:
     bc = BoneCorrection(CHAIN, CorrectionParams(warmup=3))
     _warm(bc)
-    moved = [(0, 0, 0), (0, 1, 0), (0, 2, 0), (0, 3, 0), (0, 0, 1)]  # d now along +z
+    # d now along +z
+    moved: list[Sequence[float]] = [(0, 0, 0), (0, 1, 0), (0, 2, 0), (0, 3, 0), (0, 0, 1)]
     bc.step(np.zeros(1), _frame(moved), np.full((1, 5), T, dtype=np.int8))
     # Root moves; d is lost (NaN): it keeps the +z direction at its average length from root.
-    pts = [(5, 0, 0), (5, 1, 0), (5, 2, 0), (5, 3, 0), (np.nan, np.nan, np.nan)]
+    lost = (np.nan, np.nan, np.nan)
+    pts: list[Sequence[float]] = [(5, 0, 0), (5, 1, 0), (5, 2, 0), (5, 3, 0), lost]
     states = np.array([[T, T, T, T, N]], dtype=np.int8)
     out, prov = bc.step(np.zeros(1), _frame(pts), states)
     assert prov[0, 4] == Provenance.ESTIMATED
@@ -100,20 +104,22 @@ def test_untracked_fixed_joint_keeps_its_last_direction() -> None:
 def test_inferred_kept_as_measured_when_not_reestimated() -> None:
     bc = BoneCorrection(CHAIN, CorrectionParams(warmup=3, reestimate_inferred=False))
     _warm(bc)
-    pts = [(0, 0, 0), (0, 1, 0), (1, 1, 0), (1.2, 1.7, 0.3), (1, 0, 0)]
-    states = np.array([[T, T, T, I, T]], dtype=np.int8)
+    pts: list[Sequence[float]] = [(0, 0, 0), (0, 1, 0), (1, 1, 0), (1.2, 1.7, 0.3), (1, 0, 0)]
+    states = np.array([[T, T, T, INF, T]], dtype=np.int8)
     out, prov = bc.step(np.zeros(1), _frame(pts), states)
     # The camera's guess counts as a measurement: 21 % short, so clamped to the band's edge.
     assert prov[0, 3] == Provenance.FITTED
     assert np.linalg.norm(out[0, 3] - out[0, 2]) == pytest.approx(0.95)
     direction = (out[0, 3] - out[0, 2]) / 0.95
-    np.testing.assert_allclose(direction, np.array([0.2, 0.7, 0.3]) / np.linalg.norm([0.2, 0.7, 0.3]))
+    np.testing.assert_allclose(
+        direction, np.array([0.2, 0.7, 0.3]) / np.linalg.norm([0.2, 0.7, 0.3])
+    )
 
 
 def test_nothing_to_estimate_from_passes_through_as_untracked() -> None:
     bc = BoneCorrection(CHAIN)
-    pts = [(0, 0, 0), (0, 1, 0), (0, 2, 0), (0.1, 2.9, 0), (1, 0, 0)]
-    states = np.array([[T, T, T, I, T]], dtype=np.int8)
+    pts: list[Sequence[float]] = [(0, 0, 0), (0, 1, 0), (0, 2, 0), (0.1, 2.9, 0), (1, 0, 0)]
+    states = np.array([[T, T, T, INF, T]], dtype=np.int8)
     out, prov = bc.step(np.zeros(1), _frame(pts), states)
     assert prov[0, 3] == Provenance.UNTRACKED
     np.testing.assert_array_equal(out[0, 3], pts[3])

@@ -104,13 +104,17 @@ def test_kalman_bridges_a_gap_by_prediction_and_gives_up_after_max_coast() -> No
     _run(k, xs, dt)
     provs, vals = [], []
     for i in range(60, 80):
-        res, prov = k.step(np.array([i * dt]), np.full((1, 1, 3), np.nan),
-                           np.array([[State.NOT_TRACKED]], dtype=np.int8))
+        res, prov = k.step(
+            np.array([i * dt]),
+            np.full((1, 1, 3), np.nan),
+            np.array([[State.NOT_TRACKED]], dtype=np.int8),
+        )
         vals.append(res[0, 0, 0])
         provs.append(int(prov[0, 0]))
     assert provs[:5] == [Provenance.PREDICTED] * 5
     assert vals[4] == pytest.approx(0.5 * 64 * dt, abs=0.005)  # still on the line
-    assert math.isnan(vals[-1]) and provs[-1] == Provenance.UNTRACKED  # gone after 0.5 s
+    assert math.isnan(vals[-1])  # gone after 0.5 s
+    assert provs[-1] == Provenance.UNTRACKED
 
 
 def test_kalman_samples_between_frames() -> None:

@@ -33,14 +33,13 @@ def test_live_and_offline_agree(spec: str) -> None:
     offline = clean(rec, spec)
     live = LivePipeline(spec, KINECT_V2, drop_after_s=1.0)
     for f in range(rec.n_frames):
-        frame = {
-            b.id: BodyFrame(b.positions[f], b.states[f]) for b in rec.bodies if b.present[f]
-        }
+        frame = {b.id: BodyFrame(b.positions[f], b.states[f]) for b in rec.bodies if b.present[f]}
         out = live.process(float(rec.times[f]), frame)
         for b in offline.bodies:
             if b.present[f]:
-                np.testing.assert_allclose(out[b.id].positions, b.positions[f], atol=1e-9,
-                                           rtol=0, equal_nan=True)
+                np.testing.assert_allclose(
+                    out[b.id].positions, b.positions[f], atol=1e-9, rtol=0, equal_nan=True
+                )
                 assert out[b.id].provenance is not None
                 np.testing.assert_array_equal(out[b.id].provenance, b.provenance[f])  # type: ignore[index]
             else:
@@ -73,7 +72,8 @@ def test_ninety_hz_from_thirty_holds_three_distinct_updates_per_frame() -> None:
         assert np.all(np.isfinite(chunk))
         assert len({tuple(np.round(p, 12)) for p in chunk}) == 3, k
     prov = out.bodies[0].provenance
-    assert prov is not None and np.all(prov[31::3] == Provenance.PREDICTED)
+    assert prov is not None
+    assert np.all(prov[31::3] == Provenance.PREDICTED)
     # A method that cannot predict holds its last output between frames.
     held = clean(rec, "lerp", rate_hz=90.0).bodies[0].positions[:, KINECT_V2.index("WristRight")]
     np.testing.assert_array_equal(held[31], held[30])
@@ -84,13 +84,15 @@ def test_many_recordings_in_one_batch_equal_one_by_one() -> None:
     together = clean_many(recs, "paper")
     for r, t in zip(recs, together, strict=True):
         alone = clean(r, "paper")
-        np.testing.assert_allclose(t.bodies[0].positions, alone.bodies[0].positions, atol=1e-12,
-                                   equal_nan=True)
+        np.testing.assert_allclose(
+            t.bodies[0].positions, alone.bodies[0].positions, atol=1e-12, equal_nan=True
+        )
 
 
 def test_method_specs() -> None:
     m, kw = parse_method("kinect-holt:very-smooth")
-    assert m.name == "kinect-holt" and kw["smoothing"] == 0.7
+    assert m.name == "kinect-holt"
+    assert kw["smoothing"] == 0.7
     assert parse_method("one-euro:beta=10")[1] == {"beta": 10}
     with pytest.raises(ValueError, match="unknown method"):
         parse_method("magic")

@@ -7,6 +7,7 @@ or usage (never a traceback), and 130 when interrupted.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import sys
@@ -22,7 +23,9 @@ from .formats import FORMATS, ReadOptions, detect_format, read, write
 from .formats._text import read_text
 from .formats.kinect_v1 import read_utkinect_labels
 from .mapping import to_kinect_v2
+from .methods import METHODS
 from .metrics import bone_length_cv, state_shares
+from .pipeline import clean
 from .recording import Recording
 from .skeleton import KINECT_V2, topology_by_name
 from .synthetic import waving
@@ -163,6 +166,52 @@ def _cmd_convert(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_clean(args: argparse.Namespace) -> int:
+    rec = read(args.input, args.from_, partial=args.partial, options=_read_options(args))
+    out = clean(rec, args.method, rate_hz=args.rate, drop_after_s=args.drop_after)
+    fmt = write(out, args.output, args.to)
+    rate = f", {args.rate:g} Hz" if args.rate else ""
+    print(f"wrote {args.output} ({fmt}, {args.method}{rate}, {out.n_frames} frames)")
+    return 0
+
+
+def _cmd_methods(args: argparse.Namespace) -> int:
+    for name, spec in METHODS.items():
+        print(f"{name:<18} {spec.summary}")
+        for cls in spec.params:
+            for f in dataclasses.fields(cls):
+                default = f.default if f.default is not dataclasses.MISSING else "?"
+                print(f"{'':<20}{f.name} = {default}")
+        if spec.presets:
+            print(f"{'':<20}presets: {', '.join(spec.presets)}")
+    print("\nchoose with NAME, NAME:PRESET or NAME:key=value,key=value")
+    return 0
+
+
+def _cmd_figure(args: argparse.Namespace) -> int:
+    from .figures import correction_figure, overlap_figure
+
+    rec = read(args.input, args.from_, options=_read_options(args))
+    out = Path(args.output)
+    if args.overlap:
+        overlap_figure(
+            rec,
+            args.frame,
+            args.overlap,
+            out,
+            method=args.method or "paper",
+            rate_hz=args.rate,
+            joint=args.joint,
+            body_id=args.body,
+        )
+    else:
+        correction_figure(
+            rec, args.frame, out, method=args.method or "paper-correction", body_id=args.body
+        )
+    print(f"wrote {out}")
+    return 0
+
+
 def _cmd_example(args: argparse.Namespace) -> int:
     rec = waving(seconds=args.seconds, seed=args.seed)
     fmt = write(rec, args.output, args.to)
@@ -227,6 +276,57 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_read_args(p)
     p.set_defaults(func=_cmd_convert)
+
+    p = sub.add_parser(
+        "clean",
+        help="clean a recording with a method (default: paper)",
+        description="Run a clean-up method over a recording and write the result; "
+        "the skelfix CSV keeps each joint's provenance.",
+    )
+    p.add_argument("input")
+    p.add_argument("-o", "--output", required=True)
+    p.add_argument("--method", default="paper", help="method spec (see 'skelfix methods')")
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="output rate (render-time prediction between frames)",
+    )
+    p.add_argument(
+        "--drop-after",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="forget a body gone for longer than this (s)",
+    )
+    p.add_argument("--from", dest="from_", default=None, help="reader (default: detected)")
+    p.add_argument("--to", default=None, help="writer (default: from the extension)")
+    _add_read_args(p)
+    p.set_defaults(func=_cmd_clean)
+
+    p = sub.add_parser("methods", help="list the clean-up methods and their parameters")
+    p.set_defaults(func=_cmd_methods)
+
+    p = sub.add_parser(
+        "figure",
+        help="draw the paper's figures 1-2 (or 3 with --overlap)",
+        description="Figures 1-2: raw vs corrected skeleton of one frame. "
+        "With --overlap K, figure 3: K frames overlapped, raw vs smoothed.",
+    )
+    p.add_argument("input")
+    p.add_argument("--frame", type=int, default=0)
+    p.add_argument("-o", "--output", required=True)
+    p.add_argument("--overlap", type=int, default=0, metavar="K")
+    p.add_argument(
+        "--method", default=None, help="default: paper-correction (figures 1-2), paper (figure 3)"
+    )
+    p.add_argument("--rate", type=float, default=90.0, metavar="HZ", help="figure 3 output rate")
+    p.add_argument("--joint", default=None, help="figure 3: the joint whose path is drawn")
+    p.add_argument("--body", default=None)
+    p.add_argument("--from", dest="from_", default=None, help="reader (default: detected)")
+    _add_read_args(p)
+    p.set_defaults(func=_cmd_figure)
 
     p = sub.add_parser(
         "example",

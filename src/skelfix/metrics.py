@@ -85,3 +85,23 @@ def state_shares(rec: Recording) -> dict[str, float]:
         "inferred": counts[1] / total,
         "not_tracked": counts[2] / total,
     }
+
+
+def jitter_mm(rec: Recording, joints: npt.NDArray[np.bool_] | None = None) -> float:
+    """RMS of the second difference of position, mm per frame², over every body and joint.
+
+    Only triples of consecutive frames where the body is present and the joint has a position
+    count; ``joints`` ``(J,)`` restricts the joints. The recording should be at its camera rate
+    (30 Hz for Kinect): the figure is per frame, not per second.
+    """
+    sq = 0.0
+    n = 0
+    for b in rec.bodies:
+        p = b.positions if joints is None else b.positions[:, joints]
+        ok = b.present[2:] & b.present[1:-1] & b.present[:-2]
+        d2 = p[2:] - 2 * p[1:-1] + p[:-2]
+        e = np.einsum("tji,tji->tj", d2, d2)[ok]
+        e = e[np.isfinite(e)]
+        sq += float(e.sum())
+        n += e.size
+    return float(np.sqrt(sq / n)) * 1000.0 if n else float("nan")
