@@ -45,6 +45,9 @@ from .stage import FloatArray, Stage, finite_points
 
 __all__ = ["METHODS", "MethodSpec", "PaperMethod", "RawMethod", "make_method", "parse_method"]
 
+_PROVENANCE_PREDICTED = int(Provenance.PREDICTED)
+_PROVENANCE_UNTRACKED = int(Provenance.UNTRACKED)
+
 
 class RawMethod(Stage):
     """The input, unchanged (provenance left empty: nothing was done)."""
@@ -96,8 +99,8 @@ class PaperMethod(Stage):
         noise = self.kalman.params.noise
         sigma = np.where(self.correction.on_estimate, noise.estimated, noise.by_provenance(prov))
         out, measured = self.kalman.update(t, corrected, sigma)
-        prov = np.where(measured, prov, Provenance.PREDICTED).astype(np.uint8)
-        prov[~finite_points(out)] = Provenance.UNTRACKED
+        prov = np.where(measured, prov, _PROVENANCE_PREDICTED).astype(np.uint8)
+        prov[~finite_points(out)] = _PROVENANCE_UNTRACKED
         self.last_out = out
         return out, prov
 

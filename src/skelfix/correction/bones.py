@@ -47,9 +47,15 @@ import numpy.typing as npt
 
 from ..recording import Provenance, State
 from ..skeleton import Topology
-from ..stage import Stage, finite_points
+from ..stage import Stage
 
 __all__ = ["BoneCorrection", "CorrectionParams", "limb_joints"]
+
+_PROVENANCE_ESTIMATED = int(Provenance.ESTIMATED)
+_PROVENANCE_FITTED = int(Provenance.FITTED)
+_PROVENANCE_TRACKED = int(Provenance.TRACKED)
+_PROVENANCE_UNTRACKED = int(Provenance.UNTRACKED)
+_STATE_TRACKED = int(State.TRACKED)
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -92,12 +98,6 @@ def limb_joints(topology: Topology) -> npt.NDArray[np.bool_]:
     return out
 
 
-def _unit(v: FloatArray) -> FloatArray:
-    n = np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(n > 1e-12, v / n, np.nan)
-
-
 class BoneCorrection(Stage):
     """Stage 1 for ``batch`` bodies of one topology; :meth:`step` once per frame."""
 
@@ -117,16 +117,32 @@ class BoneCorrection(Stage):
         self.params = params or CorrectionParams()
         j = topology.n_joints
         parents = topology.parent_array()
-        self._parents = parents
         self._root = topology.root
         # Levels: joints grouped by depth, parents first.
         depth = np.zeros(j, dtype=int)
         for k in topology.order():
             if parents[k] >= 0:
                 depth[k] = depth[parents[k]] + 1
-        self._levels = [np.flatnonzero(depth == d) for d in range(1, depth.max() + 1)]
         self._limb = limb_joints(topology)
-        self._grand = np.where(parents >= 0, parents[np.maximum(parents, 0)], -1)
+        self._par = np.maximum(parents, 0)  # the root points at itself
+        self._grand = self._par[self._par]
+        self._root = topology.root
+        self._nonroot = parents >= 0
+        # anc[j, k] = 1 when k is j or an ancestor of j; anc_depth weights it by k's depth + 1.
+        anc = np.zeros((j, j))
+        for k in range(j):
+            a = k
+            while a >= 0:
+                anc[k, a] = 1.0
+                a = parents[a]
+        self._anc = anc
+        # The longest run of limb joints each the parent of the next.
+        run = np.zeros(j, dtype=int)
+        for k in topology.order():
+            if self._limb[k]:
+                run[k] = 1 + (run[parents[k]] if parents[k] >= 0 else 0)
+        self._limb_chain = int(run.max()) if j else 0
+        self._anc_depth = anc * (depth + 1)[None, :]
         super().__init__(j, batch)
 
     def initial_state(self, batch: int) -> dict[str, npt.NDArray[np.float64]]:
@@ -158,78 +174,140 @@ class BoneCorrection(Stage):
             ``(B, J, 3)`` corrected positions and ``(B, J)`` :class:`Provenance` codes.
         """
         prm = self.params
-        par = self._parents
-        root = self._root
-        has = finite_points(positions)
-        tracked = (states == State.TRACKED) & has
+        par = self._par
+        nonroot = self._nonroot
+        has = ~np.isnan(positions[..., 0])
+        tracked = (states == _STATE_TRACKED) & has
         meas = tracked if prm.reestimate_inferred else has
-        safe_par = np.maximum(par, 0)
-        # Measured bone vectors and lengths (bone k ends at joint k; the root has none).
-        d = positions - positions[:, safe_par]
+        # Measured bone vectors and lengths (bone j ends at joint j; the root has none).
+        d = positions - positions[:, par]
         length = np.sqrt(np.einsum("bji,bji->bj", d, d))
-        both = (
-            (tracked & tracked[:, safe_par]) if prm.feed == "tracked" else (has & has[:, safe_par])
-        )
-        both[:, root] = False
+        has_par = has[:, par]
+        both = (tracked & tracked[:, par]) if prm.feed == "tracked" else (has & has_par)
+        both &= nonroot
         # The check uses the average so far; this frame's length joins it afterwards.
-        ready = self.length_count >= prm.warmup
-        mean = self.mean_length
+        count = self.length_count
+        ready = count >= prm.warmup
+        mean = np.divide(self.length_sum, count, out=np.full_like(count, np.nan), where=count > 0)
         self.length_sum += np.where(both, length, 0.0)
         self.length_count += both
-        with np.errstate(invalid="ignore"):
-            inside = np.abs(length - mean) <= prm.band * mean
-        fit = ready & meas & has[:, safe_par]
-        fit[:, root] = False
-        target = mean
-        if prm.outside == "keep":
-            fit &= inside
-        elif prm.outside == "clamp":
-            target = np.clip(length, (1 - prm.band) * mean, (1 + prm.band) * mean)
-            target = np.where(inside, mean, target)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            u = d / length[..., None]
-
-        out = np.full_like(positions, np.nan)
-        prov = np.full(states.shape, Provenance.UNTRACKED, dtype=np.uint8)
-        on_estimate = np.zeros(states.shape, dtype=bool)
-        # Root: as measured; when missing, its last position.
-        r = positions[:, root]
+        fit = ready & meas & has_par & nonroot
+        if prm.outside == "fit":
+            target = mean
+        else:
+            lo, hi = (1 - prm.band) * mean, (1 + prm.band) * mean
+            inside = (length >= lo) & (length <= hi)
+            if prm.outside == "keep":
+                fit &= inside
+                target = mean
+            else:
+                target = np.where(inside, mean, np.clip(length, lo, hi))
+        u = np.divide(d, length[..., None], out=np.zeros_like(d), where=length[..., None] > 0)
+        est = ~meas & ready & nonroot
+        fixed_dir_ok = ~np.isnan(self.last_dir[..., 0])
+        est &= self._limb | fixed_dir_ok
+        # Offsets from the anchor (relative joints) and values of absolute joints.
+        offset = np.where(fit[..., None], target[..., None] * u, 0.0)
+        offset = np.where((est & ~self._limb)[..., None], mean[..., None] * self.last_dir, offset)
+        root = self._root
+        value = positions.copy()
         r_has = has[:, root]
-        out[:, root] = np.where(r_has[:, None], r, self.last_root)
-        prov[:, root] = np.where(
-            meas[:, root],
-            Provenance.TRACKED,
-            np.where(r_has, Provenance.UNTRACKED, Provenance.ESTIMATED),
-        )
-        prov[:, root] = np.where(np.isfinite(out[:, root, 0]), prov[:, root], Provenance.UNTRACKED)
+        value[:, root] = np.where(r_has[:, None], positions[:, root], self.last_root)
+        if prm.anchor == "raw":
+            raw_anchor = has_par & nonroot
+            value = np.where((fit & raw_anchor)[..., None], positions[:, par] + offset, value)
+            fit_rel = fit & ~raw_anchor
+        else:
+            raw_anchor = np.zeros_like(fit)
+            fit_rel = fit
+        out, est = self._solve(value, offset, fit_rel, est, mean, raw_anchor, positions)
+        prov = np.full(states.shape, _PROVENANCE_UNTRACKED, dtype=np.uint8)
+        prov[meas] = _PROVENANCE_TRACKED
+        prov[fit] = _PROVENANCE_FITTED
+        prov[est] = _PROVENANCE_ESTIMATED
+        root_prov = np.where(r_has, prov[:, root], _PROVENANCE_ESTIMATED)
+        prov[:, root] = np.where(np.isnan(out[:, root, 0]), _PROVENANCE_UNTRACKED, root_prov)
         self.last_root = out[:, root].copy()
-        for js in self._levels:
-            ps = par[js]
-            anchor = out[:, ps]
-            if prm.anchor == "raw":
-                raw_p = positions[:, ps]
-                anchor = np.where(np.isfinite(raw_p), raw_p, anchor)
-            fit_j = fit[:, js]
-            keep_j = meas[:, js] & ~fit_j
-            m_j = mean[:, js]
-            # Direction for estimates: limb joints continue the parent's corrected bone.
-            limb_dir = _unit(out[:, ps] - out[:, np.maximum(self._grand[js], 0)])
-            est_dir = np.where(self._limb[js][None, :, None], limb_dir, self.last_dir[:, js])
-            can_est = ~meas[:, js] & ready[:, js] & finite_points(est_dir) & finite_points(anchor)
-            fitted = anchor + target[:, js, None] * u[:, js]
-            estimated = anchor + m_j[..., None] * est_dir
-            res = np.where(fit_j[..., None], fitted, positions[:, js])
-            res = np.where(can_est[..., None], estimated, res)
-            out[:, js] = res
-            prov[:, js] = np.select(
-                [fit_j, keep_j, can_est],
-                [Provenance.FITTED, Provenance.TRACKED, Provenance.ESTIMATED],
-                Provenance.UNTRACKED,
-            )
-            on_estimate[:, js] = can_est | (fit_j & on_estimate[:, ps])
-            new_dir = _unit(res - out[:, ps])
-            ok = (fit_j | keep_j | can_est) & finite_points(new_dir)
-            self.last_dir[:, js] = np.where(ok[..., None], new_dir, self.last_dir[:, js])
+        # Each placed joint's bone direction, for later estimates of fixed joints.
+        nd = out - out[:, par]
+        nlen = np.sqrt(np.einsum("bji,bji->bj", nd, nd))
+        ok = (fit | meas | est) & (nlen > 1e-12)  # the root's own "bone" has length 0
+        np.divide(nd, nlen[..., None], out=self.last_dir, where=ok[..., None])
+        if est.any():
+            self.on_estimate = self._downstream(est, fit_rel | (est & ~raw_anchor))
+        else:
+            self.on_estimate = est
         self.last_out = out
-        self.on_estimate = on_estimate
         return out, prov
+
+    def _nearest_absolute(self, relative: npt.NDArray[np.bool_]) -> npt.NDArray[np.intp]:
+        """``(B, J)`` index of each joint's nearest ancestor-or-self that is not relative."""
+        weights = self._anc_depth * ~relative[:, None, :]
+        return np.asarray(weights.argmax(axis=-1), dtype=np.intp)
+
+    def _place(
+        self, value: FloatArray, offset: FloatArray, relative: npt.NDArray[np.bool_]
+    ) -> FloatArray:
+        """Positions: absolute joints at ``value``; relative ones at anchor + offsets down the tree."""
+        cum = np.matmul(self._anc, offset)  # (B, J, 3): offsets summed from the root
+        base = np.where(relative[..., None], 0.0, value) - cum
+        near = self._nearest_absolute(relative)
+        rows = np.arange(base.shape[0])[:, None]
+        out: FloatArray = base[rows, near] + cum
+        return out
+
+    def _solve(
+        self,
+        value: FloatArray,
+        offset: FloatArray,
+        fit_rel: npt.NDArray[np.bool_],
+        est: npt.NDArray[np.bool_],
+        mean: FloatArray,
+        raw_anchor: npt.NDArray[np.bool_],
+        positions: FloatArray,
+    ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
+        """Place every joint; estimates that cannot be placed fall back to the raw input."""
+        limb = self._limb
+        par, grand = self._par, self._grand
+        for _ in range(self.topology.n_joints):
+            est_rel = est & ~raw_anchor
+            est_abs = est & raw_anchor
+            relative = fit_rel | est_rel
+            val = np.where(est_abs[..., None], positions[:, par] + offset, value)
+            out = self._place(val, offset, relative)
+            limb_est = est & limb
+            if limb_est.any():
+                # Limb joints continue their parent's corrected bone; a chain of k of them needs
+                # k + 1 rounds to pass the direction down (Kinect v2: ankle then foot).
+                for _ in range(self._limb_chain + 1):
+                    bone = out[:, par] - out[:, grand]
+                    blen = np.sqrt(np.einsum("bji,bji->bj", bone, bone))
+                    dirs = np.divide(
+                        bone,
+                        blen[..., None],
+                        out=np.full_like(bone, np.nan),
+                        where=blen[..., None] > 1e-12,
+                    )
+                    new_off = np.where(limb_est[..., None], mean[..., None] * dirs, offset)
+                    val = np.where(est_abs[..., None], positions[:, par] + new_off, value)
+                    new_out = self._place(val, np.nan_to_num(new_off), relative)
+                    out, offset = new_out, np.where(np.isnan(new_off), offset, new_off)
+                bad_dir = limb_est & np.isnan(dirs[..., 0])
+            else:
+                bad_dir = np.zeros_like(est)
+            failed = est & (np.isnan(out[..., 0]) | bad_dir)
+            if not failed.any():
+                return out, est
+            est = est & ~failed  # no anchor or no direction: pass the camera's guess through
+            offset = np.where(failed[..., None], 0.0, offset)
+        return out, est
+
+    def _downstream(
+        self, est: npt.NDArray[np.bool_], relative: npt.NDArray[np.bool_]
+    ) -> npt.NDArray[np.bool_]:
+        """Joints placed from an estimate: estimated, or placed down a chain from one."""
+        flags = est.astype(np.float64)
+        near = self._nearest_absolute(relative)
+        cum = np.matmul(self._anc, flags[..., None])[..., 0]
+        base = (cum - flags)[np.arange(cum.shape[0])[:, None], near]
+        return est | (relative & (cum - base > 0.5))

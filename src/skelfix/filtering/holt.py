@@ -30,6 +30,10 @@ from ..stage import FloatArray, Stage, finite_points
 
 __all__ = ["HOLT_PRESETS", "HoltFilter", "HoltParams"]
 
+_PROVENANCE_TRACKED = int(Provenance.TRACKED)
+_PROVENANCE_UNTRACKED = int(Provenance.UNTRACKED)
+_STATE_INFERRED = int(State.INFERRED)
+
 
 @dataclass(frozen=True)
 class HoltParams:
@@ -89,7 +93,7 @@ class HoltFilter(Stage):
         raw = positions
         valid = finite_points(raw)
         self.count = np.where(valid, self.count, 0)
-        inferred = (states == State.INFERRED)[..., None]
+        inferred = (states == _STATE_INFERRED)[..., None]
         jr = np.maximum(prm.jitter_radius, 1e-4) * np.where(inferred, 2.0, 1.0)
         md = prm.max_deviation_radius * np.where(inferred, 2.0, 1.0)
         s, c, p = prm.smoothing, prm.correction, prm.prediction
@@ -121,4 +125,4 @@ class HoltFilter(Stage):
         self.count = np.where(valid, self.count + 1, 0)
         out = np.where(valid[..., None], out, np.nan)
         self.last_out = out
-        return out, np.where(valid, Provenance.TRACKED, Provenance.UNTRACKED).astype(np.uint8)
+        return out, np.where(valid, _PROVENANCE_TRACKED, _PROVENANCE_UNTRACKED).astype(np.uint8)

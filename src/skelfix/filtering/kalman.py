@@ -30,6 +30,14 @@ from ..stage import FloatArray, Stage, finite_points
 
 __all__ = ["KalmanParams", "KalmanStage", "Noise"]
 
+_PROVENANCE_ESTIMATED = int(Provenance.ESTIMATED)
+_PROVENANCE_FITTED = int(Provenance.FITTED)
+_PROVENANCE_PREDICTED = int(Provenance.PREDICTED)
+_PROVENANCE_TRACKED = int(Provenance.TRACKED)
+_PROVENANCE_UNTRACKED = int(Provenance.UNTRACKED)
+_STATE_INFERRED = int(State.INFERRED)
+_STATE_TRACKED = int(State.TRACKED)
+
 
 @dataclass(frozen=True)
 class Noise:
@@ -52,7 +60,7 @@ class Noise:
     def by_state(self, states: npt.NDArray[np.int8]) -> FloatArray:
         """σ per joint from raw Kinect states (NaN for not tracked)."""
         return np.select(
-            [states == State.TRACKED, states == State.INFERRED],
+            [states == _STATE_TRACKED, states == _STATE_INFERRED],
             [self.tracked, self.inferred],
             np.nan,
         )
@@ -61,10 +69,10 @@ class Noise:
         """σ per joint from stage-1 provenance (``untracked`` = the camera's inferred guess)."""
         return np.select(
             [
-                prov == Provenance.TRACKED,
-                prov == Provenance.FITTED,
-                prov == Provenance.ESTIMATED,
-                prov == Provenance.UNTRACKED,
+                prov == _PROVENANCE_TRACKED,
+                prov == _PROVENANCE_FITTED,
+                prov == _PROVENANCE_ESTIMATED,
+                prov == _PROVENANCE_UNTRACKED,
             ],
             [self.tracked, self.fitted, self.estimated, self.inferred],
             np.nan,
@@ -173,8 +181,8 @@ class KalmanStage(Stage):
     ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
         """Stage 2 alone on raw input: noise from the Kinect tracking state."""
         out, has = self.update(t, positions, self.params.noise.by_state(states))
-        prov = np.where(has, Provenance.TRACKED, Provenance.PREDICTED).astype(np.uint8)
-        prov[~finite_points(out)] = Provenance.UNTRACKED
+        prov = np.where(has, _PROVENANCE_TRACKED, _PROVENANCE_PREDICTED).astype(np.uint8)
+        prov[~finite_points(out)] = _PROVENANCE_UNTRACKED
         return out, prov
 
     def sample(self, t: FloatArray) -> FloatArray:

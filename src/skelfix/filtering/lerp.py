@@ -16,6 +16,9 @@ from ..stage import FloatArray, Stage, finite_points
 
 __all__ = ["LerpFilter", "LerpParams"]
 
+_PROVENANCE_TRACKED = int(Provenance.TRACKED)
+_PROVENANCE_UNTRACKED = int(Provenance.UNTRACKED)
+
 
 @dataclass(frozen=True)
 class LerpParams:
@@ -46,6 +49,6 @@ class LerpFilter(Stage):
         self.y = np.where(valid, new, self.y)
         out = np.where(valid, self.y, np.nan)
         self.last_out = out
-        return out, np.where(valid[..., 0], Provenance.TRACKED, Provenance.UNTRACKED).astype(
+        return out, np.where(valid[..., 0], _PROVENANCE_TRACKED, _PROVENANCE_UNTRACKED).astype(
             np.uint8
         )

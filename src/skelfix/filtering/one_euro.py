@@ -20,6 +20,9 @@ from ..stage import FloatArray, Stage, finite_points
 
 __all__ = ["OneEuroFilter", "OneEuroParams", "one_euro_alpha"]
 
+_PROVENANCE_TRACKED = int(Provenance.TRACKED)
+_PROVENANCE_UNTRACKED = int(Provenance.UNTRACKED)
+
 
 @dataclass(frozen=True)
 class OneEuroParams:
@@ -89,4 +92,4 @@ class OneEuroFilter(Stage):
         self.t_prev = np.where(upd, t[:, None], self.t_prev)
         out = np.where(upd[..., None], self.x_hat, np.nan)
         self.last_out = out
-        return out, np.where(upd, Provenance.TRACKED, Provenance.UNTRACKED).astype(np.uint8)
+        return out, np.where(upd, _PROVENANCE_TRACKED, _PROVENANCE_UNTRACKED).astype(np.uint8)
