@@ -42,14 +42,8 @@ def test_vectorised_equals_reference(
     flip = rng.random(states.shape) < drop
     states[flip] = rng.choice([0, 1], size=int(flip.sum()))
     pos[states == 0] = np.nan
-    params = CorrectionParams(
-        band=band,
-        outside=outside,
-        anchor=anchor,
-        feed=feed,  # type: ignore[arg-type]
-        reestimate_inferred=reestimate,
-        warmup=warmup,
-    )
+    settings_ = {"outside": outside, "anchor": anchor, "feed": feed}
+    params = CorrectionParams(band=band, reestimate_inferred=reestimate, warmup=warmup, **settings_)  # type: ignore[arg-type]
     fast = BoneCorrection(KINECT_V2, params)
     ref = ReferenceCorrection(KINECT_V2, params)
     for f in range(rec.n_frames):

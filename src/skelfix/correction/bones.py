@@ -248,7 +248,7 @@ class BoneCorrection(Stage):
     def _place(
         self, value: FloatArray, offset: FloatArray, relative: npt.NDArray[np.bool_]
     ) -> FloatArray:
-        """Positions: absolute joints at ``value``; relative ones at anchor + offsets down the tree."""
+        """Positions: absolute joints at ``value``, relative ones at their anchor plus offsets."""
         cum = np.matmul(self._anc, offset)  # (B, J, 3): offsets summed from the root
         base = np.where(relative[..., None], 0.0, value) - cum
         near = self._nearest_absolute(relative)
@@ -310,4 +310,5 @@ class BoneCorrection(Stage):
         near = self._nearest_absolute(relative)
         cum = np.matmul(self._anc, flags[..., None])[..., 0]
         base = (cum - flags)[np.arange(cum.shape[0])[:, None], near]
-        return est | (relative & (cum - base > 0.5))
+        flagged: npt.NDArray[np.bool_] = est | (relative & (cum - base > 0.5))
+        return flagged
