@@ -3,17 +3,26 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from skelfix._kernels import ACCELERATED
 from skelfix.correction import BoneCorrection, CorrectionParams
 from skelfix.skeleton import KINECT_V2
+from skelfix.stage import Backend
 from skelfix.synthetic import waving
 
 from .reference_correction import ReferenceCorrection
 
+BACKENDS = [
+    "numpy",
+    pytest.param("numba", marks=pytest.mark.skipif(not ACCELERATED, reason="numba not installed")),
+]
 
-@settings(max_examples=40, deadline=None)
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@settings(max_examples=60, deadline=None)
 @given(
     seed=st.integers(0, 10_000),
     band=st.sampled_from([0.02, 0.05, 0.2]),
@@ -25,6 +34,7 @@ from .reference_correction import ReferenceCorrection
     drop=st.floats(0.0, 0.4),
 )
 def test_vectorised_equals_reference(
+    backend: Backend,
     seed: int,
     band: float,
     outside: str,
@@ -44,7 +54,7 @@ def test_vectorised_equals_reference(
     pos[states == 0] = np.nan
     settings_ = {"outside": outside, "anchor": anchor, "feed": feed}
     params = CorrectionParams(band=band, reestimate_inferred=reestimate, warmup=warmup, **settings_)  # type: ignore[arg-type]
-    fast = BoneCorrection(KINECT_V2, params)
+    fast = BoneCorrection(KINECT_V2, params, backend=backend)
     ref = ReferenceCorrection(KINECT_V2, params)
     for f in range(rec.n_frames):
         a, pa = fast.step(rec.times[f : f + 1], pos[f : f + 1], states[f : f + 1])

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ._kernels import OUTSIDE_CODES, paper_kernel
 from .correction import BoneCorrection, CorrectionParams
 from .filtering import (
     HOLT_PRESETS,
@@ -41,7 +42,7 @@ from .filtering import (
 )
 from .recording import Provenance
 from .skeleton import Topology
-from .stage import FloatArray, Stage, finite_points
+from .stage import Backend, FloatArray, Stage, finite_points
 
 __all__ = ["METHODS", "MethodSpec", "PaperMethod", "RawMethod", "make_method", "parse_method"]
 
@@ -70,9 +71,10 @@ class PaperMethod(Stage):
         correction: CorrectionParams | None = None,
         kalman: KalmanParams | None = None,
         batch: int = 1,
+        backend: Backend = "auto",
     ) -> None:
-        self.correction = BoneCorrection(topology, correction, batch)
-        self.kalman = KalmanStage(topology.n_joints, kalman, batch)
+        self.correction = BoneCorrection(topology, correction, batch, backend)
+        self.kalman = KalmanStage(topology.n_joints, kalman, batch, backend)
         super().__init__(topology.n_joints, batch)
 
     def reset(self) -> None:
@@ -95,6 +97,8 @@ class PaperMethod(Stage):
     def step(
         self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
     ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
+        if self.correction.compiled and self.kalman.compiled:
+            return self._step_compiled(t, positions, states)
         corrected, prov = self.correction.step(t, positions, states)
         noise = self.kalman.params.noise
         sigma = np.where(self.correction.on_estimate, noise.estimated, noise.by_provenance(prov))
@@ -102,6 +106,54 @@ class PaperMethod(Stage):
         prov = np.where(measured, prov, _PROVENANCE_PREDICTED).astype(np.uint8)
         prov[~finite_points(out)] = _PROVENANCE_UNTRACKED
         self.last_out = out
+        return out, prov
+
+    def _step_compiled(
+        self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
+    ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
+        c, k = self.correction, self.kalman
+        prm, kp = c.params, k.params
+        corrected = np.empty_like(positions)
+        prov = np.empty(states.shape, dtype=np.uint8)
+        on_est = np.empty(states.shape, dtype=bool)
+        out = np.empty_like(positions)
+        paper_kernel(
+            np.ascontiguousarray(t, dtype=np.float64),
+            np.ascontiguousarray(positions),
+            np.ascontiguousarray(states),
+            c.order,
+            c.safe_parents,
+            c.limb,
+            c.length_sum,
+            c.length_count,
+            c.last_dir,
+            c.last_root,
+            prm.band,
+            prm.feed == "tracked",
+            prm.warmup,
+            prm.anchor == "raw",
+            OUTSIDE_CODES[prm.outside],
+            prm.reestimate_inferred,
+            kp.noise.prov_table,
+            kp.noise.estimated,
+            k.x,
+            k.v,
+            k.p00,
+            k.p01,
+            k.p11,
+            k.t_last,
+            k.t_meas,
+            k.alive,
+            kp.accel_psd,
+            kp.max_coast_s,
+            kp.init_speed_m_s**2,
+            corrected,
+            prov,
+            on_est,
+            out,
+        )
+        c.last_out, c.on_estimate = corrected, on_est
+        k.last_out = self.last_out = out
         return out, prov
 
     def sample(self, t: FloatArray) -> FloatArray:

@@ -124,9 +124,14 @@ def clean_many(
         times[s, :n] = recordings[k].times
     grids = [None if rate_hz is None else _grid(r.times, rate_hz) for r in recordings]
     out_len = [r.n_frames if g is None else len(g) for r, g in zip(recordings, grids, strict=True)]
-    o_pos = [np.full((out_len[k], j, 3), np.nan) for k, _ in slots]
-    o_prov = [np.zeros((out_len[k], j), dtype=np.uint8) for k, _ in slots]
-    o_present = [np.zeros(out_len[k], dtype=bool) for k, _ in slots]
+    on_grid = rate_hz is not None
+    if on_grid:
+        o_pos = [np.full((out_len[k], j, 3), np.nan) for k, _ in slots]
+        o_prov = [np.zeros((out_len[k], j), dtype=np.uint8) for k, _ in slots]
+        o_present = [np.zeros(out_len[k], dtype=bool) for k, _ in slots]
+    else:  # at the input's frames: one array for the whole batch, sliced at the end
+        all_pos = np.full((batch, n_frames, j, 3), np.nan)
+        all_prov = np.zeros((batch, n_frames, j), dtype=np.uint8)
     cursor = [0] * batch
     last_seen = np.full(batch, -np.inf)
     alive = np.zeros(batch, dtype=bool)
@@ -143,12 +148,14 @@ def clean_many(
             stage.restore(snap, ~here)
         last_seen = np.where(here, t, last_seen)
         alive |= here
+        if not on_grid:
+            all_pos[:, f] = res
+            all_prov[:, f] = prov
+            continue
         for s in map(int, np.flatnonzero(here)):
             k = slots[s][0]
             g = grids[k]
-            if g is None:
-                o_pos[s][f], o_prov[s][f], o_present[s][f] = res[s], prov[s], True
-                continue
+            assert g is not None
             end = times[s, f + 1] if f + 1 < recordings[k].n_frames else np.inf
             c = cursor[s]
             while c < len(g) and g[c] < times[s, f]:
@@ -161,6 +168,12 @@ def clean_many(
                 o_present[s][c] = True
                 c += 1
             cursor[s] = c
+    if not on_grid:
+        all_pos[~present] = np.nan
+        all_prov[~present] = 0
+        o_pos = [all_pos[s, : recordings[k].n_frames] for s, (k, _) in enumerate(slots)]
+        o_prov = [all_prov[s, : recordings[k].n_frames] for s, (k, _) in enumerate(slots)]
+        o_present = [present[s, : recordings[k].n_frames] for s, (k, _) in enumerate(slots)]
     results = []
     for k, r in enumerate(recordings):
         bodies = []

@@ -45,9 +45,10 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from .._kernels import OUTSIDE_CODES, correction_kernel
 from ..recording import Provenance, State
 from ..skeleton import Topology
-from ..stage import Stage
+from ..stage import Backend, Stage, use_compiled
 
 __all__ = ["BoneCorrection", "CorrectionParams", "limb_joints"]
 
@@ -111,9 +112,14 @@ class BoneCorrection(Stage):
     on_estimate: npt.NDArray[np.bool_]
 
     def __init__(
-        self, topology: Topology, params: CorrectionParams | None = None, batch: int = 1
+        self,
+        topology: Topology,
+        params: CorrectionParams | None = None,
+        batch: int = 1,
+        backend: Backend = "auto",
     ) -> None:
         self.topology = topology
+        self.compiled = use_compiled(backend)
         self.params = params or CorrectionParams()
         j = topology.n_joints
         parents = topology.parent_array()
@@ -123,8 +129,9 @@ class BoneCorrection(Stage):
         for k in topology.order():
             if parents[k] >= 0:
                 depth[k] = depth[parents[k]] + 1
-        self._limb = limb_joints(topology)
+        self.limb = limb_joints(topology)
         self._par = np.maximum(parents, 0)  # the root points at itself
+        self.safe_parents = self._par
         self._grand = self._par[self._par]
         self._root = topology.root
         self._nonroot = parents >= 0
@@ -136,12 +143,14 @@ class BoneCorrection(Stage):
                 anc[k, a] = 1.0
                 a = parents[a]
         self._anc = anc
+        self._strict_anc = anc - np.eye(j)
+        self.order = np.asarray(topology.order(), dtype=np.intp)
         # The longest run of limb joints each the parent of the next.
         run = np.zeros(j, dtype=int)
         for k in topology.order():
-            if self._limb[k]:
+            if self.limb[k]:
                 run[k] = 1 + (run[parents[k]] if parents[k] >= 0 else 0)
-        self._limb_chain = int(run.max()) if j else 0
+        self.limb_chain = int(run.max()) if j else 0
         self._anc_depth = anc * (depth + 1)[None, :]
         super().__init__(j, batch)
 
@@ -173,6 +182,8 @@ class BoneCorrection(Stage):
         Returns:
             ``(B, J, 3)`` corrected positions and ``(B, J)`` :class:`Provenance` codes.
         """
+        if self.compiled:
+            return self._step_compiled(positions, states)
         prm = self.params
         par = self._par
         nonroot = self._nonroot
@@ -205,10 +216,10 @@ class BoneCorrection(Stage):
         u = np.divide(d, length[..., None], out=np.zeros_like(d), where=length[..., None] > 0)
         est = ~meas & ready & nonroot
         fixed_dir_ok = ~np.isnan(self.last_dir[..., 0])
-        est &= self._limb | fixed_dir_ok
+        est &= self.limb | fixed_dir_ok
         # Offsets from the anchor (relative joints) and values of absolute joints.
         offset = np.where(fit[..., None], target[..., None] * u, 0.0)
-        offset = np.where((est & ~self._limb)[..., None], mean[..., None] * self.last_dir, offset)
+        offset = np.where((est & ~self.limb)[..., None], mean[..., None] * self.last_dir, offset)
         root = self._root
         value = positions.copy()
         r_has = has[:, root]
@@ -240,6 +251,37 @@ class BoneCorrection(Stage):
         self.last_out = out
         return out, prov
 
+    def _step_compiled(
+        self, positions: FloatArray, states: npt.NDArray[np.int8]
+    ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
+        prm = self.params
+        out = np.empty_like(positions)
+        prov = np.empty(states.shape, dtype=np.uint8)
+        on_est = np.empty(states.shape, dtype=bool)
+        correction_kernel(
+            np.ascontiguousarray(positions, dtype=np.float64),
+            np.ascontiguousarray(states),
+            self.order,
+            self._par,
+            self.limb,
+            self.length_sum,
+            self.length_count,
+            self.last_dir,
+            self.last_root,
+            prm.band,
+            prm.feed == "tracked",
+            prm.warmup,
+            prm.anchor == "raw",
+            OUTSIDE_CODES[prm.outside],
+            prm.reestimate_inferred,
+            out,
+            prov,
+            on_est,
+        )
+        self.on_estimate = on_est
+        self.last_out = out
+        return out, prov
+
     def _nearest_absolute(self, relative: npt.NDArray[np.bool_]) -> npt.NDArray[np.intp]:
         """``(B, J)`` index of each joint's nearest ancestor-or-self that is not relative."""
         weights = self._anc_depth * ~relative[:, None, :]
@@ -267,7 +309,7 @@ class BoneCorrection(Stage):
         positions: FloatArray,
     ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
         """Place every joint; estimates that cannot be placed fall back to the raw input."""
-        limb = self._limb
+        limb = self.limb
         par, grand = self._par, self._grand
         for _ in range(self.topology.n_joints):
             est_rel = est & ~raw_anchor
@@ -279,7 +321,7 @@ class BoneCorrection(Stage):
             if limb_est.any():
                 # Limb joints continue their parent's corrected bone; a chain of k of them needs
                 # k + 1 rounds to pass the direction down (Kinect v2: ankle then foot).
-                for _ in range(self._limb_chain + 1):
+                for _ in range(self.limb_chain + 1):
                     bone = out[:, par] - out[:, grand]
                     blen = np.sqrt(np.einsum("bji,bji->bj", bone, bone))
                     dirs = np.divide(
@@ -298,7 +340,11 @@ class BoneCorrection(Stage):
             failed = est & (np.isnan(out[..., 0]) | bad_dir)
             if not failed.any():
                 return out, est
-            est = est & ~failed  # no anchor or no direction: pass the camera's guess through
+            # No anchor or no direction: pass the camera's guess through. Only the highest
+            # failures go now; those below may be placeable once their ancestor is raw again.
+            below = np.matmul(self._strict_anc, failed[..., None].astype(np.float64))[..., 0] > 0
+            failed &= ~below
+            est = est & ~failed
             offset = np.where(failed[..., None], 0.0, offset)
         return out, est
 

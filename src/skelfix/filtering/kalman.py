@@ -20,13 +20,14 @@ chosen by the caller from the joint's tracking state or stage-1 provenance (:cla
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
+from .._kernels import kalman_kernel
 from ..recording import Provenance, State
-from ..stage import FloatArray, Stage, finite_points
+from ..stage import Backend, FloatArray, Stage, finite_points, use_compiled
 
 __all__ = ["KalmanParams", "KalmanStage", "Noise"]
 
@@ -50,6 +51,8 @@ class Noise:
     fitted: float = 0.006
     estimated: float = 0.03
     inferred: float = 0.05
+    _state_table: FloatArray = field(init=False, repr=False, compare=False)
+    prov_table: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("tracked", "fitted", "estimated", "inferred"):
@@ -57,26 +60,26 @@ class Noise:
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"noise {name} must be a positive number of metres, got {v}")
 
+        by_state = np.full(256, np.nan)
+        by_state[[_STATE_TRACKED, _STATE_INFERRED]] = [self.tracked, self.inferred]
+        by_prov = np.full(256, np.nan)
+        codes = [
+            _PROVENANCE_TRACKED,
+            _PROVENANCE_FITTED,
+            _PROVENANCE_ESTIMATED,
+            _PROVENANCE_UNTRACKED,
+        ]
+        by_prov[codes] = [self.tracked, self.fitted, self.estimated, self.inferred]
+        object.__setattr__(self, "_state_table", by_state)
+        object.__setattr__(self, "prov_table", by_prov)
+
     def by_state(self, states: npt.NDArray[np.int8]) -> FloatArray:
         """σ per joint from raw Kinect states (NaN for not tracked)."""
-        return np.select(
-            [states == _STATE_TRACKED, states == _STATE_INFERRED],
-            [self.tracked, self.inferred],
-            np.nan,
-        )
+        return np.asarray(self._state_table[states.astype(np.uint8, copy=False)])
 
     def by_provenance(self, prov: npt.NDArray[np.uint8]) -> FloatArray:
         """σ per joint from stage-1 provenance (``untracked`` = the camera's inferred guess)."""
-        return np.select(
-            [
-                prov == _PROVENANCE_TRACKED,
-                prov == _PROVENANCE_FITTED,
-                prov == _PROVENANCE_ESTIMATED,
-                prov == _PROVENANCE_UNTRACKED,
-            ],
-            [self.tracked, self.fitted, self.estimated, self.inferred],
-            np.nan,
-        )
+        return np.asarray(self.prov_table[prov])
 
 
 @dataclass(frozen=True)
@@ -111,8 +114,15 @@ class KalmanStage(Stage):
     t_meas: FloatArray
     alive: npt.NDArray[np.bool_]
 
-    def __init__(self, n_joints: int, params: KalmanParams | None = None, batch: int = 1) -> None:
+    def __init__(
+        self,
+        n_joints: int,
+        params: KalmanParams | None = None,
+        batch: int = 1,
+        backend: Backend = "auto",
+    ) -> None:
         self.params = params or KalmanParams()
+        self.compiled = use_compiled(backend)
         super().__init__(n_joints, batch)
 
     def initial_state(self, batch: int) -> dict[str, npt.NDArray[np.float64 | np.bool_]]:
@@ -137,6 +147,29 @@ class KalmanStage(Stage):
         filtered positions ``(B, J, 3)`` (NaN where the joint is not alive) and ``(B, J)``
         "measured" flags.
         """
+        if self.compiled:
+            out = np.empty_like(self.x)
+            measured = np.empty(sigma.shape, dtype=bool)
+            kalman_kernel(
+                np.ascontiguousarray(t, dtype=np.float64),
+                np.ascontiguousarray(z),
+                np.ascontiguousarray(sigma, dtype=np.float64),
+                self.x,
+                self.v,
+                self.p00,
+                self.p01,
+                self.p11,
+                self.t_last,
+                self.t_meas,
+                self.alive,
+                self.params.accel_psd,
+                self.params.max_coast_s,
+                self.params.init_speed_m_s**2,
+                out,
+                measured,
+            )
+            self.last_out = out
+            return out, measured
         q = self.params.accel_psd
         has = np.isfinite(sigma) & finite_points(z)
         dt = np.where(np.isfinite(self.t_last), t - self.t_last, 0.0)[:, None]  # (B, 1)

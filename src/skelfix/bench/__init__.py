@@ -1,0 +1,1 @@
+"""Benchmarks that print figures (never timed tests): ``python -m skelfix.bench.cost``."""

@@ -1,0 +1,63 @@
+"""The compiled loops (numba, optional) and the numpy code give the same output."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skelfix._kernels import ACCELERATED
+from skelfix.filtering import KalmanStage
+from skelfix.methods import PaperMethod
+from skelfix.recording import State
+from skelfix.skeleton import KINECT_V2
+from skelfix.synthetic import waving
+
+pytestmark = pytest.mark.skipif(not ACCELERATED, reason="numba not installed: one backend only")
+
+
+def _noisy(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    rec = waving(seconds=2.0, seed=seed)
+    b = rec.bodies[0]
+    pos = b.positions + rng.normal(size=b.positions.shape) * 0.01
+    states = b.states.copy()
+    flip = rng.random(states.shape) < 0.15
+    states[flip] = rng.choice([State.NOT_TRACKED, State.INFERRED], size=int(flip.sum()))
+    pos[states == State.NOT_TRACKED] = np.nan
+    times = rec.times.copy()
+    times[40:] += 0.7  # a gap longer than the Kalman's coasting limit
+    return times, pos, states
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_kalman_backends_agree(seed: int) -> None:
+    times, pos, states = _noisy(seed)
+    a, b = KalmanStage(25, backend="numpy"), KalmanStage(25, backend="numba")
+    for f in range(len(times)):
+        ra, pa = a.step(times[f : f + 1], pos[f : f + 1], states[f : f + 1])
+        rb, pb = b.step(times[f : f + 1], pos[f : f + 1], states[f : f + 1])
+        np.testing.assert_allclose(ra, rb, atol=1e-9, rtol=0, equal_nan=True)
+        np.testing.assert_array_equal(pa, pb)
+    t = np.array([times[-1] + 0.01])
+    np.testing.assert_allclose(a.sample(t), b.sample(t), atol=1e-9, equal_nan=True)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_paper_backends_agree(seed: int) -> None:
+    times, pos, states = _noisy(seed)
+    a = PaperMethod(KINECT_V2, backend="numpy")
+    b = PaperMethod(KINECT_V2, backend="numba")
+    for f in range(len(times)):
+        ra, pa = a.step(times[f : f + 1], pos[f : f + 1], states[f : f + 1])
+        rb, pb = b.step(times[f : f + 1], pos[f : f + 1], states[f : f + 1])
+        np.testing.assert_allclose(ra, rb, atol=1e-9, rtol=0, equal_nan=True, err_msg=str(f))
+        np.testing.assert_array_equal(pa, pb)
+
+
+def test_numba_backend_is_refused_without_numba(monkeypatch: pytest.MonkeyPatch) -> None:
+    import skelfix._kernels as k
+
+    monkeypatch.setattr(k, "ACCELERATED", False)
+    with pytest.raises(ValueError, match="skelfix\\[fast\\]"):
+        KalmanStage(3, backend="numba")
+    assert not KalmanStage(3).compiled
