@@ -21,6 +21,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import statistics  # noqa: E402
 import time  # noqa: E402
 import tracemalloc  # noqa: E402
 from collections.abc import Callable  # noqa: E402
@@ -147,13 +148,23 @@ def main(argv: list[str] | None = None) -> int:
         one[m] = live_cost_us(m, rec, 1, repeats)
         six = live_cost_us(m, rec, 6, max(1, repeats // 2))
         print(f"{m:<22}{one[m]:>10.1f}{six:>10.1f}")
-    fp = filterpy_cost_us(rec, max(1, repeats // 2))
+    fp = filterpy_cost_us(rec, 1)
     if fp is None:
         print("filterpy               not installed (pip install filterpy) - no comparison")
     else:
         print(f"{'filterpy (25 KFs)':<22}{fp:>10.1f}")
-        if "paper" in one:
-            print(f"paper is {fp / one['paper']:.1f}x cheaper than the filterpy version")
+        # The ratio from interleaved rounds (paper, filterpy, paper, ...): both see the same load.
+        ratios = []
+        for _ in range(repeats):
+            p_us = live_cost_us("paper", rec, 1, 3)
+            f_us = filterpy_cost_us(rec, 1)
+            assert f_us is not None
+            ratios.append(f_us / p_us)
+        print(
+            f"paper is {statistics.median(ratios):.1f}x cheaper than the filterpy version "
+            f"(median of {repeats} interleaved rounds; range {min(ratios):.1f}-"
+            f"{max(ratios):.1f})"
+        )
     n_recs = 40 if args.quick else 200
     recs = [waving(seconds=seconds, seed=100 + k) for k in range(n_recs)]
     print(f"\noffline throughput, clean_many over {n_recs} recordings at once (body-frames/s)")
