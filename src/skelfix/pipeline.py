@@ -114,13 +114,14 @@ def clean_many(
     batch = len(slots)
     stage = make_method(method, topo, max(batch, 1))
     j = topo.n_joints
-    pos = np.full((batch, n_frames, j, 3), np.nan)
-    st = np.zeros((batch, n_frames, j), dtype=np.int8)
+    # Frame-major, so that each frame's batch is one contiguous block.
+    pos = np.full((n_frames, batch, j, 3), np.nan)
+    st = np.zeros((n_frames, batch, j), dtype=np.int8)
     present = np.zeros((batch, n_frames), dtype=bool)
     times = np.full((batch, n_frames), np.inf)
     for s, (k, b) in enumerate(slots):
         n = recordings[k].n_frames
-        pos[s, :n], st[s, :n], present[s, :n] = b.positions, b.states, b.present
+        pos[:n, s], st[:n, s], present[s, :n] = b.positions, b.states, b.present
         times[s, :n] = recordings[k].times
     grids = [None if rate_hz is None else _grid(r.times, rate_hz) for r in recordings]
     out_len = [r.n_frames if g is None else len(g) for r, g in zip(recordings, grids, strict=True)]
@@ -130,8 +131,8 @@ def clean_many(
         o_prov = [np.zeros((out_len[k], j), dtype=np.uint8) for k, _ in slots]
         o_present = [np.zeros(out_len[k], dtype=bool) for k, _ in slots]
     else:  # at the input's frames: one array for the whole batch, sliced at the end
-        all_pos = np.full((batch, n_frames, j, 3), np.nan)
-        all_prov = np.zeros((batch, n_frames, j), dtype=np.uint8)
+        all_pos = np.full((n_frames, batch, j, 3), np.nan)
+        all_prov = np.zeros((n_frames, batch, j), dtype=np.uint8)
     cursor = [0] * batch
     last_seen = np.full(batch, -np.inf)
     alive = np.zeros(batch, dtype=bool)
@@ -143,14 +144,14 @@ def clean_many(
         gone = here & alive & (t - last_seen > drop_after_s)
         stage.reset_rows(gone)
         snap = stage.snapshot() if not here.all() else None
-        res, prov = stage.step(t, pos[:, f], st[:, f])
+        res, prov = stage.step(t, pos[f], st[f])
         if snap is not None:
             stage.restore(snap, ~here)
         last_seen = np.where(here, t, last_seen)
         alive |= here
         if not on_grid:
-            all_pos[:, f] = res
-            all_prov[:, f] = prov
+            all_pos[f] = res
+            all_prov[f] = prov
             continue
         for s in map(int, np.flatnonzero(here)):
             k = slots[s][0]
@@ -169,10 +170,16 @@ def clean_many(
                 c += 1
             cursor[s] = c
     if not on_grid:
-        all_pos[~present] = np.nan
-        all_prov[~present] = 0
-        o_pos = [all_pos[s, : recordings[k].n_frames] for s, (k, _) in enumerate(slots)]
-        o_prov = [all_prov[s, : recordings[k].n_frames] for s, (k, _) in enumerate(slots)]
+        all_pos[~present.T] = np.nan
+        all_prov[~present.T] = 0
+        o_pos = [
+            np.ascontiguousarray(all_pos[: recordings[k].n_frames, s])
+            for s, (k, _) in enumerate(slots)
+        ]
+        o_prov = [
+            np.ascontiguousarray(all_prov[: recordings[k].n_frames, s])
+            for s, (k, _) in enumerate(slots)
+        ]
         o_present = [present[s, : recordings[k].n_frames] for s, (k, _) in enumerate(slots)]
     results = []
     for k, r in enumerate(recordings):
