@@ -13,6 +13,8 @@ import numpy.typing as npt
 from .recording import Body, Recording, State
 from .skeleton import Topology
 
+FloatArray = npt.NDArray[np.float64]
+
 __all__ = ["BoneCV", "bone_length_cv", "bone_lengths", "state_shares"]
 
 MIN_SAMPLES = 10
@@ -105,3 +107,69 @@ def jitter_mm(rec: Recording, joints: npt.NDArray[np.bool_] | None = None) -> fl
         sq += float(e.sum())
         n += e.size
     return float(np.sqrt(sq / n)) * 1000.0 if n else float("nan")
+
+
+# --- Against ground truth (design/method.md §6) -------------------------------------------
+
+
+def mpjpe_mm(
+    out: FloatArray, truth: FloatArray, mask: npt.NDArray[np.bool_] | None = None
+) -> tuple[float, float]:
+    """Mean per-joint position error in mm over ``mask`` ``(T, J)`` (all when ``None``).
+
+    ``out``, ``truth``: ``(T, J, 3)`` metres in one frame. Joints the output leaves NaN are not
+    averaged; the second value is the share (0–1) of masked joints that had an output.
+    """
+    err = np.linalg.norm(out - truth, axis=-1)
+    m = np.ones(err.shape, dtype=bool) if mask is None else mask
+    have = m & np.isfinite(err)
+    cover = float(have.sum() / max(int(m.sum()), 1))
+    return (float(err[have].mean()) * 1000 if have.any() else float("nan")), cover
+
+
+def error_jitter_mm(out: FloatArray, truth: FloatArray, frame_index: npt.NDArray[np.intp]) -> float:
+    """RMS of the second difference of ``out − truth``, mm/frame², over consecutive frames.
+
+    ``frame_index`` ``(T,)`` is each row's index on the camera's regular grid; only triples of
+    rows that are consecutive on that grid count (dropped frames break triples).
+    """
+    e = out - truth
+    ok = (np.diff(frame_index[:-1]) == 1) & (np.diff(frame_index[1:]) == 1)
+    d2 = e[2:] - 2 * e[1:-1] + e[:-2]
+    sq = np.einsum("tji,tji->tj", d2, d2)[ok]
+    sq = sq[np.isfinite(sq)]
+    return float(np.sqrt(sq.mean())) * 1000 if sq.size else float("nan")
+
+
+def lag_ms(
+    out: FloatArray, truth: FloatArray, times: FloatArray, max_lag_frames: int = 12
+) -> float:
+    """The delay (ms) that best aligns the output's velocity with the truth's.
+
+    Velocities by finite differences, joints and axes pooled; the cross-correlation's peak over
+    ±``max_lag_frames`` is refined by a parabola through its neighbours. Positive = late.
+    """
+    dt = float(np.median(np.diff(times)))
+    vo = np.diff(out, axis=0).reshape(out.shape[0] - 1, -1)
+    vt = np.diff(truth, axis=0).reshape(truth.shape[0] - 1, -1)
+    ok = np.isfinite(vo) & np.isfinite(vt)
+    vo, vt = np.where(ok, vo, 0.0), np.where(ok, vt, 0.0)
+    m = max_lag_frames
+    n = vo.shape[0]
+    if n <= 2 * m + 2:
+        return float("nan")
+    scores = np.array([np.sum(vo[m + k : n - m + k] * vt[m : n - m]) for k in range(-m, m + 1)])
+    i = int(np.argmax(scores))
+    shift = float(i - m)
+    if 0 < i < len(scores) - 1:
+        a, b, c = scores[i - 1], scores[i], scores[i + 1]
+        den = a - 2 * b + c
+        if den < 0:
+            shift += 0.5 * (a - c) / den
+    return shift * dt * 1000
+
+
+def step_overshoot_pct(out_x: FloatArray, step_m: float) -> float:
+    """Peak overshoot of a step response, % of the step (0 when it never passes the target)."""
+    peak = float(np.nanmax(out_x))
+    return max(0.0, (peak - step_m) / step_m * 100)

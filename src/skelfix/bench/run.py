@@ -1,0 +1,452 @@
+"""``skelfix bench``: every method through the same harness, on the same inputs.
+
+Writes ``report.md`` (a table per data set, method × metric, the best value in bold),
+``report.json`` (the same numbers, with ``schema_version``) and PNG plots into ``--out``.
+Everything in the report is seeded and reproduces exactly on a rerun; the live cost, which
+depends on the machine, is printed on the console and stored in ``report.json`` under
+``machine`` only.
+
+Metric definitions: ``design/method.md`` §6 and :mod:`skelfix.metrics`. Choices made here:
+
+- MPJPE averages the joints a method gave a position for; ``coverage`` is the share it gave.
+  "tracked" / "untracked" split joints by the *camera's* state in that frame.
+- bone-length CV is over every output frame (not only tracked ones): the output should keep
+  its proportions everywhere.
+- jitter is of ``output − truth`` on simulated data, of the output itself on real data, and
+  also as a ratio to ``raw``'s.
+- overshoot: a still body translated by 10 cm in one frame, noise-free.
+- leave-joint-out (real data): runs of 0.3–2 s of a ``Tracked`` elbow, wrist, hand, knee or
+  ankle are hidden (8 per recording, seeded); the error is the distance from the method's
+  output to the hidden measurement, averaged over the hidden frames it gave a position for.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..calibration import calibration_table
+from ..metrics import (
+    bone_length_cv,
+    error_jitter_mm,
+    jitter_mm,
+    lag_ms,
+    mpjpe_mm,
+    step_overshoot_pct,
+)
+from ..pipeline import BodyFrame, LivePipeline, clean_many
+from ..recording import Body, Recording, State
+from ..skeleton import KINECT_V2
+from .cases import SimCase, real_recordings, sim_cases
+
+__all__ = ["DEFAULT_METHODS", "SCHEMA_VERSION", "run_bench"]
+
+SCHEMA_VERSION = 1
+DEFAULT_METHODS = (
+    "raw", "kinect-holt", "kinect-holt:some-latency", "kinect-holt:very-smooth",
+    "kinect-holt:v2-port", "one-euro", "lerp", "paper", "paper-correction", "paper-kalman",
+)  # fmt: skip
+LOWER_IS_BETTER = {
+    "coverage_pct": False,
+    "untracked_coverage_pct": False,
+    "loo_coverage_pct": False,
+}
+_LOO_JOINTS = [
+    KINECT_V2.index(f"{p}{s}")
+    for p in ("Elbow", "Wrist", "Hand", "Knee", "Ankle")
+    for s in ("Left", "Right")
+]
+
+
+class Progress:
+    """A console progress bar on stderr (a line per 10 % when stderr is not a terminal)."""
+
+    def __init__(self, total: int, label: str) -> None:
+        self.total, self.label, self.done, self.last = max(total, 1), label, 0, -1
+        self.tty = sys.stderr.isatty()
+        self.t0 = time.perf_counter()
+
+    def step(self, what: str = "") -> None:
+        self.done += 1
+        frac = self.done / self.total
+        if self.tty:
+            bar = "#" * int(30 * frac)
+            sys.stderr.write(f"\r{self.label} [{bar:<30}] {self.done}/{self.total} {what[:30]:<30}")
+            if self.done == self.total:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+        elif int(frac * 10) != self.last:
+            self.last = int(frac * 10)
+            sys.stderr.write(
+                f"{self.label}: {self.done}/{self.total} ({time.perf_counter() - self.t0:.0f} s)\n"
+            )
+
+
+@dataclass
+class Table:
+    """Metrics per method for one data set."""
+
+    name: str
+    description: str
+    cases: int
+    rows: dict[str, dict[str, float]] = field(default_factory=dict)
+
+
+def _nanmean(values: Sequence[float]) -> float:
+    v = np.asarray(values, dtype=float)
+    return float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
+
+
+def _bone_cv(rec: Recording) -> tuple[float, float]:
+    cvs = [c.cv for c in bone_length_cv(rec, tracked_only=False)]
+    return (float(np.median(cvs)) * 100, float(np.max(cvs)) * 100) if cvs else (np.nan, np.nan)
+
+
+def _sim_metrics(out: Recording, case: SimCase) -> dict[str, float]:
+    o = out.bodies[0].positions
+    t = case.truth.bodies[0].positions
+    cam_states = case.observation.bodies[0].states
+    tracked = cam_states == State.TRACKED
+    all_mm, cover = mpjpe_mm(o, t)
+    tr_mm, _ = mpjpe_mm(o, t, tracked)
+    un_mm, un_cover = mpjpe_mm(o, t, ~tracked)
+    med, worst = _bone_cv(out)
+    frames = case.observation.bodies[0].extras["source_frame"]
+    return {
+        "mpjpe_mm": all_mm, "mpjpe_tracked_mm": tr_mm, "mpjpe_untracked_mm": un_mm,
+        "coverage_pct": cover * 100, "untracked_coverage_pct": un_cover * 100,
+        "bone_cv_median_pct": med, "bone_cv_worst_pct": worst,
+        "jitter_mm": error_jitter_mm(o, t, frames),
+        "lag_ms": lag_ms(o, t, case.truth.times),
+    }  # fmt: skip
+
+
+def _hide_runs(
+    rec: Recording, rng: np.random.Generator, n_runs: int
+) -> list[tuple[Recording, int, slice]]:
+    """Copies of ``rec`` with one Tracked joint hidden for 0.3–2 s each (joint, frames)."""
+    body = rec.bodies[0]
+    out: list[tuple[Recording, int, slice]] = []
+    for _ in range(200):
+        if len(out) == n_runs:
+            break
+        j = int(rng.choice(_LOO_JOINTS))
+        length = int(rng.integers(9, 61))
+        if rec.n_frames < length + 20:
+            continue
+        start = int(rng.integers(10, rec.n_frames - length))
+        seg = slice(start, start + length)
+        if not np.all(body.states[seg, j] == State.TRACKED) or not body.present[seg].all():
+            continue
+        hidden = body.take(slice(None))
+        hidden.positions[seg, j] = np.nan
+        hidden.states[seg, j] = State.NOT_TRACKED
+        copy = Recording(rec.times.copy(), rec.topology, [hidden], dict(rec.meta))
+        out.append((copy, j, seg))
+    return out
+
+
+def _overshoot(method: str) -> float:
+    n = 60
+    still = np.tile(np.linspace(0, 1, KINECT_V2.n_joints)[:, None] * [0.0, 1.0, 0.0], (n, 1, 1))
+    still = still + np.array([0.0, 0.0, 2.0])
+    step = still.copy()
+    step[20:, :, 0] += 0.10
+    body = Body(
+        "step",
+        step,
+        np.full((n, KINECT_V2.n_joints), State.TRACKED, dtype=np.int8),
+        np.ones(n, dtype=bool),
+    )
+    rec = Recording(np.arange(n) / 30.0, KINECT_V2, [body], {})
+    out = clean_many([rec], method)[0].bodies[0].positions
+    return step_overshoot_pct(out[20:, :, 0].mean(axis=1), 0.10)
+
+
+def _live_cost_us(method: str, b: Body, frames: int = 300) -> float:
+    frames = min(frames, b.positions.shape[0])
+    live = LivePipeline(method, KINECT_V2)
+    for f in range(min(30, frames)):
+        live.process(f / 30, {"x": BodyFrame(b.positions[f], b.states[f])})
+    t0 = time.perf_counter()
+    for f in range(30, frames):
+        live.process(f / 30, {"x": BodyFrame(b.positions[f], b.states[f])})
+    return (time.perf_counter() - t0) / (frames - 30) * 1e6
+
+
+def _evaluate(
+    methods: Sequence[str],
+    cases: list[SimCase],
+    real: list[tuple[str, Recording]],
+    progress: Progress,
+) -> tuple[list[Table], dict[str, Any]]:
+    tables: dict[str, Table] = {}
+    descriptions = {
+        "sim-builtin": "built-in motions seen by the simulated Kinect (ground truth)",
+        "sim-cmu": "CMU optical mocap mapped to Kinect v2, seen by the simulated Kinect",
+        "real-kinect2": "real Kinect v2 recordings (no ground truth): shape, jitter, "
+        "leave-joint-out",
+    }
+    for ds in ("sim-builtin", "sim-cmu"):
+        mine = [c for c in cases if c.dataset == ds]
+        if mine:
+            tables[ds] = Table(ds, descriptions[ds], len(mine))
+    if real:
+        tables["real-kinect2"] = Table("real-kinect2", descriptions["real-kinect2"], len(real))
+    rng = np.random.default_rng(20261212)
+    loo = [(name, *h) for name, rec in real for h in _hide_runs(rec, rng, 8)]
+    per_case: dict[str, dict[str, list[dict[str, float]]]] = {}
+    overshoot: dict[str, float] = {}
+    for m in methods:
+        outs = clean_many([c.observation for c in cases], m) if cases else []
+        for case, out in zip(cases, outs, strict=True):
+            per_case.setdefault(case.dataset, {}).setdefault(m, []).append(_sim_metrics(out, case))
+        if real:
+            cleaned = clean_many([r for _, r in real], m)
+            rows = []
+            for out in cleaned:
+                med, worst = _bone_cv(out)
+                rows.append(
+                    {
+                        "bone_cv_median_pct": med,
+                        "bone_cv_worst_pct": worst,
+                        "jitter_mm": jitter_mm(out),
+                    }
+                )
+            hidden_out = clean_many([h for _, h, _, _ in loo], m) if loo else []
+            errs, covers = [], []
+            for (name, _, j, seg), out in zip(loo, hidden_out, strict=True):
+                orig = dict(real)[name].bodies[0].positions[seg, j]
+                got = out.bodies[0].positions[seg, j]
+                d = np.linalg.norm(got - orig, axis=-1)
+                covers.append(float(np.isfinite(d).mean()))
+                if np.isfinite(d).any():
+                    errs.append(float(np.nanmean(d)) * 1000)
+            row = {k: _nanmean([r[k] for r in rows]) for k in rows[0]}
+            row["loo_error_mm"] = _nanmean(errs) if errs else float("nan")
+            row["loo_coverage_pct"] = 100 * _nanmean(covers) if covers else float("nan")
+            tables["real-kinect2"].rows[m] = row
+        overshoot[m] = _overshoot(m)
+        progress.step(m)
+    for ds, by_method in per_case.items():
+        for m, rows in by_method.items():
+            tables[ds].rows[m] = {k: _nanmean([r[k] for r in rows]) for k in rows[0]}
+            tables[ds].rows[m]["overshoot_pct"] = overshoot[m]
+    # Jitter as a ratio to raw's, per data set.
+    for t in tables.values():
+        raw_j = t.rows.get("raw", {}).get("jitter_mm", np.nan)
+        for row in t.rows.values():
+            row["jitter_ratio"] = row["jitter_mm"] / raw_j if raw_j else np.nan
+    return list(tables.values()), overshoot
+
+
+_COLUMNS = {
+    "mpjpe_mm": "MPJPE mm", "mpjpe_tracked_mm": "tracked mm", "mpjpe_untracked_mm": "untracked mm",
+    "coverage_pct": "coverage %", "untracked_coverage_pct": "untracked cov. %",
+    "bone_cv_median_pct": "bone CV med %", "bone_cv_worst_pct": "bone CV worst %",
+    "jitter_mm": "jitter mm/f²", "jitter_ratio": "jitter / raw", "lag_ms": "lag ms",
+    "overshoot_pct": "overshoot %", "loo_error_mm": "leave-out mm", "loo_coverage_pct":
+    "leave-out cov. %",
+}  # fmt: skip
+
+
+def _best(values: list[float], key: str) -> float | None:
+    finite = [v for v in values if np.isfinite(v)]
+    if not finite:
+        return None
+    if key == "lag_ms":
+        return min(finite, key=abs)
+    return max(finite) if not LOWER_IS_BETTER.get(key, True) else min(finite)
+
+
+def _markdown(tables: list[Table], calibration: str, settings: dict[str, Any]) -> str:
+    lines = [
+        "# skelfix bench",
+        "",
+        "Generated by `skelfix bench` — do not edit by hand. Settings: "
+        + ", ".join(f"{k} = {v}" for k, v in settings.items())
+        + ".",
+        "",
+        "Best value per column in **bold** (lag: nearest zero; coverage: highest). "
+        "Definitions: `skelfix.bench.run` and `design/method.md` §6.",
+        "",
+    ]
+    for t in tables:
+        keys = [k for k in _COLUMNS if any(k in r for r in t.rows.values())]
+        lines += [
+            f"## {t.name} — {t.description} ({t.cases} takes)",
+            "",
+            "| method | " + " | ".join(_COLUMNS[k] for k in keys) + " |",
+            "|---|" + "---:|" * len(keys),
+        ]
+        best = {k: _best([r.get(k, np.nan) for r in t.rows.values()], k) for k in keys}
+        for m, row in t.rows.items():
+            cells = []
+            for k in keys:
+                v = row.get(k, np.nan)
+                text = "n/a" if not np.isfinite(v) else f"{v:.2f}" if abs(v) < 100 else f"{v:.0f}"
+                cells.append(f"**{text}**" if best[k] is not None and v == best[k] else text)
+            lines.append(f"| {m} | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += [
+        "## Calibration: simulated camera against the real Kinect v2 files",
+        "",
+        calibration,
+        "",
+    ]
+    lines += [
+        "## Plots",
+        "",
+        "![error against lag](pareto_sim-builtin.png)",
+        "",
+        "![per-joint error](per_joint_sim-builtin.png)",
+        "",
+        "![bone length over time](bone_length.png)",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _plots(
+    out_dir: Path,
+    tables: list[Table],
+    cases: list[SimCase],
+    real: list[tuple[str, Recording]],
+    methods: Sequence[str],
+) -> None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    for t in tables:
+        if not t.name.startswith("sim"):
+            continue
+        fig, ax = plt.subplots(figsize=(7, 5))
+        for m, row in t.rows.items():
+            ax.scatter(row["lag_ms"], row["mpjpe_mm"], s=40)
+            ax.annotate(
+                m,
+                (row["lag_ms"], row["mpjpe_mm"]),
+                fontsize=7,
+                xytext=(4, 2),
+                textcoords="offset points",
+            )
+        ax.set_xlabel("lag (ms)")
+        ax.set_ylabel("MPJPE, all joints (mm)")
+        ax.set_title(f"{t.name}: error against lag (lower left is better)")
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out_dir / f"pareto_{t.name}.png", dpi=100)
+        plt.close(fig)
+    builtin = [c for c in cases if c.dataset == "sim-builtin"]
+    sim_table = next((t for t in tables if t.name == "sim-builtin"), None)
+    if builtin and sim_table:
+        ranked = sorted(sim_table.rows, key=lambda m: sim_table.rows[m]["mpjpe_mm"])
+        show = list(dict.fromkeys([*ranked[:3], "raw"]))
+        fig, ax = plt.subplots(figsize=(11, 4.5))
+        width = 0.8 / len(show)
+        for k, m in enumerate(show):
+            outs = clean_many([c.observation for c in builtin], m)
+            err = np.concatenate(
+                [
+                    np.linalg.norm(o.bodies[0].positions - c.truth.bodies[0].positions, axis=-1)
+                    for o, c in zip(outs, builtin, strict=True)
+                ]
+            )
+            per = np.nanmean(err, axis=0) * 1000
+            ax.bar(np.arange(KINECT_V2.n_joints) + k * width, per, width, label=m)
+        ax.set_xticks(
+            np.arange(KINECT_V2.n_joints) + 0.4, KINECT_V2.joints, rotation=70, fontsize=7
+        )
+        ax.set_ylabel("mean error (mm)")
+        ax.set_title("per-joint error, sim-builtin")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out_dir / "per_joint_sim-builtin.png", dpi=100)
+        plt.close(fig)
+    source = real[0] if real else (builtin[0].name, builtin[0].observation) if builtin else None
+    if source:
+        name, rec = source
+        bone = KINECT_V2.bones.index((KINECT_V2.index("ElbowRight"), KINECT_V2.index("WristRight")))
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for m in ("raw", "paper", *[x for x in methods if x not in ("raw", "paper")][:1]):
+            out = clean_many([rec], m)[0].bodies[0].positions
+            p, c = KINECT_V2.bones[bone]
+            ax.plot(rec.times, np.linalg.norm(out[:, c] - out[:, p], axis=-1) * 100, label=m)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("ElbowRight-WristRight length (cm)")
+        ax.set_title(f"bone length over time: {name}")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(out_dir / "bone_length.png", dpi=100)
+        plt.close(fig)
+
+
+def run_bench(
+    out_dir: Path,
+    *,
+    data_dir: Path | None,
+    methods: Sequence[str] = DEFAULT_METHODS,
+    quick: bool = False,
+    echo: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Run the benchmark, write the report files into ``out_dir`` and return the JSON dict."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    data = data_dir if data_dir and data_dir.is_dir() else None
+    cases = sim_cases(data, quick=quick)
+    real = real_recordings(data)
+    echo(
+        f"bench: {len(cases)} simulated takes, {len(real)} real recordings, "
+        f"{len(methods)} methods{' (quick)' if quick else ''}"
+    )
+    progress = Progress(len(methods), "methods")
+    tables, _ = _evaluate(methods, cases, real, progress)
+    sims = [(c.name, c.observation) for c in cases if c.name.endswith("/s0")]
+    calibration = calibration_table(real, sims) if sims else "(no simulated takes)"
+    settings = {
+        "quick": quick,
+        "seeds": "0" if quick else "0, 1, 2",
+        "data": "shared recordings" if data else "none (built-in motions only)",
+    }
+    (out_dir / "report.md").write_text(_markdown(tables, calibration, settings))
+    _plots(out_dir, tables, cases, real, methods)
+    sample = cases[0].observation.bodies[0]
+    cost = {m: round(_live_cost_us(m, sample), 1) for m in methods}
+    report = {
+        "schema_version": SCHEMA_VERSION,
+        "generated_by": "skelfix bench",
+        "settings": settings,
+        "datasets": {
+            t.name: {
+                "description": t.description,
+                "takes": t.cases,
+                "methods": {
+                    m: {k: (None if not np.isfinite(v) else round(v, 4)) for k, v in row.items()}
+                    for m, row in t.rows.items()
+                },
+            }
+            for t in tables
+        },
+        "machine": {
+            "live_cost_us_per_body_frame": cost,
+            "note": "measured on the machine that ran the bench; varies run to run",
+        },
+    }
+    (out_dir / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    echo(
+        "live cost, µs per body-frame (this machine): "
+        + ", ".join(f"{m} {c}" for m, c in cost.items())
+    )
+    echo(f"wrote {out_dir}/report.md, report.json and plots in {time.perf_counter() - t0:.0f} s")
+    return report

@@ -1,0 +1,106 @@
+"""Statistics that tell a simulated Kinect from a real one, for calibrating the simulator.
+
+For a recording (real or simulated) :func:`camera_stats` gives: the median and worst bone-length
+CV over tracked bones, the jitter of tracked joints while they move slowly, the share of
+``Inferred`` (and ``NotTracked``) joints, and the mean and longest run of ``Inferred`` frames.
+:func:`calibration_table` prints real and simulated figures side by side.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .metrics import bone_length_cv
+from .recording import Recording, State
+
+__all__ = ["CameraStats", "calibration_table", "camera_stats"]
+
+SLOW_M_S = 0.15  # "slow motion": the joint's smoothed speed below this
+
+
+@dataclass(frozen=True)
+class CameraStats:
+    bone_cv_median_pct: float
+    bone_cv_worst_pct: float
+    slow_jitter_mm: float
+    inferred_pct: float
+    not_tracked_pct: float
+    inferred_run_mean_frames: float
+    inferred_run_max_frames: int
+
+
+def _runs(mask: np.ndarray) -> list[int]:
+    lengths: list[int] = []
+    for col in mask.T:
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], col.astype(int), [0]])))
+        lengths.extend(int(b - a) for a, b in zip(edges[::2], edges[1::2], strict=True))
+    return lengths
+
+
+def camera_stats(rec: Recording) -> CameraStats:
+    cvs = [c.cv for c in bone_length_cv(rec)]
+    sq, count = 0.0, 0
+    inferred = not_tracked = total = 0
+    runs: list[int] = []
+    for b in rec.bodies:
+        p = b.positions[b.present]
+        s = b.states[b.present]
+        t = rec.times[b.present]
+        total += s.size
+        inferred += int(np.sum(s == State.INFERRED))
+        not_tracked += int(np.sum(s == State.NOT_TRACKED))
+        runs += _runs(s == State.INFERRED)
+        if p.shape[0] < 9:
+            continue
+        # Speed from a 9-frame window (≈0.3 s at 30 Hz), so noise does not count as motion.
+        dt = np.maximum(t[8:] - t[:-8], 1e-6)
+        speed = np.linalg.norm(p[8:] - p[:-8], axis=-1) / dt[:, None]
+        d2 = p[2:] - 2 * p[1:-1] + p[:-2]
+        e = np.einsum("tji,tji->tj", d2, d2)[3:-3]  # centre the 9-frame window
+        tracked = (s[2:] == State.TRACKED) & (s[1:-1] == State.TRACKED) & (s[:-2] == State.TRACKED)
+        ok = tracked[3:-3] & (speed < SLOW_M_S) & np.isfinite(e)
+        sq += float(e[ok].sum())
+        count += int(ok.sum())
+    return CameraStats(
+        bone_cv_median_pct=float(np.median(cvs)) * 100 if cvs else float("nan"),
+        bone_cv_worst_pct=float(np.max(cvs)) * 100 if cvs else float("nan"),
+        slow_jitter_mm=float(np.sqrt(sq / count)) * 1000 if count else float("nan"),
+        inferred_pct=100.0 * inferred / max(total, 1),
+        not_tracked_pct=100.0 * not_tracked / max(total, 1),
+        inferred_run_mean_frames=float(np.mean(runs)) if runs else 0.0,
+        inferred_run_max_frames=max(runs) if runs else 0,
+    )
+
+
+def calibration_table(
+    real: Sequence[tuple[str, Recording]], simulated: Sequence[tuple[str, Recording]]
+) -> str:
+    """A markdown table: every real and simulated recording's stats, then the ranges."""
+    fields = list(asdict(camera_stats(real[0][1] if real else simulated[0][1])))
+    head = "| recording | " + " | ".join(f.replace("_", " ") for f in fields) + " |"
+    lines = [head, "|" + "---|" * (len(fields) + 1)]
+    groups: dict[str, list[CameraStats]] = {"real": [], "simulated": []}
+    for group, recs in (("real", real), ("simulated", simulated)):
+        for name, rec in recs:
+            st = camera_stats(rec)
+            groups[group].append(st)
+            vals = " | ".join(_fmt(v) for v in asdict(st).values())
+            lines.append(f"| {group}: {name} | {vals} |")
+    for group, stats in groups.items():
+        if not stats:
+            continue
+        cols = []
+        for f in fields:
+            v = np.array([getattr(s, f) for s in stats], dtype=float)
+            cols.append(f"{_fmt(np.nanmin(v))}–{_fmt(np.nanmax(v))}")
+        lines.append(f"| **{group} range** | " + " | ".join(cols) + " |")
+    return "\n".join(lines)
+
+
+def _fmt(v: float) -> str:
+    if isinstance(v, int | np.integer):
+        return str(int(v))
+    return "n/a" if not np.isfinite(v) else f"{v:.2f}"

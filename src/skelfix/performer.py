@@ -1,0 +1,282 @@
+"""A procedural performer: ground-truth Kinect v2 joints for built-in exercises, no files needed.
+
+The body is a kinematic stick figure with settable proportions (:class:`Proportions`, scaled
+from the standing height). A motion is a function of time giving a handful of angles (torso
+lean, per arm: abduction, flexion, elbow bend; per leg: hip flexion, abduction, knee bend) and
+the pelvis's place and heading; forward kinematics turns them into the 25 Kinect v2 joints.
+Pelvis height is set each frame so that the lower ankle stays at ankle height above the floor.
+
+Frame (``meta["frame"] == WORLD``): metres, +Y up, the floor at y = 0, the performer at the
+origin facing −Z (towards a camera on the −Z side), so their left is −X, as in Kinect camera
+space. ``walk-circle`` walks a circle centred on the origin and so turns side-on to the camera.
+
+Motions (:data:`MOTIONS`; the paper's exercises first): ``shoulder-stretch`` (shoulder
+posterior stretch: one arm drawn across the chest by the other, sides alternating),
+``quad-stretch`` (quadriceps stretch: standing on one leg, the other heel pulled to the
+buttock, sides alternating), ``arm-raise`` (both arms raised sideways overhead and lowered),
+``squat``, ``walk-circle``. Each is deterministic in time; ``seed`` varies tempo and amplitude
+by a few percent so that several seeds are several takes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from .frames import WORLD
+from .recording import Body, Recording, State
+from .skeleton import KINECT_V2
+
+__all__ = ["MOTIONS", "Pose", "Proportions", "perform"]
+
+FloatArray = npt.NDArray[np.float64]
+_J = KINECT_V2.index
+
+
+@dataclass(frozen=True)
+class Proportions:
+    """Segment lengths in metres, by default scaled from ``height_m`` (adult averages)."""
+
+    height_m: float = 1.75
+    scale: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not 1.0 <= self.height_m <= 2.3:
+            raise ValueError(f"height_m must be a human height in metres, got {self.height_m}")
+
+    def length(self, name: str) -> float:
+        ratios = {
+            "spine_low": 0.155, "spine_high": 0.12, "neck": 0.04, "head": 0.075,
+            "shoulder_w": 0.10, "upper_arm": 0.155, "forearm": 0.145, "hand": 0.045,
+            "hand_tip": 0.035, "hip_w": 0.05, "thigh": 0.24, "shin": 0.23, "foot": 0.075,
+            "ankle_h": 0.04,
+        }  # fmt: skip
+        return ratios[name] * self.height_m * self.scale.get(name, 1.0)
+
+
+@dataclass
+class Pose:
+    """Angles (radians) per frame, ``(T,)`` each; left and right limbs separately."""
+
+    n: int
+    lean: FloatArray = field(init=False)
+    yaw: FloatArray = field(init=False)
+    x: FloatArray = field(init=False)
+    z: FloatArray = field(init=False)
+    arm_abd: dict[str, FloatArray] = field(init=False)
+    arm_flex: dict[str, FloatArray] = field(init=False)
+    arm_cross: dict[str, FloatArray] = field(init=False)
+    elbow: dict[str, FloatArray] = field(init=False)
+    hip_flex: dict[str, FloatArray] = field(init=False)
+    hip_abd: dict[str, FloatArray] = field(init=False)
+    knee: dict[str, FloatArray] = field(init=False)
+
+    def __post_init__(self) -> None:
+        z = np.zeros(self.n)
+        self.lean, self.yaw, self.x, self.z = z.copy(), z.copy(), z.copy(), z.copy()
+        for name in ("arm_abd", "arm_flex", "arm_cross", "elbow", "hip_flex", "hip_abd", "knee"):
+            setattr(self, name, {"Left": z.copy(), "Right": z.copy()})
+        for side in ("Left", "Right"):
+            self.arm_abd[side][:] = np.radians(8)
+            self.elbow[side][:] = np.radians(10)
+
+
+def _smooth_step(u: FloatArray) -> FloatArray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3 - 2 * u)
+
+
+def _hold_cycle(t: FloatArray, period: float) -> tuple[FloatArray, FloatArray]:
+    """(amount 0..1 of a move-hold-release cycle, side 0/1 alternating per cycle)."""
+    phase = (t % period) / period
+    amount = _smooth_step(phase / 0.2) * (1 - _smooth_step((phase - 0.75) / 0.2))
+    side = (t // period) % 2
+    return amount, side
+
+
+def _shoulder_stretch(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    amount, side = _hold_cycle(t, 6.0 / tempo)
+    for s, (a, b) in enumerate((("Left", "Right"), ("Right", "Left"))):
+        on = amount * (side == s)
+        pose.arm_flex[a] += on * np.radians(90) * amp
+        pose.arm_cross[a] += on * np.radians(45) * amp
+        pose.elbow[a] += on * np.radians(5)
+        pose.arm_flex[b] += on * np.radians(60) * amp
+        pose.arm_cross[b] += on * np.radians(25) * amp
+        pose.elbow[b] += on * np.radians(95)
+
+
+def _quad_stretch(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    amount, side = _hold_cycle(t, 7.0 / tempo)
+    for s, leg in enumerate(("Left", "Right")):
+        on = amount * (side == s)
+        pose.knee[leg] += on * np.radians(140) * amp
+        pose.hip_flex[leg] -= on * np.radians(10)
+        pose.arm_flex[leg] -= on * np.radians(35)
+        pose.elbow[leg] += on * np.radians(60)
+        other = "Right" if leg == "Left" else "Left"
+        pose.arm_abd[other] += on * np.radians(35)
+    pose.lean += amount * np.radians(5)
+
+
+def _arm_raise(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    u = 0.5 - 0.5 * np.cos(2 * np.pi * t * tempo / 4.0)
+    for side in ("Left", "Right"):
+        pose.arm_abd[side] += u * np.radians(160) * amp
+
+
+def _squat(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    u = 0.5 - 0.5 * np.cos(2 * np.pi * t * tempo / 4.0)
+    for side in ("Left", "Right"):
+        pose.hip_flex[side] += u * np.radians(95) * amp
+        pose.knee[side] += u * np.radians(115) * amp
+        pose.arm_flex[side] += u * np.radians(85)
+        pose.hip_abd[side] += u * np.radians(8)
+    pose.lean += u * np.radians(35) * amp
+
+
+def _walk_circle(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    radius, speed = 1.1, 0.9 * tempo  # m, m/s
+    angle = speed * t / radius
+    pose.x[:] = radius * np.sin(angle)
+    pose.z[:] = -radius * np.cos(angle)
+    # Heading along the tangent: the performer turns through side-on twice a lap.
+    pose.yaw[:] = angle + np.pi / 2
+    gait = 2 * np.pi * t * tempo / 1.1
+    for side, sign in (("Left", 1.0), ("Right", -1.0)):
+        swing = np.sin(gait + (0 if sign > 0 else np.pi))
+        pose.hip_flex[side] += np.radians(25) * amp * swing
+        pose.knee[side] += (
+            np.radians(55) * amp * np.clip(-np.cos(gait + (0 if sign > 0 else np.pi)), 0, 1) ** 2
+        )
+        pose.arm_flex[side] -= np.radians(20) * amp * swing
+        pose.elbow[side] += np.radians(15)
+
+
+MOTIONS: dict[str, Callable[[FloatArray, Pose, float, float], None]] = {
+    "shoulder-stretch": _shoulder_stretch,
+    "quad-stretch": _quad_stretch,
+    "arm-raise": _arm_raise,
+    "squat": _squat,
+    "walk-circle": _walk_circle,
+}
+
+
+def _unit(v: FloatArray) -> FloatArray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.asarray(v / np.maximum(n, 1e-12))
+
+
+def _fk(pose: Pose, prop: Proportions) -> FloatArray:
+    """Body-frame joints ``(T, 25, 3)``: pelvis at the origin, facing −Z, left at −X."""
+    n = pose.n
+    out = np.zeros((n, KINECT_V2.n_joints, 3))
+    up = np.tile([0.0, 1.0, 0.0], (n, 1))
+    fwd = np.tile([0.0, 0.0, -1.0], (n, 1))
+    lean = pose.lean  # tilts the trunk forward, towards −Z
+    trunk_up = np.stack([np.zeros(n), np.cos(lean), -np.sin(lean)], axis=-1)
+    trunk_fwd = np.stack([np.zeros(n), -np.sin(lean), -np.cos(lean)], axis=-1)
+    length = prop.length
+    out[:, _J("SpineMid")] = trunk_up * length("spine_low")
+    out[:, _J("SpineShoulder")] = trunk_up * (length("spine_low") + length("spine_high"))
+    out[:, _J("Neck")] = out[:, _J("SpineShoulder")] + trunk_up * length("neck")
+    out[:, _J("Head")] = out[:, _J("Neck")] + trunk_up * length("head")
+    for side, sx in (("Left", -1.0), ("Right", 1.0)):
+        lateral = np.tile([sx, 0.0, 0.0], (n, 1))
+        sh = (
+            out[:, _J("SpineShoulder")]
+            + lateral * length("shoulder_w")
+            - trunk_up * 0.15 * length("neck")
+        )
+        out[:, _J(f"Shoulder{side}")] = sh
+        # Upper arm: hanging down, abducted sideways, flexed forward, crossed to the other side.
+        abd, flex, cross = pose.arm_abd[side], pose.arm_flex[side], pose.arm_cross[side]
+        d = (-np.cos(abd))[:, None] * trunk_up + np.sin(abd)[:, None] * lateral
+        d = np.cos(flex)[:, None] * d + (np.sin(flex) * np.cos(abd))[:, None] * trunk_fwd
+        d = _unit(d - np.sin(cross)[:, None] * lateral * (np.sin(flex) + 0.2)[:, None])
+        elbow = sh + d * length("upper_arm")
+        out[:, _J(f"Elbow{side}")] = elbow
+        # Forearm bends towards the front (or up when the arm points forward).
+        ref = trunk_fwd - np.sum(trunk_fwd * d, -1, keepdims=True) * d
+        ref = np.where(np.linalg.norm(ref, axis=-1, keepdims=True) < 0.2, trunk_up, ref)
+        ref = _unit(ref - np.sum(ref * d, -1, keepdims=True) * d)
+        e = pose.elbow[side][:, None]
+        fd = _unit(np.cos(e) * d + np.sin(e) * ref)
+        wrist = elbow + fd * length("forearm")
+        hand = wrist + fd * length("hand")
+        out[:, _J(f"Wrist{side}")] = wrist
+        out[:, _J(f"Hand{side}")] = hand
+        out[:, _J(f"HandTip{side}")] = hand + fd * length("hand_tip")
+        inward = _unit(np.cross(fd, ref) * (-sx))
+        out[:, _J(f"Thumb{side}")] = (
+            wrist + fd * 0.6 * length("hand") + inward * 0.5 * length("hand")
+        )
+        # Legs.
+        hip = lateral * length("hip_w") - up * 0.02 * prop.height_m
+        out[:, _J(f"Hip{side}")] = hip
+        hf, ha, kn = pose.hip_flex[side], pose.hip_abd[side], pose.knee[side]
+        thigh = np.stack([sx * np.sin(ha), -np.cos(ha) * np.cos(hf), -np.cos(ha) * np.sin(hf)], -1)
+        knee = hip + thigh * length("thigh")
+        # The shin folds backwards (+Z side of the thigh) in the leg's plane.
+        back = np.stack([np.zeros(n), -np.sin(hf), np.cos(hf)], -1)
+        shin = _unit(np.cos(kn)[:, None] * thigh + np.sin(kn)[:, None] * back)
+        ankle = knee + shin * length("shin")
+        out[:, _J(f"Knee{side}")] = knee
+        out[:, _J(f"Ankle{side}")] = ankle
+        out[:, _J(f"Foot{side}")] = ankle + _unit(fwd * 0.95 - up * 0.3) * length("foot")
+    return out
+
+
+def perform(
+    motion: str,
+    *,
+    seconds: float = 20.0,
+    rate_hz: float = 120.0,
+    seed: int = 0,
+    proportions: Proportions | None = None,
+) -> Recording:
+    """Ground truth of a built-in motion: Kinect v2 joints in the ``WORLD`` frame, all tracked."""
+    if motion not in MOTIONS:
+        raise ValueError(f"unknown motion {motion!r}; built-in: {', '.join(MOTIONS)}")
+    if not seconds > 0 or not rate_hz > 0:
+        raise ValueError("seconds and rate_hz must be positive")
+    prop = proportions or Proportions()
+    rng = np.random.default_rng(seed)
+    tempo, amp = float(rng.uniform(0.92, 1.08)), float(rng.uniform(0.92, 1.05))
+    n = max(2, round(seconds * rate_hz))
+    t = np.arange(n) / rate_hz
+    pose = Pose(n)
+    MOTIONS[motion](t, pose, tempo, amp)
+    body = _fk(pose, prop)
+    # Heading and place: yaw about +Y, then the pelvis where the motion puts it.
+    c, s = np.cos(pose.yaw), np.sin(pose.yaw)
+    x = c[:, None] * body[..., 0] + s[:, None] * body[..., 2]
+    z = -s[:, None] * body[..., 0] + c[:, None] * body[..., 2]
+    body = np.stack([x + pose.x[:, None], body[..., 1], z + pose.z[:, None]], axis=-1)
+    # Feet on the floor: the lower ankle at ankle height.
+    ankles = body[:, [_J("AnkleLeft"), _J("AnkleRight")], 1].min(axis=1)
+    body[..., 1] += (prop.length("ankle_h") - ankles)[:, None]
+    b = Body(
+        id="performer",
+        positions=body,
+        states=np.full((n, KINECT_V2.n_joints), State.TRACKED, dtype=np.int8),
+        present=np.ones(n, dtype=bool),
+    )
+    return Recording(
+        times=t,
+        topology=KINECT_V2,
+        bodies=[b],
+        meta={
+            "format": "performer",
+            "source": f"{motion} (seed {seed})",
+            "frame": WORLD,
+            "units": "m",
+            "frame_rate_hz": rate_hz,
+            "has_states": False,
+            "motion": motion,
+            "height_m": prop.height_m,
+        },
+    )

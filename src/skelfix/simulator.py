@@ -1,0 +1,340 @@
+"""A single Kinect v2 seeing a ground-truth body: what the camera would report.
+
+:func:`observe` takes ground truth (Kinect v2 joints in the ``WORLD`` frame, any rate) and
+returns the simulated observation in Kinect camera space at ~30 Hz, plus the ground truth at
+the observed frames in the same frame, so every metric compares like with like. The faults it
+adds, each seeded and set by :class:`SimParams`:
+
+- **camera placement** (:class:`Camera`): height, distance and lateral offset from the
+  performer's start, aimed at the pelvis (so tilted down);
+- **noise**: white plus slowly correlated (AR(1)) noise per joint, growing with depth,
+  larger for hands and feet and larger still for hand tips and thumbs;
+- **proportion drift**: a slow Ornstein–Uhlenbeck bias per joint, so bone lengths wander;
+- **self-occlusion**: each joint's line of sight from the camera is tested against capsules
+  around the torso, head and limb segments not attached to it; an occluded joint becomes
+  ``Inferred`` (or, in a share of occlusion runs, ``NotTracked``), and its reported position is
+  wrong but plausible: frozen where it was last seen, folded towards its parent, or moved to
+  the mirror-image side of the body;
+- **flicker**: short ``Inferred`` runs on hands, hand tips and thumbs even when visible (real
+  Kinect v2 files show them);
+- **left/right swaps** while the body is side-on to the camera;
+- **dropped frames** and **timestamp jitter**.
+
+The calibration of these defaults against the shared real Kinect v2 recordings is in
+:mod:`skelfix.calibration`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import RecordingError
+from .frames import CAMERA, WORLD
+from .recording import Body, Recording, State
+from .skeleton import KINECT_V2
+
+__all__ = ["CAMERAS", "Camera", "SimParams", "observe"]
+
+FloatArray = npt.NDArray[np.float64]
+_J = KINECT_V2.index
+_N = KINECT_V2.n_joints
+
+
+@dataclass(frozen=True)
+class Camera:
+    """Where the camera stands relative to the performer's starting pelvis (metres, degrees).
+
+    ``distance_m`` in front of the performer (on the −Z side of ``WORLD``), ``height_m`` above
+    the floor, ``offset_m`` to the side (+X), ``yaw_deg`` extra turn of the camera about Y.
+    """
+
+    distance_m: float = 2.5
+    height_m: float = 1.0
+    offset_m: float = 0.0
+    yaw_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0.5 <= self.distance_m <= 6.0:
+            raise ValueError(f"camera distance must be 0.5-6 m, got {self.distance_m}")
+        if not 0.1 <= self.height_m <= 3.0:
+            raise ValueError(f"camera height must be 0.1-3 m, got {self.height_m}")
+
+    def pose(self, target: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(rotation ``(3, 3)`` world→camera, camera position ``(3,)``) aimed at ``target``."""
+        pos = np.array([self.offset_m, self.height_m, target[2] - self.distance_m])
+        z = target - pos
+        yaw = np.radians(self.yaw_deg)
+        z = np.array(
+            [
+                z[0] * np.cos(yaw) + z[2] * np.sin(yaw),
+                z[1],
+                -z[0] * np.sin(yaw) + z[2] * np.cos(yaw),
+            ]
+        )
+        z = z / np.linalg.norm(z)
+        x = np.cross([0.0, 1.0, 0.0], z)
+        x /= np.linalg.norm(x)
+        y = np.cross(z, x)
+        return np.stack([x, y, z]), pos
+
+
+CAMERAS: dict[str, Camera] = {
+    "front": Camera(2.5, 1.0, 0.0),
+    "near-low": Camera(1.8, 0.8, 0.3),
+    "far-high": Camera(3.3, 1.2, -0.4),
+}
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """The simulated camera's faults (metres, seconds, per-frame probabilities)."""
+
+    rate_hz: float = 30.0
+    noise_m: float = 0.0035  # white noise per axis at 2 m for a torso joint
+    corr_noise_m: float = 0.003  # slowly correlated noise per axis
+    corr_tau_s: float = 0.25
+    noise_per_m: float = 0.6  # relative growth of noise per metre of depth beyond 2 m
+    bias_m: float = 0.004  # proportion drift: per-axis bias std
+    bias_tau_s: float = 1.5
+    occlusion_margin_m: float = 0.03
+    not_tracked_share: float = 0.02  # of occlusion runs (the shared real files have none)
+    flicker_rate: float = 0.01  # per frame, start of a flicker run on a hand/tip/thumb
+    flicker_mean_frames: float = 4.0
+    swap_yaw_deg: float = 60.0  # side-on beyond this angle from facing the camera
+    swap_rate: float = 0.03  # per side-on frame, start of a swap run
+    swap_mean_frames: float = 12.0
+    drop_rate: float = 0.01
+    time_jitter_s: float = 0.002
+    extremity_factor: dict[str, float] = field(default_factory=lambda: {
+        "Hand": 2.4, "Wrist": 1.5, "Foot": 1.8, "Ankle": 1.4, "HandTip": 3.8, "Thumb": 3.8,
+    })  # fmt: skip
+
+    def __post_init__(self) -> None:
+        if not self.rate_hz > 0:
+            raise ValueError(f"rate_hz must be positive, got {self.rate_hz}")
+        for name in ("noise_m", "corr_noise_m", "bias_m", "drop_rate", "flicker_rate"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0")
+
+
+# Capsules (parent joint, child joint, radius m): the body's volumes for occlusion.
+_CAPSULES = [
+    ("SpineBase", "SpineShoulder", 0.14), ("SpineShoulder", "Neck", 0.06), ("Head", "Head", 0.1),
+    ("ShoulderLeft", "ElbowLeft", 0.05), ("ElbowLeft", "WristLeft", 0.04),
+    ("ShoulderRight", "ElbowRight", 0.05), ("ElbowRight", "WristRight", 0.04),
+    ("HipLeft", "KneeLeft", 0.08), ("KneeLeft", "AnkleLeft", 0.06),
+    ("HipRight", "KneeRight", 0.08), ("KneeRight", "AnkleRight", 0.06),
+]  # fmt: skip
+_FLICKER = [
+    _J(n)
+    for n in (
+        "HandLeft",
+        "HandRight",
+        "HandTipLeft",
+        "HandTipRight",
+        "ThumbLeft",
+        "ThumbRight",
+        "WristLeft",
+        "WristRight",
+    )
+]
+
+
+def _resample(
+    gt: Recording, rate_hz: float, rng: np.random.Generator, p: SimParams
+) -> tuple[FloatArray, FloatArray, npt.NDArray[np.intp]]:
+    """Camera frame times (with drops and jitter) and the ground truth at them."""
+    t0, t1 = gt.times[0], gt.times[-1]
+    n = int(np.floor((t1 - t0) * rate_hz)) + 1
+    grid = t0 + np.arange(n) / rate_hz
+    keep = rng.random(n) >= p.drop_rate
+    keep[0] = True
+    idx = np.flatnonzero(keep)
+    times = grid[idx] + rng.normal(size=idx.size) * p.time_jitter_s
+    times = np.maximum.accumulate(np.maximum(times, grid[idx] - 0.5 / rate_hz))
+    pos = gt.bodies[0].positions
+    # Linear interpolation of the ground truth at the sensor's (true) frame times.
+    src = np.interp(grid[idx], gt.times, np.arange(gt.n_frames))
+    lo = np.floor(src).astype(int)
+    hi = np.minimum(lo + 1, gt.n_frames - 1)
+    w = (src - lo)[:, None, None]
+    truth = pos[lo] * (1 - w) + pos[hi] * w
+    return times, truth, idx
+
+
+def _ou(
+    rng: np.random.Generator, n: int, shape: tuple[int, ...], sigma: float, tau: float, dt: float
+) -> FloatArray:
+    """Ornstein–Uhlenbeck noise ``(n, *shape)``: stationary std ``sigma``, time constant ``tau``."""
+    a = np.exp(-dt / tau) if tau > 0 else 0.0
+    out = np.empty((n, *shape))
+    out[0] = rng.normal(size=shape) * sigma
+    kick = rng.normal(size=(n, *shape)) * sigma * np.sqrt(1 - a * a)
+    for k in range(1, n):
+        out[k] = a * out[k - 1] + kick[k]
+    return out
+
+
+def _runs(
+    rng: np.random.Generator, n: int, m: int, start_p: FloatArray | float, mean_len: float
+) -> npt.NDArray[np.bool_]:
+    """``(n, m)`` bool: runs that start with probability ``start_p`` per frame."""
+    starts = rng.random((n, m)) < start_p
+    on = np.zeros((n, m), dtype=bool)
+    remaining = np.zeros(m, dtype=int)
+    lengths = rng.geometric(1.0 / max(mean_len, 1.0), size=(n, m))
+    for k in range(n):
+        remaining = np.where((remaining == 0) & starts[k], lengths[k], remaining)
+        on[k] = remaining > 0
+        remaining = np.maximum(remaining - 1, 0)
+    return on
+
+
+def _occluded(cam: FloatArray, margin: float) -> npt.NDArray[np.bool_]:
+    """``(T, J)``: the line of sight from the camera (origin) to the joint crosses a capsule."""
+    n = cam.shape[0]
+    occ = np.zeros((n, _N), dtype=bool)
+    dist_j = np.linalg.norm(cam, axis=-1)  # (T, J)
+    ray = cam / dist_j[..., None]
+    for a_name, b_name, radius in _CAPSULES:
+        a, b = cam[:, _J(a_name)], cam[:, _J(b_name)]  # (T, 3)
+        own = {_J(a_name), _J(b_name)}
+        ab = b - a
+        ab_len2 = np.maximum(np.sum(ab * ab, -1), 1e-12)
+        # Closest points between each ray (s·r, s in [0, dist]) and the segment a + u·ab.
+        r = ray  # (T, J, 3)
+        d1 = np.einsum("tji,ti->tj", r, ab)
+        d2 = np.einsum("tji,ti->tj", r, a)
+        ab_a = np.sum(ab * a, -1)[:, None]
+        denom = ab_len2[:, None] - d1 * d1
+        u = np.where(denom > 1e-9, (d1 * d2 - ab_a) / np.maximum(denom, 1e-9), 0.0)
+        u = np.clip(u, 0.0, 1.0)
+        seg = a[:, None, :] + u[..., None] * ab[:, None, :]
+        s = np.einsum("tji,tji->tj", r, seg)
+        s = np.clip(s, 0.0, dist_j)
+        gap = np.linalg.norm(s[..., None] * r - seg, axis=-1)
+        hit = (gap < radius) & (s < dist_j - margin - radius * 0.5)
+        for j in own:
+            hit[:, j] = False
+        # A joint is not hidden by the capsule of the bone it ends or starts.
+        for j in range(_N):
+            p = KINECT_V2.parents[j]
+            if p in own or any(KINECT_V2.parents[k] == j for k in own):
+                hit[:, j] = False
+        occ |= hit
+    return occ
+
+
+def _facing_yaw(truth: FloatArray) -> FloatArray:
+    """Angle (rad) between the body's facing direction and the direction to the camera."""
+    left = truth[:, _J("HipLeft")] - truth[:, _J("HipRight")]
+    facing = np.cross(left, np.array([0.0, 1.0, 0.0]))  # person's front, camera frame
+    to_cam = -truth[:, _J("SpineBase")]
+    f2 = facing[:, [0, 2]]
+    c2 = to_cam[:, [0, 2]]
+    cosang = np.sum(f2 * c2, -1) / np.maximum(
+        np.linalg.norm(f2, axis=-1) * np.linalg.norm(c2, axis=-1), 1e-9
+    )
+    return np.asarray(np.arccos(np.clip(cosang, -1, 1)))
+
+
+def observe(
+    gt: Recording, *, camera: Camera | None = None, params: SimParams | None = None, seed: int = 0
+) -> tuple[Recording, Recording]:
+    """Simulate a Kinect v2 observing ``gt``; returns (observation, ground truth at its frames).
+
+    Both are in Kinect camera space (``meta["frame"] == CAMERA``), at the observation's
+    timestamps; the ground truth's joints are all tracked, the observation's carry the states the
+    simulated camera gave.
+    """
+    if gt.topology is not KINECT_V2 or len(gt.bodies) != 1:
+        raise RecordingError("observe needs one body of Kinect v2 joints (map BVH files first)")
+    if gt.meta.get("frame", WORLD) != WORLD:
+        raise RecordingError("observe needs ground truth in the world frame (floor at y = 0)")
+    cam_p = camera or Camera()
+    p = params or SimParams()
+    rng = np.random.default_rng(seed)
+    times, truth_w, src_idx = _resample(gt, p.rate_hz, rng, p)
+    n = times.size
+    dt = 1.0 / p.rate_hz
+    target = truth_w[0, _J("SpineBase")].copy()
+    target[1] = 0.9
+    rot, cpos = cam_p.pose(target)
+    truth = np.einsum("ij,tkj->tki", rot, truth_w - cpos)
+    # Noise, growing with depth, larger at the extremities.
+    factor = np.ones(_N)
+    for part, f in p.extremity_factor.items():
+        for side in ("Left", "Right"):
+            factor[_J(part + side)] = f
+    depth = truth[..., 2]
+    scale = factor[None, :] * (1 + p.noise_per_m * np.clip(depth - 2.0, -1.0, None))
+    noise = rng.normal(size=truth.shape) * p.noise_m
+    noise += _ou(rng, n, (_N, 3), p.corr_noise_m, p.corr_tau_s, dt)
+    bias = _ou(rng, n, (_N, 3), p.bias_m, p.bias_tau_s, dt)
+    obs = truth + noise * scale[..., None] + bias
+    states = np.full((n, _N), State.TRACKED, dtype=np.int8)
+    # Self-occlusion: inferred (or lost) runs, with wrong but plausible positions.
+    occ = _occluded(truth, p.occlusion_margin_m)
+    flick = np.zeros((n, _N), dtype=bool)
+    flick[:, _FLICKER] = _runs(rng, n, len(_FLICKER), p.flicker_rate, p.flicker_mean_frames)
+    hidden = occ | flick
+    mirror = np.asarray(KINECT_V2.mirror())
+    for j in range(_N):
+        col = hidden[:, j]
+        if not col.any():
+            continue
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], col.astype(int), [0]])))
+        for start, end in zip(edges[::2], edges[1::2], strict=True):
+            kind = rng.choice(["freeze", "fold", "mirror"], p=[0.4, 0.4, 0.2])
+            par = max(KINECT_V2.parents[j], 0)
+            seg = slice(start, end)
+            if occ[seg, j].any() and rng.random() < p.not_tracked_share:
+                states[seg, j] = State.NOT_TRACKED
+                obs[seg, j] = np.nan
+                continue
+            states[seg, j] = State.INFERRED
+            if kind == "freeze" and start > 0:
+                obs[seg, j] = obs[start - 1, j] + (obs[seg, par] - obs[start - 1, par])
+            elif kind == "fold":
+                obs[seg, j] = obs[seg, par] + 0.55 * (obs[seg, j] - obs[seg, par])
+            elif mirror[j] != j:
+                base = truth[seg, _J("SpineBase")]
+                m = truth[seg, mirror[j]] - base
+                obs[seg, j] = base + m + noise[seg, j] * 2
+    # Left/right swaps while side-on.
+    side_on = np.degrees(_facing_yaw(truth)) > p.swap_yaw_deg
+    swap = _runs(rng, n, 1, np.where(side_on, p.swap_rate, 0.0)[:, None], p.swap_mean_frames)[:, 0]
+    swap &= side_on
+    if swap.any():
+        obs[swap] = obs[swap][:, mirror]
+        states[swap] = states[swap][:, mirror]
+    body = Body(
+        id="72057594037927936", positions=obs, states=states, present=np.ones(n, dtype=bool)
+    )
+    body.extras["swapped"] = swap
+    body.extras["source_frame"] = src_idx
+    meta = {
+        "format": "simulated",
+        "source": f"{gt.meta.get('source', 'ground truth')}",
+        "frame": CAMERA,
+        "units": "m",
+        "frame_rate_hz": p.rate_hz,
+        "has_states": True,
+        "seed": seed,
+        "camera": cam_p,
+    }
+    observation = Recording(times=times, topology=KINECT_V2, bodies=[body], meta=meta)
+    tb = Body(
+        id=body.id,
+        positions=truth,
+        states=np.full((n, _N), State.TRACKED, dtype=np.int8),
+        present=np.ones(n, dtype=bool),
+    )
+    tb.extras["source_frame"] = src_idx
+    truth_rec = Recording(
+        times=times, topology=KINECT_V2, bodies=[tb], meta=dict(meta, format="ground-truth")
+    )
+    return observation, truth_rec
