@@ -45,7 +45,7 @@ _N = KINECT_V2.n_joints
 
 @dataclass(frozen=True)
 class Camera:
-    """Where the camera stands relative to the performer's starting pelvis (metres, degrees).
+    """Where the camera stands relative to the performer's mean pelvis (metres, degrees).
 
     ``distance_m`` in front of the performer (on the −Z side of ``WORLD``), ``height_m`` above
     the floor, ``offset_m`` to the side (+X), ``yaw_deg`` extra turn of the camera about Y.
@@ -260,7 +260,7 @@ def observe(
     times, truth_w, src_idx = _resample(gt, p.rate_hz, rng, p)
     n = times.size
     dt = 1.0 / p.rate_hz
-    target = truth_w[0, _J("SpineBase")].copy()
+    target = truth_w[:, _J("SpineBase")].mean(axis=0)  # the middle of where the performer goes
     target[1] = 0.9
     rot, cpos = cam_p.pose(target)
     truth = np.einsum("ij,tkj->tki", rot, truth_w - cpos)

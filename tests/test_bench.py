@@ -1,0 +1,103 @@
+"""`skelfix bench` and `skelfix simulate` from the command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import skelfix
+from skelfix.cli import main
+from skelfix.performer import MOTIONS
+
+from .conftest import SHARED_DATA
+
+
+def test_quick_bench_reproduces_and_marks_the_best(tmp_path: Path) -> None:
+    methods = ["raw", "lerp", "paper"]
+    for run in ("a", "b"):
+        assert (
+            main(
+                [
+                    "bench",
+                    "--quick",
+                    "--data",
+                    str(tmp_path / "none"),
+                    "--out",
+                    str(tmp_path / run),
+                    "--methods",
+                    *methods,
+                ]
+            )
+            == 0
+        )
+    a = (tmp_path / "a" / "report.md").read_text()
+    assert a == (tmp_path / "b" / "report.md").read_text()
+    assert "## sim-builtin" in a
+    assert "**" in a
+    report = json.loads((tmp_path / "a" / "report.json").read_text())
+    assert report["schema_version"] == 1
+    rows = report["datasets"]["sim-builtin"]["methods"]
+    assert set(rows) == set(methods)
+    assert rows["raw"]["jitter_ratio"] == 1.0
+    assert rows["lerp"]["lag_ms"] > rows["raw"]["lag_ms"] + 20  # LERP lags, as published
+    assert (tmp_path / "a" / "pareto_sim-builtin.png").stat().st_size > 1000
+    assert set(report["machine"]["live_cost_us_per_body_frame"]) == set(methods)
+
+
+@pytest.mark.skipif(not SHARED_DATA.is_dir(), reason="shared recordings absent")
+def test_quick_bench_with_the_shared_data(tmp_path: Path) -> None:
+    assert (
+        main(
+            [
+                "bench",
+                "--quick",
+                "--data",
+                str(SHARED_DATA),
+                "--out",
+                str(tmp_path),
+                "--methods",
+                "raw",
+                "paper",
+            ]
+        )
+        == 0
+    )
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert {"sim-builtin", "sim-cmu", "real-kinect2"} <= set(report["datasets"])
+    real = report["datasets"]["real-kinect2"]["methods"]
+    assert real["raw"]["loo_coverage_pct"] == 0.0  # raw has nothing to offer for a hidden joint
+    assert real["paper"]["loo_coverage_pct"] > 90
+    assert "Calibration" in (tmp_path / "report.md").read_text()
+
+
+def test_simulate_lists_and_writes_observation_and_truth(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["simulate", "--list"]) == 0
+    assert capsys.readouterr().out.split() == list(MOTIONS)
+    out = tmp_path / "squat.csv"
+    assert (
+        main(
+            [
+                "simulate",
+                "squat",
+                "-o",
+                str(out),
+                "--seconds",
+                "3",
+                "--seed",
+                "4",
+                "--camera",
+                "2.0,0.9",
+            ]
+        )
+        == 0
+    )
+    obs, truth = skelfix.read(out), skelfix.read(tmp_path / "squat.truth.csv")
+    assert obs.n_frames == truth.n_frames
+    assert (obs.bodies[0].states != 2).any()
+    assert (truth.bodies[0].states == 2).all()
+    assert main(["simulate", "squat", "-o", str(out), "--camera", "sideways"]) == 2
+    assert main(["simulate", "hula", "-o", str(out)]) == 2

@@ -1,0 +1,61 @@
+"""Metrics against ground truth, pinned on hand-made signals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skelfix.calibration import camera_stats
+from skelfix.metrics import error_jitter_mm, lag_ms, mpjpe_mm, step_overshoot_pct
+from skelfix.recording import Body, Recording, State
+from skelfix.skeleton import KINECT_V2
+
+
+def test_mpjpe_by_hand() -> None:
+    truth = np.zeros((2, 2, 3))
+    out = truth.copy()
+    out[0, 0] = [0.003, 0.004, 0]  # 5 mm
+    out[1, 1] = np.nan
+    mm, cover = mpjpe_mm(out, truth)
+    assert mm == pytest.approx(5 / 3)
+    assert cover == pytest.approx(0.75)
+    mask = np.array([[True, False], [False, False]])
+    masked_mm, masked_cover = mpjpe_mm(out, truth, mask)
+    assert masked_mm == pytest.approx(5.0)
+    assert masked_cover == 1.0
+
+
+def test_lag_of_a_delayed_signal() -> None:
+    t = np.arange(300) / 30
+    truth = np.zeros((300, 1, 3))
+    truth[:, 0, 0] = np.sin(2 * np.pi * 0.7 * t)
+    late = np.roll(truth, 2, axis=0)  # two frames late
+    assert lag_ms(late, truth, t) == pytest.approx(2000 / 30, abs=2)
+    assert lag_ms(truth, truth, t) == pytest.approx(0, abs=0.5)
+
+
+def test_error_jitter_skips_dropped_frames() -> None:
+    truth = np.zeros((5, 1, 3))
+    out = truth.copy()
+    out[2, 0, 0] = 0.001  # a 1 mm bump: second differences -2, 1 ... mm
+    idx = np.arange(5)
+    assert error_jitter_mm(out, truth, idx) == pytest.approx(np.sqrt((1 + 4 + 1) / 3))
+    assert np.isnan(error_jitter_mm(out, truth, np.array([0, 2, 4, 6, 8])))
+
+
+def test_overshoot() -> None:
+    assert step_overshoot_pct(np.array([0.0, 0.05, 0.12, 0.1]), 0.1) == pytest.approx(20.0)
+    assert step_overshoot_pct(np.array([0.0, 0.05, 0.1]), 0.1) == 0.0
+
+
+def test_camera_stats_runs_and_shares() -> None:
+    n = 20
+    st = np.full((n, KINECT_V2.n_joints), State.TRACKED, dtype=np.int8)
+    st[2:5, 7] = State.INFERRED  # a 3-frame run
+    st[10:11, 7] = State.INFERRED  # a 1-frame run
+    pos = np.random.default_rng(0).normal(size=(n, KINECT_V2.n_joints, 3))
+    rec = Recording(np.arange(n) / 30, KINECT_V2, [Body("b", pos, st, np.ones(n, dtype=bool))])
+    s = camera_stats(rec)
+    assert s.inferred_pct == pytest.approx(100 * 4 / (n * KINECT_V2.n_joints))
+    assert s.inferred_run_mean_frames == 2.0
+    assert s.inferred_run_max_frames == 3

@@ -1,0 +1,57 @@
+"""The built-in performer: rigid bones, feet on the floor, facing the camera, seeded takes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skelfix.metrics import bone_length_cv
+from skelfix.performer import MOTIONS, Proportions, perform
+from skelfix.skeleton import KINECT_V2
+
+J = KINECT_V2.index
+
+
+@pytest.mark.parametrize("motion", list(MOTIONS))
+def test_motion_is_a_rigid_body_on_the_floor(motion: str) -> None:
+    rec = perform(motion, seconds=8.0, rate_hz=30.0, seed=3)
+    p = rec.bodies[0].positions
+    assert np.all(np.isfinite(p))
+    assert max(c.cv for c in bone_length_cv(rec)) < 1e-9
+    ankles = p[:, [J("AnkleLeft"), J("AnkleRight")], 1].min(axis=1)
+    np.testing.assert_allclose(ankles, Proportions().length("ankle_h"), atol=1e-12)
+    assert np.all(p[:, J("Head"), 1] > p[:, J("SpineBase"), 1])
+    assert np.all(p[..., 1] > -1e-9)  # nothing under the floor
+
+
+def test_the_performer_faces_the_camera_with_left_at_minus_x() -> None:
+    p = perform("arm-raise", seconds=1.0, rate_hz=30.0).bodies[0].positions
+    assert np.all(p[:, J("ShoulderLeft"), 0] < p[:, J("ShoulderRight"), 0])
+    assert np.all(p[:, J("FootLeft"), 2] < p[:, J("AnkleLeft"), 2])  # toes towards −Z
+
+
+def test_height_scales_the_body() -> None:
+    tall = perform("squat", seconds=1.0, proportions=Proportions(height_m=2.0))
+    short = perform("squat", seconds=1.0, proportions=Proportions(height_m=1.5))
+    ht = tall.bodies[0].positions[0, J("Head"), 1]
+    hs = short.bodies[0].positions[0, J("Head"), 1]
+    assert ht / hs == pytest.approx(2.0 / 1.5, rel=0.02)
+    with pytest.raises(ValueError, match="height"):
+        Proportions(height_m=4.0)
+
+
+def test_seeds_are_takes_and_reproduce() -> None:
+    a = perform("squat", seconds=4.0, seed=1).bodies[0].positions
+    b = perform("squat", seconds=4.0, seed=1).bodies[0].positions
+    c = perform("squat", seconds=4.0, seed=2).bodies[0].positions
+    np.testing.assert_array_equal(a, b)
+    assert np.abs(a - c).max() > 0.01
+
+
+def test_walk_circle_turns_round() -> None:
+    p = perform("walk-circle", seconds=10.0, rate_hz=30.0).bodies[0].positions
+    left = p[:, J("HipLeft")] - p[:, J("HipRight")]
+    heading = np.unwrap(np.arctan2(left[:, 2], left[:, 0]))
+    assert heading.max() - heading.min() > np.pi  # more than half a turn: side-on on the way
+    with pytest.raises(ValueError, match="unknown motion"):
+        perform("moonwalk")

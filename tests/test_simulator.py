@@ -1,0 +1,109 @@
+"""The simulated Kinect: seeded, in camera space, with the faults it promises."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skelfix.errors import RecordingError
+from skelfix.frames import CAMERA
+from skelfix.performer import perform
+from skelfix.recording import State
+from skelfix.simulator import CAMERAS, Camera, SimParams, observe
+from skelfix.skeleton import KINECT_V2
+
+J = KINECT_V2.index
+
+
+@pytest.fixture(scope="module")
+def walk() -> tuple:  # type: ignore[type-arg]
+    gt = perform("walk-circle", seconds=20.0, seed=0)
+    return gt, *observe(gt, seed=7)
+
+
+def test_same_seed_same_observation(walk: tuple) -> None:  # type: ignore[type-arg]
+    gt, obs, _ = walk
+    again, _ = observe(gt, seed=7)
+    np.testing.assert_array_equal(obs.bodies[0].positions, again.bodies[0].positions)
+    other, _ = observe(gt, seed=8)
+    assert other.n_frames != obs.n_frames or not np.array_equal(
+        other.bodies[0].positions, obs.bodies[0].positions, equal_nan=True
+    )
+
+
+def test_camera_space_and_rate(walk: tuple) -> None:  # type: ignore[type-arg]
+    _, obs, truth = walk
+    assert obs.meta["frame"] == CAMERA
+    assert obs.frame_rate == pytest.approx(30.0, rel=0.02)
+    z = truth.bodies[0].positions[:, J("SpineBase"), 2]
+    assert z.min() > 1.0
+    assert z.max() < 4.0
+    frames = obs.bodies[0].extras["source_frame"]
+    assert np.any(np.diff(frames) > 1)  # dropped frames
+    assert obs.n_frames < 20 * 30 + 1
+
+
+def test_tracked_joints_are_near_the_truth(walk: tuple) -> None:  # type: ignore[type-arg]
+    _, obs, truth = walk
+    st = obs.bodies[0].states
+    err = np.linalg.norm(obs.bodies[0].positions - truth.bodies[0].positions, axis=-1)
+    tracked = (st == State.TRACKED) & ~obs.bodies[0].extras["swapped"][:, None]
+    assert 0.005 < np.median(err[tracked]) < 0.04
+    assert np.mean(st == State.INFERRED) > 0.03  # walking side-on hides limbs
+    assert np.all(np.isnan(obs.bodies[0].positions[st == State.NOT_TRACKED]))
+
+
+def test_swaps_happen_only_side_on(walk: tuple) -> None:  # type: ignore[type-arg]
+    _, obs, truth = walk
+    swapped = obs.bodies[0].extras["swapped"]
+    assert swapped.any()
+    t = truth.bodies[0].positions
+    left = t[:, J("HipLeft")] - t[:, J("HipRight")]
+    facing = np.cross(left, [0.0, 1.0, 0.0])[:, [0, 2]]
+    to_cam = -t[:, J("SpineBase")][:, [0, 2]]
+    cos = (
+        np.sum(facing * to_cam, -1)
+        / np.linalg.norm(facing, axis=-1)
+        / np.linalg.norm(to_cam, axis=-1)
+    )
+    assert np.all(np.degrees(np.arccos(np.clip(cos[swapped], -1, 1))) > 60)
+
+
+def test_noise_grows_with_distance() -> None:
+    gt = perform("arm-raise", seconds=10.0, seed=1)
+    quiet = SimParams(flicker_rate=0.0, swap_rate=0.0, bias_m=0.0, corr_noise_m=0.0)
+    errs = []
+    for cam in (Camera(1.6, 1.0), Camera(3.6, 1.0)):
+        obs, truth = observe(gt, camera=cam, params=quiet, seed=3)
+        ok = obs.bodies[0].states == State.TRACKED
+        e = obs.bodies[0].positions - truth.bodies[0].positions
+        errs.append(np.std(e[ok]))
+    assert errs[1] > 1.5 * errs[0]
+
+
+def test_occlusion_hides_the_far_arm_when_side_on() -> None:
+    gt = perform("arm-raise", seconds=4.0, seed=0)
+    # Camera off to the performer's right (+X) looking across: the left arm is behind the body.
+    obs, _ = observe(
+        gt, camera=Camera(2.5, 1.0, 0.0, yaw_deg=0.0), seed=0, params=SimParams(flicker_rate=0.0)
+    )
+    side = perform("arm-raise", seconds=4.0, seed=0)
+    p = side.bodies[0].positions
+    c, s = np.cos(np.pi / 2), np.sin(np.pi / 2)
+    side.bodies[0].positions = np.stack(
+        [c * p[..., 0] + s * p[..., 2], p[..., 1], -s * p[..., 0] + c * p[..., 2]], axis=-1
+    )
+    obs_side, _ = observe(side, seed=0, params=SimParams(flicker_rate=0.0, swap_rate=0.0))
+    hidden_front = np.mean(obs.bodies[0].states != State.TRACKED)
+    hidden_side = np.mean(obs_side.bodies[0].states != State.TRACKED)
+    assert hidden_side > hidden_front + 0.03
+
+
+def test_refuses_what_it_cannot_observe() -> None:
+    gt = perform("squat", seconds=1.0)
+    gt.meta["frame"] = CAMERA
+    with pytest.raises(RecordingError, match="world"):
+        observe(gt)
+    with pytest.raises(ValueError, match="distance"):
+        Camera(distance_m=10.0)
+    assert set(CAMERAS) == {"front", "near-low", "far-high"}
