@@ -282,6 +282,103 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _udp_address(text: str | None) -> tuple[str, int] | None:
+    if text is None:
+        return None
+    from urllib.parse import urlparse
+
+    u = urlparse(text)
+    if u.scheme != "udp" or not u.hostname or not u.port:
+        raise ValueError(f"--listen takes udp://HOST:PORT, got {text!r}")
+    return u.hostname, u.port
+
+
+def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> Any:
+    from .server.app import ServeOptions
+
+    source = (
+        args.simulate
+        if args.simulate
+        else (None if args.replay or args.no_source else simulate_default)
+    )
+    if source is not None and source not in MOTIONS:
+        raise ValueError(f"--simulate takes one of {', '.join(MOTIONS)}, got {source!r}")
+    parse_method(args.method)
+    for path in (args.replay, args.room):
+        if path is not None and not Path(path).is_file():
+            raise ValueError(f"no such file: {path}")
+    return ServeOptions(
+        host=args.host, port=args.port, simulate=source,
+        replay=Path(args.replay) if args.replay else None, loop=args.loop,
+        listen_udp=_udp_address(args.listen), method=args.method,
+        room=Path(args.room) if args.room else None, https=args.https,
+        record=Path(args.record) if args.record else None, seed=args.seed,
+    )  # fmt: skip
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from .server.app import serve
+
+    serve(_serve_options(args, "walk-circle"))
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    import os
+    import threading
+    import webbrowser
+
+    from .server.app import serve
+
+    opts = _serve_options(args, "walk-circle")
+    url = f"{'https' if opts.https else 'http'}://{opts.host}:{opts.port}/"
+    if (
+        os.environ.get("DISPLAY")
+        or os.environ.get("WAYLAND_DISPLAY")
+        or sys.platform in ("darwin", "win32")
+    ):
+        threading.Timer(1.0, webbrowser.open, [url]).start()
+    else:
+        print(
+            f"no display here: open {url} in a browser (on this machine, or through a port forward)"
+        )
+    serve(opts)
+    return 0
+
+
+def _cmd_send(args: argparse.Namespace) -> int:
+    from .server.send import send
+
+    n = send(Path(args.file), args.to, speed=args.speed, loop=args.loop)
+    print(f"sent {n} frames to {args.to}")
+    return 0
+
+
+def _add_serve_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default: local)")
+    p.add_argument("--port", type=int, default=8765)
+    p.add_argument(
+        "--simulate",
+        default=None,
+        metavar="MOTION",
+        help=f"built-in performer seen by a simulated Kinect ({', '.join(MOTIONS)})",
+    )
+    p.add_argument("--replay", default=None, metavar="FILE", help="replay a recording")
+    p.add_argument("--loop", action="store_true", help="replay forever")
+    p.add_argument("--listen", default=None, metavar="udp://HOST:PORT", help="UDP ingest")
+    p.add_argument("--no-source", action="store_true", help="ingest only (no built-in source)")
+    p.add_argument("--method", default="paper", help="clean-up method (see 'skelfix methods')")
+    p.add_argument("--room", default=None, metavar="FILE", help="room model: .glb/.gltf/.ply")
+    p.add_argument("--https", action="store_true", help="HTTPS with a self-signed certificate")
+    p.add_argument(
+        "--record",
+        default=None,
+        metavar="FILE",
+        help="write FILE.raw.csv and FILE.clean.csv as frames pass",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the simulated take")
+
+
 def _cmd_example(args: argparse.Namespace) -> int:
     rec = waving(seconds=args.seconds, seed=args.seed)
     fmt = write(rec, args.output, args.to)
@@ -431,6 +528,21 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("calibrate", help="simulated camera statistics beside the real files'")
     p.add_argument("--data", default=str(_DEFAULT_DATA))
     p.set_defaults(func=_cmd_calibrate)
+
+    p = sub.add_parser("serve", help="the live service: sources in, viewer and feeds out")
+    _add_serve_args(p)
+    p.set_defaults(func=_cmd_serve)
+
+    p = sub.add_parser("demo", help="serve a simulated performer and open the viewer")
+    _add_serve_args(p)
+    p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("send", help="replay a recording into a running 'skelfix serve'")
+    p.add_argument("file")
+    p.add_argument("--to", required=True, metavar="udp://HOST:PORT|ws://HOST:PORT/ingest")
+    p.add_argument("--speed", type=float, default=1.0, help="times real time; 0 = flat out")
+    p.add_argument("--loop", action="store_true")
+    p.set_defaults(func=_cmd_send)
 
     p = sub.add_parser(
         "example",

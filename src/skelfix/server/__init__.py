@@ -1,0 +1,1 @@
+"""The live service (``skelfix serve``) and its browser/WebXR viewer; needs the ``server`` extra."""

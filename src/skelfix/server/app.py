@@ -1,0 +1,240 @@
+"""``skelfix serve``: one asyncio process — sources in, the live pipeline, viewers out.
+
+HTTP routes (aiohttp): ``/`` the viewer, ``/static/...`` its files (three.js from the npm
+registry, copied into the package by ``scripts/build-viewer``), ``/ws`` the viewer feed,
+``/ingest`` the WebSocket ingest endpoint, ``/health``, ``/metrics`` (JSON), ``/config`` and
+``/room`` (the user's room file, if any). Sources: a simulated performer, a replayed recording
+paced by its timestamps, UDP ingest and WebSocket ingest (formats in :mod:`.wire`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import ssl
+import time
+from collections.abc import AsyncIterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from aiohttp import WSMsgType, web
+
+from ..formats import read
+from ..mapping import to_kinect_v2
+from ..performer import perform
+from ..recording import Recording
+from ..simulator import observe
+from .hub import Client, Hub
+from .wire import IngestError, parse_ingest
+
+__all__ = ["ServeOptions", "make_app", "serve"]
+
+log = logging.getLogger(__name__)
+STATIC = Path(__file__).parent / "static"
+
+
+@dataclass
+class ServeOptions:
+    host: str = "127.0.0.1"
+    port: int = 8765
+    simulate: str | None = "walk-circle"
+    replay: Path | None = None
+    loop: bool = False
+    listen_udp: tuple[str, int] | None = None
+    method: str = "paper"
+    room: Path | None = None
+    https: bool = False
+    cert_dir: Path | None = None
+    record: Path | None = None
+    seed: int = 0
+
+
+async def _pace(hub: Hub, rec: Recording, loop: bool) -> None:
+    """Play a recording's frames at their own pace (its timestamps), forever if ``loop``."""
+    offset = 0.0
+    while True:
+        start = time.monotonic()
+        t0 = float(rec.times[0])
+        for f in range(rec.n_frames):
+            t = float(rec.times[f])
+            delay = start + (t - t0) - time.monotonic()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            bodies = {b.id: (b.positions[f], b.states[f]) for b in rec.bodies if b.present[f]}
+            hub.submit(offset + t - t0, bodies)
+        if not loop:
+            return
+        offset += float(rec.times[-1] - t0) + 1.0 / 30
+
+
+def _simulated(motion: str, seed: int) -> Recording:
+    obs, _ = observe(perform(motion, seconds=60.0, seed=seed), seed=seed)
+    return obs
+
+
+class _UdpIngest(asyncio.DatagramProtocol):
+    def __init__(self, hub: Hub) -> None:
+        self.hub = hub
+
+    def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
+        _ingest(self.hub, data)
+
+
+def _ingest(hub: Hub, data: bytes | str) -> bool:
+    try:
+        msg = parse_ingest(data)
+    except IngestError as e:
+        hub.drop(e.reason, str(e))
+        return False
+    if not hub.check_time(msg.t, msg.bodies):
+        return False
+    hub.submit(msg.t, msg.bodies)
+    return True
+
+
+def make_app(opts: ServeOptions) -> web.Application:
+    hub = Hub(method=opts.method, record=opts.record)
+    app = web.Application(client_max_size=1 << 20)
+    app["hub"] = hub
+    app["opts"] = opts
+    room_url = f"/room{opts.room.suffix.lower()}" if opts.room else None
+
+    async def index(_: web.Request) -> web.StreamResponse:
+        return web.FileResponse(STATIC / "index.html")
+
+    async def health(_: web.Request) -> web.Response:
+        return web.json_response(
+            {"status": "ok", "uptime_s": round(time.monotonic() - hub.started, 1)}
+        )
+
+    async def metrics(_: web.Request) -> web.Response:
+        return web.json_response(hub.metrics())
+
+    async def config(_: web.Request) -> web.Response:
+        return web.json_response(hub.config(room_url))
+
+    async def room(_: web.Request) -> web.StreamResponse:
+        if opts.room is None:
+            raise web.HTTPNotFound(text="no room file: start with --room FILE")
+        return web.FileResponse(opts.room)
+
+    async def viewer_ws(request: web.Request) -> web.WebSocketResponse:
+        ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 16)
+        await ws.prepare(request)
+        client = Client("json" if request.query.get("format") == "json" else "binary")
+        hub.clients.add(client)
+        await ws.send_str(json.dumps(hub.config(room_url)))
+
+        async def sender() -> None:
+            last_stats = 0.0
+            while not ws.closed:
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(client.wake.wait(), 1.0)
+                item = client.take()
+                if item is not None:
+                    payload, arrived = item
+                    if isinstance(payload, bytes):
+                        await ws.send_bytes(payload)
+                    else:
+                        await ws.send_str(payload)
+                    hub.sent(client, len(payload), arrived)
+                if time.monotonic() - last_stats >= 1.0:
+                    last_stats = time.monotonic()
+                    await ws.send_str(json.dumps(hub.stats()))
+
+        task = asyncio.create_task(sender())
+        try:
+            async for msg in ws:
+                if msg.type != WSMsgType.TEXT:
+                    continue
+                try:
+                    cmd = json.loads(msg.data)
+                    if isinstance(cmd, dict) and cmd.get("type") == "method":
+                        hub.set_method(str(cmd.get("name")))
+                except (ValueError, TypeError) as e:
+                    await ws.send_str(json.dumps({"type": "error", "message": str(e)}))
+        finally:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, ConnectionError):
+                await task
+            hub.clients.discard(client)
+        return ws
+
+    async def ingest_ws(request: web.Request) -> web.WebSocketResponse:
+        ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 20)
+        await ws.prepare(request)
+        async for msg in ws:
+            if msg.type in (WSMsgType.TEXT, WSMsgType.BINARY):
+                _ingest(hub, msg.data)
+        return ws
+
+    async def favicon(_: web.Request) -> web.Response:
+        return web.Response(status=204)
+
+    app.router.add_get("/", index)
+    app.router.add_get("/favicon.ico", favicon)
+    app.router.add_get("/health", health)
+    app.router.add_get("/metrics", metrics)
+    app.router.add_get("/config", config)
+    app.router.add_get("/ws", viewer_ws)
+    app.router.add_get("/ingest", ingest_ws)
+    if room_url:
+        app.router.add_get(room_url, room)
+    app.router.add_static("/static", STATIC)
+
+    async def sources(app: web.Application) -> AsyncIterator[None]:
+        tasks = []
+        if opts.replay is not None:
+            rec = to_kinect_v2(read(opts.replay))
+            tasks.append(asyncio.create_task(_pace(hub, rec, opts.loop)))
+        elif opts.simulate:
+            rec = await asyncio.to_thread(_simulated, opts.simulate, opts.seed)
+            tasks.append(asyncio.create_task(_pace(hub, rec, True)))
+        transport = None
+        if opts.listen_udp:
+            loop = asyncio.get_running_loop()
+            transport, _ = await loop.create_datagram_endpoint(
+                lambda: _UdpIngest(hub), local_addr=opts.listen_udp
+            )
+        yield
+        for t in tasks:
+            t.cancel()
+        if transport is not None:
+            transport.close()
+        if hub.recorder:
+            hub.recorder.close()
+
+    app.cleanup_ctx.append(sources)
+    return app
+
+
+def _ssl_context(opts: ServeOptions) -> ssl.SSLContext:
+    from .tls import ensure_certificate
+
+    cert, key, fingerprint = ensure_certificate(
+        opts.cert_dir or Path.home() / ".skelfix", opts.host
+    )
+    print(f"HTTPS certificate {cert} (SHA-256 {fingerprint}); accept it once in the headset")
+    ctx = ssl.create_default_context(ssl.Purpose.CLIENT_AUTH)
+    ctx.load_cert_chain(cert, key)
+    return ctx
+
+
+def serve(opts: ServeOptions) -> None:
+    if opts.host not in ("127.0.0.1", "localhost", "::1"):
+        log.warning(
+            "listening on %s: anyone on that network can connect and send frames", opts.host
+        )
+    app = make_app(opts)
+    scheme = "https" if opts.https else "http"
+    print(f"skelfix serve: {scheme}://{opts.host}:{opts.port}/ (Ctrl+C stops)", flush=True)
+    web.run_app(
+        app,
+        host=opts.host,
+        port=opts.port,
+        print=None,
+        ssl_context=_ssl_context(opts) if opts.https else None,
+    )

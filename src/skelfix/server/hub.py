@@ -1,0 +1,259 @@
+"""The live service's core: frames in, the live pipeline per body, the newest frame out.
+
+Sources call :meth:`Hub.submit` once per camera frame. The hub cleans it with the current
+method, places it in the room frame, encodes it once (binary, and JSON only if a client asked
+for it) and offers it to every client. A client holds one slot: a slow client gets the newest
+frame, never a backlog. Counters and latencies are kept for ``/metrics``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from ..methods import parse_method
+from ..pipeline import BodyFrame, LivePipeline
+from ..recording import PROVENANCE_WORDS, STATE_WORDS
+from ..skeleton import KINECT_V2
+from .room import FloorEstimator
+from .wire import DROP_REASONS, ViewBody, encode_frame, frame_json
+
+__all__ = ["Client", "Hub", "Recorder"]
+
+log = logging.getLogger(__name__)
+
+
+def _pct(values: deque[float], q: float) -> float | None:
+    return float(np.percentile(np.asarray(values), q)) if values else None
+
+
+class Client:
+    """One viewer connection: the newest frame waits in ``slot`` until the sender takes it."""
+
+    def __init__(self, fmt: str) -> None:
+        self.fmt = fmt
+        self.slot: tuple[bytes | str, float] | None = None
+        self.wake = asyncio.Event()
+        self.sent = 0
+        self.skipped = 0
+
+    def offer(self, payload: bytes | str, arrived: float) -> None:
+        if self.slot is not None:
+            self.skipped += 1  # the previous frame was never sent: replaced, not queued
+        self.slot = (payload, arrived)
+        self.wake.set()
+
+    def take(self) -> tuple[bytes | str, float] | None:
+        item, self.slot = self.slot, None
+        self.wake.clear()
+        return item
+
+
+class Recorder:
+    """Appends the raw and the cleaned streams as skelfix CSV, flushed at least every second."""
+
+    HEADER = "frame,time_s,body,joint,x,y,z,state,provenance\n"
+
+    def __init__(self, path: Path) -> None:
+        stem = path.with_suffix("")
+        self.paths = (Path(f"{stem}.raw.csv"), Path(f"{stem}.clean.csv"))
+        self.files = [p.open("w", encoding="utf-8") for p in self.paths]
+        for f in self.files:
+            f.write(self.HEADER)
+            f.flush()
+        self.frame = 0
+        self.last_flush = time.monotonic()
+
+    def write(self, t: float, raw: dict[str, BodyFrame], clean: dict[str, BodyFrame]) -> None:
+        for f, frame in zip(self.files, (raw, clean), strict=True):
+            lines = []
+            for bid, bf in frame.items():
+                for j, name in enumerate(KINECT_V2.joints):
+                    p = bf.positions[j]
+                    xyz = ",".join("" if not np.isfinite(v) else repr(float(v)) for v in p)
+                    prov = "" if bf.provenance is None else PROVENANCE_WORDS[int(bf.provenance[j])]
+                    lines.append(
+                        f"{self.frame},{t!r},{bid},{name},{xyz},"
+                        f"{STATE_WORDS[int(bf.states[j])]},{prov}\n"
+                    )
+            f.write("".join(lines))
+        self.frame += 1
+        if time.monotonic() - self.last_flush >= 1.0:
+            self.flush()
+
+    def flush(self) -> None:
+        for f in self.files:
+            f.flush()
+        self.last_flush = time.monotonic()
+
+    def close(self) -> None:
+        for f in self.files:
+            f.close()
+
+
+@dataclass
+class Hub:
+    method: str = "paper"
+    record: Path | None = None
+    started: float = field(default_factory=time.monotonic)
+
+    def __post_init__(self) -> None:
+        parse_method(self.method)
+        self.pipeline = LivePipeline(self.method, KINECT_V2)
+        self.clients: set[Client] = set()
+        self.floor = FloorEstimator()
+        self.numbers: dict[str, int] = {}
+        self.seq = 0
+        self.frames_in = 0
+        self.frames_out = 0
+        self.bytes_out = 0
+        self.drops: dict[str, int] = dict.fromkeys(DROP_REASONS, 0)
+        self.errors = 0
+        self.last_ingest_t: dict[str, float] = {}
+        self.stage_ms: dict[str, deque[float]] = {
+            k: deque(maxlen=600) for k in ("pipeline", "encode")
+        }
+        self.latency_ms: deque[float] = deque(maxlen=5000)
+        self.in_times: deque[float] = deque(maxlen=120)
+        self.out_times: deque[float] = deque(maxlen=120)
+        self.recorder = Recorder(self.record) if self.record else None
+        self.last_t: float | None = None
+        self.bodies_seen = 0
+
+    # -- input ---------------------------------------------------------------------------
+    def drop(self, reason: str, detail: str = "") -> None:
+        self.drops[reason] = self.drops.get(reason, 0) + 1
+        total = sum(self.drops.values())
+        if total <= 10 or total % 100 == 0:
+            log.warning(
+                "dropped an ingest message (%s) %s [%d dropped so far]", reason, detail, total
+            )
+
+    def check_time(self, t: float, bodies: dict[str, Any]) -> bool:
+        """Ingest: time must move forward per body; otherwise the frame is dropped."""
+        for bid in bodies:
+            last = self.last_ingest_t.get(bid)
+            if last is not None and t <= last:
+                self.drop("time_backwards", f"body {bid}: {t} after {last}")
+                return False
+        for bid in bodies:
+            self.last_ingest_t[bid] = t
+        return True
+
+    def set_method(self, spec: str) -> None:
+        parse_method(spec)
+        self.method = spec
+        self.pipeline = LivePipeline(spec, KINECT_V2)
+        log.info("method now %s", spec)
+
+    def submit(
+        self, t: float, bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]]
+    ) -> None:
+        """One camera frame, camera space; never raises on content (counts an error instead)."""
+        arrived = time.perf_counter()
+        try:
+            self._submit(t, bodies, arrived)
+        except Exception:  # a bug must not take the service down; it is logged and counted
+            self.errors += 1
+            log.exception("frame at t=%s could not be processed", t)
+
+    def _submit(
+        self,
+        t: float,
+        bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]],
+        arrived: float,
+    ) -> None:
+        if self.last_t is not None and t < self.last_t:
+            # A source restarted (a replay looping): start the clean-up afresh.
+            self.pipeline = LivePipeline(self.method, KINECT_V2)
+        self.last_t = t
+        self.frames_in += 1
+        self.in_times.append(time.monotonic())
+        frame = {bid: BodyFrame(p, s) for bid, p, s in ((k, v[0], v[1]) for k, v in bodies.items())}
+        t0 = time.perf_counter()
+        cleaned = self.pipeline.process(t, frame)
+        t1 = time.perf_counter()
+        view = []
+        for bid, out in cleaned.items():
+            if bid not in self.numbers:
+                self.numbers[bid] = len(self.numbers) + 1
+                self.bodies_seen += 1
+            self.floor.add(out.positions, out.states)
+            raw = frame[bid]
+            view.append(ViewBody(
+                number=self.numbers[bid], id=bid,
+                cleaned=self.floor.to_room(out.positions), raw=self.floor.to_room(raw.positions),
+                states=raw.states,
+                provenance=(out.provenance if out.provenance is not None
+                            else np.zeros(KINECT_V2.n_joints, dtype=np.uint8)),
+            ))  # fmt: skip
+        self.seq += 1
+        binary = encode_frame(t, self.seq, view)
+        text = frame_json(t, self.seq, view) if any(c.fmt == "json" for c in self.clients) else ""
+        t2 = time.perf_counter()
+        self.stage_ms["pipeline"].append((t1 - t0) * 1000)
+        self.stage_ms["encode"].append((t2 - t1) * 1000)
+        for c in self.clients:
+            c.offer(text if c.fmt == "json" else binary, arrived)
+        if self.recorder:
+            self.recorder.write(t, frame, cleaned)
+
+    # -- output --------------------------------------------------------------------------
+    def sent(self, client: Client, nbytes: int, arrived: float) -> None:
+        self.frames_out += 1
+        self.bytes_out += nbytes
+        client.sent += 1
+        self.out_times.append(time.monotonic())
+        self.latency_ms.append((time.perf_counter() - arrived) * 1000)
+
+    @staticmethod
+    def _rate(times: deque[float]) -> float:
+        if len(times) < 2:
+            return 0.0
+        span = times[-1] - times[0]
+        return (len(times) - 1) / span if span > 0 else 0.0
+
+    def config(self, room_url: str | None) -> dict[str, Any]:
+        return {
+            "type": "config", "version": 1, "joints": list(KINECT_V2.joints),
+            "bones": [list(b) for b in KINECT_V2.bones],
+            "camera": {"height_m": self.floor.height_m, "tilt_deg": self.floor.tilt_deg,
+                       "fov_deg": [70.6, 60.0], "floor_fitted": self.floor.fitted},
+            "room": room_url, "method": self.method,
+            "methods": ["raw", "paper", "paper-kalman", "paper-correction", "kinect-holt",
+                        "one-euro", "lerp"],
+        }  # fmt: skip
+
+    def stats(self) -> dict[str, Any]:
+        return {
+            "type": "stats", "fps_in": round(self._rate(self.in_times), 2),
+            "fps_out": round(self._rate(self.out_times), 2),
+            "latency_ms_p50": _pct(self.latency_ms, 50),
+            "latency_ms_p99": _pct(self.latency_ms, 99),
+            "drops": sum(self.drops.values()), "clients": len(self.clients), "method": self.method,
+            "bodies": len(self.pipeline.bodies),
+            "camera": {"height_m": round(self.floor.height_m, 3),
+                       "tilt_deg": round(self.floor.tilt_deg, 2)},
+        }  # fmt: skip
+
+    def metrics(self) -> dict[str, Any]:
+        return {
+            "uptime_s": round(time.monotonic() - self.started, 1),
+            "frames_in": self.frames_in, "frames_out": self.frames_out,
+            "bytes_out": self.bytes_out, "drops": dict(self.drops),
+            "drops_total": sum(self.drops.values()), "errors": self.errors,
+            "clients": len(self.clients), "bodies_tracked": len(self.pipeline.bodies),
+            "bodies_seen": self.bodies_seen, "method": self.method,
+            "latency_ms": {"p50": _pct(self.latency_ms, 50), "p99": _pct(self.latency_ms, 99)},
+            "stage_ms": {k: {"p50": _pct(v, 50), "p99": _pct(v, 99)}
+                         for k, v in self.stage_ms.items()},
+            "skipped_for_slow_clients": sum(c.skipped for c in self.clients),
+        }  # fmt: skip

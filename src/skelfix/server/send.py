@@ -1,0 +1,108 @@
+"""``skelfix send``: replay a recording into ``skelfix serve`` as a capture bridge would.
+
+Each frame becomes one ingest message (format in :mod:`.wire`), paced by the recording's
+timestamps (``speed`` × real time; 0 = as fast as possible), to ``udp://HOST:PORT`` or to the
+``ws://HOST:PORT/ingest`` WebSocket.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import socket
+import time
+from pathlib import Path
+from urllib.parse import urlparse
+
+from ..formats import read
+from ..mapping import to_kinect_v2
+from ..recording import Recording
+
+__all__ = ["ingest_messages", "send"]
+
+
+def ingest_messages(rec: Recording) -> list[tuple[float, str]]:
+    """(time, JSON text) per frame with at least one body; times start at 0."""
+    out = []
+    t0 = float(rec.times[0])
+    for f in range(rec.n_frames):
+        bodies = []
+        for b in rec.bodies:
+            if not b.present[f]:
+                continue
+            joints: list[list[float | int | None]] = []
+            for p, s in zip(b.positions[f], b.states[f], strict=True):
+                if not all(math.isfinite(v) for v in p):
+                    joints.append([None, None, None, 0])
+                else:
+                    joints.append(
+                        [
+                            round(float(p[0]), 6),
+                            round(float(p[1]), 6),
+                            round(float(p[2]), 6),
+                            int(s),
+                        ]
+                    )
+            bodies.append({"id": b.id, "joints": joints})
+        if bodies:
+            t = float(rec.times[f]) - t0
+            out.append((t, json.dumps({"v": 1, "t": t, "bodies": bodies}, separators=(",", ":"))))
+    return out
+
+
+def _target(to: str) -> tuple[str, str, int, str]:
+    u = urlparse(to)
+    if u.scheme not in ("udp", "ws", "wss") or not u.hostname or not u.port:
+        raise ValueError(f"--to must be udp://HOST:PORT or ws://HOST:PORT/ingest, got {to!r}")
+    return u.scheme, u.hostname, u.port, u.path or "/ingest"
+
+
+async def _send_ws(url: str, messages: list[tuple[float, str]], speed: float, loop: bool) -> int:
+    import aiohttp
+
+    sent = 0
+    async with aiohttp.ClientSession() as session, session.ws_connect(url) as ws:
+        while True:
+            start = time.monotonic()
+            for t, text in messages:
+                if speed > 0:
+                    delay = start + t / speed - time.monotonic()
+                    if delay > 0:
+                        await asyncio.sleep(delay)
+                await ws.send_str(text)
+                sent += 1
+            if not loop:
+                break
+            messages = [(t, _shift(m, messages[-1][0] + 1 / 30)) for t, m in messages]
+    return sent
+
+
+def _shift(text: str, by: float) -> str:
+    msg = json.loads(text)
+    msg["t"] += by
+    return json.dumps(msg, separators=(",", ":"))
+
+
+def send(path: Path, to: str, *, speed: float = 1.0, loop: bool = False) -> int:
+    """Send every frame of ``path``; returns the number of messages sent."""
+    scheme, host, port, route = _target(to)
+    rec = to_kinect_v2(read(path))
+    messages = ingest_messages(rec)
+    if scheme != "udp":
+        return asyncio.run(_send_ws(f"{scheme}://{host}:{port}{route}", messages, speed, loop))
+    sent = 0
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_DGRAM) as s:
+        while True:
+            start = time.monotonic()
+            for t, text in messages:
+                if speed > 0:
+                    delay = start + t / speed - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                s.sendto(text.encode(), (host, port))
+                sent += 1
+            if not loop:
+                break
+            messages = [(t, _shift(m, messages[-1][0] + 1 / 30)) for t, m in messages]
+    return sent

@@ -1,0 +1,288 @@
+// skelfix live viewer: three.js scene at real scale (metres, floor at y = 0), raw and cleaned
+// skeletons from /ws, drawn at the display's rate with render-time prediction; WebXR "Enter VR".
+import * as THREE from 'three';
+import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
+import { VRButton } from 'three/addons/webxr/VRButton.js';
+
+const PROV_COLOURS = [0xffffff, 0xffffff, 0x111111, 0x2f6cff, 0xff2a2a, 0xf0c000, 0xc060ff, 0xffffff];
+const RAW_COLOUR = 0x8a8f96;
+const MAX_PREDICT_S = 0.1;
+const stats = { framesIn: 0, framesDrawn: 0, bodies: 0, lastSeq: 0, bytes: 0 };
+window.skelfixStats = stats;
+
+const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+renderer.setPixelRatio(window.devicePixelRatio);
+renderer.setSize(window.innerWidth, window.innerHeight);
+renderer.xr.enabled = true;
+renderer.xr.setReferenceSpaceType('local-floor');  // our floor (y = 0) at the headset's floor
+document.body.appendChild(renderer.domElement);
+document.body.appendChild(VRButton.createButton(renderer));
+
+const scene = new THREE.Scene();
+scene.background = new THREE.Color(0x2a2f36);
+scene.add(new THREE.HemisphereLight(0xffffff, 0x404040, 2.0));
+const sun = new THREE.DirectionalLight(0xffffff, 1.2);
+sun.position.set(2, 4, 1);
+scene.add(sun);
+
+const view = new THREE.PerspectiveCamera(55, window.innerWidth / window.innerHeight, 0.05, 50);
+view.position.set(1.7, 1.7, 0.2);
+const controls = new OrbitControls(view, renderer.domElement);
+controls.target.set(0, 1.0, 2.5);
+controls.update();
+
+// The room's analogue: floor grid, a simple default room, the camera and its field of view.
+const floor = new THREE.Mesh(new THREE.PlaneGeometry(8, 8),
+  new THREE.MeshStandardMaterial({ color: 0x3b4149, roughness: 0.9 }));
+floor.rotation.x = -Math.PI / 2;
+floor.position.set(0, 0, 2.5);
+scene.add(floor);
+const grid = new THREE.GridHelper(8, 16, 0x6a7380, 0x4a525c);
+grid.position.set(0, 0.002, 2.5);
+scene.add(grid);
+const defaultRoom = new THREE.Group();
+const wallMat = new THREE.MeshStandardMaterial({ color: 0x59616b, side: THREE.BackSide,
+  transparent: true, opacity: 0.35 });
+const walls = new THREE.Mesh(new THREE.BoxGeometry(8, 2.8, 8), wallMat);
+walls.position.set(0, 1.4, 2.5);
+defaultRoom.add(walls);
+scene.add(defaultRoom);
+const kinect = new THREE.Group();
+const sensor = new THREE.Mesh(new THREE.BoxGeometry(0.25, 0.07, 0.07),
+  new THREE.MeshStandardMaterial({ color: 0x111111 }));
+kinect.add(sensor);
+const fovCam = new THREE.PerspectiveCamera(60, 70.6 / 60, 0.5, 4.5);
+const fovHelper = new THREE.CameraHelper(fovCam);
+kinect.add(fovCam);
+scene.add(kinect);
+scene.add(fovHelper);
+
+function placeCamera(cam) {
+  kinect.position.set(0, cam.height_m, 0);
+  // The room frame has the camera looking along +Z; three.js cameras look along -Z.
+  kinect.rotation.set(0, 0, 0);
+  fovCam.rotation.set(0, Math.PI, 0);
+  fovCam.fov = cam.fov_deg[1];
+  fovCam.aspect = cam.fov_deg[0] / cam.fov_deg[1];
+  fovCam.updateProjectionMatrix();
+  fovHelper.update();
+}
+
+async function loadRoom(url) {
+  if (!url) return;
+  try {
+    if (url.endsWith('.ply')) {
+      const { PLYLoader } = await import('three/addons/loaders/PLYLoader.js');
+      const geom = await new PLYLoader().loadAsync(url);
+      const mat = geom.hasAttribute('color')
+        ? new THREE.PointsMaterial({ size: 0.01, vertexColors: true })
+        : new THREE.PointsMaterial({ size: 0.01, color: 0xbbbbbb });
+      const cloud = geom.index ? new THREE.Mesh(geom, new THREE.MeshStandardMaterial({ color: 0xaaaaaa }))
+        : new THREE.Points(geom, mat);
+      scene.add(cloud);
+    } else {
+      const { GLTFLoader } = await import('three/addons/loaders/GLTFLoader.js');
+      const gltf = await new GLTFLoader().loadAsync(url);
+      scene.add(gltf.scene);
+    }
+    defaultRoom.visible = false;
+  } catch (err) {
+    console.error('room file could not be loaded', err);
+  }
+}
+
+// Skeletons: one per body, cleaned (coloured by provenance) and raw (grey).
+const jointGeom = new THREE.SphereGeometry(0.025, 12, 8);
+const rawGeom = new THREE.SphereGeometry(0.015, 8, 6);
+let bones = [];
+const skeletons = new Map();
+
+function makeSkeleton(nJoints) {
+  const group = new THREE.Group();
+  const joints = [];
+  const rawJoints = [];
+  for (let j = 0; j < nJoints; j++) {
+    const m = new THREE.Mesh(jointGeom, new THREE.MeshStandardMaterial({ color: 0xffffff }));
+    group.add(m);
+    joints.push(m);
+    const r = new THREE.Mesh(rawGeom, new THREE.MeshBasicMaterial({ color: RAW_COLOUR,
+      transparent: true, opacity: 0.7 }));
+    group.add(r);
+    rawJoints.push(r);
+  }
+  const lineGeom = new THREE.BufferGeometry();
+  lineGeom.setAttribute('position', new THREE.BufferAttribute(new Float32Array(bones.length * 6), 3));
+  const lines = new THREE.LineSegments(lineGeom, new THREE.LineBasicMaterial({ color: 0xdddddd }));
+  const rawLineGeom = new THREE.BufferGeometry();
+  rawLineGeom.setAttribute('position', new THREE.BufferAttribute(new Float32Array(bones.length * 6), 3));
+  const rawLines = new THREE.LineSegments(rawLineGeom, new THREE.LineBasicMaterial({
+    color: RAW_COLOUR, transparent: true, opacity: 0.6 }));
+  group.add(lines);
+  group.add(rawLines);
+  scene.add(group);
+  return { group, joints, rawJoints, lines, rawLines, prev: null, cur: null, seen: 0 };
+}
+
+function decode(buf) {
+  const dv = new DataView(buf);
+  if (dv.getUint8(0) !== 0x53 || dv.getUint8(1) !== 1) return null;
+  const n = dv.getUint8(3);
+  const t = dv.getFloat64(4, true);
+  const seq = dv.getUint32(12, true);
+  let off = 16;
+  const bodies = [];
+  for (let b = 0; b < n; b++) {
+    const number = dv.getUint32(off, true);
+    const J = dv.getUint8(off + 4);
+    off += 8;
+    const cleaned = new Float32Array(J * 3);
+    const raw = new Float32Array(J * 3);
+    const cleanOk = new Uint8Array(J);
+    for (let k = 0; k < J * 3; k++) {
+      const v = dv.getInt16(off + 2 * k, true);
+      cleaned[k] = v / 1000;
+      if (v === -32768) cleanOk[Math.floor(k / 3)] = 2;
+    }
+    off += 6 * J;
+    for (let k = 0; k < J * 3; k++) raw[k] = cleaned[k] + dv.getInt8(off + k) / 250;
+    off += 3 * J;
+    const packed = new Uint8Array(buf, off, J).slice();
+    off += J;
+    bodies.push({ number, J, cleaned, raw, cleanOk, packed });
+  }
+  return { t, seq, bodies };
+}
+
+let layout = 'overlay';
+document.getElementById('layout').addEventListener('change', (e) => { layout = e.target.value; });
+
+function onFrame(frame) {
+  const now = performance.now() / 1000;
+  const live = new Set();
+  for (const body of frame.bodies) {
+    let sk = skeletons.get(body.number);
+    if (!sk) { sk = makeSkeleton(body.J); skeletons.set(body.number, sk); }
+    sk.prev = sk.cur;
+    sk.cur = { t: frame.t, arrived: now, ...body };
+    sk.seen = now;
+    live.add(body.number);
+  }
+  for (const [num, sk] of skeletons) {
+    if (!live.has(num) && now - sk.seen > 1.0) { scene.remove(sk.group); skeletons.delete(num); }
+  }
+  stats.framesIn += 1;
+  stats.bodies = frame.bodies.length;
+  stats.lastSeq = frame.seq;
+}
+
+const tmp = new THREE.Vector3();
+function drawSkeleton(sk, now) {
+  const cur = sk.cur;
+  if (!cur) return;
+  // Render-time prediction: continue the last velocity for at most MAX_PREDICT_S.
+  let ahead = Math.min(now - cur.arrived, MAX_PREDICT_S);
+  const prev = sk.prev;
+  const dt = prev ? cur.t - prev.t : 0;
+  const shiftRaw = layout === 'side' ? -1.0 : 0.0;
+  const positions = sk.lines.geometry.attributes.position.array;
+  const rawPositions = sk.rawLines.geometry.attributes.position.array;
+  const P = new Float32Array(cur.J * 3);
+  for (let k = 0; k < cur.J * 3; k++) {
+    let v = cur.cleaned[k];
+    if (prev && dt > 0 && dt < 0.2 && prev.cleanOk[Math.floor(k / 3)] === 0) {
+      v += (cur.cleaned[k] - prev.cleaned[k]) / dt * ahead;
+    }
+    P[k] = v;
+  }
+  for (let j = 0; j < cur.J; j++) {
+    const packed = cur.packed[j];
+    const prov = (packed >> 2) & 7;
+    const m = sk.joints[j];
+    m.visible = cur.cleanOk[j] === 0;
+    m.position.set(P[3 * j], P[3 * j + 1], P[3 * j + 2]);
+    m.material.color.setHex(PROV_COLOURS[prov === 0 ? ((packed & 3) === 2 ? 1 : 2) : prov]);
+    const r = sk.rawJoints[j];
+    r.visible = layout !== 'clean' && ((packed >> 5) & 1) === 0;
+    r.position.set(cur.raw[3 * j] + shiftRaw, cur.raw[3 * j + 1], cur.raw[3 * j + 2]);
+  }
+  bones.forEach(([p, c], i) => {
+    for (let a = 0; a < 3; a++) {
+      positions[6 * i + a] = P[3 * p + a];
+      positions[6 * i + 3 + a] = P[3 * c + a];
+      rawPositions[6 * i + a] = cur.raw[3 * p + a] + (a === 0 ? shiftRaw : 0);
+      rawPositions[6 * i + 3 + a] = cur.raw[3 * c + a] + (a === 0 ? shiftRaw : 0);
+    }
+  });
+  sk.lines.geometry.attributes.position.needsUpdate = true;
+  sk.rawLines.geometry.attributes.position.needsUpdate = true;
+  sk.rawLines.visible = layout !== 'clean';
+}
+
+let serverStats = null;
+let lastDrawCount = 0;
+let lastFpsTime = performance.now();
+let drawFps = 0;
+function updateHud() {
+  const el = document.getElementById('figures');
+  const s = serverStats || {};
+  const fmt = (v, d = 1) => (v === null || v === undefined ? '–' : Number(v).toFixed(d));
+  el.textContent = `frames in   ${fmt(s.fps_in)} /s\nsent        ${fmt(s.fps_out)} /s\n`
+    + `drawn       ${fmt(drawFps)} /s\nlatency p50 ${fmt(s.latency_ms_p50, 2)} ms\n`
+    + `latency p99 ${fmt(s.latency_ms_p99, 2)} ms\ndrops       ${s.drops ?? '–'}\n`
+    + `bodies      ${stats.bodies}\ncamera      ${fmt(s.camera?.height_m, 2)} m, `
+    + `tilt ${fmt(s.camera?.tilt_deg)}°`;
+}
+
+function connect() {
+  const proto = location.protocol === 'https:' ? 'wss' : 'ws';
+  const ws = new WebSocket(`${proto}://${location.host}/ws`);
+  ws.binaryType = 'arraybuffer';
+  ws.onmessage = (ev) => {
+    if (typeof ev.data === 'string') {
+      const msg = JSON.parse(ev.data);
+      if (msg.type === 'config') {
+        bones = msg.bones;
+        placeCamera(msg.camera);
+        loadRoom(msg.room);
+        const sel = document.getElementById('method');
+        sel.innerHTML = '';
+        for (const m of msg.methods) {
+          const o = document.createElement('option');
+          o.value = m; o.textContent = m; o.selected = m === msg.method;
+          sel.appendChild(o);
+        }
+        sel.onchange = () => ws.send(JSON.stringify({ type: 'method', name: sel.value }));
+      } else if (msg.type === 'stats') {
+        serverStats = msg;
+        if (msg.camera) placeCamera({ ...msg.camera, fov_deg: [70.6, 60] });
+      }
+      return;
+    }
+    stats.bytes += ev.data.byteLength;
+    const frame = decode(ev.data);
+    if (frame) onFrame(frame);
+  };
+  ws.onclose = () => { document.getElementById('figures').textContent = 'disconnected, retrying…';
+    setTimeout(connect, 1000); };
+}
+connect();
+
+renderer.setAnimationLoop(() => {
+  const now = performance.now() / 1000;
+  for (const sk of skeletons.values()) drawSkeleton(sk, now);
+  renderer.render(scene, view);
+  stats.framesDrawn += 1;
+  const t = performance.now();
+  if (t - lastFpsTime > 1000) {
+    drawFps = (stats.framesDrawn - lastDrawCount) * 1000 / (t - lastFpsTime);
+    lastDrawCount = stats.framesDrawn;
+    lastFpsTime = t;
+    updateHud();
+  }
+});
+
+window.addEventListener('resize', () => {
+  view.aspect = window.innerWidth / window.innerHeight;
+  view.updateProjectionMatrix();
+  renderer.setSize(window.innerWidth, window.innerHeight);
+});

@@ -1,0 +1,237 @@
+"""Wire formats of ``skelfix serve``: frames to viewers, and frames from capture bridges.
+
+**To viewers** (``/ws``), version 1, little-endian binary, one WebSocket message per frame::
+
+    offset size  field
+    0      1     magic 0x53 ('S')
+    1      1     version = 1
+    2      1     kind = 1 (frame)
+    3      1     number of bodies B
+    4      8     float64 t: the frame's time on the stream's clock, seconds
+    12     4     uint32 frame sequence number
+    16     ...   B body blocks
+
+    body block (J joints):
+    0      4     uint32 body number (small, stable for as long as the body is tracked)
+    4      1     uint8 J
+    5      1     uint8 flags (bit 0: raw skeleton included)
+    6      2     reserved (0)
+    8      6J    cleaned positions: J × (x, y, z) int16, millimetres, room frame; -32768 = none
+    8+6J   3J    raw positions as J × (dx, dy, dz) int8 offsets from the cleaned joint in 4 mm
+                 units (±508 mm); -128 = none; larger offsets saturate and set bit 6 below
+    8+9J   J     per joint uint8: bits 0-1 Kinect state, bits 2-4 provenance, bit 5 raw missing,
+                 bit 6 raw offset saturated
+
+With 25 joints a body costs 258 bytes, 7.7 kB/s at 30 Hz (plus 16 bytes per frame). The room
+frame: metres (sent as mm), floor at y = 0, +Y up, the camera at (0, height, 0) looking along
++Z, tilted as ``config`` says. Text messages are JSON: ``{"type": "config", ...}`` on connect and
+``{"type": "stats", ...}`` once a second. ``/ws?format=json`` sends every frame as JSON text
+instead: ``{"type": "frame", "t", "seq", "bodies": [{"id", "cleaned", "raw", "state",
+"provenance"}]}`` (metres, ``null`` for none), for debugging.
+
+**From capture bridges** (UDP datagrams to ``--listen udp://HOST:PORT``, or text messages to the
+``/ingest`` WebSocket), version 1, UTF-8 JSON, one frame per message, at most
+:data:`MAX_INGEST_BYTES`::
+
+    {"v": 1, "t": 12.345, "topology": "kinect_v2",
+     "bodies": [{"id": "72057594037927936", "joints": [[x, y, z, state], ... 25 ...]}]}
+
+``t``: capture time in seconds on the sender's clock, increasing per body; ``topology``
+optional (only ``kinect_v2``); ``joints``: Kinect v2 camera space in metres, ``state`` 0/1/2;
+a not-tracked joint may give ``null`` coordinates. Anything else is dropped and counted by
+reason (:data:`DROP_REASONS`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from ..recording import State
+from ..skeleton import KINECT_V2
+from ..stage import finite_points
+
+__all__ = [
+    "DROP_REASONS",
+    "MAX_BODIES",
+    "MAX_INGEST_BYTES",
+    "IngestError",
+    "IngestFrame",
+    "decode_frame",
+    "encode_frame",
+    "frame_json",
+    "parse_ingest",
+]
+
+WIRE_VERSION = 1
+INGEST_VERSION = 1
+MAX_INGEST_BYTES = 65_000
+MAX_BODIES = 6
+_HEADER = struct.Struct("<BBBBdI")
+_BODY = struct.Struct("<IBBH")
+DROP_REASONS = (
+    "too_large", "not_json", "bad_version", "bad_schema", "wrong_joint_count", "not_finite",
+    "bad_state", "too_many_bodies", "time_backwards",
+)  # fmt: skip
+
+
+@dataclass
+class ViewBody:
+    """One body of an outgoing frame (room frame, metres)."""
+
+    number: int
+    id: str
+    cleaned: npt.NDArray[np.float64]  # (J, 3)
+    raw: npt.NDArray[np.float64] | None  # (J, 3)
+    states: npt.NDArray[np.int8]
+    provenance: npt.NDArray[np.uint8]
+
+
+def encode_frame(t: float, seq: int, bodies: list[ViewBody]) -> bytes:
+    parts = [_HEADER.pack(0x53, WIRE_VERSION, 1, len(bodies), t, seq & 0xFFFFFFFF)]
+    for b in bodies:
+        j = b.cleaned.shape[0]
+        parts.append(_BODY.pack(b.number, j, 1 if b.raw is not None else 0, 0))
+        c = b.cleaned * 1000.0
+        c_ok = finite_points(c)
+        ci = np.where(c_ok[:, None], np.clip(np.rint(c), -32767, 32767), -32768).astype("<i2")
+        parts.append(ci.tobytes())
+        packed = (b.states.astype(np.uint8) & 3) | ((b.provenance.astype(np.uint8) & 7) << 2)
+        if b.raw is not None:
+            d = (b.raw - b.cleaned) * 250.0  # 4 mm units
+            ok = finite_points(d)
+            sat = ok & (np.abs(d) > 127).any(axis=-1)
+            di = np.where(ok[:, None], np.clip(np.rint(np.nan_to_num(d)), -127, 127), -128)
+            raw_missing = ~ok
+            packed = packed | (raw_missing.astype(np.uint8) << 5) | (sat.astype(np.uint8) << 6)
+        else:
+            di = np.full((j, 3), -128)
+            packed = packed | np.uint8(1 << 5)
+        parts.append(di.astype(np.int8).tobytes())
+        parts.append(packed.astype(np.uint8).tobytes())
+    return b"".join(parts)
+
+
+def decode_frame(data: bytes) -> dict[str, Any]:
+    """The inverse of :func:`encode_frame` (for tests and Python clients); metres, NaN = none."""
+    magic, version, kind, n, t, seq = _HEADER.unpack_from(data, 0)
+    if magic != 0x53 or version != WIRE_VERSION or kind != 1:
+        raise ValueError(f"not a skelfix frame (magic {magic}, version {version}, kind {kind})")
+    off = _HEADER.size
+    bodies = []
+    for _ in range(n):
+        number, j, flags, _r = _BODY.unpack_from(data, off)
+        off += _BODY.size
+        ci = np.frombuffer(data, "<i2", 3 * j, off).reshape(j, 3).astype(np.float64)
+        off += 6 * j
+        di = np.frombuffer(data, np.int8, 3 * j, off).reshape(j, 3).astype(np.float64)
+        off += 3 * j
+        packed = np.frombuffer(data, np.uint8, j, off)
+        off += j
+        cleaned = np.where(ci == -32768, np.nan, ci / 1000.0)
+        raw_missing = (packed >> 5) & 1 == 1
+        raw = np.where(raw_missing[:, None] | (di == -128), np.nan, cleaned + di / 250.0)
+        bodies.append(
+            {
+                "number": number,
+                "cleaned": cleaned,
+                "raw": raw if flags & 1 else None,
+                "state": packed & 3,
+                "provenance": (packed >> 2) & 7,
+                "raw_saturated": (packed >> 6) & 1 == 1,
+            }
+        )
+    return {"t": t, "seq": seq, "bodies": bodies}
+
+
+def _listify(a: npt.NDArray[np.float64] | None) -> list[list[float | None]] | None:
+    if a is None:
+        return None
+    return [[None if not math.isfinite(v) else round(float(v), 4) for v in p] for p in a]
+
+
+def frame_json(t: float, seq: int, bodies: list[ViewBody]) -> str:
+    return json.dumps({
+        "type": "frame", "t": t, "seq": seq,
+        "bodies": [{"id": b.id, "number": b.number, "cleaned": _listify(b.cleaned),
+                    "raw": _listify(b.raw), "state": b.states.tolist(),
+                    "provenance": b.provenance.tolist()} for b in bodies],
+    })  # fmt: skip
+
+
+class IngestError(ValueError):
+    """An ingest message was refused; ``reason`` is one of :data:`DROP_REASONS`."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        self.reason = reason
+        super().__init__(f"{reason}: {detail}")
+
+
+@dataclass
+class IngestFrame:
+    t: float
+    bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]]
+
+
+def parse_ingest(data: bytes | str) -> IngestFrame:
+    """Validate one ingest message (see the module docstring); :class:`IngestError` if bad."""
+    raw = data.encode() if isinstance(data, str) else data
+    if len(raw) > MAX_INGEST_BYTES:
+        raise IngestError("too_large", f"{len(raw)} bytes > {MAX_INGEST_BYTES}")
+    try:
+        msg = json.loads(raw)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+        raise IngestError("not_json", str(e)[:80]) from None
+    if not isinstance(msg, dict):
+        raise IngestError("bad_schema", "the message must be a JSON object")
+    if msg.get("v") != INGEST_VERSION:
+        raise IngestError("bad_version", f"v must be {INGEST_VERSION}, got {msg.get('v')!r}")
+    if msg.get("topology", "kinect_v2") != "kinect_v2":
+        raise IngestError("bad_schema", "only topology kinect_v2 is accepted")
+    t = msg.get("t")
+    if not isinstance(t, int | float) or isinstance(t, bool) or not math.isfinite(t):
+        raise IngestError("not_finite" if isinstance(t, float) else "bad_schema", "t")
+    bodies = msg.get("bodies")
+    if not isinstance(bodies, list):
+        raise IngestError("bad_schema", "bodies must be a list")
+    if len(bodies) > MAX_BODIES:
+        raise IngestError("too_many_bodies", f"{len(bodies)} > {MAX_BODIES}")
+    out: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]] = {}
+    n_joints = KINECT_V2.n_joints
+    for b in bodies:
+        if not isinstance(b, dict) or not isinstance(b.get("id"), str | int):
+            raise IngestError("bad_schema", "each body needs an id (string or integer)")
+        joints = b.get("joints")
+        if not isinstance(joints, list):
+            raise IngestError("bad_schema", "joints must be a list")
+        if len(joints) != n_joints:
+            raise IngestError("wrong_joint_count", f"{len(joints)} joints, expected {n_joints}")
+        pos = np.full((n_joints, 3), np.nan)
+        states = np.zeros(n_joints, dtype=np.int8)
+        for k, jt in enumerate(joints):
+            if not isinstance(jt, list) or len(jt) != 4:
+                raise IngestError("bad_schema", f"joint {k} must be [x, y, z, state]")
+            state = jt[3]
+            if state not in (0, 1, 2) or isinstance(state, bool):
+                raise IngestError("bad_state", f"joint {k} state {state!r}")
+            xyz = jt[:3]
+            if state == State.NOT_TRACKED and all(v is None for v in xyz):
+                continue
+            if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in xyz):
+                raise IngestError("bad_schema", f"joint {k} coordinates must be numbers")
+            if not all(math.isfinite(v) for v in xyz):
+                raise IngestError("not_finite", f"joint {k}")
+            if state != State.NOT_TRACKED:
+                pos[k] = xyz
+                states[k] = state
+        bid = str(b["id"])
+        if bid in out:
+            raise IngestError("bad_schema", f"body {bid} twice in one frame")
+        out[bid] = (pos, states)
+    return IngestFrame(float(t), out)
