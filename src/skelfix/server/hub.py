@@ -31,6 +31,15 @@ __all__ = ["Client", "Hub", "Recorder"]
 log = logging.getLogger(__name__)
 
 
+def _warm(pipeline: LivePipeline) -> LivePipeline:
+    """Run one throw-away frame through a copy of the method, so that compiled code is loaded
+    before the first real frame (the first call of a numba kernel costs a few hundred ms)."""
+    scratch = LivePipeline(pipeline.method, pipeline.topology)
+    pos = np.tile(np.linspace(0.0, 1.0, KINECT_V2.n_joints)[:, None], (1, 3)) + [0.0, 0.0, 2.0]
+    scratch.process(0.0, {"warm": BodyFrame(pos, np.full(KINECT_V2.n_joints, 2, np.int8))})
+    return pipeline
+
+
 def _pct(values: deque[float], q: float) -> float | None:
     return float(np.percentile(np.asarray(values), q)) if values else None
 
@@ -107,7 +116,7 @@ class Hub:
 
     def __post_init__(self) -> None:
         parse_method(self.method)
-        self.pipeline = LivePipeline(self.method, KINECT_V2)
+        self.pipeline = _warm(LivePipeline(self.method, KINECT_V2))
         self.clients: set[Client] = set()
         self.floor = FloorEstimator()
         self.numbers: dict[str, int] = {}
@@ -151,7 +160,7 @@ class Hub:
     def set_method(self, spec: str) -> None:
         parse_method(spec)
         self.method = spec
-        self.pipeline = LivePipeline(spec, KINECT_V2)
+        self.pipeline = _warm(LivePipeline(spec, KINECT_V2))
         log.info("method now %s", spec)
 
     def submit(

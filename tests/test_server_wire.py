@@ -1,0 +1,101 @@
+"""The viewer wire format and the ingest validation, without a server."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from skelfix.server.wire import (
+    MAX_INGEST_BYTES,
+    IngestError,
+    ViewBody,
+    decode_frame,
+    encode_frame,
+    parse_ingest,
+)
+
+
+def _body(rng: np.random.Generator) -> ViewBody:
+    cleaned = rng.normal(size=(25, 3)) + [0, 1, 2.5]
+    raw = cleaned + rng.normal(size=(25, 3)) * 0.05
+    raw[3] = np.nan
+    cleaned[4] = np.nan
+    raw[5] = cleaned[5] + [0.9, 0, 0]  # further than the int8 range: saturates
+    return ViewBody(
+        7,
+        "abc",
+        cleaned,
+        raw,
+        rng.integers(0, 3, 25).astype(np.int8),
+        rng.integers(0, 6, 25).astype(np.uint8),
+    )
+
+
+def test_binary_round_trip_within_quantisation_and_size() -> None:
+    b = _body(np.random.default_rng(1))
+    data = encode_frame(12.5, 42, [b, b])
+    assert len(data) == 16 + 2 * 258  # 7.7 kB/s per body at 30 Hz
+    back = decode_frame(data)
+    assert back["t"] == 12.5
+    assert back["seq"] == 42
+    got = back["bodies"][0]
+    assert got["number"] == 7
+    ok = np.isfinite(b.cleaned).all(-1)
+    np.testing.assert_allclose(got["cleaned"][ok], b.cleaned[ok], atol=0.0005)
+    assert np.isnan(got["cleaned"][4]).all()
+    fine = ok & np.isfinite(b.raw).all(-1) & ~got["raw_saturated"]
+    np.testing.assert_allclose(got["raw"][fine], b.raw[fine], atol=0.0025)
+    assert got["raw_saturated"][5]
+    assert np.isnan(got["raw"][3]).all()
+    np.testing.assert_array_equal(got["state"], b.states)
+    np.testing.assert_array_equal(got["provenance"], b.provenance)
+
+
+def _msg(**over: object) -> dict[str, object]:
+    msg: dict[str, object] = {
+        "v": 1,
+        "t": 1.0,
+        "bodies": [{"id": 5, "joints": [[0.1, 0.2, 2.0, 2]] * 25}],
+    }
+    msg.update(over)
+    return msg
+
+
+@pytest.mark.parametrize(
+    ("payload", "reason"),
+    [
+        (b"\xff\xfe garbage", "not_json"),
+        (json.dumps([1, 2]), "bad_schema"),
+        (json.dumps(_msg(v=2)), "bad_version"),
+        (json.dumps(_msg(t="soon")), "bad_schema"),
+        (json.dumps(_msg(bodies=[{"id": 1, "joints": [[0, 0, 1, 2]] * 24}])), "wrong_joint_count"),
+        (json.dumps(_msg(bodies=[{"id": 1, "joints": [[0, 0, 1, 7]] * 25}])), "bad_state"),
+        (
+            '{"v": 1, "t": 1, "bodies": [{"id": 1, "joints": '
+            + json.dumps([[0, 0, 1, 2]] * 24)[:-1]
+            + ", [NaN, 0, 1, 2]]}]}",
+            "not_finite",
+        ),
+        (
+            json.dumps(_msg(bodies=[{"id": k, "joints": [[0, 0, 1, 2]] * 25} for k in range(7)])),
+            "too_many_bodies",
+        ),
+        (b" " * (MAX_INGEST_BYTES + 1), "too_large"),
+    ],
+)
+def test_bad_ingest_is_refused_with_its_reason(payload: bytes | str, reason: str) -> None:
+    with pytest.raises(IngestError) as e:
+        parse_ingest(payload)
+    assert e.value.reason == reason
+
+
+def test_good_ingest() -> None:
+    joints = [[0.1, 0.2, 2.0, 2]] * 24 + [[None, None, None, 0]]
+    frame = parse_ingest(json.dumps({"v": 1, "t": 3.5, "bodies": [{"id": 9, "joints": joints}]}))
+    pos, states = frame.bodies["9"]
+    assert frame.t == 3.5
+    assert np.isnan(pos[24]).all()
+    assert states[24] == 0
+    np.testing.assert_array_equal(pos[0], [0.1, 0.2, 2.0])
