@@ -23,7 +23,7 @@ def free_port(kind: int = socket.SOCK_STREAM) -> int:
 
 
 def get_json(url: str) -> Any:
-    with urllib.request.urlopen(url, timeout=5) as r:  # noqa: S310 - loopback test server
+    with urllib.request.urlopen(url, timeout=5) as r:
         return json.loads(r.read())
 
 

@@ -210,7 +210,7 @@ def test_https_serves_with_a_self_signed_certificate(tmp_path: Path) -> None:
             try:
                 with urllib.request.urlopen(
                     f"https://127.0.0.1:{port}/health", context=ctx, timeout=3
-                ) as r:  # noqa: S310
+                ) as r:
                     return bool(json.loads(r.read())["status"] == "ok")
             except OSError:
                 return False

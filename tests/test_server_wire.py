@@ -18,7 +18,7 @@ from skelfix.server.wire import (
 
 
 def _body(rng: np.random.Generator) -> ViewBody:
-    cleaned = rng.normal(size=(25, 3)) + [0, 1, 2.5]
+    cleaned = [*rng.normal(size=(25, 3)), 0, 1, 2.5]
     raw = cleaned + rng.normal(size=(25, 3)) * 0.05
     raw[3] = np.nan
     cleaned[4] = np.nan
@@ -45,6 +45,7 @@ def test_binary_round_trip_within_quantisation_and_size() -> None:
     ok = np.isfinite(b.cleaned).all(-1)
     np.testing.assert_allclose(got["cleaned"][ok], b.cleaned[ok], atol=0.0005)
     assert np.isnan(got["cleaned"][4]).all()
+    assert b.raw is not None
     fine = ok & np.isfinite(b.raw).all(-1) & ~got["raw_saturated"]
     np.testing.assert_allclose(got["raw"][fine], b.raw[fine], atol=0.0025)
     assert got["raw_saturated"][5]
