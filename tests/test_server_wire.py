@@ -18,7 +18,7 @@ from skelfix.server.wire import (
 
 
 def _body(rng: np.random.Generator) -> ViewBody:
-    cleaned = [*rng.normal(size=(25, 3)), 0, 1, 2.5]
+    cleaned = rng.normal(size=(25, 3)) + np.array([0, 1, 2.5])
     raw = cleaned + rng.normal(size=(25, 3)) * 0.05
     raw[3] = np.nan
     cleaned[4] = np.nan

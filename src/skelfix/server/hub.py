@@ -35,7 +35,9 @@ def _warm(pipeline: LivePipeline) -> LivePipeline:
     """Run one throw-away frame through a copy of the method, so that compiled code is loaded
     before the first real frame (the first call of a numba kernel costs a few hundred ms)."""
     scratch = LivePipeline(pipeline.method, pipeline.topology)
-    pos = [*np.tile(np.linspace(0.0, 1.0, KINECT_V2.n_joints)[:, None], (1, 3)), 0.0, 0.0, 2.0]
+    pos = np.tile(np.linspace(0.0, 1.0, KINECT_V2.n_joints)[:, None], (1, 3)) + np.array(
+        [0.0, 0.0, 2.0]
+    )
     scratch.process(0.0, {"warm": BodyFrame(pos, np.full(KINECT_V2.n_joints, 2, np.int8))})
     return pipeline
 
