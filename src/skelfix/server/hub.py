@@ -206,6 +206,7 @@ class Hub:
                 provenance=(out.provenance if out.provenance is not None
                             else np.zeros(KINECT_V2.n_joints, dtype=np.uint8)),
             ))  # fmt: skip
+        self.floor.frame_done()
         self.seq += 1
         binary = encode_frame(t, self.seq, view)
         text = frame_json(t, self.seq, view) if any(c.fmt == "json" for c in self.clients) else ""

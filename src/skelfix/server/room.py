@@ -39,6 +39,9 @@ class FloorEstimator:
             p = positions[j]
             if states[j] == 2 and np.all(np.isfinite(p)):
                 self.points.append(p.copy())
+
+    def frame_done(self) -> None:
+        """Call once per frame: refits the plane every ``refit_every`` frames."""
         self._since += 1
         if len(self.points) >= _MIN_POINTS and self._since >= self.refit_every:
             self._since = 0

@@ -94,27 +94,37 @@ class ViewBody:
 
 
 def encode_frame(t: float, seq: int, bodies: list[ViewBody]) -> bytes:
-    parts = [_HEADER.pack(0x53, WIRE_VERSION, 1, len(bodies), t, seq & 0xFFFFFFFF)]
-    for b in bodies:
-        j = b.cleaned.shape[0]
+    """One binary frame (layout in the module docstring); all bodies encoded in one pass."""
+    head = _HEADER.pack(0x53, WIRE_VERSION, 1, len(bodies), t, seq & 0xFFFFFFFF)
+    if not bodies:
+        return head
+    j = bodies[0].cleaned.shape[0]
+    cleaned = np.stack([b.cleaned for b in bodies]) * 1000.0  # (B, J, 3) mm
+    raw = np.stack([b.raw if b.raw is not None else np.full((j, 3), np.nan) for b in bodies])
+    c_ok = finite_points(cleaned)
+    ci = np.where(
+        c_ok[..., None], np.clip(np.rint(np.nan_to_num(cleaned)), -32767, 32767), -32768
+    ).astype("<i2")
+    d = raw * 1000.0 - cleaned
+    d /= 4.0  # 4 mm units
+    ok = finite_points(d)
+    sat = ok & (np.abs(np.nan_to_num(d)) > 127).any(axis=-1)
+    di = np.where(ok[..., None], np.clip(np.rint(np.nan_to_num(d)), -127, 127), -128)
+    states = np.stack([b.states for b in bodies]).astype(np.uint8)
+    prov = np.stack([b.provenance for b in bodies]).astype(np.uint8)
+    packed = (
+        (states & 3)
+        | ((prov & 7) << 2)
+        | ((~ok).astype(np.uint8) << 5)
+        | (sat.astype(np.uint8) << 6)
+    )
+    ci_b, di_b, pk_b = ci.tobytes(), di.astype(np.int8).tobytes(), packed.tobytes()
+    parts = [head]
+    for k, b in enumerate(bodies):
         parts.append(_BODY.pack(b.number, j, 1 if b.raw is not None else 0, 0))
-        c = b.cleaned * 1000.0
-        c_ok = finite_points(c)
-        ci = np.where(c_ok[:, None], np.clip(np.rint(c), -32767, 32767), -32768).astype("<i2")
-        parts.append(ci.tobytes())
-        packed = (b.states.astype(np.uint8) & 3) | ((b.provenance.astype(np.uint8) & 7) << 2)
-        if b.raw is not None:
-            d = (b.raw - b.cleaned) * 250.0  # 4 mm units
-            ok = finite_points(d)
-            sat = ok & (np.abs(d) > 127).any(axis=-1)
-            di = np.where(ok[:, None], np.clip(np.rint(np.nan_to_num(d)), -127, 127), -128)
-            raw_missing = ~ok
-            packed = packed | (raw_missing.astype(np.uint8) << 5) | (sat.astype(np.uint8) << 6)
-        else:
-            di = np.full((j, 3), -128)
-            packed = packed | np.uint8(1 << 5)
-        parts.append(di.astype(np.int8).tobytes())
-        parts.append(packed.astype(np.uint8).tobytes())
+        parts.append(ci_b[6 * j * k : 6 * j * (k + 1)])
+        parts.append(di_b[3 * j * k : 3 * j * (k + 1)])
+        parts.append(pk_b[j * k : j * (k + 1)])
     return b"".join(parts)
 
 
