@@ -231,3 +231,40 @@ def test_bad_options_are_one_line(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["send", "nope.csv", "--to", "udp://127.0.0.1:9"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3
+
+
+def test_send_over_websocket_and_replay(tmp_path: Path) -> None:
+    src = _example(tmp_path)
+    n = skelfix.read(src).n_frames
+    with running_server("--no-source") as (base, port):
+        run = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "skelfix",
+                "send",
+                str(src),
+                "--to",
+                f"ws://127.0.0.1:{port}/ingest",
+                "--speed",
+                "0",
+            ],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert run.returncode == 0, run.stderr
+        metrics = wait_for(lambda: (m := get_json(base + "/metrics"))["frames_in"] >= n and m)
+        assert metrics["drops_total"] == 0
+    room = tmp_path / "room.ply"
+    room.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
+        "property float y\nproperty float z\nend_header\n0 0 1\n"
+    )
+    with running_server("--replay", str(src), "--room", str(room)) as (base, _):
+        wait_for(lambda: get_json(base + "/metrics")["frames_in"] >= n // 2)
+        assert get_json(base + "/config")["room"] == "/room.ply"
+        import urllib.request
+
+        with urllib.request.urlopen(base + "/room.ply", timeout=5) as r:
+            assert r.read().startswith(b"ply")
