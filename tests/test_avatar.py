@@ -13,8 +13,9 @@ from skelfix.avatar import (
     matrix_to_quat,
     quat_to_matrix,
     t_pose,
-    to_unity,
     unity_euler_deg,
+    unity_positions,
+    unity_rotations,
 )
 from skelfix.performer import MOTIONS, perform
 from skelfix.rotations import euler_matrix
@@ -74,12 +75,10 @@ def test_quaternions_and_unity_frame() -> None:
     m = euler_matrix(rng.uniform(-180, 180, size=(50, 3)), "ZXY")
     q = matrix_to_quat(m)
     np.testing.assert_allclose(quat_to_matrix(q), m, atol=1e-12)
-    _, mu = to_unity(rotations=m)
-    assert mu is not None
+    mu = unity_rotations(m)
     np.testing.assert_allclose(np.linalg.det(mu), 1.0)  # still proper rotations
     e = unity_euler_deg(mu)
     back = euler_matrix(e, "YXZ")
     np.testing.assert_allclose(back, mu, atol=1e-9)
-    p, _ = to_unity(positions=np.array([[-0.2, 1.0, -0.5]]))
-    assert p is not None
+    p = unity_positions(np.array([[-0.2, 1.0, -0.5]]))
     np.testing.assert_allclose(p, [[0.2, 1.0, -0.5]])

@@ -33,6 +33,8 @@ __all__ = [
     "t_pose",
     "to_unity",
     "unity_euler_deg",
+    "unity_positions",
+    "unity_rotations",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -256,17 +258,23 @@ def quat_to_matrix(q: FloatArray) -> FloatArray:
 _S = np.diag([-1.0, 1.0, 1.0])
 
 
-def to_unity(
-    positions: FloatArray | None = None, rotations: FloatArray | None = None
-) -> tuple[FloatArray | None, FloatArray | None]:
-    """Positions ``(..., 3)`` and rotation matrices ``(..., 3, 3)`` in Unity's frame.
+def unity_positions(positions: FloatArray) -> FloatArray:
+    """Positions ``(..., 3)`` in Unity's frame."""
+    return np.asarray(np.asarray(positions) * np.array([-1.0, 1.0, 1.0]))
+
+
+def unity_rotations(rotations: FloatArray) -> FloatArray:
+    """Rotation matrices ``(..., 3, 3)`` in Unity's frame.
 
     Quaternions for Unity: :func:`matrix_to_quat` of the returned matrices, read as Unity's
-    (x, y, z, w) — a reflection turns a right-handed rotation into the left-handed one.
+    (x, y, z, w) — the reflection turns a right-handed rotation into the left-handed one.
     """
-    p = None if positions is None else np.asarray(positions) * np.array([-1.0, 1.0, 1.0])
-    r = None if rotations is None else _S @ np.asarray(rotations) @ _S
-    return p, r
+    return np.asarray(_S @ np.asarray(rotations) @ _S)
+
+
+def to_unity(positions: FloatArray, rotations: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(:func:`unity_positions`, :func:`unity_rotations`) of a pose."""
+    return unity_positions(positions), unity_rotations(rotations)
 
 
 def unity_euler_deg(m: FloatArray) -> FloatArray:

@@ -313,6 +313,7 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         listen_udp=_udp_address(args.listen), method=args.method,
         room=Path(args.room) if args.room else None, https=args.https,
         record=Path(args.record) if args.record else None, seed=args.seed,
+        sinks=_vr_sinks(args),
     )  # fmt: skip
 
 
@@ -377,6 +378,72 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
         help="write FILE.raw.csv and FILE.clean.csv as frames pass",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated take")
+    _add_vr_args(p)
+
+
+def _vr_sinks(args: argparse.Namespace) -> list[Any]:
+    from .sinks.vr import TRACKERS, VmcSender, VmtSender, VrchatSender, udp_target
+
+    sinks: list[Any] = []
+    if args.vmc:
+        sinks.append(VmcSender(udp_target(args.vmc, 39539)))
+    if args.vrchat:
+        trackers = args.trackers.split(",") if args.trackers else list(TRACKERS)
+        sinks.append(
+            VrchatSender(
+                udp_target(args.vrchat, 9000),
+                trackers,
+                user_height_m=args.user_height,
+            )
+        )
+    if args.vmt:
+        sinks.append(VmtSender(udp_target(args.vmt, 39570)))
+    return sinks
+
+
+def _cmd_stream(args: argparse.Namespace) -> int:
+    from .sinks.stream import stream
+
+    sinks = _vr_sinks(args)
+    if not sinks:
+        raise ValueError("stream needs at least one of --vmc, --vrchat, --vmt")
+    n = stream(
+        Path(args.file),
+        sinks,
+        method=args.method,
+        rate_hz=args.rate,
+        speed=args.speed,
+        loop=args.loop,
+    )
+    largest = max(s.udp.largest for s in sinks)
+    print(f"streamed {n} frames; largest datagram {largest} bytes")
+    return 0
+
+
+def _add_vr_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--vmc",
+        default=None,
+        metavar="udp://HOST:39539",
+        help="send VMC protocol (EVMC4U in Unity, VMC4B in Blender)",
+    )
+    p.add_argument("--vrchat", default=None, metavar="udp://HOST:9000", help="VRChat OSC trackers")
+    p.add_argument(
+        "--trackers", default=None, help="VRChat trackers, comma-separated (default: all eight)"
+    )
+    p.add_argument(
+        "--user-height",
+        type=float,
+        default=None,
+        metavar="M",
+        help="your real height, to scale VRChat trackers",
+    )
+    p.add_argument(
+        "--vmt",
+        default=None,
+        metavar="udp://HOST:39570",
+        help="Virtual Motion Tracker (SteamVR trackers)",
+    )
 
 
 def _cmd_example(args: argparse.Namespace) -> int:
@@ -543,6 +610,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, default=1.0, help="times real time; 0 = flat out")
     p.add_argument("--loop", action="store_true")
     p.set_defaults(func=_cmd_send)
+
+    p = sub.add_parser("stream", help="send a recording, cleaned, to VR engines (VMC, VRChat, VMT)")
+    p.add_argument("file")
+    p.add_argument("--method", default="paper")
+    p.add_argument("--rate", type=float, default=None, metavar="HZ", help="output rate")
+    p.add_argument("--speed", type=float, default=1.0, help="times real time; 0 = flat out")
+    p.add_argument("--loop", action="store_true")
+    _add_vr_args(p)
+    p.set_defaults(func=_cmd_stream)
 
     p = sub.add_parser(
         "example",

@@ -50,6 +50,7 @@ class ServeOptions:
     cert_dir: Path | None = None
     record: Path | None = None
     seed: int = 0
+    sinks: list[Any] | None = None
 
 
 async def _pace(hub: Hub, rec: Recording, loop: bool) -> None:
@@ -97,6 +98,7 @@ def _ingest(hub: Hub, data: bytes | str) -> bool:
 
 def make_app(opts: ServeOptions) -> web.Application:
     hub = Hub(method=opts.method, record=opts.record)
+    hub.sinks = list(opts.sinks or [])
     app = web.Application(client_max_size=1 << 20)
     app["hub"] = hub
     app["opts"] = opts

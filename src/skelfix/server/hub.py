@@ -138,6 +138,7 @@ class Hub:
         self.recorder = Recorder(self.record) if self.record else None
         self.last_t: float | None = None
         self.bodies_seen = 0
+        self.sinks: list[Any] = []  # VR outputs: .send(t, room-frame joints) for one body
 
     # -- input ---------------------------------------------------------------------------
     def drop(self, reason: str, detail: str = "") -> None:
@@ -207,6 +208,10 @@ class Hub:
                             else np.zeros(KINECT_V2.n_joints, dtype=np.uint8)),
             ))  # fmt: skip
         self.floor.frame_done()
+        if self.sinks and view:
+            first = min(view, key=lambda v: v.number)  # the avatar follows the first body
+            for s in self.sinks:
+                s.send(t, first.cleaned)
         self.seq += 1
         binary = encode_frame(t, self.seq, view)
         text = frame_json(t, self.seq, view) if any(c.fmt == "json" for c in self.clients) else ""

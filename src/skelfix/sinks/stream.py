@@ -1,0 +1,75 @@
+"""``skelfix stream``: a recording, cleaned, sent to VR engines at its own pace."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from ..formats import read
+from ..mapping import to_kinect_v2
+from ..pipeline import clean
+from ..recording import Recording
+from ..server.room import FloorEstimator
+
+__all__ = ["Sink", "room_frame", "stream"]
+
+
+class Sink(Protocol):
+    def send(self, t: float, pos: npt.NDArray[np.float64]) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def room_frame(rec: Recording) -> Recording:
+    """The recording with its first body in the room frame (floor fitted over all its frames)."""
+    floor = FloorEstimator(capacity=100_000, refit_every=1 << 30)
+    b = rec.bodies[0]
+    for f in range(rec.n_frames):
+        if b.present[f]:
+            floor.add(b.positions[f], b.states[f])
+    if len(floor.points) >= 30:
+        floor._since = floor.refit_every
+        floor.frame_done()
+    out = Recording(rec.times, rec.topology, [b.take(slice(None))], dict(rec.meta))
+    out.bodies[0].positions = floor.to_room(b.positions)
+    return out
+
+
+def stream(
+    path: Path,
+    sinks: Sequence[Sink],
+    *,
+    method: str = "paper",
+    rate_hz: float | None = None,
+    speed: float = 1.0,
+    loop: bool = False,
+) -> int:
+    """Clean ``path`` and send its first body to every sink; returns the frames sent."""
+    rec = to_kinect_v2(read(path))
+    if not rec.bodies:
+        raise ValueError(f"{path}: no body to stream")
+    cleaned = room_frame(clean(rec, method, rate_hz=rate_hz))
+    body = cleaned.bodies[0]
+    sent = 0
+    while True:
+        start = time.monotonic()
+        t0 = float(cleaned.times[0])
+        for f in range(cleaned.n_frames):
+            if speed > 0:
+                delay = start + (float(cleaned.times[f]) - t0) / speed - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            if not body.present[f]:
+                continue
+            for s in sinks:
+                s.send(float(cleaned.times[f]), body.positions[f])
+            sent += 1
+        if not loop:
+            for s in sinks:
+                s.close()
+            return sent

@@ -1,0 +1,261 @@
+"""Into VR engines over OSC/UDP: VMC protocol, VRChat OSC trackers, SteamVR through VMT.
+
+All three take a cleaned body in the room frame (metres, floor at y = 0, see
+:mod:`skelfix.server.room`) and send Unity-frame poses (:func:`skelfix.avatar.to_unity`).
+OSC encoding is python-osc's; datagrams stay under :data:`MAX_DATAGRAM` bytes (bundles are
+split).
+
+- **VMC** (:class:`VmcSender`, a VMC *Performer*; default port 39539): per frame
+  ``/VMC/Ext/OK 1``, ``/VMC/Ext/T time``, ``/VMC/Ext/Root/Pos "root" px py pz qx qy qz qw``
+  (the hips' place and rotation) and ``/VMC/Ext/Bone/Pos <bone> px py pz qx qy qz qw`` for every
+  mapped bone: its local rotation in the parent's frame and its rest offset from the parent,
+  scaled to the person's measured bone lengths (a running mean).
+- **VRChat** (:class:`VrchatSender`; port 9000): ``/tracking/trackers/{n}/position`` and
+  ``/rotation`` (Unity world metres, Euler degrees) for a chosen subset of hip, chest, feet,
+  knees, elbows, plus ``/tracking/trackers/head/position|rotation`` for alignment; positions
+  scaled by the user's real height over the measured one.
+- **VMT** (:class:`VmtSender`; port 39570): ``/VMT/Room/Unity i index, i enable, f timeoffset,
+  f x y z, f qx qy qz qw`` per tracker, for SteamVR through the Virtual Motion Tracker driver.
+"""
+
+from __future__ import annotations
+
+import socket
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+from urllib.parse import urlparse
+
+import numpy as np
+import numpy.typing as npt
+
+from ..avatar import BONES, bone_rotations, matrix_to_quat, t_pose, to_unity, unity_euler_deg
+from ..skeleton import KINECT_V2
+
+__all__ = ["MAX_DATAGRAM", "TRACKERS", "VmcSender", "VmtSender", "VrchatSender", "udp_target"]
+
+MAX_DATAGRAM = 1400
+FloatArray = npt.NDArray[np.float64]
+_J = KINECT_V2.index
+_BONE = {b.name: k for k, b in enumerate(BONES)}
+# Trackers: name → (joint whose position it takes, bone whose rotation it takes).
+TRACKERS: dict[str, tuple[str, str]] = {
+    "hip": ("SpineBase", "Hips"), "chest": ("SpineShoulder", "Chest"),
+    "left_foot": ("AnkleLeft", "LeftFoot"), "right_foot": ("AnkleRight", "RightFoot"),
+    "left_knee": ("KneeLeft", "LeftLowerLeg"), "right_knee": ("KneeRight", "RightLowerLeg"),
+    "left_elbow": ("ElbowLeft", "LeftLowerArm"), "right_elbow": ("ElbowRight", "RightLowerArm"),
+}  # fmt: skip
+
+
+def udp_target(text: str, default_port: int) -> tuple[str, int]:
+    """``udp://HOST[:PORT]`` → (host, port); ``ValueError`` naming the form otherwise."""
+    u = urlparse(text if "://" in text else f"udp://{text}")
+    if u.scheme != "udp" or not u.hostname:
+        raise ValueError(f"expected udp://HOST[:PORT], got {text!r}")
+    return u.hostname, u.port or default_port
+
+
+def _osc() -> tuple[Any, Any]:
+    try:
+        from pythonosc import osc_bundle_builder, osc_message_builder
+    except ImportError:
+        raise RuntimeError("VR outputs need python-osc: pip install 'skelfix[vr]'") from None
+    return osc_bundle_builder, osc_message_builder
+
+
+def _message(address: str, *args: object) -> bytes:
+    _, mb = _osc()
+    m = mb.OscMessageBuilder(address=address)
+    for a in args:
+        m.add_arg(a)
+    return bytes(m.build().dgram)
+
+
+def bundles(messages: Sequence[bytes], limit: int = MAX_DATAGRAM) -> list[bytes]:
+    """Pack OSC messages into as few bundles as fit ``limit`` bytes each (in order)."""
+    bb, _ = _osc()
+    out: list[bytes] = []
+    size, current = 16, list[bytes]()
+    for m in messages:
+        if current and size + 4 + len(m) > limit:
+            out.append(_bundle(bb, current))
+            size, current = 16, list[bytes]()
+        current.append(m)
+        size += 4 + len(m)
+    if current:
+        out.append(_bundle(bb, current))
+    return out
+
+
+def _bundle(bb: Any, messages: list[bytes]) -> bytes:
+    from pythonosc.osc_message import OscMessage
+
+    b = bb.OscBundleBuilder(bb.IMMEDIATELY)
+    for m in messages:
+        b.add_content(OscMessage(m))
+    return bytes(b.build().dgram)
+
+
+@dataclass
+class _Udp:
+    target: tuple[str, int]
+    sent: int = 0
+    largest: int = 0
+    sock: socket.socket = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.sock = socket.socket(
+            socket.AF_INET6 if ":" in self.target[0] else socket.AF_INET, socket.SOCK_DGRAM
+        )
+
+    def send(self, datagrams: Sequence[bytes]) -> None:
+        for d in datagrams:
+            if len(d) > MAX_DATAGRAM:
+                raise ValueError(f"an OSC datagram of {len(d)} bytes exceeds {MAX_DATAGRAM}")
+            try:
+                self.sock.sendto(d, self.target)
+            except OSError:  # nobody listening (ICMP unreachable) must not stop the sender
+                continue
+            self.sent += 1
+            self.largest = max(self.largest, len(d))
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def _rest_offsets() -> FloatArray:
+    """Each bone's offset from its parent bone's origin in the T-pose, ``(B, 3)`` skelfix frame."""
+    rest = t_pose()
+    out = np.zeros((len(BONES), 3))
+    for k, b in enumerate(BONES):
+        if b.parent:
+            out[k] = rest[_J(b.joint)] - rest[_J(BONES[_BONE[b.parent]].joint)]
+    return out
+
+
+_REST_OFFSETS = _rest_offsets()
+
+
+def _complete(pos: FloatArray) -> bool:
+    return bool(np.all(np.isfinite(pos)))
+
+
+class VmcSender:
+    """A VMC Performer: local bone poses for every mapped bone, in bundles under the MTU."""
+
+    def __init__(self, target: tuple[str, int]) -> None:
+        self.udp = _Udp(target)
+        self.lengths = np.zeros(len(BONES))
+        self.count = 0
+
+    def frame_messages(self, t: float, pos: FloatArray) -> list[bytes]:
+        """The OSC messages of one frame (``pos``: ``(25, 3)`` room frame, all finite)."""
+        glob, local = bone_rotations(pos[None])
+        # Rest offsets scaled to this person: running mean of each bone's measured offset.
+        off = np.zeros((len(BONES), 3))
+        for k, b in enumerate(BONES):
+            if b.parent:
+                off[k] = pos[_J(b.joint)] - pos[_J(BONES[_BONE[b.parent]].joint)]
+        meas = np.linalg.norm(off, axis=-1)
+        self.count += 1
+        self.lengths += (meas - self.lengths) / self.count
+        rest_len = np.linalg.norm(_REST_OFFSETS, axis=-1)
+        scale = np.divide(self.lengths, rest_len, out=np.zeros_like(rest_len), where=rest_len > 0)
+        local_pos = _REST_OFFSETS * scale[:, None]
+        up, ur = to_unity(local_pos, local[0])
+        root_p, root_r = to_unity(pos[_J("SpineBase")], glob[0, 0])
+        q = matrix_to_quat(ur)
+        rq = matrix_to_quat(root_r)
+        msgs = [
+            _message("/VMC/Ext/OK", 1),
+            _message("/VMC/Ext/T", float(t)),
+            _message("/VMC/Ext/Root/Pos", "root", *map(float, root_p), *map(float, rq)),
+        ]
+        for k, b in enumerate(BONES):
+            msgs.append(
+                _message("/VMC/Ext/Bone/Pos", b.name, *map(float, up[k]), *map(float, q[k]))
+            )
+        return msgs
+
+    def close(self) -> None:
+        self.udp.close()
+
+    def send(self, t: float, pos: FloatArray) -> None:
+        if _complete(pos):
+            self.udp.send(bundles(self.frame_messages(t, pos)))
+
+
+class VrchatSender:
+    """VRChat OSC trackers (hip, chest, feet, knees, elbows: any subset) with head alignment."""
+
+    def __init__(
+        self,
+        target: tuple[str, int],
+        trackers: Sequence[str] = tuple(TRACKERS),
+        user_height_m: float | None = None,
+    ) -> None:
+        unknown = set(trackers) - set(TRACKERS)
+        if unknown:
+            raise ValueError(f"unknown trackers {sorted(unknown)}; known: {', '.join(TRACKERS)}")
+        if not 1 <= len(trackers) <= 8:
+            raise ValueError("VRChat takes 1 to 8 trackers")
+        self.udp = _Udp(target)
+        self.trackers = list(trackers)
+        self.user_height_m = user_height_m
+        self.height_sum = 0.0
+        self.height_n = 0
+
+    def measured_height(self) -> float:
+        return self.height_sum / self.height_n if self.height_n else float("nan")
+
+    def frame_messages(self, pos: FloatArray) -> list[bytes]:
+        head = pos[_J("Head")]
+        feet = min(pos[_J("FootLeft"), 1], pos[_J("FootRight"), 1])
+        self.height_sum += float(head[1] - feet) + 0.1  # head joint to crown ≈ 10 cm
+        self.height_n += 1
+        scale = (self.user_height_m / self.measured_height()) if self.user_height_m else 1.0
+        glob, _ = bone_rotations(pos[None])
+        msgs = []
+        for n, name in enumerate(self.trackers, start=1):
+            joint, bone = TRACKERS[name]
+            p, r = to_unity(pos[_J(joint)] * scale, glob[0, _BONE[bone]])
+            msgs.append(_message(f"/tracking/trackers/{n}/position", *map(float, p)))
+            msgs.append(
+                _message(f"/tracking/trackers/{n}/rotation", *map(float, unity_euler_deg(r)))
+            )
+        hp, hr = to_unity(head * scale, glob[0, _BONE["Head"]])
+        msgs.append(_message("/tracking/trackers/head/position", *map(float, hp)))
+        msgs.append(_message("/tracking/trackers/head/rotation", *map(float, unity_euler_deg(hr))))
+        return msgs
+
+    def close(self) -> None:
+        self.udp.close()
+
+    def send(self, t: float, pos: FloatArray) -> None:
+        if _complete(pos):
+            self.udp.send(bundles(self.frame_messages(pos)))
+
+
+class VmtSender:
+    """Virtual Motion Tracker: one SteamVR tracker per chosen body part."""
+
+    def __init__(self, target: tuple[str, int], trackers: Sequence[str] = tuple(TRACKERS)) -> None:
+        self.udp = _Udp(target)
+        self.trackers = list(trackers)
+
+    def frame_messages(self, pos: FloatArray) -> list[bytes]:
+        glob, _ = bone_rotations(pos[None])
+        msgs = []
+        for index, name in enumerate(self.trackers):
+            joint, bone = TRACKERS[name]
+            p, r = to_unity(pos[_J(joint)], glob[0, _BONE[bone]])
+            q = matrix_to_quat(r)
+            msgs.append(_message("/VMT/Room/Unity", index, 1, 0.0, *map(float, p), *map(float, q)))
+        return msgs
+
+    def close(self) -> None:
+        self.udp.close()
+
+    def send(self, t: float, pos: FloatArray) -> None:
+        if _complete(pos):
+            self.udp.send(bundles(self.frame_messages(pos)))
