@@ -240,10 +240,10 @@ def test_vrchat_trackers_with_head_and_height_scaling() -> None:
     for n in range(1, 9):
         assert f"/tracking/trackers/{n}/position" in addrs
     assert "/tracking/trackers/head/position" in addrs
-    hips = [p for a, p in msgs if a == "/tracking/trackers/1/position"]
+    hips = [np.asarray(p, dtype=float) for a, p in msgs if a == "/tracking/trackers/1/position"]
     assert hips[2][1] == pytest.approx(2 * hips[0][1], rel=1e-3)  # twice the height
-    rots = [p for a, p in msgs if a.endswith("/rotation")]
-    assert all(0 <= v < 360 for r in rots for v in r)
+    rots = np.array([p for a, p in msgs if a.endswith("/rotation")], dtype=float)
+    assert np.all((rots >= 0) & (rots < 360))
     with pytest.raises(ValueError, match="unknown trackers"):
         VrchatSender(("127.0.0.1", 9), ["tail"])
 
