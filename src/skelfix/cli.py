@@ -162,7 +162,10 @@ def _cmd_convert(args: argparse.Namespace) -> int:
     if args.body is not None:
         b = rec.body(args.body)
         rec = Recording(times=rec.times, topology=rec.topology, bodies=[b], meta=rec.meta)
-    wants_v2 = args.to in ("kinect-csv", "ntu") or Path(args.output).suffix.lower() == ".skeleton"
+    wants_v2 = args.to in ("kinect-csv", "ntu", "bvh") or Path(args.output).suffix.lower() in (
+        ".skeleton",
+        ".bvh",
+    )
     if (wants_v2 or args.kinect_v2) and rec.topology is not KINECT_V2:
         rec = to_kinect_v2(rec)
     fmt = write(rec, args.output, args.to)

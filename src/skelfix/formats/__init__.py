@@ -11,7 +11,7 @@ name                extensions    read  write  what
 ``skelfix-csv``     .csv          yes   yes    the project's tidy CSV (:mod:`.table`)
 ``kinect-csv``      .csv          yes   yes    Microsoft KinectReader Kinect v2 CSV
 ``ntu``             .skeleton     yes   yes    NTU RGB+D skeleton text
-``bvh``             .bvh          yes   no     Biovision hierarchy (mocap)
+``bvh``             .bvh          yes   yes    Biovision hierarchy (mocap; writes Kinect v2)
 ``utkinect``        .txt          yes   no     UTKinect-Action3D joints (Kinect v1)
 ``utkinect-labels`` .txt          yes   no     UTKinect ``actionLabel.txt`` (no skeletons)
 ``msr-action3d``    .txt          yes   no     MSR Action3D real-world skeletons (Kinect v1)
@@ -36,6 +36,7 @@ from ..recording import Recording
 from ..skeleton import Topology
 from ._text import read_text
 from .bvh import read_bvh
+from .bvh_write import write_bvh
 from .kinect_csv import read_kinect_csv, write_kinect_csv
 from .kinect_v1 import read_msr_action3d, read_utkinect
 from .ntu import read_ntu, write_ntu
@@ -89,7 +90,11 @@ FORMATS: dict[str, Format] = {
             "ntu", (".skeleton",), "NTU RGB+D .skeleton", lambda p, t, o: read_ntu(p, t), write_ntu
         ),
         Format(
-            "bvh", (".bvh",), "Biovision hierarchy", lambda p, t, o: read_bvh(p, t, o.bvh_unit_m)
+            "bvh",
+            (".bvh",),
+            "Biovision hierarchy",
+            lambda p, t, o: read_bvh(p, t, o.bvh_unit_m),
+            write_bvh,
         ),
         Format(
             "utkinect", (".txt",), "UTKinect-Action3D joints", lambda p, t, o: read_utkinect(p, t)

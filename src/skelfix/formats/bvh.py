@@ -14,7 +14,9 @@ Conventions (those of BVH as written by MotionBuilder, cgspeed and Blender):
 - a joint's world position is its parent's world transform applied to its translation.
 
 BVH declares no unit. The caller passes ``unit_m`` (metres per file unit); the default is the
-CMU "ASF unit" of the CMU motion-capture database conversions, (1/0.45) · 2.54 / 100 ≈ 0.05644 m.
+CMU "ASF unit" of the CMU motion-capture database conversions, (1/0.45) · 2.54 / 100 ≈ 0.05644 m,
+except for files whose joints carry every Kinect v2 joint name (skelfix's own exports), which
+are in metres.
 Positions are in the file's frame (+Y up for CMU files), ``meta["frame"] == WORLD``.
 """
 
@@ -30,7 +32,7 @@ from ..errors import FormatError, TruncatedFileError
 from ..frames import WORLD
 from ..recording import Body, Recording, State
 from ..rotations import axis_rotation
-from ..skeleton import Topology
+from ..skeleton import KINECT_V2, Topology
 from ._text import cut_short, parse_float, parse_floats, parse_int, recording_meta
 
 __all__ = ["CMU_UNIT_M", "BvhJoint", "parse_bvh_hierarchy", "read_bvh"]
@@ -224,6 +226,9 @@ def _mirror_pairs(names: list[str]) -> tuple[tuple[str, str], ...]:
 
 def read_bvh(path: Path, text: str, unit_m: float | None = None) -> Recording:
     where = str(path)
+    joints_pre, _, _ = parse_bvh_hierarchy(text, where)
+    if unit_m is None and {j.name for j in joints_pre} >= set(KINECT_V2.joints):
+        unit_m = 1.0  # a Kinect v2 skeleton, as skelfix writes it: metres
     scale = CMU_UNIT_M if unit_m is None else float(unit_m)
     if not np.isfinite(scale) or scale <= 0:
         raise ValueError(f"unit_m must be a positive number of metres, got {unit_m}")
