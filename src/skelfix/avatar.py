@@ -10,6 +10,12 @@ the rest pose (a T-pose, :func:`t_pose`) gives the rest frames; a bone's global 
 ``frame · rest_frameᵀ`` and its local rotation ``parent_globalᵀ · global``. A T-pose therefore
 gives identities, and a rigid turn of the whole body changes only the root's rotation.
 
+Mapped bones (:data:`BONES`): Hips, Spine, Chest, Neck, Head, and per side Shoulder, UpperArm,
+LowerArm, Hand, UpperLeg, LowerLeg, Foot. Bones the camera has no joints for — UpperChest, Toes,
+fingers, eyes, jaw — are not produced: receivers keep them at their rest pose, and Chest carries
+the whole upper-spine turn. Other topologies reach these bones through
+:func:`skelfix.mapping.to_kinect_v2` (Kinect v1, Azure Kinect, BlazePose, CMU BVH).
+
 Frames here are skelfix's: right-handed, +Y up, metres, the rest pose facing −Z with its left at
 −X (as a person facing a Kinect). :func:`to_unity` converts positions and rotations to Unity's
 left-handed frame (+Y up, +Z forward, avatar facing +Z) in one place.

@@ -128,13 +128,91 @@ def _derive_hand(
     pos[:, k(f"Thumb{side}")] = wrist + 0.6 * d + 0.35 * length * inward
 
 
+# Other camera topologies: Kinect v2 joint → a source joint name, or a weighted mix of them.
+_MIX = dict[str, list[tuple[str, float]]]
+
+
+def _sides(table: dict[str, list[tuple[str, float]]], left: str, right: str) -> _MIX:
+    out = dict(table)
+    for k, v in table.items():
+        if k.endswith("Left"):
+            out[k.replace("Left", "Right")] = [(n.replace(left, right), w) for n, w in v]
+    return out
+
+
+_V1: _MIX = _sides({
+    "SpineBase": [("HipCenter", 1.0)], "SpineMid": [("Spine", 1.0)],
+    "SpineShoulder": [("ShoulderCenter", 1.0)],
+    "Neck": [("ShoulderCenter", 0.7), ("Head", 0.3)], "Head": [("Head", 1.0)],
+    "ShoulderLeft": [("ShoulderLeft", 1.0)], "ElbowLeft": [("ElbowLeft", 1.0)],
+    "WristLeft": [("WristLeft", 1.0)], "HandLeft": [("HandLeft", 1.0)],
+    "HipLeft": [("HipLeft", 1.0)], "KneeLeft": [("KneeLeft", 1.0)],
+    "AnkleLeft": [("AnkleLeft", 1.0)], "FootLeft": [("FootLeft", 1.0)],
+}, "Left", "Right")  # fmt: skip
+_AZURE: _MIX = _sides({
+    "SpineBase": [("PELVIS", 1.0)], "SpineMid": [("SPINE_NAVEL", 1.0)],
+    "SpineShoulder": [("SPINE_CHEST", 0.5), ("NECK", 0.5)], "Neck": [("NECK", 1.0)],
+    "Head": [("HEAD", 1.0)], "ShoulderLeft": [("SHOULDER_LEFT", 1.0)],
+    "ElbowLeft": [("ELBOW_LEFT", 1.0)], "WristLeft": [("WRIST_LEFT", 1.0)],
+    "HandLeft": [("HAND_LEFT", 1.0)], "HandTipLeft": [("HANDTIP_LEFT", 1.0)],
+    "ThumbLeft": [("THUMB_LEFT", 1.0)], "HipLeft": [("HIP_LEFT", 1.0)],
+    "KneeLeft": [("KNEE_LEFT", 1.0)], "AnkleLeft": [("ANKLE_LEFT", 1.0)],
+    "FootLeft": [("FOOT_LEFT", 1.0)],
+}, "LEFT", "RIGHT")  # fmt: skip
+_BLAZE: _MIX = _sides({
+    "SpineBase": [("mid_hip", 1.0)], "SpineMid": [("mid_hip", 0.5), ("mid_shoulder", 0.5)],
+    "SpineShoulder": [("mid_shoulder", 1.0)],
+    "Neck": [("mid_shoulder", 0.75), ("nose", 0.25)],
+    "Head": [("left_ear", 0.5), ("right_ear", 0.5)],
+    "ShoulderLeft": [("left_shoulder", 1.0)], "ElbowLeft": [("left_elbow", 1.0)],
+    "WristLeft": [("left_wrist", 1.0)], "HandLeft": [("left_index", 0.5), ("left_pinky", 0.5)],
+    "HandTipLeft": [("left_index", 1.0)], "ThumbLeft": [("left_thumb", 1.0)],
+    "HipLeft": [("left_hip", 1.0)], "KneeLeft": [("left_knee", 1.0)],
+    "AnkleLeft": [("left_ankle", 1.0)], "FootLeft": [("left_foot_index", 1.0)],
+}, "left", "right")  # fmt: skip
+_CAMERA_MAPS = {"kinect_v1": _V1, "azure_kinect": _AZURE, "blazepose": _BLAZE}
+
+
+def _mixed(rec: Recording, table: _MIX) -> Recording:
+    src = rec.topology.index
+    bodies = []
+    for b in rec.bodies:
+        n = rec.n_frames
+        out = Body.empty(b.id, n, KINECT_V2.n_joints)
+        for j, name in enumerate(KINECT_V2.joints):
+            parts = table.get(name)
+            if not parts:
+                continue
+            out.positions[:, j] = sum(w * b.positions[:, src(s)] for s, w in parts)
+            out.states[:, j] = np.min([b.states[:, src(s)] for s, _ in parts], axis=0)
+        for side in ("Left", "Right"):
+            if f"HandTip{side}" not in table:
+                _derive_hand(out.positions, side, out.positions[:, KINECT_V2.index("SpineMid")])
+                for part in ("HandTip", "Thumb"):
+                    k = KINECT_V2.index(f"{part}{side}")
+                    out.states[:, k] = np.minimum(
+                        out.states[:, KINECT_V2.index(f"Hand{side}")], State.INFERRED
+                    )
+        out.present = b.present.copy()
+        out.positions[~out.present] = np.nan
+        out.states[~out.present] = State.NOT_TRACKED
+        bodies.append(out)
+    meta = dict(rec.meta, mapped_from=rec.topology.name)
+    return Recording(times=rec.times.copy(), topology=KINECT_V2, bodies=bodies, meta=meta)
+
+
 def to_kinect_v2(rec: Recording) -> Recording:
     """A recording mapped onto Kinect v2 joints (identity for Kinect v2 input).
 
-    Supported: BVH files of either CMU naming family. Raises :class:`RecordingError` otherwise.
+    Supported: Kinect v1, Azure Kinect and BlazePose (tables above: a Kinect v2 joint is one of
+    theirs or a weighted mean; hand tips and thumbs that Kinect v1 lacks are derived, and
+    marked ``inferred``), and BVH files of either CMU naming family. Raises
+    :class:`RecordingError` otherwise.
     """
     if rec.topology is KINECT_V2:
         return rec
+    if rec.topology.name in _CAMERA_MAPS:
+        return _mixed(rec, _CAMERA_MAPS[rec.topology.name])
     family = bvh_family(rec.topology.joints)
     if family is None:
         raise RecordingError(
