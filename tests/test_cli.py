@@ -80,7 +80,7 @@ def test_unknown_things_exit_2_with_one_line(
     ex = tmp_path / "ex.csv"
     assert main(["example", "-o", str(ex)]) == 0
     assert main(["convert", str(ex), str(tmp_path / "y.zzz")]) == 2
-    assert main(["convert", str(ex), str(tmp_path / "y.csv"), "--to", "bvh"]) == 2
+    assert main(["convert", str(ex), str(tmp_path / "y.csv"), "--to", "utkinect"]) == 2
     err = [line for line in capsys.readouterr().err.splitlines() if line]
     assert len(err) == 4
     assert all(line.startswith("skelfix: error: ") for line in err)
