@@ -288,3 +288,33 @@ def test_stream_command_into_a_python_osc_server(tmp_path: Path) -> None:
         server.server_close()
     assert got.count("/VMC/Ext/T") == obs.n_frames
     assert got.count("/VMC/Ext/Bone/Pos") == obs.n_frames * len(BONES)
+
+
+def test_serve_sends_vmc_and_vrchat_live() -> None:
+    from .server_helpers import running_server, wait_for
+
+    vmc, vrc = Receiver(), Receiver()
+    try:
+        with running_server(
+            "--simulate",
+            "arm-raise",
+            "--vmc",
+            f"udp://127.0.0.1:{vmc.port}",
+            "--vrchat",
+            f"udp://127.0.0.1:{vrc.port}",
+            "--trackers",
+            "hip,left_foot,right_foot",
+        ):
+            wait_for(lambda: len(vmc.datagrams) > 60 and len(vrc.datagrams) > 30, timeout=30)
+        msgs = vmc.drain()
+        tracker_msgs = vrc.drain()
+    finally:
+        vmc.close()
+        vrc.close()
+    assert max(len(d) for d in vmc.datagrams + vrc.datagrams) <= MAX_DATAGRAM
+    assert {"/VMC/Ext/OK", "/VMC/Ext/T", "/VMC/Ext/Root/Pos", "/VMC/Ext/Bone/Pos"} <= {
+        a for a, _ in msgs
+    }
+    addrs = {a for a, _ in tracker_msgs}
+    assert "/tracking/trackers/3/position" in addrs
+    assert "/tracking/trackers/4/position" not in addrs  # only the three asked for
