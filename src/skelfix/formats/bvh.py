@@ -226,13 +226,12 @@ def _mirror_pairs(names: list[str]) -> tuple[tuple[str, str], ...]:
 
 def read_bvh(path: Path, text: str, unit_m: float | None = None) -> Recording:
     where = str(path)
-    joints_pre, _, _ = parse_bvh_hierarchy(text, where)
-    if unit_m is None and {j.name for j in joints_pre} >= set(KINECT_V2.joints):
+    joints, n_ch, tk = parse_bvh_hierarchy(text, where)
+    if unit_m is None and {j.name for j in joints} >= set(KINECT_V2.joints):
         unit_m = 1.0  # a Kinect v2 skeleton, as skelfix writes it: metres
     scale = CMU_UNIT_M if unit_m is None else float(unit_m)
     if not np.isfinite(scale) or scale <= 0:
         raise ValueError(f"unit_m must be a positive number of metres, got {unit_m}")
-    joints, n_ch, tk = parse_bvh_hierarchy(text, where)
     lines = tk.lines
     k = tk.motion_line + 1
 
