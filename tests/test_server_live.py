@@ -32,15 +32,20 @@ async def _collect(url: str, want: int, timeout: float) -> list[dict[str, object
     frames: list[dict[str, object]] = []
     async with aiohttp.ClientSession() as s, s.ws_connect(url) as ws:
         deadline = time.monotonic() + timeout
+        last_frame = time.monotonic()
         while len(frames) < want and time.monotonic() < deadline:
-            try:
-                msg = await ws.receive(timeout=1.5 if frames else 10.0)
-            except TimeoutError:
+            quiet = 2.0 if frames else 15.0  # stats messages keep coming: count frames only
+            if time.monotonic() - last_frame > quiet:
                 break
+            try:
+                msg = await ws.receive(timeout=0.5)
+            except TimeoutError:
+                continue
             if msg.type == aiohttp.WSMsgType.TEXT:
                 data = json.loads(msg.data)
                 if data.get("type") == "frame":
                     frames.append(data)
+                    last_frame = time.monotonic()
     return frames
 
 
