@@ -43,6 +43,7 @@ from .filtering import (
 from .recording import Provenance
 from .skeleton import Topology
 from .stage import Backend, FloatArray, Stage, finite_points
+from .tracker import SkelfixParams, SkelfixTracker
 
 __all__ = ["METHODS", "MethodSpec", "PaperMethod", "RawMethod", "make_method", "parse_method"]
 
@@ -190,6 +191,12 @@ def _correction(topology: Topology, kw: dict[str, Any], batch: int) -> Stage:
 METHODS: dict[str, MethodSpec] = {
     m.name: m
     for m in (
+        MethodSpec(
+            "skelfix",
+            "bone-constrained Kalman tracker with swap repair (the default)",
+            (SkelfixParams,),
+            lambda t, kw, b: SkelfixTracker(t, SkelfixParams(**kw), b),
+        ),
         MethodSpec("raw", "the input unchanged", (), lambda t, kw, b: RawMethod(t.n_joints, b)),
         MethodSpec(
             "kinect-holt",

@@ -1,0 +1,397 @@
+"""The ``skelfix`` method: a bone-constrained Kalman tracker, live and causal.
+
+Where the paper corrects bone lengths *before* filtering and puts an unseen joint back to a rest
+direction, this tracker filters the skeleton as a tree and keeps the bone lengths *inside* the
+filter (``design/method.md`` §5). Per body it holds
+
+- the root joint's position and velocity, and for every other joint its **bone vector** (joint
+  minus parent) and that vector's velocity, each a constant-velocity Kalman filter per axis with
+  one isotropic 2×2 covariance;
+- a robust **length** per bone: the mean of samples taken when both ends are ``Tracked``, each
+  sample the measured bone projected on the filter's predicted bone direction (so measurement
+  noise across the bone does not inflate it, as ``|x_j − x_p|`` would), samples more than
+  ``length_gate`` from the current estimate refused after a warm-up, left and right bones pooled
+  (a body is symmetric to well under the camera's noise).
+
+Each frame, joints are taken parent before child:
+
+1. **swap repair** (``swap_repair``): the measured left/right limbs are compared with the
+   filter's prediction; a limb pair that fits the prediction much better exchanged (ratio
+   ``swap_ratio``) is exchanged back, for at most ``swap_max_frames`` frames in a row (after
+   that the camera is believed, so a filter that locked on a swapped body recovers);
+2. the bone's measurement is the joint's measured position minus the parent's *output* of this
+   frame: a ``Tracked`` joint with noise ``noise_tracked`` (scaled per joint by an online
+   estimate of its innovation spread when ``adapt_noise``), an ``Inferred`` joint as a weak
+   measurement of *direction only* — the camera's guess rescaled to the bone's length, noise
+   ``noise_inferred`` (``use_inferred``);
+3. with no measurement the bone vector is predicted with its velocity decaying (time constant
+   ``coast_tau_s``): an occluded limb keeps its last pose relative to its parent and moves with
+   the body instead of falling back to a rest direction or drifting away;
+4. **constraint** (``constrain``): the updated bone vector is projected onto its length and its
+   velocity onto the plane across it (estimate projection), and the result is fed back into the
+   filter; the output joint is parent + bone vector.
+
+A root without a measurement is estimated from its tracked children (child minus its predicted
+bone vector); after ``max_root_coast_s`` with neither, the body's output is NaN until it is
+seen again. Output can be sampled at any render time after the last frame (prediction of every
+filter, then the tree put back together with the bone lengths).
+
+Provenance: ``fitted`` (tracked, put on the bone length), ``estimated`` (inferred or unseen),
+``swapped`` (a repaired left/right exchange), ``untracked`` (no output).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .recording import Provenance, State
+from .skeleton import Topology
+from .stage import FloatArray, Stage, finite_points
+
+__all__ = ["SkelfixParams", "SkelfixTracker"]
+
+_TRACKED = int(State.TRACKED)
+_INFERRED = int(State.INFERRED)
+
+
+@dataclass(frozen=True)
+class SkelfixParams:
+    """Settings of :class:`SkelfixTracker` (metres, seconds; ``accel_psd`` m²/s³)."""
+
+    accel_psd_root: float = 2.0
+    accel_psd_bone: float = 4.0
+    noise_tracked: float = 0.008
+    noise_inferred: float = 0.06
+    coast_tau_s: float = 0.3
+    max_root_coast_s: float = 1.0
+    init_speed_m_s: float = 1.0
+    length_warmup: int = 10
+    length_gate: float = 0.2
+    symmetric_lengths: bool = True
+    constrain: bool = True
+    use_inferred: bool = True
+    swap_repair: bool = True
+    swap_ratio: float = 0.5
+    swap_max_frames: int = 45
+    adapt_noise: bool = True
+    adapt_rate: float = 0.02
+
+    def __post_init__(self) -> None:
+        for name in ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v}")
+        if not self.coast_tau_s > 0:
+            raise ValueError(f"coast_tau_s must be positive, got {self.coast_tau_s}")
+        if not 0 < self.swap_ratio <= 1:
+            raise ValueError(f"swap_ratio must be in (0, 1], got {self.swap_ratio}")
+        if not 0 < self.length_gate:
+            raise ValueError(f"length_gate must be positive, got {self.length_gate}")
+        if not 0 < self.adapt_rate < 1:
+            raise ValueError(f"adapt_rate must be in (0, 1), got {self.adapt_rate}")
+
+
+def _levels(topology: Topology) -> list[npt.NDArray[np.intp]]:
+    """Non-root joints grouped by depth (every parent in an earlier group)."""
+    depth = np.zeros(topology.n_joints, dtype=int)
+    for j in topology.order():
+        p = topology.parents[j]
+        depth[j] = 0 if p < 0 else depth[p] + 1
+    return [np.flatnonzero(depth == d) for d in range(1, int(depth.max()) + 1)]
+
+
+def _swap_groups(topology: Topology) -> list[npt.NDArray[np.intp]]:
+    """Mirror pairs grouped by limb: ``(n_pairs, 2)`` (left, right) index arrays per group."""
+    mirror = topology.mirror()
+    paired = {j for j in range(topology.n_joints) if mirror[j] != j}
+    groups: dict[int, list[tuple[int, int]]] = {}
+    for left, right in topology.mirror_pairs:
+        a, b = topology.index(left), topology.index(right)
+        head = a
+        while topology.parents[head] >= 0 and topology.parents[head] in paired:
+            head = topology.parents[head]
+        groups.setdefault(head, []).append((a, b))
+    return [np.asarray(g, dtype=np.intp) for g in groups.values()]
+
+
+def _unit(v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    n = np.linalg.norm(v, axis=-1)
+    return v / np.where(n > 1e-9, n, 1.0)[..., None], n
+
+
+class SkelfixTracker(Stage):
+    """The ``skelfix`` method for ``batch`` bodies of ``topology`` (see the module docstring)."""
+
+    STATE = (
+        "b", "v", "p00", "p01", "p11", "alive", "t_last", "t_root", "len_sum", "len_n",
+        "r_var", "swap_run",
+    )  # fmt: skip
+    predicts = True
+    b: FloatArray
+    v: FloatArray
+    p00: FloatArray
+    p01: FloatArray
+    p11: FloatArray
+    alive: npt.NDArray[np.bool_]
+    t_last: FloatArray
+    t_root: FloatArray
+    len_sum: FloatArray
+    len_n: FloatArray
+    r_var: FloatArray
+    swap_run: FloatArray
+
+    def __init__(
+        self, topology: Topology, params: SkelfixParams | None = None, batch: int = 1
+    ) -> None:
+        if not topology.has_bones:
+            raise ValueError(f"method skelfix needs a skeleton with bones; {topology.name} has none")
+        self.topology = topology
+        self.params = params or SkelfixParams()
+        self.parents = topology.parent_array()
+        self.root = topology.root
+        self.levels = _levels(topology)
+        self.mirror = np.asarray(topology.mirror(), dtype=np.intp)
+        self.groups = _swap_groups(topology) if self.params.swap_repair else []
+        self.children_of_root = np.asarray(topology.children(self.root), dtype=np.intp)
+        super().__init__(topology.n_joints, batch)
+
+    def initial_state(self, batch: int) -> dict[str, npt.NDArray[np.float64 | np.bool_]]:
+        j = self.n_joints
+        return {
+            "b": np.full((batch, j, 3), np.nan),
+            "v": np.zeros((batch, j, 3)),
+            "p00": np.zeros((batch, j)),
+            "p01": np.zeros((batch, j)),
+            "p11": np.zeros((batch, j)),
+            "alive": np.zeros((batch, j), dtype=bool),
+            "t_last": np.full(batch, np.nan),
+            "t_root": np.full(batch, np.nan),  # last time the root had a measurement
+            "len_sum": np.zeros((batch, j)),
+            "len_n": np.zeros((batch, j)),
+            "r_var": np.full((batch, j), self.params.noise_tracked**2),
+            "swap_run": np.zeros((batch, len(self._groups_or_empty()))),
+        }
+
+    def _groups_or_empty(self) -> list[npt.NDArray[np.intp]]:
+        return getattr(self, "groups", [])
+
+    # -- pieces ------------------------------------------------------------------------------
+
+    def lengths(self) -> FloatArray:
+        """Current bone-length estimate ``(B, J)`` m (NaN where no sample yet; root NaN)."""
+        s, n = self.len_sum, self.len_n
+        if self.params.symmetric_lengths:
+            s, n = s + s[:, self.mirror], n + n[:, self.mirror]
+            mid = self.mirror == np.arange(self.n_joints)
+            s[:, mid] /= 2
+            n[:, mid] /= 2
+        return np.where(n > 0, s / np.maximum(n, 1e-12), np.nan)
+
+    def _predicted(self, dt: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Predicted bone vectors/root ``(B, J, 3)`` after ``dt`` ``(B,)`` s, and their tree."""
+        b = self.b + self.v * dt[:, None, None]
+        return b, self._tree(b, self.lengths())
+
+    def _tree(self, b: FloatArray, lengths: FloatArray) -> FloatArray:
+        """Joint positions from the root and the bone vectors (put on their lengths)."""
+        if self.params.constrain:
+            u, n = _unit(b)
+            b = np.where(np.isfinite(lengths)[..., None], u * lengths[..., None], b)
+        out = np.full_like(b, np.nan)
+        out[:, self.root] = b[:, self.root]
+        for idx in self.levels:
+            out[:, idx] = out[:, self.parents[idx]] + b[:, idx]
+        return out
+
+    def _repair_swaps(
+        self, z: FloatArray, states: npt.NDArray[np.int8], pred: FloatArray
+    ) -> npt.NDArray[np.bool_]:
+        """Exchange back left/right limbs that fit the prediction better swapped (in place)."""
+        swapped = np.zeros(states.shape, dtype=bool)
+        p = self.params
+        for g, pairs in enumerate(self.groups):
+            lft, rgt = pairs[:, 0], pairs[:, 1]
+            zl, zr, pl, pr = z[:, lft], z[:, rgt], pred[:, lft], pred[:, rgt]
+            ok = finite_points(zl) & finite_points(zr) & finite_points(pl) & finite_points(pr)
+
+            def cost(a: FloatArray, c: FloatArray, ok: npt.NDArray[np.bool_] = ok) -> FloatArray:
+                d = np.where(ok[..., None], a - c, 0.0)
+                return np.asarray(np.sum(d * d, axis=(1, 2)))
+
+            keep = cost(zl, pl) + cost(zr, pr)
+            swap = cost(zl, pr) + cost(zr, pl)
+            n_ok = ok.sum(axis=1)
+            do = (
+                (n_ok > 0)
+                & (swap < p.swap_ratio * keep)
+                & (keep > n_ok * 0.05**2)
+                & (self.swap_run[:, g] < p.swap_max_frames)
+            )
+            self.swap_run[:, g] = np.where(do, self.swap_run[:, g] + 1, 0)
+            if not do.any():
+                continue
+            rows = np.flatnonzero(do)
+            both = np.concatenate([lft, rgt])
+            other = np.concatenate([rgt, lft])
+            z[np.ix_(rows, both)] = z[np.ix_(rows, other)]
+            states[np.ix_(rows, both)] = states[np.ix_(rows, other)]
+            swapped[np.ix_(rows, both)] = True
+        return swapped
+
+    def _kalman(
+        self,
+        idx: npt.NDArray[np.intp],
+        dt: FloatArray,
+        z: FloatArray,
+        r: FloatArray,
+        q: float,
+        adapt: npt.NDArray[np.bool_] | None = None,
+    ) -> None:
+        """Predict joints ``idx`` by ``dt`` and update with ``z`` ``(B, k, 3)`` of variance ``r``.
+
+        ``r`` NaN = no measurement: then the velocity decays (``coast_tau_s``). Where ``adapt``
+        is true the innovation updates the joint's measurement-noise estimate.
+        """
+        has = np.isfinite(r) & finite_points(z)
+        d = dt[:, None]
+        b, v = self.b[:, idx], self.v[:, idx]
+        p00, p01, p11 = self.p00[:, idx], self.p01[:, idx], self.p11[:, idx]
+        alive = self.alive[:, idx]
+        decay = np.where(has, 1.0, np.exp(-d / self.params.coast_tau_s))
+        b = b + v * d[..., None]
+        v = v * decay[..., None]
+        p00 = p00 + d * (2 * p01 + d * p11) + q * d**3 / 3
+        p01 = (p01 + d * p11 + q * d**2 / 2) * decay
+        p11 = (p11 + q * d) * decay**2
+        rr = np.where(has, r, 1.0)
+        upd = has & alive
+        s = p00 + rr
+        k0 = np.where(upd, p00 / s, 0.0)
+        k1 = np.where(upd, p01 / s, 0.0)
+        innov = np.where(upd[..., None], z - b, 0.0)
+        if adapt is not None:
+            # Innovation spread per axis minus the prediction's share: the joint's noise.
+            est = np.sum(innov * innov, axis=-1) / 3 - p00
+            floor = (0.5 * self.params.noise_tracked) ** 2
+            ceil = (8 * self.params.noise_tracked) ** 2
+            rv = self.r_var[:, idx]
+            use = upd & adapt & (est < ceil)
+            rv = np.where(use, rv + self.params.adapt_rate * (np.clip(est, floor, ceil) - rv), rv)
+            self.r_var[:, idx] = rv
+        b = b + k0[..., None] * innov
+        v = v + k1[..., None] * innov
+        p11 = p11 - k1 * p01
+        p01 = (1 - k0) * p01
+        p00 = (1 - k0) * p00
+        start = has & ~alive
+        s3 = start[..., None]
+        b = np.where(s3, z, b)
+        v = np.where(s3, 0.0, v)
+        p00 = np.where(start, rr, p00)
+        p01 = np.where(start, 0.0, p01)
+        p11 = np.where(start, self.params.init_speed_m_s**2, p11)
+        self.b[:, idx], self.v[:, idx] = b, v
+        self.p00[:, idx], self.p01[:, idx], self.p11[:, idx] = p00, p01, p11
+        self.alive[:, idx] = alive | start
+
+    # -- the frame ---------------------------------------------------------------------------
+
+    def step(
+        self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
+    ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
+        p = self.params
+        t = np.asarray(t, dtype=np.float64)
+        z = np.array(positions, dtype=np.float64)
+        st = np.array(states, dtype=np.int8)
+        dt = np.where(np.isfinite(self.t_last), t - self.t_last, 0.0)
+        dt = np.maximum(dt, 0.0)
+        lengths = self.lengths()
+        _, pred = self._predicted(dt)
+        swapped = (
+            self._repair_swaps(z, st, pred) if self.groups else np.zeros(st.shape, dtype=bool)
+        )
+        seen = finite_points(z)
+        tracked = seen & (st == _TRACKED)
+        inferred = seen & (st == _INFERRED) & p.use_inferred
+        out = np.full_like(z, np.nan)
+        prov = np.full(st.shape, int(Provenance.UNTRACKED), dtype=np.uint8)
+        # Root: measured, or from tracked children minus their predicted bones.
+        r0 = self.root
+        kids = self.children_of_root
+        zr = z[:, r0].copy()
+        sig_r = np.where(tracked[:, r0], p.noise_tracked, np.where(inferred[:, r0], 0.03, np.nan))
+        if kids.size:
+            guess = z[:, kids] - (self.b[:, kids] + self.v[:, kids] * dt[:, None, None])
+            ok = tracked[:, kids] & self.alive[:, kids]
+            n_ok = ok.sum(axis=1)
+            mean_guess = np.where(ok[..., None], guess, 0.0).sum(axis=1) / np.maximum(n_ok, 1)[
+                :, None
+            ]
+            use = ~np.isfinite(sig_r) & (n_ok > 0) & self.alive[:, r0]
+            zr = np.where(use[:, None], mean_guess, zr)
+            sig_r = np.where(use, 2 * p.noise_tracked, sig_r)
+        root_idx = np.array([r0])
+        self._kalman(root_idx, dt, zr[:, None], (sig_r**2)[:, None], p.accel_psd_root)
+        self.t_root = np.where(np.isfinite(sig_r), t, self.t_root)
+        lost = ~(t - self.t_root <= p.max_root_coast_s)
+        self.alive[lost, r0] = False
+        out[:, r0] = np.where(self.alive[:, r0, None], self.b[:, r0], np.nan)
+        prov[:, r0] = np.where(
+            np.isfinite(out[:, r0, 0]),
+            np.where(tracked[:, r0], int(Provenance.TRACKED), int(Provenance.ESTIMATED)),
+            int(Provenance.UNTRACKED),
+        )
+        for idx in self.levels:
+            par = self.parents[idx]
+            anchor = out[:, par]
+            meas = z[:, idx] - anchor
+            length = lengths[:, idx]
+            tr = tracked[:, idx]
+            # Length samples: both ends tracked, projected on the predicted direction.
+            both = tr & tracked[:, par]
+            raw = z[:, idx] - z[:, par]
+            u_pred, _ = _unit(self.b[:, idx] + self.v[:, idx] * dt[:, None, None])
+            sample = np.where(
+                self.alive[:, idx], np.sum(raw * u_pred, axis=-1), np.linalg.norm(raw, axis=-1)
+            )
+            n = self.len_n[:, idx]
+            mean = self.len_sum[:, idx] / np.maximum(n, 1)
+            gated = (n >= p.length_warmup) & (np.abs(sample - mean) > p.length_gate * mean)
+            take = both & ~gated & (sample > 0)
+            self.len_sum[:, idx] += np.where(take, sample, 0.0)
+            self.len_n[:, idx] += take
+            # Measurements: tracked as they are, inferred as a direction at the bone's length.
+            u_meas, _ = _unit(meas)
+            inf = inferred[:, idx] & np.isfinite(length)
+            zb = np.where(tr[..., None], meas, np.where(inf[..., None], u_meas * length[..., None], np.nan))
+            r_tr = self.r_var[:, idx] if p.adapt_noise else np.full(tr.shape, p.noise_tracked**2)
+            r = np.where(tr, r_tr, np.where(inf, p.noise_inferred**2, np.nan))
+            self._kalman(idx, dt, zb, r, p.accel_psd_bone, tr if p.adapt_noise else None)
+            alive = self.alive[:, idx] & np.isfinite(anchor[..., 0])
+            if p.constrain:
+                known = np.isfinite(length) & alive
+                u, _ = _unit(self.b[:, idx])
+                self.b[:, idx] = np.where(known[..., None], u * length[..., None], self.b[:, idx])
+                vr = np.sum(self.v[:, idx] * u, axis=-1, keepdims=True)
+                self.v[:, idx] = np.where(known[..., None], self.v[:, idx] - vr * u, self.v[:, idx])
+            out[:, idx] = np.where(alive[..., None], anchor + self.b[:, idx], np.nan)
+            code = np.where(
+                tr,
+                int(Provenance.FITTED) if p.constrain else int(Provenance.TRACKED),
+                int(Provenance.ESTIMATED),
+            )
+            prov[:, idx] = np.where(alive, code, int(Provenance.UNTRACKED))
+        prov[swapped & finite_points(out)] = int(Provenance.SWAPPED)
+        self.t_last = t.copy()
+        self.last_out = out
+        return out, prov
+
+    def sample(self, t: FloatArray) -> FloatArray:
+        """Render-time output: every filter predicted to ``t``, the tree put back together."""
+        dt = np.maximum(np.asarray(t, dtype=np.float64) - self.t_last, 0.0)
+        dt = np.where(np.isfinite(dt), dt, 0.0)
+        _, tree = self._predicted(dt)
+        return np.where(finite_points(self.last_out)[..., None], tree, np.nan)
