@@ -212,7 +212,8 @@ class SkelfixTracker(Stage):
         """Exchange back left/right limbs that fit the prediction better swapped (in place)."""
         swapped = np.zeros(states.shape, dtype=bool)
         p = self.params
-        for g, pairs in enumerate(self.groups):
+        costs = []
+        for pairs in self.groups:
             lft, rgt = pairs[:, 0], pairs[:, 1]
             zl, zr, pl, pr = z[:, lft], z[:, rgt], pred[:, lft], pred[:, rgt]
             ok = finite_points(zl) & finite_points(zr) & finite_points(pl) & finite_points(pr)
@@ -221,12 +222,17 @@ class SkelfixTracker(Stage):
                 d = np.where(ok[..., None], a - c, 0.0)
                 return np.asarray(np.sum(d * d, axis=(1, 2)))
 
-            keep = cost(zl, pl) + cost(zr, pr)
-            swap = cost(zl, pr) + cost(zr, pl)
-            n_ok = ok.sum(axis=1)
+            costs.append((cost(zl, pl) + cost(zr, pr), cost(zl, pr) + cost(zr, pl), ok.sum(axis=1)))
+        # A limb is exchanged back when it fits the prediction clearly better swapped, or a
+        # little better while the whole body does (the camera tends to swap every limb at once).
+        keep_all = sum(c[0] for c in costs)
+        swap_all = sum(c[1] for c in costs)
+        body = swap_all < p.swap_ratio * keep_all
+        for g, (pairs, (keep, swap, n_ok)) in enumerate(zip(self.groups, costs, strict=True)):
+            lft, rgt = pairs[:, 0], pairs[:, 1]
             do = (
                 (n_ok > 0)
-                & (swap < p.swap_ratio * keep)
+                & ((swap < p.swap_ratio * keep) | (body & (swap < keep)))
                 & (keep > n_ok * 0.05**2)
                 & (self.swap_run[:, g] < p.swap_max_frames)
             )
