@@ -61,8 +61,8 @@ _INFERRED = int(State.INFERRED)
 class SkelfixParams:
     """Settings of :class:`SkelfixTracker` (metres, seconds; ``accel_psd`` m²/s³)."""
 
-    accel_psd_root: float = 2.0
-    accel_psd_bone: float = 4.0
+    accel_psd_root: float = 0.5
+    accel_psd_bone: float = 0.5
     noise_tracked: float = 0.008
     noise_inferred: float = 0.06
     coast_tau_s: float = 0.3
@@ -70,6 +70,7 @@ class SkelfixParams:
     init_speed_m_s: float = 1.0
     length_warmup: int = 10
     length_gate: float = 0.2
+    length_samples: int = 60  # stop refining a length after this many samples (0: never)
     symmetric_lengths: bool = True
     constrain: bool = True
     use_inferred: bool = True
@@ -147,7 +148,9 @@ class SkelfixTracker(Stage):
         self, topology: Topology, params: SkelfixParams | None = None, batch: int = 1
     ) -> None:
         if not topology.has_bones:
-            raise ValueError(f"method skelfix needs a skeleton with bones; {topology.name} has none")
+            raise ValueError(
+                f"method skelfix needs a skeleton with bones; {topology.name} has none"
+            )
         self.topology = topology
         self.params = params or SkelfixParams()
         self.parents = topology.parent_array()
@@ -189,6 +192,29 @@ class SkelfixTracker(Stage):
             s[:, mid] /= 2
             n[:, mid] /= 2
         return np.where(n > 0, s / np.maximum(n, 1e-12), np.nan)
+
+    def _sample_lengths(
+        self, z: FloatArray, tracked: npt.NDArray[np.bool_], dt: FloatArray
+    ) -> None:
+        """Add this frame's bone-length samples (both ends tracked) to the estimates."""
+        p = self.params
+        kids = np.flatnonzero(self.parents >= 0)
+        par = self.parents[kids]
+        both = tracked[:, kids] & tracked[:, par]
+        raw = z[:, kids] - z[:, par]
+        # On the predicted direction: noise across the bone does not lengthen it.
+        u_pred, _ = _unit(self.b[:, kids] + self.v[:, kids] * dt[:, None, None])
+        alive = self.alive[:, kids]
+        sample = np.where(alive, np.sum(raw * u_pred, axis=-1), np.linalg.norm(raw, axis=-1))
+        n = self.len_n[:, kids]
+        w = p.length_warmup
+        mean = self.len_sum[:, kids] / np.maximum(n, 1)
+        gated = (n >= w) & (np.abs(sample - mean) > p.length_gate * mean)
+        take = both & ~gated & (sample > 0)
+        if p.length_samples:
+            take &= n < p.length_samples
+        self.len_sum[:, kids] += np.where(take, sample, 0.0)
+        self.len_n[:, kids] += take
 
     def _predicted(self, dt: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Predicted bone vectors/root ``(B, J, 3)`` after ``dt`` ``(B,)`` s, and their tree."""
@@ -314,14 +340,13 @@ class SkelfixTracker(Stage):
         st = np.array(states, dtype=np.int8)
         dt = np.where(np.isfinite(self.t_last), t - self.t_last, 0.0)
         dt = np.maximum(dt, 0.0)
-        lengths = self.lengths()
         _, pred = self._predicted(dt)
-        swapped = (
-            self._repair_swaps(z, st, pred) if self.groups else np.zeros(st.shape, dtype=bool)
-        )
+        swapped = self._repair_swaps(z, st, pred) if self.groups else np.zeros(st.shape, dtype=bool)
         seen = finite_points(z)
         tracked = seen & (st == _TRACKED)
         inferred = seen & (st == _INFERRED) & p.use_inferred
+        self._sample_lengths(z, tracked, dt)
+        lengths = self.lengths()
         out = np.full_like(z, np.nan)
         prov = np.full(st.shape, int(Provenance.UNTRACKED), dtype=np.uint8)
         # Root: measured, or from tracked children minus their predicted bones.
@@ -333,9 +358,9 @@ class SkelfixTracker(Stage):
             guess = z[:, kids] - (self.b[:, kids] + self.v[:, kids] * dt[:, None, None])
             ok = tracked[:, kids] & self.alive[:, kids]
             n_ok = ok.sum(axis=1)
-            mean_guess = np.where(ok[..., None], guess, 0.0).sum(axis=1) / np.maximum(n_ok, 1)[
-                :, None
-            ]
+            mean_guess = (
+                np.where(ok[..., None], guess, 0.0).sum(axis=1) / np.maximum(n_ok, 1)[:, None]
+            )
             use = ~np.isfinite(sig_r) & (n_ok > 0) & self.alive[:, r0]
             zr = np.where(use[:, None], mean_guess, zr)
             sig_r = np.where(use, 2 * p.noise_tracked, sig_r)
@@ -354,25 +379,14 @@ class SkelfixTracker(Stage):
             par = self.parents[idx]
             anchor = out[:, par]
             meas = z[:, idx] - anchor
-            length = lengths[:, idx]
             tr = tracked[:, idx]
-            # Length samples: both ends tracked, projected on the predicted direction.
-            both = tr & tracked[:, par]
-            raw = z[:, idx] - z[:, par]
-            u_pred, _ = _unit(self.b[:, idx] + self.v[:, idx] * dt[:, None, None])
-            sample = np.where(
-                self.alive[:, idx], np.sum(raw * u_pred, axis=-1), np.linalg.norm(raw, axis=-1)
-            )
-            n = self.len_n[:, idx]
-            mean = self.len_sum[:, idx] / np.maximum(n, 1)
-            gated = (n >= p.length_warmup) & (np.abs(sample - mean) > p.length_gate * mean)
-            take = both & ~gated & (sample > 0)
-            self.len_sum[:, idx] += np.where(take, sample, 0.0)
-            self.len_n[:, idx] += take
+            length = lengths[:, idx]
             # Measurements: tracked as they are, inferred as a direction at the bone's length.
             u_meas, _ = _unit(meas)
             inf = inferred[:, idx] & np.isfinite(length)
-            zb = np.where(tr[..., None], meas, np.where(inf[..., None], u_meas * length[..., None], np.nan))
+            zb = np.where(
+                tr[..., None], meas, np.where(inf[..., None], u_meas * length[..., None], np.nan)
+            )
             r_tr = self.r_var[:, idx] if p.adapt_noise else np.full(tr.shape, p.noise_tracked**2)
             r = np.where(tr, r_tr, np.where(inf, p.noise_inferred**2, np.nan))
             self._kalman(idx, dt, zb, r, p.accel_psd_bone, tr if p.adapt_noise else None)
