@@ -78,6 +78,8 @@ class SkelfixParams:
     swap_ratio: float = 0.5
     swap_max_frames: int = 45
     adapt_noise: bool = True
+    use_ik: bool = True
+    noise_ik: float = 0.03
     adapt_rate: float = 0.02
 
     def __post_init__(self) -> None:
@@ -116,6 +118,20 @@ def _swap_groups(topology: Topology) -> list[npt.NDArray[np.intp]]:
             head = topology.parents[head]
         groups.setdefault(head, []).append((a, b))
     return [np.asarray(g, dtype=np.intp) for g in groups.values()]
+
+
+def _ik_children(topology: Topology) -> npt.NDArray[np.intp]:
+    """``(J, C)`` children of each joint for IK, the one with most descendants first; -1 pads."""
+    size = np.ones(topology.n_joints, dtype=int)
+    for j in reversed(topology.order()):
+        if topology.parents[j] >= 0:
+            size[topology.parents[j]] += size[j]
+    kids = [sorted(topology.children(j), key=lambda c: -size[c]) for j in range(topology.n_joints)]
+    width = max(1, *(len(k) for k in kids))
+    out = np.full((topology.n_joints, width), -1, dtype=np.intp)
+    for j, k in enumerate(kids):
+        out[j, : len(k)] = k
+    return out
 
 
 def _unit(v: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -159,6 +175,7 @@ class SkelfixTracker(Stage):
         self.mirror = np.asarray(topology.mirror(), dtype=np.intp)
         self.groups = _swap_groups(topology) if self.params.swap_repair else []
         self.children_of_root = np.asarray(topology.children(self.root), dtype=np.intp)
+        self.ik_child = _ik_children(topology)
         super().__init__(topology.n_joints, batch)
 
     def initial_state(self, batch: int) -> dict[str, npt.NDArray[np.float64 | np.bool_]]:
@@ -389,6 +406,20 @@ class SkelfixTracker(Stage):
             )
             r_tr = self.r_var[:, idx] if p.adapt_noise else np.full(tr.shape, p.noise_tracked**2)
             r = np.where(tr, r_tr, np.where(inf, p.noise_inferred**2, np.nan))
+            if p.use_ik:
+                # An unseen joint between its parent and a tracked child: two-bone IK.
+                ik = self._ik(idx, anchor, z, tracked, lengths, dt)
+                use = ~tr & finite_points(ik)
+                # Fused with the camera's guess where there is one (inverse-variance weights).
+                w_ik = np.where(use, 1.0 / p.noise_ik**2, 0.0)
+                w_z = np.where(np.isfinite(r), 1.0 / np.where(np.isfinite(r), r, 1.0), 0.0)
+                total = np.maximum(w_ik + w_z, 1e-300)
+                fused = (
+                    np.nan_to_num(zb) * (w_z / total)[..., None]
+                    + np.nan_to_num(ik - anchor) * (w_ik / total)[..., None]
+                )
+                zb = np.where(use[..., None], fused, zb)
+                r = np.where(use, 1.0 / total, r)
             self._kalman(idx, dt, zb, r, p.accel_psd_bone, tr if p.adapt_noise else None)
             alive = self.alive[:, idx] & np.isfinite(anchor[..., 0])
             if p.constrain:
@@ -408,6 +439,48 @@ class SkelfixTracker(Stage):
         self.t_last = t.copy()
         self.last_out = out
         return out, prov
+
+    def _ik(
+        self,
+        idx: npt.NDArray[np.intp],
+        anchor: FloatArray,
+        z: FloatArray,
+        tracked: npt.NDArray[np.bool_],
+        lengths: FloatArray,
+        dt: FloatArray,
+    ) -> FloatArray:
+        """Where joints ``idx`` must be to reach a tracked child from their parent ``anchor``.
+
+        The joint lies on the circle where the sphere of its bone length about the parent meets
+        the sphere of the child's bone length about the measured child; of that circle, the
+        point nearest the filter's prediction (so an elbow keeps bending the way it bent). A
+        child out of reach puts the joint on the straight line towards it. NaN where no child
+        of a joint is tracked or a length is unknown.
+        """
+        kids = self.ik_child[idx]  # (k, C), -1 = none
+        has = (kids >= 0)[None] & tracked[:, np.maximum(kids, 0)]  # (B, k, C)
+        first = np.argmax(has, axis=-1)  # the first tracked child in preference order
+        child = np.take_along_axis(
+            np.maximum(kids, 0)[None].repeat(has.shape[0], 0), first[..., None], -1
+        )[..., 0]
+        ok = has.any(axis=-1)
+        rows = np.arange(has.shape[0])[:, None]
+        target = z[rows, child]  # (B, k, 3)
+        l1 = lengths[:, idx]
+        l2 = lengths[rows, child]
+        guess = anchor + self.b[:, idx] + self.v[:, idx] * dt[:, None, None]
+        axis, d = _unit(target - anchor)
+        h = (d * d + l1 * l1 - l2 * l2) / np.maximum(2 * d, 1e-9)
+        reach = d <= l1 + l2
+        h = np.where(reach, np.clip(h, -l1, l1), l1)
+        radius = np.sqrt(np.maximum(l1 * l1 - h * h, 0.0))
+        centre = anchor + h[..., None] * axis
+        off = guess - centre
+        off = off - np.sum(off * axis, axis=-1, keepdims=True) * axis
+        w, wn = _unit(off)
+        x = centre + np.where((wn > 1e-6)[..., None], radius[..., None] * w, 0.0)
+        ok &= np.isfinite(l1) & np.isfinite(l2) & (d > 1e-6) & finite_points(guess)
+        return np.where(ok[..., None], x, np.nan)
 
     def sample(self, t: FloatArray) -> FloatArray:
         """Render-time output: every filter predicted to ``t``, the tree put back together."""
