@@ -144,7 +144,7 @@ class SkelfixTracker(Stage):
 
     STATE = (
         "b", "v", "p00", "p01", "p11", "alive", "t_last", "t_root", "len_sum", "len_n",
-        "r_var", "swap_run",
+        "r_var", "swap_run", "pole",
     )  # fmt: skip
     predicts = True
     b: FloatArray
@@ -158,6 +158,7 @@ class SkelfixTracker(Stage):
     len_sum: FloatArray
     len_n: FloatArray
     r_var: FloatArray
+    pole: FloatArray
     swap_run: FloatArray
 
     def __init__(
@@ -191,6 +192,7 @@ class SkelfixTracker(Stage):
             "t_root": np.full(batch, np.nan),  # last time the root had a measurement
             "len_sum": np.zeros((batch, j)),
             "len_n": np.zeros((batch, j)),
+            "pole": np.full((batch, j, 3), np.nan),
             "r_var": np.full((batch, j), self.params.noise_tracked**2),
             "swap_run": np.zeros((batch, len(self._groups_or_empty()))),
         }
@@ -407,6 +409,7 @@ class SkelfixTracker(Stage):
             r_tr = self.r_var[:, idx] if p.adapt_noise else np.full(tr.shape, p.noise_tracked**2)
             r = np.where(tr, r_tr, np.where(inf, p.noise_inferred**2, np.nan))
             if p.use_ik:
+                self._remember_poles(idx, z, tracked)
                 # An unseen joint between its parent and a tracked child: two-bone IK.
                 ik = self._ik(idx, anchor, z, tracked, lengths, dt)
                 use = ~tr & finite_points(ik)
@@ -439,6 +442,20 @@ class SkelfixTracker(Stage):
         self.t_last = t.copy()
         self.last_out = out
         return out, prov
+
+    def _remember_poles(
+        self, idx: npt.NDArray[np.intp], z: FloatArray, tracked: npt.NDArray[np.bool_]
+    ) -> None:
+        """For joints seen with their parent and IK child: the side the chain bends to."""
+        child = self.ik_child[idx, 0]
+        has_child = child >= 0
+        j, c, par = idx[has_child], child[has_child], self.parents[idx[has_child]]
+        seen = tracked[:, j] & tracked[:, c] & tracked[:, par]
+        axis, _ = _unit(z[:, c] - z[:, par])
+        off = z[:, j] - z[:, par]
+        off = off - np.sum(off * axis, axis=-1, keepdims=True) * axis
+        w, wn = _unit(off)
+        self.pole[:, j] = np.where((seen & (wn > 0.01))[..., None], w, self.pole[:, j])
 
     def _ik(
         self,
@@ -476,6 +493,9 @@ class SkelfixTracker(Stage):
         radius = np.sqrt(np.maximum(l1 * l1 - h * h, 0.0))
         centre = anchor + h[..., None] * axis
         off = guess - centre
+        # The bend keeps the side it had when last seen (the pole), else the prediction's.
+        pole = self.pole[:, idx]
+        off = np.where(finite_points(pole)[..., None], pole, off)
         off = off - np.sum(off * axis, axis=-1, keepdims=True) * axis
         w, wn = _unit(off)
         x = centre + np.where((wn > 1e-6)[..., None], radius[..., None] * w, 0.0)
