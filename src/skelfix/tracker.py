@@ -80,6 +80,7 @@ class SkelfixParams:
     adapt_noise: bool = True
     use_ik: bool = True
     noise_ik: float = 0.03
+    ik_slack: float = 0.02
     adapt_rate: float = 0.02
 
     def __post_init__(self) -> None:
@@ -411,10 +412,10 @@ class SkelfixTracker(Stage):
             if p.use_ik:
                 self._remember_poles(idx, z, tracked)
                 # An unseen joint between its parent and a tracked child: two-bone IK.
-                ik = self._ik(idx, anchor, z, tracked, lengths, dt)
+                ik, sig_ik = self._ik(idx, anchor, z, tracked, lengths, dt)
                 use = ~tr & finite_points(ik)
                 # Fused with the camera's guess where there is one (inverse-variance weights).
-                w_ik = np.where(use, 1.0 / p.noise_ik**2, 0.0)
+                w_ik = np.where(use, 1.0 / np.where(use, sig_ik, 1.0) ** 2, 0.0)
                 w_z = np.where(np.isfinite(r), 1.0 / np.where(np.isfinite(r), r, 1.0), 0.0)
                 total = np.maximum(w_ik + w_z, 1e-300)
                 fused = (
@@ -465,14 +466,14 @@ class SkelfixTracker(Stage):
         tracked: npt.NDArray[np.bool_],
         lengths: FloatArray,
         dt: FloatArray,
-    ) -> FloatArray:
+    ) -> tuple[FloatArray, FloatArray]:
         """Where joints ``idx`` must be to reach a tracked child from their parent ``anchor``.
 
         The joint lies on the circle where the sphere of its bone length about the parent meets
         the sphere of the child's bone length about the measured child; of that circle, the
         point nearest the filter's prediction (so an elbow keeps bending the way it bent). A
         child out of reach puts the joint on the straight line towards it. NaN where no child
-        of a joint is tracked or a length is unknown.
+        of a joint is tracked or a length is unknown. Also returns the noise to give it.
         """
         kids = self.ik_child[idx]  # (k, C), -1 = none
         has = (kids >= 0)[None] & tracked[:, np.maximum(kids, 0)]  # (B, k, C)
@@ -500,7 +501,14 @@ class SkelfixTracker(Stage):
         w, wn = _unit(off)
         x = centre + np.where((wn > 1e-6)[..., None], radius[..., None] * w, 0.0)
         ok &= np.isfinite(l1) & np.isfinite(l2) & (d > 1e-6) & finite_points(guess)
-        return np.where(ok[..., None], x, np.nan)
+        # Near full stretch the bend is ill-conditioned (a length 2 % long bends a straight leg
+        # by centimetres): the IK's noise grows by how far the joint moves when the reach is
+        # off by ``ik_slack`` of the chain (|dr/dd|·δ, at most the bend radius itself).
+        dh = 0.5 * (1 - (l1 * l1 - l2 * l2) / np.maximum(d * d, 1e-12))
+        drdd = np.abs(h * dh) / np.maximum(radius, 1e-9)
+        spread = np.minimum(radius, drdd * self.params.ik_slack * (l1 + l2))
+        sigma = self.params.noise_ik + np.where(reach, spread, 0.0)
+        return np.where(ok[..., None], x, np.nan), np.where(ok, sigma, np.nan)
 
     def sample(self, t: FloatArray) -> FloatArray:
         """Render-time output: every filter predicted to ``t``, the tree put back together."""
