@@ -170,6 +170,8 @@ class MethodSpec:
     params: tuple[type[Any], ...]
     build: Callable[[Topology, dict[str, Any], int], Stage]
     presets: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    #: a whole-recording method (non-causal): ``skelfix clean`` and the bench only, never live
+    offline: bool = False
 
 
 def _split(cls: type[Any], kw: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
@@ -188,6 +190,13 @@ def _correction(topology: Topology, kw: dict[str, Any], batch: int) -> Stage:
     return BoneCorrection(topology, CorrectionParams(**kw), batch)
 
 
+def _offline_only(topology: Topology, kw: dict[str, Any], batch: int) -> Stage:
+    raise ValueError(
+        "method skelfix-offline smooths whole recordings (skelfix clean, skelfix bench); "
+        "it cannot run live: use skelfix"
+    )
+
+
 METHODS: dict[str, MethodSpec] = {
     m.name: m
     for m in (
@@ -196,6 +205,13 @@ METHODS: dict[str, MethodSpec] = {
             "bone-constrained Kalman tracker with swap repair (the default)",
             (SkelfixParams,),
             lambda t, kw, b: SkelfixTracker(t, SkelfixParams(**kw), b),
+        ),
+        MethodSpec(
+            "skelfix-offline",
+            "skelfix forwards and backwards, one length per bone (recordings only)",
+            (SkelfixParams,),
+            _offline_only,
+            offline=True,
         ),
         MethodSpec("raw", "the input unchanged", (), lambda t, kw, b: RawMethod(t.n_joints, b)),
         MethodSpec(

@@ -21,7 +21,8 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import RecordingError
-from .methods import make_method
+from .methods import make_method, parse_method
+from .smoother import smooth_many
 from .recording import Body, Provenance, Recording
 from .skeleton import Topology
 from .stage import FloatArray, Stage
@@ -109,6 +110,14 @@ def clean_many(
             raise RecordingError(
                 f"clean_many needs one topology; got {topo.name} and {r.topology.name}"
             )
+    spec, kw = parse_method(method)
+    if spec.offline:
+        if rate_hz is not None:
+            raise ValueError(f"method {spec.name} works at the recording's frames; drop --rate")
+        return [
+            Recording(o.times, topo, o.bodies, dict(o.meta, method=method))
+            for o in smooth_many(recordings, topo, kw)
+        ]
     slots = [(k, b) for k, r in enumerate(recordings) for b in r.bodies]
     n_frames = max(r.n_frames for r in recordings)
     batch = len(slots)

@@ -92,7 +92,7 @@ class SkelfixParams:
             raise ValueError(f"coast_tau_s must be positive, got {self.coast_tau_s}")
         if not 0 < self.swap_ratio <= 1:
             raise ValueError(f"swap_ratio must be in (0, 1], got {self.swap_ratio}")
-        if not 0 < self.length_gate:
+        if not self.length_gate > 0:
             raise ValueError(f"length_gate must be positive, got {self.length_gate}")
         if not 0 < self.adapt_rate < 1:
             raise ValueError(f"adapt_rate must be in (0, 1), got {self.adapt_rate}")
@@ -178,6 +178,8 @@ class SkelfixTracker(Stage):
         self.groups = _swap_groups(topology) if self.params.swap_repair else []
         self.children_of_root = np.asarray(topology.children(self.root), dtype=np.intp)
         self.ik_child = _ik_children(topology)
+        self.fixed: FloatArray | None = None
+        self.last_var = np.full((batch, topology.n_joints), np.nan)
         super().__init__(topology.n_joints, batch)
 
     def initial_state(self, batch: int) -> dict[str, npt.NDArray[np.float64 | np.bool_]]:
@@ -203,8 +205,14 @@ class SkelfixTracker(Stage):
 
     # -- pieces ------------------------------------------------------------------------------
 
+    def fix_lengths(self, lengths: FloatArray) -> None:
+        """Use these bone lengths ``(B, J)`` m from now on instead of estimating them."""
+        self.fixed = np.array(lengths, dtype=np.float64)
+
     def lengths(self) -> FloatArray:
         """Current bone-length estimate ``(B, J)`` m (NaN where no sample yet; root NaN)."""
+        if self.fixed is not None:
+            return self.fixed
         s, n = self.len_sum, self.len_n
         if self.params.symmetric_lengths:
             s, n = s + s[:, self.mirror], n + n[:, self.mirror]
@@ -239,12 +247,12 @@ class SkelfixTracker(Stage):
     def _predicted(self, dt: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Predicted bone vectors/root ``(B, J, 3)`` after ``dt`` ``(B,)`` s, and their tree."""
         b = self.b + self.v * dt[:, None, None]
-        return b, self._tree(b, self.lengths())
+        return b, self.tree(b, self.lengths())
 
-    def _tree(self, b: FloatArray, lengths: FloatArray) -> FloatArray:
+    def tree(self, b: FloatArray, lengths: FloatArray) -> FloatArray:
         """Joint positions from the root and the bone vectors (put on their lengths)."""
         if self.params.constrain:
-            u, n = _unit(b)
+            u, _ = _unit(b)
             b = np.where(np.isfinite(lengths)[..., None], u * lengths[..., None], b)
         out = np.full_like(b, np.nan)
         out[:, self.root] = b[:, self.root]
@@ -365,7 +373,8 @@ class SkelfixTracker(Stage):
         seen = finite_points(z)
         tracked = seen & (st == _TRACKED)
         inferred = seen & (st == _INFERRED) & p.use_inferred
-        self._sample_lengths(z, tracked, dt)
+        if self.fixed is None:
+            self._sample_lengths(z, tracked, dt)
         lengths = self.lengths()
         out = np.full_like(z, np.nan)
         prov = np.full(st.shape, int(Provenance.UNTRACKED), dtype=np.uint8)
@@ -442,6 +451,8 @@ class SkelfixTracker(Stage):
         prov[swapped & finite_points(out)] = int(Provenance.SWAPPED)
         self.t_last = t.copy()
         self.last_out = out
+        # The variance of each bone vector (of the root's position), for a smoother.
+        self.last_var = np.where(self.alive, self.p00, np.nan)
         return out, prov
 
     def _remember_poles(
