@@ -371,7 +371,7 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--loop", action="store_true", help="replay forever")
     p.add_argument("--listen", default=None, metavar="udp://HOST:PORT", help="UDP ingest")
     p.add_argument("--no-source", action="store_true", help="ingest only (no built-in source)")
-    p.add_argument("--method", default="paper", help="clean-up method (see 'skelfix methods')")
+    p.add_argument("--method", default="skelfix", help="clean-up method (see 'skelfix methods')")
     p.add_argument("--room", default=None, metavar="FILE", help="room model: .glb/.gltf/.ply")
     p.add_argument("--https", action="store_true", help="HTTPS with a self-signed certificate")
     p.add_argument(
@@ -522,7 +522,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("input")
     p.add_argument("-o", "--output", required=True)
-    p.add_argument("--method", default="paper", help="method spec (see 'skelfix methods')")
+    p.add_argument("--method", default="skelfix", help="method spec (see 'skelfix methods')")
     p.add_argument(
         "--rate",
         type=float,
@@ -616,7 +616,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("stream", help="send a recording, cleaned, to VR engines (VMC, VRChat, VMT)")
     p.add_argument("file")
-    p.add_argument("--method", default="paper")
+    p.add_argument("--method", default="skelfix")
     p.add_argument("--rate", type=float, default=None, metavar="HZ", help="output rate")
     p.add_argument("--speed", type=float, default=1.0, help="times real time; 0 = flat out")
     p.add_argument("--loop", action="store_true")

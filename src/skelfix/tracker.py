@@ -365,6 +365,7 @@ class SkelfixTracker(Stage):
         p = self.params
         t = np.asarray(t, dtype=np.float64)
         z = np.array(positions, dtype=np.float64)
+        z[~finite_points(z)] = np.nan  # inf or a partial point: missing, as NaN is
         st = np.array(states, dtype=np.int8)
         dt = np.where(np.isfinite(self.t_last), t - self.t_last, 0.0)
         dt = np.maximum(dt, 0.0)

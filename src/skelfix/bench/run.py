@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from ..calibration import calibration_table
+from ..methods import parse_method
 from ..metrics import (
     bone_length_cv,
     error_jitter_mm,
@@ -52,7 +53,23 @@ SCHEMA_VERSION = 1
 DEFAULT_METHODS = (
     "raw", "kinect-holt", "kinect-holt:some-latency", "kinect-holt:very-smooth",
     "kinect-holt:v2-port", "one-euro", "lerp", "paper", "paper-correction", "paper-kalman",
+    "skelfix", "skelfix-offline",
 )  # fmt: skip
+#: the reference filters people use today (the baselines of the targets, with raw and paper)
+REFERENCE_FILTERS = (
+    "kinect-holt", "kinect-holt:some-latency", "kinect-holt:very-smooth", "kinect-holt:v2-port",
+    "one-euro", "lerp",
+)  # fmt: skip
+#: ``skelfix`` with one component switched off at a time (the ablation table)
+ABLATIONS = {
+    "swap repair": "skelfix:swap_repair=false",
+    "bone-length constraint": "skelfix:constrain=false",
+    "inferred as weak measurements": "skelfix:use_inferred=false",
+    "IK from a tracked child": "skelfix:use_ik=false",
+    "adaptive measurement noise": "skelfix:adapt_noise=false",
+    "left/right length pooling": "skelfix:symmetric_lengths=false",
+    "lengths fixed after 60 samples": "skelfix:length_samples=0",
+}
 LOWER_IS_BETTER = {
     "coverage_pct": False,
     "untracked_coverage_pct": False,
@@ -266,7 +283,95 @@ def _best(values: list[float], key: str) -> float | None:
     return max(finite) if not LOWER_IS_BETTER.get(key, True) else min(finite)
 
 
-def _markdown(tables: list[Table], calibration: str, settings: dict[str, Any]) -> str:
+def _ratio(a: float, b: float) -> float:
+    return a / b if np.isfinite(a) and np.isfinite(b) and b else float("nan")
+
+
+def _targets(tables: list[Table]) -> list[str]:
+    """The issue's targets for ``skelfix``, each as a ratio or figure against its bar."""
+    rows: list[tuple[str, str, float, str, bool]] = []
+    for t in tables:
+        me = t.rows.get("skelfix")
+        if me is None:
+            continue
+        if t.name.startswith("sim"):
+            base = [m for m in ("raw", "paper", *REFERENCE_FILTERS) if m in t.rows]
+            best = min(base, key=lambda m: t.rows[m]["mpjpe_mm"])
+            r = _ratio(me["mpjpe_mm"], t.rows[best]["mpjpe_mm"])
+            rows.append((t.name, f"MPJPE / best baseline ({best})", r, "≤ 0.70", r <= 0.7))
+            if "paper" in t.rows:
+                r = _ratio(me["mpjpe_untracked_mm"], t.rows["paper"]["mpjpe_untracked_mm"])
+                rows.append((t.name, "untracked error / paper", r, "≤ 0.50", r <= 0.5))
+            v = me["bone_cv_median_pct"]
+            rows.append((t.name, "bone CV, median bone %", v, "≤ 0.50", v <= 0.5))
+            v = me["bone_cv_worst_pct"]
+            rows.append((t.name, "bone CV, worst bone %", v, "≤ 2.00", v <= 2.0))
+            v = me["jitter_ratio"]
+            rows.append((t.name, "jitter / raw", v, "≤ 0.30", v <= 0.3))
+            v = me["lag_ms"]
+            rows.append((t.name, "lag ms", v, "≤ 10", abs(v) <= 10))
+        elif "paper" in t.rows:
+            r = _ratio(me["loo_error_mm"], t.rows["paper"]["loo_error_mm"])
+            rows.append((t.name, "leave-joint-out error / paper", r, "≤ 0.60", r <= 0.6))
+            v = me["bone_cv_median_pct"]
+            rows.append((t.name, "bone CV, median bone %", v, "≤ 0.50", v <= 0.5))
+    if not rows:
+        return []
+    out = [
+        "## Targets for `skelfix` (live, causal)",
+        "",
+        "Ratios are to the named method in this same run. Live cost (≤ 2 × `paper`) depends on "
+        "the machine: `skelfix bench` prints it and writes it to `report.json`.",
+        "",
+        "| data set | target | skelfix | bar | met |",
+        "|---|---|---:|---:|---|",
+    ]
+    for ds, what, v, bar, ok in rows:
+        out.append(f"| {ds} | {what} | {v:.2f} | {bar} | {'yes' if ok else '**no**'} |")
+    return [*out, ""]
+
+
+def _ablation(tables: list[Table]) -> list[str]:
+    """``skelfix`` with each component off in turn: the change of each figure."""
+    keys = {
+        "sim": ["mpjpe_mm", "mpjpe_untracked_mm", "bone_cv_median_pct", "bone_cv_worst_pct",
+                "jitter_ratio", "lag_ms"],
+        "real": ["loo_error_mm", "bone_cv_median_pct", "bone_cv_worst_pct", "jitter_ratio"],
+    }  # fmt: skip
+    out: list[str] = []
+    for t in tables:
+        me = t.rows.get("skelfix")
+        present = [(name, spec) for name, spec in ABLATIONS.items() if spec in t.rows]
+        if me is None or not present:
+            continue
+        cols = keys["sim" if t.name.startswith("sim") else "real"]
+        if not out:
+            out += [
+                "## Ablation: `skelfix` with one component switched off",
+                "",
+                "Each row is `skelfix` without one component; figures as in the tables above, "
+                "with the change from `skelfix` in brackets (positive = the component helps, "
+                "for every column but lag).",
+                "",
+            ]
+        out += [
+            f"### {t.name}",
+            "",
+            "| without | method | " + " | ".join(_COLUMNS[k] for k in cols) + " |",
+            "|---|---|" + "---:|" * len(cols),
+            "| (nothing: skelfix) | `skelfix` | " + " | ".join(f"{me[k]:.2f}" for k in cols) + " |",
+        ]
+        for name, spec in present:
+            row = t.rows[spec]
+            cells = [f"{row[k]:.2f} ({row[k] - me[k]:+.2f})" for k in cols]
+            out.append(f"| {name} | `{spec}` | " + " | ".join(cells) + " |")
+        out.append("")
+    return out
+
+
+def _markdown(
+    tables: list[Table], calibration: str, settings: dict[str, Any], methods: Sequence[str]
+) -> str:
     lines = [
         "# skelfix bench",
         "",
@@ -286,8 +391,9 @@ def _markdown(tables: list[Table], calibration: str, settings: dict[str, Any]) -
             "| method | " + " | ".join(_COLUMNS[k] for k in keys) + " |",
             "|---|" + "---:|" * len(keys),
         ]
-        best = {k: _best([r.get(k, np.nan) for r in t.rows.values()], k) for k in keys}
-        for m, row in t.rows.items():
+        shown = {m: r for m, r in t.rows.items() if m in methods}
+        best = {k: _best([r.get(k, np.nan) for r in shown.values()], k) for k in keys}
+        for m, row in shown.items():
             cells = []
             for k in keys:
                 v = row.get(k, np.nan)
@@ -295,6 +401,8 @@ def _markdown(tables: list[Table], calibration: str, settings: dict[str, Any]) -
                 cells.append(f"**{text}**" if best[k] is not None and v == best[k] else text)
             lines.append(f"| {m} | " + " | ".join(cells) + " |")
         lines.append("")
+    lines += _targets(tables)
+    lines += _ablation(tables)
     lines += [
         "## Calibration: simulated camera against the real Kinect v2 files",
         "",
@@ -333,11 +441,18 @@ def _plots(
             continue
         fig, ax = plt.subplots(figsize=(7, 5))
         for m, row in t.rows.items():
-            ax.scatter(row["lag_ms"], row["mpjpe_mm"], s=40)
+            if m not in methods:
+                continue
+            ours = m.startswith("skelfix")
+            ax.scatter(
+                row["lag_ms"], row["mpjpe_mm"], s=90 if ours else 40,
+                marker="*" if ours else "o", color="crimson" if ours else None, zorder=3,
+            )  # fmt: skip
             ax.annotate(
                 m,
                 (row["lag_ms"], row["mpjpe_mm"]),
-                fontsize=7,
+                fontsize=8 if ours else 7,
+                fontweight="bold" if ours else "normal",
                 xytext=(4, 2),
                 textcoords="offset points",
             )
@@ -351,7 +466,10 @@ def _plots(
     builtin = [c for c in cases if c.dataset == "sim-builtin"]
     sim_table = next((t for t in tables if t.name == "sim-builtin"), None)
     if builtin and sim_table:
-        ranked = sorted(sim_table.rows, key=lambda m: sim_table.rows[m]["mpjpe_mm"])
+        ranked = sorted(
+            (m for m in sim_table.rows if m in methods),
+            key=lambda m: sim_table.rows[m]["mpjpe_mm"],
+        )
         show = list(dict.fromkeys([*ranked[:3], "raw"]))
         fig, ax = plt.subplots(figsize=(11, 4.5))
         width = 0.8 / len(show)
@@ -379,7 +497,12 @@ def _plots(
         name, rec = source
         bone = KINECT_V2.bones.index((KINECT_V2.index("ElbowRight"), KINECT_V2.index("WristRight")))
         fig, ax = plt.subplots(figsize=(9, 4))
-        for m in ("raw", "paper", *[x for x in methods if x not in ("raw", "paper")][:1]):
+        extra = (
+            "skelfix"
+            if "skelfix" in methods
+            else next((x for x in methods if x not in ("raw", "paper")), "raw")
+        )
+        for m in dict.fromkeys(("raw", "paper", extra)):
             out = clean_many([rec], m)[0].bodies[0].positions
             p, c = KINECT_V2.bones[bone]
             ax.plot(rec.times, np.linalg.norm(out[:, c] - out[:, p], axis=-1) * 100, label=m)
@@ -410,8 +533,9 @@ def run_bench(
         f"bench: {len(cases)} simulated takes, {len(real)} real recordings, "
         f"{len(methods)} methods{' (quick)' if quick else ''}"
     )
-    progress = Progress(len(methods), "methods")
-    tables, _ = _evaluate(methods, cases, real, progress)
+    ablate = [a for a in ABLATIONS.values() if a not in methods] if "skelfix" in methods else []
+    progress = Progress(len(methods) + len(ablate), "methods")
+    tables, _ = _evaluate([*methods, *ablate], cases, real, progress)
     sims = [(c.name, c.observation) for c in cases if c.name.endswith("/s0")]
     calibration = calibration_table(real, sims) if sims else "(no simulated takes)"
     settings = {
@@ -419,10 +543,12 @@ def run_bench(
         "seeds": "0" if quick else "0, 1, 2",
         "data": "shared recordings" if data else "none (built-in motions only)",
     }
-    (out_dir / "report.md").write_text(_markdown(tables, calibration, settings))
+    (out_dir / "report.md").write_text(_markdown(tables, calibration, settings, methods))
     _plots(out_dir, tables, cases, real, methods)
     sample = cases[0].observation.bodies[0]
-    cost = {m: round(_live_cost_us(m, sample), 1) for m in methods}
+    cost = {
+        m: round(_live_cost_us(m, sample), 1) for m in methods if not parse_method(m)[0].offline
+    }
     report = {
         "schema_version": SCHEMA_VERSION,
         "generated_by": "skelfix bench",

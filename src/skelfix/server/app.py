@@ -44,7 +44,7 @@ class ServeOptions:
     replay: Path | None = None
     loop: bool = False
     listen_udp: tuple[str, int] | None = None
-    method: str = "paper"
+    method: str = "skelfix"
     room: Path | None = None
     https: bool = False
     cert_dir: Path | None = None

@@ -112,7 +112,7 @@ class Recorder:
 
 @dataclass
 class Hub:
-    method: str = "paper"
+    method: str = "skelfix"
     record: Path | None = None
     started: float = field(default_factory=time.monotonic)
 
@@ -245,8 +245,8 @@ class Hub:
             "camera": {"height_m": self.floor.height_m, "tilt_deg": self.floor.tilt_deg,
                        "fov_deg": [70.6, 60.0], "floor_fitted": self.floor.fitted},
             "room": room_url, "method": self.method,
-            "methods": ["raw", "paper", "paper-kalman", "paper-correction", "kinect-holt",
-                        "one-euro", "lerp"],
+            "methods": ["skelfix", "raw", "paper", "paper-kalman", "paper-correction",
+                        "kinect-holt", "one-euro", "lerp"],
         }  # fmt: skip
 
     def stats(self) -> dict[str, Any]:

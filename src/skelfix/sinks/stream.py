@@ -44,7 +44,7 @@ def stream(
     path: Path,
     sinks: Sequence[Sink],
     *,
-    method: str = "paper",
+    method: str = "skelfix",
     rate_hz: float | None = None,
     speed: float = 1.0,
     loop: bool = False,

@@ -1,0 +1,149 @@
+"""The default method ``skelfix`` and its offline smoother: each component does its job."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skelfix.pipeline import LivePipeline, clean
+from skelfix.performer import perform
+from skelfix.recording import Body, Provenance, Recording, State
+from skelfix.simulator import SimParams, observe
+from skelfix.skeleton import KINECT_V2
+from skelfix.tracker import SkelfixParams, SkelfixTracker
+
+J = KINECT_V2.index
+QUIET = SimParams(
+    noise_m=0.002, corr_noise_m=0.0, bias_m=0.0, flicker_rate=0.0, swap_rate=0.0, drop_rate=0.0,
+    not_tracked_share=0.0, occlusion_margin_m=-10.0, time_jitter_s=0.0,
+)  # fmt: skip
+
+
+def _take(motion: str = "arm-raise", seconds: float = 8.0) -> tuple[Recording, Recording]:
+    """A take the camera sees whole (no occlusion, no swaps), slight white noise."""
+    obs, truth = observe(perform(motion, seconds=seconds, seed=3), params=QUIET, seed=5)
+    assert (obs.bodies[0].states == State.TRACKED).all()
+    return obs, truth
+
+
+def _lengths(pos: np.ndarray) -> np.ndarray:
+    kids = [j for j, p in enumerate(KINECT_V2.parents) if p >= 0]
+    par = [KINECT_V2.parents[j] for j in kids]
+    return np.asarray(np.linalg.norm(pos[:, kids] - pos[:, par], axis=-1))
+
+
+def _err(out: Recording, truth: Recording, rows: slice, joint: int) -> float:
+    d = out.bodies[0].positions[rows, joint] - truth.bodies[0].positions[rows, joint]
+    return float(np.nanmean(np.linalg.norm(d, axis=-1)))
+
+
+def test_bones_keep_one_length_once_estimated() -> None:
+    obs, _ = _take(seconds=12.0)
+    out = clean(obs, "skelfix").bodies[0].positions
+    lengths = _lengths(out)
+    assert np.isfinite(lengths).all()
+    # Refined for 60 samples (a few refused as outliers), then fixed: constant afterwards.
+    assert np.ptp(lengths[200:], axis=0).max() < 1e-9
+    raw = _lengths(obs.bodies[0].positions)
+    assert np.ptp(raw[200:], axis=0).max() > 0.005
+    free = _lengths(clean(obs, "skelfix:constrain=false").bodies[0].positions)
+    assert np.ptp(free[200:], axis=0).max() > 0.005
+
+
+def test_left_right_swap_is_repaired() -> None:
+    obs, truth = _take("squat")
+    body = obs.bodies[0]
+    mirror = list(KINECT_V2.mirror())
+    seg = slice(120, 132)
+    body.positions[seg] = body.positions[seg][:, mirror]
+    wrist = J("WristLeft")
+    raw_err = _err(obs, truth, seg, wrist)
+    fixed = clean(obs, "skelfix")
+    off = clean(obs, "skelfix:swap_repair=false")
+    assert raw_err > 0.15
+    assert _err(fixed, truth, seg, wrist) < 0.03
+    assert _err(off, truth, seg, wrist) > 0.1
+    prov = fixed.bodies[0].provenance
+    assert prov is not None
+    assert (prov[seg, wrist] == Provenance.SWAPPED).all()
+    assert not (prov[:120] == Provenance.SWAPPED).any()
+
+
+def test_hidden_elbow_is_placed_by_ik_from_the_tracked_wrist() -> None:
+    obs, truth = _take("arm-raise")
+    body = obs.bodies[0]
+    seg = slice(100, 160)  # 2 s of a moving arm
+    elbow = J("ElbowRight")
+    body.positions[seg, elbow] = np.nan
+    body.states[seg, elbow] = State.NOT_TRACKED
+    ik = _err(clean(obs, "skelfix"), truth, seg, elbow)
+    no_ik = _err(clean(obs, "skelfix:use_ik=false"), truth, seg, elbow)
+    paper = _err(clean(obs, "paper"), truth, seg, elbow)
+    assert ik < 0.03
+    assert ik < 0.5 * no_ik
+    assert ik < 0.5 * paper
+
+
+def test_output_between_frames_keeps_the_bone_lengths() -> None:
+    obs, _ = _take()
+    out = clean(obs, "skelfix", rate_hz=90.0)
+    lengths = _lengths(out.bodies[0].positions)
+    assert out.n_frames > 2.9 * obs.n_frames
+    assert np.isfinite(lengths[300:]).all()
+    assert np.ptp(lengths[300:], axis=0).max() < 1e-6
+
+
+def test_a_body_lost_then_found_again() -> None:
+    obs, truth = _take(seconds=5.0)
+    body = obs.bodies[0]
+    body.positions[50:100] = np.nan  # nothing for 1.7 s (longer than max_root_coast_s)
+    body.states[50:100] = State.NOT_TRACKED
+    out = clean(obs, "skelfix").bodies[0].positions
+    assert np.isnan(out[95]).all()  # no guess after a second of nothing
+    assert np.isfinite(out[110]).all()
+    assert _err(Recording(obs.times, KINECT_V2, [Body("x", out, body.states, body.present)], {}),
+                truth, slice(110, None), J("HandRight")) < 0.03  # fmt: skip
+
+
+def test_offline_smoother_fixes_lengths_and_beats_the_live_method() -> None:
+    obs, truth = observe(perform("walk-circle", seconds=10.0, seed=4), seed=9)
+    live = clean(obs, "skelfix")
+    offline = clean(obs, "skelfix-offline")
+    lengths = _lengths(offline.bodies[0].positions)
+    assert np.nanmax(np.nanstd(lengths, axis=0) / np.nanmean(lengths, axis=0)) < 1e-9
+
+    def mpjpe(r: Recording) -> float:
+        d = r.bodies[0].positions - truth.bodies[0].positions
+        return float(np.nanmean(np.linalg.norm(d, axis=-1)))
+
+    assert mpjpe(offline) < mpjpe(live) < mpjpe(obs)
+
+
+def test_offline_smoother_refuses_the_live_path() -> None:
+    with pytest.raises(ValueError, match="cannot run live"):
+        LivePipeline("skelfix-offline", KINECT_V2)
+    obs, _ = _take(seconds=2.0)
+    with pytest.raises(ValueError, match="drop --rate"):
+        clean(obs, "skelfix-offline", rate_hz=90.0)
+
+
+def test_settings_are_checked() -> None:
+    with pytest.raises(ValueError, match="swap_ratio"):
+        SkelfixParams(swap_ratio=0.0)
+    with pytest.raises(ValueError, match="noise_tracked"):
+        SkelfixParams(noise_tracked=float("nan"))
+    with pytest.raises(ValueError, match="unknown setting"):
+        clean(_take(seconds=1.0)[0], "skelfix:nope=1")
+
+
+def test_garbage_frames_do_not_break_the_tracker() -> None:
+    tracker = SkelfixTracker(KINECT_V2, batch=2)
+    rng = np.random.default_rng(0)
+    for f in range(60):
+        pos = rng.normal(size=(2, KINECT_V2.n_joints, 3)) + [0.0, 0.0, 2.5]
+        pos[0, rng.random(KINECT_V2.n_joints) < 0.3] = np.nan
+        pos[1, :, 1] = np.inf if f == 30 else pos[1, :, 1]
+        states = rng.integers(0, 3, size=(2, KINECT_V2.n_joints)).astype(np.int8)
+        out, prov = tracker.step(np.full(2, f / 30), pos, states)
+        assert out.shape == pos.shape and prov.shape == states.shape
+        assert not np.isinf(out).any()
