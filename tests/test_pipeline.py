@@ -11,7 +11,12 @@ from skelfix.recording import Body, Provenance, Recording
 from skelfix.skeleton import KINECT_V2
 from skelfix.synthetic import waving
 
-SPECS = [*(m for m, s in METHODS.items() if not s.offline), "kinect-holt:very-smooth", "one-euro:beta=5", "paper:outside=keep"]
+SPECS = [
+    *(m for m, s in METHODS.items() if not s.offline),
+    "kinect-holt:very-smooth",
+    "one-euro:beta=5",
+    "paper:outside=keep",
+]
 
 
 def _two_bodies() -> Recording:

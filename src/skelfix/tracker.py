@@ -6,7 +6,8 @@ filter (``design/method.md`` §5). Per body it holds
 
 - the root joint's position and velocity, and for every other joint its **bone vector** (joint
   minus parent) and that vector's velocity, each a constant-velocity Kalman filter per axis with
-  one isotropic 2×2 covariance;
+  one isotropic 2×2 covariance, its process noise adapted to speed
+  (``accel_psd + speed_gain·|v|²``: a still joint is smoothed hard, a moving one followed);
 - a robust **length** per bone: the mean of samples taken when both ends are ``Tracked``, each
   sample the measured bone projected on the filter's predicted bone direction (so measurement
   noise across the bone does not inflate it, as ``|x_j − x_p|`` would), samples more than
@@ -59,10 +60,15 @@ _INFERRED = int(State.INFERRED)
 
 @dataclass(frozen=True)
 class SkelfixParams:
-    """Settings of :class:`SkelfixTracker` (metres, seconds; ``accel_psd`` m²/s³)."""
+    """Settings of :class:`SkelfixTracker` (metres, seconds; ``accel_psd`` m²/s³).
 
-    accel_psd_root: float = 0.5
-    accel_psd_bone: float = 0.5
+    Defaults were tuned on simulated takes of the built-in motions at the tuning seeds
+    (:data:`skelfix.bench.cases.TUNING_SEEDS`), never on the benchmark's seeds, its CMU takes
+    or the real recordings.
+    """
+
+    accel_psd_root: float = 0.02
+    accel_psd_bone: float = 0.02
     noise_tracked: float = 0.008
     noise_inferred: float = 0.06
     coast_tau_s: float = 0.3
@@ -82,12 +88,15 @@ class SkelfixParams:
     noise_ik: float = 0.03
     ik_slack: float = 0.02
     adapt_rate: float = 0.02
+    speed_gain: float = 5.0
 
     def __post_init__(self) -> None:
         for name in ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v}")
+        if not (np.isfinite(self.speed_gain) and self.speed_gain >= 0):
+            raise ValueError(f"speed_gain must be >= 0 (1/s), got {self.speed_gain}")
         if not self.coast_tau_s > 0:
             raise ValueError(f"coast_tau_s must be positive, got {self.coast_tau_s}")
         if not 0 < self.swap_ratio <= 1:
@@ -321,6 +330,8 @@ class SkelfixTracker(Stage):
         p00, p01, p11 = self.p00[:, idx], self.p01[:, idx], self.p11[:, idx]
         alive = self.alive[:, idx]
         decay = np.where(has, 1.0, np.exp(-d / self.params.coast_tau_s))
+        # Process noise grows with speed: still joints are smoothed hard, moving ones followed.
+        q = q + self.params.speed_gain * np.sum(v * v, axis=-1)
         b = b + v * d[..., None]
         v = v * decay[..., None]
         p00 = p00 + d * (2 * p01 + d * p11) + q * d**3 / 3
