@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skelfix.pipeline import LivePipeline, clean
 from skelfix.performer import perform
+from skelfix.pipeline import LivePipeline, clean
 from skelfix.recording import Body, Provenance, Recording, State
 from skelfix.simulator import SimParams, observe
 from skelfix.skeleton import KINECT_V2
@@ -145,5 +145,6 @@ def test_garbage_frames_do_not_break_the_tracker() -> None:
         pos[1, :, 1] = np.inf if f == 30 else pos[1, :, 1]
         states = rng.integers(0, 3, size=(2, KINECT_V2.n_joints)).astype(np.int8)
         out, prov = tracker.step(np.full(2, f / 30), pos, states)
-        assert out.shape == pos.shape and prov.shape == states.shape
+        assert out.shape == pos.shape
+        assert prov.shape == states.shape
         assert not np.isinf(out).any()
