@@ -50,7 +50,8 @@ import numpy.typing as npt
 
 from .recording import Provenance, State
 from .skeleton import Topology
-from .stage import FloatArray, Stage, finite_points
+from ._tracker_kernel import PARAM_ORDER, tracker_kernel
+from .stage import Backend, FloatArray, Stage, finite_points, use_compiled
 
 __all__ = ["SkelfixParams", "SkelfixTracker"]
 
@@ -172,7 +173,11 @@ class SkelfixTracker(Stage):
     swap_run: FloatArray
 
     def __init__(
-        self, topology: Topology, params: SkelfixParams | None = None, batch: int = 1
+        self,
+        topology: Topology,
+        params: SkelfixParams | None = None,
+        batch: int = 1,
+        backend: Backend = "auto",
     ) -> None:
         if not topology.has_bones:
             raise ValueError(
@@ -188,6 +193,11 @@ class SkelfixTracker(Stage):
         self.children_of_root = np.asarray(topology.children(self.root), dtype=np.intp)
         self.ik_child = _ik_children(topology)
         self.fixed: FloatArray | None = None
+        self.compiled = use_compiled(backend)
+        pairs = [(int(a), int(c), g) for g, grp in enumerate(self.groups) for a, c in grp]
+        self._pairs = np.asarray(pairs, dtype=np.intp).reshape(-1, 3)
+        self._prm = np.array([float(getattr(self.params, k)) for k in PARAM_ORDER])
+        self._order = np.asarray(topology.order(), dtype=np.intp)
         self.last_var = np.full((batch, topology.n_joints), np.nan)
         super().__init__(topology.n_joints, batch)
 
@@ -373,6 +383,8 @@ class SkelfixTracker(Stage):
     def step(
         self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
     ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
+        if self.compiled:
+            return self._step_compiled(t, positions, states)
         p = self.params
         t = np.asarray(t, dtype=np.float64)
         z = np.array(positions, dtype=np.float64)
@@ -465,6 +477,47 @@ class SkelfixTracker(Stage):
         self.last_out = out
         # The variance of each bone vector (of the root's position), for a smoother.
         self.last_var = np.where(self.alive, self.p00, np.nan)
+        return out, prov
+
+    def _step_compiled(
+        self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
+    ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
+        out = np.empty((self.batch, self.n_joints, 3))
+        prov = np.empty((self.batch, self.n_joints), dtype=np.uint8)
+        fixed = self.fixed if self.fixed is not None else np.empty((self.batch, self.n_joints))
+        tracker_kernel(
+            np.ascontiguousarray(t, dtype=np.float64),
+            np.ascontiguousarray(positions, dtype=np.float64),
+            np.ascontiguousarray(states, dtype=np.int8),
+            self._prm,
+            self._order,
+            self.parents,
+            self.mirror,
+            self.ik_child,
+            self._pairs[:, 0].copy(),
+            self._pairs[:, 1].copy(),
+            self._pairs[:, 2].copy(),
+            self.children_of_root,
+            self.b,
+            self.v,
+            self.p00,
+            self.p01,
+            self.p11,
+            self.alive,
+            self.t_last,
+            self.t_root,
+            self.len_sum,
+            self.len_n,
+            self.r_var,
+            self.swap_run,
+            self.pole,
+            np.ascontiguousarray(fixed, dtype=np.float64),
+            self.fixed is not None,
+            out,
+            prov,
+            self.last_var,
+        )
+        self.last_out = out
         return out, prov
 
     def _remember_poles(
