@@ -48,9 +48,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ._tracker_kernel import PARAM_ORDER, tracker_kernel
 from .recording import Provenance, State
 from .skeleton import Topology
-from ._tracker_kernel import PARAM_ORDER, tracker_kernel
 from .stage import Backend, FloatArray, Stage, finite_points, use_compiled
 
 __all__ = ["SkelfixParams", "SkelfixTracker"]
