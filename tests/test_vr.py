@@ -272,6 +272,8 @@ def test_stream_command_into_a_python_osc_server(tmp_path: Path) -> None:
     disp = dispatcher.Dispatcher()
     disp.set_default_handler(lambda address, *args: got.append(address))
     server = osc_server.ThreadingOSCUDPServer(("127.0.0.1", 0), disp)
+    # Flat out, a burst of datagrams: room for all of them while the handler threads start.
+    server.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 23)
     port = server.server_address[1]
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()

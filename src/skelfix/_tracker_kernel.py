@@ -22,6 +22,7 @@ PARAM_ORDER = (
     "max_root_coast_s", "init_speed_m_s", "length_warmup", "length_gate", "length_samples",
     "symmetric_lengths", "constrain", "use_inferred", "swap_ratio", "swap_max_frames",
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
+    "inferred_gate_deg",
 )  # fmt: skip
 # Provenance codes (skelfix.recording.Provenance) and Kinect states, as plain ints.
 _TRACKED, _UNTRACKED, _FITTED, _ESTIMATED, _SWAPPED = 1, 2, 3, 4, 6
@@ -314,6 +315,13 @@ def tracker_kernel(
             for k in range(3):
                 tmp[k] = z[j, k] - out[bi, pj, k]  # the measured bone
             inf = inferred[j] and not math.isnan(length)
+            if inf and prm[21] < 180:
+                _unit3(tmp, u)
+                for k in range(3):
+                    w3[k] = b_s[bi, j, k] + v_s[bi, j, k] * dt
+                _unit3(w3, w3)
+                if w3[0] * u[0] + w3[1] * u[1] + w3[2] * u[2] < math.cos(math.radians(prm[21])):
+                    inf = False
             if tr:
                 for k in range(3):
                     zb[k] = tmp[k]
@@ -321,6 +329,10 @@ def tracker_kernel(
                 _unit3(tmp, u)
                 for k in range(3):
                     zb[k] = u[k] * length
+            elif inferred[j] and math.isnan(length):  # no length yet: the guess as it is
+                inf = True
+                for k in range(3):
+                    zb[k] = tmp[k]
             else:
                 for k in range(3):
                     zb[k] = math.nan

@@ -24,7 +24,9 @@ Each frame, joints are taken parent before child:
    frame: a ``Tracked`` joint with noise ``noise_tracked`` (scaled per joint by an online
    estimate of its innovation spread when ``adapt_noise``), an ``Inferred`` joint as a weak
    measurement of *direction only* — the camera's guess rescaled to the bone's length, noise
-   ``noise_inferred`` (``use_inferred``);
+   ``noise_inferred`` (``use_inferred``), refused when it points more than
+   ``inferred_gate_deg`` away from the predicted bone (the camera's guesses are often frozen
+   or on the wrong side);
 3. with no measurement the bone vector is predicted with its velocity decaying (time constant
    ``coast_tau_s``): an occluded limb keeps its last pose relative to its parent and moves with
    the body instead of falling back to a rest direction or drifting away;
@@ -90,6 +92,7 @@ class SkelfixParams:
     ik_slack: float = 0.02
     adapt_rate: float = 0.02
     speed_gain: float = 5.0
+    inferred_gate_deg: float = 45.0
 
     def __post_init__(self) -> None:
         for name in ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred"):
@@ -100,6 +103,8 @@ class SkelfixParams:
             raise ValueError(f"speed_gain must be >= 0 (1/s), got {self.speed_gain}")
         if not self.coast_tau_s > 0:
             raise ValueError(f"coast_tau_s must be positive, got {self.coast_tau_s}")
+        if not 0 < self.inferred_gate_deg <= 180:
+            raise ValueError(f"inferred_gate_deg must be in (0, 180], got {self.inferred_gate_deg}")
         if not 0 < self.swap_ratio <= 1:
             raise ValueError(f"swap_ratio must be in (0, 1], got {self.swap_ratio}")
         if not self.length_gate > 0:
@@ -437,9 +442,17 @@ class SkelfixTracker(Stage):
             # Measurements: tracked as they are, inferred as a direction at the bone's length.
             u_meas, _ = _unit(meas)
             inf = inferred[:, idx] & np.isfinite(length)
-            zb = np.where(
-                tr[..., None], meas, np.where(inf[..., None], u_meas * length[..., None], np.nan)
-            )
+            if p.inferred_gate_deg < 180:
+                # A guess pointing far from where the filter expects the bone is not believed.
+                u_pred, _ = _unit(self.b[:, idx] + self.v[:, idx] * dt[:, None, None])
+                cos = np.sum(u_meas * u_pred, axis=-1)
+                inf &= ~(cos < np.cos(np.radians(p.inferred_gate_deg)))
+            guess = u_meas * length[..., None]
+            # No length yet (a joint first seen as inferred): the camera's guess as it is.
+            first = inferred[:, idx] & ~np.isfinite(length)
+            guess = np.where(first[..., None], meas, guess)
+            inf |= first
+            zb = np.where(tr[..., None], meas, np.where(inf[..., None], guess, np.nan))
             r_tr = self.r_var[:, idx] if p.adapt_noise else np.full(tr.shape, p.noise_tracked**2)
             r = np.where(tr, r_tr, np.where(inf, p.noise_inferred**2, np.nan))
             if p.use_ik:

@@ -65,6 +65,7 @@ ABLATIONS = {
     "swap repair": "skelfix:swap_repair=false",
     "bone-length constraint": "skelfix:constrain=false",
     "inferred as weak measurements": "skelfix:use_inferred=false",
+    "gate on inferred guesses": "skelfix:inferred_gate_deg=180",
     "IK from a tracked child": "skelfix:use_ik=false",
     "adaptive measurement noise": "skelfix:adapt_noise=false",
     "left/right length pooling": "skelfix:symmetric_lengths=false",
