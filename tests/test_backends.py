@@ -102,6 +102,7 @@ def test_skelfix_backends_agree(seed: int, spec: dict[str, bool | int]) -> None:
         np.testing.assert_allclose(ra, rb, atol=1e-9, rtol=0, equal_nan=True, err_msg=str(f))
         np.testing.assert_array_equal(pa, pb, err_msg=str(f))
         np.testing.assert_allclose(a.last_var, b.last_var, atol=1e-12, equal_nan=True)
+        np.testing.assert_array_equal(a.last_swapped, b.last_swapped)
         swaps += int((pa == 6).any())
     if spec.get("swap_repair", True):
         assert swaps > 0  # the repair was exercised

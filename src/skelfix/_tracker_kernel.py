@@ -150,6 +150,7 @@ def tracker_kernel(
     out: np.ndarray,
     prov: np.ndarray,
     last_var: np.ndarray,
+    last_swapped: np.ndarray,
 ) -> None:  # pragma: no cover - compiled; checked against the numpy version
     n_bodies, n_joints = states.shape
     n_groups = swap_run.shape[1]
@@ -434,4 +435,5 @@ def tracker_kernel(
             if swapped[j] and _finite3(out[bi, j]):
                 prov[bi, j] = _SWAPPED
             last_var[bi, j] = p00[bi, j] if alive[bi, j] else math.nan
+            last_swapped[bi, j] = swapped[j]
         t_last[bi] = t[bi]

@@ -5,7 +5,9 @@ For recordings only (non-causal; never in the live path). Three passes over each
 1. the causal tracker forwards, its bone lengths refined over the whole recording (no cut-off
    after the first samples), to get one length per bone for the take;
 2. the tracker forwards again with those lengths fixed from the first frame;
-3. the same backwards in time (the recording reversed, times negated).
+3. the same backwards in time (the recording reversed, times negated), on the left/right
+   assignment the forward pass settled (its swap repairs applied to the input, no repair of
+   its own: a backward pass that began on a swapped body would "repair" the good frames).
 
 Each frame's two estimates are fused per bone vector (and root position) by inverse-variance
 weights from the two filters — a two-filter smoother, approximate in that both passes used the
@@ -33,16 +35,18 @@ __all__ = ["smooth_many"]
 
 def _run(
     tracker: SkelfixTracker, times: FloatArray, pos: FloatArray, states: npt.NDArray[np.int8]
-) -> tuple[FloatArray, FloatArray, npt.NDArray[np.uint8]]:
-    """Step ``tracker`` over frame-major arrays; outputs, bone variances and provenance."""
+) -> tuple[FloatArray, FloatArray, npt.NDArray[np.uint8], npt.NDArray[np.bool_]]:
+    """Step ``tracker`` over frame-major arrays: outputs, bone variances, provenance, swaps."""
     n = times.shape[0]
     out = np.full(pos.shape, np.nan)
     var = np.full(states.shape, np.nan)
     prov = np.zeros(states.shape, dtype=np.uint8)
+    swapped = np.zeros(states.shape, dtype=bool)
     for f in range(n):
         out[f], prov[f] = tracker.step(times[f], pos[f], states[f])
         var[f] = tracker.last_var
-    return out, var, prov
+        swapped[f] = tracker.last_swapped
+    return out, var, prov, swapped
 
 
 def _bones(out: FloatArray, parents: npt.NDArray[np.intp], root: int) -> FloatArray:
@@ -80,17 +84,21 @@ def smooth_many(
     lengths = first.lengths()
     fwd = SkelfixTracker(topology, params, batch)
     fwd.fix_lengths(lengths)
-    out_f, var_f, prov = _run(fwd, times, pos, st)
-    # Backwards: each body's own frames reversed (padding stays at the end).
+    out_f, var_f, prov, swapped = _run(fwd, times, pos, st)
+    # Backwards, on the forward pass's left/right decisions (a pass that started on a swapped
+    # body would otherwise repair the wrong frames): each body's frames reversed, padding last.
+    mirror = np.asarray(topology.mirror(), dtype=np.intp)
+    pos = np.where(swapped[..., None], pos[:, :, mirror], pos)
+    st = np.where(swapped, st[:, :, mirror], st)
     rpos, rst, rtimes = pos.copy(), st.copy(), times.copy()
     for s, idx in enumerate(frames):
         m = len(idx)
         rpos[:m, s], rst[:m, s] = pos[:m, s][::-1], st[:m, s][::-1]
         rtimes[:m, s] = -times[:m, s][::-1]
         rtimes[m:, s] = (rtimes[m - 1, s] if m else 0.0) + np.arange(1, n - m + 1) / 30.0
-    bwd = SkelfixTracker(topology, params, batch)
+    bwd = SkelfixTracker(topology, dataclasses.replace(params, swap_repair=False), batch)
     bwd.fix_lengths(lengths)
-    out_b, var_b, _ = _run(bwd, rtimes, rpos, rst)
+    out_b, var_b, _, _ = _run(bwd, rtimes, rpos, rst)
     parents, root = np.asarray(topology.parents, dtype=np.intp), topology.root
     results: list[list[Body]] = [[] for _ in recordings]
     for s, ((k, b), idx) in enumerate(zip(slots, frames, strict=True)):

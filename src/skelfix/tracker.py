@@ -204,6 +204,8 @@ class SkelfixTracker(Stage):
         self._prm = np.array([float(getattr(self.params, k)) for k in PARAM_ORDER])
         self._order = np.asarray(topology.order(), dtype=np.intp)
         self.last_var = np.full((batch, topology.n_joints), np.nan)
+        #: the joints whose measurement the last step exchanged with its mirror twin
+        self.last_swapped = np.zeros((batch, topology.n_joints), dtype=bool)
         super().__init__(topology.n_joints, batch)
 
     def initial_state(self, batch: int) -> dict[str, npt.NDArray[np.float64 | np.bool_]]:
@@ -490,6 +492,7 @@ class SkelfixTracker(Stage):
         self.last_out = out
         # The variance of each bone vector (of the root's position), for a smoother.
         self.last_var = np.where(self.alive, self.p00, np.nan)
+        self.last_swapped = swapped
         return out, prov
 
     def _step_compiled(
@@ -529,6 +532,7 @@ class SkelfixTracker(Stage):
             out,
             prov,
             self.last_var,
+            self.last_swapped,
         )
         self.last_out = out
         return out, prov
