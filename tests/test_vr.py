@@ -65,7 +65,7 @@ class Receiver:
 
 def _cleaned(motion: str = "squat", seconds: float = 4.0) -> skelfix.Recording:
     obs, _ = observe(perform(motion, seconds=seconds, seed=2), seed=5)
-    return room_frame(clean(obs, "paper"))
+    return room_frame(clean(obs, "skelfix"))
 
 
 def _vmc_fk(
@@ -178,7 +178,7 @@ def test_vmc_round_trip_on_simulated_motions() -> None:
     "path", as_params(shared_files("kinect2_msft_labanotation/*.csv")), ids=path_id
 )
 def test_vmc_round_trip_on_real_recordings(path: Path) -> None:
-    rec = room_frame(clean(skelfix.read(path), "paper"))
+    rec = room_frame(clean(skelfix.read(path), "skelfix"))
     exact, rest, largest, _ = _vmc_round_trip(rec)
     assert largest <= MAX_DATAGRAM
     print(
