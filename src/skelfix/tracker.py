@@ -205,7 +205,7 @@ class SkelfixTracker(Stage):
         self._order = np.asarray(topology.order(), dtype=np.intp)
         self.last_var = np.full((batch, topology.n_joints), np.nan)
         #: the joints whose measurement the last step exchanged with its mirror twin
-        self.last_swapped = np.zeros((batch, topology.n_joints), dtype=bool)
+        self.last_swapped: npt.NDArray[np.bool_] = np.zeros((batch, topology.n_joints), dtype=bool)
         super().__init__(topology.n_joints, batch)
 
     def initial_state(self, batch: int) -> dict[str, npt.NDArray[np.float64 | np.bool_]]:
