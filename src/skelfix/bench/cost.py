@@ -28,7 +28,7 @@ from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from ..methods import METHODS  # noqa: E402
+from ..methods import METHODS, parse_method  # noqa: E402
 from ..pipeline import BodyFrame, LivePipeline, clean_many  # noqa: E402
 from ..recording import Recording  # noqa: E402
 from ..skeleton import KINECT_V2  # noqa: E402
@@ -145,9 +145,22 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'method':<22}{'1 body':>10}{'6 bodies':>10}")
     one: dict[str, float] = {}
     for m in args.methods:
+        if parse_method(m)[0].offline:
+            print(f"{m:<22}{'(recordings only, never live)':>30}")
+            continue
         one[m] = live_cost_us(m, rec, 1, repeats)
         six = live_cost_us(m, rec, 6, max(1, repeats // 2))
         print(f"{m:<22}{one[m]:>10.1f}{six:>10.1f}")
+    if "skelfix" in one and "paper" in one:
+        # The default method against the paper's, interleaved so both see the same load.
+        pairs = [
+            live_cost_us("skelfix", rec, 1, 3) / live_cost_us("paper", rec, 1, 3)
+            for _ in range(repeats)
+        ]
+        print(
+            f"skelfix costs {statistics.median(pairs):.2f}x paper per body-frame (median of "
+            f"{repeats} interleaved rounds; range {min(pairs):.2f}-{max(pairs):.2f})"
+        )
     fp = filterpy_cost_us(rec, 1)
     if fp is None:
         print("filterpy               not installed (pip install filterpy) - no comparison")
@@ -171,9 +184,10 @@ def main(argv: list[str] | None = None) -> int:
     for m in args.methods:
         print(f"{m:<22}{offline_rate(m, recs, max(1, repeats // 2)):>12,.0f}")
     hours = 0.05 if args.quick else 1.0
-    print(f"\nmemory of a live 'paper' pipeline over {hours * 60:g} simulated minutes")
-    for minute, traced in memory_over_hour("paper", hours, 1 if args.quick else 10):
-        print(f"  t = {minute:5.1f} min   traced {traced / 1024:8.1f} KiB")
+    for m in ("paper", "skelfix"):
+        print(f"\nmemory of a live '{m}' pipeline over {hours * 60:g} simulated minutes")
+        for minute, traced in memory_over_hour(m, hours, 1 if args.quick else 10):
+            print(f"  t = {minute:5.1f} min   traced {traced / 1024:8.1f} KiB")
     return 0
 
 
