@@ -42,7 +42,7 @@ def test_bones_keep_one_length_once_estimated() -> None:
     out = clean(obs, "skelfix").bodies[0].positions
     lengths = _lengths(out)
     assert np.isfinite(lengths).all()
-    # Refined for 60 samples (a few refused as outliers), then fixed: constant afterwards.
+    # Refined for 30 samples (a few refused as outliers), then fixed: constant afterwards.
     assert np.ptp(lengths[200:], axis=0).max() < 1e-9
     raw = _lengths(obs.bodies[0].positions)
     assert np.ptp(raw[200:], axis=0).max() > 0.005

@@ -12,7 +12,9 @@ filter (``design/method.md`` §5). Per body it holds
   sample the measured bone projected on the filter's predicted bone direction (so measurement
   noise across the bone does not inflate it, as ``|x_j − x_p|`` would), samples more than
   ``length_gate`` from the current estimate refused after a warm-up, left and right bones pooled
-  (a body is symmetric to well under the camera's noise).
+  (a body is symmetric to well under the camera's noise), fixed once ``length_samples`` samples
+  are in (a length that keeps being refined keeps changing the skeleton; 30 samples cost 0.1 mm
+  of MPJPE on the tuning takes against never fixing it).
 
 Each frame, joints are taken parent before child:
 
@@ -27,10 +29,16 @@ Each frame, joints are taken parent before child:
    ``noise_inferred`` (``use_inferred``), refused when it points more than
    ``inferred_gate_deg`` away from the predicted bone (the camera's guesses are often frozen
    or on the wrong side);
-3. with no measurement the bone vector is predicted with its velocity decaying (time constant
+3. a joint that is not ``Tracked`` but has a tracked child (``use_ik``) is also measured by
+   two-bone IK: on the circle where its bone's sphere about the parent meets the child bone's
+   sphere about the child, at the side the chain bent to when last seen (the pole), with noise
+   ``noise_ik`` growing where the bend is ill-conditioned (near full stretch, by how far the
+   joint moves if the reach is off by ``ik_slack`` of the chain), fused with the camera's
+   guess by inverse variance;
+4. with no measurement the bone vector is predicted with its velocity decaying (time constant
    ``coast_tau_s``): an occluded limb keeps its last pose relative to its parent and moves with
    the body instead of falling back to a rest direction or drifting away;
-4. **constraint** (``constrain``): the updated bone vector is projected onto its length and its
+5. **constraint** (``constrain``): the updated bone vector is projected onto its length and its
    velocity onto the plane across it (estimate projection), and the result is fed back into the
    filter; the output joint is parent + bone vector.
 
@@ -79,7 +87,7 @@ class SkelfixParams:
     init_speed_m_s: float = 1.0
     length_warmup: int = 10
     length_gate: float = 0.2
-    length_samples: int = 60  # stop refining a length after this many samples (0: never)
+    length_samples: int = 30  # stop refining a length after this many samples (0: never)
     symmetric_lengths: bool = True
     constrain: bool = True
     use_inferred: bool = True

@@ -69,7 +69,7 @@ ABLATIONS = {
     "IK from a tracked child": "skelfix:use_ik=false",
     "adaptive measurement noise": "skelfix:adapt_noise=false",
     "left/right length pooling": "skelfix:symmetric_lengths=false",
-    "lengths fixed after 60 samples": "skelfix:length_samples=0",
+    "lengths fixed after 30 samples": "skelfix:length_samples=0",
     "speed-adapted process noise (best fixed noise instead)": (
         "skelfix:speed_gain=0,accel_psd_bone=0.5,accel_psd_root=0.5"
     ),
