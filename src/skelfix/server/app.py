@@ -230,6 +230,13 @@ def serve(opts: ServeOptions) -> None:
         log.warning(
             "listening on %s: anyone on that network can connect and send frames", opts.host
         )
+    from .._kernels import ACCELERATED
+
+    if not ACCELERATED and opts.method.split(":")[0] == "skelfix":
+        log.warning(
+            "method skelfix without numba costs a few ms per body and frame; "
+            "pip install 'skelfix[fast]' for ~15 µs"
+        )
     app = make_app(opts)
     scheme = "https" if opts.https else "http"
     print(f"skelfix serve: {scheme}://{opts.host}:{opts.port}/ (Ctrl+C stops)", flush=True)
