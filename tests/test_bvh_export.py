@@ -27,17 +27,27 @@ def _round_trip(rec: skelfix.Recording, tmp_path: Path) -> float:
     return float(np.nanmax(np.linalg.norm(got - want, axis=-1)))
 
 
+@pytest.mark.parametrize("method", ["paper", "skelfix"])
 @pytest.mark.parametrize("motion", ["squat", "walk-circle"])
-def test_simulated_takes_round_trip_within_a_millimetre(tmp_path: Path, motion: str) -> None:
+def test_simulated_takes_round_trip_within_a_millimetre(
+    tmp_path: Path, motion: str, method: str
+) -> None:
     obs, _ = observe(perform(motion, seconds=4.0, seed=1), seed=2)
-    assert _round_trip(clean(obs, "paper"), tmp_path) < 0.001
+    err = _round_trip(clean(obs, method), tmp_path)
+    print(f"{motion}, {method}: BVH round trip within {err * 1000:.4f} mm")
+    assert err < 0.001
 
 
 @pytest.mark.parametrize(
     "path", as_params(shared_files("kinect2_msft_labanotation/*.csv")), ids=path_id
 )
-def test_real_recordings_round_trip_within_a_millimetre(tmp_path: Path, path: Path) -> None:
-    assert _round_trip(clean(skelfix.read(path), "paper"), tmp_path) < 0.001
+@pytest.mark.parametrize("method", ["paper", "skelfix"])
+def test_real_recordings_round_trip_within_a_millimetre(
+    tmp_path: Path, path: Path, method: str
+) -> None:
+    err = _round_trip(clean(skelfix.read(path), method), tmp_path)
+    print(f"{path.name}, {method}: BVH round trip within {err * 1000:.4f} mm")
+    assert err < 0.001
 
 
 def test_the_hierarchy_is_at_real_scale_with_rotations(tmp_path: Path) -> None:
