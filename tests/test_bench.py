@@ -101,3 +101,27 @@ def test_simulate_lists_and_writes_observation_and_truth(
     assert (truth.bodies[0].states == 2).all()
     assert main(["simulate", "squat", "-o", str(out), "--camera", "sideways"]) == 2
     assert main(["simulate", "hula", "-o", str(out)]) == 2
+
+
+def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
+    from skelfix.bench.run import ABLATIONS
+
+    methods = ["raw", "one-euro", "paper", "skelfix", "skelfix-offline"]
+    args = ["bench", "--quick", "--data", str(tmp_path / "none"), "--out", str(tmp_path)]
+    assert main([*args, "--methods", *methods]) == 0
+    text = (tmp_path / "report.md").read_text()
+    targets = text.split("## Targets for `skelfix`")[1].split("\n## ")[0]
+    rows = [r for r in targets.splitlines() if r.startswith("| sim-builtin |")]
+    assert len(rows) == 6  # the six simulated targets, each with its figure and bar
+    report = json.loads((tmp_path / "report.json").read_text())
+    sim = report["datasets"]["sim-builtin"]["methods"]
+    mpjpe_ratio = sim["skelfix"]["mpjpe_mm"] / min(
+        sim[m]["mpjpe_mm"] for m in ("raw", "one-euro", "paper")
+    )
+    assert f"| {mpjpe_ratio:.2f} |" in rows[0]
+    ablation = text.split("## Ablation")[1].split("\n## ")[0]
+    for spec in ABLATIONS.values():
+        assert f"`{spec}`" in ablation
+        assert spec in sim  # the ablated variants are measured like any method
+    assert "skelfix-offline" not in report["machine"]["live_cost_us_per_body_frame"]
+    assert (tmp_path / "pareto_sim-builtin.png").stat().st_size > 1000
