@@ -114,3 +114,19 @@ def test_raw_leaves_the_input_alone() -> None:
     out = clean(rec, "raw")
     np.testing.assert_array_equal(out.bodies[0].positions, rec.bodies[0].positions)
     assert isinstance(out.bodies[0], Body)
+
+
+@pytest.mark.parametrize("spec", ["skelfix", "paper"])
+def test_a_frame_with_the_wrong_joint_count_is_refused_and_changes_nothing(spec: str) -> None:
+    rec = waving(seconds=1.0)
+    b = rec.bodies[0]
+    live = LivePipeline(spec, KINECT_V2)
+    live.process(0.0, {"x": BodyFrame(b.positions[0], b.states[0])})
+    before = live.sample(0.0)["x"].copy()
+    with pytest.raises(ValueError, match=r"expected positions \(25, 3\)"):
+        live.process(1 / 30, {"x": BodyFrame(b.positions[1][:20], b.states[1][:20])})
+    with pytest.raises(ValueError, match="states"):
+        live.process(1 / 30, {"x": BodyFrame(b.positions[1], b.states[1][:3])})
+    np.testing.assert_array_equal(live.sample(0.0)["x"], before)
+    out = live.process(1 / 30, {"x": BodyFrame(b.positions[1], b.states[1])})
+    assert np.isfinite(out["x"].positions).all()

@@ -69,6 +69,14 @@ class LivePipeline:
         self.last_t = t
         for bid in [b for b, s in self.bodies.items() if t - s.last_seen > self.drop_after_s]:
             del self.bodies[bid]
+        j = self.topology.n_joints
+        for bid, bf in frame.items():
+            # Checked before any state changes: compiled stages index without bounds checks.
+            if np.shape(bf.positions) != (j, 3) or np.shape(bf.states) != (j,):
+                raise ValueError(
+                    f"body {bid}: expected positions ({j}, 3) and states ({j},) for "
+                    f"{self.topology.name}, got {np.shape(bf.positions)} and {np.shape(bf.states)}"
+                )
         out: dict[str, BodyFrame] = {}
         tt = np.array([t], dtype=np.float64)
         for bid, bf in frame.items():
