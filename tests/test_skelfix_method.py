@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from skelfix.performer import perform
 from skelfix.pipeline import LivePipeline, clean
@@ -148,3 +150,32 @@ def test_garbage_frames_do_not_break_the_tracker() -> None:
         assert out.shape == pos.shape
         assert prov.shape == states.shape
         assert not np.isinf(out).any()
+
+
+_SIDE_ON = observe(perform("walk-circle", seconds=4.0, seed=7), seed=11)[0]
+
+
+@settings(max_examples=8, deadline=None)
+@given(
+    st.floats(-np.pi, np.pi), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0),
+    st.tuples(*[st.floats(-3.0, 3.0)] * 3),
+)  # fmt: skip
+def test_a_rigid_motion_of_the_input_moves_the_output_the_same_way(
+    angle: float, ax: float, ay: float, shift: tuple[float, float, float]
+) -> None:
+    """Swaps, gates, IK, lengths and noise all use distances and angles only."""
+    axis = np.array([ax, ay, 1.0]) / np.linalg.norm([ax, ay, 1.0])
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    rot = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+    body = _SIDE_ON.bodies[0]
+    moved = Body(body.id, body.positions @ rot.T + shift, body.states, body.present)
+    rec = Recording(_SIDE_ON.times, KINECT_V2, [moved], dict(_SIDE_ON.meta))
+    want = clean(_SIDE_ON, "skelfix").bodies[0].positions @ rot.T + shift
+    got = clean(rec, "skelfix").bodies[0]
+    np.testing.assert_allclose(got.positions, want, atol=1e-6, equal_nan=True)
+    prov = clean(_SIDE_ON, "skelfix").bodies[0].provenance
+    assert prov is not None
+    np.testing.assert_array_equal(got.provenance, prov)
+    # The take exercises the swap repair and the estimates, not only tracked joints.
+    assert (prov == Provenance.SWAPPED).any()
+    assert (prov == Provenance.ESTIMATED).any()
