@@ -55,3 +55,19 @@ def test_walk_circle_turns_round() -> None:
     assert heading.max() - heading.min() > np.pi  # more than half a turn: side-on on the way
     with pytest.raises(ValueError, match="unknown motion"):
         perform("moonwalk")
+
+
+def test_tuning_motions_stay_out_of_the_benchmark() -> None:
+    from skelfix.bench.cases import BENCH_SEEDS, TUNING_SEEDS, sim_cases, tuning_cases
+    from skelfix.performer import TUNING_MOTIONS
+
+    assert not set(TUNING_MOTIONS) & set(MOTIONS)
+    assert not set(TUNING_SEEDS) & set(BENCH_SEEDS)
+    bench = {c.name.split("/")[0] for c in sim_cases(None, quick=True)}
+    assert bench == set(MOTIONS)
+    tuning = tuning_cases(seconds=2.0)
+    assert {c.name.split("/")[0] for c in tuning} == set(TUNING_MOTIONS)
+    heights = {round(float(np.ptp(c.truth.bodies[0].positions[0, :, 1])), 1) for c in tuning}
+    assert len(heights) >= 3  # several body sizes
+    for c in tuning:
+        assert np.isfinite(c.truth.bodies[0].positions).all()

@@ -15,7 +15,9 @@ posterior stretch: one arm drawn across the chest by the other, sides alternatin
 ``quad-stretch`` (quadriceps stretch: standing on one leg, the other heel pulled to the
 buttock, sides alternating), ``arm-raise`` (both arms raised sideways overhead and lowered),
 ``squat``, ``walk-circle``. Each is deterministic in time; ``seed`` varies tempo and amplitude
-by a few percent so that several seeds are several takes.
+by a few percent so that several seeds are several takes. :data:`TUNING_MOTIONS`
+(``turn-in-place``, ``march``, ``reach-across``, ``lunge-wave``) are never in the benchmark: the
+methods' settings are tuned on them.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from .frames import WORLD
 from .recording import Body, Recording, State
 from .skeleton import KINECT_V2
 
-__all__ = ["MOTIONS", "Pose", "Proportions", "perform"]
+__all__ = ["MOTIONS", "TUNING_MOTIONS", "Pose", "Proportions", "perform"]
 
 FloatArray = npt.NDArray[np.float64]
 _J = KINECT_V2.index
@@ -156,12 +158,65 @@ def _walk_circle(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
         pose.elbow[side] += np.radians(15)
 
 
+def _turn_in_place(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    # Turns slowly to side-on one way, back, then the other way; the arms keep moving.
+    pose.yaw[:] = np.radians(100) * amp * np.sin(2 * np.pi * t * tempo / 9.0)
+    u = 0.5 - 0.5 * np.cos(2 * np.pi * t * tempo / 3.0)
+    pose.arm_abd["Left"] += u * np.radians(70)
+    pose.arm_flex["Right"] += u * np.radians(80)
+    pose.elbow["Right"] += u * np.radians(70)
+    pose.hip_flex["Left"] += 0.3 * u * np.radians(30)
+
+
+def _march(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    gait = 2 * np.pi * t * tempo / 1.2
+    for side, phase in (("Left", 0.0), ("Right", np.pi)):
+        lift = np.clip(np.sin(gait + phase), 0, 1)
+        pose.hip_flex[side] += np.radians(70) * amp * lift
+        pose.knee[side] += np.radians(90) * amp * lift
+        pose.arm_flex[side] += np.radians(45) * amp * np.sin(gait + phase + np.pi)
+        pose.elbow[side] += np.radians(70)
+    pose.yaw[:] = np.radians(25) * np.sin(2 * np.pi * t / 12.0)
+
+
+def _reach_across(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    amount, side = _hold_cycle(t, 4.0 / tempo)
+    for s, arm in enumerate(("Left", "Right")):
+        on = amount * (side == s)
+        pose.arm_flex[arm] += on * np.radians(70) * amp
+        pose.arm_cross[arm] += on * np.radians(60) * amp
+        pose.elbow[arm] += on * np.radians(20)
+        pose.yaw += on * np.radians(20) * (1 if s else -1)
+    pose.lean += amount * np.radians(25) * amp
+
+
+def _lunge_wave(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    amount, side = _hold_cycle(t, 5.0 / tempo)
+    for s, leg in enumerate(("Left", "Right")):
+        on = amount * (side == s)
+        pose.hip_abd[leg] += on * np.radians(30) * amp
+        pose.knee[leg] += on * np.radians(70) * amp
+        pose.hip_flex[leg] += on * np.radians(40) * amp
+    wave = np.sin(2 * np.pi * t * tempo / 1.3)
+    pose.arm_abd["Right"] += np.radians(140) + np.radians(15) * wave
+    pose.elbow["Right"] += np.radians(50) + np.radians(30) * wave
+    pose.x[:] = 0.25 * np.sin(2 * np.pi * t * tempo / 10.0)
+
+
 MOTIONS: dict[str, Callable[[FloatArray, Pose, float, float], None]] = {
     "shoulder-stretch": _shoulder_stretch,
     "quad-stretch": _quad_stretch,
     "arm-raise": _arm_raise,
     "squat": _squat,
     "walk-circle": _walk_circle,
+}
+#: motions kept out of the benchmark: the methods' settings are tuned on these (with other
+#: seeds and body heights), so that the report's motions are never seen while tuning
+TUNING_MOTIONS: dict[str, Callable[[FloatArray, Pose, float, float], None]] = {
+    "turn-in-place": _turn_in_place,
+    "march": _march,
+    "reach-across": _reach_across,
+    "lunge-wave": _lunge_wave,
 }
 
 
@@ -239,8 +294,12 @@ def perform(
     proportions: Proportions | None = None,
 ) -> Recording:
     """Ground truth of a built-in motion: Kinect v2 joints in the ``WORLD`` frame, all tracked."""
-    if motion not in MOTIONS:
-        raise ValueError(f"unknown motion {motion!r}; built-in: {', '.join(MOTIONS)}")
+    moves = MOTIONS.get(motion) or TUNING_MOTIONS.get(motion)
+    if moves is None:
+        raise ValueError(
+            f"unknown motion {motion!r}; built-in: {', '.join(MOTIONS)} "
+            f"(for tuning only: {', '.join(TUNING_MOTIONS)})"
+        )
     if not seconds > 0 or not rate_hz > 0:
         raise ValueError("seconds and rate_hz must be positive")
     prop = proportions or Proportions()
@@ -249,7 +308,7 @@ def perform(
     n = max(2, round(seconds * rate_hz))
     t = np.arange(n) / rate_hz
     pose = Pose(n)
-    MOTIONS[motion](t, pose, tempo, amp)
+    moves(t, pose, tempo, amp)
     body = _fk(pose, prop)
     # Heading and place: yaw about +Y, then the pelvis where the motion puts it.
     c, s = np.cos(pose.yaw), np.sin(pose.yaw)

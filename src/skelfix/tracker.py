@@ -73,9 +73,10 @@ _INFERRED = int(State.INFERRED)
 class SkelfixParams:
     """Settings of :class:`SkelfixTracker` (metres, seconds; ``accel_psd`` m²/s³).
 
-    Defaults were tuned on simulated takes of the built-in motions at the tuning seeds
-    (:data:`skelfix.bench.cases.TUNING_SEEDS`), never on the benchmark's seeds, its CMU takes
-    or the real recordings.
+    Defaults were tuned on :func:`skelfix.bench.cases.tuning_cases`: simulated takes of the
+    tuning-only motions (:data:`skelfix.performer.TUNING_MOTIONS`) at the tuning seeds and other
+    body heights — never on the benchmark's motions or seeds, its CMU takes or the real
+    recordings.
     """
 
     accel_psd_root: float = 0.02
@@ -92,7 +93,7 @@ class SkelfixParams:
     constrain: bool = True
     use_inferred: bool = True
     swap_repair: bool = True
-    swap_ratio: float = 0.5
+    swap_ratio: float = 0.7
     swap_max_frames: int = 45
     adapt_noise: bool = True
     use_ik: bool = True

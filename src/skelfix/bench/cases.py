@@ -8,7 +8,8 @@
   truth, so the metrics that need none plus leave-joint-out.
 
 Seeds: take ``k`` of a source uses performer seed ``k`` and simulator seed ``1000 + 17·k``;
-the report's seeds (``BENCH_SEEDS``) are disjoint from the seeds 500+ kept for tuning.
+the report's seeds (``BENCH_SEEDS``) are disjoint from the seeds 500+ kept for tuning, and the
+tuning takes (:func:`tuning_cases`) use other motions and body heights as well.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 from ..formats import read
 from ..frames import WORLD
 from ..mapping import to_kinect_v2
-from ..performer import MOTIONS, perform
+from ..performer import MOTIONS, TUNING_MOTIONS, Proportions, perform
 from ..recording import Recording
 from ..simulator import CAMERAS, observe
 from ..skeleton import KINECT_V2
@@ -33,6 +34,7 @@ __all__ = [
     "cmu_ground_truth",
     "real_recordings",
     "sim_cases",
+    "tuning_cases",
 ]
 
 BENCH_SEEDS = (0, 1, 2)
@@ -92,6 +94,20 @@ def sim_cases(
             for seed, cam in _takes(seeds, cams):
                 obs, truth = observe(gt, camera=CAMERAS[cam], seed=1000 + 17 * seed)
                 out.append(SimCase("sim-cmu", f"{path.stem}/{cam}/s{seed}", obs, truth))
+    return out
+
+
+def tuning_cases(seconds: float = 20.0) -> list[SimCase]:
+    """The takes settings are tuned on: :data:`~skelfix.performer.TUNING_MOTIONS` (never in
+    the report) at :data:`TUNING_SEEDS`, every camera, body heights 1.55–1.90 m."""
+    out: list[SimCase] = []
+    for motion in TUNING_MOTIONS:
+        for k, seed in enumerate(TUNING_SEEDS):
+            height = 1.55 + 0.35 * k / max(len(TUNING_SEEDS) - 1, 1)
+            gt = perform(motion, seconds=seconds, seed=seed, proportions=Proportions(height))
+            for cam in CAMERAS:
+                obs, truth = observe(gt, camera=CAMERAS[cam], seed=1000 + 17 * seed)
+                out.append(SimCase("tuning", f"{motion}/{cam}/s{seed}", obs, truth))
     return out
 
 
