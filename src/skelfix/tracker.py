@@ -160,7 +160,8 @@ def _ik_children(topology: Topology) -> npt.NDArray[np.intp]:
 
 
 def _unit(v: FloatArray) -> tuple[FloatArray, FloatArray]:
-    n = np.linalg.norm(v, axis=-1)
+    """Unit vectors along ``v`` ``(..., 3)`` (zero stays zero) and their lengths ``(...)``."""
+    n = np.sqrt(np.einsum("...i,...i->...", v, v))
     return v / np.where(n > 1e-9, n, 1.0)[..., None], n
 
 
@@ -206,6 +207,7 @@ class SkelfixTracker(Stage):
         self.groups = _swap_groups(topology) if self.params.swap_repair else []
         self.children_of_root = np.asarray(topology.children(self.root), dtype=np.intp)
         self.ik_child = _ik_children(topology)
+        self.non_root = np.flatnonzero(self.parents >= 0)
         self.fixed: FloatArray | None = None
         self.compiled = use_compiled(backend)
         pairs = [(int(a), int(c), g) for g, grp in enumerate(self.groups) for a, c in grp]
@@ -444,6 +446,8 @@ class SkelfixTracker(Stage):
             np.where(tracked[:, r0], int(Provenance.TRACKED), int(Provenance.ESTIMATED)),
             int(Provenance.UNTRACKED),
         )
+        if p.use_ik:
+            self._remember_poles(self.non_root, z, tracked)
         for idx in self.levels:
             par = self.parents[idx]
             anchor = out[:, par]
@@ -466,8 +470,7 @@ class SkelfixTracker(Stage):
             zb = np.where(tr[..., None], meas, np.where(inf[..., None], guess, np.nan))
             r_tr = self.r_var[:, idx] if p.adapt_noise else np.full(tr.shape, p.noise_tracked**2)
             r = np.where(tr, r_tr, np.where(inf, p.noise_inferred**2, np.nan))
-            if p.use_ik:
-                self._remember_poles(idx, z, tracked)
+            if p.use_ik and not tr.all():
                 # An unseen joint between its parent and a tracked child: two-bone IK.
                 ik, sig_ik = self._ik(idx, anchor, z, tracked, lengths, dt)
                 use = ~tr & finite_points(ik)
