@@ -134,6 +134,12 @@ def test_settings_are_checked() -> None:
         SkelfixParams(swap_ratio=0.0)
     with pytest.raises(ValueError, match="noise_tracked"):
         SkelfixParams(noise_tracked=float("nan"))
+    with pytest.raises(ValueError, match="noise_ik"):
+        SkelfixParams(noise_ik=0.0)
+    with pytest.raises(ValueError, match="length_samples"):
+        SkelfixParams(length_samples=-1)
+    with pytest.raises(ValueError, match="swap_max_frames"):
+        SkelfixParams(swap_max_frames=0)
     with pytest.raises(ValueError, match="unknown setting"):
         clean(_take(seconds=1.0)[0], "skelfix:nope=1")
 

@@ -104,10 +104,18 @@ class SkelfixParams:
     inferred_gate_deg: float = 45.0
 
     def __post_init__(self) -> None:
-        for name in ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred"):
+        positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
+                    "noise_ik", "init_speed_m_s")  # fmt: skip
+        for name in positive:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v}")
+        for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be >= 0, got {v}")
+        if not self.swap_max_frames >= 1:
+            raise ValueError(f"swap_max_frames must be >= 1, got {self.swap_max_frames}")
         if not (np.isfinite(self.speed_gain) and self.speed_gain >= 0):
             raise ValueError(f"speed_gain must be >= 0 (1/s), got {self.speed_gain}")
         if not self.coast_tau_s > 0:
