@@ -185,3 +185,27 @@ def test_a_rigid_motion_of_the_input_moves_the_output_the_same_way(
     # The take exercises the swap repair and the estimates, not only tracked joints.
     assert (prov == Provenance.SWAPPED).any()
     assert (prov == Provenance.ESTIMATED).any()
+
+
+def test_offline_smoother_keeps_bodies_apart_and_absent_frames_absent() -> None:
+    a, _ = observe(perform("squat", seconds=4.0, seed=1), seed=3)
+    b, _ = observe(perform("arm-raise", seconds=4.0, seed=2), seed=4)
+    n = min(a.n_frames, b.n_frames)
+    second = b.bodies[0].take(slice(0, n))
+    second.id = "second"
+    second.present[40:70] = False
+    second.positions[~second.present] = np.nan
+    second.states[~second.present] = State.NOT_TRACKED
+    first = a.bodies[0].take(slice(0, n))
+    rec = Recording(a.times[:n], KINECT_V2, [first, second], dict(a.meta))
+    out = clean(rec, "skelfix-offline")
+    assert [x.id for x in out.bodies] == [first.id, "second"]
+    gone = out.bodies[1]
+    assert np.isnan(gone.positions[40:70]).all()
+    assert np.isfinite(gone.positions[75:]).all()
+    # One length per bone and body; batching the bodies together changes nothing for either.
+    la, lb = _lengths(out.bodies[0].positions), _lengths(gone.positions[75:])
+    assert np.nanmax(np.nanstd(la, axis=0)) < 1e-9
+    assert np.nanmax(np.nanstd(lb, axis=0)) < 1e-9
+    alone = clean(Recording(a.times[:n], KINECT_V2, [first], dict(a.meta)), "skelfix-offline")
+    np.testing.assert_allclose(out.bodies[0].positions, alone.bodies[0].positions, atol=1e-9)
