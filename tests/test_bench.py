@@ -125,3 +125,15 @@ def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
         assert spec in sim  # the ablated variants are measured like any method
     assert "skelfix-offline" not in report["machine"]["live_cost_us_per_body_frame"]
     assert (tmp_path / "pareto_sim-builtin.png").stat().st_size > 1000
+
+
+def test_simulate_names_what_it_could_not_find(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["simulate", "nope", "-o", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "nope: neither a motion" in err
+    assert "walk-circle" in err
+    assert err.count("\n") == 1  # one line, no traceback
+    # The tuning-only motions can be simulated too (to reproduce the tuning takes).
+    assert main(["simulate", "march", "-o", str(tmp_path / "m.csv"), "--seconds", "1"]) == 0

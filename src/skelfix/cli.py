@@ -26,7 +26,7 @@ from .formats.kinect_v1 import read_utkinect_labels
 from .mapping import to_kinect_v2
 from .methods import METHODS, parse_method
 from .metrics import bone_length_cv, state_shares
-from .performer import MOTIONS, Proportions, perform
+from .performer import MOTIONS, TUNING_MOTIONS, Proportions, perform
 from .pipeline import clean
 from .recording import Recording
 from .simulator import CAMERAS, Camera, observe
@@ -241,15 +241,17 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         return 0
     if not args.source or not args.output:
         raise ValueError("simulate needs a MOTION (or BVH file) and -o OUT; --list shows motions")
-    if args.source in MOTIONS:
+    if args.source in MOTIONS or args.source in TUNING_MOTIONS:
         gt = perform(
             args.source,
             seconds=args.seconds,
             seed=args.seed,
             proportions=Proportions(height_m=args.height),
         )
-    else:
+    elif Path(args.source).is_file():
         gt = cmu_ground_truth(Path(args.source))
+    else:
+        raise ValueError(f"{args.source}: neither a motion ({', '.join(MOTIONS)}) nor a BVH file")
     obs, truth = observe(gt, camera=_camera(args.camera), seed=args.seed)
     out = Path(args.output)
     truth_path = out.with_name(f"{out.stem}.truth{out.suffix}")
@@ -647,7 +649,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         code: int = args.func(args)
         return code
     except (SkelfixError, OSError, KeyError, ValueError) as e:
-        msg = str(e).strip("'\"").splitlines()[0] if str(e) else type(e).__name__
+        text = str(e).strip("'\"") if isinstance(e, KeyError) else str(e)  # KeyError quotes
+        msg = text.splitlines()[0] if text else type(e).__name__
         print(f"skelfix: error: {msg}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
