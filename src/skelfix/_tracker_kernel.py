@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from ._kernels import _jit
+from ._kernels import _ESTIMATED, _FITTED, _TRACKED, _UNTRACKED, _jit
 
 __all__ = ["PARAM_ORDER", "tracker_kernel"]
 
@@ -24,8 +24,8 @@ PARAM_ORDER = (
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
     "inferred_gate_deg",
 )  # fmt: skip
-# Provenance codes (skelfix.recording.Provenance) and Kinect states, as plain ints.
-_TRACKED, _UNTRACKED, _FITTED, _ESTIMATED, _SWAPPED = 1, 2, 3, 4, 6
+# Provenance ``swapped`` and the Kinect states, as plain ints (the other codes: _kernels).
+_SWAPPED = 6
 _STATE_INFERRED, _STATE_TRACKED = 1, 2
 
 

@@ -122,10 +122,7 @@ def clean_many(
     if spec.offline:
         if rate_hz is not None:
             raise ValueError(f"method {spec.name} works at the recording's frames; drop --rate")
-        return [
-            Recording(o.times, topo, o.bodies, dict(o.meta, method=method))
-            for o in smooth_many(recordings, topo, kw)
-        ]
+        return smooth_many(recordings, topo, kw, method)
     slots = [(k, b) for k, r in enumerate(recordings) for b in r.bodies]
     n_frames = max(r.n_frames for r in recordings)
     batch = len(slots)

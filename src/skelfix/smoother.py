@@ -56,16 +56,20 @@ def _bones(out: FloatArray, parents: npt.NDArray[np.intp], root: int) -> FloatAr
 
 
 def smooth_many(
-    recordings: Sequence[Recording], topology: Topology, kw: dict[str, Any]
+    recordings: Sequence[Recording],
+    topology: Topology,
+    kw: dict[str, Any],
+    method: str = "skelfix-offline",
 ) -> list[Recording]:
-    """Every body of ``recordings`` smoothed offline (see the module docstring)."""
+    """Every body of ``recordings`` smoothed offline (see the module docstring).
+
+    ``kw`` are :class:`~skelfix.tracker.SkelfixParams` settings; ``method`` is the spec
+    recorded in each result's ``meta["method"]``.
+    """
     params = SkelfixParams(**kw)
     slots = [(k, b) for k, r in enumerate(recordings) for b in r.bodies]
     if not slots:
-        return [
-            Recording(r.times, topology, [], dict(r.meta, method="skelfix-offline"))
-            for r in recordings
-        ]
+        return [Recording(r.times, topology, [], dict(r.meta, method=method)) for r in recordings]
     frames = [np.flatnonzero(b.present) for _, b in slots]
     n = max(max((len(f) for f in frames), default=0), 1)
     batch, j = len(slots), topology.n_joints
@@ -119,6 +123,6 @@ def smooth_many(
         provenance[idx] = np.where(np.isfinite(tree).all(-1), prov[:m, s], 0)
         results[k].append(Body(b.id, positions, b.states.copy(), b.present.copy(), provenance))
     return [
-        Recording(r.times, topology, bodies, dict(r.meta, method="skelfix-offline"))
+        Recording(r.times, topology, bodies, dict(r.meta, method=method))
         for r, bodies in zip(recordings, results, strict=True)
     ]

@@ -219,7 +219,9 @@ class SkelfixTracker(Stage):
         self.fixed: FloatArray | None = None
         self.compiled = use_compiled(backend)
         pairs = [(int(a), int(c), g) for g, grp in enumerate(self.groups) for a, c in grp]
-        self._pairs = np.asarray(pairs, dtype=np.intp).reshape(-1, 3)
+        left, right, group = np.asarray(pairs, dtype=np.intp).reshape(-1, 3).T
+        self._pairs = (left.copy(), right.copy(), group.copy())  # contiguous, for the kernel
+        self._no_fixed = np.empty((batch, topology.n_joints))
         self._prm = np.array([float(getattr(self.params, k)) for k in PARAM_ORDER])
         self._order = np.asarray(topology.order(), dtype=np.intp)
         self.last_var = np.full((batch, topology.n_joints), np.nan)
@@ -242,11 +244,8 @@ class SkelfixTracker(Stage):
             "len_n": np.zeros((batch, j)),
             "pole": np.full((batch, j, 3), np.nan),
             "r_var": np.full((batch, j), self.params.noise_tracked**2),
-            "swap_run": np.zeros((batch, len(self._groups_or_empty()))),
+            "swap_run": np.zeros((batch, len(self.groups))),
         }
-
-    def _groups_or_empty(self) -> list[npt.NDArray[np.intp]]:
-        return getattr(self, "groups", [])
 
     # -- pieces ------------------------------------------------------------------------------
 
@@ -267,16 +266,16 @@ class SkelfixTracker(Stage):
         return np.where(n > 0, s / np.maximum(n, 1e-12), np.nan)
 
     def _sample_lengths(
-        self, z: FloatArray, tracked: npt.NDArray[np.bool_], dt: FloatArray
+        self, z: FloatArray, tracked: npt.NDArray[np.bool_], b_pred: FloatArray
     ) -> None:
         """Add this frame's bone-length samples (both ends tracked) to the estimates."""
         p = self.params
-        kids = np.flatnonzero(self.parents >= 0)
+        kids = self.non_root
         par = self.parents[kids]
         both = tracked[:, kids] & tracked[:, par]
         raw = z[:, kids] - z[:, par]
         # On the predicted direction: noise across the bone does not lengthen it.
-        u_pred, _ = _unit(self.b[:, kids] + self.v[:, kids] * dt[:, None, None])
+        u_pred, _ = _unit(b_pred[:, kids])
         alive = self.alive[:, kids]
         sample = np.where(alive, np.sum(raw * u_pred, axis=-1), np.linalg.norm(raw, axis=-1))
         n = self.len_n[:, kids]
@@ -418,13 +417,14 @@ class SkelfixTracker(Stage):
         st = np.array(states, dtype=np.int8)
         dt = np.where(np.isfinite(self.t_last), t - self.t_last, 0.0)
         dt = np.maximum(dt, 0.0)
-        _, pred = self._predicted(dt)
-        swapped = self._repair_swaps(z, st, pred) if self.groups else np.zeros(st.shape, dtype=bool)
+        # The predicted bones (filters untouched until their joint's turn below) and tree.
+        b_pred, pred = self._predicted(dt)
+        swapped = self._repair_swaps(z, st, pred)
         seen = finite_points(z)
         tracked = seen & (st == _TRACKED)
         inferred = seen & (st == _INFERRED) & p.use_inferred
         if self.fixed is None:
-            self._sample_lengths(z, tracked, dt)
+            self._sample_lengths(z, tracked, b_pred)
         lengths = self.lengths()
         out = np.full_like(z, np.nan)
         prov = np.full(st.shape, int(Provenance.UNTRACKED), dtype=np.uint8)
@@ -434,7 +434,7 @@ class SkelfixTracker(Stage):
         zr = z[:, r0].copy()
         sig_r = np.where(tracked[:, r0], p.noise_tracked, np.where(inferred[:, r0], 0.03, np.nan))
         if kids.size:
-            guess = z[:, kids] - (self.b[:, kids] + self.v[:, kids] * dt[:, None, None])
+            guess = z[:, kids] - b_pred[:, kids]
             ok = tracked[:, kids] & self.alive[:, kids]
             n_ok = ok.sum(axis=1)
             mean_guess = (
@@ -467,7 +467,7 @@ class SkelfixTracker(Stage):
             inf = inferred[:, idx] & np.isfinite(length)
             if p.inferred_gate_deg < 180:
                 # A guess pointing far from where the filter expects the bone is not believed.
-                u_pred, _ = _unit(self.b[:, idx] + self.v[:, idx] * dt[:, None, None])
+                u_pred, _ = _unit(b_pred[:, idx])
                 cos = np.sum(u_meas * u_pred, axis=-1)
                 inf &= ~(cos < np.cos(np.radians(p.inferred_gate_deg)))
             guess = u_meas * length[..., None]
@@ -480,7 +480,7 @@ class SkelfixTracker(Stage):
             r = np.where(tr, r_tr, np.where(inf, p.noise_inferred**2, np.nan))
             if p.use_ik and not tr.all():
                 # An unseen joint between its parent and a tracked child: two-bone IK.
-                ik, sig_ik = self._ik(idx, anchor, z, tracked, lengths, dt)
+                ik, sig_ik = self._ik(idx, anchor, z, tracked, lengths, b_pred[:, idx])
                 use = ~tr & finite_points(ik)
                 # Fused with the camera's guess where there is one (inverse-variance weights).
                 w_ik = np.where(use, 1.0 / np.where(use, sig_ik, 1.0) ** 2, 0.0)
@@ -520,7 +520,7 @@ class SkelfixTracker(Stage):
     ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
         out = np.empty((self.batch, self.n_joints, 3))
         prov = np.empty((self.batch, self.n_joints), dtype=np.uint8)
-        fixed = self.fixed if self.fixed is not None else np.empty((self.batch, self.n_joints))
+        fixed = self.fixed if self.fixed is not None else self._no_fixed
         tracker_kernel(
             np.ascontiguousarray(t, dtype=np.float64),
             np.ascontiguousarray(positions, dtype=np.float64),
@@ -530,9 +530,7 @@ class SkelfixTracker(Stage):
             self.parents,
             self.mirror,
             self.ik_child,
-            self._pairs[:, 0].copy(),
-            self._pairs[:, 1].copy(),
-            self._pairs[:, 2].copy(),
+            *self._pairs,
             self.children_of_root,
             self.b,
             self.v,
@@ -578,7 +576,7 @@ class SkelfixTracker(Stage):
         z: FloatArray,
         tracked: npt.NDArray[np.bool_],
         lengths: FloatArray,
-        dt: FloatArray,
+        b_pred: FloatArray,
     ) -> tuple[FloatArray, FloatArray]:
         """Where joints ``idx`` must be to reach a tracked child from their parent ``anchor``.
 
@@ -588,18 +586,16 @@ class SkelfixTracker(Stage):
         child out of reach puts the joint on the straight line towards it. NaN where no child
         of a joint is tracked or a length is unknown. Also returns the noise to give it.
         """
-        kids = self.ik_child[idx]  # (k, C), -1 = none
-        has = (kids >= 0)[None] & tracked[:, np.maximum(kids, 0)]  # (B, k, C)
+        kids = np.maximum(self.ik_child[idx], 0)  # (k, C); padding points at the root
+        has = (self.ik_child[idx] >= 0)[None] & tracked[:, kids]  # (B, k, C)
         first = np.argmax(has, axis=-1)  # the first tracked child in preference order
-        child = np.take_along_axis(
-            np.maximum(kids, 0)[None].repeat(has.shape[0], 0), first[..., None], -1
-        )[..., 0]
+        child = kids[np.arange(len(idx))[None, :], first]  # (B, k)
         ok = has.any(axis=-1)
         rows = np.arange(has.shape[0])[:, None]
         target = z[rows, child]  # (B, k, 3)
         l1 = lengths[:, idx]
         l2 = lengths[rows, child]
-        guess = anchor + self.b[:, idx] + self.v[:, idx] * dt[:, None, None]
+        guess = anchor + b_pred
         axis, d = _unit(target - anchor)
         h = (d * d + l1 * l1 - l2 * l2) / np.maximum(2 * d, 1e-9)
         reach = d <= l1 + l2
