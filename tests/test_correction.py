@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 import pytest
 
-from skelfix.correction import BoneCorrection, CorrectionParams, limb_joints
+from skelfix.methods.paper import BoneCorrection, CorrectionParams, limb_joints
 from skelfix.recording import Provenance, State
 from skelfix.skeleton import KINECT_V2, Topology
 

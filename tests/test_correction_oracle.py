@@ -1,27 +1,18 @@
-"""The vectorised stage 1 equals the joint-by-joint reference on random skeletons."""
+"""The compiled stage 1 equals the joint-by-joint reference on random skeletons."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from skelfix._kernels import ACCELERATED
-from skelfix.correction import BoneCorrection, CorrectionParams
+from skelfix.methods.paper import BoneCorrection, CorrectionParams
 from skelfix.skeleton import KINECT_V2
-from skelfix.stage import Backend
 from skelfix.synthetic import waving
 
-from .reference_correction import ReferenceCorrection
-
-BACKENDS = [
-    "numpy",
-    pytest.param("numba", marks=pytest.mark.skipif(not ACCELERATED, reason="numba not installed")),
-]
+from .reference.correction_oracle import ReferenceCorrection
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 @settings(max_examples=60, deadline=None)
 @given(
     seed=st.integers(0, 10_000),
@@ -34,7 +25,6 @@ BACKENDS = [
     drop=st.floats(0.0, 0.4),
 )
 def test_vectorised_equals_reference(
-    backend: Backend,
     seed: int,
     band: float,
     outside: str,
@@ -54,7 +44,7 @@ def test_vectorised_equals_reference(
     pos[states == 0] = np.nan
     settings_ = {"outside": outside, "anchor": anchor, "feed": feed}
     params = CorrectionParams(band=band, reestimate_inferred=reestimate, warmup=warmup, **settings_)  # type: ignore[arg-type]
-    fast = BoneCorrection(KINECT_V2, params, backend=backend)
+    fast = BoneCorrection(KINECT_V2, params)
     ref = ReferenceCorrection(KINECT_V2, params)
     for f in range(rec.n_frames):
         a, pa = fast.step(rec.times[f : f + 1], pos[f : f + 1], states[f : f + 1])

@@ -7,18 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from skelfix.filtering import (
+from skelfix.methods.base import Stage
+from skelfix.methods.baselines import (
     HOLT_PRESETS,
     HoltFilter,
     HoltParams,
-    KalmanParams,
-    KalmanStage,
     LerpFilter,
     OneEuroFilter,
     OneEuroParams,
 )
+from skelfix.methods.paper import KalmanParams, KalmanStage
 from skelfix.recording import Provenance, State
-from skelfix.stage import Stage
 
 
 def _run(f: Stage, xs: list[float], dt: float = 1 / 30, state: int = State.TRACKED) -> list[float]:

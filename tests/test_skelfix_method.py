@@ -7,12 +7,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from skelfix.methods.skelfix import SkelfixParams, SkelfixTracker
 from skelfix.performer import perform
 from skelfix.pipeline import LivePipeline, clean
 from skelfix.recording import Body, Provenance, Recording, State
 from skelfix.simulator import SimParams, observe
 from skelfix.skeleton import KINECT_V2
-from skelfix.tracker import SkelfixParams, SkelfixTracker
 
 J = KINECT_V2.index
 QUIET = SimParams(

@@ -6,7 +6,8 @@ Hierarchy::
     ├── FormatError              a file's content is not what its format allows
     │   └── TruncatedFileError   the file ends early; ``partial`` holds what was read
     ├── UnknownFormatError       no reader or writer for the file / name given
-    └── RecordingError           a recording breaks the data model's rules
+    ├── RecordingError           a recording breaks the data model's rules
+    └── MethodError              an unknown method, preset or setting, or a bad value for one
 
 The command line turns any :class:`SkelfixError` into exit code 2 and a one-line message.
 """
@@ -20,6 +21,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FormatError",
+    "MethodError",
     "RecordingError",
     "SkelfixError",
     "TruncatedFileError",
@@ -33,6 +35,10 @@ class SkelfixError(Exception):
 
 class RecordingError(SkelfixError, ValueError):
     """A recording (arrays, ids, times) breaks the data model's rules."""
+
+
+class MethodError(SkelfixError, ValueError):
+    """A method spec names no method, preset or setting, or gives a setting a bad value."""
 
 
 class UnknownFormatError(SkelfixError, ValueError):

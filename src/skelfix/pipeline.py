@@ -22,10 +22,10 @@ import numpy.typing as npt
 
 from .errors import RecordingError
 from .methods import make_method, parse_method
+from .methods.base import FloatArray, Stage
+from .methods.skelfix import smooth_many
 from .recording import Body, Provenance, Recording
 from .skeleton import Topology
-from .smoother import smooth_many
-from .stage import FloatArray, Stage
 
 __all__ = ["BodyFrame", "LivePipeline", "clean", "clean_many"]
 

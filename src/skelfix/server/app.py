@@ -230,12 +230,12 @@ def serve(opts: ServeOptions) -> None:
         log.warning(
             "listening on %s: anyone on that network can connect and send frames", opts.host
         )
-    from .._kernels import ACCELERATED
+    from ..methods import COMPILED
 
-    if not ACCELERATED and opts.method.split(":")[0] == "skelfix":
+    if not COMPILED:
         log.warning(
-            "method skelfix without numba costs a few ms per body and frame; "
-            "pip install 'skelfix[fast]' for ~15 µs"
+            "SKELFIX_NO_JIT is set: the methods run interpreted (milliseconds per body and "
+            "frame instead of microseconds)"
         )
     app = make_app(opts)
     scheme = "https" if opts.https else "http"

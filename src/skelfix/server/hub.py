@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..methods import parse_method
+from ..methods import live_method_names, parse_method
 from ..pipeline import BodyFrame, LivePipeline
 from ..recording import PROVENANCE_WORDS, STATE_WORDS
 from ..skeleton import KINECT_V2
@@ -245,8 +245,7 @@ class Hub:
             "camera": {"height_m": self.floor.height_m, "tilt_deg": self.floor.tilt_deg,
                        "fov_deg": [70.6, 60.0], "floor_fitted": self.floor.fitted},
             "room": room_url, "method": self.method,
-            "methods": ["skelfix", "raw", "paper", "paper-kalman", "paper-correction",
-                        "kinect-holt", "one-euro", "lerp"],
+            "methods": live_method_names(),
         }  # fmt: skip
 
     def stats(self) -> dict[str, Any]:

@@ -53,9 +53,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..methods.base import finite_points
 from ..recording import State
 from ..skeleton import KINECT_V2
-from ..stage import finite_points
 
 __all__ = [
     "DROP_REASONS",

@@ -10,27 +10,14 @@ same code, once per frame.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["Backend", "FloatArray", "Stage", "finite_points", "use_compiled"]
+__all__ = ["FloatArray", "Stage", "finite_points"]
 
 FloatArray = npt.NDArray[np.float64]
-#: "auto": compiled loops when numba is installed, else numpy; "numpy"; "numba" (required).
-Backend = Literal["auto", "numpy", "numba"]
-
-
-def use_compiled(backend: Backend) -> bool:
-    """Whether a stage built with ``backend`` runs the compiled loops of :mod:`skelfix._kernels`."""
-    from . import _kernels
-
-    if backend not in ("auto", "numpy", "numba"):
-        raise ValueError(f"backend must be auto, numpy or numba, got {backend!r}")
-    if backend == "numba" and not _kernels.ACCELERATED:
-        raise ValueError("backend 'numba' needs numba: pip install 'skelfix[fast]'")
-    return backend != "numpy" and _kernels.ACCELERATED
 
 
 def finite_points(a: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:

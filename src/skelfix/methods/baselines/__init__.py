@@ -1,19 +1,17 @@
-"""Stage 2 of the paper (Kalman filtering) and the reference filters people use today."""
+"""The filters people use today, for comparison: Kinect SDK Holt, One Euro, Amethyst LERP, raw."""
 
 from .holt import HOLT_PRESETS, HoltFilter, HoltParams
-from .kalman import KalmanParams, KalmanStage, Noise
 from .lerp import LerpFilter, LerpParams
 from .one_euro import OneEuroFilter, OneEuroParams
+from .raw import RawMethod
 
 __all__ = [
     "HOLT_PRESETS",
     "HoltFilter",
     "HoltParams",
-    "KalmanParams",
-    "KalmanStage",
     "LerpFilter",
     "LerpParams",
-    "Noise",
     "OneEuroFilter",
     "OneEuroParams",
+    "RawMethod",
 ]

@@ -2,10 +2,18 @@
 
 A method spec is ``NAME`` or ``NAME:ARGS`` where ``ARGS`` is a preset name or comma-separated
 ``key=value`` settings, e.g. ``kinect-holt:very-smooth``, ``one-euro:beta=10,mincutoff=0.5``,
-``paper:accel_psd=3``. :func:`make_method` builds a :class:`~skelfix.stage.Stage` for a batch of
-bodies; :data:`METHODS` describes every method and its parameters (``skelfix methods``).
+``paper:accel_psd=3``. :func:`make_method` builds a :class:`~skelfix.methods.base.Stage` for a
+batch of bodies; :data:`METHODS` describes every method, its parameters and what it can do
+(``skelfix methods``). Every other part of skelfix (the pipeline, the server, the bench) asks
+this registry, never a method's module.
+
+Layout: ``skelfix/`` (the default method: params, kernel, stage, offline), ``paper/`` (correction,
+kalman), ``baselines/`` (holt, one_euro, lerp, raw); :mod:`.cv` is the one constant-velocity
+Kalman filter they share and :mod:`._jit` compiles every kernel.
 
 =====================  ==============================================================
+``skelfix``            the default: a bone-constrained Kalman tracker (live)
+``skelfix-offline``    skelfix forwards and backwards (recordings only)
 ``raw``                the input unchanged
 ``kinect-holt``        Kinect SDK Holt double-exponential filter; presets ``default``,
                        ``some-latency``, ``very-smooth``, ``v2-port``
@@ -24,146 +32,37 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-import numpy.typing as npt
-
-from ._kernels import OUTSIDE_CODES, paper_kernel
-from .correction import BoneCorrection, CorrectionParams
-from .filtering import (
+from ..errors import MethodError
+from ..skeleton import Topology
+from ._jit import COMPILED
+from .base import Stage
+from .baselines import (
     HOLT_PRESETS,
     HoltFilter,
     HoltParams,
-    KalmanParams,
-    KalmanStage,
     LerpFilter,
     LerpParams,
     OneEuroFilter,
     OneEuroParams,
+    RawMethod,
 )
-from .recording import Provenance
-from .skeleton import Topology
-from .stage import Backend, FloatArray, Stage, finite_points
-from .tracker import SkelfixParams, SkelfixTracker
+from .paper import BoneCorrection, CorrectionParams, KalmanParams, KalmanStage, PaperMethod
+from .skelfix import SkelfixParams, SkelfixTracker
 
-__all__ = ["METHODS", "MethodSpec", "PaperMethod", "RawMethod", "make_method", "parse_method"]
-
-_PROVENANCE_PREDICTED = int(Provenance.PREDICTED)
-_PROVENANCE_UNTRACKED = int(Provenance.UNTRACKED)
-
-
-class RawMethod(Stage):
-    """The input, unchanged (provenance left empty: nothing was done)."""
-
-    def step(
-        self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
-    ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
-        self.last_out = positions.copy()
-        return self.last_out, np.zeros(states.shape, dtype=np.uint8)
-
-
-class PaperMethod(Stage):
-    """Stage 1 then stage 2; stage 2's measurement noise comes from stage 1's provenance."""
-
-    predicts = True
-
-    def __init__(
-        self,
-        topology: Topology,
-        correction: CorrectionParams | None = None,
-        kalman: KalmanParams | None = None,
-        batch: int = 1,
-        backend: Backend = "auto",
-    ) -> None:
-        self.correction = BoneCorrection(topology, correction, batch, backend)
-        self.kalman = KalmanStage(topology.n_joints, kalman, batch, backend)
-        super().__init__(topology.n_joints, batch)
-
-    def reset(self) -> None:
-        if hasattr(self, "kalman"):
-            self.correction.reset()
-            self.kalman.reset()
-        self.last_out = np.full((self.batch, self.n_joints, 3), np.nan)
-
-    def reset_rows(self, rows: npt.NDArray[np.bool_]) -> None:
-        self.correction.reset_rows(rows)
-        self.kalman.reset_rows(rows)
-
-    def snapshot(self) -> dict[str, Any]:
-        return {"c": self.correction.snapshot(), "k": self.kalman.snapshot()}
-
-    def restore(self, snap: dict[str, Any], rows: npt.NDArray[np.bool_]) -> None:
-        self.correction.restore(snap["c"], rows)
-        self.kalman.restore(snap["k"], rows)
-
-    def step(
-        self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
-    ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
-        if self.correction.compiled and self.kalman.compiled:
-            return self._step_compiled(t, positions, states)
-        corrected, prov = self.correction.step(t, positions, states)
-        noise = self.kalman.params.noise
-        sigma = np.where(self.correction.on_estimate, noise.estimated, noise.by_provenance(prov))
-        out, measured = self.kalman.update(t, corrected, sigma)
-        prov = np.where(measured, prov, _PROVENANCE_PREDICTED).astype(np.uint8)
-        prov[~finite_points(out)] = _PROVENANCE_UNTRACKED
-        self.last_out = out
-        return out, prov
-
-    def _step_compiled(
-        self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
-    ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
-        c, k = self.correction, self.kalman
-        prm, kp = c.params, k.params
-        corrected = np.empty_like(positions)
-        prov = np.empty(states.shape, dtype=np.uint8)
-        on_est = np.empty(states.shape, dtype=bool)
-        out = np.empty_like(positions)
-        paper_kernel(
-            np.ascontiguousarray(t, dtype=np.float64),
-            np.ascontiguousarray(positions),
-            np.ascontiguousarray(states),
-            c.order,
-            c.safe_parents,
-            c.limb,
-            c.length_sum,
-            c.length_count,
-            c.last_dir,
-            c.last_root,
-            prm.band,
-            prm.feed == "tracked",
-            prm.warmup,
-            prm.anchor == "raw",
-            OUTSIDE_CODES[prm.outside],
-            prm.reestimate_inferred,
-            kp.noise.prov_table,
-            kp.noise.estimated,
-            k.x,
-            k.v,
-            k.p00,
-            k.p01,
-            k.p11,
-            k.t_last,
-            k.t_meas,
-            k.alive,
-            kp.accel_psd,
-            kp.max_coast_s,
-            kp.init_speed_m_s**2,
-            corrected,
-            prov,
-            on_est,
-            out,
-        )
-        c.last_out, c.on_estimate = corrected, on_est
-        k.last_out = self.last_out = out
-        return out, prov
-
-    def sample(self, t: FloatArray) -> FloatArray:
-        return self.kalman.sample(t)
+__all__ = [
+    "COMPILED",
+    "METHODS",
+    "MethodSpec",
+    "Stage",
+    "live_method_names",
+    "make_method",
+    "parse_method",
+]
 
 
 @dataclass(frozen=True)
 class MethodSpec:
-    """A method's name, one-line description, parameter dataclasses and presets."""
+    """A method's name, one-line description, parameter dataclasses, presets and capabilities."""
 
     name: str
     summary: str
@@ -172,6 +71,13 @@ class MethodSpec:
     presets: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
     #: a whole-recording method (non-causal): ``skelfix clean`` and the bench only, never live
     offline: bool = False
+    #: whether its output can be sampled between camera frames (render-time interpolation)
+    predicts: bool = False
+
+    @property
+    def live(self) -> bool:
+        """Whether it can run frame by frame (``serve``, ``stream``, :class:`LivePipeline`)."""
+        return not self.offline
 
 
 def _split(cls: type[Any], kw: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
@@ -186,12 +92,8 @@ def _paper(topology: Topology, kw: dict[str, Any], batch: int) -> Stage:
     return PaperMethod(topology, corr, kal, batch)
 
 
-def _correction(topology: Topology, kw: dict[str, Any], batch: int) -> Stage:
-    return BoneCorrection(topology, CorrectionParams(**kw), batch)
-
-
 def _offline_only(topology: Topology, kw: dict[str, Any], batch: int) -> Stage:
-    raise ValueError(
+    raise MethodError(
         "method skelfix-offline smooths whole recordings (skelfix clean, skelfix bench); "
         "it cannot run live: use skelfix"
     )
@@ -205,6 +107,7 @@ METHODS: dict[str, MethodSpec] = {
             "bone-constrained Kalman tracker with swap repair (the default)",
             (SkelfixParams,),
             lambda t, kw, b: SkelfixTracker(t, SkelfixParams(**kw), b),
+            predicts=True,
         ),
         MethodSpec(
             "skelfix-offline",
@@ -238,21 +141,28 @@ METHODS: dict[str, MethodSpec] = {
             "the paper: bone-length correction, then a Kalman filter",
             (CorrectionParams, KalmanParams),
             _paper,
+            predicts=True,
         ),
         MethodSpec(
             "paper-correction",
             "the paper's stage 1 only: bone-length correction",
             (CorrectionParams,),
-            _correction,
+            lambda t, kw, b: BoneCorrection(t, CorrectionParams(**kw), b),
         ),
         MethodSpec(
             "paper-kalman",
             "the paper's stage 2 only: a Kalman filter on the raw joints",
             (KalmanParams,),
             lambda t, kw, b: KalmanStage(t.n_joints, KalmanParams(**kw), b),
+            predicts=True,
         ),
     )
 }
+
+
+def live_method_names() -> list[str]:
+    """The methods that can run live, in the registry's order (the viewer's method switch)."""
+    return [m.name for m in METHODS.values() if m.live]
 
 
 def _value(text: str) -> Any:
@@ -270,11 +180,12 @@ def _value(text: str) -> Any:
 
 
 def parse_method(spec: str) -> tuple[MethodSpec, dict[str, Any]]:
-    """``NAME[:PRESET|key=value,...]`` → the method and its settings; ``ValueError`` if unknown."""
+    """``NAME[:PRESET|key=value,...]`` → the method and its settings; :class:`MethodError` if
+    the name, a preset or a setting is unknown."""
     name, _, args = spec.partition(":")
     m = METHODS.get(name.strip())
     if m is None:
-        raise ValueError(f"unknown method {name!r}; known: {', '.join(METHODS)}")
+        raise MethodError(f"unknown method {name!r}; known: {', '.join(METHODS)}")
     kw: dict[str, Any] = {}
     if m.presets:
         kw.update(m.presets.get("default", {}))
@@ -286,11 +197,11 @@ def parse_method(spec: str) -> tuple[MethodSpec, dict[str, Any]]:
             kw.update(m.presets[part])
         else:
             known = ", ".join(m.presets) or "none"
-            raise ValueError(f"method {name}: unknown preset {part!r} (presets: {known})")
+            raise MethodError(f"method {name}: unknown preset {part!r} (presets: {known})")
     allowed = {f.name for cls in m.params for f in dataclasses.fields(cls)}
     unknown = set(kw) - allowed
     if unknown:
-        raise ValueError(
+        raise MethodError(
             f"method {name}: unknown setting(s) {', '.join(sorted(unknown))}; "
             f"settings: {', '.join(sorted(allowed)) or 'none'}"
         )
@@ -303,4 +214,4 @@ def make_method(spec: str, topology: Topology, batch: int = 1) -> Stage:
     try:
         return m.build(topology, kw, batch)
     except TypeError as e:
-        raise ValueError(f"method {m.name}: {e}") from None
+        raise MethodError(f"method {m.name}: {e}") from None

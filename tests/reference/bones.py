@@ -1,56 +1,21 @@
-"""Stage 1 (paper §3, Algorithm 1): fit joints to average bone lengths, estimate the untracked.
+"""Numpy reference of the paper's stage 1.
 
-Per body and frame, joints are visited parent before child (level by level from the root):
-
-- **average fitting** ("blue"): for each bone (parent p → joint j) a cumulative mean ``L̄`` of the
-  measured length ``|x_j − x_p|`` is kept. When ``j`` has tracked data and the new length is within
-  ``band`` (5 %) of ``L̄``, ``j`` is put at exactly ``L̄`` from the anchor along the measured
-  direction: ``x_j' = x_p' + L̄ · (x_j − x_p) / |x_j − x_p|`` (provenance ``fitted``).
-- a tracked joint **outside the band** — the paper does not say. Default ``outside="clamp"``:
-  it is put at the nearer edge of the band, ``L̄ · (1 ± band)`` along its measured direction
-  (provenance ``fitted``), so a bone crossing the band's edge moves continuously. Paper mode
-  ``outside="keep"`` leaves it as measured (provenance ``tracked``); measured on the shared
-  Kinect v2 files, the jump between "snapped to L̄" and "as measured" makes the output jitter
-  *more* than the raw input. ``outside="fit"`` fits it to ``L̄`` like the others.
-- **estimation** ("red", Algorithm 1): a joint without tracked data is put at ``L̄`` from its
-  corrected parent along a chosen direction (provenance ``estimated``): a *limb* joint takes its
-  parent's corrected bone direction (straightening the chain, the paper's "rest position"); a
-  *fixed* joint takes the last output direction of its own bone.
-- a joint that cannot be estimated yet (no ``L̄`` after the warm-up, or no direction ever seen)
-  passes through as the camera gave it — its inferred guess or NaN — with provenance ``untracked``.
-
-The limb rule. Algorithm 1 literally tests ``CurrentJointParent→ChildCount > 0``, true for every
-joint with a parent, so every joint would be a limb. Its evident intent is to tell joints that
-continue a chain from the others. The rule here (:func:`limb_joints`): a joint is a *limb* joint
-when its parent and its grandparent each have exactly one child, i.e. it continues a chain of at
-least two bones, and "take the parent's direction" straightens that chain. For Kinect v2 that
-makes WristLeft/Right, AnkleLeft/Right and FootLeft/Right limb joints; every other joint is fixed.
-(With the literal reading a knee would continue the hip bone, sideways out of the pelvis.)
-
-Parameters (:class:`CorrectionParams`, defaults as in ``design/method.md`` §2): which frames feed
-the average (``feed="tracked"``: both ends ``Tracked``; ``"measured"``: both ends have a
-position), the cumulative mean (paper mode), ``warmup`` samples per bone before that bone is
-fitted or used for estimates, the ``anchor`` (the corrected parent, or the raw one), and
-whether ``Inferred`` joints count as "no tracked data" (``reestimate_inferred``, default yes).
-
-State per body: the running sums and counts of the bone lengths, the last direction of every bone
-and the last root position. Arrays are batched: ``(B, J, 3)`` positions for ``B`` bodies.
+The vectorised code that was once the definition, kept in tests only to check the compiled
+kernels against an independent formulation and to make the golden files
+(``tests/golden/make.py``). Not part of the package.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
-
 import numpy as np
 import numpy.typing as npt
 
-from .._kernels import OUTSIDE_CODES, correction_kernel
-from ..recording import Provenance, State
-from ..skeleton import Topology
-from ..stage import Backend, Stage, use_compiled
+from skelfix.methods.base import Stage
+from skelfix.methods.paper import CorrectionParams, limb_joints
+from skelfix.recording import Provenance, State
+from skelfix.skeleton import Topology
 
-__all__ = ["BoneCorrection", "CorrectionParams", "limb_joints"]
+__all__ = ["ReferenceBones"]
 
 _PROVENANCE_ESTIMATED = int(Provenance.ESTIMATED)
 _PROVENANCE_FITTED = int(Provenance.FITTED)
@@ -61,45 +26,7 @@ _STATE_TRACKED = int(State.TRACKED)
 FloatArray = npt.NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class CorrectionParams:
-    """Stage-1 settings; see the module docstring. ``band`` is a fraction (0.05 = 5 %)."""
-
-    band: float = 0.05
-    feed: Literal["tracked", "measured"] = "tracked"
-    warmup: int = 10
-    anchor: Literal["corrected", "raw"] = "corrected"
-    outside: Literal["clamp", "keep", "fit"] = "clamp"
-    reestimate_inferred: bool = True
-
-    def __post_init__(self) -> None:
-        if not 0 < self.band < 1:
-            raise ValueError(f"band must be a fraction in (0, 1), got {self.band}")
-        if self.warmup < 1:
-            raise ValueError(f"warmup must be at least 1 sample, got {self.warmup}")
-        if self.feed not in ("tracked", "measured"):
-            raise ValueError(f"feed must be 'tracked' or 'measured', got {self.feed!r}")
-        if self.anchor not in ("corrected", "raw"):
-            raise ValueError(f"anchor must be 'corrected' or 'raw', got {self.anchor!r}")
-        if self.outside not in ("clamp", "keep", "fit"):
-            raise ValueError(f"outside must be 'clamp', 'keep' or 'fit', got {self.outside!r}")
-
-
-def limb_joints(topology: Topology) -> npt.NDArray[np.bool_]:
-    """``(J,)`` bool: joints whose parent and grandparent each have exactly one child."""
-    n_children = np.zeros(topology.n_joints, dtype=int)
-    for p in topology.parents:
-        if p >= 0:
-            n_children[p] += 1
-    out = np.zeros(topology.n_joints, dtype=bool)
-    for j, p in enumerate(topology.parents):
-        if p >= 0:
-            g = topology.parents[p]
-            out[j] = g >= 0 and n_children[p] == 1 and n_children[g] == 1
-    return out
-
-
-class BoneCorrection(Stage):
+class ReferenceBones(Stage):
     """Stage 1 for ``batch`` bodies of one topology; :meth:`step` once per frame."""
 
     STATE = ("length_sum", "length_count", "last_dir", "last_root")
@@ -116,10 +43,8 @@ class BoneCorrection(Stage):
         topology: Topology,
         params: CorrectionParams | None = None,
         batch: int = 1,
-        backend: Backend = "auto",
     ) -> None:
         self.topology = topology
-        self.compiled = use_compiled(backend)
         self.params = params or CorrectionParams()
         j = topology.n_joints
         parents = topology.parent_array()
@@ -182,8 +107,6 @@ class BoneCorrection(Stage):
         Returns:
             ``(B, J, 3)`` corrected positions and ``(B, J)`` :class:`Provenance` codes.
         """
-        if self.compiled:
-            return self._step_compiled(positions, states)
         prm = self.params
         par = self._par
         nonroot = self._nonroot
@@ -248,37 +171,6 @@ class BoneCorrection(Stage):
             self.on_estimate = self._downstream(est, fit_rel | (est & ~raw_anchor))
         else:
             self.on_estimate = est
-        self.last_out = out
-        return out, prov
-
-    def _step_compiled(
-        self, positions: FloatArray, states: npt.NDArray[np.int8]
-    ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
-        prm = self.params
-        out = np.empty_like(positions)
-        prov = np.empty(states.shape, dtype=np.uint8)
-        on_est = np.empty(states.shape, dtype=bool)
-        correction_kernel(
-            np.ascontiguousarray(positions, dtype=np.float64),
-            np.ascontiguousarray(states),
-            self.order,
-            self._par,
-            self.limb,
-            self.length_sum,
-            self.length_count,
-            self.last_dir,
-            self.last_root,
-            prm.band,
-            prm.feed == "tracked",
-            prm.warmup,
-            prm.anchor == "raw",
-            OUTSIDE_CODES[prm.outside],
-            prm.reestimate_inferred,
-            out,
-            prov,
-            on_est,
-        )
-        self.on_estimate = on_est
         self.last_out = out
         return out, prov
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from skelfix.correction import CorrectionParams, limb_joints
+from skelfix.methods.paper import CorrectionParams, limb_joints
 from skelfix.recording import Provenance, State
 from skelfix.skeleton import Topology
 

@@ -25,10 +25,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .recording import Body, Recording
-from .skeleton import Topology
-from .stage import FloatArray
-from .tracker import SkelfixParams, SkelfixTracker
+from ...recording import Body, Recording
+from ...skeleton import Topology
+from ..base import FloatArray
+from .params import SkelfixParams
+from .stage import SkelfixTracker
 
 __all__ = ["smooth_many"]
 
@@ -63,7 +64,7 @@ def smooth_many(
 ) -> list[Recording]:
     """Every body of ``recordings`` smoothed offline (see the module docstring).
 
-    ``kw`` are :class:`~skelfix.tracker.SkelfixParams` settings; ``method`` is the spec
+    ``kw`` are :class:`~skelfix.methods.skelfix.SkelfixParams` settings; ``method`` is the spec
     recorded in each result's ``meta["method"]``.
     """
     params = SkelfixParams(**kw)

@@ -1,133 +1,25 @@
-"""The ``skelfix`` method: a bone-constrained Kalman tracker, live and causal.
+"""Numpy reference of the ``skelfix`` tracker.
 
-Where the paper corrects bone lengths *before* filtering and puts an unseen joint back to a rest
-direction, this tracker filters the skeleton as a tree and keeps the bone lengths *inside* the
-filter (``design/method.md`` §5). Per body it holds
-
-- the root joint's position and velocity, and for every other joint its **bone vector** (joint
-  minus parent) and that vector's velocity, each a constant-velocity Kalman filter per axis with
-  one isotropic 2×2 covariance, its process noise adapted to speed
-  (``accel_psd + speed_gain·|v|²``: a still joint is smoothed hard, a moving one followed);
-- a robust **length** per bone: the mean of samples taken when both ends are ``Tracked``, each
-  sample the measured bone projected on the filter's predicted bone direction (so measurement
-  noise across the bone does not inflate it, as ``|x_j − x_p|`` would), samples more than
-  ``length_gate`` from the current estimate refused after a warm-up, left and right bones pooled
-  (a body is symmetric to well under the camera's noise), fixed once ``length_samples`` samples
-  are in (a length that keeps being refined keeps changing the skeleton; 30 samples cost 0.1 mm
-  of MPJPE on the tuning takes against never fixing it).
-
-Each frame, joints are taken parent before child:
-
-1. **swap repair** (``swap_repair``): the measured left/right limbs are compared with the
-   filter's prediction; a limb pair that fits the prediction much better exchanged (ratio
-   ``swap_ratio``) is exchanged back, for at most ``swap_max_frames`` frames in a row (after
-   that the camera is believed, so a filter that locked on a swapped body recovers);
-2. the bone's measurement is the joint's measured position minus the parent's *output* of this
-   frame: a ``Tracked`` joint with noise ``noise_tracked`` (scaled per joint by an online
-   estimate of its innovation spread when ``adapt_noise``), an ``Inferred`` joint as a weak
-   measurement of *direction only* — the camera's guess rescaled to the bone's length, noise
-   ``noise_inferred`` (``use_inferred``), refused when it points more than
-   ``inferred_gate_deg`` away from the predicted bone (the camera's guesses are often frozen
-   or on the wrong side);
-3. a joint that is not ``Tracked`` but has a tracked child (``use_ik``) is also measured by
-   two-bone IK: on the circle where its bone's sphere about the parent meets the child bone's
-   sphere about the child, at the side the chain bent to when last seen (the pole), with noise
-   ``noise_ik`` growing where the bend is ill-conditioned (near full stretch, by how far the
-   joint moves if the reach is off by ``ik_slack`` of the chain), fused with the camera's
-   guess by inverse variance;
-4. with no measurement the bone vector is predicted with its velocity decaying (time constant
-   ``coast_tau_s``): an occluded limb keeps its last pose relative to its parent and moves with
-   the body instead of falling back to a rest direction or drifting away;
-5. **constraint** (``constrain``): the updated bone vector is projected onto its length and its
-   velocity onto the plane across it (estimate projection), and the result is fed back into the
-   filter; the output joint is parent + bone vector.
-
-A root without a measurement is estimated from its tracked children (child minus its predicted
-bone vector); after ``max_root_coast_s`` with neither, the body's output is NaN until it is
-seen again. Output can be sampled at any render time after the last frame (prediction of every
-filter, then the tree put back together with the bone lengths).
-
-Provenance: ``fitted`` (tracked, put on the bone length), ``estimated`` (inferred or unseen),
-``swapped`` (a repaired left/right exchange), ``untracked`` (no output).
+The vectorised code that was once the definition, kept in tests only to check the compiled
+kernels against an independent formulation and to make the golden files
+(``tests/golden/make.py``). Not part of the package.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import numpy.typing as npt
 
-from ._tracker_kernel import PARAM_ORDER, tracker_kernel
-from .recording import Provenance, State
-from .skeleton import Topology
-from .stage import Backend, FloatArray, Stage, finite_points, use_compiled
+from skelfix.methods.base import FloatArray, Stage, finite_points
+from skelfix.methods.skelfix import SkelfixParams
+from skelfix.methods.skelfix.stage import _ik_children, _swap_groups
+from skelfix.recording import Provenance, State
+from skelfix.skeleton import Topology
 
-__all__ = ["SkelfixParams", "SkelfixTracker"]
+__all__ = ["ReferenceTracker"]
 
 _TRACKED = int(State.TRACKED)
 _INFERRED = int(State.INFERRED)
-
-
-@dataclass(frozen=True)
-class SkelfixParams:
-    """Settings of :class:`SkelfixTracker` (metres, seconds; ``accel_psd`` m²/s³).
-
-    Defaults were tuned on :func:`skelfix.bench.cases.tuning_cases`: simulated takes of the
-    tuning-only motions (:data:`skelfix.performer.TUNING_MOTIONS`) at the tuning seeds and other
-    body heights — never on the benchmark's motions or seeds, its CMU takes or the real
-    recordings.
-    """
-
-    accel_psd_root: float = 0.02
-    accel_psd_bone: float = 0.02
-    noise_tracked: float = 0.008
-    noise_inferred: float = 0.06
-    coast_tau_s: float = 0.3
-    max_root_coast_s: float = 1.0
-    init_speed_m_s: float = 1.0
-    length_warmup: int = 10
-    length_gate: float = 0.2
-    length_samples: int = 30  # stop refining a length after this many samples (0: never)
-    symmetric_lengths: bool = True
-    constrain: bool = True
-    use_inferred: bool = True
-    swap_repair: bool = True
-    swap_ratio: float = 0.7
-    swap_max_frames: int = 45
-    adapt_noise: bool = True
-    use_ik: bool = True
-    noise_ik: float = 0.03
-    ik_slack: float = 0.02
-    adapt_rate: float = 0.02
-    speed_gain: float = 5.0
-    inferred_gate_deg: float = 45.0
-
-    def __post_init__(self) -> None:
-        positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
-                    "noise_ik", "init_speed_m_s")  # fmt: skip
-        for name in positive:
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a positive number, got {v}")
-        for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be >= 0, got {v}")
-        if not self.swap_max_frames >= 1:
-            raise ValueError(f"swap_max_frames must be >= 1, got {self.swap_max_frames}")
-        if not (np.isfinite(self.speed_gain) and self.speed_gain >= 0):
-            raise ValueError(f"speed_gain must be >= 0 (1/s), got {self.speed_gain}")
-        if not self.coast_tau_s > 0:
-            raise ValueError(f"coast_tau_s must be positive, got {self.coast_tau_s}")
-        if not 0 < self.inferred_gate_deg <= 180:
-            raise ValueError(f"inferred_gate_deg must be in (0, 180], got {self.inferred_gate_deg}")
-        if not 0 < self.swap_ratio <= 1:
-            raise ValueError(f"swap_ratio must be in (0, 1], got {self.swap_ratio}")
-        if not self.length_gate > 0:
-            raise ValueError(f"length_gate must be positive, got {self.length_gate}")
-        if not 0 < self.adapt_rate < 1:
-            raise ValueError(f"adapt_rate must be in (0, 1), got {self.adapt_rate}")
 
 
 def _levels(topology: Topology) -> list[npt.NDArray[np.intp]]:
@@ -139,41 +31,13 @@ def _levels(topology: Topology) -> list[npt.NDArray[np.intp]]:
     return [np.flatnonzero(depth == d) for d in range(1, int(depth.max()) + 1)]
 
 
-def _swap_groups(topology: Topology) -> list[npt.NDArray[np.intp]]:
-    """Mirror pairs grouped by limb: ``(n_pairs, 2)`` (left, right) index arrays per group."""
-    mirror = topology.mirror()
-    paired = {j for j in range(topology.n_joints) if mirror[j] != j}
-    groups: dict[int, list[tuple[int, int]]] = {}
-    for left, right in topology.mirror_pairs:
-        a, b = topology.index(left), topology.index(right)
-        head = a
-        while topology.parents[head] >= 0 and topology.parents[head] in paired:
-            head = topology.parents[head]
-        groups.setdefault(head, []).append((a, b))
-    return [np.asarray(g, dtype=np.intp) for g in groups.values()]
-
-
-def _ik_children(topology: Topology) -> npt.NDArray[np.intp]:
-    """``(J, C)`` children of each joint for IK, the one with most descendants first; -1 pads."""
-    size = np.ones(topology.n_joints, dtype=int)
-    for j in reversed(topology.order()):
-        if topology.parents[j] >= 0:
-            size[topology.parents[j]] += size[j]
-    kids = [sorted(topology.children(j), key=lambda c: -size[c]) for j in range(topology.n_joints)]
-    width = max(1, *(len(k) for k in kids))
-    out = np.full((topology.n_joints, width), -1, dtype=np.intp)
-    for j, k in enumerate(kids):
-        out[j, : len(k)] = k
-    return out
-
-
 def _unit(v: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Unit vectors along ``v`` ``(..., 3)`` (zero stays zero) and their lengths ``(...)``."""
     n = np.sqrt(np.einsum("...i,...i->...", v, v))
     return v / np.where(n > 1e-9, n, 1.0)[..., None], n
 
 
-class SkelfixTracker(Stage):
+class ReferenceTracker(Stage):
     """The ``skelfix`` method for ``batch`` bodies of ``topology`` (see the module docstring)."""
 
     STATE = (
@@ -200,7 +64,6 @@ class SkelfixTracker(Stage):
         topology: Topology,
         params: SkelfixParams | None = None,
         batch: int = 1,
-        backend: Backend = "auto",
     ) -> None:
         if not topology.has_bones:
             raise ValueError(
@@ -217,13 +80,6 @@ class SkelfixTracker(Stage):
         self.ik_child = _ik_children(topology)
         self.non_root = np.flatnonzero(self.parents >= 0)
         self.fixed: FloatArray | None = None
-        self.compiled = use_compiled(backend)
-        pairs = [(int(a), int(c), g) for g, grp in enumerate(self.groups) for a, c in grp]
-        left, right, group = np.asarray(pairs, dtype=np.intp).reshape(-1, 3).T
-        self._pairs = (left.copy(), right.copy(), group.copy())  # contiguous, for the kernel
-        self._no_fixed = np.empty((batch, topology.n_joints))
-        self._prm = np.array([float(getattr(self.params, k)) for k in PARAM_ORDER])
-        self._order = np.asarray(topology.order(), dtype=np.intp)
         self.last_var = np.full((batch, topology.n_joints), np.nan)
         #: the joints whose measurement the last step exchanged with its mirror twin
         self.last_swapped: npt.NDArray[np.bool_] = np.zeros((batch, topology.n_joints), dtype=bool)
@@ -408,8 +264,6 @@ class SkelfixTracker(Stage):
     def step(
         self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
     ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
-        if self.compiled:
-            return self._step_compiled(t, positions, states)
         p = self.params
         t = np.asarray(t, dtype=np.float64)
         z = np.array(positions, dtype=np.float64)
@@ -513,46 +367,6 @@ class SkelfixTracker(Stage):
         # The variance of each bone vector (of the root's position), for a smoother.
         self.last_var = np.where(self.alive, self.p00, np.nan)
         self.last_swapped = swapped
-        return out, prov
-
-    def _step_compiled(
-        self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
-    ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
-        out = np.empty((self.batch, self.n_joints, 3))
-        prov = np.empty((self.batch, self.n_joints), dtype=np.uint8)
-        fixed = self.fixed if self.fixed is not None else self._no_fixed
-        tracker_kernel(
-            np.ascontiguousarray(t, dtype=np.float64),
-            np.ascontiguousarray(positions, dtype=np.float64),
-            np.ascontiguousarray(states, dtype=np.int8),
-            self._prm,
-            self._order,
-            self.parents,
-            self.mirror,
-            self.ik_child,
-            *self._pairs,
-            self.children_of_root,
-            self.b,
-            self.v,
-            self.p00,
-            self.p01,
-            self.p11,
-            self.alive,
-            self.t_last,
-            self.t_root,
-            self.len_sum,
-            self.len_n,
-            self.r_var,
-            self.swap_run,
-            self.pole,
-            np.ascontiguousarray(fixed, dtype=np.float64),
-            self.fixed is not None,
-            out,
-            prov,
-            self.last_var,
-            self.last_swapped,
-        )
-        self.last_out = out
         return out, prov
 
     def _remember_poles(

@@ -1,0 +1,47 @@
+"""How every method's kernel is compiled, and the integer codes kernels use.
+
+Each method's rules are written once, as a scalar kernel (one body, one joint at a time) that
+numba compiles on first use. ``SKELFIX_NO_JIT=1`` runs the very same functions as plain Python:
+slow (milliseconds per body-frame), for debugging and for coverage. There is no other
+implementation to keep in step.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from ..recording import Provenance, State
+
+__all__ = ["COMPILED", "jit"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+#: whether kernels are compiled (false only under ``SKELFIX_NO_JIT=1``)
+COMPILED = not os.environ.get("SKELFIX_NO_JIT")
+
+if COMPILED:
+    import numba
+
+    def jit(fn: F) -> F:
+        """Compile ``fn`` with numba (cached on disk, releasing the GIL)."""
+        return numba.njit(cache=True, nogil=True)(fn)  # type: ignore[return-value]
+
+else:
+
+    def jit(fn: F) -> F:
+        """``SKELFIX_NO_JIT=1``: the kernel runs as written, interpreted."""
+        return fn
+
+
+# Codes as plain module-level ints: compiled code reads them as constants.
+P_NONE = int(Provenance.NONE)
+P_TRACKED = int(Provenance.TRACKED)
+P_UNTRACKED = int(Provenance.UNTRACKED)
+P_FITTED = int(Provenance.FITTED)
+P_ESTIMATED = int(Provenance.ESTIMATED)
+P_PREDICTED = int(Provenance.PREDICTED)
+P_SWAPPED = int(Provenance.SWAPPED)
+S_INFERRED = int(State.INFERRED)
+S_TRACKED = int(State.TRACKED)

@@ -1,0 +1,37 @@
+"""Scalar 3-vector helpers for the kernels (compiled with them; see :mod:`._jit`)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import jit
+
+__all__ = ["dot3", "finite3", "norm3", "unit3"]
+
+
+@jit
+def finite3(a: np.ndarray) -> bool:
+    """Whether all three coordinates of ``a`` are finite (not NaN, not ±inf)."""
+    return math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
+
+
+@jit
+def norm3(a: np.ndarray) -> float:
+    return float(math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]))
+
+
+@jit
+def unit3(a: np.ndarray, out: np.ndarray) -> float:
+    """``out`` = ``a`` / |a| (zero stays zero; ``out`` may be ``a``); returns |a|."""
+    n = norm3(a)
+    d = n if n > 1e-9 else 1.0
+    for k in range(3):
+        out[k] = a[k] / d
+    return n
+
+
+@jit
+def dot3(a: np.ndarray, b: np.ndarray) -> float:
+    return float(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])

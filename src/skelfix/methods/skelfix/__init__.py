@@ -1,0 +1,60 @@
+"""The ``skelfix`` method: a bone-constrained Kalman tracker, live and causal.
+
+Where the paper corrects bone lengths *before* filtering and puts an unseen joint back to a rest
+direction, this tracker filters the skeleton as a tree and keeps the bone lengths *inside* the
+filter (``design/method.md`` §5). Per body it holds
+
+- the root joint's position and velocity, and for every other joint its **bone vector** (joint
+  minus parent) and that vector's velocity, each a constant-velocity Kalman filter per axis with
+  one isotropic 2×2 covariance, its process noise adapted to speed
+  (``accel_psd + speed_gain·|v|²``: a still joint is smoothed hard, a moving one followed);
+- a robust **length** per bone: the mean of samples taken when both ends are ``Tracked``, each
+  sample the measured bone projected on the filter's predicted bone direction (so measurement
+  noise across the bone does not inflate it, as ``|x_j − x_p|`` would), samples more than
+  ``length_gate`` from the current estimate refused after a warm-up, left and right bones pooled
+  (a body is symmetric to well under the camera's noise), fixed once ``length_samples`` samples
+  are in (a length that keeps being refined keeps changing the skeleton; 30 samples cost 0.1 mm
+  of MPJPE on the tuning takes against never fixing it).
+
+Each frame, joints are taken parent before child:
+
+1. **swap repair** (``swap_repair``): the measured left/right limbs are compared with the
+   filter's prediction; a limb pair that fits the prediction much better exchanged (ratio
+   ``swap_ratio``) is exchanged back, for at most ``swap_max_frames`` frames in a row (after
+   that the camera is believed, so a filter that locked on a swapped body recovers);
+2. the bone's measurement is the joint's measured position minus the parent's *output* of this
+   frame: a ``Tracked`` joint with noise ``noise_tracked`` (scaled per joint by an online
+   estimate of its innovation spread when ``adapt_noise``), an ``Inferred`` joint as a weak
+   measurement of *direction only* — the camera's guess rescaled to the bone's length, noise
+   ``noise_inferred`` (``use_inferred``), refused when it points more than
+   ``inferred_gate_deg`` away from the predicted bone (the camera's guesses are often frozen
+   or on the wrong side);
+3. a joint that is not ``Tracked`` but has a tracked child (``use_ik``) is also measured by
+   two-bone IK: on the circle where its bone's sphere about the parent meets the child bone's
+   sphere about the child, at the side the chain bent to when last seen (the pole), with noise
+   ``noise_ik`` growing where the bend is ill-conditioned (near full stretch, by how far the
+   joint moves if the reach is off by ``ik_slack`` of the chain), fused with the camera's
+   guess by inverse variance;
+4. with no measurement the bone vector is predicted with its velocity decaying (time constant
+   ``coast_tau_s``): an occluded limb keeps its last pose relative to its parent and moves with
+   the body instead of falling back to a rest direction or drifting away;
+5. **constraint** (``constrain``): the updated bone vector is projected onto its length and its
+   velocity onto the plane across it (estimate projection), and the result is fed back into the
+   filter; the output joint is parent + bone vector.
+
+A root without a measurement is estimated from its tracked children (child minus its predicted
+bone vector); after ``max_root_coast_s`` with neither, the body's output is NaN until it is
+seen again. Output can be sampled at any render time after the last frame (prediction of every
+filter, then the tree put back together with the bone lengths).
+
+Provenance: ``fitted`` (tracked, put on the bone length), ``estimated`` (inferred or unseen),
+``swapped`` (a repaired left/right exchange), ``untracked`` (no output).
+"""
+
+from __future__ import annotations
+
+from .offline import smooth_many
+from .params import SkelfixParams
+from .stage import SkelfixTracker
+
+__all__ = ["SkelfixParams", "SkelfixTracker", "smooth_many"]

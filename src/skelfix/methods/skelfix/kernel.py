@@ -1,0 +1,436 @@
+"""The ``skelfix`` tracker's frame, one body and one joint at a time: the method's only definition.
+
+The rules are stated in :mod:`skelfix.methods.skelfix` (the package docstring); each piece here
+is one of them. Compiled by numba (``SKELFIX_NO_JIT=1``: run as written). Per body the state is
+``b`` ``(J, 3)`` (the root's position, every other joint's bone vector), its velocity ``v``, the
+shared covariance ``cov`` ``(J, 3)`` = p00, p01, p11 (:mod:`skelfix.methods.cv`), ``alive``,
+the length sums ``len_sum``/``len_n``, the adaptive noise ``r_var``, the swap run per limb group
+and the last bend direction ``pole`` of every IK joint. Settings arrive packed in a float array
+in the order of :data:`~skelfix.methods.skelfix.params.PARAM_ORDER`; the ``_I*`` constants name
+each position.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import (
+    P_ESTIMATED,
+    P_FITTED,
+    P_SWAPPED,
+    P_TRACKED,
+    P_UNTRACKED,
+    S_INFERRED,
+    S_TRACKED,
+    jit,
+)
+from .._vec3 import dot3, finite3, norm3, unit3
+from ..cv import cv_predict, cv_start, cv_update
+
+__all__ = ["body_lengths", "predicted_tree", "tracker_kernel"]
+
+# Positions in the packed settings (PARAM_ORDER).
+_I_ACCEL_ROOT, _I_ACCEL_BONE, _I_NOISE_TRACKED, _I_NOISE_INFERRED, _I_COAST_TAU = 0, 1, 2, 3, 4
+_I_ROOT_COAST, _I_INIT_SPEED, _I_LEN_WARMUP, _I_LEN_GATE, _I_LEN_SAMPLES = 5, 6, 7, 8, 9
+_I_SYMMETRIC, _I_CONSTRAIN, _I_USE_INFERRED, _I_SWAP_RATIO, _I_SWAP_MAX = 10, 11, 12, 13, 14
+_I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 19
+_I_SPEED_GAIN, _I_INFERRED_GATE = 20, 21
+#: σ (m) of a root the camera only inferred
+_SIGMA_ROOT_INFERRED = 0.03
+#: a limb group is exchanged only when it misses the prediction by more than this per pair (m)
+_SWAP_MIN_MISS = 0.05
+
+
+@jit
+def _seen(a: np.ndarray) -> bool:
+    """Whether a point inside the tracker is present (missing points are NaN by then)."""
+    return not (math.isnan(a[0]) or math.isnan(a[1]) or math.isnan(a[2]))
+
+
+@jit
+def body_lengths(len_sum: np.ndarray, len_n: np.ndarray, mirror: np.ndarray, symmetric: bool,
+                 fixed: np.ndarray, has_fixed: bool, out: np.ndarray) -> None:  # fmt: skip
+    """One body's bone lengths ``(J,)`` m: fixed ones, else the mean of the samples (left and
+    right pooled when ``symmetric``); NaN where there is no sample."""
+    for j in range(out.shape[0]):
+        if has_fixed:
+            out[j] = fixed[j]
+            continue
+        s, n = len_sum[j], len_n[j]
+        if symmetric and mirror[j] != j:
+            s, n = s + len_sum[mirror[j]], n + len_n[mirror[j]]
+        out[j] = s / max(n, 1e-12) if n > 0 else math.nan
+
+
+@jit
+def predicted_tree(b: np.ndarray, v: np.ndarray, dt: float, lengths: np.ndarray,
+                   order: np.ndarray, parents: np.ndarray, constrain: bool, pred_b: np.ndarray,
+                   pred: np.ndarray) -> None:  # fmt: skip
+    """One body predicted by ``dt`` s: bone vectors ``pred_b`` (on their lengths when
+    ``constrain``) and joint positions ``pred`` ``(J, 3)``, parent before child."""
+    u = np.empty(3)
+    for j in range(b.shape[0]):
+        for k in range(3):
+            pred_b[j, k] = b[j, k] + v[j, k] * dt
+    for idx in range(order.shape[0]):
+        j = order[idx]
+        if constrain and not math.isnan(lengths[j]):
+            unit3(pred_b[j], u)
+            for k in range(3):
+                pred_b[j, k] = u[k] * lengths[j]
+        for k in range(3):
+            pred[j, k] = pred_b[j, k] if parents[j] < 0 else pred[parents[j], k] + pred_b[j, k]
+
+
+@jit
+def _repair_swaps(z: np.ndarray, st: np.ndarray, pred: np.ndarray, pair_l: np.ndarray,
+                  pair_r: np.ndarray, pair_group: np.ndarray, swap_run: np.ndarray,
+                  ratio: float, max_frames: float, swapped: np.ndarray) -> None:  # fmt: skip
+    """Exchange back, in ``z`` and ``st``, the left/right limb groups that fit the prediction
+    clearly better swapped (or a little better while the whole body does)."""
+    n_groups = swap_run.shape[0]
+    keep, swap, n_ok = np.zeros(n_groups), np.zeros(n_groups), np.zeros(n_groups)
+    for q in range(pair_l.shape[0]):
+        a, c, g = pair_l[q], pair_r[q], pair_group[q]
+        if not (_seen(z[a]) and _seen(z[c]) and _seen(pred[a]) and _seen(pred[c])):
+            continue
+        n_ok[g] += 1
+        for k in range(3):
+            keep[g] += (z[a, k] - pred[a, k]) ** 2 + (z[c, k] - pred[c, k]) ** 2
+            swap[g] += (z[a, k] - pred[c, k]) ** 2 + (z[c, k] - pred[a, k]) ** 2
+    keep_all, swap_all = 0.0, 0.0
+    for g in range(n_groups):
+        keep_all += keep[g]
+        swap_all += swap[g]
+    body = swap_all < ratio * keep_all
+    for g in range(n_groups):
+        do = (
+            n_ok[g] > 0
+            and (swap[g] < ratio * keep[g] or (body and swap[g] < keep[g]))
+            and keep[g] > n_ok[g] * _SWAP_MIN_MISS**2
+            and swap_run[g] < max_frames
+        )
+        swap_run[g] = swap_run[g] + 1 if do else 0.0
+        if not do:
+            continue
+        for q in range(pair_l.shape[0]):
+            if pair_group[q] != g:
+                continue
+            a, c = pair_l[q], pair_r[q]
+            for k in range(3):
+                z[a, k], z[c, k] = z[c, k], z[a, k]
+            st[a], st[c] = st[c], st[a]
+            swapped[a] = True
+            swapped[c] = True
+
+
+@jit
+def _sample_lengths(z: np.ndarray, tracked: np.ndarray, b: np.ndarray, v: np.ndarray, dt: float,
+                    alive: np.ndarray, parents: np.ndarray, len_sum: np.ndarray,
+                    len_n: np.ndarray, prm: np.ndarray) -> None:  # fmt: skip
+    """Add this frame's length samples (both ends tracked), each the measured bone projected on
+    the predicted direction; gated after the warm-up, none after ``length_samples``."""
+    u, raw, pb = np.empty(3), np.empty(3), np.empty(3)
+    for j in range(z.shape[0]):
+        pj = parents[j]
+        if pj < 0 or not (tracked[j] and tracked[pj]):
+            continue
+        for k in range(3):
+            raw[k] = z[j, k] - z[pj, k]
+            pb[k] = b[j, k] + v[j, k] * dt
+        if alive[j]:
+            unit3(pb, u)
+            sample = dot3(raw, u)
+        else:
+            sample = norm3(raw)
+        n = len_n[j]
+        mean = len_sum[j] / max(n, 1.0)
+        if n >= prm[_I_LEN_WARMUP] and abs(sample - mean) > prm[_I_LEN_GATE] * mean:
+            continue
+        if not sample > 0:
+            continue
+        if prm[_I_LEN_SAMPLES] > 0 and not n < prm[_I_LEN_SAMPLES]:
+            continue
+        len_sum[j] += sample
+        len_n[j] += 1.0
+
+
+@jit
+def _filter(b: np.ndarray, v: np.ndarray, cov: np.ndarray, z: np.ndarray, r: float, dt: float,
+            q0: float, prm: np.ndarray, alive: bool, adapt: bool,
+            r_var: float) -> tuple[bool, float]:  # fmt: skip
+    """One point's filter, its process noise grown with speed and, unmeasured (``r`` NaN), its
+    velocity decaying; where ``adapt``, the innovation updates the noise estimate ``r_var``.
+    Returns whether the point is alive after, and ``r_var``."""
+    has = not math.isnan(r) and _seen(z)
+    decay = 1.0 if has else math.exp(-dt / prm[_I_COAST_TAU])
+    q = q0 + prm[_I_SPEED_GAIN] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    cv_predict(b, v, cov, dt, q, decay)
+    if has and alive:
+        if adapt:
+            # Innovation spread per axis minus the prediction's share: the joint's noise.
+            i0, i1, i2 = z[0] - b[0], z[1] - b[1], z[2] - b[2]
+            est = (i0 * i0 + i1 * i1 + i2 * i2) / 3 - cov[0]
+            floor, ceil = (0.5 * prm[_I_NOISE_TRACKED]) ** 2, (8 * prm[_I_NOISE_TRACKED]) ** 2
+            if est < ceil:
+                r_var = r_var + prm[_I_ADAPT_RATE] * (min(max(est, floor), ceil) - r_var)
+        cv_update(b, v, cov, z, r)
+    elif has:
+        cv_start(b, v, cov, z, r, prm[_I_INIT_SPEED] ** 2)
+        alive = True
+    return alive, r_var
+
+
+@jit
+def _root_measurement(z: np.ndarray, tracked: np.ndarray, inferred: np.ndarray, root: int,
+                      root_kids: np.ndarray, b: np.ndarray, v: np.ndarray, dt: float,
+                      alive: np.ndarray, noise: float, zb: np.ndarray) -> float:  # fmt: skip
+    """The root's measurement into ``zb``, and its σ (NaN: none): as the camera gave it, else
+    the mean of its tracked children minus their predicted bones."""
+    sig = noise if tracked[root] else (_SIGMA_ROOT_INFERRED if inferred[root] else math.nan)
+    for k in range(3):
+        zb[k] = z[root, k]
+    if math.isnan(sig) and alive[root]:
+        cnt = 0
+        acc = np.zeros(3)
+        for q in range(root_kids.shape[0]):
+            c = root_kids[q]
+            if tracked[c] and alive[c]:
+                cnt += 1
+                for k in range(3):
+                    acc[k] += z[c, k] - (b[c, k] + v[c, k] * dt)
+        if cnt > 0:
+            for k in range(3):
+                zb[k] = acc[k] / cnt
+            sig = 2 * noise
+    return sig
+
+
+@jit
+def _bone_measurement(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.ndarray,
+                      inferred: np.ndarray, length: float, b: np.ndarray, v: np.ndarray,
+                      dt: float, r_var: np.ndarray, prm: np.ndarray,
+                      zb: np.ndarray) -> float:  # fmt: skip
+    """Bone ``j``'s measurement (joint minus its parent's output ``anchor``) into ``zb`` and its
+    variance (NaN: none): tracked as measured; inferred as a direction at the bone's length,
+    refused beyond ``inferred_gate_deg`` of the predicted bone; first seen inferred, as is."""
+    meas, u, w = np.empty(3), np.empty(3), np.empty(3)
+    for k in range(3):
+        meas[k] = z[j, k] - anchor[k]
+    inf = inferred[j] and not math.isnan(length)
+    if inf and prm[_I_INFERRED_GATE] < 180:
+        unit3(meas, u)
+        for k in range(3):
+            w[k] = b[j, k] + v[j, k] * dt
+        unit3(w, w)
+        if dot3(w, u) < math.cos(math.radians(prm[_I_INFERRED_GATE])):
+            inf = False
+    if tracked[j]:
+        for k in range(3):
+            zb[k] = meas[k]
+        return float(r_var[j] if prm[_I_ADAPT] > 0 else prm[_I_NOISE_TRACKED] ** 2)
+    if inf:
+        unit3(meas, u)
+        for k in range(3):
+            zb[k] = u[k] * length
+        return float(prm[_I_NOISE_INFERRED] ** 2)
+    if inferred[j] and math.isnan(length):
+        for k in range(3):
+            zb[k] = meas[k]
+        return float(prm[_I_NOISE_INFERRED] ** 2)
+    for k in range(3):
+        zb[k] = math.nan
+    return math.nan
+
+
+@jit
+def _remember_pole(j: int, z: np.ndarray, tracked: np.ndarray, parents: np.ndarray,
+                   ik_child: np.ndarray, pole: np.ndarray) -> None:  # fmt: skip
+    """Joint ``j`` seen with its parent and IK child: remember the side the chain bends to."""
+    c0, pj = ik_child[j, 0], parents[j]
+    if not (c0 >= 0 and tracked[j] and tracked[c0] and tracked[pj]):
+        return
+    axis, off, w = np.empty(3), np.empty(3), np.empty(3)
+    for k in range(3):
+        axis[k] = z[c0, k] - z[pj, k]
+    unit3(axis, axis)
+    for k in range(3):
+        off[k] = z[j, k] - z[pj, k]
+    dot = dot3(off, axis)
+    for k in range(3):
+        off[k] -= dot * axis[k]
+    if unit3(off, w) > 0.01:
+        for k in range(3):
+            pole[j, k] = w[k]
+
+
+@jit
+def _ik_fuse(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.ndarray,
+             lengths: np.ndarray, ik_child: np.ndarray, b: np.ndarray, v: np.ndarray, dt: float,
+             pole: np.ndarray, prm: np.ndarray, zb: np.ndarray, r: float) -> float:  # fmt: skip
+    """Two-bone IK for an untracked joint ``j`` with a tracked child, fused with ``zb`` (of
+    variance ``r``) by inverse variance; returns the fused variance (``r`` if no IK).
+
+    The joint lies on the circle where its bone's sphere about the parent meets the child bone's
+    sphere about the child, at the side the chain bent to when last seen (else the prediction's);
+    a child out of reach puts it on the line. Near full stretch the bend is ill-conditioned: the
+    noise grows by how far the joint moves if the reach is off by ``ik_slack`` of the chain.
+    """
+    child = -1
+    for q in range(ik_child.shape[1]):
+        c = ik_child[j, q]
+        if c >= 0 and tracked[c]:
+            child = c
+            break
+    if child < 0:
+        return r
+    l1, l2 = lengths[j], lengths[child]
+    axis, guess, x = np.empty(3), np.empty(3), np.empty(3)
+    for k in range(3):
+        axis[k] = z[child, k] - anchor[k]
+        guess[k] = anchor[k] + b[j, k] + v[j, k] * dt
+    d = unit3(axis, axis)
+    if not (_seen(guess) and not math.isnan(l1) and not math.isnan(l2) and d > 1e-6):
+        return r
+    h = (d * d + l1 * l1 - l2 * l2) / max(2 * d, 1e-9)
+    reach = d <= l1 + l2
+    h = min(max(h, -l1), l1) if reach else l1
+    radius = math.sqrt(max(l1 * l1 - h * h, 0.0))
+    for k in range(3):
+        x[k] = anchor[k] + h * axis[k]  # the circle's centre
+    side = np.empty(3)
+    for k in range(3):
+        side[k] = pole[j, k] if _seen(pole[j]) else guess[k] - x[k]
+    dot = dot3(side, axis)
+    for k in range(3):
+        side[k] -= dot * axis[k]
+    wn = norm3(side)
+    dn = wn if wn > 1e-9 else 1.0
+    for k in range(3):
+        x[k] = x[k] + (radius * side[k] / dn if wn > 1e-6 else 0.0)
+    dh = 0.5 * (1 - (l1 * l1 - l2 * l2) / max(d * d, 1e-12))
+    drdd = abs(h * dh) / max(radius, 1e-9)
+    spread = min(radius, drdd * prm[_I_IK_SLACK] * (l1 + l2))
+    sig_ik = prm[_I_NOISE_IK] + (spread if reach else 0.0)
+    if not _seen(x):
+        return r
+    w_ik = 1.0 / sig_ik**2
+    w_z = 1.0 / r if not math.isnan(r) else 0.0
+    total = max(w_ik + w_z, 1e-300)
+    for k in range(3):
+        zk = zb[k] if not math.isnan(zb[k]) else 0.0
+        ik_k = x[k] - anchor[k]
+        if math.isnan(ik_k):
+            ik_k = 0.0
+        zb[k] = zk * (w_z / total) + ik_k * (w_ik / total)
+    return float(1.0 / total)
+
+
+@jit
+def _load(positions: np.ndarray, states: np.ndarray, z: np.ndarray, st: np.ndarray) -> None:
+    """One body's frame: a point with any coordinate not finite is missing (NaN)."""
+    for j in range(z.shape[0]):
+        fin = finite3(positions[j])
+        for k in range(3):
+            z[j, k] = positions[j, k] if fin else math.nan
+        st[j] = states[j]
+
+
+@jit
+def tracker_kernel(
+    t: np.ndarray, positions: np.ndarray, states: np.ndarray, prm: np.ndarray,
+    order: np.ndarray, parents: np.ndarray, mirror: np.ndarray, ik_child: np.ndarray,
+    pair_l: np.ndarray, pair_r: np.ndarray, pair_group: np.ndarray, root_kids: np.ndarray,
+    b_s: np.ndarray, v_s: np.ndarray, cov: np.ndarray, alive: np.ndarray, t_last: np.ndarray,
+    t_root: np.ndarray, len_sum: np.ndarray, len_n: np.ndarray, r_var: np.ndarray,
+    swap_run: np.ndarray, pole: np.ndarray, fixed: np.ndarray, has_fixed: bool,
+    out: np.ndarray, prov: np.ndarray, last_var: np.ndarray, last_swapped: np.ndarray,
+) -> None:  # fmt: skip
+    """One frame for ``B`` bodies: ``t`` ``(B,)`` s, ``positions`` ``(B, J, 3)`` m, ``states``
+    ``(B, J)``; the state arrays are updated in place, ``out``/``prov`` written, and per joint
+    the filter variance ``last_var`` and whether its measurement was exchanged."""
+    n_bodies, n_joints = states.shape
+    root = order[0]
+    symmetric, constrain = prm[_I_SYMMETRIC] > 0, prm[_I_CONSTRAIN] > 0
+    use_inf, use_ik, adapt = prm[_I_USE_INFERRED] > 0, prm[_I_USE_IK] > 0, prm[_I_ADAPT] > 0
+    z, pred_b, pred = np.empty((n_joints, 3)), np.empty((n_joints, 3)), np.empty((n_joints, 3))
+    st = np.empty(n_joints, dtype=np.int8)
+    lengths = np.empty(n_joints)
+    swapped = np.zeros(n_joints, dtype=np.bool_)
+    tracked = np.zeros(n_joints, dtype=np.bool_)
+    inferred = np.zeros(n_joints, dtype=np.bool_)
+    zb, u = np.empty(3), np.empty(3)
+    for bi in range(n_bodies):
+        _load(positions[bi], states[bi], z, st)
+        swapped[:] = False
+        dt = max(t[bi] - t_last[bi] if not math.isnan(t_last[bi]) else 0.0, 0.0)
+        body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], has_fixed, lengths)
+        if swap_run.shape[1] > 0:
+            predicted_tree(b_s[bi], v_s[bi], dt, lengths, order, parents, constrain, pred_b, pred)
+            _repair_swaps(z, st, pred, pair_l, pair_r, pair_group, swap_run[bi],
+                          prm[_I_SWAP_RATIO], prm[_I_SWAP_MAX], swapped)  # fmt: skip
+        for j in range(n_joints):
+            seen = _seen(z[j])
+            tracked[j] = seen and st[j] == S_TRACKED
+            inferred[j] = seen and st[j] == S_INFERRED and use_inf
+        if not has_fixed:
+            _sample_lengths(z, tracked, b_s[bi], v_s[bi], dt, alive[bi], parents, len_sum[bi],
+                            len_n[bi], prm)  # fmt: skip
+            body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], False, lengths)
+        out[bi] = math.nan
+        prov[bi] = P_UNTRACKED
+        # The root: measured, or from tracked children minus their predicted bones.
+        sig = _root_measurement(z, tracked, inferred, root, root_kids, b_s[bi], v_s[bi], dt,
+                                alive[bi], prm[_I_NOISE_TRACKED], zb)  # fmt: skip
+        alive[bi, root], _ = _filter(
+            b_s[bi, root], v_s[bi, root], cov[bi, root], zb, sig * sig, dt, prm[_I_ACCEL_ROOT],
+            prm, alive[bi, root], False, 0.0,
+        )  # fmt: skip
+        if not math.isnan(sig):
+            t_root[bi] = t[bi]
+        if not (t[bi] - t_root[bi] <= prm[_I_ROOT_COAST]):
+            alive[bi, root] = False
+        if alive[bi, root]:
+            out[bi, root] = b_s[bi, root]
+            if not math.isnan(out[bi, root, 0]):
+                prov[bi, root] = P_TRACKED if tracked[root] else P_ESTIMATED
+        # The other joints, parent before child.
+        for idx in range(1, n_joints):
+            j = order[idx]
+            pj = parents[j]
+            length = lengths[j]
+            anchor = out[bi, pj]
+            r = _bone_measurement(j, z, anchor, tracked, inferred, length, b_s[bi], v_s[bi], dt,
+                                  r_var[bi], prm, zb)  # fmt: skip
+            if use_ik:
+                _remember_pole(j, z, tracked, parents, ik_child, pole[bi])
+                if not tracked[j]:
+                    r = _ik_fuse(j, z, anchor, tracked, lengths, ik_child, b_s[bi], v_s[bi], dt,
+                                 pole[bi], prm, zb, r)  # fmt: skip
+            alive[bi, j], r_var[bi, j] = _filter(
+                b_s[bi, j], v_s[bi, j], cov[bi, j], zb, r, dt, prm[_I_ACCEL_BONE], prm,
+                alive[bi, j], adapt and tracked[j], r_var[bi, j],
+            )  # fmt: skip
+            ok = alive[bi, j] and not math.isnan(anchor[0])
+            if constrain and ok and not math.isnan(length):
+                # Estimate projection: onto the bone's length, the velocity across the bone.
+                unit3(b_s[bi, j], u)
+                vr = dot3(v_s[bi, j], u)
+                for k in range(3):
+                    b_s[bi, j, k] = u[k] * length
+                    v_s[bi, j, k] = v_s[bi, j, k] - vr * u[k]
+            if ok:
+                for k in range(3):
+                    out[bi, j, k] = anchor[k] + b_s[bi, j, k]
+                if tracked[j]:
+                    prov[bi, j] = P_FITTED if constrain else P_TRACKED
+                else:
+                    prov[bi, j] = P_ESTIMATED
+        for j in range(n_joints):
+            if swapped[j] and _seen(out[bi, j]):
+                prov[bi, j] = P_SWAPPED
+            last_var[bi, j] = cov[bi, j, 0] if alive[bi, j] else math.nan
+            last_swapped[bi, j] = swapped[j]
+        t_last[bi] = t[bi]

@@ -1,0 +1,90 @@
+"""Settings of the ``skelfix`` method (:class:`SkelfixParams`), checked on construction."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import MethodError
+
+__all__ = ["PARAM_ORDER", "SkelfixParams", "pack"]
+
+
+@dataclass(frozen=True)
+class SkelfixParams:
+    """Settings of :class:`SkelfixTracker` (metres, seconds; ``accel_psd`` m²/s³).
+
+    Defaults were tuned on :func:`skelfix.bench.cases.tuning_cases`: simulated takes of the
+    tuning-only motions (:data:`skelfix.performer.TUNING_MOTIONS`) at the tuning seeds and other
+    body heights — never on the benchmark's motions or seeds, its CMU takes or the real
+    recordings.
+    """
+
+    accel_psd_root: float = 0.02
+    accel_psd_bone: float = 0.02
+    noise_tracked: float = 0.008
+    noise_inferred: float = 0.06
+    coast_tau_s: float = 0.3
+    max_root_coast_s: float = 1.0
+    init_speed_m_s: float = 1.0
+    length_warmup: int = 10
+    length_gate: float = 0.2
+    length_samples: int = 30  # stop refining a length after this many samples (0: never)
+    symmetric_lengths: bool = True
+    constrain: bool = True
+    use_inferred: bool = True
+    swap_repair: bool = True
+    swap_ratio: float = 0.7
+    swap_max_frames: int = 45
+    adapt_noise: bool = True
+    use_ik: bool = True
+    noise_ik: float = 0.03
+    ik_slack: float = 0.02
+    adapt_rate: float = 0.02
+    speed_gain: float = 5.0
+    inferred_gate_deg: float = 45.0
+
+    def __post_init__(self) -> None:
+        positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
+                    "noise_ik", "init_speed_m_s")  # fmt: skip
+        for name in positive:
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise MethodError(f"{name} must be a positive number, got {v}")
+        for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise MethodError(f"{name} must be >= 0, got {v}")
+        if not self.swap_max_frames >= 1:
+            raise MethodError(f"swap_max_frames must be >= 1, got {self.swap_max_frames}")
+        if not (np.isfinite(self.speed_gain) and self.speed_gain >= 0):
+            raise MethodError(f"speed_gain must be >= 0 (1/s), got {self.speed_gain}")
+        if not self.coast_tau_s > 0:
+            raise MethodError(f"coast_tau_s must be positive, got {self.coast_tau_s}")
+        if not 0 < self.inferred_gate_deg <= 180:
+            raise MethodError(
+                f"inferred_gate_deg must be in (0, 180], got {self.inferred_gate_deg}"
+            )
+        if not 0 < self.swap_ratio <= 1:
+            raise MethodError(f"swap_ratio must be in (0, 1], got {self.swap_ratio}")
+        if not self.length_gate > 0:
+            raise MethodError(f"length_gate must be positive, got {self.length_gate}")
+        if not 0 < self.adapt_rate < 1:
+            raise MethodError(f"adapt_rate must be in (0, 1), got {self.adapt_rate}")
+
+
+#: the order of the settings in the kernel's packed ``prm`` array (booleans as 0/1); the
+#: kernel names each position (``skelfix.methods.skelfix.kernel``)
+PARAM_ORDER = (
+    "accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred", "coast_tau_s",
+    "max_root_coast_s", "init_speed_m_s", "length_warmup", "length_gate", "length_samples",
+    "symmetric_lengths", "constrain", "use_inferred", "swap_ratio", "swap_max_frames",
+    "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
+    "inferred_gate_deg",
+)  # fmt: skip
+
+
+def pack(params: SkelfixParams) -> np.ndarray:
+    """The settings as the kernel's float array, in :data:`PARAM_ORDER`."""
+    return np.array([float(getattr(params, k)) for k in PARAM_ORDER])

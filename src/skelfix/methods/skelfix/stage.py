@@ -1,0 +1,167 @@
+"""The ``skelfix`` method as a :class:`~skelfix.methods.base.Stage`: the topology's tables,
+the state arrays, and :func:`~skelfix.methods.skelfix.kernel.tracker_kernel` once per frame."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from ...errors import MethodError
+from ...skeleton import Topology
+from ..base import FloatArray, Stage
+from .kernel import body_lengths, predicted_tree, tracker_kernel
+from .params import SkelfixParams, pack
+
+__all__ = ["SkelfixTracker"]
+
+
+def _swap_groups(topology: Topology) -> list[npt.NDArray[np.intp]]:
+    """Mirror pairs grouped by limb: ``(n_pairs, 2)`` (left, right) index arrays per group."""
+    mirror = topology.mirror()
+    paired = {j for j in range(topology.n_joints) if mirror[j] != j}
+    groups: dict[int, list[tuple[int, int]]] = {}
+    for left, right in topology.mirror_pairs:
+        a, b = topology.index(left), topology.index(right)
+        head = a
+        while topology.parents[head] >= 0 and topology.parents[head] in paired:
+            head = topology.parents[head]
+        groups.setdefault(head, []).append((a, b))
+    return [np.asarray(g, dtype=np.intp) for g in groups.values()]
+
+
+def _ik_children(topology: Topology) -> npt.NDArray[np.intp]:
+    """``(J, C)`` children of each joint for IK, the one with most descendants first; -1 pads."""
+    size = np.ones(topology.n_joints, dtype=int)
+    for j in reversed(topology.order()):
+        if topology.parents[j] >= 0:
+            size[topology.parents[j]] += size[j]
+    kids = [sorted(topology.children(j), key=lambda c: -size[c]) for j in range(topology.n_joints)]
+    width = max(1, *(len(k) for k in kids))
+    out = np.full((topology.n_joints, width), -1, dtype=np.intp)
+    for j, k in enumerate(kids):
+        out[j, : len(k)] = k
+    return out
+
+
+class SkelfixTracker(Stage):
+    """The ``skelfix`` method for ``batch`` bodies of ``topology`` (rules: the package doc)."""
+
+    STATE = (
+        "b", "v", "cov", "alive", "t_last", "t_root", "len_sum", "len_n", "r_var", "swap_run",
+        "pole",
+    )  # fmt: skip
+    predicts = True
+    b: FloatArray
+    v: FloatArray
+    cov: FloatArray
+    alive: npt.NDArray[np.bool_]
+    t_last: FloatArray
+    t_root: FloatArray
+    len_sum: FloatArray
+    len_n: FloatArray
+    r_var: FloatArray
+    pole: FloatArray
+    swap_run: FloatArray
+
+    def __init__(
+        self, topology: Topology, params: SkelfixParams | None = None, batch: int = 1
+    ) -> None:
+        if not topology.has_bones:
+            raise MethodError(
+                f"method skelfix needs a skeleton with bones; {topology.name} has none"
+            )
+        self.topology = topology
+        self.params = params or SkelfixParams()
+        self.parents = topology.parent_array()
+        self.mirror = np.asarray(topology.mirror(), dtype=np.intp)
+        self.groups = _swap_groups(topology) if self.params.swap_repair else []
+        self.children_of_root = np.asarray(topology.children(topology.root), dtype=np.intp)
+        self.ik_child = _ik_children(topology)
+        self.fixed: FloatArray | None = None
+        pairs = [(int(a), int(c), g) for g, grp in enumerate(self.groups) for a, c in grp]
+        left, right, group = np.asarray(pairs, dtype=np.intp).reshape(-1, 3).T
+        self._pairs = (left.copy(), right.copy(), group.copy())  # contiguous, for the kernel
+        self._no_fixed = np.empty((batch, topology.n_joints))
+        self._prm = pack(self.params)
+        self.order = np.asarray(topology.order(), dtype=np.intp)
+        #: after :meth:`step`, ``(B, J)``: each bone vector's (the root position's) variance, m²
+        self.last_var = np.full((batch, topology.n_joints), np.nan)
+        #: the joints whose measurement the last step exchanged with its mirror twin
+        self.last_swapped: npt.NDArray[np.bool_] = np.zeros((batch, topology.n_joints), dtype=bool)
+        super().__init__(topology.n_joints, batch)
+
+    def initial_state(self, batch: int) -> dict[str, npt.NDArray[np.float64 | np.bool_]]:
+        j = self.n_joints
+        return {
+            "b": np.full((batch, j, 3), np.nan),
+            "v": np.zeros((batch, j, 3)),
+            "cov": np.zeros((batch, j, 3)),  # p00, p01, p11 per joint
+            "alive": np.zeros((batch, j), dtype=bool),
+            "t_last": np.full(batch, np.nan),
+            "t_root": np.full(batch, np.nan),  # last time the root had a measurement
+            "len_sum": np.zeros((batch, j)),
+            "len_n": np.zeros((batch, j)),
+            "pole": np.full((batch, j, 3), np.nan),
+            "r_var": np.full((batch, j), self.params.noise_tracked**2),
+            "swap_run": np.zeros((batch, len(self.groups))),
+        }
+
+    def fix_lengths(self, lengths: FloatArray) -> None:
+        """Use these bone lengths ``(B, J)`` m from now on instead of estimating them."""
+        self.fixed = np.array(lengths, dtype=np.float64)
+
+    def lengths(self) -> FloatArray:
+        """Current bone-length estimate ``(B, J)`` m (NaN where no sample yet; root NaN)."""
+        out = np.empty((self.batch, self.n_joints))
+        fixed = self.fixed if self.fixed is not None else self._no_fixed
+        has_fixed, symmetric = self.fixed is not None, self.params.symmetric_lengths
+        for i in range(self.batch):
+            body_lengths(
+                self.len_sum[i], self.len_n[i], self.mirror, symmetric, fixed[i], has_fixed, out[i]
+            )
+        return out
+
+    def tree(self, b: FloatArray, lengths: FloatArray) -> FloatArray:
+        """Joint positions ``(N, J, 3)`` from root positions and bone vectors ``b`` ``(N, J, 3)``
+        put on their ``lengths`` ``(N, J)`` (when the method constrains lengths)."""
+        out = np.empty_like(b, dtype=np.float64)
+        pred_b = np.empty((self.n_joints, 3))
+        still = np.zeros((self.n_joints, 3))
+        b = np.ascontiguousarray(b, dtype=np.float64)
+        lengths = np.ascontiguousarray(lengths, dtype=np.float64)
+        for i in range(b.shape[0]):
+            predicted_tree(b[i], still, 0.0, lengths[i], self.order, self.parents,
+                           self.params.constrain, pred_b, out[i])  # fmt: skip
+        return out
+
+    def step(
+        self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
+    ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
+        out = np.empty((self.batch, self.n_joints, 3))
+        prov = np.empty((self.batch, self.n_joints), dtype=np.uint8)
+        fixed = self.fixed if self.fixed is not None else self._no_fixed
+        tracker_kernel(
+            np.ascontiguousarray(t, dtype=np.float64),
+            np.ascontiguousarray(positions, dtype=np.float64),
+            np.ascontiguousarray(states, dtype=np.int8),
+            self._prm, self.order, self.parents, self.mirror, self.ik_child, *self._pairs,
+            self.children_of_root, self.b, self.v, self.cov, self.alive, self.t_last,
+            self.t_root, self.len_sum, self.len_n, self.r_var, self.swap_run, self.pole,
+            np.ascontiguousarray(fixed, dtype=np.float64), self.fixed is not None, out, prov,
+            self.last_var, self.last_swapped,
+        )  # fmt: skip
+        self.last_out = out
+        return out, prov
+
+    def sample(self, t: FloatArray) -> FloatArray:
+        """Render-time output: every filter predicted to ``t``, the tree put back together."""
+        dt = np.maximum(np.asarray(t, dtype=np.float64) - self.t_last, 0.0)
+        dt = np.where(np.isfinite(dt), dt, 0.0)
+        lengths = self.lengths()
+        out = np.empty((self.batch, self.n_joints, 3))
+        pred_b = np.empty((self.n_joints, 3))
+        for i in range(self.batch):
+            predicted_tree(self.b[i], self.v[i], float(dt[i]), lengths[i], self.order,
+                           self.parents, self.params.constrain, pred_b, out[i])  # fmt: skip
+        out[~np.isfinite(self.last_out).all(axis=-1)] = np.nan
+        return out

@@ -1,0 +1,1 @@
+"""Numpy references of the methods' kernels (tests only)."""

@@ -1,0 +1,87 @@
+"""Every method's compiled kernel against the numpy reference in ``tests/reference``.
+
+The kernels are the methods' only definition in the package; the references are an independent,
+vectorised statement of the same rules (the code they replaced). Same output to 1e-9, frame by
+frame, on inputs that exercise each branch: noise, inferred and untracked joints, a gap longer
+than the coasting limit, left/right swaps, a body lost for over a second.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from skelfix.methods.base import Stage
+from skelfix.methods.baselines import HOLT_PRESETS, HoltFilter, LerpFilter, OneEuroFilter
+from skelfix.methods.paper import KalmanStage, PaperMethod
+from skelfix.methods.skelfix import SkelfixParams, SkelfixTracker
+from skelfix.recording import Provenance, State
+from skelfix.skeleton import KINECT_V2
+
+from .kernel_inputs import noisy_waving, side_on_walk
+from .reference.filters import ReferenceHolt, ReferenceLerp, ReferenceOneEuro
+from .reference.kalman import ReferenceKalman, ReferencePaper
+from .reference.tracker import ReferenceTracker
+
+
+def _agree(a: Stage, b: Stage, times: np.ndarray, pos: np.ndarray, states: np.ndarray) -> None:
+    for f in range(len(times)):
+        ra, pa = a.step(times[f : f + 1], pos[f : f + 1], states[f : f + 1])
+        rb, pb = b.step(times[f : f + 1], pos[f : f + 1], states[f : f + 1])
+        np.testing.assert_allclose(ra, rb, atol=1e-9, rtol=0, equal_nan=True, err_msg=str(f))
+        np.testing.assert_array_equal(pa, pb, err_msg=str(f))
+    t = np.array([times[-1] + 0.01])
+    np.testing.assert_allclose(a.sample(t), b.sample(t), atol=1e-9, equal_nan=True)
+
+
+PAIRS: dict[str, Callable[[], tuple[Stage, Stage]]] = {
+    "paper-kalman": lambda: (KalmanStage(25), ReferenceKalman(25)),
+    "paper": lambda: (PaperMethod(KINECT_V2), ReferencePaper(KINECT_V2)),
+    "holt": lambda: (HoltFilter(25), ReferenceHolt(25)),
+    "holt-very-smooth": lambda: (
+        HoltFilter(25, HOLT_PRESETS["very-smooth"]),
+        ReferenceHolt(25, HOLT_PRESETS["very-smooth"]),
+    ),
+    "one-euro": lambda: (OneEuroFilter(25), ReferenceOneEuro(25)),
+    "lerp": lambda: (LerpFilter(25), ReferenceLerp(25)),
+}
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("name", list(PAIRS))
+def test_kernel_equals_reference(name: str, seed: int) -> None:
+    kernel, reference = PAIRS[name]()
+    _agree(kernel, reference, *noisy_waving(seed))
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        {},
+        {"constrain": False, "adapt_noise": False},
+        {"use_ik": False, "use_inferred": False, "symmetric_lengths": False},
+        {"swap_repair": False, "length_samples": 0},
+    ],
+)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_skelfix_kernel_equals_reference(seed: int, spec: dict[str, bool | int]) -> None:
+    times, pos, states = side_on_walk(seed)
+    assert (states == State.INFERRED).any()
+    params = SkelfixParams(**spec)  # type: ignore[arg-type]
+    a, b = SkelfixTracker(KINECT_V2, params), ReferenceTracker(KINECT_V2, params)
+    swaps = 0
+    for f in range(len(times)):
+        ra, pa = a.step(times[f : f + 1], pos[f : f + 1], states[f : f + 1])
+        rb, pb = b.step(times[f : f + 1], pos[f : f + 1], states[f : f + 1])
+        np.testing.assert_allclose(ra, rb, atol=1e-9, rtol=0, equal_nan=True, err_msg=str(f))
+        np.testing.assert_array_equal(pa, pb, err_msg=str(f))
+        np.testing.assert_allclose(a.last_var, b.last_var, atol=1e-12, equal_nan=True)
+        np.testing.assert_array_equal(a.last_swapped, b.last_swapped)
+        swaps += int((pa == Provenance.SWAPPED).any())
+    if spec.get("swap_repair", True):
+        assert swaps > 0  # the repair was exercised
+    t = np.array([times[-1] + 0.01])
+    np.testing.assert_allclose(a.sample(t), b.sample(t), atol=1e-9, equal_nan=True)
+    np.testing.assert_allclose(a.lengths(), b.lengths(), atol=1e-12, equal_nan=True)
