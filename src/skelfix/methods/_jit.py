@@ -14,7 +14,7 @@ from typing import Any, TypeVar
 
 from ..recording import Provenance, State
 
-__all__ = ["COMPILED", "jit"]
+__all__ = ["COMPILED", "jit", "jit_inline"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -28,11 +28,18 @@ if COMPILED:
         """Compile ``fn`` with numba (cached on disk, releasing the GIL)."""
         return numba.njit(cache=True, nogil=True)(fn)  # type: ignore[return-value]
 
+    def jit_inline(fn: F) -> F:
+        """Compile a small helper that is inlined where a kernel calls it (no call, no array
+        views built per joint)."""
+        return numba.njit(cache=True, nogil=True, inline="always")(fn)  # type: ignore[return-value]
+
 else:
 
     def jit(fn: F) -> F:
         """``SKELFIX_NO_JIT=1``: the kernel runs as written, interpreted."""
         return fn
+
+    jit_inline = jit
 
 
 # Codes as plain module-level ints: compiled code reads them as constants.

@@ -6,23 +6,23 @@ import math
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit_inline
 
 __all__ = ["dot3", "finite3", "norm3", "unit3"]
 
 
-@jit
+@jit_inline
 def finite3(a: np.ndarray) -> bool:
     """Whether all three coordinates of ``a`` are finite (not NaN, not ±inf)."""
     return math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
 
 
-@jit
+@jit_inline
 def norm3(a: np.ndarray) -> float:
     return float(math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]))
 
 
-@jit
+@jit_inline
 def unit3(a: np.ndarray, out: np.ndarray) -> float:
     """``out`` = ``a`` / |a| (zero stays zero; ``out`` may be ``a``); returns |a|."""
     n = norm3(a)
@@ -32,6 +32,6 @@ def unit3(a: np.ndarray, out: np.ndarray) -> float:
     return n
 
 
-@jit
+@jit_inline
 def dot3(a: np.ndarray, b: np.ndarray) -> float:
     return float(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])

@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit_inline
 
 __all__ = ["cv_predict", "cv_start", "cv_update"]
 
 
-@jit
+@jit_inline
 def cv_predict(x: np.ndarray, v: np.ndarray, cov: np.ndarray, dt: float, q: float,
                decay: float) -> None:  # fmt: skip
     """Predict ``x`` ``(3,)``, ``v`` ``(3,)`` and ``cov`` ``(3,)`` by ``dt`` s, in place."""
@@ -37,7 +37,7 @@ def cv_predict(x: np.ndarray, v: np.ndarray, cov: np.ndarray, dt: float, q: floa
     cov[2] = (p11 + q * dt) * decay**2
 
 
-@jit
+@jit_inline
 def cv_update(x: np.ndarray, v: np.ndarray, cov: np.ndarray, z: np.ndarray, r: float) -> None:
     """Update with the measurement ``z`` ``(3,)`` m of variance ``r`` m², in place."""
     s = cov[0] + r
@@ -52,7 +52,7 @@ def cv_update(x: np.ndarray, v: np.ndarray, cov: np.ndarray, z: np.ndarray, r: f
     cov[0] = (1 - k0) * cov[0]
 
 
-@jit
+@jit_inline
 def cv_start(x: np.ndarray, v: np.ndarray, cov: np.ndarray, z: np.ndarray, r: float,
              init_var: float) -> None:  # fmt: skip
     """Start the filter at ``z`` with zero velocity, in place."""

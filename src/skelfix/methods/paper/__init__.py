@@ -10,10 +10,10 @@ import numpy as np
 import numpy.typing as npt
 
 from ...skeleton import Topology
-from .._jit import P_PREDICTED, P_UNTRACKED, jit
+from .._jit import P_PREDICTED, P_UNTRACKED, jit, jit_inline
 from ..base import FloatArray, Stage
-from .correction import BoneCorrection, CorrectionParams, limb_joints
-from .kalman import KalmanParams, KalmanStage, Noise
+from .correction import BoneCorrection, CorrectionParams, correction_kernel, limb_joints
+from .kalman import KalmanParams, KalmanStage, Noise, kalman_kernel
 
 __all__ = [
     "BoneCorrection",
@@ -26,7 +26,7 @@ __all__ = [
 ]
 
 
-@jit
+@jit_inline
 def _stage2_noise(prov: np.ndarray, on_est: np.ndarray, by_prov: np.ndarray, estimated: float,
                   sigma: np.ndarray) -> None:  # fmt: skip
     """σ per joint for stage 2: as estimated where stage 1 built on an estimate."""
@@ -36,7 +36,7 @@ def _stage2_noise(prov: np.ndarray, on_est: np.ndarray, by_prov: np.ndarray, est
             sigma[b, j] = estimated if on_est[b, j] else by_prov[prov[b, j]]
 
 
-@jit
+@jit_inline
 def _final_provenance(out: np.ndarray, measured: np.ndarray, prov: np.ndarray) -> None:
     n_bodies, n_joints = measured.shape
     for b in range(n_bodies):
@@ -45,6 +45,28 @@ def _final_provenance(out: np.ndarray, measured: np.ndarray, prov: np.ndarray) -
                 prov[b, j] = P_UNTRACKED
             elif not measured[b, j]:
                 prov[b, j] = P_PREDICTED
+
+
+@jit
+def paper_kernel(positions: np.ndarray, states: np.ndarray, order: np.ndarray,
+                 parents: np.ndarray, limb: np.ndarray, length_sum: np.ndarray,
+                 length_count: np.ndarray, last_dir: np.ndarray, last_root: np.ndarray,
+                 band: float, feed_tracked: bool, warmup: int, anchor_raw: bool, outside: int,
+                 reestimate: bool, corrected: np.ndarray, prov: np.ndarray, on_est: np.ndarray,
+                 t: np.ndarray, by_prov: np.ndarray, estimated: float, x: np.ndarray,
+                 v: np.ndarray, cov: np.ndarray, t_last: np.ndarray, t_meas: np.ndarray,
+                 alive: np.ndarray, q: float, max_coast: float, init_var: float,
+                 out: np.ndarray) -> None:  # fmt: skip
+    """Stage 1, the noise it implies, and stage 2, in one compiled call."""
+    correction_kernel(positions, states, order, parents, limb, length_sum, length_count,
+                      last_dir, last_root, band, feed_tracked, warmup, anchor_raw, outside,
+                      reestimate, corrected, prov, on_est)  # fmt: skip
+    sigma = np.empty(prov.shape)
+    _stage2_noise(prov, on_est, by_prov, estimated, sigma)
+    measured = np.empty(prov.shape, dtype=np.bool_)
+    kalman_kernel(t, corrected, sigma, x, v, cov, t_last, t_meas, alive, q, max_coast, init_var,
+                  out, measured)  # fmt: skip
+    _final_provenance(out, measured, prov)
 
 
 class PaperMethod(Stage):
@@ -84,13 +106,19 @@ class PaperMethod(Stage):
         self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
     ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
         c, k = self.correction, self.kalman
-        corrected, prov = c.step(t, positions, states)
-        noise = k.params.noise
-        sigma = np.empty(prov.shape)
-        _stage2_noise(prov, c.on_estimate, noise.prov_table, noise.estimated, sigma)
-        out, measured = k.update(t, corrected, sigma)
-        _final_provenance(out, measured, prov)
-        self.last_out = out
+        corrected = np.empty_like(positions, dtype=np.float64)
+        prov = np.empty(states.shape, dtype=np.uint8)
+        on_est = np.empty(states.shape, dtype=bool)
+        out = np.empty_like(corrected)
+        kp = k.params
+        paper_kernel(  # type: ignore[call-arg]
+            np.ascontiguousarray(positions, dtype=np.float64), np.ascontiguousarray(states),
+            *c.kernel_args(), corrected, prov, on_est, np.ascontiguousarray(t, dtype=np.float64),
+            kp.noise.prov_table, kp.noise.estimated, k.x, k.v, k.cov, k.t_last, k.t_meas,
+            k.alive, kp.accel_psd, kp.max_coast_s, kp.init_speed_m_s**2, out,
+        )  # fmt: skip
+        c.last_out, c.on_estimate = corrected, on_est
+        k.last_out = self.last_out = out
         return out, prov
 
     def sample(self, t: FloatArray) -> FloatArray:

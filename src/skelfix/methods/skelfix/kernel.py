@@ -25,6 +25,7 @@ from .._jit import (
     S_INFERRED,
     S_TRACKED,
     jit,
+    jit_inline,
 )
 from .._vec3 import dot3, finite3, norm3, unit3
 from ..cv import cv_predict, cv_start, cv_update
@@ -43,7 +44,7 @@ _SIGMA_ROOT_INFERRED = 0.03
 _SWAP_MIN_MISS = 0.05
 
 
-@jit
+@jit_inline
 def _seen(a: np.ndarray) -> bool:
     """Whether a point inside the tracker is present (missing points are NaN by then)."""
     return not (math.isnan(a[0]) or math.isnan(a[1]) or math.isnan(a[2]))
@@ -84,7 +85,7 @@ def predicted_tree(b: np.ndarray, v: np.ndarray, dt: float, lengths: np.ndarray,
             pred[j, k] = pred_b[j, k] if parents[j] < 0 else pred[parents[j], k] + pred_b[j, k]
 
 
-@jit
+@jit_inline
 def _repair_swaps(z: np.ndarray, st: np.ndarray, pred: np.ndarray, pair_l: np.ndarray,
                   pair_r: np.ndarray, pair_group: np.ndarray, swap_run: np.ndarray,
                   ratio: float, max_frames: float, swapped: np.ndarray) -> None:  # fmt: skip
@@ -126,13 +127,13 @@ def _repair_swaps(z: np.ndarray, st: np.ndarray, pred: np.ndarray, pair_l: np.nd
             swapped[c] = True
 
 
-@jit
+@jit_inline
 def _sample_lengths(z: np.ndarray, tracked: np.ndarray, b: np.ndarray, v: np.ndarray, dt: float,
                     alive: np.ndarray, parents: np.ndarray, len_sum: np.ndarray,
-                    len_n: np.ndarray, prm: np.ndarray) -> None:  # fmt: skip
+                    len_n: np.ndarray, prm: np.ndarray, work: np.ndarray) -> None:  # fmt: skip
     """Add this frame's length samples (both ends tracked), each the measured bone projected on
     the predicted direction; gated after the warm-up, none after ``length_samples``."""
-    u, raw, pb = np.empty(3), np.empty(3), np.empty(3)
+    u, raw, pb = work[0], work[1], work[2]
     for j in range(z.shape[0]):
         pj = parents[j]
         if pj < 0 or not (tracked[j] and tracked[pj]):
@@ -157,7 +158,7 @@ def _sample_lengths(z: np.ndarray, tracked: np.ndarray, b: np.ndarray, v: np.nda
         len_n[j] += 1.0
 
 
-@jit
+@jit_inline
 def _filter(b: np.ndarray, v: np.ndarray, cov: np.ndarray, z: np.ndarray, r: float, dt: float,
             q0: float, prm: np.ndarray, alive: bool, adapt: bool,
             r_var: float) -> tuple[bool, float]:  # fmt: skip
@@ -183,10 +184,11 @@ def _filter(b: np.ndarray, v: np.ndarray, cov: np.ndarray, z: np.ndarray, r: flo
     return alive, r_var
 
 
-@jit
+@jit_inline
 def _root_measurement(z: np.ndarray, tracked: np.ndarray, inferred: np.ndarray, root: int,
                       root_kids: np.ndarray, b: np.ndarray, v: np.ndarray, dt: float,
-                      alive: np.ndarray, noise: float, zb: np.ndarray) -> float:  # fmt: skip
+                      alive: np.ndarray, noise: float, zb: np.ndarray,
+                      acc: np.ndarray) -> float:  # fmt: skip
     """The root's measurement into ``zb``, and its σ (NaN: none): as the camera gave it, else
     the mean of its tracked children minus their predicted bones."""
     sig = noise if tracked[root] else (_SIGMA_ROOT_INFERRED if inferred[root] else math.nan)
@@ -194,7 +196,7 @@ def _root_measurement(z: np.ndarray, tracked: np.ndarray, inferred: np.ndarray, 
         zb[k] = z[root, k]
     if math.isnan(sig) and alive[root]:
         cnt = 0
-        acc = np.zeros(3)
+        acc[:] = 0.0
         for q in range(root_kids.shape[0]):
             c = root_kids[q]
             if tracked[c] and alive[c]:
@@ -208,15 +210,15 @@ def _root_measurement(z: np.ndarray, tracked: np.ndarray, inferred: np.ndarray, 
     return sig
 
 
-@jit
+@jit_inline
 def _bone_measurement(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.ndarray,
                       inferred: np.ndarray, length: float, b: np.ndarray, v: np.ndarray,
-                      dt: float, r_var: np.ndarray, prm: np.ndarray,
-                      zb: np.ndarray) -> float:  # fmt: skip
+                      dt: float, r_var: np.ndarray, prm: np.ndarray, zb: np.ndarray,
+                      work: np.ndarray) -> float:  # fmt: skip
     """Bone ``j``'s measurement (joint minus its parent's output ``anchor``) into ``zb`` and its
     variance (NaN: none): tracked as measured; inferred as a direction at the bone's length,
     refused beyond ``inferred_gate_deg`` of the predicted bone; first seen inferred, as is."""
-    meas, u, w = np.empty(3), np.empty(3), np.empty(3)
+    meas, u, w = work[0], work[1], work[2]
     for k in range(3):
         meas[k] = z[j, k] - anchor[k]
     inf = inferred[j] and not math.isnan(length)
@@ -245,14 +247,14 @@ def _bone_measurement(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.nda
     return math.nan
 
 
-@jit
+@jit_inline
 def _remember_pole(j: int, z: np.ndarray, tracked: np.ndarray, parents: np.ndarray,
-                   ik_child: np.ndarray, pole: np.ndarray) -> None:  # fmt: skip
+                   ik_child: np.ndarray, pole: np.ndarray, work: np.ndarray) -> None:  # fmt: skip
     """Joint ``j`` seen with its parent and IK child: remember the side the chain bends to."""
     c0, pj = ik_child[j, 0], parents[j]
     if not (c0 >= 0 and tracked[j] and tracked[c0] and tracked[pj]):
         return
-    axis, off, w = np.empty(3), np.empty(3), np.empty(3)
+    axis, off, w = work[0], work[1], work[2]
     for k in range(3):
         axis[k] = z[c0, k] - z[pj, k]
     unit3(axis, axis)
@@ -266,10 +268,11 @@ def _remember_pole(j: int, z: np.ndarray, tracked: np.ndarray, parents: np.ndarr
             pole[j, k] = w[k]
 
 
-@jit
+@jit_inline
 def _ik_fuse(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.ndarray,
              lengths: np.ndarray, ik_child: np.ndarray, b: np.ndarray, v: np.ndarray, dt: float,
-             pole: np.ndarray, prm: np.ndarray, zb: np.ndarray, r: float) -> float:  # fmt: skip
+             pole: np.ndarray, prm: np.ndarray, zb: np.ndarray, r: float,
+             work: np.ndarray) -> float:  # fmt: skip
     """Two-bone IK for an untracked joint ``j`` with a tracked child, fused with ``zb`` (of
     variance ``r``) by inverse variance; returns the fused variance (``r`` if no IK).
 
@@ -287,7 +290,7 @@ def _ik_fuse(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.ndarray,
     if child < 0:
         return r
     l1, l2 = lengths[j], lengths[child]
-    axis, guess, x = np.empty(3), np.empty(3), np.empty(3)
+    axis, guess, x, side = work[0], work[1], work[2], work[3]
     for k in range(3):
         axis[k] = z[child, k] - anchor[k]
         guess[k] = anchor[k] + b[j, k] + v[j, k] * dt
@@ -300,7 +303,6 @@ def _ik_fuse(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.ndarray,
     radius = math.sqrt(max(l1 * l1 - h * h, 0.0))
     for k in range(3):
         x[k] = anchor[k] + h * axis[k]  # the circle's centre
-    side = np.empty(3)
     for k in range(3):
         side[k] = pole[j, k] if _seen(pole[j]) else guess[k] - x[k]
     dot = dot3(side, axis)
@@ -328,7 +330,7 @@ def _ik_fuse(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.ndarray,
     return float(1.0 / total)
 
 
-@jit
+@jit_inline
 def _load(positions: np.ndarray, states: np.ndarray, z: np.ndarray, st: np.ndarray) -> None:
     """One body's frame: a point with any coordinate not finite is missing (NaN)."""
     for j in range(z.shape[0]):
@@ -362,6 +364,7 @@ def tracker_kernel(
     tracked = np.zeros(n_joints, dtype=np.bool_)
     inferred = np.zeros(n_joints, dtype=np.bool_)
     zb, u = np.empty(3), np.empty(3)
+    work = np.empty((4, 3))  # scratch for the helpers: no allocation per joint
     for bi in range(n_bodies):
         _load(positions[bi], states[bi], z, st)
         swapped[:] = False
@@ -377,13 +380,13 @@ def tracker_kernel(
             inferred[j] = seen and st[j] == S_INFERRED and use_inf
         if not has_fixed:
             _sample_lengths(z, tracked, b_s[bi], v_s[bi], dt, alive[bi], parents, len_sum[bi],
-                            len_n[bi], prm)  # fmt: skip
+                            len_n[bi], prm, work)  # fmt: skip
             body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], False, lengths)
         out[bi] = math.nan
         prov[bi] = P_UNTRACKED
         # The root: measured, or from tracked children minus their predicted bones.
         sig = _root_measurement(z, tracked, inferred, root, root_kids, b_s[bi], v_s[bi], dt,
-                                alive[bi], prm[_I_NOISE_TRACKED], zb)  # fmt: skip
+                                alive[bi], prm[_I_NOISE_TRACKED], zb, work[0])  # fmt: skip
         alive[bi, root], _ = _filter(
             b_s[bi, root], v_s[bi, root], cov[bi, root], zb, sig * sig, dt, prm[_I_ACCEL_ROOT],
             prm, alive[bi, root], False, 0.0,
@@ -403,12 +406,12 @@ def tracker_kernel(
             length = lengths[j]
             anchor = out[bi, pj]
             r = _bone_measurement(j, z, anchor, tracked, inferred, length, b_s[bi], v_s[bi], dt,
-                                  r_var[bi], prm, zb)  # fmt: skip
+                                  r_var[bi], prm, zb, work)  # fmt: skip
             if use_ik:
-                _remember_pole(j, z, tracked, parents, ik_child, pole[bi])
+                _remember_pole(j, z, tracked, parents, ik_child, pole[bi], work)
                 if not tracked[j]:
                     r = _ik_fuse(j, z, anchor, tracked, lengths, ik_child, b_s[bi], v_s[bi], dt,
-                                 pole[bi], prm, zb, r)  # fmt: skip
+                                 pole[bi], prm, zb, r, work)  # fmt: skip
             alive[bi, j], r_var[bi, j] = _filter(
                 b_s[bi, j], v_s[bi, j], cov[bi, j], zb, r, dt, prm[_I_ACCEL_BONE], prm,
                 alive[bi, j], adapt and tracked[j], r_var[bi, j],
