@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from skelfix.avatar import (
+from skelfix.sinks.avatar import (
     BONES,
     bone_rotations,
     matrix_to_quat,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import skelfix
-from skelfix.avatar import bone_rotations
+from skelfix.sinks.avatar import bone_rotations
 from skelfix.mapping import to_kinect_v2
 from skelfix.recording import Body, Recording, State
 from skelfix.skeleton import AZURE_KINECT, BLAZEPOSE, KINECT_V1, KINECT_V2, Topology

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import skelfix
-from skelfix.avatar import BONES, quat_to_matrix, unity_positions
+from skelfix.sinks.avatar import BONES, quat_to_matrix, unity_positions
 from skelfix.performer import perform
 from skelfix.pipeline import clean
 from skelfix.simulator import observe

@@ -1,6 +1,6 @@
 """Methods run over bodies: live (one frame at a time) and offline (whole recordings, batched).
 
-Both paths run the same :class:`~skelfix.stage.Stage` code once per frame:
+Both paths run the same :class:`~skelfix.methods.base.Stage` code once per frame:
 
 - :class:`LivePipeline` keeps one state per body id, starts it when a body appears, and drops it
   when the body has been gone for more than ``drop_after_s``; :meth:`LivePipeline.sample` gives

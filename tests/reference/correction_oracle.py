@@ -1,7 +1,7 @@
 """A plain, joint-by-joint statement of stage 1, used as the oracle for the vectorised one.
 
 Deliberately simple: one body, one joint at a time, parents before children, Python floats
-through numpy's small-vector functions. Same rules as :mod:`skelfix.correction.bones`.
+through numpy's small-vector functions. Same rules as :mod:`skelfix.methods.paper.correction`.
 """
 
 from __future__ import annotations

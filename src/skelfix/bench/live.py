@@ -25,6 +25,7 @@ import urllib.request
 import numpy as np
 
 from ..server.send import ingest_messages
+from ..sources.replay import apaced
 from ..synthetic import waving
 
 __all__ = ["main"]
@@ -81,11 +82,7 @@ async def _run(
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         start = time.perf_counter()
         n = int(seconds * rate)
-        for k in range(n):
-            target = start + k / rate
-            delay = target - time.perf_counter()
-            if delay > 0:
-                await asyncio.sleep(delay)
+        async for k, _ in apaced(np.arange(n) / rate):
             base = frames[k % len(frames)]["bodies"][0]["joints"]
             msg = {
                 "v": 1,

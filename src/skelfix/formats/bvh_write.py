@@ -4,7 +4,7 @@ The hierarchy is the Kinect v2 tree rooted at SpineBase; every joint's ``OFFSET`
 offset scaled to the recording's mean bone lengths, in **metres** (Blender's BVH import at scale
 1.0 then gives real size; +Y up, the performer facing −Z). Every joint has six channels,
 ``Xposition Yposition Zposition Zrotation Xrotation Yrotation``: the rotation is the joint's
-bone rotation from :mod:`skelfix.avatar` (leaf joints and joints without an avatar bone turn
+bone rotation from :mod:`skelfix.sinks.avatar` (leaf joints and joints without an avatar bone turn
 with their parent), and the position channels carry each frame's exact local offset, so a
 reader reproduces the joint positions (to the written precision, 1 µm) while an animator sees
 a rotation-driven rig. Leaves end in an ``End Site`` at zero offset.
@@ -22,7 +22,7 @@ from typing import TextIO
 import numpy as np
 import numpy.typing as npt
 
-from ..avatar import BONES, bone_rotations, t_pose
+from ..sinks.avatar import BONES, bone_rotations, t_pose
 from ..errors import FormatError
 from ..recording import Recording
 from ..skeleton import KINECT_V2

@@ -21,18 +21,20 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TextIO
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
-from ..recording import PROVENANCE_WORDS, STATE_WORDS, Body, Provenance, Recording
+from ..recording import PROVENANCE_WORDS, STATE_WORDS, Body, FloatArray, Provenance, Recording
 from ..skeleton import KINECT_V2, TOPOLOGIES, Topology
 from ._text import cut_short, fmt_float, parse_float, parse_int, recording_meta
 
-__all__ = ["HEADER", "read_table", "write_table"]
+__all__ = ["HEADER", "TableWriter", "read_table", "write_table"]
 
 HEADER = ("frame", "time_s", "body", "joint", "x", "y", "z", "state", "provenance")
 _STATE_OF = {w: s for s, w in STATE_WORDS.items()}
@@ -216,26 +218,52 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
     )
 
 
-def write_table(rec: Recording, out: TextIO) -> None:
-    out.write(",".join(HEADER) + "\n")
-    names = rec.topology.joints
-    for f in range(rec.n_frames):
-        t = fmt_float(rec.times[f])
-        here = [b for b in rec.bodies if b.present[f]]
-        if not here:
-            out.write(f"{f},{t},,,,,,,\n")
-            continue
+class TableWriter:
+    """Writes a skelfix CSV frame by frame (the whole-recording writer and ``serve --record``).
+
+    ``write_frame`` takes the bodies present in one frame: ``(id, positions (J, 3) m, states
+    (J,), provenance (J,) or None)``; frames are numbered in the order they are written.
+    """
+
+    def __init__(self, out: TextIO, topology: Topology) -> None:
+        self.out = out
+        self.names = topology.joints
+        self.frame = 0
+        out.write(",".join(HEADER) + "\n")
+
+    def write_frame(
+        self,
+        t: float,
+        bodies: Sequence[
+            tuple[str, FloatArray, npt.NDArray[np.int8], npt.NDArray[np.uint8] | None]
+        ],
+    ) -> None:
+        f, ts = self.frame, fmt_float(t)
+        self.frame += 1
+        if not bodies:
+            self.out.write(f"{f},{ts},,,,,,,\n")
+            return
         lines = []
-        for b in here:
-            bid = b.id.replace(",", "_").replace("\n", "_")
-            pos = b.positions[f]
-            states = b.states[f]
-            prov = b.provenance[f] if b.provenance is not None else None
-            for j, name in enumerate(names):
+        for bid, pos, states, prov in bodies:
+            bid = bid.replace(",", "_").replace("\n", "_")
+            for j, name in enumerate(self.names):
                 p = pos[j]
                 word = PROVENANCE_WORDS[int(prov[j])] if prov is not None else ""
                 lines.append(
-                    f"{f},{t},{bid},{name},{fmt_float(p[0])},{fmt_float(p[1])},"
+                    f"{f},{ts},{bid},{name},{fmt_float(p[0])},{fmt_float(p[1])},"
                     f"{fmt_float(p[2])},{STATE_WORDS[int(states[j])]},{word}\n"
                 )
-        out.write("".join(lines))
+        self.out.write("".join(lines))
+
+
+def write_table(rec: Recording, out: TextIO) -> None:
+    writer = TableWriter(out, rec.topology)
+    for f in range(rec.n_frames):
+        writer.write_frame(
+            float(rec.times[f]),
+            [
+                (b.id, b.positions[f], b.states[f],
+                 b.provenance[f] if b.provenance is not None else None)
+                for b in rec.bodies if b.present[f]
+            ],
+        )  # fmt: skip

@@ -24,11 +24,10 @@ from aiohttp import WSMsgType, web
 
 from ..formats import read
 from ..mapping import to_kinect_v2
-from ..performer import perform
 from ..recording import Recording
-from ..simulator import observe
+from ..sources import apaced, frames, simulated
+from ..sources.ingest import UdpIngest, ingest_websocket
 from .hub import Client, Hub
-from .wire import IngestError, parse_ingest
 
 __all__ = ["ServeOptions", "make_app", "serve"]
 
@@ -53,47 +52,11 @@ class ServeOptions:
     sinks: list[Any] | None = None
 
 
-async def _pace(hub: Hub, rec: Recording, loop: bool) -> None:
+async def _replay(hub: Hub, rec: Recording, loop: bool) -> None:
     """Play a recording's frames at their own pace (its timestamps), forever if ``loop``."""
-    offset = 0.0
-    while True:
-        start = time.monotonic()
-        t0 = float(rec.times[0])
-        for f in range(rec.n_frames):
-            t = float(rec.times[f])
-            delay = start + (t - t0) - time.monotonic()
-            if delay > 0:
-                await asyncio.sleep(delay)
-            bodies = {b.id: (b.positions[f], b.states[f]) for b in rec.bodies if b.present[f]}
-            hub.submit(offset + t - t0, bodies)
-        if not loop:
-            return
-        offset += float(rec.times[-1] - t0) + 1.0 / 30
-
-
-def _simulated(motion: str, seed: int) -> Recording:
-    obs, _ = observe(perform(motion, seconds=60.0, seed=seed), seed=seed)
-    return obs
-
-
-class _UdpIngest(asyncio.DatagramProtocol):
-    def __init__(self, hub: Hub) -> None:
-        self.hub = hub
-
-    def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
-        _ingest(self.hub, data)
-
-
-def _ingest(hub: Hub, data: bytes | str) -> bool:
-    try:
-        msg = parse_ingest(data)
-    except IngestError as e:
-        hub.drop(e.reason, str(e))
-        return False
-    if not hub.check_time(msg.t, msg.bodies):
-        return False
-    hub.submit(msg.t, msg.bodies)
-    return True
+    by_frame = frames(rec)
+    async for f, t in apaced(rec.times, loop=loop):
+        hub.submit(t, by_frame[f])
 
 
 def make_app(opts: ServeOptions) -> web.Application:
@@ -166,12 +129,7 @@ def make_app(opts: ServeOptions) -> web.Application:
         return ws
 
     async def ingest_ws(request: web.Request) -> web.WebSocketResponse:
-        ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 20)
-        await ws.prepare(request)
-        async for msg in ws:
-            if msg.type in (WSMsgType.TEXT, WSMsgType.BINARY):
-                _ingest(hub, msg.data)
-        return ws
+        return await ingest_websocket(request, hub)
 
     async def favicon(_: web.Request) -> web.Response:
         return web.Response(status=204)
@@ -191,15 +149,15 @@ def make_app(opts: ServeOptions) -> web.Application:
         tasks = []
         if opts.replay is not None:
             rec = to_kinect_v2(read(opts.replay))
-            tasks.append(asyncio.create_task(_pace(hub, rec, opts.loop)))
+            tasks.append(asyncio.create_task(_replay(hub, rec, opts.loop)))
         elif opts.simulate:
-            rec = await asyncio.to_thread(_simulated, opts.simulate, opts.seed)
-            tasks.append(asyncio.create_task(_pace(hub, rec, True)))
+            rec = await asyncio.to_thread(simulated, opts.simulate, opts.seed)
+            tasks.append(asyncio.create_task(_replay(hub, rec, True)))
         transport = None
         if opts.listen_udp:
             loop = asyncio.get_running_loop()
             transport, _ = await loop.create_datagram_endpoint(
-                lambda: _UdpIngest(hub), local_addr=opts.listen_udp
+                lambda: UdpIngest(hub), local_addr=opts.listen_udp
             )
         yield
         for t in tasks:

@@ -19,12 +19,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..formats.table import TableWriter
 from ..methods import live_method_names, parse_method
 from ..pipeline import BodyFrame, LivePipeline
-from ..recording import PROVENANCE_WORDS, STATE_WORDS
+from ..room import FloorEstimator
 from ..skeleton import KINECT_V2
-from .room import FloorEstimator
-from .wire import DROP_REASONS, ViewBody, encode_frame, frame_json
+from .wire import DROP_REASONS, ViewBody, encode_frame, frame_json, schema
 
 __all__ = ["Client", "Hub", "Recorder"]
 
@@ -69,34 +69,20 @@ class Client:
 
 
 class Recorder:
-    """Appends the raw and the cleaned streams as skelfix CSV, flushed at least every second."""
-
-    HEADER = "frame,time_s,body,joint,x,y,z,state,provenance\n"
+    """Appends the raw and the cleaned streams as skelfix CSV (``formats.table``), flushed at
+    least every second."""
 
     def __init__(self, path: Path) -> None:
         stem = path.with_suffix("")
         self.paths = (Path(f"{stem}.raw.csv"), Path(f"{stem}.clean.csv"))
         self.files = [p.open("w", encoding="utf-8") for p in self.paths]
-        for f in self.files:
-            f.write(self.HEADER)
-            f.flush()
-        self.frame = 0
-        self.last_flush = time.monotonic()
+        self.writers = [TableWriter(f, KINECT_V2) for f in self.files]
+        self.flush()
 
     def write(self, t: float, raw: dict[str, BodyFrame], clean: dict[str, BodyFrame]) -> None:
-        for f, frame in zip(self.files, (raw, clean), strict=True):
-            lines = []
-            for bid, bf in frame.items():
-                for j, name in enumerate(KINECT_V2.joints):
-                    p = bf.positions[j]
-                    xyz = ",".join("" if not np.isfinite(v) else repr(float(v)) for v in p)
-                    prov = "" if bf.provenance is None else PROVENANCE_WORDS[int(bf.provenance[j])]
-                    lines.append(
-                        f"{self.frame},{t!r},{bid},{name},{xyz},"
-                        f"{STATE_WORDS[int(bf.states[j])]},{prov}\n"
-                    )
-            f.write("".join(lines))
-        self.frame += 1
+        for w, frame in zip(self.writers, (raw, clean), strict=True):
+            w.write_frame(t, [(bid, bf.positions, bf.states, bf.provenance)
+                              for bid, bf in frame.items()])  # fmt: skip
         if time.monotonic() - self.last_flush >= 1.0:
             self.flush()
 
@@ -240,7 +226,7 @@ class Hub:
 
     def config(self, room_url: str | None) -> dict[str, Any]:
         return {
-            "type": "config", "version": 1, "joints": list(KINECT_V2.joints),
+            "type": "config", "version": 1, "wire": schema(), "joints": list(KINECT_V2.joints),
             "bones": [list(b) for b in KINECT_V2.bones],
             "camera": {"height_m": self.floor.height_m, "tilt_deg": self.floor.tilt_deg,
                        "fov_deg": [70.6, 60.0], "floor_fitted": self.floor.fitted},

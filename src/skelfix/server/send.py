@@ -11,13 +11,13 @@ import asyncio
 import json
 import math
 import socket
-import time
 from pathlib import Path
 from urllib.parse import urlparse
 
 from ..formats import read
 from ..mapping import to_kinect_v2
 from ..recording import Recording
+from ..sources.replay import apaced, paced
 
 __all__ = ["ingest_messages", "send"]
 
@@ -63,24 +63,18 @@ async def _send_ws(url: str, messages: list[tuple[float, str]], speed: float, lo
 
     sent = 0
     async with aiohttp.ClientSession() as session, session.ws_connect(url) as ws:
-        while True:
-            start = time.monotonic()
-            for t, text in messages:
-                if speed > 0:
-                    delay = start + t / speed - time.monotonic()
-                    if delay > 0:
-                        await asyncio.sleep(delay)
-                await ws.send_str(text)
-                sent += 1
-            if not loop:
-                break
-            messages = [(t, _shift(m, messages[-1][0] + 1 / 30)) for t, m in messages]
+        async for i, t in apaced([m[0] for m in messages], speed=speed, loop=loop):
+            await ws.send_str(_retimed(messages[i], t))
+            sent += 1
     return sent
 
 
-def _shift(text: str, by: float) -> str:
-    msg = json.loads(text)
-    msg["t"] += by
+def _retimed(message: tuple[float, str], t: float) -> str:
+    """The message with time ``t`` (a looped replay's later passes go on in time)."""
+    if t == message[0]:
+        return message[1]
+    msg = json.loads(message[1])
+    msg["t"] = t
     return json.dumps(msg, separators=(",", ":"))
 
 
@@ -93,16 +87,7 @@ def send(path: Path, to: str, *, speed: float = 1.0, loop: bool = False) -> int:
         return asyncio.run(_send_ws(f"{scheme}://{host}:{port}{route}", messages, speed, loop))
     sent = 0
     with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_DGRAM) as s:
-        while True:
-            start = time.monotonic()
-            for t, text in messages:
-                if speed > 0:
-                    delay = start + t / speed - time.monotonic()
-                    if delay > 0:
-                        time.sleep(delay)
-                s.sendto(text.encode(), (host, port))
-                sent += 1
-            if not loop:
-                break
-            messages = [(t, _shift(m, messages[-1][0] + 1 / 30)) for t, m in messages]
+        for i, t in paced([m[0] for m in messages], speed=speed, loop=loop):
+            s.sendto(_retimed(messages[i], t).encode(), (host, port))
+            sent += 1
     return sent

@@ -54,7 +54,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..methods.base import finite_points
-from ..recording import State
+from ..recording import PROVENANCE_WORDS, STATE_WORDS, State
 from ..skeleton import KINECT_V2
 
 __all__ = [
@@ -67,14 +67,21 @@ __all__ = [
     "encode_frame",
     "frame_json",
     "parse_ingest",
+    "schema",
 ]
 
 WIRE_VERSION = 1
 INGEST_VERSION = 1
 MAX_INGEST_BYTES = 65_000
 MAX_BODIES = 6
+MAGIC = 0x53
+KIND_FRAME = 1
 _HEADER = struct.Struct("<BBBBdI")
 _BODY = struct.Struct("<IBBH")
+#: cleaned positions: int16 millimetres; raw positions: int8 offsets in 4 mm units
+POSITION_UNIT_M = 0.001
+RAW_OFFSET_UNIT_M = 0.004
+NO_POSITION, NO_OFFSET = -32768, -128
 DROP_REASONS = (
     "too_large", "not_json", "bad_version", "bad_schema", "wrong_joint_count", "not_finite",
     "bad_state", "too_many_bodies", "time_backwards",
@@ -93,23 +100,39 @@ class ViewBody:
     provenance: npt.NDArray[np.uint8]
 
 
+def schema() -> dict[str, Any]:
+    """The binary frame layout above as data, sent to viewers in ``config`` (``/config``): the
+    viewer decodes frames from this, never from a copy of the layout."""
+    return {
+        "version": WIRE_VERSION, "magic": MAGIC, "kind_frame": KIND_FRAME,
+        "header": {"size": _HEADER.size, "kind": 2, "bodies": 3, "t": 4, "seq": 12},
+        "body": {"size": _BODY.size, "number": 0, "joints": 4, "flags": 5},
+        "position_unit_m": POSITION_UNIT_M, "no_position": NO_POSITION,
+        "raw_offset_unit_m": RAW_OFFSET_UNIT_M, "no_offset": NO_OFFSET,
+        "packed": {"state_bits": [0, 2], "provenance_bits": [2, 3], "raw_missing_bit": 5,
+                   "raw_saturated_bit": 6},
+        "provenance": {(w or "none"): int(c) for c, w in PROVENANCE_WORDS.items()},
+        "state": {w: int(c) for c, w in STATE_WORDS.items()},
+    }  # fmt: skip
+
+
 def encode_frame(t: float, seq: int, bodies: list[ViewBody]) -> bytes:
     """One binary frame (layout in the module docstring); all bodies encoded in one pass."""
-    head = _HEADER.pack(0x53, WIRE_VERSION, 1, len(bodies), t, seq & 0xFFFFFFFF)
+    head = _HEADER.pack(MAGIC, WIRE_VERSION, KIND_FRAME, len(bodies), t, seq & 0xFFFFFFFF)
     if not bodies:
         return head
     j = bodies[0].cleaned.shape[0]
-    cleaned = np.stack([b.cleaned for b in bodies]) * 1000.0  # (B, J, 3) mm
+    cleaned = np.stack([b.cleaned for b in bodies]) / POSITION_UNIT_M  # (B, J, 3) mm
     raw = np.stack([b.raw if b.raw is not None else np.full((j, 3), np.nan) for b in bodies])
     c_ok = finite_points(cleaned)
     ci = np.where(
-        c_ok[..., None], np.clip(np.rint(np.nan_to_num(cleaned)), -32767, 32767), -32768
+        c_ok[..., None], np.clip(np.rint(np.nan_to_num(cleaned)), -32767, 32767), NO_POSITION
     ).astype("<i2")
-    d = raw * 1000.0 - cleaned
-    d /= 4.0  # 4 mm units
+    d = raw / POSITION_UNIT_M - cleaned
+    d /= RAW_OFFSET_UNIT_M / POSITION_UNIT_M  # 4 mm units
     ok = finite_points(d)
     sat = ok & (np.abs(np.nan_to_num(d)) > 127).any(axis=-1)
-    di = np.where(ok[..., None], np.clip(np.rint(np.nan_to_num(d)), -127, 127), -128)
+    di = np.where(ok[..., None], np.clip(np.rint(np.nan_to_num(d)), -127, 127), NO_OFFSET)
     states = np.stack([b.states for b in bodies]).astype(np.uint8)
     prov = np.stack([b.provenance for b in bodies]).astype(np.uint8)
     packed = (
@@ -131,7 +154,7 @@ def encode_frame(t: float, seq: int, bodies: list[ViewBody]) -> bytes:
 def decode_frame(data: bytes) -> dict[str, Any]:
     """The inverse of :func:`encode_frame` (for tests and Python clients); metres, NaN = none."""
     magic, version, kind, n, t, seq = _HEADER.unpack_from(data, 0)
-    if magic != 0x53 or version != WIRE_VERSION or kind != 1:
+    if magic != MAGIC or version != WIRE_VERSION or kind != KIND_FRAME:
         raise ValueError(f"not a skelfix frame (magic {magic}, version {version}, kind {kind})")
     off = _HEADER.size
     bodies = []

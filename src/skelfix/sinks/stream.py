@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
@@ -14,7 +13,8 @@ from ..formats import read
 from ..mapping import to_kinect_v2
 from ..pipeline import clean
 from ..recording import Recording
-from ..server.room import FloorEstimator
+from ..room import FloorEstimator
+from ..sources.replay import paced
 
 __all__ = ["Sink", "room_frame", "stream"]
 
@@ -27,14 +27,12 @@ class Sink(Protocol):
 
 def room_frame(rec: Recording) -> Recording:
     """The recording with its first body in the room frame (floor fitted over all its frames)."""
-    floor = FloorEstimator(capacity=100_000, refit_every=1 << 30)
+    floor = FloorEstimator(capacity=100_000)
     b = rec.bodies[0]
     for f in range(rec.n_frames):
         if b.present[f]:
             floor.add(b.positions[f], b.states[f])
-    if len(floor.points) >= 30:
-        floor._since = floor.refit_every
-        floor.frame_done()
+    floor.fit()
     out = Recording(rec.times, rec.topology, [b.take(slice(None))], dict(rec.meta))
     out.bodies[0].positions = floor.to_room(b.positions)
     return out
@@ -56,20 +54,11 @@ def stream(
     cleaned = room_frame(clean(rec, method, rate_hz=rate_hz))
     body = cleaned.bodies[0]
     sent = 0
-    while True:
-        start = time.monotonic()
-        t0 = float(cleaned.times[0])
-        for f in range(cleaned.n_frames):
-            if speed > 0:
-                delay = start + (float(cleaned.times[f]) - t0) / speed - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-            if not body.present[f]:
-                continue
+    for f, t in paced(cleaned.times, speed=speed, loop=loop):
+        if body.present[f]:
             for s in sinks:
-                s.send(float(cleaned.times[f]), body.positions[f])
+                s.send(t, body.positions[f])
             sent += 1
-        if not loop:
-            for s in sinks:
-                s.close()
-            return sent
+    for s in sinks:
+        s.close()
+    return sent

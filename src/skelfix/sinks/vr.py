@@ -1,7 +1,7 @@
 """Into VR engines over OSC/UDP: VMC protocol, VRChat OSC trackers, SteamVR through VMT.
 
 All three take a cleaned body in the room frame (metres, floor at y = 0, see
-:mod:`skelfix.server.room`) and send Unity-frame poses (:func:`skelfix.avatar.to_unity`).
+:mod:`skelfix.room`) and send Unity-frame poses (:func:`skelfix.sinks.avatar.to_unity`).
 OSC encoding is python-osc's; datagrams stay under :data:`MAX_DATAGRAM` bytes (bundles are
 split).
 
@@ -29,7 +29,7 @@ from urllib.parse import urlparse
 import numpy as np
 import numpy.typing as npt
 
-from ..avatar import BONES, bone_rotations, matrix_to_quat, t_pose, to_unity, unity_euler_deg
+from .avatar import BONES, bone_rotations, matrix_to_quat, t_pose, to_unity, unity_euler_deg
 from ..skeleton import KINECT_V2
 
 __all__ = ["MAX_DATAGRAM", "TRACKERS", "VmcSender", "VmtSender", "VrchatSender", "udp_target"]

@@ -4,7 +4,12 @@ import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { VRButton } from 'three/addons/webxr/VRButton.js';
 
-const PROV_COLOURS = [0xffffff, 0xffffff, 0x111111, 0x2f6cff, 0xff2a2a, 0xf0c000, 0xc060ff, 0xffffff];
+// Colours by provenance name; the codes, like the whole frame layout, come from the server's
+// config (wire schema), never from a copy here.
+const COLOUR_BY_PROVENANCE = { tracked: 0xffffff, untracked: 0x111111, fitted: 0x2f6cff,
+  estimated: 0xff2a2a, predicted: 0xf0c000, swapped: 0xc060ff };
+let wire = null;      // config.wire: offsets, units, sentinels, bit fields, codes
+let colourByCode = [];
 const RAW_COLOUR = 0x8a8f96;
 const MAX_PREDICT_S = 0.1;
 const stats = { framesIn: 0, framesDrawn: 0, bodies: 0, lastSeq: 0, bytes: 0 };
@@ -123,28 +128,49 @@ function makeSkeleton(nJoints) {
   return { group, joints, rawJoints, lines, rawLines, prev: null, cur: null, seen: 0 };
 }
 
+function useWire(schema) {
+  wire = schema;
+  colourByCode = [];
+  for (const [name, code] of Object.entries(schema.provenance)) {
+    colourByCode[code] = COLOUR_BY_PROVENANCE[name] ?? 0xffffff;
+  }
+}
+
+// A joint's colour: its provenance, or (no method ran) tracked / untracked from its state.
+function jointColour(packed) {
+  const pk = wire.packed;
+  const prov = (packed >> pk.provenance_bits[0]) & ((1 << pk.provenance_bits[1]) - 1);
+  if (prov !== wire.provenance.none) return colourByCode[prov];
+  const state = (packed >> pk.state_bits[0]) & ((1 << pk.state_bits[1]) - 1);
+  return state === wire.state.tracked ? COLOUR_BY_PROVENANCE.tracked : COLOUR_BY_PROVENANCE.untracked;
+}
+
 function decode(buf) {
+  if (!wire) return null;
   const dv = new DataView(buf);
-  if (dv.getUint8(0) !== 0x53 || dv.getUint8(1) !== 1) return null;
-  const n = dv.getUint8(3);
-  const t = dv.getFloat64(4, true);
-  const seq = dv.getUint32(12, true);
-  let off = 16;
+  const h = wire.header, bd = wire.body;
+  if (dv.getUint8(0) !== wire.magic || dv.getUint8(1) !== wire.version
+      || dv.getUint8(h.kind) !== wire.kind_frame) return null;
+  const n = dv.getUint8(h.bodies);
+  const t = dv.getFloat64(h.t, true);
+  const seq = dv.getUint32(h.seq, true);
+  const unit = wire.position_unit_m, rawUnit = wire.raw_offset_unit_m;
+  let off = h.size;
   const bodies = [];
   for (let b = 0; b < n; b++) {
-    const number = dv.getUint32(off, true);
-    const J = dv.getUint8(off + 4);
-    off += 8;
+    const number = dv.getUint32(off + bd.number, true);
+    const J = dv.getUint8(off + bd.joints);
+    off += bd.size;
     const cleaned = new Float32Array(J * 3);
     const raw = new Float32Array(J * 3);
     const cleanOk = new Uint8Array(J);
     for (let k = 0; k < J * 3; k++) {
       const v = dv.getInt16(off + 2 * k, true);
-      cleaned[k] = v / 1000;
-      if (v === -32768) cleanOk[Math.floor(k / 3)] = 2;
+      cleaned[k] = v * unit;
+      if (v === wire.no_position) cleanOk[Math.floor(k / 3)] = 2;
     }
     off += 6 * J;
-    for (let k = 0; k < J * 3; k++) raw[k] = cleaned[k] + dv.getInt8(off + k) / 250;
+    for (let k = 0; k < J * 3; k++) raw[k] = cleaned[k] + dv.getInt8(off + k) * rawUnit;
     off += 3 * J;
     const packed = new Uint8Array(buf, off, J).slice();
     off += J;
@@ -196,13 +222,12 @@ function drawSkeleton(sk, now) {
   }
   for (let j = 0; j < cur.J; j++) {
     const packed = cur.packed[j];
-    const prov = (packed >> 2) & 7;
     const m = sk.joints[j];
     m.visible = cur.cleanOk[j] === 0;
     m.position.set(P[3 * j], P[3 * j + 1], P[3 * j + 2]);
-    m.material.color.setHex(PROV_COLOURS[prov === 0 ? ((packed & 3) === 2 ? 1 : 2) : prov]);
+    m.material.color.setHex(jointColour(packed));
     const r = sk.rawJoints[j];
-    r.visible = layout !== 'clean' && ((packed >> 5) & 1) === 0;
+    r.visible = layout !== 'clean' && ((packed >> wire.packed.raw_missing_bit) & 1) === 0;
     r.position.set(cur.raw[3 * j] + shiftRaw, cur.raw[3 * j + 1], cur.raw[3 * j + 2]);
   }
   bones.forEach(([p, c], i) => {
@@ -241,6 +266,7 @@ function connect() {
     if (typeof ev.data === 'string') {
       const msg = JSON.parse(ev.data);
       if (msg.type === 'config') {
+        useWire(msg.wire);
         bones = msg.bones;
         placeCamera(msg.camera);
         loadRoom(msg.room);

@@ -15,7 +15,7 @@ from collections import deque
 import numpy as np
 import numpy.typing as npt
 
-from ..skeleton import KINECT_V2
+from .skeleton import KINECT_V2
 
 __all__ = ["FloorEstimator"]
 
@@ -43,9 +43,16 @@ class FloorEstimator:
     def frame_done(self) -> None:
         """Call once per frame: refits the plane every ``refit_every`` frames."""
         self._since += 1
-        if len(self.points) >= _MIN_POINTS and self._since >= self.refit_every:
-            self._since = 0
-            self._fit()
+        if self._since >= self.refit_every:
+            self.fit()
+
+    def fit(self) -> bool:
+        """Fit the plane to the feet seen so far (once enough are in); whether it was fitted."""
+        if len(self.points) < _MIN_POINTS:
+            return False
+        self._since = 0
+        self._fit()
+        return self.fitted
 
     def _fit(self) -> None:
         pts = np.asarray(self.points)

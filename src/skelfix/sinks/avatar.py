@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from .skeleton import KINECT_V2
+from ..skeleton import KINECT_V2
 
 __all__ = [
     "BONES",

@@ -1,0 +1,68 @@
+"""Network ingest: frames from capture bridges on other machines (UDP datagrams to
+``--listen udp://HOST:PORT`` and text messages to the ``/ingest`` WebSocket).
+
+Message format: :mod:`skelfix.server.wire`. A message that does not parse, or whose time does
+not move forward, is dropped and counted by reason (the hub's ``drops``); nothing raises.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from ..server.wire import IngestError, parse_ingest
+
+if TYPE_CHECKING:
+    from aiohttp import web
+
+__all__ = ["FrameSink", "UdpIngest", "ingest", "ingest_websocket"]
+
+
+class FrameSink(Protocol):
+    """What ingest feeds: the live service's hub."""
+
+    def drop(self, reason: str, detail: str = "") -> None: ...
+
+    def check_time(self, t: float, bodies: dict[str, Any]) -> bool: ...
+
+    def submit(
+        self, t: float, bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]]
+    ) -> None: ...
+
+
+def ingest(hub: FrameSink, data: bytes | str) -> bool:
+    """One ingest message into ``hub``; whether it was accepted."""
+    try:
+        msg = parse_ingest(data)
+    except IngestError as e:
+        hub.drop(e.reason, str(e))
+        return False
+    if not hub.check_time(msg.t, msg.bodies):
+        return False
+    hub.submit(msg.t, msg.bodies)
+    return True
+
+
+class UdpIngest(asyncio.DatagramProtocol):
+    """``--listen udp://HOST:PORT``: every datagram is one ingest message."""
+
+    def __init__(self, hub: FrameSink) -> None:
+        self.hub = hub
+
+    def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
+        ingest(self.hub, data)
+
+
+async def ingest_websocket(request: web.Request, hub: FrameSink) -> web.WebSocketResponse:
+    """The ``/ingest`` WebSocket: every text or binary message is one ingest message."""
+    from aiohttp import WSMsgType, web
+
+    ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 20)
+    await ws.prepare(request)
+    async for msg in ws:
+        if msg.type in (WSMsgType.TEXT, WSMsgType.BINARY):
+            ingest(hub, msg.data)
+    return ws
