@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import importlib
 
+import numpy as np
 import pytest
 
 import skelfix
 
 MODULES = ["skelfix", "skelfix.skeleton", "skelfix.recording", "skelfix.errors",
            "skelfix.formats", "skelfix.metrics", "skelfix.mapping", "skelfix.frames",
-           "skelfix.rotations"]  # fmt: skip
+           "skelfix.rotations", "skelfix.methods", "skelfix.pipeline", "skelfix.sources",
+           "skelfix.methods.skelfix", "skelfix.methods.paper",
+           "skelfix.methods.baselines"]  # fmt: skip
 
 
 @pytest.mark.parametrize("name", MODULES)
@@ -21,21 +24,55 @@ def test_all_names_exist(name: str) -> None:
         assert hasattr(mod, attr), f"{name}.{attr}"
 
 
-def test_top_level_api() -> None:
-    assert set(skelfix.__all__) >= {
-        "read",
-        "write",
-        "Recording",
-        "Body",
-        "Topology",
-        "State",
-        "Provenance",
-        "FormatError",
-        "SkelfixError",
-    }
-    assert sorted(skelfix.__all__) == skelfix.__all__ or len(set(skelfix.__all__)) == len(
-        skelfix.__all__
-    )
+def test_top_level_api_is_exactly_this() -> None:
+    """Pinned: a name added to or removed from the public API is a decision, made here too."""
+    assert skelfix.__all__ == [
+        "FORMATS", "METHODS", "TOPOLOGIES", "Body", "BodyFrame", "FormatError", "LivePipeline",
+        "MethodError", "Provenance", "ReadOptions", "Recording", "RecordingError",
+        "SkelfixError", "State", "Topology", "TruncatedFileError", "UnknownFormatError",
+        "__version__", "bone_length_cv", "clean", "read", "state_shares", "to_kinect_v2",
+        "topology_by_name", "write",
+    ]  # fmt: skip
+
+
+def test_clean_an_array_and_a_recording_alike() -> None:
+    """``skelfix.clean`` of one body's array gives that body of ``clean`` of the recording."""
+    from skelfix.synthetic import waving
+
+    rec = waving(seconds=2.0, seed=3)
+    body = rec.bodies[0]
+    whole = skelfix.clean(rec)
+    assert isinstance(whole, skelfix.Recording)
+    arr = skelfix.clean(body.positions, times=rec.times, states=body.states, topology="kinect_v2")
+    np.testing.assert_allclose(arr, whole.bodies[0].positions, atol=1e-12, equal_nan=True)
+    grid = skelfix.clean(body.positions, "paper", times=rec.times, states=body.states, rate=90)
+    assert grid.shape[0] == int(np.floor((rec.times[-1] - rec.times[0]) * 90 + 1e-9)) + 1
+    with pytest.raises(skelfix.RecordingError, match="topology="):
+        skelfix.clean(np.zeros((5, 7, 3)))
+    with pytest.raises(skelfix.RecordingError, match=r"\(T, J, 3\)"):
+        skelfix.clean(np.zeros((5, 25)))
+
+
+def test_live_pipeline_push_and_sample() -> None:
+    """``push`` takes bare positions (tracked where finite); ``sample`` keeps bone lengths."""
+    from skelfix.synthetic import waving
+
+    rec = waving(seconds=2.0, seed=4)
+    b = rec.bodies[0]
+    live = skelfix.LivePipeline()
+    assert live.method == "skelfix"
+    for f in range(rec.n_frames):
+        out = live.push(float(rec.times[f]), {"p": b.positions[f]})
+    assert set(out) == {"p"}
+    assert np.isfinite(out["p"].positions).all()
+    topo = skelfix.topology_by_name("kinect_v2")
+    pose = live.sample(float(rec.times[-1]) + 1 / 90)["p"]
+    for parent, child in ((topo.index("ShoulderLeft"), topo.index("ElbowLeft")),):
+        a = np.linalg.norm(pose[child] - pose[parent])
+        c = np.linalg.norm(out["p"].positions[child] - out["p"].positions[parent])
+        assert abs(a - c) < 1e-9
+    with pytest.raises(skelfix.MethodError, match="unknown method"):
+        skelfix.LivePipeline("nope")
 
 
 def test_error_hierarchy() -> None:

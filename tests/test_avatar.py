@@ -7,6 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from skelfix.performer import MOTIONS, perform
+from skelfix.rotations import euler_matrix
 from skelfix.sinks.avatar import (
     BONES,
     bone_rotations,
@@ -17,8 +19,6 @@ from skelfix.sinks.avatar import (
     unity_positions,
     unity_rotations,
 )
-from skelfix.performer import MOTIONS, perform
-from skelfix.rotations import euler_matrix
 from skelfix.skeleton import KINECT_V2
 
 

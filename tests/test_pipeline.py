@@ -46,7 +46,8 @@ def test_live_and_offline_agree(spec: str) -> None:
                     out[b.id].positions, b.positions[f], atol=1e-9, rtol=0, equal_nan=True
                 )
                 assert out[b.id].provenance is not None
-                np.testing.assert_array_equal(out[b.id].provenance, b.provenance[f])  # type: ignore[index]
+                assert b.provenance is not None
+                np.testing.assert_array_equal(out[b.id].provenance, b.provenance[f])
             else:
                 assert b.id not in out
 
@@ -67,7 +68,7 @@ def test_bodies_are_started_and_dropped() -> None:
 
 def test_ninety_hz_from_thirty_holds_three_distinct_updates_per_frame() -> None:
     rec = waving(seconds=2.0, seed=4)
-    out = clean(rec, "paper", rate_hz=90.0)
+    out = clean(rec, "paper", rate=90.0)
     assert out.frame_rate == pytest.approx(90.0)
     wrist = out.bodies[0].positions[:, KINECT_V2.index("WristRight")]
     raw_n = rec.n_frames
@@ -80,7 +81,7 @@ def test_ninety_hz_from_thirty_holds_three_distinct_updates_per_frame() -> None:
     assert prov is not None
     assert np.all(prov[31::3] == Provenance.PREDICTED)
     # A method that cannot predict holds its last output between frames.
-    held = clean(rec, "lerp", rate_hz=90.0).bodies[0].positions[:, KINECT_V2.index("WristRight")]
+    held = clean(rec, "lerp", rate=90.0).bodies[0].positions[:, KINECT_V2.index("WristRight")]
     np.testing.assert_array_equal(held[31], held[30])
 
 

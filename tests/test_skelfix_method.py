@@ -88,7 +88,7 @@ def test_hidden_elbow_is_placed_by_ik_from_the_tracked_wrist() -> None:
 
 def test_output_between_frames_keeps_the_bone_lengths() -> None:
     obs, _ = _take()
-    out = clean(obs, "skelfix", rate_hz=90.0)
+    out = clean(obs, "skelfix", rate=90.0)
     lengths = _lengths(out.bodies[0].positions)
     assert out.n_frames > 2.9 * obs.n_frames
     assert np.isfinite(lengths[300:]).all()
@@ -126,7 +126,7 @@ def test_offline_smoother_refuses_the_live_path() -> None:
         LivePipeline("skelfix-offline", KINECT_V2)
     obs, _ = _take(seconds=2.0)
     with pytest.raises(ValueError, match="drop --rate"):
-        clean(obs, "skelfix-offline", rate_hz=90.0)
+        clean(obs, "skelfix-offline", rate=90.0)
 
 
 def test_settings_are_checked() -> None:

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import skelfix
-from skelfix.sinks.avatar import BONES, quat_to_matrix, unity_positions
 from skelfix.performer import perform
 from skelfix.pipeline import clean
 from skelfix.simulator import observe
+from skelfix.sinks.avatar import BONES, quat_to_matrix, unity_positions
 from skelfix.sinks.stream import room_frame
 from skelfix.sinks.vr import MAX_DATAGRAM, TRACKERS, VmcSender, VmtSender, VrchatSender
 from skelfix.skeleton import KINECT_V2

@@ -3,12 +3,22 @@
 The public API::
 
     import skelfix
-    rec = skelfix.read("take.skeleton")        # any supported format
-    skelfix.write(rec, "take.csv")             # the tidy skelfix CSV
+    rec = skelfix.read("take.skeleton")                # any supported format
+    out = skelfix.clean(rec)                           # the default method, "skelfix"
+    out = skelfix.clean(rec, "paper", rate=90)         # the paper's method, at 90 Hz
+    skelfix.write(out, "take.clean.csv")               # the tidy skelfix CSV
+    xyz = skelfix.clean(positions, topology="kinect_v2")   # a (T, J, 3) array of one body
+
+    live = skelfix.LivePipeline("skelfix")             # live: one call per camera frame
+    frame = live.push(t, {"body-1": positions})        # positions (J, 3) m, NaN = missing
+    pose = live.sample(t + 1 / 90)                     # at the display's rate, between frames
+
+Errors are :class:`SkelfixError` subclasses (:mod:`skelfix.errors`).
 """
 
 from .errors import (
     FormatError,
+    MethodError,
     RecordingError,
     SkelfixError,
     TruncatedFileError,
@@ -16,7 +26,9 @@ from .errors import (
 )
 from .formats import FORMATS, ReadOptions, read, write
 from .mapping import to_kinect_v2
+from .methods import METHODS
 from .metrics import bone_length_cv, state_shares
+from .pipeline import BodyFrame, LivePipeline, clean
 from .recording import Body, Provenance, Recording, State
 from .skeleton import TOPOLOGIES, Topology, topology_by_name
 
@@ -24,9 +36,13 @@ __version__ = "0.1.0"
 
 __all__ = [
     "FORMATS",
+    "METHODS",
     "TOPOLOGIES",
     "Body",
+    "BodyFrame",
     "FormatError",
+    "LivePipeline",
+    "MethodError",
     "Provenance",
     "ReadOptions",
     "Recording",
@@ -38,6 +54,7 @@ __all__ = [
     "UnknownFormatError",
     "__version__",
     "bone_length_cv",
+    "clean",
     "read",
     "state_shares",
     "to_kinect_v2",

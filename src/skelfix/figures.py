@@ -158,7 +158,7 @@ def overlap_figure(
         raise SkelfixError(f"--overlap needs at least 2 frames, got {overlap}")
     body = _pick_body(rec, body_id, frame)
     last = min(frame + overlap, rec.n_frames) - 1
-    result = clean(rec.take(slice(0, last + 1)), method, rate_hz=rate_hz)
+    result = clean(rec.take(slice(0, last + 1)), method, rate=rate_hz)
     smooth = result.body(body.id)
     t0, t1 = rec.times[frame], rec.times[last]
     grid = result.times

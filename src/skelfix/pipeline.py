@@ -16,16 +16,18 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import overload
 
 import numpy as np
 import numpy.typing as npt
 
 from .errors import RecordingError
+from .frames import CAMERA
 from .methods import make_method, parse_method
 from .methods.base import FloatArray, Stage
 from .methods.skelfix import smooth_many
-from .recording import Body, Provenance, Recording
-from .skeleton import Topology
+from .recording import Body, Provenance, Recording, State
+from .skeleton import KINECT_V2, TOPOLOGIES, Topology, topology_by_name
 
 __all__ = ["BodyFrame", "LivePipeline", "clean", "clean_many"]
 
@@ -41,6 +43,25 @@ class BodyFrame:
     provenance: npt.NDArray[np.uint8] | None = None
 
 
+BodyInput = FloatArray | tuple[FloatArray, npt.NDArray[np.int8]] | BodyFrame
+
+
+def _default_states(positions: FloatArray) -> npt.NDArray[np.int8]:
+    """Tracked where a joint has a position, not tracked elsewhere."""
+    finite = np.isfinite(positions).all(axis=-1)
+    return np.where(finite, State.TRACKED, State.NOT_TRACKED).astype(np.int8)
+
+
+def _body_frame(bid: str, body: BodyInput) -> BodyFrame:
+    if isinstance(body, BodyFrame):
+        return body
+    if isinstance(body, tuple):
+        pos, states = body
+        return BodyFrame(np.asarray(pos, dtype=np.float64), np.asarray(states, dtype=np.int8))
+    pos = np.asarray(body, dtype=np.float64)
+    return BodyFrame(pos, _default_states(pos))
+
+
 @dataclass
 class _Live:
     stage: Stage
@@ -49,18 +70,32 @@ class _Live:
 
 @dataclass
 class LivePipeline:
-    """A method applied live, per body id. Call :meth:`process` once per camera frame."""
+    """A method applied live, per body id: :meth:`push` once per camera frame, :meth:`sample`
+    at any render time after it (the display's rate, between camera frames).
 
-    method: str
-    topology: Topology
+    ``topology`` is a :class:`~skelfix.skeleton.Topology` or its name (``"kinect_v2"``); a body
+    not seen for ``drop_after_s`` seconds is forgotten and starts afresh when it comes back.
+    """
+
+    method: str = "skelfix"
+    topology: Topology | str = KINECT_V2
     drop_after_s: float = DROP_AFTER_S
     bodies: dict[str, _Live] = field(default_factory=dict)
     last_t: float | None = None
 
     def __post_init__(self) -> None:
-        make_method(self.method, self.topology)  # fail now on a bad spec
+        if isinstance(self.topology, str):
+            self.topology = topology_by_name(self.topology)
+        self._topology: Topology = self.topology
+        make_method(self.method, self._topology)  # fail now on a bad spec
         if not self.drop_after_s > 0:
             raise ValueError(f"drop_after_s must be positive, got {self.drop_after_s}")
+
+    def push(self, t: float, bodies: Mapping[str, BodyInput]) -> dict[str, BodyFrame]:
+        """One camera frame at ``t`` s (non-decreasing): per body id its positions ``(J, 3)`` m
+        (NaN: missing; every finite joint then counts as tracked), ``(positions, states)`` or
+        a :class:`BodyFrame`. Returns every body's cleaned frame."""
+        return self.process(t, {bid: _body_frame(bid, b) for bid, b in bodies.items()})
 
     def process(self, t: float, frame: Mapping[str, BodyFrame]) -> dict[str, BodyFrame]:
         """Clean one frame of every body present (``t`` seconds, non-decreasing)."""
@@ -69,20 +104,21 @@ class LivePipeline:
         self.last_t = t
         for bid in [b for b, s in self.bodies.items() if t - s.last_seen > self.drop_after_s]:
             del self.bodies[bid]
-        j = self.topology.n_joints
+        topo = self._topology
+        j = topo.n_joints
         for bid, bf in frame.items():
             # Checked before any state changes: compiled stages index without bounds checks.
             if np.shape(bf.positions) != (j, 3) or np.shape(bf.states) != (j,):
                 raise ValueError(
                     f"body {bid}: expected positions ({j}, 3) and states ({j},) for "
-                    f"{self.topology.name}, got {np.shape(bf.positions)} and {np.shape(bf.states)}"
+                    f"{topo.name}, got {np.shape(bf.positions)} and {np.shape(bf.states)}"
                 )
         out: dict[str, BodyFrame] = {}
         tt = np.array([t], dtype=np.float64)
         for bid, bf in frame.items():
             live = self.bodies.get(bid)
             if live is None:
-                live = self.bodies[bid] = _Live(make_method(self.method, self.topology), t)
+                live = self.bodies[bid] = _Live(make_method(self.method, topo), t)
             pos, prov = live.stage.step(tt, bf.positions[None], bf.states[None])
             live.last_seen = t
             out[bid] = BodyFrame(pos[0], bf.states.copy(), prov[0])
@@ -220,8 +256,79 @@ def _states_on_grid(body: Body, times: FloatArray, grid: FloatArray | None) -> n
     return body.states[idx]
 
 
+@overload
 def clean(
-    rec: Recording, method: str, *, rate_hz: float | None = None, drop_after_s: float = DROP_AFTER_S
+    data: Recording,
+    method: str = ...,
+    *,
+    topology: Topology | str | None = ...,
+    times: npt.ArrayLike | None = ...,
+    states: npt.ArrayLike | None = ...,
+    rate: float | None = ...,
+    drop_after_s: float = ...,
+) -> Recording: ...
+
+
+@overload
+def clean(
+    data: npt.ArrayLike,
+    method: str = ...,
+    *,
+    topology: Topology | str | None = ...,
+    times: npt.ArrayLike | None = ...,
+    states: npt.ArrayLike | None = ...,
+    rate: float | None = ...,
+    drop_after_s: float = ...,
+) -> FloatArray: ...
+
+
+def clean(
+    data: Recording | npt.ArrayLike,
+    method: str = "skelfix",
+    *,
+    topology: Topology | str | None = None,
+    times: npt.ArrayLike | None = None,
+    states: npt.ArrayLike | None = None,
+    rate: float | None = None,
+    drop_after_s: float = DROP_AFTER_S,
+) -> Recording | FloatArray:
+    """Clean a recording, or one body's positions, with ``method`` (names: ``skelfix methods``).
+
+    ``data`` is a :class:`~skelfix.recording.Recording` (returned cleaned, every body), or an
+    array ``(T, J, 3)`` of metres (NaN: missing) for one body of ``topology`` (a topology or
+    its name; by default the one with ``J`` joints), at ``times`` ``(T,)`` s (default 30 Hz)
+    with Kinect ``states`` ``(T, J)`` (default: tracked where finite) — returned as an array
+    of the same shape, or on the regular grid at ``rate`` Hz when given.
+    """
+    if isinstance(data, Recording):
+        return clean_many([data], method, rate_hz=rate, drop_after_s=drop_after_s)[0]
+    rec = _as_recording(data, topology, times, states)
+    out = clean_many([rec], method, rate_hz=rate, drop_after_s=drop_after_s)[0]
+    positions: FloatArray = out.bodies[0].positions
+    return positions
+
+
+def _as_recording(
+    data: npt.ArrayLike,
+    topology: Topology | str | None,
+    times: npt.ArrayLike | None,
+    states: npt.ArrayLike | None,
 ) -> Recording:
-    """One recording cleaned by ``method`` (see :mod:`skelfix.methods` for the names)."""
-    return clean_many([rec], method, rate_hz=rate_hz, drop_after_s=drop_after_s)[0]
+    """One body's ``(T, J, 3)`` array as a recording (checked: shapes, topology)."""
+    pos = np.asarray(data, dtype=np.float64)
+    if pos.ndim != 3 or pos.shape[-1] != 3 or pos.shape[0] == 0:
+        raise RecordingError(f"positions must be (T, J, 3) with T >= 1, got {pos.shape}")
+    if isinstance(topology, str):
+        topology = topology_by_name(topology)
+    if topology is None:
+        fits = [t for t in TOPOLOGIES.values() if t.n_joints == pos.shape[1]]
+        if len(fits) != 1:
+            names = ", ".join(t.name for t in fits) or "none"
+            raise RecordingError(
+                f"{pos.shape[1]} joints: give topology= (topologies with that many: {names})"
+            )
+        topology = fits[0]
+    t = np.arange(pos.shape[0]) / 30.0 if times is None else np.asarray(times, dtype=np.float64)
+    st = _default_states(pos) if states is None else np.asarray(states, dtype=np.int8)
+    body = Body("0", pos, st, np.ones(pos.shape[0], dtype=bool))
+    return Recording(t, topology, [body], {"frame": CAMERA})

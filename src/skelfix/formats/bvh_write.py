@@ -22,9 +22,9 @@ from typing import TextIO
 import numpy as np
 import numpy.typing as npt
 
-from ..sinks.avatar import BONES, bone_rotations, t_pose
 from ..errors import FormatError
 from ..recording import Recording
+from ..sinks.avatar import BONES, bone_rotations, t_pose
 from ..skeleton import KINECT_V2
 from ._text import require_topology
 

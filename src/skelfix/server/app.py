@@ -177,7 +177,7 @@ def _ssl_context(opts: ServeOptions) -> ssl.SSLContext:
     cert, key, fingerprint = ensure_certificate(
         opts.cert_dir or Path.home() / ".skelfix", opts.host
     )
-    print(f"HTTPS certificate {cert} (SHA-256 {fingerprint}); accept it once in the headset")
+    log.info("HTTPS certificate %s (SHA-256 %s); accept it once in the headset", cert, fingerprint)
     ctx = ssl.create_default_context(ssl.Purpose.CLIENT_AUTH)
     ctx.load_cert_chain(cert, key)
     return ctx
@@ -197,7 +197,7 @@ def serve(opts: ServeOptions) -> None:
         )
     app = make_app(opts)
     scheme = "https" if opts.https else "http"
-    print(f"skelfix serve: {scheme}://{opts.host}:{opts.port}/ (Ctrl+C stops)", flush=True)
+    log.info("serving %s://%s:%d/ (Ctrl+C stops)", scheme, opts.host, opts.port)
     web.run_app(
         app,
         host=opts.host,

@@ -51,7 +51,7 @@ def stream(
     rec = to_kinect_v2(read(path))
     if not rec.bodies:
         raise ValueError(f"{path}: no body to stream")
-    cleaned = room_frame(clean(rec, method, rate_hz=rate_hz))
+    cleaned = room_frame(clean(rec, method, rate=rate_hz))
     body = cleaned.bodies[0]
     sent = 0
     for f, t in paced(cleaned.times, speed=speed, loop=loop):

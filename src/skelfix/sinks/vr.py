@@ -29,8 +29,8 @@ from urllib.parse import urlparse
 import numpy as np
 import numpy.typing as npt
 
-from .avatar import BONES, bone_rotations, matrix_to_quat, t_pose, to_unity, unity_euler_deg
 from ..skeleton import KINECT_V2
+from .avatar import BONES, bone_rotations, matrix_to_quat, t_pose, to_unity, unity_euler_deg
 
 __all__ = ["MAX_DATAGRAM", "TRACKERS", "VmcSender", "VmtSender", "VrchatSender", "udp_target"]
 

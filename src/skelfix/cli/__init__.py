@@ -1,0 +1,77 @@
+"""The ``skelfix`` command line.
+
+Every command exits 0 on success, 2 with a one-line ``skelfix: error: ...`` message on bad input
+or usage (never a traceback), and 130 when interrupted. Each subcommand's options and action sit
+together in :mod:`.files`, :mod:`.simulation` or :mod:`.live`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+
+from .. import __version__
+from ..errors import SkelfixError
+from . import files, live, simulation
+from .files import info_dict
+
+__all__ = ["build_parser", "info_dict", "main"]
+
+
+class _Format(logging.Formatter):
+    """``skelfix: message`` for information, ``skelfix: warning: message`` above."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        text = record.getMessage()
+        if record.exc_info:
+            text = f"{text}\n{self.formatException(record.exc_info)}"
+        if record.levelno >= logging.WARNING:
+            return f"skelfix: {record.levelname.lower()}: {text}"
+        return f"skelfix: {text}"
+
+
+def _log_to_stderr(verbose: bool) -> None:
+    """The library logs; the command line shows its information and warnings on stderr."""
+    root = logging.getLogger()
+    if not root.handlers:  # as logging.basicConfig: a host that set up logging keeps its own
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(_Format())
+        root.addHandler(handler)
+        root.setLevel(logging.WARNING)
+    logging.getLogger("skelfix").setLevel(logging.DEBUG if verbose else logging.INFO)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="skelfix",
+        description="Clean, steady skeletons from a single depth camera, live and offline.",
+    )
+    parser.add_argument("--version", action="version", version=f"skelfix {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log more")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for add in (*files.COMMANDS, *simulation.COMMANDS, *live.COMMANDS, files.add_example):
+        add(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _log_to_stderr(args.verbose)
+    try:
+        code: int = args.func(args)
+        return code
+    except (SkelfixError, OSError, KeyError, ValueError) as e:
+        text = str(e).strip("'\"") if isinstance(e, KeyError) else str(e)  # KeyError quotes
+        msg = text.splitlines()[0] if text else type(e).__name__
+        print(f"skelfix: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

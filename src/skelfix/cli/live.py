@@ -1,0 +1,213 @@
+"""Live subcommands: ``serve``, ``demo``, ``send``, ``stream`` (and the options they share)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..methods import parse_method
+from ..performer import MOTIONS
+from ._common import Subparsers
+
+__all__ = ["COMMANDS"]
+
+
+def _add_serve_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default: local)")
+    p.add_argument("--port", type=int, default=8765)
+    p.add_argument(
+        "--simulate",
+        default=None,
+        metavar="MOTION",
+        help=f"built-in performer seen by a simulated Kinect ({', '.join(MOTIONS)})",
+    )
+    p.add_argument("--replay", default=None, metavar="FILE", help="replay a recording")
+    p.add_argument("--loop", action="store_true", help="replay forever")
+    p.add_argument("--listen", default=None, metavar="udp://HOST:PORT", help="UDP ingest")
+    p.add_argument("--no-source", action="store_true", help="ingest only (no built-in source)")
+    p.add_argument("--method", default="skelfix", help="clean-up method (see 'skelfix methods')")
+    p.add_argument("--room", default=None, metavar="FILE", help="room model: .glb/.gltf/.ply")
+    p.add_argument("--https", action="store_true", help="HTTPS with a self-signed certificate")
+    p.add_argument(
+        "--record",
+        default=None,
+        metavar="FILE",
+        help="write FILE.raw.csv and FILE.clean.csv as frames pass",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the simulated take")
+    _add_vr_args(p)
+
+
+def _add_vr_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--vmc",
+        default=None,
+        metavar="udp://HOST:39539",
+        help="send VMC protocol (EVMC4U in Unity, VMC4B in Blender)",
+    )
+    p.add_argument("--vrchat", default=None, metavar="udp://HOST:9000", help="VRChat OSC trackers")
+    p.add_argument(
+        "--trackers", default=None, help="VRChat trackers, comma-separated (default: all eight)"
+    )
+    p.add_argument(
+        "--user-height",
+        type=float,
+        default=None,
+        metavar="M",
+        help="your real height, to scale VRChat trackers",
+    )
+    p.add_argument(
+        "--vmt",
+        default=None,
+        metavar="udp://HOST:39570",
+        help="Virtual Motion Tracker (SteamVR trackers)",
+    )
+
+
+def _udp_address(text: str | None) -> tuple[str, int] | None:
+    if text is None:
+        return None
+    from urllib.parse import urlparse
+
+    u = urlparse(text)
+    if u.scheme != "udp" or not u.hostname or not u.port:
+        raise ValueError(f"--listen takes udp://HOST:PORT, got {text!r}")
+    return u.hostname, u.port
+
+
+def _vr_sinks(args: argparse.Namespace) -> list[Any]:
+    from ..sinks.vr import TRACKERS, VmcSender, VmtSender, VrchatSender, udp_target
+
+    sinks: list[Any] = []
+    if args.vmc:
+        sinks.append(VmcSender(udp_target(args.vmc, 39539)))
+    if args.vrchat:
+        trackers = args.trackers.split(",") if args.trackers else list(TRACKERS)
+        sinks.append(
+            VrchatSender(
+                udp_target(args.vrchat, 9000),
+                trackers,
+                user_height_m=args.user_height,
+            )
+        )
+    if args.vmt:
+        sinks.append(VmtSender(udp_target(args.vmt, 39570)))
+    return sinks
+
+
+def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> Any:
+    from ..server.app import ServeOptions
+
+    source = (
+        args.simulate
+        if args.simulate
+        else (None if args.replay or args.no_source else simulate_default)
+    )
+    if source is not None and source not in MOTIONS:
+        raise ValueError(f"--simulate takes one of {', '.join(MOTIONS)}, got {source!r}")
+    parse_method(args.method)
+    for path in (args.replay, args.room):
+        if path is not None and not Path(path).is_file():
+            raise ValueError(f"no such file: {path}")
+    return ServeOptions(
+        host=args.host, port=args.port, simulate=source,
+        replay=Path(args.replay) if args.replay else None, loop=args.loop,
+        listen_udp=_udp_address(args.listen), method=args.method,
+        room=Path(args.room) if args.room else None, https=args.https,
+        record=Path(args.record) if args.record else None, seed=args.seed,
+        sinks=_vr_sinks(args),
+    )  # fmt: skip
+
+
+def add_serve(sub: Subparsers) -> None:
+    p = sub.add_parser("serve", help="the live service: sources in, viewer and feeds out")
+    _add_serve_args(p)
+    p.set_defaults(func=_cmd_serve)
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from ..server.app import serve
+
+    serve(_serve_options(args, "walk-circle"))
+    return 0
+
+
+def add_demo(sub: Subparsers) -> None:
+    p = sub.add_parser("demo", help="serve a simulated performer and open the viewer")
+    _add_serve_args(p)
+    p.set_defaults(func=_cmd_demo)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    import os
+    import threading
+    import webbrowser
+
+    from ..server.app import serve
+
+    opts = _serve_options(args, "walk-circle")
+    url = f"{'https' if opts.https else 'http'}://{opts.host}:{opts.port}/"
+    if (
+        os.environ.get("DISPLAY")
+        or os.environ.get("WAYLAND_DISPLAY")
+        or sys.platform in ("darwin", "win32")
+    ):
+        threading.Timer(1.0, webbrowser.open, [url]).start()
+    else:
+        print(
+            f"no display here: open {url} in a browser (on this machine, or through a port forward)"
+        )
+    serve(opts)
+    return 0
+
+
+def add_send(sub: Subparsers) -> None:
+    p = sub.add_parser("send", help="replay a recording into a running 'skelfix serve'")
+    p.add_argument("file")
+    p.add_argument("--to", required=True, metavar="udp://HOST:PORT|ws://HOST:PORT/ingest")
+    p.add_argument("--speed", type=float, default=1.0, help="times real time; 0 = flat out")
+    p.add_argument("--loop", action="store_true")
+    p.set_defaults(func=_cmd_send)
+
+
+def _cmd_send(args: argparse.Namespace) -> int:
+    from ..server.send import send
+
+    n = send(Path(args.file), args.to, speed=args.speed, loop=args.loop)
+    print(f"sent {n} frames to {args.to}")
+    return 0
+
+
+def add_stream(sub: Subparsers) -> None:
+    p = sub.add_parser("stream", help="send a recording, cleaned, to VR engines (VMC, VRChat, VMT)")
+    p.add_argument("file")
+    p.add_argument("--method", default="skelfix")
+    p.add_argument("--rate", type=float, default=None, metavar="HZ", help="output rate")
+    p.add_argument("--speed", type=float, default=1.0, help="times real time; 0 = flat out")
+    p.add_argument("--loop", action="store_true")
+    _add_vr_args(p)
+    p.set_defaults(func=_cmd_stream)
+
+
+def _cmd_stream(args: argparse.Namespace) -> int:
+    from ..sinks.stream import stream
+
+    sinks = _vr_sinks(args)
+    if not sinks:
+        raise ValueError("stream needs at least one of --vmc, --vrchat, --vmt")
+    n = stream(
+        Path(args.file),
+        sinks,
+        method=args.method,
+        rate_hz=args.rate,
+        speed=args.speed,
+        loop=args.loop,
+    )
+    largest = max(s.udp.largest for s in sinks)
+    print(f"streamed {n} frames; largest datagram {largest} bytes")
+    return 0
+
+
+COMMANDS = (add_serve, add_demo, add_send, add_stream)

@@ -1,0 +1,126 @@
+"""Subcommands on simulated and benchmark data: ``simulate``, ``bench``, ``calibrate``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..bench.cases import cmu_ground_truth
+from ..formats import write
+from ..methods import parse_method
+from ..performer import MOTIONS, TUNING_MOTIONS, Proportions, perform
+from ..simulator import CAMERAS, Camera, observe
+from ._common import DEFAULT_DATA, Subparsers
+
+__all__ = ["COMMANDS"]
+
+
+def _camera(text: str) -> Camera:
+    if text in CAMERAS:
+        return CAMERAS[text]
+    try:
+        parts = [float(v) for v in text.split(",")]
+    except ValueError:
+        parts = []
+    if not 2 <= len(parts) <= 4:
+        raise ValueError(
+            f"--camera takes a name ({', '.join(CAMERAS)}) or DISTANCE,HEIGHT[,OFFSET[,YAW_DEG]]"
+            f" in metres, got {text!r}"
+        )
+    return Camera(*parts)
+
+
+def add_simulate(sub: Subparsers) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="simulate a Kinect observing a built-in motion or a BVH file (with ground truth)",
+        description="Writes the simulated observation to OUT and the ground truth beside it "
+        "(OUT's name + '.truth'). Motions: " + ", ".join(MOTIONS) + ".",
+    )
+    p.add_argument("source", nargs="?", help="a built-in motion or a CMU BVH file")
+    p.add_argument("-o", "--output")
+    p.add_argument("--list", action="store_true", help="list the built-in motions")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seconds", type=float, default=20.0)
+    p.add_argument("--height", type=float, default=1.75, help="the performer's height (m)")
+    p.add_argument(
+        "--camera",
+        default="front",
+        help=f"{', '.join(CAMERAS)} or DISTANCE,HEIGHT[,OFFSET[,YAW_DEG]]",
+    )
+    p.add_argument("--to", default=None, help="writer (default: from the extension)")
+    p.set_defaults(func=_cmd_simulate)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    if args.list:
+        for name in MOTIONS:
+            print(name)
+        return 0
+    if not args.source or not args.output:
+        raise ValueError("simulate needs a MOTION (or BVH file) and -o OUT; --list shows motions")
+    if args.source in MOTIONS or args.source in TUNING_MOTIONS:
+        gt = perform(
+            args.source,
+            seconds=args.seconds,
+            seed=args.seed,
+            proportions=Proportions(height_m=args.height),
+        )
+    elif Path(args.source).is_file():
+        gt = cmu_ground_truth(Path(args.source))
+    else:
+        raise ValueError(f"{args.source}: neither a motion ({', '.join(MOTIONS)}) nor a BVH file")
+    obs, truth = observe(gt, camera=_camera(args.camera), seed=args.seed)
+    out = Path(args.output)
+    truth_path = out.with_name(f"{out.stem}.truth{out.suffix}")
+    fmt = write(obs, out, args.to)
+    write(truth, truth_path, args.to)
+    print(f"wrote {out} ({fmt}, {obs.n_frames} frames) and its ground truth {truth_path}")
+    return 0
+
+
+def add_bench(sub: Subparsers) -> None:
+    p = sub.add_parser(
+        "bench",
+        help="every method on simulated (ground truth) and real data: report.md/json + plots",
+    )
+    p.add_argument("--data", default=str(DEFAULT_DATA), help="the shared data folder")
+    p.add_argument("--methods", nargs="*", default=None)
+    p.add_argument("--out", default="bench-out")
+    p.add_argument("--quick", action="store_true", help="one seed, one camera, short takes")
+    p.set_defaults(func=_cmd_bench)
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from ..bench.run import DEFAULT_METHODS, run_bench
+
+    methods = args.methods or list(DEFAULT_METHODS)
+    for m in methods:
+        parse_method(m)
+    run_bench(
+        Path(args.out),
+        data_dir=Path(args.data) if args.data else None,
+        methods=methods,
+        quick=args.quick,
+    )
+    return 0
+
+
+def add_calibrate(sub: Subparsers) -> None:
+    p = sub.add_parser("calibrate", help="simulated camera statistics beside the real files'")
+    p.add_argument("--data", default=str(DEFAULT_DATA))
+    p.set_defaults(func=_cmd_calibrate)
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from ..bench.cases import real_recordings, sim_cases
+    from ..calibration import calibration_table
+
+    data = Path(args.data)
+    real = real_recordings(data if data.is_dir() else None)
+    sims = [(c.name, c.observation) for c in sim_cases(None, quick=False) if c.name.endswith("/s0")]
+    print(calibration_table(real, sims))
+    return 0
+
+
+COMMANDS = (add_simulate, add_bench, add_calibrate)
