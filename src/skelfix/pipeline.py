@@ -14,7 +14,7 @@ Both paths run the same :class:`~skelfix.methods.base.Stage` code once per frame
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import overload
 
@@ -138,6 +138,105 @@ def _grid(times: FloatArray, rate_hz: float) -> FloatArray:
     return grid
 
 
+@dataclass
+class _Batch:
+    """Every body of several recordings stacked frame-major (one contiguous block per frame)."""
+
+    slots: list[tuple[int, Body]]  # (recording index, body) per batch row
+    pos: FloatArray  # (F, B, J, 3)
+    states: npt.NDArray[np.int8]  # (F, B, J)
+    present: npt.NDArray[np.bool_]  # (B, F)
+    times: FloatArray  # (B, F), inf past a recording's end
+
+    @classmethod
+    def stack(cls, recordings: Sequence[Recording]) -> _Batch:
+        slots = [(k, b) for k, r in enumerate(recordings) for b in r.bodies]
+        n_frames = max(r.n_frames for r in recordings)
+        batch, j = len(slots), recordings[0].topology.n_joints
+        pos = np.full((n_frames, batch, j, 3), np.nan)
+        st = np.zeros((n_frames, batch, j), dtype=np.int8)
+        present = np.zeros((batch, n_frames), dtype=bool)
+        times = np.full((batch, n_frames), np.inf)
+        for s, (k, b) in enumerate(slots):
+            n = recordings[k].n_frames
+            pos[:n, s], st[:n, s], present[s, :n] = b.positions, b.states, b.present
+            times[s, :n] = recordings[k].times
+        return cls(slots, pos, st, present, times)
+
+
+def _steps(
+    stage: Stage, batch: _Batch, drop_after_s: float
+) -> Iterator[tuple[int, npt.NDArray[np.bool_], FloatArray, npt.NDArray[np.uint8]]]:
+    """Step ``stage`` frame by frame: ``(frame, bodies present, output, provenance)``.
+
+    A body absent from a frame keeps its state untouched; one back after more than
+    ``drop_after_s`` starts afresh (as :class:`LivePipeline` does).
+    """
+    last_seen = np.full(len(batch.slots), -np.inf)
+    alive = np.zeros(len(batch.slots), dtype=bool)
+    for f in range(batch.pos.shape[0]):
+        here = batch.present[:, f]
+        if not here.any():
+            continue
+        tf = batch.times[:, f]
+        t = np.where(here, tf, np.where(np.isfinite(tf), tf, 0.0))
+        stage.reset_rows(here & alive & (t - last_seen > drop_after_s))
+        snap = stage.snapshot() if not here.all() else None
+        res, prov = stage.step(t, batch.pos[f], batch.states[f])
+        if snap is not None:
+            stage.restore(snap, ~here)
+        last_seen = np.where(here, t, last_seen)
+        alive |= here
+        yield f, here, res, prov
+
+
+def _at_frames(
+    stage: Stage, batch: _Batch, recordings: Sequence[Recording], drop_after_s: float
+) -> list[tuple[FloatArray, npt.NDArray[np.uint8], npt.NDArray[np.bool_]]]:
+    """Per batch row: output positions, provenance and presence at the input's frames."""
+    all_pos = np.full(batch.pos.shape, np.nan)
+    all_prov = np.zeros(batch.states.shape, dtype=np.uint8)
+    for f, _, res, prov in _steps(stage, batch, drop_after_s):
+        all_pos[f], all_prov[f] = res, prov
+    all_pos[~batch.present.T] = np.nan
+    all_prov[~batch.present.T] = 0
+    out = []
+    for s, (k, _) in enumerate(batch.slots):
+        n = recordings[k].n_frames
+        out.append((np.ascontiguousarray(all_pos[:n, s]), np.ascontiguousarray(all_prov[:n, s]),
+                    batch.present[s, :n]))  # fmt: skip
+    return out
+
+
+def _on_grid(
+    stage: Stage, batch: _Batch, recordings: Sequence[Recording], grids: list[FloatArray],
+    drop_after_s: float,
+) -> list[tuple[FloatArray, npt.NDArray[np.uint8], npt.NDArray[np.bool_]]]:  # fmt: skip
+    """Per batch row, the output sampled on its recording's regular grid: a grid time between
+    a body's frames comes from :meth:`Stage.sample` after the earlier frame."""
+    j, n_rows = batch.pos.shape[2], len(batch.slots)
+    rows = [(np.full((len(grids[k]), j, 3), np.nan), np.zeros((len(grids[k]), j), dtype=np.uint8),
+             np.zeros(len(grids[k]), dtype=bool)) for k, _ in batch.slots]  # fmt: skip
+    cursor = [0] * n_rows
+    for f, here, res, prov in _steps(stage, batch, drop_after_s):
+        for s in map(int, np.flatnonzero(here)):
+            k = batch.slots[s][0]
+            g, (o_pos, o_prov, o_present) = grids[k], rows[s]
+            end = batch.times[s, f + 1] if f + 1 < recordings[k].n_frames else np.inf
+            c = cursor[s]
+            while c < len(g) and g[c] < batch.times[s, f]:
+                c += 1  # grid points before this body's frame: nothing to show
+            while c < len(g) and g[c] < end:
+                sample = stage.sample(np.full(n_rows, g[c]))[s]
+                exact = g[c] == batch.times[s, f]
+                o_pos[c] = res[s] if exact else sample
+                o_prov[c] = prov[s] if exact or not stage.predicts else Provenance.PREDICTED
+                o_present[c] = True
+                c += 1
+            cursor[s] = c
+    return rows
+
+
 def clean_many(
     recordings: Sequence[Recording],
     method: str,
@@ -159,99 +258,33 @@ def clean_many(
         if rate_hz is not None:
             raise ValueError(f"method {spec.name} works at the recording's frames; drop --rate")
         return smooth_many(recordings, topo, kw, method)
-    slots = [(k, b) for k, r in enumerate(recordings) for b in r.bodies]
-    n_frames = max(r.n_frames for r in recordings)
-    batch = len(slots)
-    stage = make_method(method, topo, max(batch, 1))
-    j = topo.n_joints
-    # Frame-major, so that each frame's batch is one contiguous block.
-    pos = np.full((n_frames, batch, j, 3), np.nan)
-    st = np.zeros((n_frames, batch, j), dtype=np.int8)
-    present = np.zeros((batch, n_frames), dtype=bool)
-    times = np.full((batch, n_frames), np.inf)
-    for s, (k, b) in enumerate(slots):
-        n = recordings[k].n_frames
-        pos[:n, s], st[:n, s], present[s, :n] = b.positions, b.states, b.present
-        times[s, :n] = recordings[k].times
-    grids = [None if rate_hz is None else _grid(r.times, rate_hz) for r in recordings]
-    out_len = [r.n_frames if g is None else len(g) for r, g in zip(recordings, grids, strict=True)]
-    on_grid = rate_hz is not None
-    if on_grid:
-        o_pos = [np.full((out_len[k], j, 3), np.nan) for k, _ in slots]
-        o_prov = [np.zeros((out_len[k], j), dtype=np.uint8) for k, _ in slots]
-        o_present = [np.zeros(out_len[k], dtype=bool) for k, _ in slots]
-    else:  # at the input's frames: one array for the whole batch, sliced at the end
-        all_pos = np.full((n_frames, batch, j, 3), np.nan)
-        all_prov = np.zeros((n_frames, batch, j), dtype=np.uint8)
-    cursor = [0] * batch
-    last_seen = np.full(batch, -np.inf)
-    alive = np.zeros(batch, dtype=bool)
-    for f in range(n_frames):
-        here = present[:, f]
-        if not here.any():
-            continue
-        t = np.where(here, times[:, f], np.where(np.isfinite(times[:, f]), times[:, f], 0.0))
-        gone = here & alive & (t - last_seen > drop_after_s)
-        stage.reset_rows(gone)
-        snap = stage.snapshot() if not here.all() else None
-        res, prov = stage.step(t, pos[f], st[f])
-        if snap is not None:
-            stage.restore(snap, ~here)
-        last_seen = np.where(here, t, last_seen)
-        alive |= here
-        if not on_grid:
-            all_pos[f] = res
-            all_prov[f] = prov
-            continue
-        for s in map(int, np.flatnonzero(here)):
-            k = slots[s][0]
-            g = grids[k]
-            assert g is not None
-            end = times[s, f + 1] if f + 1 < recordings[k].n_frames else np.inf
-            c = cursor[s]
-            while c < len(g) and g[c] < times[s, f]:
-                c += 1  # grid points before this body's frame: nothing to show
-            while c < len(g) and g[c] < end:
-                sample = stage.sample(np.full(batch, g[c]))[s]
-                exact = g[c] == times[s, f]
-                o_pos[s][c] = res[s] if exact else sample
-                o_prov[s][c] = prov[s] if exact or not stage.predicts else Provenance.PREDICTED
-                o_present[s][c] = True
-                c += 1
-            cursor[s] = c
-    if not on_grid:
-        all_pos[~present.T] = np.nan
-        all_prov[~present.T] = 0
-        o_pos = [
-            np.ascontiguousarray(all_pos[: recordings[k].n_frames, s])
-            for s, (k, _) in enumerate(slots)
-        ]
-        o_prov = [
-            np.ascontiguousarray(all_prov[: recordings[k].n_frames, s])
-            for s, (k, _) in enumerate(slots)
-        ]
-        o_present = [present[s, : recordings[k].n_frames] for s, (k, _) in enumerate(slots)]
+    batch = _Batch.stack(recordings)
+    stage = make_method(method, topo, max(len(batch.slots), 1))
+    if rate_hz is None:
+        rows = _at_frames(stage, batch, recordings, drop_after_s)
+        grids: list[FloatArray] | None = None
+    else:
+        grids = [_grid(r.times, rate_hz) for r in recordings]
+        rows = _on_grid(stage, batch, recordings, grids, drop_after_s)
     results = []
     for k, r in enumerate(recordings):
         bodies = []
-        for s, (kk, b) in enumerate(slots):
-            if kk != k:
-                continue
-            states = b.states if grids[k] is None else _states_on_grid(b, r.times, grids[k])
-            bodies.append(
-                Body(b.id, o_pos[s], np.asarray(states, dtype=np.int8), o_present[s], o_prov[s])
-            )
+        for (kk, b), (o_pos, o_prov, o_present) in zip(batch.slots, rows, strict=True):
+            if kk == k:
+                states = b.states if grids is None else _states_on_grid(b, r.times, grids[k])
+                bodies.append(
+                    Body(b.id, o_pos, np.asarray(states, dtype=np.int8), o_present, o_prov)
+                )
         meta = dict(r.meta, method=method)
         if rate_hz is not None:
             meta["frame_rate_hz"] = rate_hz
-        t_out = r.times if grids[k] is None else grids[k]
+        t_out = r.times if grids is None else grids[k]
         results.append(Recording(times=np.asarray(t_out), topology=topo, bodies=bodies, meta=meta))
     return results
 
 
-def _states_on_grid(body: Body, times: FloatArray, grid: FloatArray | None) -> npt.NDArray[np.int8]:
+def _states_on_grid(body: Body, times: FloatArray, grid: FloatArray) -> npt.NDArray[np.int8]:
     """The camera's states of the last frame at or before each grid time."""
-    assert grid is not None
     idx = np.clip(np.searchsorted(times, grid, side="right") - 1, 0, len(times) - 1)
     return body.states[idx]
 

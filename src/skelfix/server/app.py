@@ -59,115 +59,133 @@ async def _replay(hub: Hub, rec: Recording, loop: bool) -> None:
         hub.submit(t, by_frame[f])
 
 
+HUB = web.AppKey("hub", Hub)
+OPTS = web.AppKey("opts", ServeOptions)
+
+
+def _room_url(opts: ServeOptions) -> str | None:
+    return f"/room{opts.room.suffix.lower()}" if opts.room else None
+
+
+async def _index(_: web.Request) -> web.StreamResponse:
+    return web.FileResponse(STATIC / "index.html")
+
+
+async def _favicon(_: web.Request) -> web.Response:
+    return web.Response(status=204)
+
+
+async def _health(request: web.Request) -> web.Response:
+    hub = request.app[HUB]
+    return web.json_response({"status": "ok", "uptime_s": round(time.monotonic() - hub.started, 1)})
+
+
+async def _metrics(request: web.Request) -> web.Response:
+    return web.json_response(request.app[HUB].metrics())
+
+
+async def _config(request: web.Request) -> web.Response:
+    return web.json_response(request.app[HUB].config(_room_url(request.app[OPTS])))
+
+
+async def _room(request: web.Request) -> web.StreamResponse:
+    room = request.app[OPTS].room
+    if room is None:
+        raise web.HTTPNotFound(text="no room file: start with --room FILE")
+    return web.FileResponse(room)
+
+
+async def _feed(ws: web.WebSocketResponse, hub: Hub, client: Client) -> None:
+    """Send the client the newest frame whenever there is one, and stats once a second."""
+    last_stats = 0.0
+    while not ws.closed:
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(client.wake.wait(), 1.0)
+        item = client.take()
+        if item is not None:
+            payload, arrived = item
+            if isinstance(payload, bytes):
+                await ws.send_bytes(payload)
+            else:
+                await ws.send_str(payload)
+            hub.sent(client, len(payload), arrived)
+        if time.monotonic() - last_stats >= 1.0:
+            last_stats = time.monotonic()
+            await ws.send_str(json.dumps(hub.stats()))
+
+
+async def _viewer_ws(request: web.Request) -> web.WebSocketResponse:
+    """``/ws``: config on connect, then frames (:mod:`.wire`); takes ``{"type": "method"}``."""
+    hub = request.app[HUB]
+    ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 16)
+    await ws.prepare(request)
+    client = Client("json" if request.query.get("format") == "json" else "binary")
+    hub.clients.add(client)
+    await ws.send_str(json.dumps(hub.config(_room_url(request.app[OPTS]))))
+    task = asyncio.create_task(_feed(ws, hub, client))
+    try:
+        async for msg in ws:
+            if msg.type != WSMsgType.TEXT:
+                continue
+            try:
+                cmd = json.loads(msg.data)
+                if isinstance(cmd, dict) and cmd.get("type") == "method":
+                    hub.set_method(str(cmd.get("name")))
+            except (ValueError, TypeError) as e:
+                await ws.send_str(json.dumps({"type": "error", "message": str(e)}))
+    finally:
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError, ConnectionError):
+            await task
+        hub.clients.discard(client)
+    return ws
+
+
+async def _ingest_ws(request: web.Request) -> web.WebSocketResponse:
+    return await ingest_websocket(request, request.app[HUB])
+
+
+async def _sources(app: web.Application) -> AsyncIterator[None]:
+    """The sources run for as long as the app: a replay or the simulator, and UDP ingest."""
+    hub, opts = app[HUB], app[OPTS]
+    tasks = []
+    if opts.replay is not None:
+        rec = to_kinect_v2(read(opts.replay))
+        tasks.append(asyncio.create_task(_replay(hub, rec, opts.loop)))
+    elif opts.simulate:
+        rec = await asyncio.to_thread(simulated, opts.simulate, opts.seed)
+        tasks.append(asyncio.create_task(_replay(hub, rec, True)))
+    transport = None
+    if opts.listen_udp:
+        loop = asyncio.get_running_loop()
+        transport, _ = await loop.create_datagram_endpoint(
+            lambda: UdpIngest(hub), local_addr=opts.listen_udp
+        )
+    yield
+    for t in tasks:
+        t.cancel()
+    if transport is not None:
+        transport.close()
+    if hub.recorder:
+        hub.recorder.close()
+
+
 def make_app(opts: ServeOptions) -> web.Application:
+    """The service: sources → hub (pipeline, room frame, encoding, sinks) → viewers."""
     hub = Hub(method=opts.method, record=opts.record)
     hub.sinks = list(opts.sinks or [])
     app = web.Application(client_max_size=1 << 20)
-    app["hub"] = hub
-    app["opts"] = opts
-    room_url = f"/room{opts.room.suffix.lower()}" if opts.room else None
-
-    async def index(_: web.Request) -> web.StreamResponse:
-        return web.FileResponse(STATIC / "index.html")
-
-    async def health(_: web.Request) -> web.Response:
-        return web.json_response(
-            {"status": "ok", "uptime_s": round(time.monotonic() - hub.started, 1)}
-        )
-
-    async def metrics(_: web.Request) -> web.Response:
-        return web.json_response(hub.metrics())
-
-    async def config(_: web.Request) -> web.Response:
-        return web.json_response(hub.config(room_url))
-
-    async def room(_: web.Request) -> web.StreamResponse:
-        if opts.room is None:
-            raise web.HTTPNotFound(text="no room file: start with --room FILE")
-        return web.FileResponse(opts.room)
-
-    async def viewer_ws(request: web.Request) -> web.WebSocketResponse:
-        ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 16)
-        await ws.prepare(request)
-        client = Client("json" if request.query.get("format") == "json" else "binary")
-        hub.clients.add(client)
-        await ws.send_str(json.dumps(hub.config(room_url)))
-
-        async def sender() -> None:
-            last_stats = 0.0
-            while not ws.closed:
-                with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(client.wake.wait(), 1.0)
-                item = client.take()
-                if item is not None:
-                    payload, arrived = item
-                    if isinstance(payload, bytes):
-                        await ws.send_bytes(payload)
-                    else:
-                        await ws.send_str(payload)
-                    hub.sent(client, len(payload), arrived)
-                if time.monotonic() - last_stats >= 1.0:
-                    last_stats = time.monotonic()
-                    await ws.send_str(json.dumps(hub.stats()))
-
-        task = asyncio.create_task(sender())
-        try:
-            async for msg in ws:
-                if msg.type != WSMsgType.TEXT:
-                    continue
-                try:
-                    cmd = json.loads(msg.data)
-                    if isinstance(cmd, dict) and cmd.get("type") == "method":
-                        hub.set_method(str(cmd.get("name")))
-                except (ValueError, TypeError) as e:
-                    await ws.send_str(json.dumps({"type": "error", "message": str(e)}))
-        finally:
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError, ConnectionError):
-                await task
-            hub.clients.discard(client)
-        return ws
-
-    async def ingest_ws(request: web.Request) -> web.WebSocketResponse:
-        return await ingest_websocket(request, hub)
-
-    async def favicon(_: web.Request) -> web.Response:
-        return web.Response(status=204)
-
-    app.router.add_get("/", index)
-    app.router.add_get("/favicon.ico", favicon)
-    app.router.add_get("/health", health)
-    app.router.add_get("/metrics", metrics)
-    app.router.add_get("/config", config)
-    app.router.add_get("/ws", viewer_ws)
-    app.router.add_get("/ingest", ingest_ws)
+    app[HUB] = hub
+    app[OPTS] = opts
+    routes = {"/": _index, "/favicon.ico": _favicon, "/health": _health, "/metrics": _metrics,
+              "/config": _config, "/ws": _viewer_ws, "/ingest": _ingest_ws}  # fmt: skip
+    for path, handler in routes.items():
+        app.router.add_get(path, handler)
+    room_url = _room_url(opts)
     if room_url:
-        app.router.add_get(room_url, room)
+        app.router.add_get(room_url, _room)
     app.router.add_static("/static", STATIC)
-
-    async def sources(app: web.Application) -> AsyncIterator[None]:
-        tasks = []
-        if opts.replay is not None:
-            rec = to_kinect_v2(read(opts.replay))
-            tasks.append(asyncio.create_task(_replay(hub, rec, opts.loop)))
-        elif opts.simulate:
-            rec = await asyncio.to_thread(simulated, opts.simulate, opts.seed)
-            tasks.append(asyncio.create_task(_replay(hub, rec, True)))
-        transport = None
-        if opts.listen_udp:
-            loop = asyncio.get_running_loop()
-            transport, _ = await loop.create_datagram_endpoint(
-                lambda: UdpIngest(hub), local_addr=opts.listen_udp
-            )
-        yield
-        for t in tasks:
-            t.cancel()
-        if transport is not None:
-            transport.close()
-        if hub.recorder:
-            hub.recorder.close()
-
-    app.cleanup_ctx.append(sources)
+    app.cleanup_ctx.append(_sources)
     return app
 
 

@@ -48,7 +48,7 @@ import numpy.typing as npt
 
 from ...errors import MethodError
 from ...skeleton import Topology
-from .._jit import P_ESTIMATED, P_FITTED, P_TRACKED, P_UNTRACKED, S_TRACKED, jit
+from .._jit import P_ESTIMATED, P_FITTED, P_TRACKED, P_UNTRACKED, S_TRACKED, jit, jit_inline
 from ..base import FloatArray, Stage
 
 __all__ = [
@@ -101,44 +101,81 @@ def limb_joints(topology: Topology) -> npt.NDArray[np.bool_]:
     return out
 
 
+@jit_inline
+def _correct_root(b: int, root: int, positions: np.ndarray, states: np.ndarray,
+                  last_root: np.ndarray, reestimate: bool, out: np.ndarray, prov: np.ndarray,
+                  on_est: np.ndarray) -> None:  # fmt: skip
+    """The root as measured, else where it was last (provenance ``estimated``)."""
+    has_r = not math.isnan(positions[b, root, 0])
+    for a in range(3):
+        out[b, root, a] = positions[b, root, a] if has_r else last_root[b, a]
+        last_root[b, a] = out[b, root, a]
+    meas_r = has_r and (not reestimate or states[b, root] == S_TRACKED)
+    if math.isnan(out[b, root, 0]):
+        prov[b, root] = P_UNTRACKED
+    elif not has_r:
+        prov[b, root] = P_ESTIMATED
+    else:
+        prov[b, root] = P_TRACKED if meas_r else P_UNTRACKED
+    on_est[b, root] = False
+
+
+@jit_inline
+def _band(length: float, mean: float, band: float, outside: int) -> tuple[bool, float]:
+    """A measured bone outside ``band`` of the mean: fitted anyway (``fit``, 2), put at the
+    band's nearer edge (``clamp``, 0) or left as measured (``keep``, 1). Returns whether it is
+    fitted and the length to fit it to."""
+    if outside == 2:
+        return True, mean
+    lo = (1 - band) * mean
+    hi = (1 + band) * mean
+    inside = lo <= length <= hi
+    if outside == 1:
+        return inside, mean
+    return True, (mean if inside else min(max(length, lo), hi))
+
+
+@jit_inline
+def _estimate_direction(
+    b: int, j: int, p: int, parents: np.ndarray, limb: np.ndarray, out: np.ndarray,
+    last_dir: np.ndarray,
+) -> tuple[float, float, float]:  # fmt: skip
+    """Direction of an untracked joint's bone: a limb joint continues its parent's corrected
+    bone; a fixed joint keeps its own bone's last direction (NaN: none)."""
+    if not limb[j]:
+        return last_dir[b, j, 0], last_dir[b, j, 1], last_dir[b, j, 2]
+    g = parents[p]
+    bx = out[b, p, 0] - out[b, g, 0]
+    by = out[b, p, 1] - out[b, g, 1]
+    bz = out[b, p, 2] - out[b, g, 2]
+    bl = math.sqrt(bx * bx + by * by + bz * bz)
+    if bl > 1e-12:
+        return bx / bl, by / bl, bz / bl
+    return math.nan, math.nan, math.nan
+
+
+@jit_inline
+def _remember_direction(b: int, j: int, p: int, out: np.ndarray, last_dir: np.ndarray) -> None:
+    nx = out[b, j, 0] - out[b, p, 0]
+    ny = out[b, j, 1] - out[b, p, 1]
+    nz = out[b, j, 2] - out[b, p, 2]
+    nl = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if nl > 1e-12:
+        last_dir[b, j, 0], last_dir[b, j, 1], last_dir[b, j, 2] = nx / nl, ny / nl, nz / nl
+
+
 @jit
 def correction_kernel(
-    positions: np.ndarray,
-    states: np.ndarray,
-    order: np.ndarray,
-    parents: np.ndarray,
-    limb: np.ndarray,
-    length_sum: np.ndarray,
-    length_count: np.ndarray,
-    last_dir: np.ndarray,
-    last_root: np.ndarray,
-    band: float,
-    feed_tracked: bool,
-    warmup: int,
-    anchor_raw: bool,
-    outside: int,
-    reestimate: bool,
-    out: np.ndarray,
-    prov: np.ndarray,
-    on_est: np.ndarray,
-) -> None:
+    positions: np.ndarray, states: np.ndarray, order: np.ndarray, parents: np.ndarray,
+    limb: np.ndarray, length_sum: np.ndarray, length_count: np.ndarray, last_dir: np.ndarray,
+    last_root: np.ndarray, band: float, feed_tracked: bool, warmup: int, anchor_raw: bool,
+    outside: int, reestimate: bool, out: np.ndarray, prov: np.ndarray, on_est: np.ndarray,
+) -> None:  # fmt: skip
     """Stage 1 for one frame of ``(B, J)`` joints, parent before child (see the module
     docstring); updates the length sums, last directions and root in place."""
     n_bodies, n_joints = states.shape
     for b in range(n_bodies):
-        root = order[0]
-        has_r = not math.isnan(positions[b, root, 0])
-        for a in range(3):
-            out[b, root, a] = positions[b, root, a] if has_r else last_root[b, a]
-            last_root[b, a] = out[b, root, a]
-        meas_r = has_r and (not reestimate or states[b, root] == S_TRACKED)
-        if math.isnan(out[b, root, 0]):
-            prov[b, root] = P_UNTRACKED
-        elif not has_r:
-            prov[b, root] = P_ESTIMATED
-        else:
-            prov[b, root] = P_TRACKED if meas_r else P_UNTRACKED
-        on_est[b, root] = False
+        _correct_root(b, order[0], positions, states, last_root, reestimate, out, prov, on_est)
         for k in range(1, n_joints):
             j = order[k]
             p = parents[j]
@@ -161,64 +198,33 @@ def correction_kernel(
             ax = positions[b, p, 0] if raw_anchor else out[b, p, 0]
             ay = positions[b, p, 1] if raw_anchor else out[b, p, 1]
             az = positions[b, p, 2] if raw_anchor else out[b, p, 2]
-            fit = ready and meas and has_p
-            target = mean
-            if fit and outside != 2:
-                lo = (1 - band) * mean
-                hi = (1 + band) * mean
-                inside = lo <= length <= hi
-                if outside == 1:
-                    fit = inside
-                elif not inside:
-                    target = min(max(length, lo), hi)
+            fit, target = False, mean
+            if ready and meas and has_p:
+                fit, target = _band(length, mean, band, outside)
             est = False
-            if fit:
+            if fit:  # average fitting: at the target length along the measured direction
                 s = target / length if length > 0 else 0.0
-                out[b, j, 0] = ax + s * dx
-                out[b, j, 1] = ay + s * dy
-                out[b, j, 2] = az + s * dz
+                out[b, j, 0], out[b, j, 1], out[b, j, 2] = ax + s * dx, ay + s * dy, az + s * dz
                 prov[b, j] = P_FITTED
             elif meas:
-                out[b, j, 0] = positions[b, j, 0]
-                out[b, j, 1] = positions[b, j, 1]
-                out[b, j, 2] = positions[b, j, 2]
+                out[b, j] = positions[b, j]
                 prov[b, j] = P_TRACKED
-            else:
+            else:  # estimation: at the mean length along the chosen direction
                 ux, uy, uz = math.nan, math.nan, math.nan
                 if ready:
-                    if limb[j]:
-                        g = parents[p]
-                        bx = out[b, p, 0] - out[b, g, 0]
-                        by = out[b, p, 1] - out[b, g, 1]
-                        bz = out[b, p, 2] - out[b, g, 2]
-                        bl = math.sqrt(bx * bx + by * by + bz * bz)
-                        if bl > 1e-12:
-                            ux, uy, uz = bx / bl, by / bl, bz / bl
-                    else:
-                        ux, uy, uz = last_dir[b, j, 0], last_dir[b, j, 1], last_dir[b, j, 2]
+                    ux, uy, uz = _estimate_direction(b, j, p, parents, limb, out, last_dir)
                 cx, cy, cz = ax + mean * ux, ay + mean * uy, az + mean * uz
                 if ready and not (math.isnan(cx) or math.isnan(cy) or math.isnan(cz)):
                     out[b, j, 0], out[b, j, 1], out[b, j, 2] = cx, cy, cz
                     prov[b, j] = P_ESTIMATED
                     est = True
-                else:
-                    out[b, j, 0] = positions[b, j, 0]
-                    out[b, j, 1] = positions[b, j, 1]
-                    out[b, j, 2] = positions[b, j, 2]
+                else:  # not yet estimable: the camera's guess (or NaN) passes through
+                    out[b, j] = positions[b, j]
                     prov[b, j] = P_UNTRACKED
             relative = (fit or est) and not raw_anchor
             on_est[b, j] = est or (relative and on_est[b, p])
             if fit or meas or est:
-                nx = out[b, j, 0] - out[b, p, 0]
-                ny = out[b, j, 1] - out[b, p, 1]
-                nz = out[b, j, 2] - out[b, p, 2]
-                nl = math.sqrt(nx * nx + ny * ny + nz * nz)
-                if nl > 1e-12:
-                    last_dir[b, j, 0], last_dir[b, j, 1], last_dir[b, j, 2] = (
-                        nx / nl,
-                        ny / nl,
-                        nz / nl,
-                    )
+                _remember_direction(b, j, p, out, last_dir)
 
 
 class BoneCorrection(Stage):
