@@ -65,8 +65,11 @@ def _infer_topology(names: set[str], path: str) -> Topology:
     )
 
 
-def read_table(path: Path, text: str, topology: Topology | None = None) -> Recording:
-    where = str(path)
+_Entry = tuple[int, str, str, float, float, float, int, int, int]
+
+
+def _rows(text: str, where: str) -> list[tuple[int, list[str]]]:
+    """The non-empty rows after a checked header, with their line numbers."""
     reader = csv.reader(io.StringIO(text))
     try:
         header = next(reader)
@@ -75,13 +78,8 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
     except csv.Error as e:
         raise FormatError(f"bad CSV: {e}", path=where, line=1) from None
     if tuple(h.strip() for h in header) != HEADER:
-        raise FormatError(
-            "not a skelfix CSV header",
-            path=where,
-            line=1,
-            expected=",".join(HEADER),
-            found=",".join(header),
-        )
+        raise FormatError("not a skelfix CSV header", path=where, line=1,
+                          expected=",".join(HEADER), found=",".join(header))  # fmt: skip
     rows: list[tuple[int, list[str]]] = []
     try:
         for row in reader:
@@ -89,103 +87,55 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
                 rows.append((reader.line_num, row))
     except csv.Error as e:
         raise FormatError(f"bad CSV: {e}", path=where, line=reader.line_num) from None
-    # Parse rows into per-frame records before knowing the topology.
-    frames: list[float] = []
-    entries: list[tuple[int, str, str, float, float, float, int, int, int]] = []
-    names: set[str] = set()
-    for k, (ln, row) in enumerate(rows):
-        if len(row) != len(HEADER):
-            if cut_short(text, k + 1, len(rows), len(row), len(HEADER)):
-                partial = None
-                if len(frames) > 1:
-                    complete = len(frames) - 1
-                    kept = "\n".join(",".join(r) for _, r in rows[:k])
-                    body_text = ",".join(HEADER) + "\n" + kept + "\n"
-                    partial = read_table(path, body_text, topology).take(slice(0, complete))
-                raise TruncatedFileError(
-                    "file ends inside a row",
-                    path=where,
-                    line=ln,
-                    frame=max(len(frames) - 1, 0),
-                    expected=f"{len(HEADER)} fields",
-                    found=f"{len(row)} fields",
-                    partial=partial,
-                )
-            raise FormatError(
-                "row has the wrong number of fields",
-                path=where,
-                line=ln,
-                expected=f"{len(HEADER)} fields",
-                found=f"{len(row)} fields",
-            )
-        frame = parse_int(row[0], path=where, line=ln, what="frame")
-        t = parse_float(row[1], path=where, line=ln, what="time_s")
-        if frame == len(frames):
-            if frames and t < frames[-1]:
-                raise FormatError(
-                    "time goes backwards",
-                    path=where,
-                    line=ln,
-                    frame=frame,
-                    expected=f"time_s >= {frames[-1]}",
-                    found=row[1],
-                )
-            frames.append(t)
-        elif frame != len(frames) - 1:
-            raise FormatError(
-                "frames out of order",
-                path=where,
-                line=ln,
-                expected=f"frame {len(frames) - 1} or {len(frames)}",
-                found=row[0],
-            )
-        elif t != frames[-1]:
-            raise FormatError(
-                "time_s differs within one frame",
-                path=where,
-                line=ln,
-                frame=frame,
-                expected=repr(frames[-1]),
-                found=row[1],
-            )
-        body_id, joint = row[2], row[3]
-        if body_id == "" and joint == "":
-            continue  # a frame without bodies
-        if body_id == "" or joint == "":
-            raise FormatError("body and joint must both be given", path=where, line=ln)
-        xyz_text = row[4:7]
-        if all(v.strip() == "" for v in xyz_text):
-            xyz = (np.nan, np.nan, np.nan)
-        else:
-            xs = [
-                parse_float(v, path=where, line=ln, what=n)
-                for v, n in zip(xyz_text, "xyz", strict=True)
-            ]
-            xyz = (xs[0], xs[1], xs[2])
-        state = _STATE_OF.get(row[7].strip())
-        if state is None:
-            raise FormatError(
-                "unknown state",
-                path=where,
-                line=ln,
-                expected="tracked, inferred or not_tracked",
-                found=row[7],
-            )
-        prov = _PROV_OF.get(row[8].strip())
-        if prov is None:
-            raise FormatError(
-                "unknown provenance",
-                path=where,
-                line=ln,
-                expected="empty or one of " + ", ".join(w for w in _PROV_OF if w),
-                found=row[8],
-            )
-        names.add(joint)
-        entries.append((frame, body_id, joint, *xyz, state, prov, ln))
-    if not frames:
-        raise FormatError("no rows after the header", path=where, expected="at least one frame")
-    topo = topology if topology is not None else _infer_topology(names, where)
-    n = len(frames)
+    return rows
+
+
+def _frame_time(row: list[str], ln: int, frames: list[float], where: str) -> int:
+    """The row's frame (appending its time to ``frames`` when it starts a new one)."""
+    frame = parse_int(row[0], path=where, line=ln, what="frame")
+    t = parse_float(row[1], path=where, line=ln, what="time_s")
+    if frame == len(frames):
+        if frames and t < frames[-1]:
+            raise FormatError("time goes backwards", path=where, line=ln, frame=frame,
+                              expected=f"time_s >= {frames[-1]}", found=row[1])  # fmt: skip
+        frames.append(t)
+    elif frame != len(frames) - 1:
+        expected = f"frame {len(frames) - 1} or {len(frames)}"
+        raise FormatError("frames out of order", path=where, line=ln, expected=expected,
+                          found=row[0])  # fmt: skip
+    elif t != frames[-1]:
+        raise FormatError("time_s differs within one frame", path=where, line=ln, frame=frame,
+                          expected=repr(frames[-1]), found=row[1])  # fmt: skip
+    return frame
+
+
+def _joint_entry(row: list[str], ln: int, frame: int, where: str) -> _Entry | None:
+    """One joint row parsed (None for the row of a frame without bodies)."""
+    body_id, joint = row[2], row[3]
+    if body_id == "" and joint == "":
+        return None
+    if body_id == "" or joint == "":
+        raise FormatError("body and joint must both be given", path=where, line=ln)
+    xyz_text = row[4:7]
+    if all(v.strip() == "" for v in xyz_text):
+        x, y, z = np.nan, np.nan, np.nan
+    else:
+        x, y, z = (parse_float(v, path=where, line=ln, what=n)
+                   for v, n in zip(xyz_text, "xyz", strict=True))  # fmt: skip
+    state = _STATE_OF.get(row[7].strip())
+    if state is None:
+        raise FormatError("unknown state", path=where, line=ln,
+                          expected="tracked, inferred or not_tracked", found=row[7])  # fmt: skip
+    prov = _PROV_OF.get(row[8].strip())
+    if prov is None:
+        known = "empty or one of " + ", ".join(w for w in _PROV_OF if w)
+        raise FormatError("unknown provenance", path=where, line=ln, expected=known,
+                          found=row[8])  # fmt: skip
+    return (frame, body_id, joint, x, y, z, state, prov, ln)
+
+
+def _bodies(entries: list[_Entry], n: int, topo: Topology, where: str) -> list[Body]:
+    """The parsed rows as bodies of ``n`` frames (a joint given twice is an error)."""
     bodies: dict[str, Body] = {}
     seen: set[tuple[int, str, int]] = set()
     for frame, body_id, joint, x, y, z, state, prov, ln in entries:
@@ -210,10 +160,44 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
     for b in bodies.values():
         if b.provenance is not None and not np.any(b.provenance != Provenance.NONE):
             b.provenance = None
+    return list(bodies.values())
+
+
+def read_table(path: Path, text: str, topology: Topology | None = None) -> Recording:
+    where = str(path)
+    rows = _rows(text, where)
+    # Parse rows into per-frame records before knowing the topology.
+    frames: list[float] = []
+    entries: list[_Entry] = []
+    names: set[str] = set()
+    for k, (ln, row) in enumerate(rows):
+        if len(row) != len(HEADER):
+            if cut_short(text, k + 1, len(rows), len(row), len(HEADER)):
+                partial = None
+                if len(frames) > 1:
+                    kept = "\n".join(",".join(r) for _, r in rows[:k])
+                    body_text = ",".join(HEADER) + "\n" + kept + "\n"
+                    partial = read_table(path, body_text, topology).take(slice(0, len(frames) - 1))
+                raise TruncatedFileError(
+                    "file ends inside a row", path=where, line=ln,
+                    frame=max(len(frames) - 1, 0), expected=f"{len(HEADER)} fields",
+                    found=f"{len(row)} fields", partial=partial,
+                )  # fmt: skip
+            raise FormatError(
+                "row has the wrong number of fields", path=where, line=ln,
+                expected=f"{len(HEADER)} fields", found=f"{len(row)} fields",
+            )  # fmt: skip
+        entry = _joint_entry(row, ln, _frame_time(row, ln, frames, where), where)
+        if entry is not None:
+            names.add(entry[2])
+            entries.append(entry)
+    if not frames:
+        raise FormatError("no rows after the header", path=where, expected="at least one frame")
+    topo = topology if topology is not None else _infer_topology(names, where)
     return Recording(
         times=np.asarray(frames),
         topology=topo,
-        bodies=list(bodies.values()),
+        bodies=_bodies(entries, len(frames), topo, where),
         meta=recording_meta("skelfix-csv", where, CAMERA, None, True),
     )
 

@@ -331,6 +331,16 @@ def _ik_fuse(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.ndarray,
 
 
 @jit_inline
+def _project(b: np.ndarray, v: np.ndarray, length: float, u: np.ndarray) -> None:
+    """Estimate projection: the bone vector onto its length, its velocity across the bone."""
+    unit3(b, u)
+    vr = dot3(v, u)
+    for k in range(3):
+        b[k] = u[k] * length
+        v[k] = v[k] - vr * u[k]
+
+
+@jit_inline
 def _load(positions: np.ndarray, states: np.ndarray, z: np.ndarray, st: np.ndarray) -> None:
     """One body's frame: a point with any coordinate not finite is missing (NaN)."""
     for j in range(z.shape[0]):
@@ -391,14 +401,12 @@ def tracker_kernel(
             b_s[bi, root], v_s[bi, root], cov[bi, root], zb, sig * sig, dt, prm[_I_ACCEL_ROOT],
             prm, alive[bi, root], False, 0.0,
         )  # fmt: skip
-        if not math.isnan(sig):
-            t_root[bi] = t[bi]
+        t_root[bi] = t[bi] if not math.isnan(sig) else t_root[bi]
         if not (t[bi] - t_root[bi] <= prm[_I_ROOT_COAST]):
-            alive[bi, root] = False
-        if alive[bi, root]:
+            alive[bi, root] = False  # unseen too long: the body's output is NaN until seen
+        if alive[bi, root] and not math.isnan(b_s[bi, root, 0]):
             out[bi, root] = b_s[bi, root]
-            if not math.isnan(out[bi, root, 0]):
-                prov[bi, root] = P_TRACKED if tracked[root] else P_ESTIMATED
+            prov[bi, root] = P_TRACKED if tracked[root] else P_ESTIMATED
         # The other joints, parent before child.
         for idx in range(1, n_joints):
             j = order[idx]
@@ -416,15 +424,9 @@ def tracker_kernel(
                 b_s[bi, j], v_s[bi, j], cov[bi, j], zb, r, dt, prm[_I_ACCEL_BONE], prm,
                 alive[bi, j], adapt and tracked[j], r_var[bi, j],
             )  # fmt: skip
-            ok = alive[bi, j] and not math.isnan(anchor[0])
-            if constrain and ok and not math.isnan(length):
-                # Estimate projection: onto the bone's length, the velocity across the bone.
-                unit3(b_s[bi, j], u)
-                vr = dot3(v_s[bi, j], u)
-                for k in range(3):
-                    b_s[bi, j, k] = u[k] * length
-                    v_s[bi, j, k] = v_s[bi, j, k] - vr * u[k]
-            if ok:
+            if alive[bi, j] and not math.isnan(anchor[0]):
+                if constrain and not math.isnan(length):
+                    _project(b_s[bi, j], v_s[bi, j], length, u)
                 for k in range(3):
                     out[bi, j, k] = anchor[k] + b_s[bi, j, k]
                 if tracked[j]:
