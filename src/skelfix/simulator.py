@@ -241,6 +241,37 @@ def _facing_yaw(truth: FloatArray) -> FloatArray:
     return np.asarray(np.arccos(np.clip(cosang, -1, 1)))
 
 
+def _hide(rng: np.random.Generator, hidden: npt.NDArray[np.bool_], occ: npt.NDArray[np.bool_],
+          truth: FloatArray, noise: FloatArray, obs: FloatArray, states: npt.NDArray[np.int8],
+          not_tracked_share: float) -> None:  # fmt: skip
+    """Each run of hidden frames of a joint: lost (NaN, ``not_tracked``; occluded runs only, at
+    ``not_tracked_share``), or ``inferred`` at a wrong but plausible place: frozen relative to
+    its parent, folded towards it, or at its mirror twin's place. In place."""
+    mirror = np.asarray(KINECT_V2.mirror())
+    for j in range(_N):
+        col = hidden[:, j]
+        if not col.any():
+            continue
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], col.astype(int), [0]])))
+        for start, end in zip(edges[::2], edges[1::2], strict=True):
+            kind = rng.choice(["freeze", "fold", "mirror"], p=[0.4, 0.4, 0.2])
+            par = max(KINECT_V2.parents[j], 0)
+            seg = slice(start, end)
+            if occ[seg, j].any() and rng.random() < not_tracked_share:
+                states[seg, j] = State.NOT_TRACKED
+                obs[seg, j] = np.nan
+                continue
+            states[seg, j] = State.INFERRED
+            if kind == "freeze" and start > 0:
+                obs[seg, j] = obs[start - 1, j] + (obs[seg, par] - obs[start - 1, par])
+            elif kind == "fold":
+                obs[seg, j] = obs[seg, par] + 0.55 * (obs[seg, j] - obs[seg, par])
+            elif mirror[j] != j:
+                base = truth[seg, _J("SpineBase")]
+                m = truth[seg, mirror[j]] - base
+                obs[seg, j] = base + m + noise[seg, j] * 2
+
+
 def observe(
     gt: Recording, *, camera: Camera | None = None, params: SimParams | None = None, seed: int = 0
 ) -> tuple[Recording, Recording]:
@@ -282,28 +313,7 @@ def observe(
     flick[:, _FLICKER] = _runs(rng, n, len(_FLICKER), p.flicker_rate, p.flicker_mean_frames)
     hidden = occ | flick
     mirror = np.asarray(KINECT_V2.mirror())
-    for j in range(_N):
-        col = hidden[:, j]
-        if not col.any():
-            continue
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], col.astype(int), [0]])))
-        for start, end in zip(edges[::2], edges[1::2], strict=True):
-            kind = rng.choice(["freeze", "fold", "mirror"], p=[0.4, 0.4, 0.2])
-            par = max(KINECT_V2.parents[j], 0)
-            seg = slice(start, end)
-            if occ[seg, j].any() and rng.random() < p.not_tracked_share:
-                states[seg, j] = State.NOT_TRACKED
-                obs[seg, j] = np.nan
-                continue
-            states[seg, j] = State.INFERRED
-            if kind == "freeze" and start > 0:
-                obs[seg, j] = obs[start - 1, j] + (obs[seg, par] - obs[start - 1, par])
-            elif kind == "fold":
-                obs[seg, j] = obs[seg, par] + 0.55 * (obs[seg, j] - obs[seg, par])
-            elif mirror[j] != j:
-                base = truth[seg, _J("SpineBase")]
-                m = truth[seg, mirror[j]] - base
-                obs[seg, j] = base + m + noise[seg, j] * 2
+    _hide(rng, hidden, occ, truth, noise, obs, states, p.not_tracked_share)
     # Left/right swaps while side-on.
     side_on = np.degrees(_facing_yaw(truth)) > p.swap_yaw_deg
     swap = _runs(rng, n, 1, np.where(side_on, p.swap_rate, 0.0)[:, None], p.swap_mean_frames)[:, 0]

@@ -426,6 +426,78 @@ def _markdown(
     return "\n".join(lines)
 
 
+def _pareto(plt: Any, out_dir: Path, t: Table, methods: Sequence[str]) -> None:
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for m, row in t.rows.items():
+        if m not in methods:
+            continue
+        ours = m.startswith("skelfix")
+        ax.scatter(
+            row["lag_ms"], row["mpjpe_mm"], s=90 if ours else 40,
+            marker="*" if ours else "o", color="crimson" if ours else None, zorder=3,
+        )  # fmt: skip
+        ax.annotate(
+            m, (row["lag_ms"], row["mpjpe_mm"]), fontsize=8 if ours else 7,
+            fontweight="bold" if ours else "normal", xytext=(4, 2), textcoords="offset points",
+        )  # fmt: skip
+    ax.set_xlabel("lag (ms)")
+    ax.set_ylabel("MPJPE, all joints (mm)")
+    ax.set_title(f"{t.name}: error against lag (lower left is better)")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out_dir / f"pareto_{t.name}.png", dpi=100)
+    plt.close(fig)
+
+
+def _per_joint(plt: Any, out_dir: Path, sim_table: Table, builtin: list[SimCase],
+               methods: Sequence[str]) -> None:  # fmt: skip
+    ranked = sorted(
+        (m for m in sim_table.rows if m in methods), key=lambda m: sim_table.rows[m]["mpjpe_mm"]
+    )
+    show = list(dict.fromkeys([*ranked[:3], "raw"]))
+    fig, ax = plt.subplots(figsize=(11, 4.5))
+    width = 0.8 / len(show)
+    for k, m in enumerate(show):
+        outs = clean_many([c.observation for c in builtin], m)
+        err = np.concatenate(
+            [
+                np.linalg.norm(o.bodies[0].positions - c.truth.bodies[0].positions, axis=-1)
+                for o, c in zip(outs, builtin, strict=True)
+            ]
+        )
+        per = np.nanmean(err, axis=0) * 1000
+        ax.bar(np.arange(KINECT_V2.n_joints) + k * width, per, width, label=m)
+    ax.set_xticks(np.arange(KINECT_V2.n_joints) + 0.4, KINECT_V2.joints, rotation=70, fontsize=7)
+    ax.set_ylabel("mean error (mm)")
+    ax.set_title("per-joint error, sim-builtin")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "per_joint_sim-builtin.png", dpi=100)
+    plt.close(fig)
+
+
+def _bone_length(plt: Any, out_dir: Path, name: str, rec: Recording,
+                 methods: Sequence[str]) -> None:  # fmt: skip
+    bone = KINECT_V2.bones.index((KINECT_V2.index("ElbowRight"), KINECT_V2.index("WristRight")))
+    fig, ax = plt.subplots(figsize=(9, 4))
+    extra = (
+        "skelfix"
+        if "skelfix" in methods
+        else next((x for x in methods if x not in ("raw", "paper")), "raw")
+    )
+    for m in dict.fromkeys(("raw", "paper", extra)):
+        out = clean_many([rec], m)[0].bodies[0].positions
+        p, c = KINECT_V2.bones[bone]
+        ax.plot(rec.times, np.linalg.norm(out[:, c] - out[:, p], axis=-1) * 100, label=m)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("ElbowRight-WristRight length (cm)")
+    ax.set_title(f"bone length over time: {name}")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out_dir / "bone_length.png", dpi=100)
+    plt.close(fig)
+
+
 def _plots(
     out_dir: Path,
     tables: list[Table],
@@ -441,82 +513,15 @@ def _plots(
     except ImportError:
         return
     for t in tables:
-        if not t.name.startswith("sim"):
-            continue
-        fig, ax = plt.subplots(figsize=(7, 5))
-        for m, row in t.rows.items():
-            if m not in methods:
-                continue
-            ours = m.startswith("skelfix")
-            ax.scatter(
-                row["lag_ms"], row["mpjpe_mm"], s=90 if ours else 40,
-                marker="*" if ours else "o", color="crimson" if ours else None, zorder=3,
-            )  # fmt: skip
-            ax.annotate(
-                m,
-                (row["lag_ms"], row["mpjpe_mm"]),
-                fontsize=8 if ours else 7,
-                fontweight="bold" if ours else "normal",
-                xytext=(4, 2),
-                textcoords="offset points",
-            )
-        ax.set_xlabel("lag (ms)")
-        ax.set_ylabel("MPJPE, all joints (mm)")
-        ax.set_title(f"{t.name}: error against lag (lower left is better)")
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(out_dir / f"pareto_{t.name}.png", dpi=100)
-        plt.close(fig)
+        if t.name.startswith("sim"):
+            _pareto(plt, out_dir, t, methods)
     builtin = [c for c in cases if c.dataset == "sim-builtin"]
     sim_table = next((t for t in tables if t.name == "sim-builtin"), None)
     if builtin and sim_table:
-        ranked = sorted(
-            (m for m in sim_table.rows if m in methods),
-            key=lambda m: sim_table.rows[m]["mpjpe_mm"],
-        )
-        show = list(dict.fromkeys([*ranked[:3], "raw"]))
-        fig, ax = plt.subplots(figsize=(11, 4.5))
-        width = 0.8 / len(show)
-        for k, m in enumerate(show):
-            outs = clean_many([c.observation for c in builtin], m)
-            err = np.concatenate(
-                [
-                    np.linalg.norm(o.bodies[0].positions - c.truth.bodies[0].positions, axis=-1)
-                    for o, c in zip(outs, builtin, strict=True)
-                ]
-            )
-            per = np.nanmean(err, axis=0) * 1000
-            ax.bar(np.arange(KINECT_V2.n_joints) + k * width, per, width, label=m)
-        ax.set_xticks(
-            np.arange(KINECT_V2.n_joints) + 0.4, KINECT_V2.joints, rotation=70, fontsize=7
-        )
-        ax.set_ylabel("mean error (mm)")
-        ax.set_title("per-joint error, sim-builtin")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out_dir / "per_joint_sim-builtin.png", dpi=100)
-        plt.close(fig)
+        _per_joint(plt, out_dir, sim_table, builtin, methods)
     source = real[0] if real else (builtin[0].name, builtin[0].observation) if builtin else None
     if source:
-        name, rec = source
-        bone = KINECT_V2.bones.index((KINECT_V2.index("ElbowRight"), KINECT_V2.index("WristRight")))
-        fig, ax = plt.subplots(figsize=(9, 4))
-        extra = (
-            "skelfix"
-            if "skelfix" in methods
-            else next((x for x in methods if x not in ("raw", "paper")), "raw")
-        )
-        for m in dict.fromkeys(("raw", "paper", extra)):
-            out = clean_many([rec], m)[0].bodies[0].positions
-            p, c = KINECT_V2.bones[bone]
-            ax.plot(rec.times, np.linalg.norm(out[:, c] - out[:, p], axis=-1) * 100, label=m)
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("ElbowRight-WristRight length (cm)")
-        ax.set_title(f"bone length over time: {name}")
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(out_dir / "bone_length.png", dpi=100)
-        plt.close(fig)
+        _bone_length(plt, out_dir, source[0], source[1], methods)
 
 
 def run_bench(

@@ -224,6 +224,40 @@ def _mirror_pairs(names: list[str]) -> tuple[tuple[str, str], ...]:
     return tuple(pairs)
 
 
+def _motion_header(lines: list[str], k: int, word: str, where: str) -> tuple[str, int]:
+    """The value after ``word`` on the next non-blank line from ``k``, and the line after it."""
+    while k < len(lines) and not lines[k].strip():
+        k += 1
+    if k >= len(lines):
+        raise TruncatedFileError("file ends in the MOTION header", path=where, line=k,
+                                 expected=word, found="end of file")  # fmt: skip
+    line = lines[k].strip()
+    k += 1
+    if not line.startswith(word):
+        raise FormatError("bad MOTION header", path=where, line=k, expected=word, found=line)
+    return line[len(word) :].strip(), k
+
+
+def _bvh_recording(path: Path, joints: list[BvhJoint], rows: list[list[float]], dt: float,
+                   scale: float) -> Recording:  # fmt: skip
+    """Frames of channel values as a recording: forward kinematics, in metres."""
+    topo = Topology(
+        f"bvh:{path.name}", tuple(j.name for j in joints), tuple(j.parent for j in joints),
+        _mirror_pairs([j.name for j in joints]), "hierarchy read from a BVH file",
+    )  # fmt: skip
+    n_ch = sum(len(j.channels) for j in joints)
+    motion = np.asarray(rows, dtype=np.float64).reshape(len(rows), n_ch)
+    body = Body.empty("0", len(rows), len(joints))
+    body.positions = forward_kinematics(joints, motion) * scale
+    body.states[:] = State.TRACKED
+    body.present[:] = True
+    body.extras["bvh_channels"] = motion
+    meta = recording_meta("bvh", str(path), WORLD, 1.0 / dt, False, bvh_unit_m=scale,
+                          bvh_joints=joints)  # fmt: skip
+    times = np.arange(len(rows), dtype=np.float64) * dt
+    return Recording(times=times, topology=topo, bodies=[body] if rows else [], meta=meta)
+
+
 def read_bvh(path: Path, text: str, unit_m: float | None = None) -> Recording:
     where = str(path)
     joints, n_ch, tk = parse_bvh_hierarchy(text, where)
@@ -233,101 +267,38 @@ def read_bvh(path: Path, text: str, unit_m: float | None = None) -> Recording:
     if not np.isfinite(scale) or scale <= 0:
         raise ValueError(f"unit_m must be a positive number of metres, got {unit_m}")
     lines = tk.lines
-    k = tk.motion_line + 1
-
-    def header(word: str) -> tuple[str, int]:
-        nonlocal k
-        while k < len(lines) and not lines[k].strip():
-            k += 1
-        if k >= len(lines):
-            raise TruncatedFileError(
-                "file ends in the MOTION header",
-                path=where,
-                line=k,
-                expected=word,
-                found="end of file",
-            )
-        line = lines[k].strip()
-        k += 1
-        if not line.startswith(word):
-            raise FormatError("bad MOTION header", path=where, line=k, expected=word, found=line)
-        return line[len(word) :].strip(), k
-
-    count_text, ln = header("Frames:")
+    count_text, ln = _motion_header(lines, tk.motion_line + 1, "Frames:", where)
     n_frames = parse_int(count_text, path=where, line=ln, what="frame count")
     if n_frames < 0:
         raise FormatError("negative frame count", path=where, line=ln, found=count_text)
-    dt_text, ln = header("Frame Time:")
-    dt = parse_float(dt_text, path=where, line=ln, what="frame time")
+    dt_text, k = _motion_header(lines, ln, "Frame Time:", where)
+    dt = parse_float(dt_text, path=where, line=k, what="frame time")
     if dt <= 0:
-        raise FormatError("frame time must be positive", path=where, line=ln, found=dt_text)
+        raise FormatError("frame time must be positive", path=where, line=k, found=dt_text)
     values: list[list[float]] = []
-    topo = Topology(
-        f"bvh:{path.name}",
-        tuple(j.name for j in joints),
-        tuple(j.parent for j in joints),
-        _mirror_pairs([j.name for j in joints]),
-        "hierarchy read from a BVH file",
-    )
 
-    def build(rows: list[list[float]]) -> Recording:
-        motion = np.asarray(rows, dtype=np.float64).reshape(len(rows), n_ch)
-        pos = forward_kinematics(joints, motion) * scale
-        body = Body.empty("0", len(rows), len(joints))
-        body.positions = pos
-        body.states[:] = State.TRACKED
-        body.present[:] = True
-        body.extras["bvh_channels"] = motion
-        return Recording(
-            times=np.arange(len(rows), dtype=np.float64) * dt,
-            topology=topo,
-            bodies=[body] if rows else [],
-            meta=recording_meta(
-                "bvh", where, WORLD, 1.0 / dt, False, bvh_unit_m=scale, bvh_joints=joints
-            ),
-        )
+    def cut(message: str, line: int, found: str) -> TruncatedFileError:
+        partial = _bvh_recording(path, joints, values, dt, scale) if values else None
+        expected = f"{n_frames} frames" if "count" in message else f"{n_ch} values"
+        return TruncatedFileError(message, path=where, line=line, frame=len(values),
+                                  expected=expected, found=found, partial=partial)  # fmt: skip
 
     while len(values) < n_frames:
         if k >= len(lines):
-            raise TruncatedFileError(
-                "file ends before the declared frame count",
-                path=where,
-                line=k + 1,
-                frame=len(values),
-                expected=f"{n_frames} frames",
-                found=f"{len(values)} frames",
-                partial=build(values) if values else None,
-            )
+            raise cut("file ends before the declared frame count", k + 1, f"{len(values)} frames")
         toks = lines[k].split()
         k += 1
         if not toks:
             continue
         if len(toks) != n_ch:
             if cut_short(text, k, len(lines), len(toks), n_ch):
-                raise TruncatedFileError(
-                    "file ends inside a frame",
-                    path=where,
-                    line=k,
-                    frame=len(values),
-                    expected=f"{n_ch} values",
-                    found=f"{len(toks)} values",
-                    partial=build(values) if values else None,
-                )
-            raise FormatError(
-                "frame has the wrong number of values",
-                path=where,
-                line=k,
-                frame=len(values),
-                expected=f"{n_ch} values",
-                found=f"{len(toks)} values",
-            )
+                raise cut("file ends inside a frame", k, f"{len(toks)} values")
+            raise FormatError("frame has the wrong number of values", path=where, line=k,
+                              frame=len(values), expected=f"{n_ch} values",
+                              found=f"{len(toks)} values")  # fmt: skip
         values.append(parse_floats(toks, path=where, line=k, what="channel"))
     for rest in range(k, len(lines)):
         if lines[rest].strip():
-            raise FormatError(
-                "content after the declared frames",
-                path=where,
-                line=rest + 1,
-                expected=f"{n_frames} frames",
-            )
-    return build(values)
+            raise FormatError("content after the declared frames", path=where, line=rest + 1,
+                              expected=f"{n_frames} frames")  # fmt: skip
+    return _bvh_recording(path, joints, values, dt, scale)

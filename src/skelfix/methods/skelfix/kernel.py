@@ -362,7 +362,12 @@ def tracker_kernel(
 ) -> None:  # fmt: skip
     """One frame for ``B`` bodies: ``t`` ``(B,)`` s, ``positions`` ``(B, J, 3)`` m, ``states``
     ``(B, J)``; the state arrays are updated in place, ``out``/``prov`` written, and per joint
-    the filter variance ``last_var`` and whether its measurement was exchanged."""
+    the filter variance ``last_var`` and whether its measurement was exchanged.
+
+    Longer than the house's ~80 lines on purpose: it is the frame's order of steps (load, swap
+    repair, lengths, root, every bone parent before child, provenance), each step a named
+    helper above, kept in one place so that the order reads as the package docstring states it.
+    """
     n_bodies, n_joints = states.shape
     root = order[0]
     symmetric, constrain = prm[_I_SYMMETRIC] > 0, prm[_I_CONSTRAIN] > 0
