@@ -80,5 +80,7 @@ def test_quaternions_and_unity_frame() -> None:
     e = unity_euler_deg(mu)
     back = euler_matrix(e, "YXZ")
     np.testing.assert_allclose(back, mu, atol=1e-9)
+    # A person's left hand (−X) half a metre towards the camera (−Z) in the room frame: in Unity
+    # the humanoid faces +Z with its left at −X, so the hand stays at −X and goes to +Z.
     p = unity_positions(np.array([[-0.2, 1.0, -0.5]]))
-    np.testing.assert_allclose(p, [[0.2, 1.0, -0.5]])
+    np.testing.assert_allclose(p, [[-0.2, 1.0, 0.5]])

@@ -14,53 +14,17 @@ import skelfix
 from skelfix.performer import perform
 from skelfix.pipeline import clean
 from skelfix.simulator import observe
-from skelfix.sinks.avatar import BONES, quat_to_matrix, unity_positions
+from skelfix.sinks.avatar import BONES
 from skelfix.sinks.stream import room_frame
 from skelfix.sinks.vr import MAX_DATAGRAM, TRACKERS, VmcSender, VmtSender, VrchatSender
 from skelfix.skeleton import KINECT_V2
 
 from .conftest import as_params, path_id, shared_files
+from .unity_receiver import PARENT, apply_vmc, split_frames
 
-osc_packet = pytest.importorskip("pythonosc.osc_packet", reason="python-osc not installed")
+pytest.importorskip("pythonosc.osc_packet", reason="python-osc not installed")
 
-
-class Receiver:
-    """A UDP socket on loopback, read by a thread, keeping every datagram; python-osc decodes."""
-
-    def __init__(self) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.3)
-        self.port = int(self.sock.getsockname()[1])
-        self.datagrams: list[bytes] = []
-        self.quiet = threading.Event()
-        self.thread = threading.Thread(target=self._read, daemon=True)
-        self.thread.start()
-
-    def _read(self) -> None:
-        while True:
-            try:
-                self.datagrams.append(self.sock.recv(65536))
-                self.quiet.clear()
-            except TimeoutError:
-                self.quiet.set()
-            except OSError:
-                return
-
-    def drain(self) -> list[tuple[str, list[object]]]:
-        time.sleep(0.05)
-        self.quiet.clear()
-        self.quiet.wait(5)
-        msgs = []
-        for d in self.datagrams:
-            for m in osc_packet.OscPacket(d).messages:
-                msgs.append((m.message.address, list(m.message.params)))
-        self.datagrams_seen = len(self.datagrams)
-        return msgs
-
-    def close(self) -> None:
-        self.sock.close()
-        self.thread.join(2)
+from .osc_helpers import Receiver
 
 
 def _cleaned(motion: str = "squat", seconds: float = 4.0) -> skelfix.Recording:
@@ -68,49 +32,18 @@ def _cleaned(motion: str = "squat", seconds: float = 4.0) -> skelfix.Recording:
     return room_frame(clean(obs, "skelfix"))
 
 
-def _vmc_fk(
-    frames: list[list[tuple[str, list[object]]]], lengths: list[dict[str, float]] | None = None
-) -> list[dict[str, np.ndarray]]:
-    """Rebuild bone positions from VMC root + local bone poses (forward kinematics).
-
-    With ``lengths`` (per frame, per bone) each sent offset keeps its direction but takes that
-    length: this checks the rotations alone, apart from the rest offsets' fixed lengths.
-    """
-    out = []
-    index = {b.name: b for b in BONES}
-    for f, msgs in enumerate(frames):
-        root = next(p for a, p in msgs if a == "/VMC/Ext/Root/Pos")
-        bones = {p[0]: p[1:] for a, p in msgs if a == "/VMC/Ext/Bone/Pos"}
-        pos: dict[str, np.ndarray] = {}
-        rot: dict[str, np.ndarray] = {}
-        for b in BONES:
-            v = np.asarray(bones[b.name], dtype=float)
-            local_r = quat_to_matrix(v[3:7])
-            if b.parent is None:
-                pos[b.name] = np.asarray(root[1:4], dtype=float)
-                rot[b.name] = quat_to_matrix(np.asarray(root[4:8], dtype=float))
-            else:
-                pr = rot[index[b.parent].name]
-                offset = v[:3]
-                if lengths is not None and np.linalg.norm(offset) > 0:
-                    offset = offset / np.linalg.norm(offset) * lengths[f][b.name]
-                pos[b.name] = pos[b.parent] + pr @ offset
-                rot[b.name] = pr @ local_r
-        out.append(pos)
-    return out
-
-
-def _split_frames(msgs: list[tuple[str, list[object]]]) -> list[list[tuple[str, list[object]]]]:
-    frames: list[list[tuple[str, list[object]]]] = []
-    for a, p in msgs:
-        if a == "/VMC/Ext/OK":
-            frames.append([])
-        frames[-1].append((a, p))
-    return frames
+#: Unity's frame from the room frame, as receivers.md states Unity (left-handed, +Y up, +Z
+#: forward, a humanoid facing +Z with its left at −X) against ours (the person facing the
+#: camera along −Z, left at −X): z negated.
+UNITY = np.diag([1.0, 1.0, -1.0])
+#: each avatar bone's origin, as a Kinect v2 joint, and its tip
+BONE_JOINTS = {b.name: (b.joint, b.tip) for b in BONES}
 
 
 def _vmc_round_trip(rec: skelfix.Recording) -> tuple[float, float, int, int]:
-    """(largest error with the measured lengths, with the sent rest offsets, datagram, msgs)."""
+    """(largest bone direction error in degrees, largest position error of the avatar with the
+    sent offsets in m, largest datagram, messages) through a real UDP receiver and the
+    test-side Unity humanoid receiver."""
     rx = Receiver()
     try:
         sender = VmcSender(("127.0.0.1", rx.port))
@@ -125,53 +58,39 @@ def _vmc_round_trip(rec: skelfix.Recording) -> tuple[float, float, int, int]:
         largest = max(len(d) for d in rx.datagrams)
     finally:
         rx.close()
-    frames = _split_frames(msgs)
+    frames = split_frames(msgs)
     assert len(frames) == complete  # a frame with a joint missing is not sent
     j = KINECT_V2.index
     sent = [f for f in range(rec.n_frames) if np.all(np.isfinite(body.positions[f]))]
-    parent_joint = {
-        b.name: next(x.joint for x in BONES if x.name == b.parent) for b in BONES if b.parent
-    }
-    lengths = [
-        {
-            name: float(
-                np.linalg.norm(
-                    body.positions[f, j(next(b.joint for b in BONES if b.name == name))]
-                    - body.positions[f, j(pj)]
-                )
-            )
-            for name, pj in parent_joint.items()
-        }
-        for f in sent
-    ]
-    # 1. Rotations: each bone's vector from its parent, rebuilt with the measured length, equals
-    #    the cleaned skeleton's — except where the hips sit off the pelvis's rigid frame
-    #    (Kinect's SpineBase moves against the hips), which is reported, not hidden.
-    # 2. The whole chain with the sent rest offsets: the position error an engine would show.
-    exact = 0.0
-    rest_err = 0.0
-    for f, pos, pos_rest in zip(sent, _vmc_fk(frames, lengths), _vmc_fk(frames), strict=True):
-        truth = unity_positions(body.positions[f])
-        for b in BONES:
-            rest_err = max(rest_err, float(np.linalg.norm(pos_rest[b.name] - truth[j(b.joint)])))
-            if b.parent is None or b.name.endswith("UpperLeg"):
+    angle = 0.0
+    pos_err = 0.0
+    for f, frame in zip(sent, frames, strict=True):
+        avatar = apply_vmc(frame)
+        truth = body.positions[f] @ UNITY.T
+        for name, parent in PARENT.items():
+            if name not in BONE_JOINTS:
                 continue
-            got = pos[b.name] - pos[b.parent]
-            want = truth[j(b.joint)] - truth[j(parent_joint[b.name])]
-            exact = max(exact, float(np.linalg.norm(got - want)))
-    return exact, rest_err, largest, len(msgs)
+            joint, _ = BONE_JOINTS[name]
+            pos_err = max(pos_err, float(np.linalg.norm(avatar.position[name] - truth[j(joint)])))
+            if parent is None or name.endswith("UpperLeg") or name.endswith("Shoulder"):
+                continue  # SpineBase moves against the hips: those offsets are not rigid
+            got = avatar.position[name] - avatar.position[parent]
+            want = truth[j(joint)] - truth[j(BONE_JOINTS[parent][0])]
+            cos = np.dot(got, want) / (np.linalg.norm(got) * np.linalg.norm(want))
+            angle = max(angle, float(np.degrees(np.arccos(np.clip(cos, -1, 1)))))
+    return angle, pos_err, largest, len(msgs)
 
 
 def test_vmc_round_trip_on_simulated_motions() -> None:
     for motion in ("squat", "arm-raise", "walk-circle", "shoulder-stretch", "quad-stretch"):
-        exact, rest, largest, n = _vmc_round_trip(_cleaned(motion))
+        angle, rest, largest, n = _vmc_round_trip(_cleaned(motion))
         assert largest <= MAX_DATAGRAM
         assert n > 0
         print(
-            f"{motion}: VMC round trip, bone vectors within {exact * 1000:.2f} mm, "
-            f"positions from the sent rest offsets within {rest * 1000:.1f} mm"
+            f"{motion}: VMC into a Unity humanoid, bone directions within {angle:.3f}°, "
+            f"joints within {rest * 1000:.1f} mm with the sent offsets"
         )
-        assert exact < 0.001, (motion, exact)  # float32 on the wire
+        assert angle < 0.1, (motion, angle)  # float32 on the wire
 
 
 @pytest.mark.parametrize(
@@ -179,13 +98,13 @@ def test_vmc_round_trip_on_simulated_motions() -> None:
 )
 def test_vmc_round_trip_on_real_recordings(path: Path) -> None:
     rec = room_frame(clean(skelfix.read(path), "skelfix"))
-    exact, rest, largest, _ = _vmc_round_trip(rec)
+    angle, rest, largest, _ = _vmc_round_trip(rec)
     assert largest <= MAX_DATAGRAM
     print(
-        f"{path.name}: VMC round trip, bone vectors within {exact * 1000:.2f} mm, "
-        f"lengths, {rest * 1000:.1f} mm with the sent rest offsets"
+        f"{path.name}: VMC into a Unity humanoid, bone directions within {angle:.3f}°, "
+        f"joints within {rest * 1000:.1f} mm with the sent offsets"
     )
-    assert exact < 0.001, exact  # float32 on the wire
+    assert angle < 0.1, angle  # float32 on the wire
 
 
 def test_vmc_messages_are_the_protocols() -> None:

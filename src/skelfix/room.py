@@ -1,87 +1,299 @@
-"""The real room's analogue: where the floor is, seen from the camera, from the feet over time.
+"""The real room's analogue: where the floor is and which way is up, seen from the camera.
 
-Kinect camera space has no floor. :class:`FloorEstimator` collects the cleaned feet's positions
-and fits the plane ``y = a·x + b·z + c`` by least squares, twice, the second time without the
-points more than 3 cm above the first fit (lifted feet). From the plane come the camera's tilt
-and height, and :meth:`FloorEstimator.to_room` maps camera space into the room frame: metres,
-floor at y = 0, +Y up, the camera at (0, height, 0) looking along +Z (tilt removed). Before
-enough feet are seen it assumes a level camera 1.0 m above the floor.
+Kinect camera space has no floor. :class:`FloorEstimator` collects what the cleaned bodies say
+about it and fits the floor as a plane in camera space, ``n·p + h = height of p above the
+floor`` (``n`` the unit up vector, ``h`` the camera's height). From it :meth:`to_room` maps
+camera space into the room frame (:data:`skelfix.frames.ROOM`: floor at y = 0, +Y up, the
+camera at ``(0, h, 0)`` looking along +Z with its tilt removed).
+
+Where each part comes from, best first:
+
+1. **set by hand** (``--floor A,B,C,D`` in Kinect's FloorClipPlane form, ``--camera-height``,
+   ``--tilt``), or **the source's own floor plane** (a recording's ``meta["floor_plane"]``);
+2. **up**: the body's vertical axis while standing — mid-ankles to SpineShoulder, in frames
+   where both knees are straight — averaged over time with outliers dropped; a person who
+   never stands straight in view (sitting, legs out of view) gives the trunk's axis
+   (SpineBase to SpineShoulder) instead, which a seated or upper-body-only person keeps near
+   vertical too; a wide spread of feet over the floor (someone walking about) gives the plane
+   through them, which then wins;
+3. **height**: the feet's lower envelope over time (their 10th percentile along up, less the
+   foot joint's own height above the sole, :data:`FOOT_JOINT_HEIGHT_M`); with no feet in view,
+   SpineBase's height from the body's own proportions (:data:`HIP_OVER_TRUNK`).
+
+Each fit has a ``source`` and a ``confidence`` (0–1) that the viewer shows. Points that are not
+finite or further than :data:`MAX_RANGE_M` from the camera are ignored (a room is metres).
+Before anything is known, a level camera 1.0 m above the floor is assumed (confidence 0).
 """
 
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
+from .recording import State
 from .skeleton import KINECT_V2
 
-__all__ = ["FloorEstimator"]
+__all__ = [
+    "FOOT_JOINT_HEIGHT_M",
+    "HIP_OVER_TRUNK",
+    "MAX_RANGE_M",
+    "FloorEstimator",
+    "FloorFit",
+    "body_up",
+    "plane_from_tilt",
+]
 
-_FEET = [KINECT_V2.index(n) for n in ("FootLeft", "FootRight")]
-_MIN_POINTS = 30
+FloatArray = npt.NDArray[np.float64]
+_J = KINECT_V2.index
+_FEET = [_J("FootLeft"), _J("FootRight")]
+#: Kinect v2's foot joints sit on the forefoot, this far above the sole (m)
+FOOT_JOINT_HEIGHT_M = 0.03
+#: SpineBase's height above the floor over the Head−SpineBase distance, a standing adult's
+#: proportions (hip height ≈ 0.53, head centre − hip ≈ 0.39 of the stature)
+HIP_OVER_TRUNK = 0.53 / 0.39
+#: points further than this from the camera are not a room's (m)
+MAX_RANGE_M = 20.0
+_MIN_FEET = 30
+_MIN_UP = 15
+_STRAIGHT_KNEE_DEG = 160.0
+_SPREAD_FOR_PLANE_M = 0.5
+
+
+@dataclass(frozen=True)
+class FloorFit:
+    """A floor in camera space: unit ``normal`` (up) and the camera's ``height_m`` above it."""
+
+    normal: FloatArray
+    height_m: float
+    source: str
+    confidence: float
+
+    @property
+    def tilt_deg(self) -> float:
+        """The camera's pitch: positive when it looks down."""
+        return float(np.degrees(np.arctan2(-self.normal[2], self.normal[1])))
+
+    @property
+    def roll_deg(self) -> float:
+        return float(np.degrees(np.arctan2(self.normal[0], self.normal[1])))
+
+
+def plane_from_tilt(tilt_deg: float) -> FloatArray:
+    """The up vector in camera space of a camera pitched ``tilt_deg`` down (no roll)."""
+    a = np.radians(tilt_deg)
+    return np.array([0.0, np.cos(a), -np.sin(a)])
+
+
+def _unit(v: FloatArray) -> FloatArray:
+    return np.asarray(v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12))
+
+
+def _angle_deg(a: FloatArray, b: FloatArray) -> FloatArray:
+    cos = np.sum(_unit(a) * _unit(b), axis=-1)
+    return np.asarray(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+
+
+def body_up(positions: FloatArray, states: npt.NDArray[np.int8]) -> tuple[FloatArray | None, str]:
+    """One frame's estimate of up in camera space from a body ``(J, 3)``: its standing axis
+    (mid-ankles to SpineShoulder, both knees straight), else its trunk's; and which it is."""
+    tracked = (states == State.TRACKED) & np.isfinite(positions).all(axis=-1)
+
+    def ok(*names: str) -> bool:
+        return all(tracked[_J(n)] for n in names)
+
+    top = positions[_J("SpineShoulder")]
+    if ok("SpineShoulder", "HipLeft", "HipRight", "KneeLeft", "KneeRight", "AnkleLeft",
+          "AnkleRight"):  # fmt: skip
+        straight = True
+        for side in ("Left", "Right"):
+            hip, knee, ankle = (positions[_J(f"{n}{side}")] for n in ("Hip", "Knee", "Ankle"))
+            straight &= bool(180.0 - _angle_deg(knee - hip, ankle - knee) > _STRAIGHT_KNEE_DEG)
+        if straight:
+            mid = 0.5 * (positions[_J("AnkleLeft")] + positions[_J("AnkleRight")])
+            return _unit(top - mid), "standing"
+    if ok("SpineShoulder", "SpineBase", "SpineMid"):
+        return _unit(top - positions[_J("SpineBase")]), "trunk"
+    return None, ""
+
+
+def _robust_mean_dir(samples: FloatArray, within_deg: float = 8.0) -> tuple[FloatArray, float]:
+    """The mean direction of unit vectors with those beyond ``within_deg`` of the median
+    dropped, and the spread (degrees, RMS) of the rest."""
+    med = _unit(np.median(samples, axis=0))
+    keep = _angle_deg(samples, med[None]) <= within_deg
+    kept = samples[keep] if keep.sum() >= max(3, len(samples) // 3) else samples
+    mean = _unit(kept.mean(axis=0))
+    spread = float(np.sqrt(np.mean(_angle_deg(kept, mean[None]) ** 2)))
+    return mean, spread
 
 
 class FloorEstimator:
-    def __init__(self, capacity: int = 600, refit_every: int = 15) -> None:
-        self.points: deque[npt.NDArray[np.float64]] = deque(maxlen=capacity)
+    """Collects bodies frame by frame (:meth:`add`, :meth:`frame_done`) and fits the floor.
+
+    ``plane`` (Kinect FloorClipPlane ``A, B, C, D``: up normal and camera height), ``height_m``
+    and ``tilt_deg`` fix those parts of the fit by hand (a source's plane counts as ``plane``).
+    """
+
+    def __init__(
+        self,
+        capacity: int = 600,
+        refit_every: int = 15,
+        *,
+        plane: tuple[float, float, float, float] | None = None,
+        height_m: float | None = None,
+        tilt_deg: float | None = None,
+        plane_source: str = "manual",
+    ) -> None:
+        self.feet: deque[FloatArray] = deque(maxlen=capacity)
+        self.up: dict[str, deque[FloatArray]] = {
+            "standing": deque(maxlen=capacity), "trunk": deque(maxlen=capacity)
+        }  # fmt: skip
+        self.hips: deque[tuple[FloatArray, float]] = deque(maxlen=capacity)
         self.refit_every = refit_every
         self._since = 0
-        self.height_m = 1.0
-        self.tilt_deg = 0.0
+        self.fixed_normal: FloatArray | None = None
+        self.fixed_height: float | None = height_m
+        self.fixed_source = plane_source
+        if plane is not None:
+            a, b, c, d = (float(v) for v in plane)
+            n = np.array([a, b, c])
+            norm = float(np.linalg.norm(n))
+            if not (np.isfinite(norm) and norm > 0 and np.isfinite(d)):
+                raise ValueError(f"a floor plane needs a non-zero normal, got {plane}")
+            self.fixed_normal = n / norm
+            if self.fixed_height is None:
+                self.fixed_height = d / norm
+        elif tilt_deg is not None:
+            if not (np.isfinite(tilt_deg) and abs(tilt_deg) < 90):
+                raise ValueError(f"--tilt must be in (-90, 90) degrees, got {tilt_deg}")
+            self.fixed_normal = plane_from_tilt(tilt_deg)
+        if self.fixed_height is not None and not (0 < self.fixed_height < MAX_RANGE_M):
+            raise ValueError(f"the camera height must be in (0, {MAX_RANGE_M:g}) m, got "
+                             f"{self.fixed_height}")  # fmt: skip
+        self.floor = FloorFit(np.array([0.0, 1.0, 0.0]), 1.0, "default", 0.0)
         self.rotation = np.eye(3)
-        self.fitted = False
+        self._apply(self._fit() if self._fixed_complete() else self.floor)
 
-    def add(self, positions: npt.NDArray[np.float64], states: npt.NDArray[np.int8]) -> None:
+    # -- what the bodies say ---------------------------------------------------------------
+    def add(self, positions: FloatArray, states: npt.NDArray[np.int8]) -> None:
         """Feed one body's cleaned camera-space joints ``(J, 3)`` and camera states ``(J,)``."""
+        pos = np.asarray(positions, dtype=np.float64)
+        sane = np.isfinite(pos).all(axis=-1) & (np.abs(pos) < MAX_RANGE_M).all(axis=-1)
+        if not sane.any():
+            return
+        st = np.where(sane, states, State.NOT_TRACKED).astype(np.int8)
         for j in _FEET:
-            p = positions[j]
-            if states[j] == 2 and np.all(np.isfinite(p)):
-                self.points.append(p.copy())
+            if st[j] == State.TRACKED:
+                self.feet.append(pos[j].copy())
+        up, kind = body_up(pos, st)
+        if up is not None:
+            self.up[kind].append(up)
+        base, head = _J("SpineBase"), _J("Head")
+        if st[base] == State.TRACKED and st[head] == State.TRACKED:
+            self.hips.append((pos[base].copy(), float(np.linalg.norm(pos[head] - pos[base]))))
 
     def frame_done(self) -> None:
-        """Call once per frame: refits the plane every ``refit_every`` frames."""
+        """Call once per frame: refits every ``refit_every`` frames."""
         self._since += 1
         if self._since >= self.refit_every:
             self.fit()
 
+    # -- the fit -------------------------------------------------------------------------------
+    @property
+    def height_m(self) -> float:
+        return self.floor.height_m
+
+    @property
+    def tilt_deg(self) -> float:
+        return self.floor.tilt_deg
+
+    @property
+    def fitted(self) -> bool:
+        return self.floor.source != "default"
+
+    def _fixed_complete(self) -> bool:
+        return self.fixed_normal is not None and self.fixed_height is not None
+
     def fit(self) -> bool:
-        """Fit the plane to the feet seen so far (once enough are in); whether it was fitted."""
-        if len(self.points) < _MIN_POINTS:
-            return False
+        """Refit from everything collected; whether a floor is now known (not the default)."""
         self._since = 0
-        self._fit()
+        self._apply(self._fit())
         return self.fitted
 
-    def _fit(self) -> None:
-        pts = np.asarray(self.points)
-        a_mat = np.column_stack([pts[:, 0], pts[:, 2], np.ones(len(pts))])
-        coef, *_ = np.linalg.lstsq(a_mat, pts[:, 1], rcond=None)
-        keep = pts[:, 1] - a_mat @ coef < 0.03
-        if keep.sum() >= _MIN_POINTS // 2:
-            coef, *_ = np.linalg.lstsq(a_mat[keep], pts[keep, 1], rcond=None)
-        a, b, c = coef
-        normal = np.array([-a, 1.0, -b])
-        normal /= np.linalg.norm(normal)
-        if normal[1] < 0.7:  # more than ~45° off level: not a floor we believe in
-            return
-        self.height_m = float(-c * normal[1])  # distance from the camera origin to the plane
-        # Rotation taking the floor's normal to +Y (about the axis normal × Y).
-        axis = np.cross(normal, [0.0, 1.0, 0.0])
-        s = np.linalg.norm(axis)
-        cth = float(normal[1])
+    def _normal(self) -> tuple[FloatArray, str, float] | None:
+        if self.fixed_normal is not None:
+            return self.fixed_normal, self.fixed_source, 1.0
+        feet = np.asarray(self.feet)
+        if len(feet) >= _MIN_FEET:
+            centred = feet - feet.mean(axis=0)
+            extent = np.sqrt(np.linalg.eigvalsh(centred.T @ centred / len(feet)))
+            if extent[1] > _SPREAD_FOR_PLANE_M:  # feet over an area: the plane through them
+                _, _, vt = np.linalg.svd(centred, full_matrices=False)
+                n = vt[2] if vt[2, 1] > 0 else -vt[2]
+                if n[1] > 0.7:
+                    return _unit(n), "feet plane", 0.9
+        for kind, base_conf in (("standing", 0.9), ("trunk", 0.6)):
+            samples = np.asarray(self.up[kind])
+            if len(samples) >= _MIN_UP:
+                up, spread = _robust_mean_dir(samples)
+                conf = (
+                    base_conf * min(1.0, len(samples) / 90.0) * max(0.2, 1.0 - float(spread) / 15)
+                )
+                if up[1] > 0.5:  # more than 60° off level: not a camera pose we believe in
+                    return up, f"body axis ({kind})", float(conf)
+        return None
+
+    def _height(self, n: FloatArray) -> tuple[float, str, float] | None:
+        if self.fixed_height is not None:
+            return self.fixed_height, "manual", 1.0
+        if len(self.feet) >= _MIN_FEET:
+            along = np.asarray(self.feet) @ n
+            return float(-np.percentile(along, 10)) + FOOT_JOINT_HEIGHT_M, "feet", 0.9
+        if len(self.hips) >= _MIN_UP:
+            base = np.array([h for h, _ in self.hips]) @ n
+            trunk = np.array([t for _, t in self.hips])
+            return float(np.median(HIP_OVER_TRUNK * trunk - base)), "body proportions", 0.4
+        return None
+
+    def _fit(self) -> FloorFit:
+        normal = self._normal()
+        if normal is None:
+            return self.floor
+        n, n_source, n_conf = normal
+        height = self._height(n)
+        if height is None:
+            return self.floor
+        h, h_source, h_conf = height
+        if not (0 < h < MAX_RANGE_M):
+            return self.floor
+        source = n_source if n_source == h_source else f"{n_source}, height from {h_source}"
+        return FloorFit(n, h, source, round(min(n_conf, h_conf), 2))
+
+    def _apply(self, floor: FloorFit) -> None:
+        self.floor = floor
+        n = floor.normal
+        # The rotation taking the floor's normal to +Y (about the axis normal × Y).
+        axis = np.cross(n, [0.0, 1.0, 0.0])
+        s = float(np.linalg.norm(axis))
         if s < 1e-9:
             self.rotation = np.eye(3)
-        else:
-            k = axis / s
-            kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-            self.rotation = np.eye(3) + s * kx + (1 - cth) * kx @ kx
-        self.tilt_deg = float(np.degrees(np.arctan2(-normal[2], normal[1])))
-        self.fitted = True
+            return
+        k = axis / s
+        kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+        self.rotation = np.eye(3) + s * kx + (1 - float(n[1])) * kx @ kx
 
-    def to_room(self, positions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    def to_room(self, positions: FloatArray) -> FloatArray:
         """Camera space ``(..., 3)`` → room frame (floor at y = 0)."""
-        out = positions @ self.rotation.T
-        out[..., 1] += self.height_m
+        out = np.asarray(positions, dtype=np.float64) @ self.rotation.T
+        out[..., 1] += self.floor.height_m
         return np.asarray(out)
+
+    def describe(self) -> dict[str, object]:
+        """The fit as plain values (``/config``, the viewer's figures)."""
+        f = self.floor
+        return {"height_m": round(f.height_m, 3), "tilt_deg": round(f.tilt_deg, 2),
+                "roll_deg": round(f.roll_deg, 2), "source": f.source,
+                "confidence": f.confidence, "floor_fitted": self.fitted}  # fmt: skip

@@ -228,8 +228,7 @@ class Hub:
         return {
             "type": "config", "version": 1, "wire": schema(), "joints": list(KINECT_V2.joints),
             "bones": [list(b) for b in KINECT_V2.bones],
-            "camera": {"height_m": self.floor.height_m, "tilt_deg": self.floor.tilt_deg,
-                       "fov_deg": [70.6, 60.0], "floor_fitted": self.floor.fitted},
+            "camera": {**self.floor.describe(), "fov_deg": [70.6, 60.0]},
             "room": room_url, "method": self.method,
             "methods": live_method_names(),
         }  # fmt: skip
@@ -242,8 +241,7 @@ class Hub:
             "latency_ms_p99": _pct(self.latency_ms, 99),
             "drops": sum(self.drops.values()), "clients": len(self.clients), "method": self.method,
             "bodies": len(self.pipeline.bodies),
-            "camera": {"height_m": round(self.floor.height_m, 3),
-                       "tilt_deg": round(self.floor.tilt_deg, 2)},
+            "camera": self.floor.describe(),
         }  # fmt: skip
 
     def metrics(self) -> dict[str, Any]:

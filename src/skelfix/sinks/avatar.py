@@ -16,9 +16,11 @@ fingers, eyes, jaw — are not produced: receivers keep them at their rest pose,
 the whole upper-spine turn. Other topologies reach these bones through
 :func:`skelfix.mapping.to_kinect_v2` (Kinect v1, Azure Kinect, BlazePose, CMU BVH).
 
-Frames here are skelfix's: right-handed, +Y up, metres, the rest pose facing −Z with its left at
-−X (as a person facing a Kinect). :func:`to_unity` converts positions and rotations to Unity's
-left-handed frame (+Y up, +Z forward, avatar facing +Z) in one place.
+Frames here are skelfix's room frame (:data:`skelfix.frames.ROOM`): right-handed, +Y up,
+metres, the rest pose facing −Z with its left at −X (as a person facing the camera).
+:func:`to_unity` converts positions and rotations into Unity's frame through
+:data:`skelfix.frames.ENGINE_FRAMES` (the one statement of it): the rest pose then faces +Z
+with its left at −X, as every Unity humanoid does.
 """
 
 from __future__ import annotations
@@ -28,12 +30,14 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ..frames import engine_positions, engine_rotations
 from ..skeleton import KINECT_V2
 
 __all__ = [
     "BONES",
     "Bone",
     "bone_rotations",
+    "heading",
     "matrix_to_quat",
     "quat_to_matrix",
     "t_pose",
@@ -234,6 +238,28 @@ def bone_rotations(pos: FloatArray) -> tuple[FloatArray, FloatArray]:
     return glob, local
 
 
+def heading(hips: FloatArray) -> FloatArray:
+    """The body's yaw ``(..., 3, 3)``: the turn about +Y (the room's up) that takes the rest
+    pose's facing to the body's, from the Hips bone's global rotation ``(..., 3, 3)``.
+
+    The hip line (the rest pose's +X, to the right) projected on the floor gives it; a hip line
+    nearly vertical (a body lying down) falls back to the rest pose's back (+Z).
+    """
+    h = np.asarray(hips, dtype=np.float64)
+    right = h[..., :, 0].copy()
+    back = h[..., :, 2].copy()
+    right[..., 1] = 0.0
+    back[..., 1] = 0.0
+    n = np.linalg.norm(right, axis=-1, keepdims=True)
+    # From the back direction (+Z at rest) turned a quarter about +Y: (bz, 0, −bx).
+    alt = np.stack([back[..., 2], np.zeros_like(back[..., 0]), -back[..., 0]], axis=-1)
+    right = np.where(n > 0.2, right, alt)
+    right = right / np.maximum(np.linalg.norm(right, axis=-1, keepdims=True), 1e-12)
+    up = np.broadcast_to(np.array([0.0, 1.0, 0.0]), right.shape)
+    out: FloatArray = np.stack([right, up, np.cross(right, up)], axis=-1)
+    return out
+
+
 def matrix_to_quat(m: FloatArray) -> FloatArray:
     """Rotation matrices ``(..., 3, 3)`` → unit quaternions ``(..., 4)`` as (x, y, z, w)."""
     m = np.asarray(m, dtype=np.float64)
@@ -258,24 +284,18 @@ def quat_to_matrix(q: FloatArray) -> FloatArray:
     ], axis=-2)  # fmt: skip
 
 
-# skelfix → Unity: the avatar faces +Z in Unity and −Z here, and Unity is left-handed. A half
-# turn about Y (x, z negated) makes the facing match; negating z then makes it left-handed, so
-# positions map by (x, y, z) → (−x, y, z) and rotations by M → S·M·S with S = diag(−1, 1, 1).
-_S = np.diag([-1.0, 1.0, 1.0])
-
-
 def unity_positions(positions: FloatArray) -> FloatArray:
-    """Positions ``(..., 3)`` in Unity's frame."""
-    return np.asarray(np.asarray(positions) * np.array([-1.0, 1.0, 1.0]))
+    """Room-frame positions ``(..., 3)`` in Unity's frame."""
+    return engine_positions("unity", positions)
 
 
 def unity_rotations(rotations: FloatArray) -> FloatArray:
-    """Rotation matrices ``(..., 3, 3)`` in Unity's frame.
+    """Room-frame rotation matrices ``(..., 3, 3)`` in Unity's frame.
 
     Quaternions for Unity: :func:`matrix_to_quat` of the returned matrices, read as Unity's
-    (x, y, z, w) — the reflection turns a right-handed rotation into the left-handed one.
+    (x, y, z, w).
     """
-    return np.asarray(_S @ np.asarray(rotations) @ _S)
+    return engine_rotations("unity", rotations)
 
 
 def to_unity(positions: FloatArray, rotations: FloatArray) -> tuple[FloatArray, FloatArray]:

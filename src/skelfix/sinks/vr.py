@@ -7,9 +7,15 @@ split).
 
 - **VMC** (:class:`VmcSender`, a VMC *Performer*; default port 39539): per frame
   ``/VMC/Ext/OK 1``, ``/VMC/Ext/T time``, ``/VMC/Ext/Root/Pos "root" px py pz qx qy qz qw``
-  (the hips' place and rotation) and ``/VMC/Ext/Bone/Pos <bone> px py pz qx qy qz qw`` for every
-  mapped bone: its local rotation in the parent's frame and its rest offset from the parent,
-  scaled to the person's measured bone lengths (a running mean).
+  and ``/VMC/Ext/Bone/Pos <bone> px py pz qx qy qz qw`` for every mapped bone. Root/Pos is the
+  pose of the model's root object, as the protocol's reference sender sends it: the point on
+  the floor under the hips, turned with the body about the vertical (yaw only). Hips is
+  relative to that root (its height and lean), every other bone to its parent: its local
+  rotation and its rest offset scaled to the person's measured bone lengths (a running mean).
+  Why this root: EVMC4U (and VSeeFace) apply Root/Pos to the model's transform when their
+  root position/rotation options are on (the default: the avatar walks and turns in the room)
+  and keep the model where it is when off; either way the hips' local pose still stands the
+  avatar on its floor, upright or leaning as the person, and no rotation is applied twice.
 - **VRChat** (:class:`VrchatSender`; port 9000): ``/tracking/trackers/{n}/position`` and
   ``/rotation`` (Unity world metres, Euler degrees) for a chosen subset of hip, chest, feet,
   knees, elbows, plus ``/tracking/trackers/head/position|rotation`` for alignment; positions
@@ -30,7 +36,15 @@ import numpy as np
 import numpy.typing as npt
 
 from ..skeleton import KINECT_V2
-from .avatar import BONES, bone_rotations, matrix_to_quat, t_pose, to_unity, unity_euler_deg
+from .avatar import (
+    BONES,
+    bone_rotations,
+    heading,
+    matrix_to_quat,
+    t_pose,
+    to_unity,
+    unity_euler_deg,
+)
 
 __all__ = ["MAX_DATAGRAM", "TRACKERS", "VmcSender", "VmtSender", "VrchatSender", "udp_target"]
 
@@ -162,8 +176,16 @@ class VmcSender:
         rest_len = np.linalg.norm(_REST_OFFSETS, axis=-1)
         scale = np.divide(self.lengths, rest_len, out=np.zeros_like(rest_len), where=rest_len > 0)
         local_pos = _REST_OFFSETS * scale[:, None]
-        up, ur = to_unity(local_pos, local[0])
-        root_p, root_r = to_unity(pos[_J("SpineBase")], glob[0, 0])
+        # The model's root: on the floor under the hips, turned with the body (yaw only); the
+        # hips relative to it, so that a receiver composing root · hips applies the turn once.
+        hips = pos[_J("SpineBase")]
+        root_rot = heading(glob[0, 0])
+        root_pos = np.array([hips[0], 0.0, hips[2]])
+        local_pos[0] = root_rot.T @ (hips - root_pos)
+        local_rot = local[0].copy()
+        local_rot[0] = root_rot.T @ glob[0, 0]
+        up, ur = to_unity(local_pos, local_rot)
+        root_p, root_r = to_unity(root_pos, root_rot)
         q = matrix_to_quat(ur)
         rq = matrix_to_quat(root_r)
         msgs = [
