@@ -32,7 +32,7 @@ from .frames import WORLD
 from .recording import Body, Recording, State
 from .skeleton import KINECT_V2
 
-__all__ = ["MOTIONS", "TUNING_MOTIONS", "Pose", "Proportions", "perform"]
+__all__ = ["MOTIONS", "SCENARIO_MOTIONS", "TUNING_MOTIONS", "Pose", "Proportions", "perform"]
 
 FloatArray = npt.NDArray[np.float64]
 _J = KINECT_V2.index
@@ -203,6 +203,21 @@ def _lunge_wave(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
     pose.x[:] = 0.25 * np.sin(2 * np.pi * t * tempo / 10.0)
 
 
+def _seated(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    """Sitting on a chair (thighs level, shins upright), reaching forward and raising the arms
+    in turn, leaning a little."""
+    for side in ("Left", "Right"):
+        pose.hip_flex[side][:] = np.radians(88)
+        pose.knee[side][:] = np.radians(88)
+        pose.hip_abd[side][:] = np.radians(6)
+    amount, which = _hold_cycle(t * tempo, 5.0)
+    for k, side in enumerate(("Left", "Right")):
+        on = amount * (which == k)
+        pose.arm_flex[side] += on * np.radians(80) * amp
+        pose.elbow[side] += (amount * (which != k)) * np.radians(40)
+    pose.lean += np.radians(6) + np.radians(8) * amount * amp
+
+
 MOTIONS: dict[str, Callable[[FloatArray, Pose, float, float], None]] = {
     "shoulder-stretch": _shoulder_stretch,
     "quad-stretch": _quad_stretch,
@@ -285,6 +300,12 @@ def _fk(pose: Pose, prop: Proportions) -> FloatArray:
     return out
 
 
+#: motions in neither the benchmark nor the tuning set: scenarios for checks (the floor fit)
+SCENARIO_MOTIONS: dict[str, Callable[[FloatArray, Pose, float, float], None]] = {
+    "seated": _seated,
+}
+
+
 def perform(
     motion: str,
     *,
@@ -294,11 +315,12 @@ def perform(
     proportions: Proportions | None = None,
 ) -> Recording:
     """Ground truth of a built-in motion: Kinect v2 joints in the ``WORLD`` frame, all tracked."""
-    moves = MOTIONS.get(motion) or TUNING_MOTIONS.get(motion)
+    moves = MOTIONS.get(motion) or TUNING_MOTIONS.get(motion) or SCENARIO_MOTIONS.get(motion)
     if moves is None:
         raise ValueError(
             f"unknown motion {motion!r}; built-in: {', '.join(MOTIONS)} "
-            f"(for tuning only: {', '.join(TUNING_MOTIONS)})"
+            f"(for tuning only: {', '.join(TUNING_MOTIONS)}; scenarios: "
+            f"{', '.join(SCENARIO_MOTIONS)})"
         )
     if not seconds > 0 or not rate_hz > 0:
         raise ValueError("seconds and rate_hz must be positive")

@@ -11,14 +11,15 @@ Where each part comes from, best first:
 1. **set by hand** (``--floor A,B,C,D`` in Kinect's FloorClipPlane form, ``--camera-height``,
    ``--tilt``), or **the source's own floor plane** (a recording's ``meta["floor_plane"]``);
 2. **up**: the body's vertical axis while standing — mid-ankles to SpineShoulder, in frames
-   where both knees are straight — averaged over time with outliers dropped; a person who
-   never stands straight in view (sitting, legs out of view) gives the trunk's axis
-   (SpineBase to SpineShoulder) instead, which a seated or upper-body-only person keeps near
-   vertical too; a wide spread of feet over the floor (someone walking about) gives the plane
-   through them, which then wins;
+   where both knees are straight — averaged over time with outliers dropped; seated (knees
+   bent near a right angle), the shins' axis together with the normal of the seat the hip line
+   and the thighs span; with neither, the trunk's axis (SpineBase to SpineShoulder), which an
+   upper-body-only person keeps near vertical; a wide spread of feet over the floor (someone
+   walking about) gives the plane through them, which then wins;
 3. **height**: the feet's lower envelope over time (their 10th percentile along up, less the
-   foot joint's own height above the sole, :data:`FOOT_JOINT_HEIGHT_M`); with no feet in view,
-   SpineBase's height from the body's own proportions (:data:`HIP_OVER_TRUNK`).
+   foot joint's own height above the sole, :data:`FOOT_JOINT_HEIGHT_M`), else the ankles'
+   (:data:`ANKLE_JOINT_HEIGHT_M`); with neither in view, SpineBase's height from the body's own
+   proportions (:data:`HIP_OVER_TRUNK`, a standing adult's: a guess, shown by its confidence).
 
 Each fit has a ``source`` and a ``confidence`` (0–1) that the viewer shows. Points that are not
 finite or further than :data:`MAX_RANGE_M` from the camera are ignored (a room is metres).
@@ -37,6 +38,7 @@ from .recording import State
 from .skeleton import KINECT_V2
 
 __all__ = [
+    "ANKLE_JOINT_HEIGHT_M",
     "FOOT_JOINT_HEIGHT_M",
     "HIP_OVER_TRUNK",
     "MAX_RANGE_M",
@@ -49,11 +51,14 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 _J = KINECT_V2.index
 _FEET = [_J("FootLeft"), _J("FootRight")]
+_ANKLES = [_J("AnkleLeft"), _J("AnkleRight")]
 #: Kinect v2's foot joints sit on the forefoot, this far above the sole (m)
 FOOT_JOINT_HEIGHT_M = 0.03
-#: SpineBase's height above the floor over the Head−SpineBase distance, a standing adult's
-#: proportions (hip height ≈ 0.53, head centre − hip ≈ 0.39 of the stature)
-HIP_OVER_TRUNK = 0.53 / 0.39
+#: the ankle joint's height above the sole (m; about 0.04 of an adult's stature)
+ANKLE_JOINT_HEIGHT_M = 0.07
+#: SpineBase's height above the floor over the SpineBase−SpineShoulder distance, a standing
+#: adult's proportions (hip height ≈ 0.53, hip to the base of the neck ≈ 0.275 of the stature)
+HIP_OVER_TRUNK = 0.53 / 0.275
 #: points further than this from the camera are not a room's (m)
 MAX_RANGE_M = 20.0
 _MIN_FEET = 30
@@ -105,15 +110,23 @@ def body_up(positions: FloatArray, states: npt.NDArray[np.int8]) -> tuple[FloatA
         return all(tracked[_J(n)] for n in names)
 
     top = positions[_J("SpineShoulder")]
-    if ok("SpineShoulder", "HipLeft", "HipRight", "KneeLeft", "KneeRight", "AnkleLeft",
-          "AnkleRight"):  # fmt: skip
-        straight = True
+    legs = ("HipLeft", "HipRight", "KneeLeft", "KneeRight", "AnkleLeft", "AnkleRight")
+    if ok(*legs):
+        bend = []
         for side in ("Left", "Right"):
             hip, knee, ankle = (positions[_J(f"{n}{side}")] for n in ("Hip", "Knee", "Ankle"))
-            straight &= bool(180.0 - _angle_deg(knee - hip, ankle - knee) > _STRAIGHT_KNEE_DEG)
-        if straight:
+            bend.append(float(_angle_deg(knee - hip, ankle - knee)))
+        if ok("SpineShoulder") and max(bend) < 180.0 - _STRAIGHT_KNEE_DEG:
             mid = 0.5 * (positions[_J("AnkleLeft")] + positions[_J("AnkleRight")])
             return _unit(top - mid), "standing"
+        if all(60.0 < b < 120.0 for b in bend):
+            knees = positions[[_J("KneeLeft"), _J("KneeRight")]]
+            shins = _unit(knees - positions[[_J("AnkleLeft"), _J("AnkleRight")]]).sum(axis=0)
+            thighs = _unit(knees - positions[[_J("HipLeft"), _J("HipRight")]]).sum(axis=0)
+            right = positions[_J("HipRight")] - positions[_J("HipLeft")]
+            seat = _unit(np.cross(right, thighs))
+            if float(np.dot(seat, shins)) > 0:
+                return _unit(_unit(shins) + seat), "seated"
     if ok("SpineShoulder", "SpineBase", "SpineMid"):
         return _unit(top - positions[_J("SpineBase")]), "trunk"
     return None, ""
@@ -149,8 +162,9 @@ class FloorEstimator:
     ) -> None:
         self.feet: deque[FloatArray] = deque(maxlen=capacity)
         self.up: dict[str, deque[FloatArray]] = {
-            "standing": deque(maxlen=capacity), "trunk": deque(maxlen=capacity)
-        }  # fmt: skip
+            k: deque(maxlen=capacity) for k in ("standing", "seated", "trunk")
+        }
+        self.ankles: deque[FloatArray] = deque(maxlen=capacity)
         self.hips: deque[tuple[FloatArray, float]] = deque(maxlen=capacity)
         self.refit_every = refit_every
         self._since = 0
@@ -188,12 +202,15 @@ class FloorEstimator:
         for j in _FEET:
             if st[j] == State.TRACKED:
                 self.feet.append(pos[j].copy())
+        for j in _ANKLES:
+            if st[j] == State.TRACKED:
+                self.ankles.append(pos[j].copy())
         up, kind = body_up(pos, st)
         if up is not None:
             self.up[kind].append(up)
-        base, head = _J("SpineBase"), _J("Head")
-        if st[base] == State.TRACKED and st[head] == State.TRACKED:
-            self.hips.append((pos[base].copy(), float(np.linalg.norm(pos[head] - pos[base]))))
+        base, top = _J("SpineBase"), _J("SpineShoulder")
+        if st[base] == State.TRACKED and st[top] == State.TRACKED:
+            self.hips.append((pos[base].copy(), float(np.linalg.norm(pos[top] - pos[base]))))
 
     def frame_done(self) -> None:
         """Call once per frame: refits every ``refit_every`` frames."""
@@ -235,7 +252,7 @@ class FloorEstimator:
                 n = vt[2] if vt[2, 1] > 0 else -vt[2]
                 if n[1] > 0.7:
                     return _unit(n), "feet plane", 0.9
-        for kind, base_conf in (("standing", 0.9), ("trunk", 0.6)):
+        for kind, base_conf in (("standing", 0.9), ("seated", 0.7), ("trunk", 0.6)):
             samples = np.asarray(self.up[kind])
             if len(samples) >= _MIN_UP:
                 up, spread = _robust_mean_dir(samples)
@@ -249,9 +266,11 @@ class FloorEstimator:
     def _height(self, n: FloatArray) -> tuple[float, str, float] | None:
         if self.fixed_height is not None:
             return self.fixed_height, "manual", 1.0
-        if len(self.feet) >= _MIN_FEET:
-            along = np.asarray(self.feet) @ n
-            return float(-np.percentile(along, 10)) + FOOT_JOINT_HEIGHT_M, "feet", 0.9
+        for points, above, name in ((self.feet, FOOT_JOINT_HEIGHT_M, "feet"),
+                                    (self.ankles, ANKLE_JOINT_HEIGHT_M, "ankles")):  # fmt: skip
+            if len(points) >= _MIN_FEET:
+                along = np.asarray(points) @ n
+                return float(-np.percentile(along, 10)) + above, name, 0.9
         if len(self.hips) >= _MIN_UP:
             base = np.array([h for h, _ in self.hips]) @ n
             trunk = np.array([t for _, t in self.hips])

@@ -108,6 +108,10 @@ class SimParams:
     swap_mean_frames: float = 12.0
     drop_rate: float = 0.01
     time_jitter_s: float = 0.002
+    #: a field of view (horizontal, vertical degrees; Kinect v2's depth camera: 70.6, 60):
+    #: joints outside it are inferred. Off (None) in the benchmark's takes until the simulator
+    #: is recalibrated with it; the floor-fit scenarios (legs out of view) turn it on.
+    fov_deg: tuple[float, float] | None = None
     extremity_factor: dict[str, float] = field(default_factory=lambda: {
         "Hand": 2.4, "Wrist": 1.5, "Foot": 1.8, "Ankle": 1.4, "HandTip": 3.8, "Thumb": 3.8,
     })  # fmt: skip
@@ -312,6 +316,11 @@ def observe(
     flick = np.zeros((n, _N), dtype=bool)
     flick[:, _FLICKER] = _runs(rng, n, len(_FLICKER), p.flicker_rate, p.flicker_mean_frames)
     hidden = occ | flick
+    if p.fov_deg is not None:
+        half = np.radians(np.asarray(p.fov_deg)) / 2
+        hidden |= truth[..., 2] < 0.3
+        hidden |= np.abs(np.arctan2(truth[..., 0], truth[..., 2])) > half[0]
+        hidden |= np.abs(np.arctan2(truth[..., 1], truth[..., 2])) > half[1]
     mirror = np.asarray(KINECT_V2.mirror())
     _hide(rng, hidden, occ, truth, noise, obs, states, p.not_tracked_share)
     # Left/right swaps while side-on.
@@ -335,6 +344,9 @@ def observe(
         "has_states": True,
         "seed": seed,
         "camera": cam_p,
+        # The camera's true pose in the ground truth's world (floor y = 0): for checks only.
+        "camera_rotation": rot,
+        "camera_position": cpos,
     }
     observation = Recording(times=times, topology=KINECT_V2, bodies=[body], meta=meta)
     tb = Body(
