@@ -65,6 +65,7 @@ _MIN_FEET = 30
 _MIN_UP = 15
 _STRAIGHT_KNEE_DEG = 160.0
 _SPREAD_FOR_PLANE_M = 0.5
+_MIN_SEEN_SHARE = 0.25
 
 
 @dataclass(frozen=True)
@@ -165,6 +166,9 @@ class FloorEstimator:
             k: deque(maxlen=capacity) for k in ("standing", "seated", "trunk")
         }
         self.ankles: deque[FloatArray] = deque(maxlen=capacity)
+        #: per body-frame added: whether its feet / ankles were tracked (what share of the time
+        #: the legs are really in view: a few stray "tracked" ankles of legs out of view are not)
+        self.seen: dict[str, deque[bool]] = {k: deque(maxlen=capacity) for k in ("feet", "ankles")}
         self.hips: deque[tuple[FloatArray, float]] = deque(maxlen=capacity)
         self.refit_every = refit_every
         self._since = 0
@@ -199,12 +203,10 @@ class FloorEstimator:
         if not sane.any():
             return
         st = np.where(sane, states, State.NOT_TRACKED).astype(np.int8)
-        for j in _FEET:
-            if st[j] == State.TRACKED:
-                self.feet.append(pos[j].copy())
-        for j in _ANKLES:
-            if st[j] == State.TRACKED:
-                self.ankles.append(pos[j].copy())
+        for name, joints, store in (("feet", _FEET, self.feet), ("ankles", _ANKLES, self.ankles)):
+            here = [j for j in joints if st[j] == State.TRACKED]
+            store.extend(pos[j].copy() for j in here)
+            self.seen[name].append(bool(here))
         up, kind = body_up(pos, st)
         if up is not None:
             self.up[kind].append(up)
@@ -268,7 +270,7 @@ class FloorEstimator:
             return self.fixed_height, "manual", 1.0
         for points, above, name in ((self.feet, FOOT_JOINT_HEIGHT_M, "feet"),
                                     (self.ankles, ANKLE_JOINT_HEIGHT_M, "ankles")):  # fmt: skip
-            if len(points) >= _MIN_FEET:
+            if len(points) >= _MIN_FEET and np.mean(self.seen[name]) >= _MIN_SEEN_SHARE:
                 along = np.asarray(points) @ n
                 return float(-np.percentile(along, 10)) + above, name, 0.9
         if len(self.hips) >= _MIN_UP:
