@@ -13,9 +13,9 @@ import pytest
 import skelfix
 from skelfix.performer import perform
 from skelfix.pipeline import clean
+from skelfix.room import room_frame
 from skelfix.simulator import observe
 from skelfix.sinks.avatar import BONES
-from skelfix.sinks.stream import room_frame
 from skelfix.sinks.vr import MAX_DATAGRAM, TRACKERS, VmcSender, VmtSender, VrchatSender
 from skelfix.skeleton import KINECT_V2
 

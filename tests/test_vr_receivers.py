@@ -18,8 +18,8 @@ import pytest
 
 import skelfix
 from skelfix.performer import perform
+from skelfix.room import room_frame
 from skelfix.simulator import observe
-from skelfix.sinks.stream import room_frame
 from skelfix.skeleton import KINECT_V2
 
 from .conftest import as_params, path_id, shared_files

@@ -34,7 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from .recording import State
+from .frames import CAMERA, ROOM
+from .recording import Recording, State
 from .skeleton import KINECT_V2
 
 __all__ = [
@@ -46,6 +47,7 @@ __all__ = [
     "FloorFit",
     "body_up",
     "plane_from_tilt",
+    "room_frame",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -318,3 +320,28 @@ class FloorEstimator:
         return {"height_m": round(f.height_m, 3), "tilt_deg": round(f.tilt_deg, 2),
                 "roll_deg": round(f.roll_deg, 2), "source": f.source,
                 "confidence": f.confidence, "floor_fitted": self.fitted}  # fmt: skip
+
+
+def room_frame(rec: Recording, floor: FloorEstimator | None = None) -> Recording:
+    """The recording in the room frame (:data:`skelfix.frames.ROOM`), every body, the floor
+    fitted over all its frames (or ``floor``, e.g. one set by hand). A recording already in the
+    room frame is returned as it is; one not in camera space is refused."""
+    frame = rec.meta.get("frame", CAMERA)
+    if frame == ROOM:
+        return rec
+    if frame != CAMERA:
+        raise ValueError(f"the room frame is fitted in camera space; this recording is in {frame}")
+    if floor is None:
+        floor = FloorEstimator(capacity=1 << 20)
+        for f in range(rec.n_frames):
+            for b in rec.bodies:
+                if b.present[f]:
+                    floor.add(b.positions[f], b.states[f])
+        floor.fit()
+    bodies = []
+    for b in rec.bodies:
+        moved = b.take(slice(None))
+        moved.positions = floor.to_room(b.positions)
+        bodies.append(moved)
+    meta = dict(rec.meta, frame=ROOM, floor=floor.describe())
+    return Recording(rec.times, rec.topology, bodies, meta)

@@ -12,30 +12,16 @@ import numpy.typing as npt
 from ..formats import read
 from ..mapping import to_kinect_v2
 from ..pipeline import clean
-from ..recording import Recording
-from ..room import FloorEstimator
+from ..room import room_frame
 from ..sources.replay import paced
 
-__all__ = ["Sink", "room_frame", "stream"]
+__all__ = ["Sink", "stream"]
 
 
 class Sink(Protocol):
     def send(self, t: float, pos: npt.NDArray[np.float64]) -> None: ...
 
     def close(self) -> None: ...
-
-
-def room_frame(rec: Recording) -> Recording:
-    """The recording with its first body in the room frame (floor fitted over all its frames)."""
-    floor = FloorEstimator(capacity=100_000)
-    b = rec.bodies[0]
-    for f in range(rec.n_frames):
-        if b.present[f]:
-            floor.add(b.positions[f], b.states[f])
-    floor.fit()
-    out = Recording(rec.times, rec.topology, [b.take(slice(None))], dict(rec.meta))
-    out.bodies[0].positions = floor.to_room(b.positions)
-    return out
 
 
 def stream(
