@@ -117,4 +117,8 @@ def test_bvh_maps_to_kinect_v2_and_writes_as_ntu(tmp_path: Path, path: Path) -> 
     assert np.all(np.isfinite(rec.bodies[0].positions))
     skelfix.write(rec, tmp_path / "m.skeleton")
     back = skelfix.read(tmp_path / "m.skeleton")
-    np.testing.assert_array_equal(back.bodies[0].positions, rec.bodies[0].positions)
+    # NTU is 30 Hz without timestamps: a 120 Hz take keeps the first frame of each 1/30 s slot.
+    slot = np.rint((rec.times - rec.times[0]) * 30).astype(int)
+    first = np.flatnonzero(np.diff(np.concatenate([[-1], slot])) > 0)
+    assert back.n_frames == slot[-1] + 1
+    np.testing.assert_array_equal(back.bodies[0].positions, rec.bodies[0].positions[first])

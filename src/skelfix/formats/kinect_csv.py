@@ -5,8 +5,10 @@ No header; one frame a line: ``timestamp`` (sensor time in 100 ns ticks) then 25
 One body per file. A joint with state 0 or at exactly (0, 0, 0) has no position (NaN here).
 
 Reading: times are seconds since the first frame; the first tick count is kept in
-``meta["time_origin_ticks"]`` so that writing reproduces the original timestamps. Writing: one body
-(frames where it is absent are left out); a joint without a position is written ``0,0,0,0``.
+``meta["time_origin_ticks"]`` so that writing reproduces the original timestamps; a take without
+one starts at :data:`DEFAULT_ORIGIN_TICKS` (Microsoft's loader reads a first column below 1e8 as
+milliseconds). Writing: one body (frames where it is absent are left out); a joint without a
+position is written ``0,0,0,0``.
 """
 
 from __future__ import annotations
@@ -25,6 +27,10 @@ from ._text import cut_short, fmt_float, parse_floats, parse_int, recording_meta
 __all__ = ["TICKS_PER_SECOND", "read_kinect_csv", "write_kinect_csv"]
 
 TICKS_PER_SECOND = 10_000_000
+#: the first tick written for a take that has none of its own (1000 s of sensor time): in the
+#: range of Microsoft's own files (3e10-9e10), since Microsoft's loader reads a first column
+#: below 1e8 as milliseconds
+DEFAULT_ORIGIN_TICKS = 10_000_000_000
 _J = KINECT_V2.n_joints
 _FIELDS = 1 + 4 * _J
 
@@ -114,7 +120,9 @@ def write_kinect_csv(rec: Recording, out: TextIO) -> None:
             found=f"{len(rec.bodies)} bodies",
         )
     body = rec.bodies[0]
-    origin = int(rec.meta.get("time_origin_ticks", 0))
+    origin = int(rec.meta.get("time_origin_ticks", DEFAULT_ORIGIN_TICKS))
+    if origin < 10**8:  # read back as milliseconds by Microsoft's loader: move it into range
+        origin += DEFAULT_ORIGIN_TICKS
     for f in np.flatnonzero(body.present):
         tick = origin + round(float(rec.times[f]) * TICKS_PER_SECOND)
         parts = [str(tick)]

@@ -14,10 +14,12 @@ text in ``Body.id``). Per-joint extras kept for writing back: ``depth_xy`` ``(T,
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import TextIO
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
@@ -25,8 +27,12 @@ from ..recording import Body, Recording, State
 from ..skeleton import KINECT_V2
 from ._text import fmt_float, parse_floats, parse_int, recording_meta, require_topology
 
-__all__ = ["read_ntu", "write_ntu"]
+__all__ = ["NTU_RATE_HZ", "read_ntu", "write_ntu"]
 
+log = logging.getLogger(__name__)
+FloatArray = npt.NDArray[np.float64]
+#: NTU files have no timestamps: frames are 1/30 s apart
+NTU_RATE_HZ = 30.0
 _J = KINECT_V2.n_joints
 _INFO_INT = (True, True, True, True, True, True, False, False, True)  # after bodyID
 _MAX_BODIES = 64
@@ -110,7 +116,7 @@ class _Builder:
     def recording(self, n_frames: int, path: str) -> Recording:
         bodies = [b.take(slice(0, n_frames)) for b in self.bodies.values()]
         return Recording(
-            times=np.arange(n_frames) / 30.0,
+            times=np.arange(n_frames) / NTU_RATE_HZ,
             topology=KINECT_V2,
             bodies=[b for b in bodies if b.present.any()],
             meta=recording_meta("ntu", path, CAMERA, 30.0, True),
@@ -204,13 +210,28 @@ def _ntu_id(body_id: str, k: int) -> str:
     return body_id if body_id.isdigit() else str(k + 1)
 
 
+def _slots(times: FloatArray) -> tuple[npt.NDArray[np.intp], int]:
+    """Each frame's 30 Hz slot from the first frame, and how many frames share a slot (NTU has
+    no timestamps: a dropped frame keeps its slot, empty; a faster take keeps one per slot)."""
+    slot = np.rint((times - times[0]) * NTU_RATE_HZ).astype(np.intp) if len(times) else times
+    return np.asarray(slot, dtype=np.intp), int(len(slot) - len(np.unique(slot)))
+
+
 def write_ntu(rec: Recording, out: TextIO) -> None:
-    """Write every body; missing extras are written as zeros, unknown ids as 1, 2, ..."""
+    """Write every body, a frame per 30 Hz slot (a slot without a frame is written with no
+    body); missing extras are written as zeros, unknown ids as 1, 2, ..."""
     require_topology(rec, KINECT_V2, "NTU .skeleton")
     zeros = {"depth_xy": 2, "color_xy": 2, "orientation_wxyz": 4}
-    out.write(f"{rec.n_frames}\n")
-    for f in range(rec.n_frames):
-        here = [(k, b) for k, b in enumerate(rec.bodies) if b.present[f]]
+    slots, shared = _slots(np.asarray(rec.times, dtype=np.float64))
+    if shared:
+        log.warning("NTU is 30 Hz without timestamps: %d frames sharing a slot were left out",
+                    shared)  # fmt: skip
+    frame_at = np.full(int(slots.max()) + 1 if len(slots) else 0, -1)
+    for f in range(len(slots) - 1, -1, -1):
+        frame_at[slots[f]] = f  # the first frame of each slot
+    out.write(f"{len(frame_at)}\n")
+    for f in map(int, frame_at):
+        here = [(k, b) for k, b in enumerate(rec.bodies) if f >= 0 and b.present[f]]
         out.write(f"{len(here)}\n")
         for k, b in here:
             info = b.extras.get("ntu_info")
