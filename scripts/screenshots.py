@@ -1,5 +1,6 @@
 """Screenshots of the viewer for the docs: python scripts/screenshots.py docs/screenshots
-(starts `skelfix serve` twice: the default room, and an example PLY room scan)."""
+(starts `skelfix serve` for the default room, an example PLY room scan, and, when the shared
+data is there, a real Kinect v2 take of a person standing: Ges01_wavehand.csv)."""
 
 import asyncio
 import subprocess
@@ -33,9 +34,14 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         room = Path(d) / "room.ply"
         subprocess.run([sys.executable, "scripts/make-room-ply.py", str(room)], check=True)
-        for name, extra in (("viewer.png", []), ("viewer_room.png", ["--room", str(room)])):
+        runs = [("viewer.png", ["--simulate", "walk-circle"]),
+                ("viewer_room.png", ["--simulate", "walk-circle", "--room", str(room)])]
+        real = Path("../shared/data/kinect2_msft_labanotation/Ges01_wavehand.csv")
+        if real.is_file():
+            runs.append(("viewer_standing_real.png", ["--replay", str(real), "--loop"]))
+        for name, extra in runs:
             proc = subprocess.Popen([sys.executable, "-m", "skelfix", "serve", "--port", "8791",
-                                     "--simulate", "walk-circle", *extra])
+                                     *extra])
             try:
                 for _ in range(200):
                     try:

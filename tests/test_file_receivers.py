@@ -18,7 +18,8 @@ def _microsoft_seconds(path: Path) -> np.ndarray:
     """Frame times as Microsoft's ``kinect.py`` reads them, from 0."""
     first = np.array([float(line.split(",", 1)[0]) for line in path.read_text().splitlines()])
     scale = 1e-3 if first[0] < 1e8 else 1e-7  # milliseconds, else 100 ns ticks
-    return (first - first[0]) * scale
+    out: np.ndarray = (first - first[0]) * scale
+    return out
 
 
 def _ntu_frames(path: Path) -> list[int]:

@@ -273,3 +273,29 @@ def test_send_over_websocket_and_replay(tmp_path: Path) -> None:
 
         with urllib.request.urlopen(base + "/room.ply", timeout=5) as r:
             assert r.read().startswith(b"ply")
+
+
+def test_floor_set_by_hand_and_from_the_camera() -> None:
+    """``--tilt``/``--camera-height`` fix the room frame; a bridge's own floor plane is used
+    when nothing is set by hand, and shown with its source in ``/config``."""
+    with running_server("--simulate", "arm-raise", "--tilt", "12", "--camera-height", "1.7") as (
+        base,
+        _,
+    ):
+        cam = get_json(base + "/config")["camera"]
+    assert cam["tilt_deg"] == pytest.approx(12.0)
+    assert cam["height_m"] == pytest.approx(1.7)
+    assert cam["source"] == "manual"
+    assert cam["confidence"] == 1.0
+    udp = free_port(socket.SOCK_DGRAM)
+    with running_server("--no-source", "--listen", f"udp://127.0.0.1:{udp}") as (base, _):
+        joints = [[0.01 * j, 0.05 * j, 2.0, 2] for j in range(25)]
+        a = np.sin(np.radians(20))
+        msg = {"v": 1, "t": 1.0, "floor": [0.0, np.cos(np.radians(20)), -a, 1.4],
+               "bodies": [{"id": "1", "joints": joints}]}  # fmt: skip
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.sendto(json.dumps(msg).encode(), ("127.0.0.1", udp))
+        cam = wait_for(lambda: (c := get_json(base + "/config")["camera"])["tilt_deg"] > 1 and c)
+    assert cam["tilt_deg"] == pytest.approx(20.0, abs=0.01)
+    assert cam["height_m"] == pytest.approx(1.4, abs=0.001)
+    assert cam["source"] == "the camera's own"

@@ -235,6 +235,16 @@ class FloorEstimator:
     def fitted(self) -> bool:
         return self.floor.source != "default"
 
+    def set_plane(self, plane: tuple[float, float, float, float], source: str) -> None:
+        """Use a source's floor plane (``A, B, C, D``) from now on, unless set by hand."""
+        if self.fixed_source == "manual" and self.fixed_normal is not None:
+            return
+        n = np.asarray(plane[:3], dtype=np.float64)
+        norm = float(np.linalg.norm(n))
+        self.fixed_normal, self.fixed_height = n / norm, float(plane[3]) / norm
+        self.fixed_source = source
+        self._apply(self._fit())
+
     def _fixed_complete(self) -> bool:
         return self.fixed_normal is not None and self.fixed_height is not None
 
@@ -269,7 +279,7 @@ class FloorEstimator:
 
     def _height(self, n: FloatArray) -> tuple[float, str, float] | None:
         if self.fixed_height is not None:
-            return self.fixed_height, "manual", 1.0
+            return self.fixed_height, self.fixed_source, 1.0
         for points, above, name in ((self.feet, FOOT_JOINT_HEIGHT_M, "feet"),
                                     (self.ankles, ANKLE_JOINT_HEIGHT_M, "ankles")):  # fmt: skip
             if len(points) >= _MIN_FEET and np.mean(self.seen[name]) >= _MIN_SEEN_SHARE:
@@ -324,20 +334,22 @@ class FloorEstimator:
 
 def room_frame(rec: Recording, floor: FloorEstimator | None = None) -> Recording:
     """The recording in the room frame (:data:`skelfix.frames.ROOM`), every body, the floor
-    fitted over all its frames (or ``floor``, e.g. one set by hand). A recording already in the
-    room frame is returned as it is; one not in camera space is refused."""
+    fitted over all its frames: into ``floor`` when given (parts set by hand stay as set),
+    from the recording's own ``meta["floor_plane"]`` when it has one. A recording already in
+    the room frame is returned as it is; one in another frame is refused."""
     frame = rec.meta.get("frame", CAMERA)
     if frame == ROOM:
         return rec
     if frame != CAMERA:
         raise ValueError(f"the room frame is fitted in camera space; this recording is in {frame}")
     if floor is None:
-        floor = FloorEstimator(capacity=1 << 20)
-        for f in range(rec.n_frames):
-            for b in rec.bodies:
-                if b.present[f]:
-                    floor.add(b.positions[f], b.states[f])
-        floor.fit()
+        plane = rec.meta.get("floor_plane")
+        floor = FloorEstimator(capacity=1 << 20, plane=plane, plane_source="the camera's own")
+    for f in range(rec.n_frames):
+        for b in rec.bodies:
+            if b.present[f]:
+                floor.add(b.positions[f], b.states[f])
+    floor.fit()
     bodies = []
     for b in rec.bodies:
         moved = b.take(slice(None))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from ..formats import ReadOptions
 from ..skeleton import topology_by_name
@@ -14,7 +14,14 @@ if TYPE_CHECKING:
 else:
     Subparsers = argparse._SubParsersAction
 
-__all__ = ["DEFAULT_DATA", "Subparsers", "add_read_args", "read_options"]
+__all__ = [
+    "DEFAULT_DATA",
+    "Subparsers",
+    "add_floor_args",
+    "add_read_args",
+    "floor_options",
+    "read_options",
+]
 
 DEFAULT_DATA = Path("..") / "shared" / "data"
 
@@ -38,3 +45,34 @@ def add_read_args(p: argparse.ArgumentParser) -> None:
         help="metres per BVH unit (default: CMU ASF unit, 0.05644)",
     )
     p.add_argument("--topology", default=None, help="topology of a skelfix CSV when ambiguous")
+
+
+def add_floor_args(p: argparse.ArgumentParser) -> None:
+    """``--floor``, ``--camera-height``, ``--tilt``: the floor set by hand (else fitted)."""
+    p.add_argument("--floor", default=None, metavar="A,B,C,D",
+                   help="the floor plane in camera space, as Kinect's FloorClipPlane "
+                        "(up normal, camera height in m)")  # fmt: skip
+    p.add_argument("--camera-height", type=float, default=None, metavar="M",
+                   help="the camera's height above the floor (m); the tilt is fitted")  # fmt: skip
+    p.add_argument("--tilt", type=float, default=None, metavar="DEG",
+                   help="the camera's downward tilt (degrees); the height is fitted")  # fmt: skip
+
+
+def floor_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The floor options as :class:`skelfix.room.FloorEstimator` keywords (checked there)."""
+    out: dict[str, Any] = {}
+    if args.floor is not None:
+        try:
+            a, b, c, d = (float(v) for v in args.floor.split(","))
+        except ValueError:
+            raise ValueError(f"--floor takes A,B,C,D (four numbers), got {args.floor!r}") from None
+        out["plane"] = (a, b, c, d)
+    if args.camera_height is not None:
+        out["height_m"] = args.camera_height
+    if args.tilt is not None:
+        out["tilt_deg"] = args.tilt
+    if out:  # checked now, so that a bad value is one line before anything starts
+        from ..room import FloorEstimator
+
+        FloorEstimator(**out)
+    return out

@@ -9,7 +9,7 @@ from typing import Any
 
 from ..methods import parse_method
 from ..performer import MOTIONS
-from ._common import Subparsers
+from ._common import Subparsers, add_floor_args, floor_options
 
 __all__ = ["COMMANDS"]
 
@@ -38,6 +38,7 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated take")
     _add_vr_args(p)
+    add_floor_args(p)
 
 
 def _add_vr_args(p: argparse.ArgumentParser) -> None:
@@ -117,7 +118,7 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         listen_udp=_udp_address(args.listen), method=args.method,
         room=Path(args.room) if args.room else None, https=args.https,
         record=Path(args.record) if args.record else None, seed=args.seed,
-        sinks=_vr_sinks(args),
+        sinks=_vr_sinks(args), floor=floor_options(args),
     )  # fmt: skip
 
 
@@ -188,6 +189,7 @@ def add_stream(sub: Subparsers) -> None:
     p.add_argument("--speed", type=float, default=1.0, help="times real time; 0 = flat out")
     p.add_argument("--loop", action="store_true")
     _add_vr_args(p)
+    add_floor_args(p)
     p.set_defaults(func=_cmd_stream)
 
 
@@ -197,6 +199,8 @@ def _cmd_stream(args: argparse.Namespace) -> int:
     sinks = _vr_sinks(args)
     if not sinks:
         raise ValueError("stream needs at least one of --vmc, --vrchat, --vmt")
+    from ..room import FloorEstimator
+
     n = stream(
         Path(args.file),
         sinks,
@@ -204,6 +208,7 @@ def _cmd_stream(args: argparse.Namespace) -> int:
         rate_hz=args.rate,
         speed=args.speed,
         loop=args.loop,
+        floor=FloorEstimator(capacity=1 << 20, **floor_options(args)),
     )
     largest = max(s.udp.largest for s in sinks)
     print(f"streamed {n} frames; largest datagram {largest} bytes")

@@ -50,6 +50,8 @@ class ServeOptions:
     record: Path | None = None
     seed: int = 0
     sinks: list[Any] | None = None
+    #: the floor set by hand (FloorEstimator's plane, height_m, tilt_deg)
+    floor: dict[str, Any] | None = None
 
 
 async def _replay(hub: Hub, rec: Recording, loop: bool) -> None:
@@ -172,7 +174,7 @@ async def _sources(app: web.Application) -> AsyncIterator[None]:
 
 def make_app(opts: ServeOptions) -> web.Application:
     """The service: sources → hub (pipeline, room frame, encoding, sinks) → viewers."""
-    hub = Hub(method=opts.method, record=opts.record)
+    hub = Hub(method=opts.method, record=opts.record, floor_options=dict(opts.floor or {}))
     hub.sinks = list(opts.sinks or [])
     app = web.Application(client_max_size=1 << 20)
     app[HUB] = hub

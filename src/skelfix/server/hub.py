@@ -100,13 +100,15 @@ class Recorder:
 class Hub:
     method: str = "skelfix"
     record: Path | None = None
+    #: the floor set by hand: FloorEstimator's plane, height_m, tilt_deg
+    floor_options: dict[str, Any] = field(default_factory=dict)
     started: float = field(default_factory=time.monotonic)
 
     def __post_init__(self) -> None:
         parse_method(self.method)
         self.pipeline = _warm(LivePipeline(self.method, KINECT_V2))
         self.clients: set[Client] = set()
-        self.floor = FloorEstimator()
+        self.floor = FloorEstimator(**self.floor_options)
         self.numbers: dict[str, int] = {}
         self.seq = 0
         self.frames_in = 0
@@ -153,11 +155,17 @@ class Hub:
         log.info("method now %s", spec)
 
     def submit(
-        self, t: float, bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]]
+        self,
+        t: float,
+        bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]],
+        floor: tuple[float, float, float, float] | None = None,
     ) -> None:
-        """One camera frame, camera space; never raises on content (counts an error instead)."""
+        """One camera frame, camera space; never raises on content (counts an error instead).
+        ``floor``: the camera's own floor plane, when the source gives one."""
         arrived = time.perf_counter()
         try:
+            if floor is not None:
+                self.floor.set_plane(floor, "the camera's own")
             self._submit(t, bodies, arrived)
         except Exception:  # a bug must not take the service down; it is logged and counted
             self.errors += 1

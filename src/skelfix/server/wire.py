@@ -37,7 +37,9 @@ instead: ``{"type": "frame", "t", "seq", "bodies": [{"id", "cleaned", "raw", "st
      "bodies": [{"id": "72057594037927936", "joints": [[x, y, z, state], ... 25 ...]}]}
 
 ``t``: capture time in seconds on the sender's clock, increasing per body; ``topology``
-optional (only ``kinect_v2``); ``joints``: Kinect v2 camera space in metres, ``state`` 0/1/2;
+optional (only ``kinect_v2``); ``floor`` optional, the camera's own floor plane
+``[A, B, C, D]`` (Kinect's FloorClipPlane: unit up normal in camera space, camera height);
+``joints``: Kinect v2 camera space in metres, ``state`` 0/1/2;
 a not-tracked joint may give ``null`` coordinates. Anything else is dropped and counted by
 reason (:data:`DROP_REASONS`).
 """
@@ -210,6 +212,8 @@ class IngestError(ValueError):
 class IngestFrame:
     t: float
     bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]]
+    #: the camera's own floor plane (Kinect FloorClipPlane A, B, C, D), when the bridge sends one
+    floor: tuple[float, float, float, float] | None = None
 
 
 def parse_ingest(data: bytes | str) -> IngestFrame:
@@ -267,4 +271,19 @@ def parse_ingest(data: bytes | str) -> IngestFrame:
         if bid in out:
             raise IngestError("bad_schema", f"body {bid} twice in one frame")
         out[bid] = (pos, states)
-    return IngestFrame(float(t), out)
+    return IngestFrame(float(t), out, _floor(msg.get("floor")))
+
+
+def _floor(value: Any) -> tuple[float, float, float, float] | None:
+    """The optional ``floor`` field: four finite numbers with a non-zero normal, else dropped."""
+    if value is None:
+        return None
+    if not (isinstance(value, list) and len(value) == 4):
+        raise IngestError("bad_schema", "floor must be [A, B, C, D] (Kinect FloorClipPlane)")
+    try:
+        a, b, c, d = (float(v) for v in value)
+    except (TypeError, ValueError, OverflowError):
+        raise IngestError("bad_schema", "floor must be four numbers") from None
+    if not all(math.isfinite(v) for v in (a, b, c, d)) or a * a + b * b + c * c < 0.25:
+        raise IngestError("bad_schema", "floor must be finite with a unit normal (A, B, C)")
+    return a, b, c, d

@@ -12,7 +12,7 @@ import numpy.typing as npt
 from ..formats import read
 from ..mapping import to_kinect_v2
 from ..pipeline import clean
-from ..room import room_frame
+from ..room import FloorEstimator, room_frame
 from ..sources.replay import paced
 
 __all__ = ["Sink", "stream"]
@@ -32,12 +32,13 @@ def stream(
     rate_hz: float | None = None,
     speed: float = 1.0,
     loop: bool = False,
+    floor: FloorEstimator | None = None,
 ) -> int:
     """Clean ``path`` and send its first body to every sink; returns the frames sent."""
     rec = to_kinect_v2(read(path))
     if not rec.bodies:
         raise ValueError(f"{path}: no body to stream")
-    cleaned = room_frame(clean(rec, method, rate=rate_hz))
+    cleaned = room_frame(clean(rec, method, rate=rate_hz), floor)
     body = cleaned.bodies[0]
     sent = 0
     for f, t in paced(cleaned.times, speed=speed, loop=loop):

@@ -29,7 +29,10 @@ class FrameSink(Protocol):
     def check_time(self, t: float, bodies: dict[str, Any]) -> bool: ...
 
     def submit(
-        self, t: float, bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]]
+        self,
+        t: float,
+        bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]],
+        floor: tuple[float, float, float, float] | None = None,
     ) -> None: ...
 
 
@@ -42,7 +45,7 @@ def ingest(hub: FrameSink, data: bytes | str) -> bool:
         return False
     if not hub.check_time(msg.t, msg.bodies):
         return False
-    hub.submit(msg.t, msg.bodies)
+    hub.submit(msg.t, msg.bodies, floor=msg.floor)
     return True
 
 

@@ -255,7 +255,8 @@ function updateHud() {
     + `drawn       ${fmt(drawFps)} /s\nlatency p50 ${fmt(s.latency_ms_p50, 2)} ms\n`
     + `latency p99 ${fmt(s.latency_ms_p99, 2)} ms\ndrops       ${s.drops ?? '–'}\n`
     + `bodies      ${stats.bodies}\ncamera      ${fmt(s.camera?.height_m, 2)} m, `
-    + `tilt ${fmt(s.camera?.tilt_deg)}°`;
+    + `tilt ${fmt(s.camera?.tilt_deg)}°\nfloor       ${s.camera?.source ?? '–'}, `
+    + `confidence ${fmt(s.camera?.confidence, 2)}`;
 }
 
 function connect() {
