@@ -66,3 +66,45 @@ def test_viewer_receives_frames_and_draws_skeletons(tmp_path: Path) -> None:
     white = (px > 0.93).all(axis=1)
     assert blue.sum() > 40, "fitted joints (blue) expected"
     assert white.sum() > 40
+
+
+async def _record_rendered(url: str, seconds: float) -> tuple[list[dict[str, object]], list[str]]:
+    errors: list[str] = []
+    async with playwright_api.async_playwright() as p:
+        browser = await p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = await browser.new_page(viewport={"width": 640, "height": 400})
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        await page.goto(url)
+        await page.wait_for_function("window.skelfixStats && window.skelfixStats.framesIn > 60",
+                                     timeout=60_000)  # fmt: skip
+        await page.evaluate("window.skelfixRecord = []")
+        await page.wait_for_timeout(seconds * 1000)
+        frames = await page.evaluate("window.skelfixRecord.splice(0)")
+        await browser.close()
+    return frames, errors
+
+
+def test_rendered_frames_keep_bone_lengths_between_camera_frames() -> None:
+    """Every animation frame the viewer draws is the method's own prediction: between camera
+    frames the joints move, and every bone keeps its length (read back from the page)."""
+    from skelfix.skeleton import KINECT_V2
+
+    with running_server("--simulate", "arm-raise") as (base, _):
+        frames, errors = asyncio.run(_record_rendered(base + "/", 1.0))
+    assert errors == []
+    assert len(frames) >= 5, "the page drew too few frames to judge"
+    pos = np.array([f["positions"] for f in frames], dtype=float).reshape(len(frames), -1, 3)
+    ok = np.array([f["ok"] for f in frames]) == 0
+    dts = np.array([f["dt"] for f in frames], dtype=float)
+    spreads = []
+    for p, c in KINECT_V2.bones:
+        both = ok[:, p] & ok[:, c]
+        if both.sum() >= 3:
+            length = np.linalg.norm(pos[both, c] - pos[both, p], axis=-1)
+            spreads.append(float(length.max() - length.min()))
+    predicted = int(np.sum(dts > 0.004))
+    print(f"{len(frames)} rendered frames in 1 s, {predicted} between camera frames (dt up to "
+          f"{dts.max() * 1000:.0f} ms); bone length spread over the second at most "
+          f"{max(spreads) * 1000:.2f} mm")  # fmt: skip
+    assert predicted > 0
+    assert max(spreads) < 0.001

@@ -124,6 +124,15 @@ class LivePipeline:
             out[bid] = BodyFrame(pos[0], bf.states.copy(), prov[0])
         return out
 
+    def motion(self) -> dict[str, tuple[int, FloatArray]]:
+        """Every live body's motion model and velocities ``(J, 3)`` m/s after the last frame
+        (:meth:`skelfix.methods.base.Stage.motion`): what a display predicts with."""
+        out = {}
+        for bid, live in self.bodies.items():
+            model, v = live.stage.motion()
+            out[bid] = (model, np.asarray(v[0]))
+        return out
+
     def sample(self, t: float) -> dict[str, FloatArray]:
         """Every live body's output at render time ``t`` (≥ the last frame), ``(J, 3)`` each."""
         tt = np.array([t], dtype=np.float64)

@@ -15,9 +15,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["FloatArray", "Stage", "finite_points"]
+__all__ = ["BONE_CV", "HOLD", "JOINT_CV", "FloatArray", "Stage", "finite_points"]
 
 FloatArray = npt.NDArray[np.float64]
+#: motion models for render-time prediction (:meth:`Stage.motion`)
+HOLD, JOINT_CV, BONE_CV = 0, 1, 2
 
 
 def finite_points(a: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
@@ -79,3 +81,10 @@ class Stage:
     def sample(self, t: FloatArray) -> FloatArray:
         """Output at render time ``t`` ``(B,)`` (not before the last step); no state changes."""
         return self.last_out.copy()
+
+    def motion(self) -> tuple[int, FloatArray]:
+        """The motion model a display predicts the last output with, and its velocities
+        ``(B, J, 3)`` m/s: :data:`HOLD` (none; zeros), :data:`JOINT_CV` (each joint moves at its
+        velocity) or :data:`BONE_CV` (the root moves at its velocity, every bone vector at its
+        own, each put back on its length and the tree rebuilt parent first)."""
+        return HOLD, np.zeros((self.batch, self.n_joints, 3))

@@ -24,7 +24,7 @@ from ..methods import live_method_names, parse_method
 from ..pipeline import BodyFrame, LivePipeline
 from ..room import FloorEstimator
 from ..skeleton import KINECT_V2
-from .wire import DROP_REASONS, ViewBody, encode_frame, frame_json, schema
+from .wire import DETAIL_EVERY, DROP_REASONS, ViewBody, encode_frame, frame_json, schema
 
 __all__ = ["Client", "Hub", "Recorder"]
 
@@ -110,6 +110,7 @@ class Hub:
         self.clients: set[Client] = set()
         self.floor = FloorEstimator(**self.floor_options)
         self.numbers: dict[str, int] = {}
+        self.detail_due: dict[str, int] = {}
         self.seq = 0
         self.frames_in = 0
         self.frames_out = 0
@@ -188,18 +189,24 @@ class Hub:
         cleaned = self.pipeline.process(t, frame)
         t1 = time.perf_counter()
         view = []
+        motion = self.pipeline.motion()
         for bid, out in cleaned.items():
             if bid not in self.numbers:
                 self.numbers[bid] = len(self.numbers) + 1
                 self.bodies_seen += 1
+                self.detail_due[bid] = 0
             self.floor.add(out.positions, out.states)
             raw = frame[bid]
+            model, velocity = motion[bid]
+            due = self.detail_due.get(bid, 0)
+            self.detail_due[bid] = (due + 1) % DETAIL_EVERY
             view.append(ViewBody(
                 number=self.numbers[bid], id=bid,
                 cleaned=self.floor.to_room(out.positions), raw=self.floor.to_room(raw.positions),
                 states=raw.states,
                 provenance=(out.provenance if out.provenance is not None
                             else np.zeros(KINECT_V2.n_joints, dtype=np.uint8)),
+                model=model, velocity=velocity @ self.floor.rotation.T, detail=due == 0,
             ))  # fmt: skip
         self.floor.frame_done()
         if self.sinks and view:

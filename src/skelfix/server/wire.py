@@ -1,10 +1,10 @@
 """Wire formats of ``skelfix serve``: frames to viewers, and frames from capture bridges.
 
-**To viewers** (``/ws``), version 1, little-endian binary, one WebSocket message per frame::
+**To viewers** (``/ws``), version 2, little-endian binary, one WebSocket message per frame::
 
     offset size  field
     0      1     magic 0x53 ('S')
-    1      1     version = 1
+    1      1     version = 2
     2      1     kind = 1 (frame)
     3      1     number of bodies B
     4      8     float64 t: the frame's time on the stream's clock, seconds
@@ -14,20 +14,34 @@
     body block (J joints):
     0      4     uint32 body number (small, stable for as long as the body is tracked)
     4      1     uint8 J
-    5      1     uint8 flags (bit 0: raw skeleton included)
-    6      2     reserved (0)
+    5      1     uint8 flags: bit 0 detail included, bit 1 motion included
+    6      1     uint8 motion model: 0 hold, 1 joint CV, 2 bone CV (below)
+    7      1     reserved (0)
     8      6J    cleaned positions: J × (x, y, z) int16, millimetres, room frame; -32768 = none
-    8+6J   3J    raw positions as J × (dx, dy, dz) int8 offsets from the cleaned joint in 4 mm
+    [motion, flag bit 1]
+    +0     3J    velocities: J × (vx, vy, vz) int8 in 4 cm/s units (±5.08 m/s, saturating): of
+                 each joint (model 1), or of the root and of each bone vector (model 2)
+    [detail, flag bit 0: every DETAIL_EVERY-th frame, and a body's first]
+    +0     3J    raw positions as J × (dx, dy, dz) int8 offsets from the cleaned joint in 4 mm
                  units (±508 mm); -128 = none; larger offsets saturate and set bit 6 below
-    8+9J   J     per joint uint8: bits 0-1 Kinect state, bits 2-4 provenance, bit 5 raw missing,
+    +3J    J     per joint uint8: bits 0-1 Kinect state, bits 2-4 provenance, bit 5 raw missing,
                  bit 6 raw offset saturated
 
-With 25 joints a body costs 258 bytes, 7.7 kB/s at 30 Hz (plus 16 bytes per frame). The room
-frame: metres (sent as mm), floor at y = 0, +Y up, the camera at (0, height, 0) looking along
-+Z, tilted as ``config`` says. Text messages are JSON: ``{"type": "config", ...}`` on connect and
-``{"type": "stats", ...}`` once a second. ``/ws?format=json`` sends every frame as JSON text
-instead: ``{"type": "frame", "t", "seq", "bodies": [{"id", "cleaned", "raw", "state",
-"provenance"}]}`` (metres, ``null`` for none), for debugging.
+The motion lets a display render the method's own prediction at its own rate between frames,
+``dt`` seconds after the frame (``t`` on the stream's clock): model 1, ``p + v·dt``; model 2, the
+root at ``p + v·dt`` and, parent before child, each joint at its predicted parent plus its bone
+(``p_joint − p_parent`` at the frame) moved by ``v·dt`` and put back on that bone's length —
+:meth:`skelfix.methods.skelfix.SkelfixTracker.sample`'s equations. A viewer keeps the last detail
+it got (raw overlay, states, provenance colours).
+
+With 25 joints a body costs 233 bytes a frame plus the detail's 100 every third: 7.99 kB/s at
+30 Hz (plus 16 bytes per frame for the header). The room frame: metres (sent as mm), floor at
+y = 0, +Y up, the camera at (0, height, 0) looking along +Z, tilted as ``config`` says. Text
+messages are JSON: ``{"type": "config", ...}`` on connect (its ``wire`` is this layout as data:
+:func:`schema`) and ``{"type": "stats", ...}`` once a second. ``/ws?format=json`` sends every
+frame as JSON text instead: ``{"type": "frame", "t", "seq", "bodies": [{"id", "cleaned", "raw",
+"state", "provenance", "model", "velocity"}]}`` (metres, m/s, ``null`` for none), for
+debugging.
 
 **From capture bridges** (UDP datagrams to ``--listen udp://HOST:PORT``, or text messages to the
 ``/ingest`` WebSocket), version 1, UTF-8 JSON, one frame per message, at most
@@ -72,18 +86,21 @@ __all__ = [
     "schema",
 ]
 
-WIRE_VERSION = 1
+WIRE_VERSION = 2
 INGEST_VERSION = 1
 MAX_INGEST_BYTES = 65_000
 MAX_BODIES = 6
 MAGIC = 0x53
 KIND_FRAME = 1
 _HEADER = struct.Struct("<BBBBdI")
-_BODY = struct.Struct("<IBBH")
+_BODY = struct.Struct("<IBBBB")
 #: cleaned positions: int16 millimetres; raw positions: int8 offsets in 4 mm units
 POSITION_UNIT_M = 0.001
 RAW_OFFSET_UNIT_M = 0.004
 NO_POSITION, NO_OFFSET = -32768, -128
+VELOCITY_UNIT_M_S = 0.04
+#: a body's detail (raw overlay, states, provenance) goes with every this-many-th frame
+DETAIL_EVERY = 3
 DROP_REASONS = (
     "too_large", "not_json", "bad_version", "bad_schema", "wrong_joint_count", "not_finite",
     "bad_state", "too_many_bodies", "time_backwards",
@@ -100,6 +117,9 @@ class ViewBody:
     raw: npt.NDArray[np.float64] | None  # (J, 3)
     states: npt.NDArray[np.int8]
     provenance: npt.NDArray[np.uint8]
+    model: int = 0  # motion model (skelfix.methods.base: HOLD, JOINT_CV, BONE_CV)
+    velocity: npt.NDArray[np.float64] | None = None  # (J, 3) m/s, room frame
+    detail: bool = True  # whether this frame carries the raw overlay, states and provenance
 
 
 def schema() -> dict[str, Any]:
@@ -108,8 +128,11 @@ def schema() -> dict[str, Any]:
     return {
         "version": WIRE_VERSION, "magic": MAGIC, "kind_frame": KIND_FRAME,
         "header": {"size": _HEADER.size, "kind": 2, "bodies": 3, "t": 4, "seq": 12},
-        "body": {"size": _BODY.size, "number": 0, "joints": 4, "flags": 5},
+        "body": {"size": _BODY.size, "number": 0, "joints": 4, "flags": 5, "model": 6,
+                 "flag_detail": 1, "flag_motion": 2},
+        "models": {"hold": 0, "joint_cv": 1, "bone_cv": 2},
         "position_unit_m": POSITION_UNIT_M, "no_position": NO_POSITION,
+        "velocity_unit_m_s": VELOCITY_UNIT_M_S,
         "raw_offset_unit_m": RAW_OFFSET_UNIT_M, "no_offset": NO_OFFSET,
         "packed": {"state_bits": [0, 2], "provenance_bits": [2, 3], "raw_missing_bit": 5,
                    "raw_saturated_bit": 6},
@@ -118,70 +141,74 @@ def schema() -> dict[str, Any]:
     }  # fmt: skip
 
 
+def _q(a: npt.NDArray[np.float64], unit: float, lo: int, hi: int, missing: int) -> Any:
+    """Quantised to ``unit`` and clipped to ``[lo, hi]``; ``missing`` where not finite."""
+    ok = np.isfinite(a)
+    return np.where(ok, np.clip(np.rint(np.nan_to_num(a) / unit), lo, hi), missing)
+
+
 def encode_frame(t: float, seq: int, bodies: list[ViewBody]) -> bytes:
-    """One binary frame (layout in the module docstring); all bodies encoded in one pass."""
-    head = _HEADER.pack(MAGIC, WIRE_VERSION, KIND_FRAME, len(bodies), t, seq & 0xFFFFFFFF)
-    if not bodies:
-        return head
-    j = bodies[0].cleaned.shape[0]
-    cleaned = np.stack([b.cleaned for b in bodies]) / POSITION_UNIT_M  # (B, J, 3) mm
-    raw = np.stack([b.raw if b.raw is not None else np.full((j, 3), np.nan) for b in bodies])
-    c_ok = finite_points(cleaned)
-    ci = np.where(
-        c_ok[..., None], np.clip(np.rint(np.nan_to_num(cleaned)), -32767, 32767), NO_POSITION
-    ).astype("<i2")
-    d = raw / POSITION_UNIT_M - cleaned
-    d /= RAW_OFFSET_UNIT_M / POSITION_UNIT_M  # 4 mm units
-    ok = finite_points(d)
-    sat = ok & (np.abs(np.nan_to_num(d)) > 127).any(axis=-1)
-    di = np.where(ok[..., None], np.clip(np.rint(np.nan_to_num(d)), -127, 127), NO_OFFSET)
-    states = np.stack([b.states for b in bodies]).astype(np.uint8)
-    prov = np.stack([b.provenance for b in bodies]).astype(np.uint8)
-    packed = (
-        (states & 3)
-        | ((prov & 7) << 2)
-        | ((~ok).astype(np.uint8) << 5)
-        | (sat.astype(np.uint8) << 6)
-    )
-    ci_b, di_b, pk_b = ci.tobytes(), di.astype(np.int8).tobytes(), packed.tobytes()
-    parts = [head]
-    for k, b in enumerate(bodies):
-        parts.append(_BODY.pack(b.number, j, 1 if b.raw is not None else 0, 0))
-        parts.append(ci_b[6 * j * k : 6 * j * (k + 1)])
-        parts.append(di_b[3 * j * k : 3 * j * (k + 1)])
-        parts.append(pk_b[j * k : j * (k + 1)])
+    """One binary frame (layout in the module docstring)."""
+    parts = [_HEADER.pack(MAGIC, WIRE_VERSION, KIND_FRAME, len(bodies), t, seq & 0xFFFFFFFF)]
+    for b in bodies:
+        j = b.cleaned.shape[0]
+        c_ok = finite_points(b.cleaned)
+        ci = _q(np.where(c_ok[:, None], b.cleaned, np.nan), POSITION_UNIT_M, -32767, 32767,
+                NO_POSITION).astype("<i2")  # fmt: skip
+        flags = (1 if b.detail else 0) | (2 if b.velocity is not None else 0)
+        parts.append(_BODY.pack(b.number, j, flags, b.model if b.velocity is not None else 0, 0))
+        parts.append(ci.tobytes())
+        if b.velocity is not None:
+            parts.append(_q(b.velocity, VELOCITY_UNIT_M_S, -127, 127, 0).astype(np.int8).tobytes())
+        if b.detail:
+            raw = b.raw if b.raw is not None else np.full((j, 3), np.nan)
+            d = (raw - ci.astype(np.float64) * POSITION_UNIT_M) / RAW_OFFSET_UNIT_M
+            ok = finite_points(d) & c_ok
+            sat = ok & (np.abs(np.nan_to_num(d)) > 127).any(axis=-1)
+            di = np.where(ok[:, None], np.clip(np.rint(np.nan_to_num(d)), -127, 127), NO_OFFSET)
+            packed = (
+                (b.states.astype(np.uint8) & 3)
+                | ((b.provenance.astype(np.uint8) & 7) << 2)
+                | ((~ok).astype(np.uint8) << 5)
+                | (sat.astype(np.uint8) << 6)
+            )
+            parts.append(di.astype(np.int8).tobytes())
+            parts.append(packed.astype(np.uint8).tobytes())
     return b"".join(parts)
 
 
 def decode_frame(data: bytes) -> dict[str, Any]:
-    """The inverse of :func:`encode_frame` (for tests and Python clients); metres, NaN = none."""
+    """The inverse of :func:`encode_frame` (for tests and Python clients); metres, NaN = none;
+    ``raw``/``state``/``provenance`` are None in a frame without the body's detail."""
     magic, version, kind, n, t, seq = _HEADER.unpack_from(data, 0)
     if magic != MAGIC or version != WIRE_VERSION or kind != KIND_FRAME:
         raise ValueError(f"not a skelfix frame (magic {magic}, version {version}, kind {kind})")
     off = _HEADER.size
     bodies = []
     for _ in range(n):
-        number, j, flags, _r = _BODY.unpack_from(data, off)
+        number, j, flags, model, _r = _BODY.unpack_from(data, off)
         off += _BODY.size
         ci = np.frombuffer(data, "<i2", 3 * j, off).reshape(j, 3).astype(np.float64)
         off += 6 * j
-        di = np.frombuffer(data, np.int8, 3 * j, off).reshape(j, 3).astype(np.float64)
-        off += 3 * j
-        packed = np.frombuffer(data, np.uint8, j, off)
-        off += j
-        cleaned = np.where(ci == -32768, np.nan, ci / 1000.0)
-        raw_missing = (packed >> 5) & 1 == 1
-        raw = np.where(raw_missing[:, None] | (di == -128), np.nan, cleaned + di / 250.0)
-        bodies.append(
-            {
-                "number": number,
-                "cleaned": cleaned,
-                "raw": raw if flags & 1 else None,
-                "state": packed & 3,
-                "provenance": (packed >> 2) & 7,
-                "raw_saturated": (packed >> 6) & 1 == 1,
-            }
-        )
+        cleaned = np.where(ci == NO_POSITION, np.nan, ci * POSITION_UNIT_M)
+        body: dict[str, Any] = {"number": number, "cleaned": cleaned, "model": model,
+                                "velocity": None, "raw": None, "state": None,
+                                "provenance": None, "raw_saturated": None}  # fmt: skip
+        if flags & 2:
+            v = np.frombuffer(data, np.int8, 3 * j, off).reshape(j, 3).astype(np.float64)
+            body["velocity"] = v * VELOCITY_UNIT_M_S
+            off += 3 * j
+        if flags & 1:
+            di = np.frombuffer(data, np.int8, 3 * j, off).reshape(j, 3).astype(np.float64)
+            off += 3 * j
+            packed = np.frombuffer(data, np.uint8, j, off)
+            off += j
+            raw_missing = (packed >> 5) & 1 == 1
+            body["raw"] = np.where(raw_missing[:, None] | (di == NO_OFFSET), np.nan,
+                                   cleaned + di * RAW_OFFSET_UNIT_M)  # fmt: skip
+            body.update(state=packed & 3, provenance=(packed >> 2) & 7,
+                        raw_saturated=(packed >> 6) & 1 == 1)  # fmt: skip
+        bodies.append(body)
     return {"t": t, "seq": seq, "bodies": bodies}
 
 
@@ -196,7 +223,8 @@ def frame_json(t: float, seq: int, bodies: list[ViewBody]) -> str:
         "type": "frame", "t": t, "seq": seq,
         "bodies": [{"id": b.id, "number": b.number, "cleaned": _listify(b.cleaned),
                     "raw": _listify(b.raw), "state": b.states.tolist(),
-                    "provenance": b.provenance.tolist()} for b in bodies],
+                    "provenance": b.provenance.tolist(), "model": b.model,
+                    "velocity": _listify(b.velocity)} for b in bodies],
     })  # fmt: skip
 
 

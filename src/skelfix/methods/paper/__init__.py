@@ -123,3 +123,6 @@ class PaperMethod(Stage):
 
     def sample(self, t: FloatArray) -> FloatArray:
         return self.kalman.sample(t)
+
+    def motion(self) -> tuple[int, FloatArray]:
+        return self.kalman.motion()

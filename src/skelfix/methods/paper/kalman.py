@@ -33,7 +33,7 @@ from .._jit import (
     S_TRACKED,
     jit,
 )
-from ..base import FloatArray, Stage
+from ..base import JOINT_CV, FloatArray, Stage
 from ..cv import cv_predict, cv_start, cv_update
 
 __all__ = ["KalmanParams", "KalmanStage", "Noise", "kalman_kernel", "sample_kernel"]
@@ -211,6 +211,10 @@ class KalmanStage(Stage):
         prov = np.empty(measured.shape, dtype=np.uint8)
         _raw_provenance(measured, out, prov)
         return out, prov
+
+    def motion(self) -> tuple[int, FloatArray]:
+        """Each alive joint's velocity (:data:`~skelfix.methods.base.JOINT_CV`)."""
+        return JOINT_CV, np.where(self.alive[..., None], self.v, 0.0)
 
     def sample(self, t: FloatArray) -> FloatArray:
         """Render-time output ``x + v · (t − t_last)``; ``t`` ``(B,)`` s, not before ``t_last``."""

@@ -8,7 +8,7 @@ import numpy.typing as npt
 
 from ...errors import MethodError
 from ...skeleton import Topology
-from ..base import FloatArray, Stage
+from ..base import BONE_CV, FloatArray, Stage
 from .kernel import body_lengths, predicted_tree, tracker_kernel
 from .params import SkelfixParams, pack
 
@@ -152,6 +152,12 @@ class SkelfixTracker(Stage):
         )  # fmt: skip
         self.last_out = out
         return out, prov
+
+    def motion(self) -> tuple[int, FloatArray]:
+        """The root's velocity and every bone vector's (:data:`~skelfix.methods.base.BONE_CV`):
+        :meth:`sample`'s own equations, for a display that predicts between frames."""
+        ok = self.alive & np.isfinite(self.last_out).all(axis=-1)
+        return BONE_CV, np.where(ok[..., None], self.v, 0.0)
 
     def sample(self, t: FloatArray) -> FloatArray:
         """Render-time output: every filter predicted to ``t``, the tree put back together."""

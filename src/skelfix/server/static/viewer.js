@@ -160,9 +160,10 @@ function decode(buf) {
   for (let b = 0; b < n; b++) {
     const number = dv.getUint32(off + bd.number, true);
     const J = dv.getUint8(off + bd.joints);
+    const flags = dv.getUint8(off + bd.flags);
+    const model = dv.getUint8(off + bd.model);
     off += bd.size;
     const cleaned = new Float32Array(J * 3);
-    const raw = new Float32Array(J * 3);
     const cleanOk = new Uint8Array(J);
     for (let k = 0; k < J * 3; k++) {
       const v = dv.getInt16(off + 2 * k, true);
@@ -170,13 +171,86 @@ function decode(buf) {
       if (v === wire.no_position) cleanOk[Math.floor(k / 3)] = 2;
     }
     off += 6 * J;
-    for (let k = 0; k < J * 3; k++) raw[k] = cleaned[k] + dv.getInt8(off + k) * rawUnit;
-    off += 3 * J;
-    const packed = new Uint8Array(buf, off, J).slice();
-    off += J;
-    bodies.push({ number, J, cleaned, raw, cleanOk, packed });
+    let velocity = null;
+    if (flags & bd.flag_motion) {
+      velocity = new Float32Array(J * 3);
+      for (let k = 0; k < J * 3; k++) velocity[k] = dv.getInt8(off + k) * wire.velocity_unit_m_s;
+      off += 3 * J;
+    }
+    let raw = null, packed = null;
+    if (flags & bd.flag_detail) {
+      raw = new Float32Array(J * 3);
+      for (let k = 0; k < J * 3; k++) raw[k] = cleaned[k] + dv.getInt8(off + k) * rawUnit;
+      off += 3 * J;
+      packed = new Uint8Array(buf, off, J).slice();
+      off += J;
+    }
+    bodies.push({ number, J, cleaned, cleanOk, model, velocity, raw, packed });
   }
   return { t, seq, bodies };
+}
+
+// The stream's clock against ours: the frame that arrived soonest after it was made sets the
+// offset (a min-delay estimate); it decays slowly so that it follows drift.
+const clock = { offset: null };
+function observeClock(t, now) {
+  const sample = t - now;
+  if (clock.offset === null || sample > clock.offset) clock.offset = sample;
+  else clock.offset += (sample - clock.offset) * 0.002;
+}
+
+// The method's own prediction dt seconds after a frame (the wire's motion models).
+let parents = [], order = [];
+function useBones(list, nJoints) {
+  parents = new Array(nJoints).fill(-1);
+  const kids = Array.from({ length: nJoints }, () => []);
+  for (const [p, c] of list) { parents[c] = p; kids[p].push(c); }
+  order = [];
+  const todo = parents.map((p, j) => (p < 0 ? j : -1)).filter((j) => j >= 0);
+  while (todo.length) { const j = todo.shift(); order.push(j); todo.push(...kids[j]); }
+}
+
+// Each bone's length for the bone-vector model, smoothed across frames: positions arrive in
+// whole millimetres, so a raw |child − parent| wobbles by up to ±0.9 mm from frame to frame;
+// a real change of length (more than 5 mm: a method still learning it) is taken at once.
+function trackLengths(sk, cur) {
+  const len = sk.len || (sk.len = new Float32Array(cur.J).fill(NaN));
+  for (const j of order) {
+    const p = parents[j];
+    if (p < 0 || cur.cleanOk[j] || cur.cleanOk[p]) continue;
+    let L = 0;
+    for (let a = 0; a < 3; a++) { const d = cur.cleaned[3 * j + a] - cur.cleaned[3 * p + a]; L += d * d; }
+    L = Math.sqrt(L);
+    len[j] = Number.isNaN(len[j]) || Math.abs(L - len[j]) > 0.005 ? L : len[j] + 0.1 * (L - len[j]);
+  }
+  cur.len = Float32Array.from(len);
+}
+
+function predict(cur, dt, out) {
+  const P = cur.cleaned, V = cur.velocity;
+  if (!V || cur.model === wire.models.hold) { out.set(P); return; }
+  if (cur.model === wire.models.joint_cv) {
+    for (let k = 0; k < P.length; k++) out[k] = P[k] + V[k] * dt;
+    return;
+  }
+  for (const j of order) {
+    const p = parents[j];
+    if (p < 0) {
+      for (let a = 0; a < 3; a++) out[3 * j + a] = P[3 * j + a] + V[3 * j + a] * dt;
+      continue;
+    }
+    let L = 0, n = 0;
+    const b = [0, 0, 0];
+    for (let a = 0; a < 3; a++) {
+      const d = P[3 * j + a] - P[3 * p + a];
+      L += d * d;
+      b[a] = d + V[3 * j + a] * dt;
+      n += b[a] * b[a];
+    }
+    const want = cur.len && !Number.isNaN(cur.len[j]) ? cur.len[j] * cur.len[j] : L;
+    const s = n > 1e-18 ? Math.sqrt(want / n) : 1;
+    for (let a = 0; a < 3; a++) out[3 * j + a] = out[3 * p + a] + b[a] * s;
+  }
 }
 
 let layout = 'overlay';
@@ -184,12 +258,14 @@ document.getElementById('layout').addEventListener('change', (e) => { layout = e
 
 function onFrame(frame) {
   const now = performance.now() / 1000;
+  observeClock(frame.t, now);
   const live = new Set();
   for (const body of frame.bodies) {
     let sk = skeletons.get(body.number);
     if (!sk) { sk = makeSkeleton(body.J); skeletons.set(body.number, sk); }
-    sk.prev = sk.cur;
-    sk.cur = { t: frame.t, arrived: now, ...body };
+    if (body.raw) { sk.raw = body.raw; sk.packed = body.packed; }
+    sk.cur = { t: frame.t, ...body };
+    if (body.model === wire.models.bone_cv) trackLengths(sk, sk.cur);
     sk.seen = now;
     live.add(body.number);
   }
@@ -201,46 +277,41 @@ function onFrame(frame) {
   stats.lastSeq = frame.seq;
 }
 
-const tmp = new THREE.Vector3();
 function drawSkeleton(sk, now) {
   const cur = sk.cur;
-  if (!cur) return;
-  // Render-time prediction: continue the last velocity for at most MAX_PREDICT_S.
-  let ahead = Math.min(now - cur.arrived, MAX_PREDICT_S);
-  const prev = sk.prev;
-  const dt = prev ? cur.t - prev.t : 0;
+  if (!cur || !sk.raw) return;
+  // Render time on the stream's clock, at most MAX_PREDICT_S past the frame.
+  const streamNow = now + clock.offset;
+  const dt = Math.min(Math.max(streamNow - cur.t, 0), MAX_PREDICT_S);
   const shiftRaw = layout === 'side' ? -1.0 : 0.0;
   const positions = sk.lines.geometry.attributes.position.array;
   const rawPositions = sk.rawLines.geometry.attributes.position.array;
-  const P = new Float32Array(cur.J * 3);
-  for (let k = 0; k < cur.J * 3; k++) {
-    let v = cur.cleaned[k];
-    if (prev && dt > 0 && dt < 0.2 && prev.cleanOk[Math.floor(k / 3)] === 0) {
-      v += (cur.cleaned[k] - prev.cleaned[k]) / dt * ahead;
-    }
-    P[k] = v;
-  }
+  const P = sk.rendered || (sk.rendered = new Float32Array(cur.J * 3));
+  predict(cur, dt, P);
   for (let j = 0; j < cur.J; j++) {
-    const packed = cur.packed[j];
+    const packed = sk.packed[j];
     const m = sk.joints[j];
     m.visible = cur.cleanOk[j] === 0;
     m.position.set(P[3 * j], P[3 * j + 1], P[3 * j + 2]);
     m.material.color.setHex(jointColour(packed));
     const r = sk.rawJoints[j];
     r.visible = layout !== 'clean' && ((packed >> wire.packed.raw_missing_bit) & 1) === 0;
-    r.position.set(cur.raw[3 * j] + shiftRaw, cur.raw[3 * j + 1], cur.raw[3 * j + 2]);
+    r.position.set(sk.raw[3 * j] + shiftRaw, sk.raw[3 * j + 1], sk.raw[3 * j + 2]);
   }
   bones.forEach(([p, c], i) => {
     for (let a = 0; a < 3; a++) {
       positions[6 * i + a] = P[3 * p + a];
       positions[6 * i + 3 + a] = P[3 * c + a];
-      rawPositions[6 * i + a] = cur.raw[3 * p + a] + (a === 0 ? shiftRaw : 0);
-      rawPositions[6 * i + 3 + a] = cur.raw[3 * c + a] + (a === 0 ? shiftRaw : 0);
+      rawPositions[6 * i + a] = sk.raw[3 * p + a] + (a === 0 ? shiftRaw : 0);
+      rawPositions[6 * i + 3 + a] = sk.raw[3 * c + a] + (a === 0 ? shiftRaw : 0);
     }
   });
   sk.lines.geometry.attributes.position.needsUpdate = true;
   sk.rawLines.geometry.attributes.position.needsUpdate = true;
   sk.rawLines.visible = layout !== 'clean';
+  if (window.skelfixRecord) {
+    window.skelfixRecord.push({ t: streamNow, dt, ok: Array.from(cur.cleanOk), positions: Array.from(P) });
+  }
 }
 
 let serverStats = null;
@@ -269,6 +340,7 @@ function connect() {
       if (msg.type === 'config') {
         useWire(msg.wire);
         bones = msg.bones;
+        useBones(msg.bones, msg.joints.length);
         placeCamera(msg.camera);
         loadRoom(msg.room);
         const sel = document.getElementById('method');
