@@ -239,3 +239,28 @@ def test_serve_sends_vmc_and_vrchat_live() -> None:
     addrs = {a for a, _ in tracker_msgs}
     assert "/tracking/trackers/3/position" in addrs
     assert "/tracking/trackers/4/position" not in addrs  # only the three asked for
+
+
+def test_serve_sends_vmc_at_the_headsets_rate() -> None:
+    """``--vr-rate 90``: VMC frames at 90 Hz between 30 Hz camera frames, each the method's
+    prediction (times on the stream's clock, ~11 ms apart, bone directions moving between)."""
+    from .server_helpers import running_server, wait_for
+
+    vmc = Receiver()
+    try:
+        with running_server("--simulate", "arm-raise", "--vmc", f"udp://127.0.0.1:{vmc.port}",
+                            "--vr-rate", "90"):  # fmt: skip
+            wait_for(lambda: len(vmc.datagrams) > 400, timeout=30)
+            start = len(vmc.datagrams)
+            time.sleep(2.0)
+            per_s = (len(vmc.datagrams) - start) / 2.0
+        msgs = vmc.drain()
+    finally:
+        vmc.close()
+    times = np.array([p[0] for a, p in msgs if a == "/VMC/Ext/T"], dtype=float)
+    steps = np.diff(times)[-150:]
+    bundles_per_frame = len(vmc.datagrams) / max(len(times), 1)
+    print(f"VMC at --vr-rate 90: {per_s / bundles_per_frame:.1f} frames/s, median step "
+          f"{np.median(steps) * 1000:.1f} ms")  # fmt: skip
+    assert 70 <= per_s / bundles_per_frame <= 100
+    assert np.median(steps) == pytest.approx(1 / 90, abs=0.004)

@@ -37,6 +37,9 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
         help="write FILE.raw.csv and FILE.clean.csv as frames pass",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated take")
+    p.add_argument("--vr-rate", type=float, default=None, metavar="HZ",
+                   help="send --vmc/--vrchat/--vmt at this rate (the headset's: 72, 90, 120), "
+                        "the method's prediction between camera frames")  # fmt: skip
     _add_vr_args(p)
     add_floor_args(p)
 
@@ -109,6 +112,8 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
     if source is not None and source not in MOTIONS:
         raise ValueError(f"--simulate takes one of {', '.join(MOTIONS)}, got {source!r}")
     parse_method(args.method)
+    if args.vr_rate is not None and not 1 <= args.vr_rate <= 1000:
+        raise ValueError(f"--vr-rate takes a rate in Hz from 1 to 1000, got {args.vr_rate:g}")
     for path in (args.replay, args.room):
         if path is not None and not Path(path).is_file():
             raise ValueError(f"no such file: {path}")
@@ -118,7 +123,7 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         listen_udp=_udp_address(args.listen), method=args.method,
         room=Path(args.room) if args.room else None, https=args.https,
         record=Path(args.record) if args.record else None, seed=args.seed,
-        sinks=_vr_sinks(args), floor=floor_options(args),
+        sinks=_vr_sinks(args), floor=floor_options(args), vr_rate_hz=args.vr_rate,
     )  # fmt: skip
 
 

@@ -52,6 +52,8 @@ class ServeOptions:
     sinks: list[Any] | None = None
     #: the floor set by hand (FloorEstimator's plane, height_m, tilt_deg)
     floor: dict[str, Any] | None = None
+    #: VR outputs at this rate (Hz), predicted between camera frames; None: at camera frames
+    vr_rate_hz: float | None = None
 
 
 async def _replay(hub: Hub, rec: Recording, loop: bool) -> None:
@@ -67,6 +69,16 @@ OPTS = web.AppKey("opts", ServeOptions)
 
 def _room_url(opts: ServeOptions) -> str | None:
     return f"/room{opts.room.suffix.lower()}" if opts.room else None
+
+
+async def _tick_sinks(hub: Hub, rate_hz: float) -> None:
+    """The VR outputs at ``rate_hz``, on a schedule that does not drift."""
+    period = 1.0 / rate_hz
+    next_at = time.monotonic()
+    while True:
+        next_at += period
+        await asyncio.sleep(max(0.0, next_at - time.monotonic()))
+        hub.tick_sinks()
 
 
 async def _index(_: web.Request) -> web.StreamResponse:
@@ -157,6 +169,9 @@ async def _sources(app: web.Application) -> AsyncIterator[None]:
     elif opts.simulate:
         rec = await asyncio.to_thread(simulated, opts.simulate, opts.seed)
         tasks.append(asyncio.create_task(_replay(hub, rec, True)))
+    if opts.vr_rate_hz and hub.sinks:
+        hub.sink_rate_hz = opts.vr_rate_hz
+        tasks.append(asyncio.create_task(_tick_sinks(hub, opts.vr_rate_hz)))
     transport = None
     if opts.listen_udp:
         loop = asyncio.get_running_loop()

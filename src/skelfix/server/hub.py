@@ -128,6 +128,9 @@ class Hub:
         self.last_t: float | None = None
         self.bodies_seen = 0
         self.sinks: list[Any] = []  # VR outputs: .send(t, room-frame joints) for one body
+        #: VR outputs at their own rate (Hz; None: at the camera's frames)
+        self.sink_rate_hz: float | None = None
+        self.last_frame_mono = 0.0
 
     # -- input ---------------------------------------------------------------------------
     def drop(self, reason: str, detail: str = "") -> None:
@@ -182,6 +185,7 @@ class Hub:
             # A source restarted (a replay looping): start the clean-up afresh.
             self.pipeline = LivePipeline(self.method, KINECT_V2)
         self.last_t = t
+        self.last_frame_mono = time.monotonic()
         self.frames_in += 1
         self.in_times.append(time.monotonic())
         frame = {bid: BodyFrame(p, s) for bid, p, s in ((k, v[0], v[1]) for k, v in bodies.items())}
@@ -209,7 +213,7 @@ class Hub:
                 model=model, velocity=velocity @ self.floor.rotation.T, detail=due == 0,
             ))  # fmt: skip
         self.floor.frame_done()
-        if self.sinks and view:
+        if self.sinks and view and self.sink_rate_hz is None:
             first = min(view, key=lambda v: v.number)  # the avatar follows the first body
             for s in self.sinks:
                 s.send(t, first.cleaned)
@@ -223,6 +227,26 @@ class Hub:
             c.offer(text if c.fmt == "json" else binary, arrived)
         if self.recorder:
             self.recorder.write(t, frame, cleaned)
+
+    def tick_sinks(self, max_ahead_s: float = 0.1) -> None:
+        """VR outputs at their own rate: the first body as the method predicts it now (at most
+        ``max_ahead_s`` past the last frame), in the room frame."""
+        if not self.sinks or self.last_t is None or not self.numbers:
+            return
+        ahead = min(time.monotonic() - self.last_frame_mono, max_ahead_s)
+        t = self.last_t + ahead
+        try:
+            poses = self.pipeline.sample(t)
+            live = [b for b in self.numbers if b in poses]
+            if not live:
+                return
+            first = min(live, key=lambda b: self.numbers[b])
+            room = self.floor.to_room(poses[first])
+            for s in self.sinks:
+                s.send(t, room)
+        except Exception:  # an output must not take the service down; logged and counted
+            self.errors += 1
+            log.exception("VR outputs at t=%s failed", t)
 
     # -- output --------------------------------------------------------------------------
     def sent(self, client: Client, nbytes: int, arrived: float) -> None:

@@ -63,6 +63,7 @@ from __future__ import annotations
 import json
 import math
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -83,7 +84,9 @@ __all__ = [
     "encode_frame",
     "frame_json",
     "parse_ingest",
+    "predict",
     "schema",
+    "track_lengths",
 ]
 
 WIRE_VERSION = 2
@@ -210,6 +213,65 @@ def decode_frame(data: bytes) -> dict[str, Any]:
                         raw_saturated=(packed >> 6) & 1 == 1)  # fmt: skip
         bodies.append(body)
     return {"t": t, "seq": seq, "bodies": bodies}
+
+
+def predict(
+    cleaned: npt.NDArray[np.float64],
+    model: int,
+    velocity: npt.NDArray[np.float64] | None,
+    parents: Sequence[int],
+    dt: float,
+    lengths: npt.NDArray[np.float64] | None = None,
+) -> npt.NDArray[np.float64]:
+    """A body ``dt`` s after its frame, by the frame's motion model (the module docstring), as
+    a Python client (or a benchmark of one) renders it; the viewer states the same in JS.
+    ``lengths`` ``(J,)``: the bone lengths to keep (default: the frame's own)."""
+    if velocity is None or model == 0:
+        return cleaned.copy()
+    if model == 1:
+        return np.asarray(cleaned + velocity * dt)
+    out = np.full_like(cleaned, np.nan)
+    order = sorted(range(len(parents)), key=lambda j: _depth(parents, j))
+    for j in order:
+        p = parents[j]
+        if p < 0:
+            out[j] = cleaned[j] + velocity[j] * dt
+            continue
+        bone = cleaned[j] - cleaned[p]
+        length = float(np.linalg.norm(bone)) if lengths is None else float(lengths[j])
+        moved = bone + velocity[j] * dt
+        n = float(np.linalg.norm(moved))
+        out[j] = out[p] + (moved * (length / n) if n > 1e-9 else moved)
+    return out
+
+
+def track_lengths(
+    lengths: npt.NDArray[np.float64] | None,
+    cleaned: npt.NDArray[np.float64],
+    parents: Sequence[int],
+) -> npt.NDArray[np.float64]:
+    """Bone lengths ``(J,)`` for :func:`predict` across frames, as the viewer keeps them:
+    positions arrive in whole millimetres, so each frame's ``|child − parent|`` wobbles by up to
+    ±0.9 mm; it is smoothed (a tenth of the way each frame), and a change of more than 5 mm
+    (a method still learning a length) is taken at once."""
+    out = np.full(len(parents), np.nan) if lengths is None else lengths.copy()
+    for j, p in enumerate(parents):
+        if p < 0:
+            continue
+        length = float(np.linalg.norm(cleaned[j] - cleaned[p]))
+        if not np.isfinite(length):
+            continue
+        old = out[j]
+        out[j] = length if not np.isfinite(old) or abs(length - old) > 0.005 else (
+            old + 0.1 * (length - old))  # fmt: skip
+    return out
+
+
+def _depth(parents: Sequence[int], j: int) -> int:
+    d = 0
+    while parents[j] >= 0:
+        j, d = parents[j], d + 1
+    return d
 
 
 def _listify(a: npt.NDArray[np.float64] | None) -> list[list[float | None]] | None:
