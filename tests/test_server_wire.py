@@ -100,3 +100,40 @@ def test_good_ingest() -> None:
     assert np.isnan(pos[24]).all()
     assert states[24] == 0
     np.testing.assert_array_equal(pos[0], [0.1, 0.2, 2.0])
+
+
+def test_fast_joint_parsing_agrees_with_the_checked_path() -> None:
+    """The array fast path of ``parse_ingest`` gives what the joint-by-joint path gives, and
+    leaves every doubtful message (NaN, booleans, strings, partial nulls) to it."""
+    from skelfix.server.wire import _joints_checked, _joints_fast
+
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        joints: list[list[object]] = []
+        for _ in range(25):
+            state = int(rng.integers(0, 3))
+            xyz: list[object] = [float(v) for v in rng.normal(size=3)]
+            if state == 0 and rng.random() < 0.5:
+                xyz = [None, None, None]
+            joints.append([*xyz, state])
+        k = int(rng.integers(0, 25))
+        bad = rng.random()
+        if bad < 0.1:
+            joints[k][0] = float("nan")
+        elif bad < 0.2:
+            joints[k][1] = True
+        elif bad < 0.3:
+            joints[k][2] = None
+        elif bad < 0.4:
+            joints[k][3] = 3
+        elif bad < 0.5:
+            joints[k][0] = 10**400
+        fast = _joints_fast(joints)
+        try:
+            checked = _joints_checked(joints)
+        except ValueError:
+            assert fast is None  # a bad message never takes the fast path
+            continue
+        if fast is not None:
+            np.testing.assert_array_equal(fast[0], checked[0])
+            np.testing.assert_array_equal(fast[1], checked[1])

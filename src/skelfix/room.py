@@ -64,10 +64,13 @@ HIP_OVER_TRUNK = 0.53 / 0.275
 #: points further than this from the camera are not a room's (m)
 MAX_RANGE_M = 20.0
 _MIN_FEET = 30
-_MIN_UP = 15
+_MIN_UP = 8
 _STRAIGHT_KNEE_DEG = 160.0
 _SPREAD_FOR_PLANE_M = 0.5
 _MIN_SEEN_SHARE = 0.25
+_TRACKED = int(State.TRACKED)
+#: the body's axis is sampled every this-many bodies added
+UP_EVERY = 2
 
 
 @dataclass(frozen=True)
@@ -107,7 +110,7 @@ def _angle_deg(a: FloatArray, b: FloatArray) -> FloatArray:
 def body_up(positions: FloatArray, states: npt.NDArray[np.int8]) -> tuple[FloatArray | None, str]:
     """One frame's estimate of up in camera space from a body ``(J, 3)``: its standing axis
     (mid-ankles to SpineShoulder, both knees straight), else its trunk's; and which it is."""
-    tracked = (states == State.TRACKED) & np.isfinite(positions).all(axis=-1)
+    tracked = (states == _TRACKED) & np.isfinite(positions).all(axis=-1)
 
     def ok(*names: str) -> bool:
         return all(tracked[_J(n)] for n in names)
@@ -174,6 +177,7 @@ class FloorEstimator:
         self.hips: deque[tuple[FloatArray, float]] = deque(maxlen=capacity)
         self.refit_every = refit_every
         self._since = 0
+        self._adds = 0
         self.fixed_normal: FloatArray | None = None
         self.fixed_height: float | None = height_m
         self.fixed_source = plane_source
@@ -199,22 +203,28 @@ class FloorEstimator:
 
     # -- what the bodies say ---------------------------------------------------------------
     def add(self, positions: FloatArray, states: npt.NDArray[np.int8]) -> None:
-        """Feed one body's cleaned camera-space joints ``(J, 3)`` and camera states ``(J,)``."""
+        """Feed one body's cleaned camera-space joints ``(J, 3)`` and camera states ``(J,)``.
+
+        Feet, ankles and hips every time; the body's axis every :data:`UP_EVERY`-th call (it
+        changes slowly, and costs the most)."""
         pos = np.asarray(positions, dtype=np.float64)
         sane = np.isfinite(pos).all(axis=-1) & (np.abs(pos) < MAX_RANGE_M).all(axis=-1)
         if not sane.any():
             return
-        st = np.where(sane, states, State.NOT_TRACKED).astype(np.int8)
+        tracked = sane & (np.asarray(states) == _TRACKED)
         for name, joints, store in (("feet", _FEET, self.feet), ("ankles", _ANKLES, self.ankles)):
-            here = [j for j in joints if st[j] == State.TRACKED]
+            here = [j for j in joints if tracked[j]]
             store.extend(pos[j].copy() for j in here)
             self.seen[name].append(bool(here))
-        up, kind = body_up(pos, st)
-        if up is not None:
-            self.up[kind].append(up)
         base, top = _J("SpineBase"), _J("SpineShoulder")
-        if st[base] == State.TRACKED and st[top] == State.TRACKED:
+        if tracked[base] and tracked[top]:
             self.hips.append((pos[base].copy(), float(np.linalg.norm(pos[top] - pos[base]))))
+        self._adds += 1
+        if self._adds % UP_EVERY == 0:
+            st = np.where(sane, states, State.NOT_TRACKED).astype(np.int8)
+            up, kind = body_up(pos, st)
+            if up is not None:
+                self.up[kind].append(up)
 
     def frame_done(self) -> None:
         """Call once per frame: refits every ``refit_every`` frames."""

@@ -102,6 +102,7 @@ POSITION_UNIT_M = 0.001
 RAW_OFFSET_UNIT_M = 0.004
 NO_POSITION, NO_OFFSET = -32768, -128
 VELOCITY_UNIT_M_S = 0.04
+_NOT_TRACKED = int(State.NOT_TRACKED)
 #: a body's detail (raw overlay, states, provenance) goes with every this-many-th frame
 DETAIL_EVERY = 3
 DROP_REASONS = (
@@ -339,29 +340,75 @@ def parse_ingest(data: bytes | str) -> IngestFrame:
             raise IngestError("bad_schema", "joints must be a list")
         if len(joints) != n_joints:
             raise IngestError("wrong_joint_count", f"{len(joints)} joints, expected {n_joints}")
-        pos = np.full((n_joints, 3), np.nan)
-        states = np.zeros(n_joints, dtype=np.int8)
-        for k, jt in enumerate(joints):
-            if not isinstance(jt, list) or len(jt) != 4:
-                raise IngestError("bad_schema", f"joint {k} must be [x, y, z, state]")
-            state = jt[3]
-            if state not in (0, 1, 2) or isinstance(state, bool):
-                raise IngestError("bad_state", f"joint {k} state {state!r}")
-            xyz = jt[:3]
-            if state == State.NOT_TRACKED and all(v is None for v in xyz):
-                continue
-            if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in xyz):
-                raise IngestError("bad_schema", f"joint {k} coordinates must be numbers")
-            if not all(math.isfinite(v) for v in xyz):
-                raise IngestError("not_finite", f"joint {k}")
-            if state != State.NOT_TRACKED:
-                pos[k] = xyz
-                states[k] = state
+        parsed = _joints_fast(joints)
+        pos, states = parsed if parsed is not None else _joints_checked(joints)
         bid = str(b["id"])
         if bid in out:
             raise IngestError("bad_schema", f"body {bid} twice in one frame")
         out[bid] = (pos, states)
     return IngestFrame(float(t), out, _floor(msg.get("floor")))
+
+
+_NUMBER_OR_NONE = (int, float, type(None))
+
+
+def _joints_fast(
+    joints: list[Any],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]] | None:
+    """The common well-formed case in a few array operations; None: let the checked path
+    decide (and name what is wrong)."""
+    if not all(type(jt) is list and len(jt) == 4 for jt in joints):
+        return None
+    flat = [v for jt in joints for v in jt]
+    if not all(type(v) in _NUMBER_OR_NONE for v in flat):
+        return None
+    try:
+        arr = np.array(joints, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    states = arr[:, 3]
+    if not np.isin(states, (0.0, 1.0, 2.0)).all():
+        return None
+    xyz = arr[:, :3]
+    missing = ~np.isfinite(xyz)
+    # Only a not-tracked joint may leave its coordinates out, all three (null, not NaN).
+    if (
+        missing.sum() != flat.count(None)
+        or not (
+            (missing.all(axis=1) | ~missing.any(axis=1)) & (~missing.any(axis=1) | (states == 0))
+        ).all()
+    ):
+        return None
+    pos = np.where((states != 0)[:, None], xyz, np.nan)
+    return pos, np.where(states != 0, states, 0).astype(np.int8)
+
+
+def _joints_checked(joints: list[Any]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]:
+    """Joint by joint, with the reason for the first one that is wrong."""
+    n_joints = len(joints)
+    pos = np.full((n_joints, 3), np.nan)
+    states = np.zeros(n_joints, dtype=np.int8)
+    for k, jt in enumerate(joints):
+        if not isinstance(jt, list) or len(jt) != 4:
+            raise IngestError("bad_schema", f"joint {k} must be [x, y, z, state]")
+        state = jt[3]
+        if state not in (0, 1, 2) or isinstance(state, bool):
+            raise IngestError("bad_state", f"joint {k} state {state!r}")
+        xyz = jt[:3]
+        if state == _NOT_TRACKED and all(v is None for v in xyz):
+            continue
+        if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in xyz):
+            raise IngestError("bad_schema", f"joint {k} coordinates must be numbers")
+        try:
+            finite = all(math.isfinite(v) for v in xyz)
+        except OverflowError:  # an integer too large for a float
+            finite = False
+        if not finite:
+            raise IngestError("not_finite", f"joint {k}")
+        if state != _NOT_TRACKED:
+            pos[k] = xyz
+            states[k] = state
+    return pos, states
 
 
 def _floor(value: Any) -> tuple[float, float, float, float] | None:
