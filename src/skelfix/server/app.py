@@ -114,7 +114,8 @@ async def _feed(ws: web.WebSocketResponse, hub: Hub, client: Client) -> None:
     last_stats = 0.0
     while not ws.closed:
         with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(client.wake.wait(), 1.0)
+            async with asyncio.timeout(1.0):
+                await client.wake.wait()
         item = client.take()
         if item is not None:
             payload, arrived = item
@@ -125,13 +126,15 @@ async def _feed(ws: web.WebSocketResponse, hub: Hub, client: Client) -> None:
             hub.sent(client, len(payload), arrived)
         if time.monotonic() - last_stats >= 1.0:
             last_stats = time.monotonic()
-            await ws.send_str(json.dumps(hub.stats()))
+            await ws.send_str(hub.stats_json())
 
 
 async def _viewer_ws(request: web.Request) -> web.WebSocketResponse:
     """``/ws``: config on connect, then frames (:mod:`.wire`); takes ``{"type": "method"}``."""
     hub = request.app[HUB]
-    ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 16)
+    # No per-message deflate: frames are compact already, and compressing each one for each
+    # client was the live path's largest cost and the source of its latency tail.
+    ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 16, compress=False)
     await ws.prepare(request)
     client = Client("json" if request.query.get("format") == "json" else "binary")
     hub.clients.add(client)

@@ -9,6 +9,7 @@ frame, never a backlog. Counters and latencies are kept for ``/metrics``.
 from __future__ import annotations
 
 import asyncio
+import json
 import logging
 import time
 from collections import deque
@@ -111,6 +112,7 @@ class Hub:
         self.floor = FloorEstimator(**self.floor_options)
         self.numbers: dict[str, int] = {}
         self.detail_due: dict[str, int] = {}
+        self._stats_text, self._stats_made = "", -1.0
         self.seq = 0
         self.frames_in = 0
         self.frames_out = 0
@@ -193,13 +195,14 @@ class Hub:
         cleaned = self.pipeline.process(t, frame)
         t1 = time.perf_counter()
         view = []
+        seen: list[tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]] = []
         motion = self.pipeline.motion()
         for bid, out in cleaned.items():
             if bid not in self.numbers:
                 self.numbers[bid] = len(self.numbers) + 1
                 self.bodies_seen += 1
                 self.detail_due[bid] = 0
-            self.floor.add(out.positions, out.states)
+            seen.append((out.positions, out.states))
             raw = frame[bid]
             model, velocity = motion[bid]
             due = self.detail_due.get(bid, 0)
@@ -212,7 +215,6 @@ class Hub:
                             else np.zeros(KINECT_V2.n_joints, dtype=np.uint8)),
                 model=model, velocity=velocity @ self.floor.rotation.T, detail=due == 0,
             ))  # fmt: skip
-        self.floor.frame_done()
         if self.sinks and view and self.sink_rate_hz is None:
             first = min(view, key=lambda v: v.number)  # the avatar follows the first body
             for s in self.sinks:
@@ -225,6 +227,7 @@ class Hub:
         self.stage_ms["encode"].append((t2 - t1) * 1000)
         for c in self.clients:
             c.offer(text if c.fmt == "json" else binary, arrived)
+        self._after_sending(self._update_floor, seen)
         if self.recorder:
             self.recorder.write(t, frame, cleaned)
 
@@ -247,6 +250,28 @@ class Hub:
         except Exception:  # an output must not take the service down; logged and counted
             self.errors += 1
             log.exception("VR outputs at t=%s failed", t)
+
+    def _update_floor(
+        self, seen: list[tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]]
+    ) -> None:
+        """What this frame's bodies say about the floor (and a refit now and then)."""
+        try:
+            for positions, states in seen:
+                self.floor.add(positions, states)
+            self.floor.frame_done()
+        except Exception:  # the floor must not take the service down; logged and counted
+            self.errors += 1
+            log.exception("the floor fit failed")
+
+    @staticmethod
+    def _after_sending(fn: Any, *args: Any) -> None:
+        """Run ``fn`` once the clients woken by this frame have sent it (in the event loop's
+        next turn): the floor's work is then off the frame's latency. Without a running loop
+        (a direct caller), now."""
+        try:
+            asyncio.get_running_loop().call_soon(fn, *args)
+        except RuntimeError:
+            fn(*args)
 
     # -- output --------------------------------------------------------------------------
     def sent(self, client: Client, nbytes: int, arrived: float) -> None:
@@ -271,6 +296,13 @@ class Hub:
             "room": room_url, "method": self.method,
             "methods": live_method_names(),
         }  # fmt: skip
+
+    def stats_json(self) -> str:
+        """:meth:`stats` as JSON, made at most once a second for every client."""
+        now = time.monotonic()
+        if now - self._stats_made >= 0.5:
+            self._stats_text, self._stats_made = json.dumps(self.stats()), now
+        return self._stats_text
 
     def stats(self) -> dict[str, Any]:
         return {

@@ -152,32 +152,38 @@ def _q(a: npt.NDArray[np.float64], unit: float, lo: int, hi: int, missing: int) 
 
 
 def encode_frame(t: float, seq: int, bodies: list[ViewBody]) -> bytes:
-    """One binary frame (layout in the module docstring)."""
+    """One binary frame (layout in the module docstring); every body quantised in one pass."""
     parts = [_HEADER.pack(MAGIC, WIRE_VERSION, KIND_FRAME, len(bodies), t, seq & 0xFFFFFFFF)]
-    for b in bodies:
-        j = b.cleaned.shape[0]
-        c_ok = finite_points(b.cleaned)
-        ci = _q(np.where(c_ok[:, None], b.cleaned, np.nan), POSITION_UNIT_M, -32767, 32767,
-                NO_POSITION).astype("<i2")  # fmt: skip
-        flags = (1 if b.detail else 0) | (2 if b.velocity is not None else 0)
-        parts.append(_BODY.pack(b.number, j, flags, b.model if b.velocity is not None else 0, 0))
-        parts.append(ci.tobytes())
-        if b.velocity is not None:
-            parts.append(_q(b.velocity, VELOCITY_UNIT_M_S, -127, 127, 0).astype(np.int8).tobytes())
+    if not bodies:
+        return parts[0]
+    j = bodies[0].cleaned.shape[0]
+    cleaned = np.stack([b.cleaned for b in bodies])  # (B, J, 3)
+    c_ok = finite_points(cleaned)
+    ci = _q(np.where(c_ok[..., None], cleaned, np.nan), POSITION_UNIT_M, -32767, 32767,
+            NO_POSITION).astype("<i2")  # fmt: skip
+    zeros = np.zeros((j, 3))
+    vel = np.stack([b.velocity if b.velocity is not None else zeros for b in bodies])
+    vi = _q(vel, VELOCITY_UNIT_M_S, -127, 127, 0).astype(np.int8)
+    raw = np.stack([b.raw if b.raw is not None else np.full((j, 3), np.nan) for b in bodies])
+    d = (raw - ci.astype(np.float64) * POSITION_UNIT_M) / RAW_OFFSET_UNIT_M
+    ok = finite_points(d) & c_ok
+    sat = ok & (np.abs(np.nan_to_num(d)) > 127).any(axis=-1)
+    di = np.where(ok[..., None], np.clip(np.rint(np.nan_to_num(d)), -127, 127), NO_OFFSET)
+    di = di.astype(np.int8)
+    states = np.stack([b.states for b in bodies]).astype(np.uint8)
+    prov = np.stack([b.provenance for b in bodies]).astype(np.uint8)
+    packed = ((states & 3) | ((prov & 7) << 2) | ((~ok).astype(np.uint8) << 5)
+              | (sat.astype(np.uint8) << 6))  # fmt: skip
+    for k, b in enumerate(bodies):
+        motion = b.velocity is not None
+        flags = (1 if b.detail else 0) | (2 if motion else 0)
+        parts.append(_BODY.pack(b.number, j, flags, b.model if motion else 0, 0))
+        parts.append(ci[k].tobytes())
+        if motion:
+            parts.append(vi[k].tobytes())
         if b.detail:
-            raw = b.raw if b.raw is not None else np.full((j, 3), np.nan)
-            d = (raw - ci.astype(np.float64) * POSITION_UNIT_M) / RAW_OFFSET_UNIT_M
-            ok = finite_points(d) & c_ok
-            sat = ok & (np.abs(np.nan_to_num(d)) > 127).any(axis=-1)
-            di = np.where(ok[:, None], np.clip(np.rint(np.nan_to_num(d)), -127, 127), NO_OFFSET)
-            packed = (
-                (b.states.astype(np.uint8) & 3)
-                | ((b.provenance.astype(np.uint8) & 7) << 2)
-                | ((~ok).astype(np.uint8) << 5)
-                | (sat.astype(np.uint8) << 6)
-            )
-            parts.append(di.astype(np.int8).tobytes())
-            parts.append(packed.astype(np.uint8).tobytes())
+            parts.append(di[k].tobytes())
+            parts.append(packed[k].tobytes())
     return b"".join(parts)
 
 
