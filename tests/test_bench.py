@@ -16,6 +16,7 @@ from .conftest import SHARED_DATA
 
 def test_quick_bench_reproduces_and_marks_the_best(tmp_path: Path) -> None:
     methods = ["raw", "lerp", "paper"]
+    (tmp_path / "none").mkdir()  # an empty data folder: simulated takes only
     for run in ("a", "b"):
         assert (
             main(
@@ -107,6 +108,7 @@ def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
     from skelfix.bench.run import ABLATIONS
 
     methods = ["raw", "one-euro", "paper", "skelfix", "skelfix-offline"]
+    (tmp_path / "none").mkdir()  # an empty data folder: simulated takes only
     args = ["bench", "--quick", "--data", str(tmp_path / "none"), "--out", str(tmp_path)]
     assert main([*args, "--methods", *methods]) == 0
     text = (tmp_path / "report.md").read_text()

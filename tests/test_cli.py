@@ -17,9 +17,7 @@ from .conftest import shared_files
 
 
 def test_help_lists_every_command_with_one_line(capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as e:
-        main(["--help"])
-    assert e.value.code == 0
+    assert main(["--help"]) == 0
     out = capsys.readouterr().out
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     assert isinstance(sub.choices, dict)
@@ -53,7 +51,7 @@ def test_convert_requires_one_body_for_kinect_csv(
         pytest.skip("shared recordings absent")
     out = tmp_path / "k.csv"
     assert main(["convert", str(two[0]), str(out), "--to", "kinect-csv"]) == 2
-    assert "exactly one body" in capsys.readouterr().err
+    assert "holds one body" in capsys.readouterr().err
     body = skelfix.read(two[0]).bodies[1].id
     assert main(["convert", str(two[0]), str(out), "--to", "kinect-csv", "--body", body]) == 0
     assert skelfix.read(out).n_frames == 70

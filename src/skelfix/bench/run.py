@@ -22,6 +22,7 @@ Metric definitions: ``design/method.md`` §6 and :mod:`skelfix.metrics`. Choices
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import sys
 import time
@@ -413,16 +414,19 @@ def _markdown(
         calibration,
         "",
     ]
-    lines += [
-        "## Plots",
-        "",
-        "![error against lag](pareto_sim-builtin.png)",
-        "",
-        "![per-joint error](per_joint_sim-builtin.png)",
-        "",
-        "![bone length over time](bone_length.png)",
-        "",
-    ]
+    if importlib.util.find_spec("matplotlib") is None:
+        lines += ["## Plots", "", "(not drawn: pip install 'skelfix[figures]')", ""]
+    else:
+        lines += [
+            "## Plots",
+            "",
+            "![error against lag](pareto_sim-builtin.png)",
+            "",
+            "![per-joint error](per_joint_sim-builtin.png)",
+            "",
+            "![bone length over time](bone_length.png)",
+            "",
+        ]
     return "\n".join(lines)
 
 
@@ -583,5 +587,6 @@ def run_bench(
         "live cost, µs per body-frame (this machine): "
         + ", ".join(f"{m} {c}" for m, c in cost.items())
     )
-    echo(f"wrote {out_dir}/report.md, report.json and plots in {time.perf_counter() - t0:.0f} s")
+    plots = "plots" if importlib.util.find_spec("matplotlib") else "no plots (no matplotlib)"
+    echo(f"wrote {out_dir}/report.md, report.json and {plots} in {time.perf_counter() - t0:.0f} s")
     return report

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from .. import __version__
 from ..errors import SkelfixError
 from . import files, live, simulation
+from ._common import OneLineParser, Subparsers
 from .files import info_dict
 
 __all__ = ["build_parser", "info_dict", "main"]
@@ -44,13 +45,15 @@ def _log_to_stderr(verbose: bool) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="skelfix",
         description="Clean, steady skeletons from a single depth camera, live and offline.",
     )
     parser.add_argument("--version", action="version", version=f"skelfix {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log more")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub: Subparsers = parser.add_subparsers(
+        dest="command", metavar="COMMAND", parser_class=OneLineParser
+    )
     sub.required = True
     for add in (*files.COMMANDS, *simulation.COMMANDS, *live.COMMANDS, files.add_example):
         add(sub)
@@ -59,12 +62,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help, --version, or a usage error (already printed, one line)
+        return e.code if isinstance(e.code, int) else 2
     _log_to_stderr(args.verbose)
     try:
         code: int = args.func(args)
         return code
-    except (SkelfixError, OSError, KeyError, ValueError) as e:
+    except (SkelfixError, OSError, KeyError, ValueError, ImportError) as e:
         text = str(e).strip("'\"") if isinstance(e, KeyError) else str(e)  # KeyError quotes
         msg = text.splitlines()[0] if text else type(e).__name__
         print(f"skelfix: error: {msg}", file=sys.stderr)

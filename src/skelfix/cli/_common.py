@@ -16,11 +16,18 @@ else:
 
 __all__ = [
     "DEFAULT_DATA",
+    "OneLineParser",
     "Subparsers",
     "add_floor_args",
     "add_read_args",
     "floor_options",
+    "need",
+    "person_height",
+    "port",
+    "rate_hz",
     "read_options",
+    "seconds",
+    "speed",
 ]
 
 DEFAULT_DATA = Path("..") / "shared" / "data"
@@ -76,3 +83,73 @@ def floor_options(args: argparse.Namespace) -> dict[str, Any]:
 
         FloorEstimator(**out)
     return out
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what}, got {text!r}") from None
+    if v != v or v in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"{what}, got {text!r}")
+    return v
+
+
+def rate_hz(text: str) -> float:
+    """A frame rate: a number of Hz from 1 to 1000."""
+    v = _number(text, "a rate in Hz from 1 to 1000")
+    if not 1 <= v <= 1000:
+        raise argparse.ArgumentTypeError(f"a rate in Hz from 1 to 1000, got {text!r}")
+    return v
+
+
+def speed(text: str) -> float:
+    """Times real time: 0 (as fast as possible) or more."""
+    v = _number(text, "a speed >= 0 (times real time; 0: as fast as possible)")
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"a speed >= 0 (times real time), got {text!r}")
+    return v
+
+
+def port(text: str) -> int:
+    """A TCP/UDP port, 1 to 65535."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a port from 1 to 65535, got {text!r}") from None
+    if not 1 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"a port from 1 to 65535, got {text!r}")
+    return v
+
+
+def seconds(text: str) -> float:
+    """A positive duration in seconds."""
+    v = _number(text, "a positive number of seconds")
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"a positive number of seconds, got {text!r}")
+    return v
+
+
+def person_height(text: str) -> float:
+    """A person's height: 0.5 to 2.5 m."""
+    v = _number(text, "a height in metres from 0.5 to 2.5")
+    if not 0.5 <= v <= 2.5:
+        raise argparse.ArgumentTypeError(f"a height in metres from 0.5 to 2.5, got {text!r}")
+    return v
+
+
+def need(module: str, extra: str, what: str) -> None:
+    """A one-line error naming the extra to install when an optional dependency is missing."""
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        raise ModuleNotFoundError(
+            f"{what} needs {module}: pip install 'skelfix[{extra}]' (or 'skelfix[all]')"
+        )
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line, ``skelfix COMMAND: error: ...``, exit code 2."""
+
+    def error(self, message: str) -> Any:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")

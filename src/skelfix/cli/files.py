@@ -15,13 +15,13 @@ from ..formats import FORMATS, detect_format, read, write
 from ..formats._text import read_text
 from ..formats.kinect_v1 import read_utkinect_labels
 from ..mapping import to_kinect_v2
-from ..methods import METHODS
+from ..methods import METHODS, parse_method
 from ..metrics import bone_length_cv, state_shares
 from ..pipeline import clean
 from ..recording import Recording
-from ..skeleton import KINECT_V2
+from ..skeleton import KINECT_V2, TOPOLOGIES
 from ..synthetic import waving
-from ._common import Subparsers, add_read_args, read_options
+from ._common import Subparsers, add_read_args, need, rate_hz, read_options, seconds
 
 __all__ = ["COMMANDS", "info_dict"]
 
@@ -75,6 +75,14 @@ def info_dict(rec: Recording) -> dict[str, Any]:
         "states_pct": {k: v * 100 for k, v in shares.items()},
         "bone_length_cv": cv_block,
     }
+    if rec.n_frames > 2:
+        dt = np.diff(rec.times)
+        step = float(np.median(dt[dt > 0])) if np.any(dt > 0) else 0.0
+        if step > 0:
+            # A gap of k steps is k - 1 frames the camera did not deliver.
+            missing = np.maximum(np.rint(dt / step) - 1, 0)
+            out["dropped_frames"] = {"count": int(missing.sum()),
+                                     "longest_ms": float(dt.max()) * 1000}  # fmt: skip
     if "truncated_at_frame" in rec.meta:
         out["truncated_at_frame"] = rec.meta["truncated_at_frame"]
     return out
@@ -91,7 +99,10 @@ def _print_info(d: dict[str, Any]) -> None:
     print(f"topology    {d['topology']} ({d['joints']} joints)")
     print(f"frames      {d['frames']}")
     print(f"duration    {d['duration_s']:.3f} s")
-    print(f"frame rate  {'n/a' if rate is None else f'{rate:.2f} Hz'}")
+    gaps = d.get("dropped_frames")
+    dropped = (f", {gaps['count']} dropped frames (gaps up to {gaps['longest_ms']:.0f} ms)"
+               if gaps and gaps["count"] else "")  # fmt: skip
+    print(f"frame rate  {'n/a' if rate is None else f'{rate:.2f} Hz'}{dropped}")
     ids = ", ".join(f"{b['id']} (frames {b['first_frame']}-{b['last_frame']})" for b in d["bodies"])
     print(f"bodies      {len(d['bodies'])}: {ids or 'none'}")
     s = d["states_pct"]
@@ -176,19 +187,40 @@ def add_convert(sub: Subparsers) -> None:
     p.set_defaults(func=_cmd_convert)
 
 
+def _for_output(rec: Recording, output: str, to: str | None, body: str | None,
+                kinect_v2: bool) -> tuple[Recording, str]:  # fmt: skip
+    """The recording as the output format can hold it, and a note of what was done: one body
+    (chosen with ``--body``) for single-body formats, Kinect v2 joints where the format needs
+    them or where the skelfix CSV could not name the skeleton when read back."""
+    if body is not None:
+        b = rec.body(body)
+        rec = Recording(times=rec.times, topology=rec.topology, bodies=[b], meta=rec.meta)
+    suffix = Path(output).suffix.lower()
+    fmt = to or next((n for n, f in FORMATS.items() if suffix in f.extensions and f.writer), "")
+    if fmt in ("bvh", "kinect-csv") and len(rec.bodies) > 1:
+        ids = ", ".join(b.id for b in rec.bodies)
+        raise ValueError(f"{fmt} holds one body and {args_name(output)} would lose "
+                         f"{len(rec.bodies) - 1}: choose one with --body (ids: {ids})")  # fmt: skip
+    note = ""
+    unknown = rec.topology.name not in TOPOLOGIES
+    if rec.topology is not KINECT_V2 and (
+        kinect_v2 or fmt in ("kinect-csv", "ntu", "bvh") or (fmt == "skelfix-csv" and unknown)
+    ):
+        rec = to_kinect_v2(rec)
+        note = ", mapped onto Kinect v2 joints"
+    return rec, note
+
+
+def args_name(output: str) -> str:
+    return Path(output).name
+
+
 def _cmd_convert(args: argparse.Namespace) -> int:
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
-    if args.body is not None:
-        b = rec.body(args.body)
-        rec = Recording(times=rec.times, topology=rec.topology, bodies=[b], meta=rec.meta)
-    wants_v2 = args.to in ("kinect-csv", "ntu", "bvh") or Path(args.output).suffix.lower() in (
-        ".skeleton",
-        ".bvh",
-    )
-    if (wants_v2 or args.kinect_v2) and rec.topology is not KINECT_V2:
-        rec = to_kinect_v2(rec)
+    rec, note = _for_output(rec, args.output, args.to, args.body, args.kinect_v2)
     fmt = write(rec, args.output, args.to)
-    print(f"wrote {args.output} ({fmt}, {rec.n_frames} frames, {len(rec.bodies)} bodies)")
+    print(f"wrote {args.output} ({fmt}, {rec.n_frames} frames, {len(rec.bodies)} "
+          f"{'body' if len(rec.bodies) == 1 else 'bodies'}{note})")  # fmt: skip
     return 0
 
 
@@ -204,14 +236,14 @@ def add_clean(sub: Subparsers) -> None:
     p.add_argument("--method", default="skelfix", help="method spec (see 'skelfix methods')")
     p.add_argument(
         "--rate",
-        type=float,
+        type=rate_hz,
         default=None,
         metavar="HZ",
-        help="output rate (render-time prediction between frames)",
+        help="output rate, 1-1000 Hz (render-time prediction between frames)",
     )
     p.add_argument(
         "--drop-after",
-        type=float,
+        type=seconds,
         default=1.0,
         metavar="S",
         help="forget a body gone for longer than this (s)",
@@ -224,10 +256,12 @@ def add_clean(sub: Subparsers) -> None:
 
 def _cmd_clean(args: argparse.Namespace) -> int:
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
+    parse_method(args.method)  # a bad spec is one line before any work
     out = clean(rec, args.method, rate=args.rate, drop_after_s=args.drop_after)
+    out, note = _for_output(out, args.output, args.to, None, False)
     fmt = write(out, args.output, args.to)
     rate = f", {args.rate:g} Hz" if args.rate else ""
-    print(f"wrote {args.output} ({fmt}, {args.method}{rate}, {out.n_frames} frames)")
+    print(f"wrote {args.output} ({fmt}, {args.method}{rate}, {out.n_frames} frames{note})")
     return 0
 
 
@@ -257,24 +291,37 @@ def add_figure(sub: Subparsers) -> None:
         "With --overlap K, figure 3: K frames overlapped, raw vs smoothed.",
     )
     p.add_argument("input")
-    p.add_argument("--frame", type=int, default=0)
+    p.add_argument("--frame", type=int, default=None, metavar="N",
+                   help="the frame drawn (0-based; default: the middle of the take)")  # fmt: skip
     p.add_argument("-o", "--output", required=True)
-    p.add_argument("--overlap", type=int, default=0, metavar="K")
+    p.add_argument("--overlap", type=int, default=0, metavar="K",
+                   help="figure 3: K frames overlapped, from --frame on")  # fmt: skip
     p.add_argument(
         "--method", default=None, help="default: paper-correction (figures 1-2), paper (figure 3)"
     )
-    p.add_argument("--rate", type=float, default=90.0, metavar="HZ", help="figure 3 output rate")
+    p.add_argument("--rate", type=rate_hz, default=90.0, metavar="HZ", help="figure 3 output rate")
     p.add_argument("--joint", default=None, help="figure 3: the joint whose path is drawn")
-    p.add_argument("--body", default=None)
+    p.add_argument("--body", default=None, help="the body drawn (an id; default: the first)")
     p.add_argument("--from", dest="from_", default=None, help="reader (default: detected)")
     add_read_args(p)
     p.set_defaults(func=_cmd_figure)
 
 
 def _cmd_figure(args: argparse.Namespace) -> int:
+    need("matplotlib", "figures", "skelfix figure")
     from ..figures import correction_figure, overlap_figure
 
+    if args.joint and not args.overlap:
+        raise ValueError("--joint draws a joint's path in figure 3: give --overlap K too")
+    if args.overlap < 0:
+        raise ValueError(f"--overlap takes a number of frames >= 1, got {args.overlap}")
     rec = read(args.input, args.from_, options=read_options(args))
+    if args.frame is None:
+        args.frame = max(rec.n_frames // 2 - max(args.overlap, 0) // 2, 0)
+    if not 0 <= args.frame < rec.n_frames:
+        raise ValueError(
+            f"--frame takes 0 to {rec.n_frames - 1} for {args.input}, got {args.frame}"
+        )
     out = Path(args.output)
     if args.overlap:
         overlap_figure(
@@ -303,8 +350,8 @@ def add_example(sub: Subparsers) -> None:
     )
     p.add_argument("-o", "--output", required=True)
     p.add_argument("--to", default=None, help="writer (default: from the extension)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--seconds", type=float, default=4.0)
+    p.add_argument("--seed", type=int, default=0, help="random seed: the same seed, the same take")
+    p.add_argument("--seconds", type=seconds, default=4.0, help="length of the take (s)")
     p.set_defaults(func=_cmd_example)
 
 

@@ -9,14 +9,23 @@ from typing import Any
 
 from ..methods import parse_method
 from ..performer import MOTIONS
-from ._common import Subparsers, add_floor_args, floor_options
+from ._common import (
+    Subparsers,
+    add_floor_args,
+    floor_options,
+    need,
+    person_height,
+    port,
+    rate_hz,
+    speed,
+)
 
 __all__ = ["COMMANDS"]
 
 
 def _add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default: local)")
-    p.add_argument("--port", type=int, default=8765)
+    p.add_argument("--port", type=port, default=8765, help="HTTP(S) port (default 8765)")
     p.add_argument(
         "--simulate",
         default=None,
@@ -37,7 +46,7 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
         help="write FILE.raw.csv and FILE.clean.csv as frames pass",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated take")
-    p.add_argument("--vr-rate", type=float, default=None, metavar="HZ",
+    p.add_argument("--vr-rate", type=rate_hz, default=None, metavar="HZ",
                    help="send --vmc/--vrchat/--vmt at this rate (the headset's: 72, 90, 120), "
                         "the method's prediction between camera frames")  # fmt: skip
     _add_vr_args(p)
@@ -57,7 +66,7 @@ def _add_vr_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--user-height",
-        type=float,
+        type=person_height,
         default=None,
         metavar="M",
         help="your real height, to scale VRChat trackers",
@@ -82,6 +91,8 @@ def _udp_address(text: str | None) -> tuple[str, int] | None:
 
 
 def _vr_sinks(args: argparse.Namespace) -> list[Any]:
+    if args.vmc or args.vrchat or args.vmt:
+        need("pythonosc", "vr", "--vmc, --vrchat and --vmt")
     from ..sinks.vr import TRACKERS, VmcSender, VmtSender, VrchatSender, udp_target
 
     sinks: list[Any] = []
@@ -111,12 +122,15 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
     )
     if source is not None and source not in MOTIONS:
         raise ValueError(f"--simulate takes one of {', '.join(MOTIONS)}, got {source!r}")
+    need("aiohttp", "server", "skelfix serve")
+    if args.simulate and args.replay:
+        raise ValueError("--simulate and --replay are two sources: give one")
     parse_method(args.method)
-    if args.vr_rate is not None and not 1 <= args.vr_rate <= 1000:
-        raise ValueError(f"--vr-rate takes a rate in Hz from 1 to 1000, got {args.vr_rate:g}")
     for path in (args.replay, args.room):
         if path is not None and not Path(path).is_file():
             raise ValueError(f"no such file: {path}")
+    if args.room and Path(args.room).suffix.lower() not in (".glb", ".gltf", ".ply"):
+        raise ValueError(f"--room takes a .glb, .gltf or .ply model, got {args.room}")
     return ServeOptions(
         host=args.host, port=args.port, simulate=source,
         replay=Path(args.replay) if args.replay else None, loop=args.loop,
@@ -128,7 +142,12 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
 
 
 def add_serve(sub: Subparsers) -> None:
-    p = sub.add_parser("serve", help="the live service: sources in, viewer and feeds out")
+    p = sub.add_parser(
+        "serve", help="the live service: sources in, viewer and feeds out",
+        description="Serve the browser/WebXR viewer and the live feeds: a simulated performer "
+        "(default), a replayed recording, or frames from capture bridges (--listen, /ingest), "
+        "cleaned live and sent to viewers and VR engines.",
+    )  # fmt: skip
     _add_serve_args(p)
     p.set_defaults(func=_cmd_serve)
 
@@ -173,7 +192,7 @@ def add_send(sub: Subparsers) -> None:
     p = sub.add_parser("send", help="replay a recording into a running 'skelfix serve'")
     p.add_argument("file")
     p.add_argument("--to", required=True, metavar="udp://HOST:PORT|ws://HOST:PORT/ingest")
-    p.add_argument("--speed", type=float, default=1.0, help="times real time; 0 = flat out")
+    p.add_argument("--speed", type=speed, default=1.0, help="times real time; 0 = flat out")
     p.add_argument("--loop", action="store_true")
     p.set_defaults(func=_cmd_send)
 
@@ -181,8 +200,13 @@ def add_send(sub: Subparsers) -> None:
 def _cmd_send(args: argparse.Namespace) -> int:
     from ..server.send import send
 
+    if not args.to.startswith("udp://"):
+        need("aiohttp", "server", "skelfix send over a WebSocket")
     n = send(Path(args.file), args.to, speed=args.speed, loop=args.loop)
-    print(f"sent {n} frames to {args.to}")
+    if args.to.startswith("udp://"):
+        print(f"sent {n} frames to {args.to} (UDP cannot confirm that anything received them)")
+    else:
+        print(f"sent {n} frames to {args.to}")
     return 0
 
 
@@ -190,8 +214,8 @@ def add_stream(sub: Subparsers) -> None:
     p = sub.add_parser("stream", help="send a recording, cleaned, to VR engines (VMC, VRChat, VMT)")
     p.add_argument("file")
     p.add_argument("--method", default="skelfix")
-    p.add_argument("--rate", type=float, default=None, metavar="HZ", help="output rate")
-    p.add_argument("--speed", type=float, default=1.0, help="times real time; 0 = flat out")
+    p.add_argument("--rate", type=rate_hz, default=None, metavar="HZ", help="output rate")
+    p.add_argument("--speed", type=speed, default=1.0, help="times real time; 0 = flat out")
     p.add_argument("--loop", action="store_true")
     _add_vr_args(p)
     add_floor_args(p)
@@ -199,6 +223,7 @@ def add_stream(sub: Subparsers) -> None:
 
 
 def _cmd_stream(args: argparse.Namespace) -> int:
+    need("pythonosc", "vr", "skelfix stream")
     from ..sinks.stream import stream
 
     sinks = _vr_sinks(args)
@@ -216,7 +241,11 @@ def _cmd_stream(args: argparse.Namespace) -> int:
         floor=FloorEstimator(capacity=1 << 20, **floor_options(args)),
     )
     largest = max(s.udp.largest for s in sinks)
-    print(f"streamed {n} frames; largest datagram {largest} bytes")
+    sent = sum(s.udp.sent for s in sinks)
+    if n and not sent:
+        raise OSError(f"streamed {n} frames but no datagram could be sent (see the warnings)")
+    print(f"streamed {n} frames ({sent} datagrams, the largest {largest} bytes; UDP cannot "
+          "confirm that anything received them)")  # fmt: skip
     return 0
 
 

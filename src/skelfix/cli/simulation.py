@@ -10,7 +10,7 @@ from ..formats import write
 from ..methods import parse_method
 from ..performer import MOTIONS, TUNING_MOTIONS, Proportions, perform
 from ..simulator import CAMERAS, Camera, observe
-from ._common import DEFAULT_DATA, Subparsers
+from ._common import DEFAULT_DATA, Subparsers, person_height, seconds
 
 __all__ = ["COMMANDS"]
 
@@ -40,9 +40,9 @@ def add_simulate(sub: Subparsers) -> None:
     p.add_argument("source", nargs="?", help="a built-in motion or a CMU BVH file")
     p.add_argument("-o", "--output")
     p.add_argument("--list", action="store_true", help="list the built-in motions")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--seconds", type=float, default=20.0)
-    p.add_argument("--height", type=float, default=1.75, help="the performer's height (m)")
+    p.add_argument("--seed", type=int, default=0, help="random seed: the same seed, the same take")
+    p.add_argument("--seconds", type=seconds, default=20.0, help="length of the take (s)")
+    p.add_argument("--height", type=person_height, default=1.75, help="the performer's height (m)")
     p.add_argument(
         "--camera",
         default="front",
@@ -83,8 +83,13 @@ def add_bench(sub: Subparsers) -> None:
     p = sub.add_parser(
         "bench",
         help="every method on simulated (ground truth) and real data: report.md/json + plots",
+        description="Runs every method through one harness: simulated takes with ground truth "
+        "(built-in motions and CMU mocap), the real Kinect v2 recordings of --data "
+        "(leave-joint-out), targets and ablation tables; writes report.md, report.json and "
+        "plots (plots need the figures extra).",
     )
-    p.add_argument("--data", default=str(DEFAULT_DATA), help="the shared data folder")
+    p.add_argument("--data", default=None,
+                   help=f"the shared data (default: {DEFAULT_DATA} when it exists)")  # fmt: skip
     p.add_argument("--methods", nargs="*", default=None)
     p.add_argument("--out", default="bench-out")
     p.add_argument("--quick", action="store_true", help="one seed, one camera, short takes")
@@ -97,18 +102,27 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     methods = args.methods or list(DEFAULT_METHODS)
     for m in methods:
         parse_method(m)
-    run_bench(
-        Path(args.out),
-        data_dir=Path(args.data) if args.data else None,
-        methods=methods,
-        quick=args.quick,
-    )
+    run_bench(Path(args.out), data_dir=_data_dir(args.data), methods=methods, quick=args.quick)
     return 0
 
 
+def _data_dir(given: str | None) -> Path | None:
+    """``--data``: a folder that must exist; by default the shared data when it is there."""
+    if given is None:
+        return DEFAULT_DATA if DEFAULT_DATA.is_dir() else None
+    if not Path(given).is_dir():
+        raise FileNotFoundError(f"--data {given}: no such folder")
+    return Path(given)
+
+
 def add_calibrate(sub: Subparsers) -> None:
-    p = sub.add_parser("calibrate", help="simulated camera statistics beside the real files'")
-    p.add_argument("--data", default=str(DEFAULT_DATA))
+    p = sub.add_parser(
+        "calibrate", help="simulated camera statistics beside the real files'",
+        description="Per joint: how often the real Kinect v2 recordings of --data and the "
+        "simulated camera report it tracked, inferred or not tracked, and their noise.",
+    )  # fmt: skip
+    p.add_argument("--data", default=None,
+                   help=f"the shared data (default: {DEFAULT_DATA} when it exists)")  # fmt: skip
     p.set_defaults(func=_cmd_calibrate)
 
 
@@ -116,8 +130,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     from ..bench.cases import real_recordings, sim_cases
     from ..calibration import calibration_table
 
-    data = Path(args.data)
-    real = real_recordings(data if data.is_dir() else None)
+    real = real_recordings(_data_dir(args.data))
     sims = [(c.name, c.observation) for c in sim_cases(None, quick=False) if c.name.endswith("/s0")]
     print(calibration_table(real, sims))
     return 0

@@ -172,7 +172,8 @@ def detect_format(path: Path, text: str) -> str:
         raise FormatError("empty file", path=str(path), expected="a skeleton recording")
     known = ", ".join(sorted(FORMATS))
     raise UnknownFormatError(
-        f"{path}: cannot tell the format from the name or the content; give it (one of {known})"
+        f"{path}: cannot tell the format from the name or the content; give it with --from "
+        f"(info: --format), one of {known}"
     )
 
 
@@ -210,6 +211,12 @@ def read(
         return e.partial
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _writer_for(path: Path, fmt: str | None) -> Format:
     if fmt is None:
         ext = path.suffix.lower()
@@ -229,12 +236,17 @@ def write(rec: Recording, path: str | os.PathLike[str], fmt: str | None = None) 
     p = Path(path)
     spec = _writer_for(p, fmt)
     assert spec.writer is not None
+    folder = p.parent if str(p.parent) else Path(".")
+    if not folder.is_dir():
+        raise FileNotFoundError(f"cannot write {p}: no such folder {folder}")
     buf = io.StringIO()
     spec.writer(rec, buf)
-    fd, tmp = tempfile.mkstemp(dir=p.parent or Path("."), prefix=f".{p.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{p.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             fh.write(buf.getvalue())
+        # mkstemp makes the file private (0600); a recording is an ordinary file: 0666 & ~umask.
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

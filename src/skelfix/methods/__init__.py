@@ -198,14 +198,36 @@ def parse_method(spec: str) -> tuple[MethodSpec, dict[str, Any]]:
         else:
             known = ", ".join(m.presets) or "none"
             raise MethodError(f"method {name}: unknown preset {part!r} (presets: {known})")
-    allowed = {f.name for cls in m.params for f in dataclasses.fields(cls)}
-    unknown = set(kw) - allowed
+    fields = {f.name: f for cls in m.params for f in dataclasses.fields(cls) if f.init}
+    unknown = set(kw) - set(fields)
     if unknown:
         raise MethodError(
             f"method {name}: unknown setting(s) {', '.join(sorted(unknown))}; "
-            f"settings: {', '.join(sorted(allowed)) or 'none'}"
+            f"settings: {', '.join(sorted(fields)) or 'none'}"
         )
-    return m, kw
+    return m, {k: _typed(m.name, fields[k], v) for k, v in kw.items()}
+
+
+def _typed(method: str, field: dataclasses.Field[Any], value: Any) -> Any:
+    """``value`` as the setting's type (that of its default), or a :class:`MethodError` that
+    says what the setting takes."""
+    default = field.default
+    where = f"method {method}: {field.name}"
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise MethodError(f"{where} takes true or false, got {value!r}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise MethodError(f"{where} takes a whole number, got {value!r}")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise MethodError(f"{where} takes a number, got {value!r}")
+        return float(value)
+    if isinstance(default, str):
+        return str(value)
+    raise MethodError(f"{where} cannot be set from a spec (it is a {type(default).__name__})")
 
 
 def make_method(spec: str, topology: Topology, batch: int = 1) -> Stage:
@@ -213,5 +235,8 @@ def make_method(spec: str, topology: Topology, batch: int = 1) -> Stage:
     m, kw = parse_method(spec)
     try:
         return m.build(topology, kw, batch)
-    except TypeError as e:
-        raise MethodError(f"method {m.name}: {e}") from None
+    except (TypeError, MethodError) as e:
+        text = str(e)
+        raise MethodError(
+            text if text.startswith("method ") else f"method {m.name}: {text}"
+        ) from None

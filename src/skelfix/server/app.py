@@ -13,6 +13,8 @@ import asyncio
 import contextlib
 import json
 import logging
+import signal
+import socket
 import ssl
 import time
 from collections.abc import AsyncIterator
@@ -221,7 +223,20 @@ def _ssl_context(opts: ServeOptions) -> ssl.SSLContext:
     return ctx
 
 
+def _addresses(host: str) -> list[str]:
+    """The addresses a browser elsewhere can open when listening on ``host``."""
+    if host not in ("0.0.0.0", "::", ""):
+        return [host]
+    found = set()
+    with contextlib.suppress(OSError):
+        for a in socket.gethostbyname_ex(socket.gethostname())[2]:
+            if not a.startswith("127."):
+                found.add(a)
+    return sorted(found) or ["<this machine's address>"]
+
+
 def serve(opts: ServeOptions) -> None:
+    """Run the service until Ctrl+C: bound first, so that a port in use is one line."""
     if opts.host not in ("127.0.0.1", "localhost", "::1"):
         log.warning(
             "listening on %s: anyone on that network can connect and send frames", opts.host
@@ -234,12 +249,30 @@ def serve(opts: ServeOptions) -> None:
             "frame instead of microseconds)"
         )
     app = make_app(opts)
-    scheme = "https" if opts.https else "http"
-    log.info("serving %s://%s:%d/ (Ctrl+C stops)", scheme, opts.host, opts.port)
-    web.run_app(
-        app,
-        host=opts.host,
-        port=opts.port,
-        print=None,
-        ssl_context=_ssl_context(opts) if opts.https else None,
-    )
+    ssl_context = _ssl_context(opts) if opts.https else None
+    asyncio.run(_run(app, opts, ssl_context))
+
+
+async def _run(
+    app: web.Application, opts: ServeOptions, ssl_context: ssl.SSLContext | None
+) -> None:
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError):  # not on every platform
+            loop.add_signal_handler(sig, stop.set)
+    runner = web.AppRunner(app)
+    await runner.setup()
+    try:
+        site = web.TCPSite(runner, opts.host, opts.port, ssl_context=ssl_context)
+        try:
+            await site.start()
+        except OSError as e:
+            raise OSError(f"cannot listen on {opts.host}:{opts.port}: {e.strerror or e}") from None
+        scheme = "https" if opts.https else "http"
+        urls = ", ".join(f"{scheme}://{a}:{opts.port}/" for a in _addresses(opts.host))
+        log.info("serving %s (Ctrl+C stops)", urls)
+        await stop.wait()  # SIGINT or SIGTERM: stop cleanly (recordings closed, sockets freed)
+        log.info("stopping")
+    finally:
+        await runner.cleanup()

@@ -78,9 +78,19 @@ class Recorder:
         self.paths = (Path(f"{stem}.raw.csv"), Path(f"{stem}.clean.csv"))
         self.files = [p.open("w", encoding="utf-8") for p in self.paths]
         self.writers = [TableWriter(f, KINECT_V2) for f in self.files]
+        #: added to every time written, so that a source that starts again (its clock back at
+        #: 0) continues the recording instead of making it run backwards
+        self.offset = 0.0
+        self.last_t: float | None = None
         self.flush()
 
     def write(self, t: float, raw: dict[str, BodyFrame], clean: dict[str, BodyFrame]) -> None:
+        if self.last_t is not None and t + self.offset <= self.last_t:
+            self.offset = self.last_t - t + 1 / 30
+            log.info("recording: the source's time went back to %.3f s; continuing at %.3f s",
+                     t, t + self.offset)  # fmt: skip
+        t = t + self.offset
+        self.last_t = t
         for w, frame in zip(self.writers, (raw, clean), strict=True):
             w.write_frame(t, [(bid, bf.positions, bf.states, bf.provenance)
                               for bid, bf in frame.items()])  # fmt: skip
@@ -155,9 +165,10 @@ class Hub:
         return True
 
     def set_method(self, spec: str) -> None:
-        parse_method(spec)
+        """Switch the live method; a bad spec raises and changes nothing."""
+        pipeline = _warm(LivePipeline(spec, KINECT_V2))  # built (and checked) before it is kept
         self.method = spec
-        self.pipeline = _warm(LivePipeline(spec, KINECT_V2))
+        self.pipeline = pipeline
         log.info("method now %s", spec)
 
     def submit(

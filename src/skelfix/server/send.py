@@ -17,6 +17,7 @@ from urllib.parse import urlparse
 from ..formats import read
 from ..mapping import to_kinect_v2
 from ..recording import Recording
+from ..sinks.vr import resolvable
 from ..sources.replay import apaced, paced
 
 __all__ = ["ingest_messages", "send"]
@@ -53,19 +54,42 @@ def ingest_messages(rec: Recording) -> list[tuple[float, str]]:
 
 def _target(to: str) -> tuple[str, str, int, str]:
     u = urlparse(to)
+    try:
+        _ = u.port
+    except ValueError:
+        raise ValueError(f"--to takes a port from 1 to 65535, got {to!r}") from None
     if u.scheme not in ("udp", "ws", "wss") or not u.hostname or not u.port:
         raise ValueError(f"--to must be udp://HOST:PORT or ws://HOST:PORT/ingest, got {to!r}")
     return u.scheme, u.hostname, u.port, u.path or "/ingest"
+
+
+#: seconds to connect and complete the WebSocket handshake before giving up
+CONNECT_TIMEOUT_S = 5.0
 
 
 async def _send_ws(url: str, messages: list[tuple[float, str]], speed: float, loop: bool) -> int:
     import aiohttp
 
     sent = 0
-    async with aiohttp.ClientSession() as session, session.ws_connect(url) as ws:
-        async for i, t in apaced([m[0] for m in messages], speed=speed, loop=loop):
-            await ws.send_str(_retimed(messages[i], t))
-            sent += 1
+    timeout = aiohttp.ClientTimeout(total=None, sock_connect=CONNECT_TIMEOUT_S)
+    try:
+        async with aiohttp.ClientSession(timeout=timeout) as session:
+            async with asyncio.timeout(CONNECT_TIMEOUT_S):
+                ws = await session.ws_connect(url)
+            async with ws:
+                async for i, t in apaced([m[0] for m in messages], speed=speed, loop=loop):
+                    await ws.send_str(_retimed(messages[i], t))
+                    sent += 1
+    except TimeoutError:
+        raise ConnectionError(
+            f"{url}: no WebSocket handshake within {CONNECT_TIMEOUT_S:g} s"
+        ) from None
+    except aiohttp.WSServerHandshakeError as e:
+        raise ConnectionError(
+            f"{url}: not a skelfix ingest WebSocket (HTTP {e.status} {e.message})"
+        ) from None
+    except aiohttp.ClientError as e:
+        raise ConnectionError(f"{url}: {e}") from None
     return sent
 
 
@@ -81,6 +105,7 @@ def _retimed(message: tuple[float, str], t: float) -> str:
 def send(path: Path, to: str, *, speed: float = 1.0, loop: bool = False) -> int:
     """Send every frame of ``path``; returns the number of messages sent."""
     scheme, host, port, route = _target(to)
+    resolvable(host)
     rec = to_kinect_v2(read(path))
     messages = ingest_messages(rec)
     if scheme != "udp":

@@ -26,6 +26,7 @@ split).
 
 from __future__ import annotations
 
+import logging
 import socket
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -46,9 +47,18 @@ from .avatar import (
     unity_euler_deg,
 )
 
-__all__ = ["MAX_DATAGRAM", "TRACKERS", "VmcSender", "VmtSender", "VrchatSender", "udp_target"]
+__all__ = [
+    "MAX_DATAGRAM",
+    "TRACKERS",
+    "VmcSender",
+    "VmtSender",
+    "VrchatSender",
+    "resolvable",
+    "udp_target",
+]
 
 MAX_DATAGRAM = 1400
+log = logging.getLogger(__name__)
 FloatArray = npt.NDArray[np.float64]
 _J = KINECT_V2.index
 _BONE = {b.name: k for k, b in enumerate(BONES)}
@@ -64,9 +74,25 @@ TRACKERS: dict[str, tuple[str, str]] = {
 def udp_target(text: str, default_port: int) -> tuple[str, int]:
     """``udp://HOST[:PORT]`` → (host, port); ``ValueError`` naming the form otherwise."""
     u = urlparse(text if "://" in text else f"udp://{text}")
+    try:
+        port = u.port or default_port
+    except ValueError:
+        raise ValueError(
+            f"expected udp://HOST[:PORT] with a port from 1 to 65535, got {text!r}"
+        ) from None
     if u.scheme != "udp" or not u.hostname:
         raise ValueError(f"expected udp://HOST[:PORT], got {text!r}")
-    return u.hostname, u.port or default_port
+    resolvable(u.hostname)
+    return u.hostname, port
+
+
+def resolvable(host: str) -> None:
+    """``OSError`` in one line when ``host`` does not resolve (UDP would drop every datagram
+    without a word)."""
+    try:
+        socket.getaddrinfo(host, None, type=socket.SOCK_DGRAM)
+    except OSError:
+        raise OSError(f"cannot resolve host {host!r}") from None
 
 
 def _osc() -> tuple[Any, Any]:
@@ -115,6 +141,7 @@ class _Udp:
     target: tuple[str, int]
     sent: int = 0
     largest: int = 0
+    failed: int = 0
     sock: socket.socket = field(init=False)
 
     def __post_init__(self) -> None:
@@ -128,7 +155,11 @@ class _Udp:
                 raise ValueError(f"an OSC datagram of {len(d)} bytes exceeds {MAX_DATAGRAM}")
             try:
                 self.sock.sendto(d, self.target)
-            except OSError:  # nobody listening (ICMP unreachable) must not stop the sender
+            except OSError as e:  # nobody listening (ICMP unreachable) must not stop the sender
+                self.failed += 1
+                if self.failed == 1 or self.failed % 1000 == 0:
+                    log.warning("UDP to %s:%d: %s (%d datagrams not sent so far)",
+                                *self.target, e, self.failed)  # fmt: skip
                 continue
             self.sent += 1
             self.largest = max(self.largest, len(d))

@@ -1,0 +1,256 @@
+"""Every input answered, every message true: the command line tried as a new user would.
+
+Each case: the arguments, the exit code, and the one line it must print (a regular
+expression). Nothing here may end in a traceback.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import socket
+import stat
+import threading
+from collections.abc import Iterator
+from http.server import BaseHTTPRequestHandler, HTTPServer
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import skelfix
+from skelfix.cli import main
+from skelfix.recording import Body, Recording
+from skelfix.synthetic import waving
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap_bvh" / "02_01.bvh"
+
+
+@pytest.fixture(scope="module")
+def take(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    p = tmp_path_factory.mktemp("cli") / "take.csv"
+    skelfix.write(waving(seconds=2.0, seed=1), p)
+    return p
+
+
+@pytest.fixture(scope="module")
+def two_bodies(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    a, b = waving(seconds=2.0, seed=1), waving(seconds=2.0, seed=2)
+    second = b.bodies[0]
+    bodies = [a.bodies[0], Body("7", second.positions + [0.8, 0, 0], second.states, second.present)]
+    p = tmp_path_factory.mktemp("cli") / "two.skeleton"
+    skelfix.write(Recording(a.times, a.topology, bodies, dict(a.meta)), p)
+    return p
+
+
+def _one_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> tuple[int, str]:
+    code = main(argv)
+    out = capsys.readouterr()
+    text = (out.err or out.out).strip()
+    assert "Traceback" not in out.err + out.out
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    return code, lines[-1] if lines else ""
+
+
+CASES = [
+    # (arguments, exit code, the line); {take} and {two} are filled in
+    (["clean", "{take}", "-o", "{out}", "--method", "paper:noise=1"], 2,
+     r"method paper: noise cannot be set from a spec"),
+    (["clean", "{take}", "-o", "{out}", "--method", "skelfix:use_ik=maybe"], 2,
+     r"use_ik takes true or false, got 'maybe'"),
+    (["clean", "{take}", "-o", "{out}", "--method", "lerp:alpha=2"], 2,
+     r"method lerp: alpha must be in \(0, 1\]"),
+    (["clean", "{take}", "-o", "{out}", "--rate", "inf"], 2, r"a rate in Hz from 1 to 1000"),
+    (["clean", "{take}", "-o", "{out}", "--rate", "100000"], 2, r"a rate in Hz from 1 to 1000"),
+    (["clean", "{take}", "-o", "{out}", "--drop-after", "-1"], 2, r"a positive number of seconds"),
+    (["clean", "{take}", "-o", "/nonexistent-folder/x.csv"], 2,
+     r"cannot write /nonexistent-folder/x.csv: no such folder /nonexistent-folder"),
+    (["serve", "--port", "99999"], 2, r"a port from 1 to 65535"),
+    (["serve", "--room", "{take}"], 2, r"--room takes a .glb, .gltf or .ply model"),
+    (["serve", "--replay", "{take}", "--simulate", "arm-raise"], 2,
+     r"--simulate and --replay are two sources"),
+    (["serve", "--vr-rate", "0"], 2, r"a rate in Hz from 1 to 1000"),
+    (["stream", "{take}", "--vmc", "udp://nohost.invalid:39539"], 2,
+     r"cannot resolve host 'nohost.invalid'"),
+    (["stream", "{take}", "--vrchat", "udp://127.0.0.1:9", "--user-height", "0"], 2,
+     r"a height in metres from 0.5 to 2.5"),
+    (["send", "{take}", "--to", "udp://127.0.0.1:9", "--speed", "-1"], 2, r"a speed >= 0"),
+    (["bench", "--data", "/nonexistent"], 2, r"--data /nonexistent: no such folder"),
+    (["calibrate", "--data", "/nonexistent"], 2, r"--data /nonexistent: no such folder"),
+    (["figure", "{take}", "-o", "{png}", "--joint", "HandRight"], 2,
+     r"--joint draws a joint's path in figure 3: give --overlap K too"),
+    (["convert", "{two}", "{bvh}"], 2, r"bvh holds one body .* choose one with --body \(ids: "),
+    (["convert", "{two}", "{bvh}", "--body", "7"], 0, r"wrote .*\(bvh, \d+ frames, 1 body\)"),
+    (["info", "{noext}"], 2, r"give it with --from \(info: --format\)"),
+    (["send", "{take}", "--to", "udp://127.0.0.1:{closed}", "--speed", "0"], 0,
+     r"sent \d+ frames .*UDP cannot confirm that anything received them"),
+]  # fmt: skip
+
+
+def _closed_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.parametrize(("argv", "code", "line"), CASES, ids=[" ".join(c[0]) for c in CASES])
+def test_answers(
+    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path,
+    take: Path,
+    two_bodies: Path,
+    argv: list[str],
+    code: int,
+    line: str,
+) -> None:
+    noext = tmp_path / "mystery"
+    noext.write_text("hello\n")
+    fill = {"take": str(take), "two": str(two_bodies), "out": str(tmp_path / "o.csv"),
+            "png": str(tmp_path / "f.png"), "bvh": str(tmp_path / "o.bvh"),
+            "noext": str(noext), "closed": str(_closed_udp_port())}  # fmt: skip
+    args = [a.format(**fill) for a in argv]
+    got_code, got_line = _one_line(capsys, args)
+    assert got_code == code, got_line
+    assert pytest.importorskip("re").search(line, got_line), got_line
+
+
+@pytest.mark.parametrize(
+    ("argv", "module", "extra"),
+    [
+        (["serve"], "aiohttp", "server"),
+        (["demo"], "aiohttp", "server"),
+        (["stream", "{take}", "--vmc", "udp://127.0.0.1:9"], "pythonosc", "vr"),
+        (["figure", "{take}", "-o", "{png}"], "matplotlib", "figures"),
+    ],
+)
+def test_a_missing_extra_is_named(
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    tmp_path: Path,
+    take: Path,
+    argv: list[str],
+    module: str,
+    extra: str,
+) -> None:
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == module else real(name, *a)
+    )
+    args = [a.format(take=take, png=tmp_path / "f.png") for a in argv]
+    code, line = _one_line(capsys, args)
+    assert code == 2
+    assert f"pip install 'skelfix[{extra}]'" in line
+
+
+@pytest.fixture
+def silent_tcp() -> Iterator[int]:
+    """A TCP port that accepts connections and never answers."""
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+    held: list[socket.socket] = []
+    stop = threading.Event()
+
+    def accept() -> None:
+        srv.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                held.append(srv.accept()[0])
+            except (TimeoutError, OSError):
+                continue
+
+    t = threading.Thread(target=accept, daemon=True)
+    t.start()
+    yield int(srv.getsockname()[1])
+    stop.set()
+    t.join(2)
+    for c in held:
+        c.close()
+    srv.close()
+
+
+def test_send_to_a_websocket_that_never_answers_gives_up(
+    capsys: pytest.CaptureFixture[str], take: Path, silent_tcp: int
+) -> None:
+    code, line = _one_line(
+        capsys, ["send", str(take), "--to", f"ws://127.0.0.1:{silent_tcp}/ingest"]
+    )
+    assert code == 2
+    assert "no WebSocket handshake within 5 s" in line
+
+
+def test_send_to_a_plain_http_server_is_one_line(
+    capsys: pytest.CaptureFixture[str], take: Path
+) -> None:
+    class Plain(BaseHTTPRequestHandler):
+        def do_GET(self) -> None:
+            self.send_response(200)
+            self.end_headers()
+            self.wfile.write(b"hello")
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    srv = HTTPServer(("127.0.0.1", 0), Plain)
+    t = threading.Thread(target=srv.serve_forever, daemon=True)
+    t.start()
+    try:
+        port = srv.server_address[1]
+        code, line = _one_line(capsys, ["send", str(take), "--to", f"ws://127.0.0.1:{port}/ingest"])
+    finally:
+        srv.shutdown()
+        srv.server_close()
+    assert code == 2
+    assert "not a skelfix ingest WebSocket (HTTP 200" in line
+
+
+def test_port_in_use_is_one_line_and_says_nothing_of_serving(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(1)
+        port = s.getsockname()[1]
+        code = main(["serve", "--port", str(port), "--no-source"])
+        out = capsys.readouterr()
+    assert code == 2
+    assert "serving" not in out.err + out.out
+    assert f"cannot listen on 127.0.0.1:{port}" in out.err.strip().splitlines()[-1]
+
+
+def test_help_is_true(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--help"]) == 0
+    text = capsys.readouterr().out
+    assert "clean a recording with a method (default: skelfix)" in text
+    for command in ("serve", "bench", "calibrate"):
+        assert main([command, "--help"]) == 0
+        assert len(capsys.readouterr().out.split("\n\n")[1]) > 40, command  # a description
+
+
+def test_recordings_are_ordinary_files(tmp_path: Path, take: Path) -> None:
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "x.csv"
+        assert main(["convert", str(take), str(out)]) == 0
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o644
+
+
+@pytest.mark.skipif(not REAL.is_file(), reason="shared CMU BVH not present")
+def test_a_bvh_converted_to_csv_reads_back(tmp_path: Path) -> None:
+    out = tmp_path / "m.csv"
+    assert main(["convert", str(REAL), str(out)]) == 0
+    assert skelfix.read(out).topology.name == "kinect_v2"
+
+
+def test_info_names_dropped_frames(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    rec = waving(seconds=2.0, seed=1)
+    keep = np.ones(rec.n_frames, dtype=bool)
+    keep[[10, 11, 30]] = False
+    p = tmp_path / "gaps.csv"
+    skelfix.write(rec.take(np.flatnonzero(keep)), p)
+    code, _ = _one_line(capsys, ["info", str(p)])
+    assert code == 0
+    assert main(["info", str(p)]) == 0
+    assert "3 dropped frames (gaps up to 100 ms)" in capsys.readouterr().out
