@@ -46,6 +46,9 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
         help="write FILE.raw.csv and FILE.clean.csv as frames pass",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated take")
+    p.add_argument("--allow-origin", action="append", default=None, metavar="URL",
+                   help="let pages from this origin (scheme://host[:port]) use /ws and /ingest "
+                        "(default: the viewer's own origin only); repeatable")  # fmt: skip
     p.add_argument("--vr-rate", type=rate_hz, default=None, metavar="HZ",
                    help="send --vmc/--vrchat/--vmt at this rate (the headset's: 72, 90, 120), "
                         "the method's prediction between camera frames")  # fmt: skip
@@ -138,6 +141,7 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         room=Path(args.room) if args.room else None, https=args.https,
         record=Path(args.record) if args.record else None, seed=args.seed,
         sinks=_vr_sinks(args), floor=floor_options(args), vr_rate_hz=args.vr_rate,
+        allow_origins=args.allow_origin,
     )  # fmt: skip
 
 

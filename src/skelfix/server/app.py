@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import ipaddress
 import json
 import logging
 import signal
@@ -21,6 +22,7 @@ from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlparse
 
 from aiohttp import WSMsgType, web
 
@@ -56,6 +58,8 @@ class ServeOptions:
     floor: dict[str, Any] | None = None
     #: VR outputs at this rate (Hz), predicted between camera frames; None: at camera frames
     vr_rate_hz: float | None = None
+    #: origins (scheme://host[:port]) besides the page's own allowed on /ws and /ingest
+    allow_origins: list[str] | None = None
 
 
 async def _replay(hub: Hub, rec: Recording, loop: bool) -> None:
@@ -67,6 +71,59 @@ async def _replay(hub: Hub, rec: Recording, loop: bool) -> None:
 
 HUB = web.AppKey("hub", Hub)
 OPTS = web.AppKey("opts", ServeOptions)
+_LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1"}
+
+
+def _host_allowed(hostname: str, opts: ServeOptions) -> bool:
+    """The ``Host`` a browser sent names this machine: a loopback name, an IP address, this
+    machine's own name, or an allowed origin's host — never another DNS name (rebinding)."""
+    if hostname in _LOOPBACK_NAMES or hostname in (socket.gethostname(), opts.host):
+        return True
+    if any(urlparse(o).hostname == hostname for o in opts.allow_origins or []):
+        return True
+    try:
+        ipaddress.ip_address(hostname)
+    except ValueError:
+        return False
+    return opts.host not in _LOOPBACK_NAMES  # an address: only when listening beyond loopback
+
+
+def _origin_allowed(origin: str, request: web.Request, opts: ServeOptions) -> bool:
+    """Same origin as the page (scheme, host and port of this server), or allowed by hand."""
+    if origin.rstrip("/") in {o.rstrip("/") for o in opts.allow_origins or []}:
+        return True
+    o = urlparse(origin)
+    scheme = "https" if opts.https else "http"
+    default = 443 if o.scheme == "https" else 80
+    return o.scheme == scheme and f"{o.hostname}:{o.port or default}" == (
+        f"{_hostname(request.host)}:{opts.port}"
+    )
+
+
+def _hostname(host_header: str) -> str:
+    if host_header.startswith("["):
+        return host_header[1:].split("]", 1)[0]
+    return host_header.rsplit(":", 1)[0] if host_header.count(":") == 1 else host_header
+
+
+@web.middleware
+async def _guard(request: web.Request, handler: Any) -> web.StreamResponse:
+    """No web page elsewhere can drive this service: ``Host`` must name this machine (DNS
+    rebinding), and the WebSocket endpoints take only this page's origin (a foreign page's
+    script would otherwise switch the method or feed frames)."""
+    opts = request.app[OPTS]
+    if not _host_allowed(_hostname(request.host), opts):
+        request.app[HUB].drop("foreign_host", f"Host {request.host!r}")
+        return web.Response(status=421, text="unexpected Host header\n")
+    origin = request.headers.get("Origin")
+    watched = request.path in ("/ws", "/ingest")
+    if origin is not None and watched and not _origin_allowed(origin, request, opts):
+        request.app[HUB].drop("foreign_origin", f"Origin {origin!r} on {request.path}")
+        return web.Response(
+            status=403, text="a page from another origin may not use this (--allow-origin)\n"
+        )
+    response: web.StreamResponse = await handler(request)
+    return response
 
 
 def _room_url(opts: ServeOptions) -> str | None:
@@ -92,8 +149,12 @@ async def _favicon(_: web.Request) -> web.Response:
 
 
 async def _health(request: web.Request) -> web.Response:
+    """``ok``, or ``failing`` (HTTP 503) while every frame for the last 2 s raised."""
     hub = request.app[HUB]
-    return web.json_response({"status": "ok", "uptime_s": round(time.monotonic() - hub.started, 1)})
+    failing = hub.failing_since is not None and time.monotonic() - hub.failing_since > 2.0
+    body = {"status": "failing" if failing else "ok", "errors": hub.errors,
+            "uptime_s": round(time.monotonic() - hub.started, 1)}  # fmt: skip
+    return web.json_response(body, status=503 if failing else 200)
 
 
 async def _metrics(request: web.Request) -> web.Response:
@@ -196,7 +257,7 @@ def make_app(opts: ServeOptions) -> web.Application:
     """The service: sources → hub (pipeline, room frame, encoding, sinks) → viewers."""
     hub = Hub(method=opts.method, record=opts.record, floor_options=dict(opts.floor or {}))
     hub.sinks = list(opts.sinks or [])
-    app = web.Application(client_max_size=1 << 20)
+    app = web.Application(client_max_size=1 << 20, middlewares=[_guard])
     app[HUB] = hub
     app[OPTS] = opts
     routes = {"/": _index, "/favicon.ico": _favicon, "/health": _health, "/metrics": _metrics,
@@ -241,6 +302,8 @@ def serve(opts: ServeOptions) -> None:
         log.warning(
             "listening on %s: anyone on that network can connect and send frames", opts.host
         )
+    if opts.listen_udp and opts.listen_udp[0] not in ("127.0.0.1", "localhost", "::1"):
+        log.warning("UDP ingest on %s: anyone on that network can send frames", opts.listen_udp[0])
     from ..methods import COMPILED
 
     if not COMPILED:

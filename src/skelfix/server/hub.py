@@ -107,6 +107,23 @@ class Recorder:
             f.close()
 
 
+#: a body's time may run ahead of the wall clock by at most this (s) between two frames
+MAX_TIME_LEAD_S = 5.0
+#: a body silent this long (s) may start over on a new clock
+RESTART_AFTER_S = 2.0
+#: sources and bodies not seen this long (s) are forgotten
+FORGET_AFTER_S = 10.0
+#: at most this many sources at once (each its own clock and state)
+MAX_SOURCES = 32
+
+
+@dataclass
+class _Source:
+    pipeline: LivePipeline
+    last_t: float | None = None
+    last_mono: float = 0.0
+
+
 @dataclass
 class Hub:
     method: str = "skelfix"
@@ -117,11 +134,18 @@ class Hub:
 
     def __post_init__(self) -> None:
         parse_method(self.method)
-        self.pipeline = _warm(LivePipeline(self.method, KINECT_V2))
+        _warm(LivePipeline(self.method, KINECT_V2))
+        #: per source (a replay, a bridge's address): its own clock and clean-up state, so that
+        #: one sender on another clock, or a spoofed time, touches nothing of the others'
+        self.sources: dict[str, _Source] = {}
         self.clients: set[Client] = set()
         self.floor = FloorEstimator(**self.floor_options)
-        self.numbers: dict[str, int] = {}
-        self.detail_due: dict[str, int] = {}
+        self.numbers: dict[tuple[str, str], int] = {}
+        self.next_number = 0
+        self.detail_due: dict[tuple[str, str], int] = {}
+        self.last_source = "local"
+        self._pruned = 0.0
+        self.failing_since: float | None = None
         self._stats_text, self._stats_made = "", -1.0
         self.seq = 0
         self.frames_in = 0
@@ -129,7 +153,7 @@ class Hub:
         self.bytes_out = 0
         self.drops: dict[str, int] = dict.fromkeys(DROP_REASONS, 0)
         self.errors = 0
-        self.last_ingest_t: dict[str, float] = {}
+        self.last_ingest_t: dict[tuple[str, str], tuple[float, float]] = {}
         self.stage_ms: dict[str, deque[float]] = {
             k: deque(maxlen=600) for k in ("pipeline", "encode")
         }
@@ -153,73 +177,118 @@ class Hub:
                 "dropped an ingest message (%s) %s [%d dropped so far]", reason, detail, total
             )
 
-    def check_time(self, t: float, bodies: dict[str, Any]) -> bool:
-        """Ingest: time must move forward per body; otherwise the frame is dropped."""
+    def check_time(self, t: float, bodies: dict[str, Any], source: str = "local") -> bool:
+        """Ingest: per source and body, time must move forward, and not further than the wall
+        clock did since that body's last frame (plus :data:`MAX_TIME_LEAD_S`); otherwise the
+        frame is dropped. A body silent for :data:`RESTART_AFTER_S` may start over (a bridge
+        restarted on a new clock)."""
+        now = time.monotonic()
         for bid in bodies:
-            last = self.last_ingest_t.get(bid)
-            if last is not None and t <= last:
-                self.drop("time_backwards", f"body {bid}: {t} after {last}")
+            last = self.last_ingest_t.get((source, bid))
+            if last is None or now - last[1] > RESTART_AFTER_S:
+                continue
+            if t <= last[0]:
+                self.drop("time_backwards", f"body {bid} from {source}: {t} after {last[0]}")
+                return False
+            if t - last[0] > (now - last[1]) + MAX_TIME_LEAD_S:
+                self.drop("time_jump", f"body {bid} from {source}: {t} after {last[0]}")
                 return False
         for bid in bodies:
-            self.last_ingest_t[bid] = t
+            self.last_ingest_t[(source, bid)] = (t, now)
         return True
 
     def set_method(self, spec: str) -> None:
         """Switch the live method; a bad spec raises and changes nothing."""
-        pipeline = _warm(LivePipeline(spec, KINECT_V2))  # built (and checked) before it is kept
+        _warm(LivePipeline(spec, KINECT_V2))  # built (and checked) before it is kept
         self.method = spec
-        self.pipeline = pipeline
+        for src in self.sources.values():
+            src.pipeline = LivePipeline(spec, KINECT_V2)
         log.info("method now %s", spec)
+
+    @property
+    def bodies_tracked(self) -> int:
+        return sum(len(s.pipeline.bodies) for s in self.sources.values())
+
+    def _prune(self, now: float) -> None:
+        """Forget sources and bodies not seen for :data:`FORGET_AFTER_S` (memory stays bounded
+        however many ids a sender makes up)."""
+        for name in [n for n, s in self.sources.items() if now - s.last_mono > FORGET_AFTER_S]:
+            del self.sources[name]
+        live = {(n, b) for n, s in self.sources.items() for b in s.pipeline.bodies}
+        for key in [k for k in self.numbers if k not in live]:
+            del self.numbers[key]
+            self.detail_due.pop(key, None)
+        for key in [k for k, v in self.last_ingest_t.items() if now - v[1] > FORGET_AFTER_S]:
+            del self.last_ingest_t[key]
 
     def submit(
         self,
         t: float,
         bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]],
         floor: tuple[float, float, float, float] | None = None,
+        source: str = "local",
     ) -> None:
-        """One camera frame, camera space; never raises on content (counts an error instead).
-        ``floor``: the camera's own floor plane, when the source gives one."""
+        """One camera frame of ``source``, camera space; never raises on content (counts an
+        error instead). ``floor``: the camera's own floor plane, when the source gives one."""
         arrived = time.perf_counter()
         try:
             if floor is not None:
                 self.floor.set_plane(floor, "the camera's own")
-            self._submit(t, bodies, arrived)
+            self._submit(t, bodies, arrived, source)
+            self.failing_since = None
         except Exception:  # a bug must not take the service down; it is logged and counted
             self.errors += 1
-            log.exception("frame at t=%s could not be processed", t)
+            self.failing_since = self.failing_since or time.monotonic()
+            if self.errors <= 10 or self.errors % 100 == 0:
+                log.exception("frame at t=%s could not be processed [%d so far]", t, self.errors)
 
     def _submit(
         self,
         t: float,
         bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]],
         arrived: float,
+        source: str = "local",
     ) -> None:
-        if self.last_t is not None and t < self.last_t:
-            # A source restarted (a replay looping): start the clean-up afresh.
-            self.pipeline = LivePipeline(self.method, KINECT_V2)
-        self.last_t = t
-        self.last_frame_mono = time.monotonic()
+        now = time.monotonic()
+        src = self.sources.get(source)
+        if src is None:
+            if len(self.sources) >= MAX_SOURCES:
+                self._prune(now)
+            if len(self.sources) >= MAX_SOURCES:
+                self.drop("too_many_sources", f"{source}: {len(self.sources)} already")
+                return
+            src = self.sources[source] = _Source(LivePipeline(self.method, KINECT_V2))
+        if src.last_t is not None and t < src.last_t:
+            # The source restarted (a replay looping): its clean-up starts afresh.
+            src.pipeline = LivePipeline(self.method, KINECT_V2)
+        src.last_t, src.last_mono = t, now
+        self.last_t, self.last_frame_mono, self.last_source = t, now, source
+        if now - self._pruned >= 1.0:
+            self._pruned = now
+            self._prune(now)
         self.frames_in += 1
         self.in_times.append(time.monotonic())
         frame = {bid: BodyFrame(p, s) for bid, p, s in ((k, v[0], v[1]) for k, v in bodies.items())}
         t0 = time.perf_counter()
-        cleaned = self.pipeline.process(t, frame)
+        cleaned = src.pipeline.process(t, frame)
         t1 = time.perf_counter()
         view = []
         seen: list[tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]] = []
-        motion = self.pipeline.motion()
+        motion = src.pipeline.motion()
         for bid, out in cleaned.items():
-            if bid not in self.numbers:
-                self.numbers[bid] = len(self.numbers) + 1
+            key = (source, bid)
+            if key not in self.numbers:
+                self.next_number += 1
+                self.numbers[key] = self.next_number
                 self.bodies_seen += 1
-                self.detail_due[bid] = 0
+                self.detail_due[key] = 0
             seen.append((out.positions, out.states))
             raw = frame[bid]
             model, velocity = motion[bid]
-            due = self.detail_due.get(bid, 0)
-            self.detail_due[bid] = (due + 1) % DETAIL_EVERY
+            due = self.detail_due.get(key, 0)
+            self.detail_due[key] = (due + 1) % DETAIL_EVERY
             view.append(ViewBody(
-                number=self.numbers[bid], id=bid,
+                number=self.numbers[key], id=bid,
                 cleaned=self.floor.to_room(out.positions), raw=self.floor.to_room(raw.positions),
                 states=raw.states,
                 provenance=(out.provenance if out.provenance is not None
@@ -245,16 +314,17 @@ class Hub:
     def tick_sinks(self, max_ahead_s: float = 0.1) -> None:
         """VR outputs at their own rate: the first body as the method predicts it now (at most
         ``max_ahead_s`` past the last frame), in the room frame."""
-        if not self.sinks or self.last_t is None or not self.numbers:
+        src = self.sources.get(self.last_source)
+        if not self.sinks or src is None or src.last_t is None:
             return
-        ahead = min(time.monotonic() - self.last_frame_mono, max_ahead_s)
-        t = self.last_t + ahead
+        ahead = min(time.monotonic() - src.last_mono, max_ahead_s)
+        t = src.last_t + ahead
         try:
-            poses = self.pipeline.sample(t)
-            live = [b for b in self.numbers if b in poses]
+            poses = src.pipeline.sample(t)
+            live = [b for b in poses if (self.last_source, b) in self.numbers]
             if not live:
                 return
-            first = min(live, key=lambda b: self.numbers[b])
+            first = min(live, key=lambda b: self.numbers[(self.last_source, b)])
             room = self.floor.to_room(poses[first])
             for s in self.sinks:
                 s.send(t, room)
@@ -322,7 +392,7 @@ class Hub:
             "latency_ms_p50": _pct(self.latency_ms, 50),
             "latency_ms_p99": _pct(self.latency_ms, 99),
             "drops": sum(self.drops.values()), "clients": len(self.clients), "method": self.method,
-            "bodies": len(self.pipeline.bodies),
+            "bodies": self.bodies_tracked,
             "camera": self.floor.describe(),
         }  # fmt: skip
 
@@ -332,7 +402,7 @@ class Hub:
             "frames_in": self.frames_in, "frames_out": self.frames_out,
             "bytes_out": self.bytes_out, "drops": dict(self.drops),
             "drops_total": sum(self.drops.values()), "errors": self.errors,
-            "clients": len(self.clients), "bodies_tracked": len(self.pipeline.bodies),
+            "clients": len(self.clients), "bodies_tracked": self.bodies_tracked,
             "bodies_seen": self.bodies_seen, "method": self.method,
             "latency_ms": {"p50": _pct(self.latency_ms, 50), "p99": _pct(self.latency_ms, 99)},
             "stage_ms": {k: {"p50": _pct(v, 50), "p99": _pct(v, 99)}

@@ -107,8 +107,13 @@ _NOT_TRACKED = int(State.NOT_TRACKED)
 DETAIL_EVERY = 3
 DROP_REASONS = (
     "too_large", "not_json", "bad_version", "bad_schema", "wrong_joint_count", "not_finite",
-    "bad_state", "too_many_bodies", "time_backwards",
+    "bad_state", "too_many_bodies", "time_backwards", "time_jump", "implausible", "bad_id",
+    "too_many_sources", "foreign_origin", "foreign_host",
 )  # fmt: skip
+#: a coordinate further than this from the camera (m) is not a room's
+MAX_COORDINATE_M = 20.0
+#: body ids: at most this many characters, printable, no commas or line breaks
+MAX_ID_CHARS = 64
 
 
 @dataclass
@@ -341,6 +346,10 @@ def parse_ingest(data: bytes | str) -> IngestFrame:
     for b in bodies:
         if not isinstance(b, dict) or not isinstance(b.get("id"), str | int):
             raise IngestError("bad_schema", "each body needs an id (string or integer)")
+        bid = str(b["id"])
+        if not 0 < len(bid) <= MAX_ID_CHARS or not bid.isprintable() or "," in bid:
+            raise IngestError("bad_id", f"body ids are 1-{MAX_ID_CHARS} printable characters "
+                              f"without commas, got {bid[:80]!r}")  # fmt: skip
         joints = b.get("joints")
         if not isinstance(joints, list):
             raise IngestError("bad_schema", "joints must be a list")
@@ -348,7 +357,10 @@ def parse_ingest(data: bytes | str) -> IngestFrame:
             raise IngestError("wrong_joint_count", f"{len(joints)} joints, expected {n_joints}")
         parsed = _joints_fast(joints)
         pos, states = parsed if parsed is not None else _joints_checked(joints)
-        bid = str(b["id"])
+        if np.nanmax(np.abs(pos), initial=0.0) > MAX_COORDINATE_M:
+            raise IngestError(
+                "implausible", f"body {bid}: a joint over {MAX_COORDINATE_M:g} m away"
+            )
         if bid in out:
             raise IngestError("bad_schema", f"body {bid} twice in one frame")
         out[bid] = (pos, states)

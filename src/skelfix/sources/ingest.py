@@ -26,26 +26,27 @@ class FrameSink(Protocol):
 
     def drop(self, reason: str, detail: str = "") -> None: ...
 
-    def check_time(self, t: float, bodies: dict[str, Any]) -> bool: ...
+    def check_time(self, t: float, bodies: dict[str, Any], source: str = "local") -> bool: ...
 
     def submit(
         self,
         t: float,
         bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]],
         floor: tuple[float, float, float, float] | None = None,
+        source: str = "local",
     ) -> None: ...
 
 
-def ingest(hub: FrameSink, data: bytes | str) -> bool:
-    """One ingest message into ``hub``; whether it was accepted."""
+def ingest(hub: FrameSink, data: bytes | str, source: str = "ingest") -> bool:
+    """One ingest message from ``source`` (its address) into ``hub``; whether it was taken."""
     try:
         msg = parse_ingest(data)
     except IngestError as e:
-        hub.drop(e.reason, str(e))
+        hub.drop(e.reason, f"from {source}: {e}")
         return False
-    if not hub.check_time(msg.t, msg.bodies):
+    if not hub.check_time(msg.t, msg.bodies, source):
         return False
-    hub.submit(msg.t, msg.bodies, floor=msg.floor)
+    hub.submit(msg.t, msg.bodies, floor=msg.floor, source=source)
     return True
 
 
@@ -56,16 +57,21 @@ class UdpIngest(asyncio.DatagramProtocol):
         self.hub = hub
 
     def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
-        ingest(self.hub, data)
+        ingest(self.hub, data, f"udp {addr[0]}:{addr[1]}")
 
 
 async def ingest_websocket(request: web.Request, hub: FrameSink) -> web.WebSocketResponse:
     """The ``/ingest`` WebSocket: every text or binary message is one ingest message."""
     from aiohttp import WSMsgType, web
 
-    ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 20)
+    ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 20, compress=False)
     await ws.prepare(request)
+    peer = request.transport.get_extra_info("peername") if request.transport else None
+    source = f"ws {peer[0]}:{peer[1]}" if peer else "ws"
     async for msg in ws:
         if msg.type in (WSMsgType.TEXT, WSMsgType.BINARY):
-            ingest(hub, msg.data)
+            ingest(hub, msg.data, source)
+        elif msg.type == WSMsgType.ERROR:  # e.g. a message over the size limit: counted
+            hub.drop("too_large" if "size" in str(ws.exception()) else "bad_schema",
+                     f"from {source}: {ws.exception()}")  # fmt: skip
     return ws

@@ -1,0 +1,147 @@
+"""The live service under attack: a page from another origin, DNS rebinding, spoofing senders,
+absurd values, ids made to break the recording, and more ids than any room holds."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import socket
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import skelfix
+from skelfix.server.hub import FORGET_AFTER_S, Hub
+
+from .server_helpers import free_port, get_json, running_server, wait_for
+
+aiohttp = pytest.importorskip("aiohttp", reason="aiohttp not installed")
+
+
+def _joints(x: float = 0.0) -> list[list[float | int]]:
+    return [[x + 0.01 * j, 0.05 * j - 0.5, 2.0, 2] for j in range(25)]
+
+
+async def _ws(url: str, origin: str | None) -> int:
+    headers = {"Origin": origin} if origin else {}
+    async with aiohttp.ClientSession() as session:
+        try:
+            async with session.ws_connect(url, headers=headers) as ws:
+                await ws.close()
+                return 101
+        except aiohttp.WSServerHandshakeError as e:
+            return int(e.status)
+
+
+def test_a_foreign_page_cannot_use_the_websockets_and_rebinding_is_refused() -> None:
+    with running_server("--simulate", "arm-raise") as (base, port):
+        own = f"http://127.0.0.1:{port}"
+        assert asyncio.run(_ws(f"ws://127.0.0.1:{port}/ws", own)) == 101
+        assert asyncio.run(_ws(f"ws://127.0.0.1:{port}/ws", None)) == 101  # not a browser
+        assert asyncio.run(_ws(f"ws://127.0.0.1:{port}/ws", "http://evil.example")) == 403
+        assert asyncio.run(_ws(f"ws://127.0.0.1:{port}/ingest", "http://evil.example")) == 403
+        req = urllib.request.Request(base + "/config", headers={"Host": f"evil.example:{port}"})
+        with pytest.raises(urllib.error.HTTPError) as e:
+            urllib.request.urlopen(req, timeout=5)
+        assert e.value.code == 421
+        e.value.close()
+        drops = get_json(base + "/metrics")["drops"]
+    assert drops["foreign_origin"] == 2
+    assert drops["foreign_host"] == 1
+
+
+async def _switch(url: str, origin: str, spec: str) -> list[str]:
+    async with aiohttp.ClientSession() as s, s.ws_connect(url, headers={"Origin": origin}) as ws:
+        await ws.send_str(json.dumps({"type": "method", "name": spec}))
+        got = []
+        for _ in range(5):
+            msg = await ws.receive(timeout=5)
+            if msg.type == aiohttp.WSMsgType.TEXT and '"error"' in msg.data:
+                got.append(json.loads(msg.data)["message"])
+                break
+        return got
+
+
+def test_a_bad_method_spec_changes_nothing_and_health_stays_true() -> None:
+    with running_server("--simulate", "arm-raise") as (base, port):
+        before = get_json(base + "/metrics")["frames_in"]
+        errors = asyncio.run(_switch(f"ws://127.0.0.1:{port}/ws", f"http://127.0.0.1:{port}",
+                                     "lerp:alpha=2"))  # fmt: skip
+        wait_for(lambda: get_json(base + "/metrics")["frames_in"] > before + 30)
+        metrics = get_json(base + "/metrics")
+        health = get_json(base + "/health")
+    assert errors
+    assert "alpha must be in (0, 1]" in errors[0]
+    assert metrics["method"] == "skelfix"
+    assert metrics["errors"] == 0
+    assert health["status"] == "ok"
+
+
+def test_a_spoofing_sender_blocks_no_one() -> None:
+    udp = free_port(socket.SOCK_DGRAM)
+    with (
+        running_server("--no-source", "--listen", f"udp://127.0.0.1:{udp}") as (base, _),
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as bridge,
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as spoofer,
+    ):
+        if True:
+            bridge.bind(("127.0.0.1", 0))
+            spoofer.bind(("127.0.0.1", 0))
+
+            def spoof(msg: dict[str, object]) -> None:
+                spoofer.sendto(json.dumps(msg).encode(), ("127.0.0.1", udp))
+
+            for k in range(60):
+                if k == 10:  # the spoofer, from another address: the same id, absurd times
+                    for t in (1e12, 1e300, 0.001):
+                        spoof({"v": 1, "t": t, "bodies": [{"id": "1", "joints": _joints()}]})
+                    spoof({"v": 1, "t": 5.0, "bodies": [{"id": "2", "joints": _joints(1e300)}]})
+                    spoof({"v": 1, "t": 5.0, "bodies": [{"id": "a\nb", "joints": _joints()}]})
+                msg = {"v": 1, "t": k / 30, "bodies": [{"id": "1", "joints": _joints(0.1)}]}
+                bridge.sendto(json.dumps(msg).encode(), ("127.0.0.1", udp))
+                time.sleep(1 / 60)
+                if k == 20:  # the real bridge itself jumps its clock far ahead: refused
+                    bad = {"v": 1, "t": 1e12, "bodies": [{"id": "1", "joints": _joints(0.1)}]}
+                    bridge.sendto(json.dumps(bad).encode(), ("127.0.0.1", udp))
+            metrics = wait_for(lambda: (m := get_json(base + "/metrics"))["frames_in"] >= 61 and m)
+    drops = metrics["drops"]
+    # every frame of the real bridge was taken; the spoofer's own source kept its first frame
+    assert metrics["frames_in"] == 60 + 1
+    assert drops["time_jump"] == 2  # the spoofer's 1e300 after 1e12, the bridge's own jump
+    assert drops["time_backwards"] == 1  # the spoofer going back to 0.001
+    assert drops["implausible"] == 1
+    assert drops["bad_id"] == 1
+    assert metrics["errors"] == 0
+
+
+def test_ids_made_up_without_end_are_forgotten() -> None:
+    hub = Hub()
+    pos = np.array(_joints(0.0), dtype=float)[:, :3]
+    states = np.full(25, 2, dtype=np.int8)
+    for k in range(300):
+        hub.submit(k / 30, {f"id{k}": (pos, states)}, source="udp 10.0.0.9:5000")
+    assert hub.bodies_tracked < 40  # a body gone for 1 s is dropped by the pipeline
+    hub._prune(time.monotonic() + FORGET_AFTER_S + 1)
+    assert hub.numbers == {}
+    assert hub.sources == {}
+
+
+def test_recorded_ids_and_times_read_back(tmp_path: Path) -> None:
+    from skelfix.server.hub import Recorder
+
+    rec = Recorder(tmp_path / "take")
+    from skelfix.pipeline import BodyFrame
+
+    pos = np.array(_joints(0.0), dtype=float)[:, :3]
+    states = np.full(25, 2, dtype=np.int8)
+    for t in (0.0, 1 / 30, 2 / 30, 0.0, 1 / 30):  # a sender that started again
+        bf = BodyFrame(pos, states, np.zeros(25, np.uint8))
+        rec.write(t, {"x": bf}, {"x": bf})
+    rec.close()
+    back = skelfix.read(tmp_path / "take.clean.csv")
+    assert back.n_frames == 5
+    assert np.all(np.diff(back.times) > 0)
