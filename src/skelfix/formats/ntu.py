@@ -15,8 +15,9 @@ text in ``Body.id``). Per-joint extras kept for writing back: ``depth_xy`` ``(T,
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 import numpy as np
 import numpy.typing as npt
@@ -25,7 +26,14 @@ from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
 from ..recording import Body, Recording, State
 from ..skeleton import KINECT_V2
-from ._text import fmt_float, parse_floats, parse_int, recording_meta, require_topology
+from ._text import (
+    cut_short,
+    fmt_float,
+    parse_floats,
+    parse_int,
+    recording_meta,
+    require_topology,
+)
 
 __all__ = ["NTU_RATE_HZ", "read_ntu", "write_ntu"]
 
@@ -36,6 +44,8 @@ NTU_RATE_HZ = 30.0
 _J = KINECT_V2.n_joints
 _INFO_INT = (True, True, True, True, True, True, False, False, True)  # after bodyID
 _MAX_BODIES = 64
+#: distinct body ids in one take (NTU takes have a handful)
+_MAX_BODY_IDS = 64
 
 
 class _Lines:
@@ -46,7 +56,9 @@ class _Lines:
         self.k = 0
         self.path = path
         self.frame = 0
-        self.partial: Recording | None = None
+        self.text = text
+        #: what was read before a truncation (built only when one happens)
+        self.partial: Callable[[], Recording | None] = lambda: None
 
     def next(self, expected: str) -> tuple[int, list[str]]:
         while self.k < len(self.lines):
@@ -61,8 +73,12 @@ class _Lines:
             frame=self.frame,
             expected=expected,
             found="end of file",
-            partial=self.partial,
+            partial=self.partial(),
         )
+
+    def cut(self, ln: int, found: int, expected: int) -> bool:
+        """Whether line ``ln`` (short by fields) is where the file was cut off."""
+        return cut_short(self.text, ln, len(self.lines), found, expected)
 
     def rest_is_blank(self) -> int | None:
         for k in range(self.k, len(self.lines)):
@@ -96,13 +112,28 @@ def _count(lines: _Lines, what: str, limit: int) -> int:
 
 
 class _Builder:
+    """Bodies that grow with the frames actually read (never with what the header claims):
+    capacity doubles as needed, so memory is proportional to the data."""
+
     def __init__(self, n_frames: int) -> None:
-        self.n = n_frames
+        self.n = min(n_frames, 256)
         self.bodies: dict[str, Body] = {}
 
-    def body(self, body_id: str) -> Body:
+    def grow(self, frame: int) -> None:
+        """Make room for ``frame`` in every body."""
+        if frame < self.n:
+            return
+        new = max(2 * self.n, frame + 1)
+        for b in self.bodies.values():
+            _resize(b, new)
+        self.n = new
+
+    def body(self, body_id: str, where: str, line: int, frame: int) -> Body:
         b = self.bodies.get(body_id)
         if b is None:
+            if len(self.bodies) >= _MAX_BODY_IDS:
+                raise FormatError(f"more than {_MAX_BODY_IDS} body ids in one take", path=where,
+                                  line=line, frame=frame, found=f"body {body_id}")  # fmt: skip
             b = Body.empty(body_id, self.n, _J)
             b.extras = {
                 "depth_xy": np.zeros((self.n, _J, 2)),
@@ -123,6 +154,21 @@ class _Builder:
         )
 
 
+def _resize(b: Body, n: int) -> None:
+    """Body ``b``'s arrays to ``n`` frames, the new ones absent."""
+    old = b.positions.shape[0]
+
+    def grown(a: npt.NDArray[Any], fill: float) -> npt.NDArray[Any]:
+        out = np.full((n, *a.shape[1:]), fill, dtype=a.dtype)
+        out[:old] = a
+        return out
+
+    b.positions = grown(b.positions, np.nan)
+    b.states = grown(b.states, 0)
+    b.present = grown(b.present, False)
+    b.extras = {k: grown(v, 0.0) for k, v in b.extras.items()}
+
+
 def read_ntu(path: Path, text: str) -> Recording:
     where = str(path)
     lines = _Lines(text, where)
@@ -132,7 +178,8 @@ def read_ntu(path: Path, text: str) -> Recording:
     build = _Builder(n_frames)
     for f in range(n_frames):
         lines.frame = f
-        lines.partial = build.recording(f, where) if f else None
+        lines.partial = lambda f=f: build.recording(f, where) if f else None  # type: ignore[misc]
+        build.grow(f)
         n_bodies = _count(lines, "body count", _MAX_BODIES)
         seen: set[str] = set()
         for _ in range(n_bodies):
@@ -163,11 +210,16 @@ def read_ntu(path: Path, text: str) -> Recording:
                     expected=str(_J),
                     found=str(n_joints),
                 )
-            body = build.body(body_id)
+            body = build.body(body_id, where, ln, f)
             body.present[f] = True
             body.extras["ntu_info"][f] = info_vals
             for j in range(_J):
                 ln, toks = lines.next(f"joint line for {KINECT_V2.joints[j]}")
+                if len(toks) != 12 and lines.cut(ln, len(toks), 12):
+                    raise TruncatedFileError(
+                        "file ends inside a joint line", path=where, line=ln, frame=f,
+                        expected="12 fields", found=f"{len(toks)} fields", partial=lines.partial(),
+                    )  # fmt: skip
                 if len(toks) != 12:
                     raise FormatError(
                         f"joint line for {KINECT_V2.joints[j]} has {len(toks)} fields",
