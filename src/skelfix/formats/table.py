@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Sequence
+from array import array
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TextIO
 
@@ -68,8 +69,9 @@ def _infer_topology(names: set[str], path: str) -> Topology:
 _Entry = tuple[int, str, str, float, float, float, int, int, int]
 
 
-def _rows(text: str, where: str) -> list[tuple[int, list[str]]]:
-    """The non-empty rows after a checked header, with their line numbers."""
+def _rows(text: str, where: str) -> Iterator[tuple[int, list[str], bool]]:
+    """The non-empty rows after a checked header: ``(line number, fields, is the last)``,
+    one at a time (the file's rows are never all held at once)."""
     reader = csv.reader(io.StringIO(text))
     try:
         header = next(reader)
@@ -80,14 +82,38 @@ def _rows(text: str, where: str) -> list[tuple[int, list[str]]]:
     if tuple(h.strip() for h in header) != HEADER:
         raise FormatError("not a skelfix CSV header", path=where, line=1,
                           expected=",".join(HEADER), found=",".join(header))  # fmt: skip
-    rows: list[tuple[int, list[str]]] = []
+    held: tuple[int, list[str]] | None = None
     try:
         for row in reader:
             if row:
-                rows.append((reader.line_num, row))
+                if held is not None:
+                    yield held[0], held[1], False
+                held = (reader.line_num, row)
     except csv.Error as e:
         raise FormatError(f"bad CSV: {e}", path=where, line=reader.line_num) from None
-    return rows
+    if held is not None:
+        yield held[0], held[1], True
+
+
+class _Entries:
+    """The parsed joint rows in compact columns (a few dozen bytes a row, not a tuple)."""
+
+    def __init__(self) -> None:
+        self.frame, self.body, self.joint, self.line = (array("l") for _ in range(4))
+        self.xyz = array("d")
+        self.state, self.prov = array("b"), array("B")
+        self.bodies: dict[str, int] = {}
+        self.joints: dict[str, int] = {}
+
+    def add(self, e: _Entry) -> None:
+        frame, body_id, joint, x, y, z, state, prov, ln = e
+        self.frame.append(frame)
+        self.body.append(self.bodies.setdefault(body_id, len(self.bodies)))
+        self.joint.append(self.joints.setdefault(joint, len(self.joints)))
+        self.line.append(ln)
+        self.xyz.extend((x, y, z))
+        self.state.append(state)
+        self.prov.append(prov)
 
 
 def _frame_time(row: list[str], ln: int, frames: list[float], where: str) -> int:
@@ -134,50 +160,58 @@ def _joint_entry(row: list[str], ln: int, frame: int, where: str) -> _Entry | No
     return (frame, body_id, joint, x, y, z, state, prov, ln)
 
 
-def _bodies(entries: list[_Entry], n: int, topo: Topology, where: str) -> list[Body]:
+def _bodies(entries: _Entries, n: int, topo: Topology, where: str) -> list[Body]:
     """The parsed rows as bodies of ``n`` frames (a joint given twice is an error)."""
-    bodies: dict[str, Body] = {}
-    seen: set[tuple[int, str, int]] = set()
-    for frame, body_id, joint, x, y, z, state, prov, ln in entries:
+    to_topo = np.zeros(len(entries.joints), dtype=np.intp)
+    for name, k in entries.joints.items():
         try:
-            j = topo.index(joint)
+            to_topo[k] = topo.index(name)
         except KeyError:
-            raise FormatError(
-                f"joint {joint!r} is not in topology {topo.name}", path=where, line=ln
-            ) from None
-        key = (frame, body_id, j)
-        if key in seen:
-            raise FormatError(f"{joint} of body {body_id} given twice", path=where, line=ln)
-        seen.add(key)
-        b = bodies.get(body_id)
-        if b is None:
-            b = bodies[body_id] = Body.empty(body_id, n, topo.n_joints)
+            first = int(np.flatnonzero(np.frombuffer(entries.joint, dtype=np.int_) == k)[0])
+            raise FormatError(f"joint {name!r} is not in topology {topo.name}", path=where,
+                              line=int(entries.line[first])) from None  # fmt: skip
+    frame = np.frombuffer(entries.frame, dtype=np.int_)
+    body = np.frombuffer(entries.body, dtype=np.int_)
+    joint = to_topo[np.frombuffer(entries.joint, dtype=np.int_)]
+    key = (frame.astype(np.int64) * len(entries.bodies) + body) * topo.n_joints + joint
+    order = np.argsort(key, kind="stable")
+    dup = np.flatnonzero(np.diff(key[order]) == 0)
+    if dup.size:
+        k = int(order[dup[0] + 1])
+        name = next(nm for nm, i in entries.joints.items() if to_topo[i] == joint[k])
+        bid = next(b for b, i in entries.bodies.items() if i == body[k])
+        raise FormatError(f"{name} of body {bid} given twice", path=where,
+                          line=int(entries.line[k]))  # fmt: skip
+    xyz = np.frombuffer(entries.xyz, dtype=np.float64).reshape(-1, 3)
+    state = np.frombuffer(entries.state, dtype=np.int8)
+    prov = np.frombuffer(entries.prov, dtype=np.uint8)
+    out = []
+    for bid, i in entries.bodies.items():
+        rows = body == i
+        b = Body.empty(bid, n, topo.n_joints)
+        f, j = frame[rows], joint[rows]
+        b.present[f] = True
+        b.positions[f, j] = xyz[rows]
+        b.states[f, j] = state[rows]
+        if np.any(prov[rows] != Provenance.NONE):
             b.provenance = np.zeros((n, topo.n_joints), dtype=np.uint8)
-        b.present[frame] = True
-        b.positions[frame, j] = (x, y, z)
-        b.states[frame, j] = state
-        b.provenance[frame, j] = prov  # type: ignore[index]
-    for b in bodies.values():
-        if b.provenance is not None and not np.any(b.provenance != Provenance.NONE):
-            b.provenance = None
-    return list(bodies.values())
+            b.provenance[f, j] = prov[rows]
+        out.append(b)
+    return out
 
 
 def read_table(path: Path, text: str, topology: Topology | None = None) -> Recording:
     where = str(path)
-    rows = _rows(text, where)
     # Parse rows into per-frame records before knowing the topology.
     frames: list[float] = []
-    entries: list[_Entry] = []
-    names: set[str] = set()
-    for k, (ln, row) in enumerate(rows):
+    entries = _Entries()
+    for ln, row, last in _rows(text, where):
         if len(row) != len(HEADER):
-            if cut_short(text, k + 1, len(rows), len(row), len(HEADER)):
+            if last and cut_short(text, 1, 1, len(row), len(HEADER)):
                 partial = None
                 if len(frames) > 1:
-                    kept = "\n".join(",".join(r) for _, r in rows[:k])
-                    body_text = ",".join(HEADER) + "\n" + kept + "\n"
-                    partial = read_table(path, body_text, topology).take(slice(0, len(frames) - 1))
+                    kept = text[: _line_start(text, ln)]
+                    partial = read_table(path, kept, topology).take(slice(0, len(frames) - 1))
                 raise TruncatedFileError(
                     "file ends inside a row", path=where, line=ln,
                     frame=max(len(frames) - 1, 0), expected=f"{len(HEADER)} fields",
@@ -189,17 +223,24 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
             )  # fmt: skip
         entry = _joint_entry(row, ln, _frame_time(row, ln, frames, where), where)
         if entry is not None:
-            names.add(entry[2])
-            entries.append(entry)
+            entries.add(entry)
     if not frames:
         raise FormatError("no rows after the header", path=where, expected="at least one frame")
-    topo = topology if topology is not None else _infer_topology(names, where)
+    topo = topology if topology is not None else _infer_topology(set(entries.joints), where)
     return Recording(
         times=np.asarray(frames),
         topology=topo,
         bodies=_bodies(entries, len(frames), topo, where),
         meta=recording_meta("skelfix-csv", where, CAMERA, None, True),
     )
+
+
+def _line_start(text: str, line: int) -> int:
+    """The offset where 1-based ``line`` starts."""
+    pos = 0
+    for _ in range(line - 1):
+        pos = text.index("\n", pos) + 1
+    return pos
 
 
 class TableWriter:
