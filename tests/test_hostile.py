@@ -145,3 +145,43 @@ def test_recorded_ids_and_times_read_back(tmp_path: Path) -> None:
     back = skelfix.read(tmp_path / "take.clean.csv")
     assert back.n_frames == 5
     assert np.all(np.diff(back.times) > 0)
+
+
+def test_crafted_files_cannot_claim_memory(tmp_path: Path) -> None:
+    """A file's claims (frame counts, body ids) cost nothing until the data is there."""
+    import tracemalloc
+
+    from skelfix.errors import FormatError, TruncatedFileError
+
+    rec = skelfix.read(_ntu_take(tmp_path))
+    text = (tmp_path / "take.skeleton").read_text()
+    claims = tmp_path / "claims.skeleton"
+    claims.write_text("9999999\n" + text.split("\n", 1)[1][:5000])
+    ids = tmp_path / "ids.csv"
+    rows = ["frame,time_s,body,joint,x,y,z,state,provenance"]
+    rows += [f"{f},{f / 30},b{f},SpineBase,0,0,2,tracked," for f in range(3000)]
+    ids.write_text("\n".join(rows) + "\n")
+    for path, error in ((claims, TruncatedFileError), (ids, FormatError)):
+        tracemalloc.start()
+        with pytest.raises(error):
+            skelfix.read(path)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert peak < 50e6, (path.name, peak)  # not the gigabytes the file claims
+    assert rec.n_frames > 0
+
+
+def _ntu_take(tmp_path: Path) -> Path:
+    from skelfix.synthetic import waving
+
+    p = tmp_path / "take.skeleton"
+    skelfix.write(waving(seconds=2.0, seed=1), p)
+    return p
+
+
+def test_a_cut_ntu_file_is_recovered_with_partial(tmp_path: Path) -> None:
+    text = _ntu_take(tmp_path).read_text()
+    cut = tmp_path / "cut.skeleton"
+    cut.write_text(text[: len(text) * 2 // 3].rstrip("\n")[:-7])
+    back = skelfix.read(cut, partial=True)
+    assert 0 < back.n_frames < skelfix.read(tmp_path / "take.skeleton").n_frames

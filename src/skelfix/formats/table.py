@@ -35,7 +35,10 @@ from ..recording import PROVENANCE_WORDS, STATE_WORDS, Body, FloatArray, Provena
 from ..skeleton import KINECT_V2, TOPOLOGIES, Topology
 from ._text import cut_short, fmt_float, parse_float, parse_int, recording_meta
 
-__all__ = ["HEADER", "TableWriter", "read_table", "write_table"]
+__all__ = ["HEADER", "MAX_BODY_IDS", "TableWriter", "read_table", "write_table"]
+
+#: distinct body ids in one take: memory is bodies × frames, so a file may not make up more
+MAX_BODY_IDS = 256
 
 HEADER = ("frame", "time_s", "body", "joint", "x", "y", "z", "state", "provenance")
 _STATE_OF = {w: s for s, w in STATE_WORDS.items()}
@@ -105,8 +108,11 @@ class _Entries:
         self.bodies: dict[str, int] = {}
         self.joints: dict[str, int] = {}
 
-    def add(self, e: _Entry) -> None:
+    def add(self, e: _Entry, where: str) -> None:
         frame, body_id, joint, x, y, z, state, prov, ln = e
+        if body_id not in self.bodies and len(self.bodies) >= MAX_BODY_IDS:
+            raise FormatError(f"more than {MAX_BODY_IDS} body ids in one take", path=where,
+                              line=ln, frame=frame, found=f"body {body_id}")  # fmt: skip
         self.frame.append(frame)
         self.body.append(self.bodies.setdefault(body_id, len(self.bodies)))
         self.joint.append(self.joints.setdefault(joint, len(self.joints)))
@@ -223,7 +229,7 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
             )  # fmt: skip
         entry = _joint_entry(row, ln, _frame_time(row, ln, frames, where), where)
         if entry is not None:
-            entries.add(entry)
+            entries.add(entry, where)
     if not frames:
         raise FormatError("no rows after the header", path=where, expected="at least one frame")
     topo = topology if topology is not None else _infer_topology(set(entries.joints), where)
