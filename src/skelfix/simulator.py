@@ -330,6 +330,15 @@ def observe(
     if swap.any():
         obs[swap] = obs[swap][:, mirror]
         states[swap] = states[swap][:, mirror]
+    return _recordings(gt, obs, states, swap, src_idx, times, truth, seed, cam_p, rot, cpos, p)
+
+
+def _recordings(gt: Recording, obs: FloatArray, states: npt.NDArray[np.int8],
+                swap: npt.NDArray[np.bool_], src_idx: npt.NDArray[np.intp], times: FloatArray,
+                truth: FloatArray, seed: int, cam_p: Camera, rot: FloatArray, cpos: FloatArray,
+                p: SimParams) -> tuple[Recording, Recording]:  # fmt: skip
+    """The observation and the ground truth at its frames, as recordings."""
+    n = len(times)
     body = Body(
         id="72057594037927936", positions=obs, states=states, present=np.ones(n, dtype=bool)
     )

@@ -200,53 +200,7 @@ def read_ntu(path: Path, text: str) -> Recording:
                 )
             seen.add(body_id)
             info_vals = parse_floats(info[1:], path=where, line=ln, what="body info")
-            n_joints = _count(lines, "joint count", 1000)
-            if n_joints != _J:
-                raise FormatError(
-                    "wrong joint count",
-                    path=where,
-                    line=lines.k,
-                    frame=f,
-                    expected=str(_J),
-                    found=str(n_joints),
-                )
-            body = build.body(body_id, where, ln, f)
-            body.present[f] = True
-            body.extras["ntu_info"][f] = info_vals
-            for j in range(_J):
-                ln, toks = lines.next(f"joint line for {KINECT_V2.joints[j]}")
-                if len(toks) != 12 and lines.cut(ln, len(toks), 12):
-                    raise TruncatedFileError(
-                        "file ends inside a joint line", path=where, line=ln, frame=f,
-                        expected="12 fields", found=f"{len(toks)} fields", partial=lines.partial(),
-                    )  # fmt: skip
-                if len(toks) != 12:
-                    raise FormatError(
-                        f"joint line for {KINECT_V2.joints[j]} has {len(toks)} fields",
-                        path=where,
-                        line=ln,
-                        frame=f,
-                        expected="12 fields",
-                    )
-                v = parse_floats(toks, path=where, line=ln, what=KINECT_V2.joints[j])
-                state = v[11]
-                if state not in (0.0, 1.0, 2.0):
-                    raise FormatError(
-                        f"tracking state of {KINECT_V2.joints[j]} is not 0, 1 or 2",
-                        path=where,
-                        line=ln,
-                        frame=f,
-                        found=toks[11],
-                    )
-                xyz = v[0:3]
-                if state == State.NOT_TRACKED or xyz == [0.0, 0.0, 0.0]:
-                    body.states[f, j] = State.NOT_TRACKED
-                else:
-                    body.positions[f, j] = xyz
-                    body.states[f, j] = int(state)
-                body.extras["depth_xy"][f, j] = v[3:5]
-                body.extras["color_xy"][f, j] = v[5:7]
-                body.extras["orientation_wxyz"][f, j] = v[7:11]
+            _read_joints(lines, build.body(body_id, where, ln, f), f, info_vals, where)
     extra = lines.rest_is_blank()
     if extra is not None:
         raise FormatError(
@@ -256,6 +210,56 @@ def read_ntu(path: Path, text: str) -> Recording:
             expected=f"{n_frames} frames as declared on line 1",
         )
     return build.recording(n_frames, where)
+
+
+def _read_joints(lines: _Lines, body: Body, f: int, info_vals: list[float], where: str) -> None:
+    """One body's joint count and 25 joint lines of frame ``f`` into ``body``."""
+    n_joints = _count(lines, "joint count", 1000)
+    if n_joints != _J:
+        raise FormatError(
+            "wrong joint count",
+            path=where,
+            line=lines.k,
+            frame=f,
+            expected=str(_J),
+            found=str(n_joints),
+        )
+    body.present[f] = True
+    body.extras["ntu_info"][f] = info_vals
+    for j in range(_J):
+        ln, toks = lines.next(f"joint line for {KINECT_V2.joints[j]}")
+        if len(toks) != 12 and lines.cut(ln, len(toks), 12):
+            raise TruncatedFileError(
+                "file ends inside a joint line", path=where, line=ln, frame=f,
+                expected="12 fields", found=f"{len(toks)} fields", partial=lines.partial(),
+            )  # fmt: skip
+        if len(toks) != 12:
+            raise FormatError(
+                f"joint line for {KINECT_V2.joints[j]} has {len(toks)} fields",
+                path=where,
+                line=ln,
+                frame=f,
+                expected="12 fields",
+            )
+        v = parse_floats(toks, path=where, line=ln, what=KINECT_V2.joints[j])
+        state = v[11]
+        if state not in (0.0, 1.0, 2.0):
+            raise FormatError(
+                f"tracking state of {KINECT_V2.joints[j]} is not 0, 1 or 2",
+                path=where,
+                line=ln,
+                frame=f,
+                found=toks[11],
+            )
+        xyz = v[0:3]
+        if state == State.NOT_TRACKED or xyz == [0.0, 0.0, 0.0]:
+            body.states[f, j] = State.NOT_TRACKED
+        else:
+            body.positions[f, j] = xyz
+            body.states[f, j] = int(state)
+        body.extras["depth_xy"][f, j] = v[3:5]
+        body.extras["color_xy"][f, j] = v[5:7]
+        body.extras["orientation_wxyz"][f, j] = v[7:11]
 
 
 def _ntu_id(body_id: str, k: int) -> str:
