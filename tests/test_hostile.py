@@ -185,3 +185,22 @@ def test_a_cut_ntu_file_is_recovered_with_partial(tmp_path: Path) -> None:
     cut.write_text(text[: len(text) * 2 // 3].rstrip("\n")[:-7])
     back = skelfix.read(cut, partial=True)
     assert 0 < back.n_frames < skelfix.read(tmp_path / "take.skeleton").n_frames
+
+
+def test_a_udp_flood_is_counted_not_hidden() -> None:
+    """Under a flood most datagrams die in the kernel: /metrics says how many."""
+    udp = free_port(socket.SOCK_DGRAM)
+    with running_server("--no-source", "--listen", f"udp://127.0.0.1:{udp}") as (base, _):
+        sent = 4000
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for k in range(sent):  # bounded: a few seconds of loopback traffic at most
+                msg = {"v": 1, "t": k / 30, "bodies": [{"id": "1", "joints": _joints(0.1)}]}
+                s.sendto(json.dumps(msg).encode(), ("127.0.0.1", udp))
+        time.sleep(2.0)
+        m = get_json(base + "/metrics")
+    if m["udp_kernel_drops"] is None:
+        pytest.skip("no /proc/net/udp here: the kernel's drops cannot be read")
+    accounted = m["frames_in"] + m["drops_total"] + m["udp_kernel_drops"]
+    print(f"UDP flood: {sent} sent, {m['frames_in']} taken, {m['drops_total']} dropped by "
+          f"skelfix, {m['udp_kernel_drops']} by the kernel")  # fmt: skip
+    assert accounted >= 0.99 * sent

@@ -30,7 +30,7 @@ from ..formats import read
 from ..mapping import to_kinect_v2
 from ..recording import Recording
 from ..sources import apaced, frames, simulated
-from ..sources.ingest import UdpIngest, ingest_websocket
+from ..sources.ingest import UdpIngest, ingest_websocket, kernel_drops
 from .hub import Client, Hub
 
 __all__ = ["ServeOptions", "make_app", "serve"]
@@ -244,6 +244,8 @@ async def _sources(app: web.Application) -> AsyncIterator[None]:
         transport, _ = await loop.create_datagram_endpoint(
             lambda: UdpIngest(hub), local_addr=opts.listen_udp
         )
+        sock = transport.get_extra_info("socket")
+        hub.udp_drops = lambda: kernel_drops(sock)
     yield
     for t in tasks:
         t.cancel()

@@ -109,6 +109,8 @@ class Recorder:
 
 #: a body's time may run ahead of the wall clock by at most this (s) between two frames
 MAX_TIME_LEAD_S = 5.0
+#: after this many frames in a row refused as a jump, a source's new clock is taken
+RESYNC_AFTER = 30
 #: a body silent this long (s) may start over on a new clock
 RESTART_AFTER_S = 2.0
 #: sources and bodies not seen this long (s) are forgotten
@@ -144,6 +146,8 @@ class Hub:
         self.next_number = 0
         self.detail_due: dict[tuple[str, str], int] = {}
         self.last_source = "local"
+        #: datagrams the kernel dropped on the UDP ingest socket (set by the app)
+        self.udp_drops: Any = None
         self._pruned = 0.0
         self.failing_since: float | None = None
         self._stats_text, self._stats_made = "", -1.0
@@ -154,6 +158,7 @@ class Hub:
         self.drops: dict[str, int] = dict.fromkeys(DROP_REASONS, 0)
         self.errors = 0
         self.last_ingest_t: dict[tuple[str, str], tuple[float, float]] = {}
+        self.jumps: dict[tuple[str, str], int] = {}
         self.stage_ms: dict[str, deque[float]] = {
             k: deque(maxlen=600) for k in ("pipeline", "encode")
         }
@@ -191,10 +196,14 @@ class Hub:
                 self.drop("time_backwards", f"body {bid} from {source}: {t} after {last[0]}")
                 return False
             if t - last[0] > (now - last[1]) + MAX_TIME_LEAD_S:
-                self.drop("time_jump", f"body {bid} from {source}: {t} after {last[0]}")
-                return False
+                refused = self.jumps.get((source, bid), 0) + 1
+                self.jumps[(source, bid)] = refused
+                if refused < RESYNC_AFTER:  # a clock that stays jumped is taken, in time
+                    self.drop("time_jump", f"body {bid} from {source}: {t} after {last[0]}")
+                    return False
         for bid in bodies:
             self.last_ingest_t[(source, bid)] = (t, now)
+            self.jumps.pop((source, bid), None)
         return True
 
     def set_method(self, spec: str) -> None:
@@ -220,6 +229,7 @@ class Hub:
             self.detail_due.pop(key, None)
         for key in [k for k, v in self.last_ingest_t.items() if now - v[1] > FORGET_AFTER_S]:
             del self.last_ingest_t[key]
+            self.jumps.pop(key, None)
 
     def submit(
         self,
@@ -397,7 +407,9 @@ class Hub:
         }  # fmt: skip
 
     def metrics(self) -> dict[str, Any]:
+        udp = self.udp_drops() if self.udp_drops is not None else None
         return {
+            "udp_kernel_drops": udp,
             "uptime_s": round(time.monotonic() - self.started, 1),
             "frames_in": self.frames_in, "frames_out": self.frames_out,
             "bytes_out": self.bytes_out, "drops": dict(self.drops),

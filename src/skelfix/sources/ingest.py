@@ -8,6 +8,8 @@ not move forward, is dropped and counted by reason (the hub's ``drops``); nothin
 from __future__ import annotations
 
 import asyncio
+import os
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
@@ -18,7 +20,7 @@ from ..server.wire import IngestError, parse_ingest
 if TYPE_CHECKING:
     from aiohttp import web
 
-__all__ = ["FrameSink", "UdpIngest", "ingest", "ingest_websocket"]
+__all__ = ["FrameSink", "UdpIngest", "ingest", "ingest_websocket", "kernel_drops"]
 
 
 class FrameSink(Protocol):
@@ -75,3 +77,23 @@ async def ingest_websocket(request: web.Request, hub: FrameSink) -> web.WebSocke
             hub.drop("too_large" if "size" in str(ws.exception()) else "bad_schema",
                      f"from {source}: {ws.exception()}")  # fmt: skip
     return ws
+
+
+def kernel_drops(sock: Any) -> int | None:
+    """Datagrams the kernel dropped on ``sock`` (its receive buffer full) since it was opened,
+    from Linux's ``/proc/net/udp`` (None where that is not there): the losses a flood causes
+    before skelfix sees a byte."""
+    try:
+        inode = os.fstat(sock.fileno()).st_ino
+    except (OSError, AttributeError, ValueError):
+        return None
+    for table in ("/proc/net/udp", "/proc/net/udp6"):
+        try:
+            rows = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for row in rows:
+            cols = row.split()
+            if len(cols) > 12 and cols[9] == str(inode):
+                return int(cols[12])
+    return None
