@@ -1,7 +1,8 @@
 """The paper's figures, drawn from a recording (needs the ``figures`` extra: matplotlib).
 
 - :func:`correction_figure` — Figures 1–2: one frame, the raw skeleton on the left (tracked
-  joints white, untracked black) and the corrected one on the right (fitted blue, estimated red,
+  joints white, inferred grey, not tracked black) and the corrected one on the right (fitted
+  blue, estimated red,
   tracked white, untracked black), seen from the camera.
 - :func:`overlap_figure` — Figure 3: ``K`` consecutive frames overlapped, the raw skeleton at the
   camera's rate beside the smoothed one at the output rate (three updates per raw update at 90 Hz
@@ -42,6 +43,11 @@ def _pyplot() -> Any:
     except ImportError:
         raise SkelfixError("figures need matplotlib: pip install 'skelfix[figures]'") from None
     return plt
+
+
+#: raw joints by the camera's state: tracked, inferred (its guess), not tracked
+_STATE_COLOURS = {int(State.TRACKED): "white", int(State.INFERRED): "#8a8a8a",
+                  int(State.NOT_TRACKED): "black"}  # fmt: skip
 
 
 def _pick_body(rec: Recording, body_id: str | None, frame: int) -> Body:
@@ -116,26 +122,34 @@ def correction_figure(
     method: str = "paper-correction",
     body_id: str | None = None,
 ) -> Path:
-    """Figures 1–2 for one frame: raw (left) and corrected by ``method`` (right)."""
+    """Figures 1–2 for one frame: raw (left) and corrected by ``method`` (right); every body
+    present in the frame, or the one ``body_id`` names."""
     plt = _pyplot()
-    body = _pick_body(rec, body_id, frame)
-    if not 0 <= frame < rec.n_frames or not body.present[frame]:
-        raise SkelfixError(f"body {body.id} is not present in frame {frame}")
-    cleaned = clean(rec.take(slice(0, frame + 1)), method).body(body.id)
-    raw = body.positions[frame]
-    raw_col = ["white" if s == State.TRACKED else "black" for s in body.states[frame]]
-    prov = cleaned.provenance[frame] if cleaned.provenance is not None else None
-    cor_col = (
-        ["white"] * len(raw_col)
-        if prov is None
-        else [_PROV_COLOURS[Provenance(int(p))] for p in prov]
-    )
+    first = _pick_body(rec, body_id, frame)
+    if not 0 <= frame < rec.n_frames or not first.present[frame]:
+        raise SkelfixError(f"body {first.id} is not present in frame {frame}")
+    bodies = [first] if body_id is not None else [b for b in rec.bodies if b.present[frame]]
+    cleaned_all = clean(rec.take(slice(0, frame + 1)), method)
     fig, (a, b) = _axes(plt, 2, f"{Path(str(rec.meta.get('source', ''))).name} — frame {frame}")
-    _draw(a, rec, raw, raw_col)
-    _draw(b, rec, cleaned.positions[frame], cor_col)
-    a.set_title("raw (white tracked, black untracked)", color="white", fontsize=9)
+    raws, outs = [], []
+    for body in bodies:
+        cleaned = cleaned_all.body(body.id)
+        raw = body.positions[frame]
+        raw_col = [_STATE_COLOURS[int(s)] for s in body.states[frame]]
+        prov = cleaned.provenance[frame] if cleaned.provenance is not None else None
+        cor_col = (
+            ["white"] * len(raw_col)
+            if prov is None
+            else [_PROV_COLOURS[Provenance(int(p))] for p in prov]
+        )
+        _draw(a, rec, raw, raw_col)
+        _draw(b, rec, cleaned.positions[frame], cor_col)
+        raws.append(raw)
+        outs.append(cleaned.positions[frame])
+    a.set_title("raw (white tracked, grey inferred, black not tracked)", color="white",
+                fontsize=9)  # fmt: skip
     b.set_title(f"{method} (blue fitted, red estimated)", color="white", fontsize=9)
-    _limits([a, b], raw, cleaned.positions[frame])
+    _limits([a, b], *raws, *outs)
     fig.savefig(out, dpi=110, facecolor=_BG)
     plt.close(fig)
     return out
