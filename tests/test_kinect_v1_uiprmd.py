@@ -68,11 +68,15 @@ def test_uiprmd_forward_kinematics_by_hand() -> None:
     np.testing.assert_allclose(pos[0, i("LeftUpperLeg")], [0, 90, -200], atol=1e-12)
 
 
-def test_uiprmd_pair_needs_both_files(tmp_path: Path) -> None:
+def test_uiprmd_kinect_pair_needs_both_files(tmp_path: Path) -> None:
     p = tmp_path / "m01_s01_e01_positions.txt"
     p.write_text(",".join(["1.0"] * 66) + "\n")
-    with pytest.raises(FormatError, match="other file"):
+    with pytest.raises(FormatError, match="angles file of the UI-PRMD pair is missing"):
         skelfix.read(p)
+    a = tmp_path / "m02_s01_e01_angles.txt"
+    a.write_text(",".join(["1.0"] * 66) + "\n")
+    with pytest.raises(FormatError, match="positions file of the UI-PRMD pair is missing"):
+        skelfix.read(a)
 
 
 @pytest.mark.parametrize(
@@ -88,3 +92,27 @@ def test_uiprmd_kinect_is_a_standing_person_in_camera_space(path: Path) -> None:
     assert np.median(p[:, i("LeftUpperArm"), 0] - p[:, i("RightUpperArm"), 0]) < 0
     # Feet stay near the floor (the Euler order's check): under 12 cm of spread.
     assert np.std(p[:, i("LeftFoot"), 1]) < 0.12
+
+
+def test_uiprmd_gzipped_and_positions_only(tmp_path: Path) -> None:
+    """A ``.txt.gz`` pair reads as the plain one; a Vicon take without its angles file reads
+    (markers are absolute); a Kinect one says why it needs the angles."""
+    import gzip
+
+    rng = np.random.default_rng(3)
+    rows = "\n".join(",".join(f"{v:.3f}" for v in rng.normal(500, 50, 117)) for _ in range(40))
+    plain = tmp_path / "m01_s01_e01_positions.txt"
+    plain.write_text(rows + "\n")
+    only = skelfix.read(plain, "uiprmd-vicon")
+    assert only.n_frames == 40
+    assert "angles_deg" not in only.bodies[0].extras
+    zipped = tmp_path / "z" / "m01_s01_e01_positions.txt.gz"
+    zipped.parent.mkdir()
+    zipped.write_bytes(gzip.compress((rows + "\n").encode()))
+    back = skelfix.read(zipped, "uiprmd-vicon")
+    np.testing.assert_array_equal(back.bodies[0].positions, only.bodies[0].positions)
+    kinect = tmp_path / "k" / "m01_s01_e01_positions.txt"
+    kinect.parent.mkdir()
+    kinect.write_text("\n".join(",".join(["1.0"] * 66) for _ in range(5)) + "\n")
+    with pytest.raises(skelfix.FormatError, match="the angles are needed"):
+        skelfix.read(kinect, "uiprmd-kinect")

@@ -131,3 +131,13 @@ def test_a_frame_with_the_wrong_joint_count_is_refused_and_changes_nothing(spec:
     np.testing.assert_array_equal(live.sample(0.0)["x"], before)
     out = live.process(1 / 30, {"x": BodyFrame(b.positions[1], b.states[1])})
     assert np.isfinite(out["x"].positions).all()
+
+
+def test_clean_reports_progress_on_every_frame() -> None:
+    rec = waving(seconds=20.0, seed=2)
+    done: list[int] = []
+    out = clean_many([rec], "skelfix", progress=done.append)[0]
+    assert sum(done) == (rec.n_frames // 256) * 256
+    np.testing.assert_array_equal(
+        out.bodies[0].positions, clean(rec, "skelfix").bodies[0].positions
+    )

@@ -14,9 +14,9 @@ Both paths run the same :class:`~skelfix.methods.base.Stage` code once per frame
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import overload
+from typing import Any, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -174,7 +174,7 @@ class _Batch:
 
 
 def _steps(
-    stage: Stage, batch: _Batch, drop_after_s: float
+    stage: Stage, batch: _Batch, drop_after_s: float, progress: Callable[[int], Any] | None = None
 ) -> Iterator[tuple[int, npt.NDArray[np.bool_], FloatArray, npt.NDArray[np.uint8]]]:
     """Step ``stage`` frame by frame: ``(frame, bodies present, output, provenance)``.
 
@@ -184,6 +184,8 @@ def _steps(
     last_seen = np.full(len(batch.slots), -np.inf)
     alive = np.zeros(len(batch.slots), dtype=bool)
     for f in range(batch.pos.shape[0]):
+        if progress is not None and f % 256 == 255:
+            progress(256)
         here = batch.present[:, f]
         if not here.any():
             continue
@@ -200,12 +202,13 @@ def _steps(
 
 
 def _at_frames(
-    stage: Stage, batch: _Batch, recordings: Sequence[Recording], drop_after_s: float
-) -> list[tuple[FloatArray, npt.NDArray[np.uint8], npt.NDArray[np.bool_]]]:
+    stage: Stage, batch: _Batch, recordings: Sequence[Recording], drop_after_s: float,
+    progress: Callable[[int], Any] | None = None,
+) -> list[tuple[FloatArray, npt.NDArray[np.uint8], npt.NDArray[np.bool_]]]:  # fmt: skip
     """Per batch row: output positions, provenance and presence at the input's frames."""
     all_pos = np.full(batch.pos.shape, np.nan)
     all_prov = np.zeros(batch.states.shape, dtype=np.uint8)
-    for f, _, res, prov in _steps(stage, batch, drop_after_s):
+    for f, _, res, prov in _steps(stage, batch, drop_after_s, progress):
         all_pos[f], all_prov[f] = res, prov
     all_pos[~batch.present.T] = np.nan
     all_prov[~batch.present.T] = 0
@@ -219,7 +222,7 @@ def _at_frames(
 
 def _on_grid(
     stage: Stage, batch: _Batch, recordings: Sequence[Recording], grids: list[FloatArray],
-    drop_after_s: float,
+    drop_after_s: float, progress: Callable[[int], Any] | None = None,
 ) -> list[tuple[FloatArray, npt.NDArray[np.uint8], npt.NDArray[np.bool_]]]:  # fmt: skip
     """Per batch row, the output sampled on its recording's regular grid: a grid time between
     a body's frames comes from :meth:`Stage.sample` after the earlier frame."""
@@ -227,7 +230,7 @@ def _on_grid(
     rows = [(np.full((len(grids[k]), j, 3), np.nan), np.zeros((len(grids[k]), j), dtype=np.uint8),
              np.zeros(len(grids[k]), dtype=bool)) for k, _ in batch.slots]  # fmt: skip
     cursor = [0] * n_rows
-    for f, here, res, prov in _steps(stage, batch, drop_after_s):
+    for f, here, res, prov in _steps(stage, batch, drop_after_s, progress):
         for s in map(int, np.flatnonzero(here)):
             k = batch.slots[s][0]
             g, (o_pos, o_prov, o_present) = grids[k], rows[s]
@@ -252,8 +255,12 @@ def clean_many(
     *,
     rate_hz: float | None = None,
     drop_after_s: float = DROP_AFTER_S,
+    progress: Callable[[int], Any] | None = None,
 ) -> list[Recording]:
-    """Clean several recordings of one topology in one batch (every body of every recording)."""
+    """Clean several recordings of one topology in one batch (every body of every recording).
+
+    ``progress(n)``: called now and then with the number of frames done since the last call.
+    """
     if not recordings:
         return []
     topo = recordings[0].topology
@@ -270,11 +277,11 @@ def clean_many(
     batch = _Batch.stack(recordings)
     stage = make_method(method, topo, max(len(batch.slots), 1))
     if rate_hz is None:
-        rows = _at_frames(stage, batch, recordings, drop_after_s)
+        rows = _at_frames(stage, batch, recordings, drop_after_s, progress)
         grids: list[FloatArray] | None = None
     else:
         grids = [_grid(r.times, rate_hz) for r in recordings]
-        rows = _on_grid(stage, batch, recordings, grids, drop_after_s)
+        rows = _on_grid(stage, batch, recordings, grids, drop_after_s, progress)
     results = []
     for k, r in enumerate(recordings):
         bodies = []

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,7 @@ from ..formats.kinect_v1 import read_utkinect_labels
 from ..mapping import to_kinect_v2
 from ..methods import METHODS, parse_method
 from ..metrics import bone_length_cv, state_shares
-from ..pipeline import clean
+from ..pipeline import clean, clean_many
 from ..recording import Recording
 from ..skeleton import KINECT_V2, TOPOLOGIES
 from ..synthetic import waving
@@ -257,12 +258,26 @@ def add_clean(sub: Subparsers) -> None:
 def _cmd_clean(args: argparse.Namespace) -> int:
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
     parse_method(args.method)  # a bad spec is one line before any work
-    out = clean(rec, args.method, rate=args.rate, drop_after_s=args.drop_after)
+    out = _clean_with_progress(rec, args)
     out, note = _for_output(out, args.output, args.to, None, False)
     fmt = write(out, args.output, args.to)
     rate = f", {args.rate:g} Hz" if args.rate else ""
     print(f"wrote {args.output} ({fmt}, {args.method}{rate}, {out.n_frames} frames{note})")
     return 0
+
+
+def _clean_with_progress(rec: Recording, args: argparse.Namespace) -> Recording:
+    """``clean``, with a progress bar on a terminal when the take is long (tqdm)."""
+    show = sys.stderr.isatty() and rec.n_frames * max(len(rec.bodies), 1) > 20_000
+    if not show or parse_method(args.method)[0].offline:
+        return clean(rec, args.method, rate=args.rate, drop_after_s=args.drop_after)
+    from tqdm import tqdm
+
+    with tqdm(total=rec.n_frames, unit="frame", desc=args.method, file=sys.stderr,
+              leave=False) as bar:  # fmt: skip
+        out = clean_many([rec], args.method, rate_hz=args.rate, drop_after_s=args.drop_after,
+                         progress=bar.update)[0]  # fmt: skip
+    return out
 
 
 def add_methods(sub: Subparsers) -> None:

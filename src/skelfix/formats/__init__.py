@@ -34,7 +34,7 @@ from typing import TextIO
 from ..errors import FormatError, TruncatedFileError, UnknownFormatError
 from ..recording import Recording
 from ..skeleton import Topology
-from ._text import read_text
+from ._text import read_text, suffix
 from .bvh import read_bvh
 from .bvh_write import write_bvh
 from .kinect_csv import read_kinect_csv, write_kinect_csv
@@ -161,7 +161,7 @@ def _sniff(text: str) -> str | None:
 
 def detect_format(path: Path, text: str) -> str:
     """Format name for a file: by unique extension, else by content; raises when unknown."""
-    ext = path.suffix.lower()
+    ext = suffix(path)
     by_ext = [f.name for f in FORMATS.values() if ext in f.extensions]
     if len(by_ext) == 1:
         return by_ext[0]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import gzip
+import io
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,10 +27,29 @@ __all__ = [
 ]
 
 
+#: a gzip file is read whole into memory; more than this (bytes) is refused (a zip bomb)
+MAX_GUNZIPPED = 1 << 30
+
+
 def read_text(path: Path) -> str:
-    """The file's text; ``FormatError`` when it is not text (binary, bad UTF-8)."""
+    """The file's text, gunzipped when it is gzip (``.gz``); ``FormatError`` when it is not
+    text (binary, bad UTF-8) or unzips to more than :data:`MAX_GUNZIPPED` bytes."""
     data = path.read_bytes()
+    if data[:2] == b"\x1f\x8b":
+        try:
+            with gzip.GzipFile(fileobj=io.BytesIO(data)) as gz:
+                data = gz.read(MAX_GUNZIPPED + 1)
+        except (OSError, EOFError) as e:
+            raise FormatError(f"a broken gzip file ({e})", path=str(path)) from None
+        if len(data) > MAX_GUNZIPPED:
+            raise FormatError(f"unzips to more than {MAX_GUNZIPPED >> 20} MiB", path=str(path))
     return decode(data, str(path))
+
+
+def suffix(path: Path) -> str:
+    """The extension that names the format: ``.txt`` for ``take.txt.gz``."""
+    p = path.with_suffix("") if path.suffix.lower() == ".gz" else path
+    return p.suffix.lower()
 
 
 def decode(data: bytes, where: str) -> str:

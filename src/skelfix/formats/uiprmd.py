@@ -39,7 +39,7 @@ from ._text import cut_short, parse_floats, read_text, recording_meta
 
 __all__ = ["read_uiprmd_kinect", "read_uiprmd_vicon", "uiprmd_pair"]
 
-_NAME = re.compile(r"^(?P<stem>.*)_(?P<kind>positions|angles)(?P<inc>_inc)?\.txt$")
+_NAME = re.compile(r"^(?P<stem>.*)_(?P<kind>positions|angles)(?P<inc>_inc)?\.txt(?P<gz>\.gz)?$")
 VICON_RATE_HZ = 100.0
 EULER_ORDER = "ZXY"  # R = Rz · Rx · Ry, see the module docstring
 
@@ -55,9 +55,13 @@ def uiprmd_pair(path: Path) -> tuple[Path, Path]:
             found=path.name,
         )
     inc = m["inc"] or ""
-    pos = path.with_name(f"{m['stem']}_positions{inc}.txt")
-    ang = path.with_name(f"{m['stem']}_angles{inc}.txt")
-    return pos, ang
+
+    def named(kind: str) -> Path:
+        plain = path.with_name(f"{m['stem']}_{kind}{inc}.txt")
+        zipped = plain.with_name(plain.name + ".gz")
+        return zipped if not plain.is_file() and zipped.is_file() else plain
+
+    return named("positions"), named("angles")
 
 
 def _table(path: Path, text: str, columns: int) -> tuple[npt.NDArray[np.float64], bool]:
@@ -105,14 +109,22 @@ def uiprmd_forward_kinematics(
 
 
 def _load_pair(
-    path: Path, columns: int
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], bool, Path]:
+    path: Path, columns: int, need_angles: bool = True
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64] | None, bool, Path]:
+    """(positions, angles or None when absent and not needed, cut short, positions path)."""
     pos_path, ang_path = uiprmd_pair(path)
-    for p in (pos_path, ang_path):
-        if not p.is_file():
+    if not pos_path.is_file():
+        raise FormatError("the positions file of the UI-PRMD pair is missing", path=str(path),
+                          expected=str(pos_path))  # fmt: skip
+    if not ang_path.is_file():
+        if need_angles:
             raise FormatError(
-                "the other file of the UI-PRMD pair is missing", path=str(path), expected=str(p)
-            )
+                "the angles file of the UI-PRMD pair is missing: Kinect positions are offsets "
+                "in the parent's rotated frame, so the angles are needed", path=str(path),
+                expected=str(ang_path),
+            )  # fmt: skip
+        pos, cut_p = _table(pos_path, read_text(pos_path), columns)
+        return pos, None, cut_p, pos_path
     pos, cut_p = _table(pos_path, read_text(pos_path), columns)
     ang, cut_a = _table(ang_path, read_text(ang_path), columns)
     n = min(len(pos), len(ang))
@@ -150,6 +162,7 @@ def read_uiprmd_kinect(path: Path, text: str) -> Recording:
     del text  # the pair is read from disk
     j = UIPRMD_KINECT.n_joints
     local, ang, cut, pos_path = _load_pair(path, 3 * j)
+    assert ang is not None  # needed: _load_pair refuses a Kinect pair without angles
     n = local.shape[0]
     xyz = uiprmd_forward_kinematics(local.reshape(n, j, 3), ang.reshape(n, j, 3), UIPRMD_KINECT)
     body = _single_body(uiprmd_kinect_to_camera(xyz))
@@ -167,10 +180,11 @@ def read_uiprmd_kinect(path: Path, text: str) -> Recording:
 def read_uiprmd_vicon(path: Path, text: str) -> Recording:
     del text
     j = VICON_PLUGIN_GAIT_39.n_joints
-    pos, ang, cut, pos_path = _load_pair(path, 3 * j)
+    pos, ang, cut, pos_path = _load_pair(path, 3 * j, need_angles=False)
     n = pos.shape[0]
     body = _single_body(z_up_to_y_up(pos.reshape(n, j, 3), 0.001))
-    body.extras["angles_deg"] = ang.reshape(n, j, 3)
+    if ang is not None:  # markers are absolute: a positions-only take reads as well
+        body.extras["angles_deg"] = ang.reshape(n, j, 3)
     rec = Recording(
         times=np.arange(n) / VICON_RATE_HZ,
         topology=VICON_PLUGIN_GAIT_39,
