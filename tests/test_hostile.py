@@ -204,3 +204,30 @@ def test_a_udp_flood_is_counted_not_hidden() -> None:
     print(f"UDP flood: {sent} sent, {m['frames_in']} taken, {m['drops_total']} dropped by "
           f"skelfix, {m['udp_kernel_drops']} by the kernel")  # fmt: skip
     assert accounted >= 0.99 * sent
+
+
+def test_half_open_connections_cannot_starve_the_service() -> None:
+    """Hundreds of connections that never finish a request: the cap closes the excess at once,
+    the header timeout the rest, and /health answers again within that timeout."""
+    with running_server("--simulate", "arm-raise", "--max-connections", "64",
+                        "--header-timeout", "1") as (base, port):  # fmt: skip
+        held = []
+        try:
+            for _ in range(150):  # bounded: a few hundred loopback sockets at most
+                s = socket.create_connection(("127.0.0.1", port), timeout=5)
+                s.sendall(b"GET /health HTTP/1.1\r\nHost: 127.0.0.1\r\n")  # never finished
+                held.append(s)
+            time.sleep(1.5)  # the header timeout frees the slots the half-open ones held
+            mid = wait_for(lambda: get_json(base + "/health")["status"] == "ok")
+            metrics = get_json(base + "/metrics")
+        finally:
+            for s in held:
+                s.close()
+    closed = metrics["connections"]
+    print(
+        f"150 half-open connections, cap 64: {closed['over_cap']} refused at once, "
+        f"{closed['slow_header']} closed on the header timeout; /health then answered"
+    )
+    assert mid
+    assert closed["over_cap"] >= 150 - 64
+    assert closed["slow_header"] >= 1

@@ -17,6 +17,7 @@ from ._common import (
     person_height,
     port,
     rate_hz,
+    seconds,
     speed,
 )
 
@@ -46,6 +47,10 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
         help="write FILE.raw.csv and FILE.clean.csv as frames pass",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated take")
+    p.add_argument("--max-connections", type=int, default=256, metavar="N",
+                   help="open connections at most (default 256)")  # fmt: skip
+    p.add_argument("--header-timeout", type=seconds, default=10.0, metavar="S",
+                   help="close a connection without a whole request in S s")  # fmt: skip
     p.add_argument("--allow-origin", action="append", default=None, metavar="URL",
                    help="let pages from this origin (scheme://host[:port]) use /ws and /ingest "
                         "(default: the viewer's own origin only); repeatable")  # fmt: skip
@@ -141,7 +146,8 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         room=Path(args.room) if args.room else None, https=args.https,
         record=Path(args.record) if args.record else None, seed=args.seed,
         sinks=_vr_sinks(args), floor=floor_options(args), vr_rate_hz=args.vr_rate,
-        allow_origins=args.allow_origin,
+        allow_origins=args.allow_origin, max_connections=args.max_connections,
+        header_timeout_s=args.header_timeout,
     )  # fmt: skip
 
 

@@ -60,6 +60,10 @@ class ServeOptions:
     vr_rate_hz: float | None = None
     #: origins (scheme://host[:port]) besides the page's own allowed on /ws and /ingest
     allow_origins: list[str] | None = None
+    #: open connections at most (beyond: closed at once, counted)
+    max_connections: int = 256
+    #: a connection that has not sent a complete request head by then is closed (s)
+    header_timeout_s: float = 10.0
 
 
 async def _replay(hub: Hub, rec: Recording, loop: bool) -> None:
@@ -128,6 +132,76 @@ async def _guard(request: web.Request, handler: Any) -> web.StreamResponse:
 
 def _room_url(opts: ServeOptions) -> str | None:
     return f"/room{opts.room.suffix.lower()}" if opts.room else None
+
+
+class _Guarded(asyncio.Protocol):
+    """One connection: counted, closed when over the cap or slow to send its request head,
+    everything else passed to aiohttp's protocol."""
+
+    def __init__(self, guard: ConnectionGuard, inner: asyncio.Protocol) -> None:
+        self.guard, self.inner = guard, inner
+        self.head = b""
+        self.timer: asyncio.TimerHandle | None = None
+        self.transport: asyncio.BaseTransport | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport
+        g = self.guard
+        g.active += 1
+        if g.active > g.cap:
+            g.count("over_cap")
+            transport.close()
+            return
+        self.timer = asyncio.get_running_loop().call_later(g.timeout_s, self._slow)
+        self.inner.connection_made(transport)
+
+    def _slow(self) -> None:
+        if self.transport is not None and not self.transport.is_closing():
+            self.guard.count("slow_header")
+            self.transport.close()
+
+    def data_received(self, data: bytes) -> None:
+        if self.timer is not None:
+            self.head = (self.head + data)[-4096:]
+            if b"\r\n\r\n" in self.head:  # a complete request head: no more watching
+                self.timer.cancel()
+                self.timer = None
+        self.inner.data_received(data)
+
+    def eof_received(self) -> bool | None:
+        return self.inner.eof_received()
+
+    def pause_writing(self) -> None:
+        self.inner.pause_writing()
+
+    def resume_writing(self) -> None:
+        self.inner.resume_writing()
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.guard.active -= 1
+        if self.timer is not None:
+            self.timer.cancel()
+        with contextlib.suppress(Exception):  # the inner protocol never started when refused
+            self.inner.connection_lost(exc)
+
+
+class ConnectionGuard:
+    """The listening socket's protocol factory: at most ``cap`` open connections, and a head
+    within ``timeout_s`` — half-open or slow clients cannot starve the descriptors."""
+
+    def __init__(self, inner: Any, cap: int, timeout_s: float) -> None:
+        self.inner, self.cap, self.timeout_s = inner, cap, timeout_s
+        self.active = 0
+        self.closed = {"over_cap": 0, "slow_header": 0}
+
+    def count(self, why: str) -> None:
+        self.closed[why] += 1
+        n = sum(self.closed.values())
+        if n <= 5 or n % 100 == 0:
+            log.warning("closed a connection (%s) [%d so far]", why.replace("_", " "), n)
+
+    def __call__(self) -> asyncio.Protocol:
+        return _Guarded(self, self.inner())
 
 
 async def _tick_sinks(hub: Hub, rate_hz: float) -> None:
@@ -328,10 +402,15 @@ async def _run(
             loop.add_signal_handler(sig, stop.set)
     runner = web.AppRunner(app)
     await runner.setup()
+    server: asyncio.base_events.Server | None = None
     try:
-        site = web.TCPSite(runner, opts.host, opts.port, ssl_context=ssl_context)
+        assert runner.server is not None  # set up above
+        guard = ConnectionGuard(runner.server, opts.max_connections, opts.header_timeout_s)
+        app[HUB].connections = guard
         try:
-            await site.start()
+            server = await loop.create_server(
+                guard, opts.host, opts.port, ssl=ssl_context, reuse_address=True
+            )
         except OSError as e:
             raise OSError(f"cannot listen on {opts.host}:{opts.port}: {e.strerror or e}") from None
         scheme = "https" if opts.https else "http"
@@ -340,4 +419,6 @@ async def _run(
         await stop.wait()  # SIGINT or SIGTERM: stop cleanly (recordings closed, sockets freed)
         log.info("stopping")
     finally:
+        if server is not None:
+            server.close()
         await runner.cleanup()

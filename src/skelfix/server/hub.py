@@ -148,6 +148,8 @@ class Hub:
         self.last_source = "local"
         #: datagrams the kernel dropped on the UDP ingest socket (set by the app)
         self.udp_drops: Any = None
+        #: the connection guard (set by the app): open connections and those closed
+        self.connections: Any = None
         self._pruned = 0.0
         self.failing_since: float | None = None
         self._stats_text, self._stats_made = "", -1.0
@@ -408,8 +410,10 @@ class Hub:
 
     def metrics(self) -> dict[str, Any]:
         udp = self.udp_drops() if self.udp_drops is not None else None
+        conns = self.connections
         return {
             "udp_kernel_drops": udp,
+            "connections": None if conns is None else {"open": conns.active, **conns.closed},
             "uptime_s": round(time.monotonic() - self.started, 1),
             "frames_in": self.frames_in, "frames_out": self.frames_out,
             "bytes_out": self.bytes_out, "drops": dict(self.drops),
