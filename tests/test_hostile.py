@@ -229,5 +229,27 @@ def test_half_open_connections_cannot_starve_the_service() -> None:
         f"{closed['slow_header']} closed on the header timeout; /health then answered"
     )
     assert mid
-    assert closed["over_cap"] >= 150 - 64
+    # Every one of them closed by the service, by one rule or the other (how many by which
+    # depends on how fast this machine opened them against the 1 s timeout).
+    assert closed["over_cap"] + closed["slow_header"] >= 150
+    assert closed["over_cap"] >= 1
     assert closed["slow_header"] >= 1
+
+
+def test_the_https_key_is_private_and_the_certificate_names_the_lan_address(
+    tmp_path: Path,
+) -> None:
+    import stat
+
+    pytest.importorskip("cryptography", reason="cryptography not installed")
+    from skelfix.server.tls import _names, ensure_certificate
+
+    cert, key, first = ensure_certificate(tmp_path, "127.0.0.1")
+    assert stat.S_IMODE(key.stat().st_mode) == 0o600
+    assert "10.1.2.3" not in _names(cert)
+    _, _, again = ensure_certificate(tmp_path, "127.0.0.1")
+    assert again == first  # kept while it names what is served
+    cert, key, lan = ensure_certificate(tmp_path, "0.0.0.0", ["10.1.2.3"])
+    assert lan != first
+    assert {"localhost", "127.0.0.1", "10.1.2.3"} <= _names(cert)
+    assert stat.S_IMODE(key.stat().st_mode) == 0o600

@@ -185,6 +185,27 @@ class _Guarded(asyncio.Protocol):
             self.inner.connection_lost(exc)
 
 
+class _RateLimited(logging.Filter):
+    """At most 5 records a minute pass (with their traceback); then one a minute says how many
+    were held back."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.window, self.passed, self.held = 0.0, 0, 0
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        now = time.monotonic()
+        if now - self.window >= 60.0:
+            if self.held:
+                record.msg = f"{record.msg} [{self.held} similar records held back]"
+            self.window, self.passed, self.held = now, 0, 0
+        if self.passed < 5:
+            self.passed += 1
+            return True
+        self.held += 1
+        return False
+
+
 class ConnectionGuard:
     """The listening socket's protocol factory: at most ``cap`` open connections, and a head
     within ``timeout_s`` — half-open or slow clients cannot starve the descriptors."""
@@ -351,8 +372,9 @@ def make_app(opts: ServeOptions) -> web.Application:
 def _ssl_context(opts: ServeOptions) -> ssl.SSLContext:
     from .tls import ensure_certificate
 
+    lan = [a for a in _addresses(opts.host) if not a.startswith("<")]
     cert, key, fingerprint = ensure_certificate(
-        opts.cert_dir or Path.home() / ".skelfix", opts.host
+        opts.cert_dir or Path.home() / ".skelfix", opts.host, lan
     )
     log.info("HTTPS certificate %s (SHA-256 %s); accept it once in the headset", cert, fingerprint)
     ctx = ssl.create_default_context(ssl.Purpose.CLIENT_AUTH)
@@ -387,6 +409,8 @@ def serve(opts: ServeOptions) -> None:
             "SKELFIX_NO_JIT is set: the methods run interpreted (milliseconds per body and "
             "frame instead of microseconds)"
         )
+    # aiohttp logs each malformed request with a traceback: a flood must not flood the log.
+    logging.getLogger("aiohttp.server").addFilter(_RateLimited())
     app = make_app(opts)
     ssl_context = _ssl_context(opts) if opts.https else None
     asyncio.run(_run(app, opts, ssl_context))

@@ -16,8 +16,25 @@ from pathlib import Path
 __all__ = ["ensure_certificate"]
 
 
-def ensure_certificate(folder: Path, host: str) -> tuple[Path, Path, str]:
-    """(certificate path, key path, SHA-256 fingerprint); made once, reused afterwards."""
+def _names(cert_path: Path) -> set[str]:
+    """The DNS names and addresses a certificate file names."""
+    from cryptography import x509
+
+    try:
+        cert = x509.load_pem_x509_certificate(cert_path.read_bytes())
+        alt = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    except (ValueError, x509.ExtensionNotFound):
+        return set()
+    return {*alt.get_values_for_type(x509.DNSName),
+            *(str(a) for a in alt.get_values_for_type(x509.IPAddress))}  # fmt: skip
+
+
+def ensure_certificate(
+    folder: Path, host: str, also: list[str] | None = None
+) -> tuple[Path, Path, str]:
+    """(certificate path, key path, SHA-256 fingerprint); made once, reused afterwards while
+    it still names every address served (``host`` and ``also``: a LAN address that came later
+    makes it anew)."""
     try:
         from cryptography import x509
         from cryptography.hazmat.primitives import hashes, serialization
@@ -29,6 +46,9 @@ def ensure_certificate(folder: Path, host: str) -> tuple[Path, Path, str]:
         ) from None
     folder.mkdir(parents=True, exist_ok=True)
     cert_path, key_path = folder / "skelfix-cert.pem", folder / "skelfix-key.pem"
+    wanted = {h for h in [host, *(also or [])] if h not in ("", "0.0.0.0", "::")}
+    if cert_path.is_file() and key_path.is_file() and not wanted <= _names(cert_path):
+        cert_path.unlink()  # made for other addresses: make it again, naming these too
     if not (cert_path.is_file() and key_path.is_file()):
         key = ec.generate_private_key(ec.SECP256R1())
         name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "skelfix serve")])
@@ -36,11 +56,11 @@ def ensure_certificate(folder: Path, host: str) -> tuple[Path, Path, str]:
             x509.DNSName("localhost"),
             x509.IPAddress(ipaddress.ip_address("127.0.0.1")),
         ]
-        try:
-            alt.append(x509.IPAddress(ipaddress.ip_address(host)))
-        except ValueError:
-            if host not in ("localhost", ""):
-                alt.append(x509.DNSName(host))
+        for h in sorted(wanted - {"localhost", "127.0.0.1"}):
+            try:
+                alt.append(x509.IPAddress(ipaddress.ip_address(h)))
+            except ValueError:
+                alt.append(x509.DNSName(h))
         now = datetime.datetime.now(datetime.UTC)
         cert = (
             x509.CertificateBuilder()
