@@ -47,8 +47,6 @@ def main(argv: list[str] | None = None) -> None:
     from ..synthetic import waving
 
     rec = waving(seconds=60.0 * args.minutes, seed=3)
-    base = subprocess.run([sys.executable, "-c", "import skelfix.formats"], check=True)
-    del base
     idle = subprocess.run(
         [sys.executable, "-c", "import resource, skelfix.formats; "
          "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)"],

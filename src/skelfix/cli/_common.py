@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -85,57 +87,42 @@ def floor_options(args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
-def _number(text: str, what: str) -> float:
+def _number(text: str, what: str, ok: Callable[[float], bool]) -> float:
+    """``text`` as a finite number for which ``ok`` holds; else an argparse error saying
+    ``what`` the option takes."""
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{what}, got {text!r}") from None
-    if v != v or v in (float("inf"), float("-inf")):
+        v = float("nan")
+    if not (math.isfinite(v) and ok(v)):
         raise argparse.ArgumentTypeError(f"{what}, got {text!r}")
     return v
 
 
 def rate_hz(text: str) -> float:
     """A frame rate: a number of Hz from 1 to 1000."""
-    v = _number(text, "a rate in Hz from 1 to 1000")
-    if not 1 <= v <= 1000:
-        raise argparse.ArgumentTypeError(f"a rate in Hz from 1 to 1000, got {text!r}")
-    return v
+    return _number(text, "a rate in Hz from 1 to 1000", lambda v: 1 <= v <= 1000)
 
 
 def speed(text: str) -> float:
     """Times real time: 0 (as fast as possible) or more."""
-    v = _number(text, "a speed >= 0 (times real time; 0: as fast as possible)")
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"a speed >= 0 (times real time), got {text!r}")
-    return v
+    return _number(text, "a speed >= 0 (times real time; 0: as fast as possible)", lambda v: v >= 0)
 
 
 def port(text: str) -> int:
     """A TCP/UDP port, 1 to 65535."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"a port from 1 to 65535, got {text!r}") from None
-    if not 1 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"a port from 1 to 65535, got {text!r}")
-    return v
+    v = _number(text, "a port from 1 to 65535", lambda v: v.is_integer() and 1 <= v <= 65535)
+    return int(v)
 
 
 def seconds(text: str) -> float:
     """A positive duration in seconds."""
-    v = _number(text, "a positive number of seconds")
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"a positive number of seconds, got {text!r}")
-    return v
+    return _number(text, "a positive number of seconds", lambda v: v > 0)
 
 
 def person_height(text: str) -> float:
     """A person's height: 0.5 to 2.5 m."""
-    v = _number(text, "a height in metres from 0.5 to 2.5")
-    if not 0.5 <= v <= 2.5:
-        raise argparse.ArgumentTypeError(f"a height in metres from 0.5 to 2.5, got {text!r}")
-    return v
+    return _number(text, "a height in metres from 0.5 to 2.5", lambda v: 0.5 <= v <= 2.5)
 
 
 def need(module: str, extra: str, what: str) -> None:

@@ -200,7 +200,7 @@ def _for_output(rec: Recording, output: str, to: str | None, body: str | None,
     fmt = to or next((n for n, f in FORMATS.items() if suffix in f.extensions and f.writer), "")
     if fmt in ("bvh", "kinect-csv") and len(rec.bodies) > 1:
         ids = ", ".join(b.id for b in rec.bodies)
-        raise ValueError(f"{fmt} holds one body and {args_name(output)} would lose "
+        raise ValueError(f"{fmt} holds one body and {Path(output).name} would lose "
                          f"{len(rec.bodies) - 1}: choose one with --body (ids: {ids})")  # fmt: skip
     note = ""
     unknown = rec.topology.name not in TOPOLOGIES
@@ -210,10 +210,6 @@ def _for_output(rec: Recording, output: str, to: str | None, body: str | None,
         rec = to_kinect_v2(rec)
         note = ", mapped onto Kinect v2 joints"
     return rec, note
-
-
-def args_name(output: str) -> str:
-    return Path(output).name
 
 
 def _cmd_convert(args: argparse.Namespace) -> int:
@@ -256,9 +252,9 @@ def add_clean(sub: Subparsers) -> None:
 
 
 def _cmd_clean(args: argparse.Namespace) -> int:
+    offline = parse_method(args.method)[0].offline  # a bad spec is one line before any work
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
-    parse_method(args.method)  # a bad spec is one line before any work
-    out = _clean_with_progress(rec, args)
+    out = _clean_with_progress(rec, args, offline)
     out, note = _for_output(out, args.output, args.to, None, False)
     fmt = write(out, args.output, args.to)
     rate = f", {args.rate:g} Hz" if args.rate else ""
@@ -266,10 +262,11 @@ def _cmd_clean(args: argparse.Namespace) -> int:
     return 0
 
 
-def _clean_with_progress(rec: Recording, args: argparse.Namespace) -> Recording:
-    """``clean``, with a progress bar on a terminal when the take is long (tqdm)."""
+def _clean_with_progress(rec: Recording, args: argparse.Namespace, offline: bool) -> Recording:
+    """``clean``, with a progress bar on a terminal when the take is long (tqdm; an offline
+    method runs its passes without one)."""
     show = sys.stderr.isatty() and rec.n_frames * max(len(rec.bodies), 1) > 20_000
-    if not show or parse_method(args.method)[0].offline:
+    if not show or offline:
         return clean(rec, args.method, rate=args.rate, drop_after_s=args.drop_after)
     from tqdm import tqdm
 

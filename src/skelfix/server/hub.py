@@ -32,15 +32,15 @@ __all__ = ["Client", "Hub", "Recorder"]
 log = logging.getLogger(__name__)
 
 
-def _warm(pipeline: LivePipeline) -> LivePipeline:
-    """Run one throw-away frame through a copy of the method, so that compiled code is loaded
-    before the first real frame (the first call of a numba kernel costs a few hundred ms)."""
-    scratch = LivePipeline(pipeline.method, pipeline.topology)
+def _warm(method: str) -> None:
+    """Check ``method`` and run one throw-away frame through it, so that compiled code is
+    loaded before the first real frame (the first call of a numba kernel costs a few hundred
+    ms). A bad spec raises here, before anything is kept."""
+    scratch = LivePipeline(method, KINECT_V2)
     pos = np.tile(np.linspace(0.0, 1.0, KINECT_V2.n_joints)[:, None], (1, 3)) + np.array(
         [0.0, 0.0, 2.0]
     )
     scratch.process(0.0, {"warm": BodyFrame(pos, np.full(KINECT_V2.n_joints, 2, np.int8))})
-    return pipeline
 
 
 def _pct(values: deque[float], q: float) -> float | None:
@@ -136,7 +136,7 @@ class Hub:
 
     def __post_init__(self) -> None:
         parse_method(self.method)
-        _warm(LivePipeline(self.method, KINECT_V2))
+        _warm(self.method)
         #: per source (a replay, a bridge's address): its own clock and clean-up state, so that
         #: one sender on another clock, or a spoofed time, touches nothing of the others'
         self.sources: dict[str, _Source] = {}
@@ -168,12 +168,10 @@ class Hub:
         self.in_times: deque[float] = deque(maxlen=120)
         self.out_times: deque[float] = deque(maxlen=120)
         self.recorder = Recorder(self.record) if self.record else None
-        self.last_t: float | None = None
         self.bodies_seen = 0
         self.sinks: list[Any] = []  # VR outputs: .send(t, room-frame joints) for one body
         #: VR outputs at their own rate (Hz; None: at the camera's frames)
         self.sink_rate_hz: float | None = None
-        self.last_frame_mono = 0.0
 
     # -- input ---------------------------------------------------------------------------
     def drop(self, reason: str, detail: str = "") -> None:
@@ -210,7 +208,7 @@ class Hub:
 
     def set_method(self, spec: str) -> None:
         """Switch the live method; a bad spec raises and changes nothing."""
-        _warm(LivePipeline(spec, KINECT_V2))  # built (and checked) before it is kept
+        _warm(spec)  # checked before it is kept
         self.method = spec
         for src in self.sources.values():
             src.pipeline = LivePipeline(spec, KINECT_V2)
@@ -274,7 +272,7 @@ class Hub:
             # The source restarted (a replay looping): its clean-up starts afresh.
             src.pipeline = LivePipeline(self.method, KINECT_V2)
         src.last_t, src.last_mono = t, now
-        self.last_t, self.last_frame_mono, self.last_source = t, now, source
+        self.last_source = source
         if now - self._pruned >= 1.0:
             self._pruned = now
             self._prune(now)

@@ -60,6 +60,7 @@ reason (:data:`DROP_REASONS`).
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import struct
@@ -243,8 +244,7 @@ def predict(
     if model == 1:
         return np.asarray(cleaned + velocity * dt)
     out = np.full_like(cleaned, np.nan)
-    order = sorted(range(len(parents)), key=lambda j: _depth(parents, j))
-    for j in order:
+    for j in _tree_order(tuple(parents)):
         p = parents[j]
         if p < 0:
             out[j] = cleaned[j] + velocity[j] * dt
@@ -279,11 +279,17 @@ def track_lengths(
     return out
 
 
-def _depth(parents: Sequence[int], j: int) -> int:
-    d = 0
-    while parents[j] >= 0:
-        j, d = parents[j], d + 1
-    return d
+@functools.cache
+def _tree_order(parents: tuple[int, ...]) -> tuple[int, ...]:
+    """Joints parent before child (by depth), computed once per skeleton."""
+
+    def depth(j: int) -> int:
+        d = 0
+        while parents[j] >= 0:
+            j, d = parents[j], d + 1
+        return d
+
+    return tuple(sorted(range(len(parents)), key=depth))
 
 
 def _listify(a: npt.NDArray[np.float64] | None) -> list[list[float | None]] | None:
