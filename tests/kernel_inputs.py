@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 
 from skelfix.recording import State
 from skelfix.synthetic import waving
 
 
-def noisy_waving(seed: int, seconds: float = 2.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def noisy_waving(
+    seed: int, seconds: float = 2.0
+) -> tuple[npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[Any]]:
     """Waving with noise, random inferred / untracked joints and a gap over the coasting limit."""
     rng = np.random.default_rng(seed)
     rec = waving(seconds=seconds, seed=seed)
@@ -23,7 +28,9 @@ def noisy_waving(seed: int, seconds: float = 2.0) -> tuple[np.ndarray, np.ndarra
     return times, pos, states
 
 
-def side_on_walk(seed: int, seconds: float = 6.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def side_on_walk(
+    seed: int, seconds: float = 6.0
+) -> tuple[npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[Any]]:
     """A walk seen side-on: occlusion, inferred guesses, left/right swaps, dropped frames."""
     from skelfix.performer import perform
     from skelfix.simulator import SimParams, observe

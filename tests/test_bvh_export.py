@@ -12,8 +12,10 @@ import asyncio
 import json
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 import skelfix
@@ -32,7 +34,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 HELD_M = 1e-4
 
 
-def _expected(rec: skelfix.Recording) -> tuple[np.ndarray, np.ndarray]:
+def _expected(rec: skelfix.Recording) -> tuple[npt.NDArray[Any], npt.NDArray[Any]]:
     """(grid times from 0, joints (F, 25, 3)) that the file should reproduce."""
     room = room_frame(rec)
     b = room.bodies[0]
@@ -47,7 +49,7 @@ def _expected(rec: skelfix.Recording) -> tuple[np.ndarray, np.ndarray]:
     return grid - grid[0], out
 
 
-def _held(pos: np.ndarray) -> np.ndarray:
+def _held(pos: npt.NDArray[Any]) -> npt.NDArray[Any]:
     """``(F, 25)``: joints whose every bone from the root has its median length (skelfix fixes
     each length after 30 samples; before that, or for a bone rarely tracked, it still moves,
     and a BVH, whose OFFSETs are constant, cannot follow)."""
@@ -61,7 +63,7 @@ def _held(pos: np.ndarray) -> np.ndarray:
     return held
 
 
-def _bvhio_positions(path: Path) -> np.ndarray:
+def _bvhio_positions(path: Path) -> npt.NDArray[Any]:
     bvhio = pytest.importorskip("bvhio", reason="bvhio not installed")
     root = bvhio.readAsHierarchy(str(path))
     joints = {j.Name: j for j, _, _ in root.layout()}
@@ -105,7 +107,7 @@ window.result = { frames, frameTime };
 </script>"""
 
 
-async def _three_positions(path: Path) -> tuple[np.ndarray, float]:
+async def _three_positions(path: Path) -> tuple[npt.NDArray[Any], float]:
     api = pytest.importorskip("playwright.async_api", reason="playwright not installed")
     files = {
         "/": (_PAGE.encode(), "text/html"),

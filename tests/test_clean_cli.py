@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 import skelfix
@@ -56,7 +58,7 @@ def test_methods_lists_every_method_and_parameter(capsys: pytest.CaptureFixture[
         assert word in out
 
 
-def _colours(path: Path) -> np.ndarray:
+def _colours(path: Path) -> npt.NDArray[Any]:
     import matplotlib.image as mpimg
 
     img = np.asarray(mpimg.imread(path))[..., :3]

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 from skelfix.methods.paper import BoneCorrection, CorrectionParams, limb_joints
@@ -16,7 +18,7 @@ CHAIN = Topology("chain", ("root", "a", "b", "c", "d"), (-1, 0, 1, 2, 0))
 T, INF, N = State.TRACKED, State.INFERRED, State.NOT_TRACKED
 
 
-def _frame(points: Sequence[Sequence[float]]) -> np.ndarray:
+def _frame(points: Sequence[Sequence[float]]) -> npt.NDArray[Any]:
     return np.asarray(points, dtype=np.float64)[None]
 
 

@@ -5,8 +5,10 @@ NTU reader counts frames, a frame with no body keeping its 1/30 s slot."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 import skelfix
@@ -14,11 +16,11 @@ from skelfix.performer import perform
 from skelfix.simulator import observe
 
 
-def _microsoft_seconds(path: Path) -> np.ndarray:
+def _microsoft_seconds(path: Path) -> npt.NDArray[Any]:
     """Frame times as Microsoft's ``kinect.py`` reads them, from 0."""
     first = np.array([float(line.split(",", 1)[0]) for line in path.read_text().splitlines()])
     scale = 1e-3 if first[0] < 1e8 else 1e-7  # milliseconds, else 100 ns ticks
-    out: np.ndarray = (first - first[0]) * scale
+    out: npt.NDArray[Any] = (first - first[0]) * scale
     return out
 
 

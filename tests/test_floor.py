@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 import skelfix
@@ -50,7 +52,7 @@ def test_height_within_three_centimetres_of_the_true_camera_pose(name: str) -> N
     assert abs(h_err) <= 0.03
 
 
-def _standing(b: skelfix.Body) -> np.ndarray:
+def _standing(b: skelfix.Body) -> npt.NDArray[Any]:
     """Frames where the body visibly stands: legs and neck tracked, both knees straight (thigh
     and shin within 15° of one line)."""
     legs = [J(f"{n}{s}") for n in ("Hip", "Knee", "Ankle", "Foot") for s in ("Left", "Right")]
@@ -65,7 +67,7 @@ def _standing(b: skelfix.Body) -> np.ndarray:
     return np.asarray(ok)
 
 
-def _body_axis_tilt(b: skelfix.Body, frames: np.ndarray) -> float:
+def _body_axis_tilt(b: skelfix.Body, frames: npt.NDArray[Any]) -> float:
     """A truth-free up from the raw take, apart from the fit's code: the mean direction from
     the ankles' midpoint to the neck over the standing frames."""
     p = b.positions[frames]
@@ -104,7 +106,7 @@ def test_real_takes_floor_agrees_with_the_body_axis(path: Path) -> None:
         pytest.skip(f"{path.name}: nobody stands in view (fit: {floor.floor.source})")
 
 
-def _standing_frames() -> tuple[np.ndarray, np.ndarray]:
+def _standing_frames() -> tuple[npt.NDArray[Any], npt.NDArray[Any]]:
     case = CASES["standing: arm-raise, camera 2.5 m away, 1.8 m high"]
     b = skelfix.clean(case.observation).bodies[0]
     return b.positions, b.states

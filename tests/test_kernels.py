@@ -9,8 +9,10 @@ than the coasting limit, left/right swaps, a body lost for over a second.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 from skelfix.methods.base import Stage
@@ -26,7 +28,9 @@ from .reference.kalman import ReferenceKalman, ReferencePaper
 from .reference.tracker import ReferenceTracker
 
 
-def _agree(a: Stage, b: Stage, times: np.ndarray, pos: np.ndarray, states: np.ndarray) -> None:
+def _agree(
+    a: Stage, b: Stage, times: npt.NDArray[Any], pos: npt.NDArray[Any], states: npt.NDArray[Any]
+) -> None:
     for f in range(len(times)):
         ra, pa = a.step(times[f : f + 1], pos[f : f + 1], states[f : f + 1])
         rb, pb = b.step(times[f : f + 1], pos[f : f + 1], states[f : f + 1])

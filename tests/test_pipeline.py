@@ -45,9 +45,10 @@ def test_live_and_offline_agree(spec: str) -> None:
                 np.testing.assert_allclose(
                     out[b.id].positions, b.positions[f], atol=1e-9, rtol=0, equal_nan=True
                 )
-                assert out[b.id].provenance is not None
+                got = out[b.id].provenance
+                assert got is not None
                 assert b.provenance is not None
-                np.testing.assert_array_equal(out[b.id].provenance, b.provenance[f])
+                np.testing.assert_array_equal(got, b.provenance[f])
             else:
                 assert b.id not in out
 

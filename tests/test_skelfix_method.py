@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -28,7 +31,7 @@ def _take(motion: str = "arm-raise", seconds: float = 8.0) -> tuple[Recording, R
     return obs, truth
 
 
-def _lengths(pos: np.ndarray) -> np.ndarray:
+def _lengths(pos: npt.NDArray[Any]) -> npt.NDArray[Any]:
     kids = [j for j, p in enumerate(KINECT_V2.parents) if p >= 0]
     par = [KINECT_V2.parents[j] for j in kids]
     return np.asarray(np.linalg.norm(pos[:, kids] - pos[:, par], axis=-1))
@@ -181,6 +184,7 @@ def test_a_rigid_motion_of_the_input_moves_the_output_the_same_way(
     np.testing.assert_allclose(got.positions, want, atol=1e-6, equal_nan=True)
     prov = clean(_SIDE_ON, "skelfix").bodies[0].provenance
     assert prov is not None
+    assert got.provenance is not None
     np.testing.assert_array_equal(got.provenance, prov)
     # The take exercises the swap repair and the estimates, not only tracked joints.
     assert (prov == Provenance.SWAPPED).any()

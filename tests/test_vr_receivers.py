@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 import skelfix
@@ -63,7 +65,9 @@ def _standing_take(path: Path | None) -> skelfix.Recording:
     return room_frame(skelfix.clean(skelfix.read(path)))
 
 
-def _agree(rec_values: np.ndarray, avatar_values: np.ndarray, margin: float) -> tuple[int, int]:
+def _agree(
+    rec_values: npt.NDArray[Any], avatar_values: npt.NDArray[Any], margin: float
+) -> tuple[int, int]:
     """(frames where the signs agree, frames compared): only where the person is clearly on
     one side (``|value| > margin``)."""
     clear = np.abs(rec_values) > margin
@@ -84,7 +88,7 @@ def test_unity_avatar_shows_the_person_as_they_stand(
     pos = rec.bodies[0].positions[sent]
     avatars = [apply_vmc(m, bone_positions=bone_positions) for m in frames]
 
-    def av(name: str) -> np.ndarray:
+    def av(name: str) -> npt.NDArray[Any]:
         return np.array([a.position[name] for a in avatars])
 
     left_rec = pos[:, J("HipLeft")] - pos[:, J("HipRight")]
@@ -123,7 +127,7 @@ def test_vrchat_head_faces_where_the_trackers_body_faces(path: Path | None) -> N
     rec = _standing_take(path)
     trackers = ["hip", "left_foot", "right_foot", "left_knee", "right_knee"]
     _, msgs = _send(rec, VrchatSender, trackers=trackers)
-    pos: dict[int, list[np.ndarray]] = {n: [] for n in range(1, 6)}
+    pos: dict[int, list[npt.NDArray[Any]]] = {n: [] for n in range(1, 6)}
     hip: list[float] = []
     head: list[float] = []
     for a, p in msgs:
@@ -134,7 +138,7 @@ def test_vrchat_head_faces_where_the_trackers_body_faces(path: Path | None) -> N
         elif a == "/tracking/trackers/head/rotation":
             head.append(vrchat_yaw_deg(np.asarray(p, dtype=float)))
 
-    def off(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def off(a: npt.NDArray[Any], b: npt.NDArray[Any]) -> npt.NDArray[Any]:
         return np.asarray(np.abs((a - b + 180) % 360 - 180))
 
     d_hip = off(np.array(head), np.array(hip))

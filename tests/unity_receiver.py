@@ -18,8 +18,10 @@ Written from the VMC protocol's description and EVMC4U's documented behaviour, n
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 #: HumanBodyBones used here → parent (None: child of the model's root)
 PARENT: dict[str, str | None] = {
@@ -37,7 +39,7 @@ _REST_LEFT = {
     "LowerArm": (-0.44, 1.40, 0.0), "Hand": (-0.70, 1.40, 0.0),
     "UpperLeg": (-0.09, 0.90, 0.0), "LowerLeg": (-0.09, 0.49, 0.0), "Foot": (-0.09, 0.08, 0.0),
 }  # fmt: skip
-REST: dict[str, np.ndarray] = {
+REST: dict[str, npt.NDArray[Any]] = {
     "Hips": np.array([0.0, 0.95, 0.0]), "Spine": np.array([0.0, 1.05, 0.0]),
     "Chest": np.array([0.0, 1.22, 0.0]), "Neck": np.array([0.0, 1.45, 0.0]),
     "Head": np.array([0.0, 1.55, 0.0]),
@@ -47,7 +49,7 @@ for _part, (_x, _y, _z) in _REST_LEFT.items():
     REST[f"Right{_part}"] = np.array([-_x, _y, _z])
 
 
-def unity_quaternion_matrix(q: np.ndarray) -> np.ndarray:
+def unity_quaternion_matrix(q: npt.NDArray[Any]) -> npt.NDArray[Any]:
     """Unity ``Quaternion`` (x, y, z, w) as the 3×3 matrix ``Quaternion * Vector3`` applies."""
     x, y, z, w = (float(v) for v in np.asarray(q, dtype=float) / np.linalg.norm(q))
     return np.array([
@@ -61,10 +63,10 @@ def unity_quaternion_matrix(q: np.ndarray) -> np.ndarray:
 class Avatar:
     """One received frame applied to the rest rig: world position and rotation of each bone."""
 
-    position: dict[str, np.ndarray] = field(default_factory=dict)
-    rotation: dict[str, np.ndarray] = field(default_factory=dict)
-    root_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    root_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    position: dict[str, npt.NDArray[Any]] = field(default_factory=dict)
+    rotation: dict[str, npt.NDArray[Any]] = field(default_factory=dict)
+    root_position: npt.NDArray[Any] = field(default_factory=lambda: np.zeros(3))
+    root_rotation: npt.NDArray[Any] = field(default_factory=lambda: np.eye(3))
 
 
 def apply_vmc(
@@ -76,7 +78,7 @@ def apply_vmc(
 ) -> Avatar:
     """Pose the rest rig with one frame's VMC messages, as EVMC4U does with these options."""
     av = Avatar()
-    bones: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    bones: dict[str, tuple[npt.NDArray[Any], npt.NDArray[Any]]] = {}
     for address, args in messages:
         vals = np.asarray(args[1:8], dtype=float) if len(args) >= 8 else None
         if address == "/VMC/Ext/Root/Pos" and vals is not None:
@@ -112,7 +114,7 @@ def split_frames(msgs: list[tuple[str, list[object]]]) -> list[list[tuple[str, l
     return frames
 
 
-def vrchat_yaw_deg(euler_deg: np.ndarray) -> float:
+def vrchat_yaw_deg(euler_deg: npt.NDArray[Any]) -> float:
     """The heading (about +Y, degrees) of a VRChat tracker rotation given as Unity Euler angles
     (applied z, then x, then y): the direction its local +Z faces, projected on the floor."""
     x, y, z = np.radians(np.asarray(euler_deg, dtype=float))

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from .metrics import bone_length_cv
 from .recording import Recording, State
@@ -32,7 +34,7 @@ class CameraStats:
     inferred_run_max_frames: int
 
 
-def _runs(mask: np.ndarray) -> list[int]:
+def _runs(mask: npt.NDArray[Any]) -> list[int]:
     lengths: list[int] = []
     for col in mask.T:
         edges = np.flatnonzero(np.diff(np.concatenate([[0], col.astype(int), [0]])))

@@ -7,7 +7,10 @@ with per-joint noise and a few inferred and missing joints.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 
 from .frames import CAMERA
 from .recording import Body, Recording, State
@@ -39,7 +42,7 @@ for _name, (_x, _y, _z) in list(REST_OFFSETS_M.items()):
         REST_OFFSETS_M[_name.replace("Left", "Right")] = (-_x, _y, _z)
 
 
-def _rot_z(angle: np.ndarray) -> np.ndarray:
+def _rot_z(angle: npt.NDArray[Any]) -> npt.NDArray[Any]:
     c, s = np.cos(angle), np.sin(angle)
     r = np.zeros((*angle.shape, 3, 3))
     r[..., 0, 0], r[..., 0, 1], r[..., 1, 0], r[..., 1, 1], r[..., 2, 2] = c, -s, s, c, 1.0

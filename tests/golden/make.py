@@ -9,8 +9,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from skelfix.methods.base import Stage
 from skelfix.methods.baselines import HOLT_PRESETS
@@ -52,14 +54,14 @@ def reference(name: str) -> Stage:
     return makers[name]()
 
 
-def golden_input() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def golden_input() -> tuple[npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[Any]]:
     """2.5 s of a side-on walk with swaps, inferred joints and a lost body (seed 7)."""
     return side_on_walk(7, seconds=2.5)
 
 
 def run(
-    stage: Stage, times: np.ndarray, pos: np.ndarray, states: np.ndarray
-) -> dict[str, np.ndarray]:
+    stage: Stage, times: npt.NDArray[Any], pos: npt.NDArray[Any], states: npt.NDArray[Any]
+) -> dict[str, npt.NDArray[Any]]:
     """Step ``stage`` over the frames; its outputs, provenance and a render-time sample."""
     out = np.full(pos.shape, np.nan)
     prov = np.zeros(states.shape, dtype=np.uint8)
@@ -75,7 +77,7 @@ def main() -> None:
     np.savez_compressed(HERE / "input.npz", times=times, positions=pos, states=states)
     for name, spec in GOLDEN.items():
         res = run(reference(name), times, pos, states)
-        np.savez_compressed(HERE / f"{name}.npz", spec=np.array(spec), **res)  # type: ignore[arg-type]
+        np.savez_compressed(HERE / f"{name}.npz", spec=np.array(spec), **res)  # type: ignore[arg-type, unused-ignore]
         print(f"wrote {name}.npz ({spec})")
 
 

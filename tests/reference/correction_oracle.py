@@ -6,7 +6,10 @@ through numpy's small-vector functions. Same rules as :mod:`skelfix.methods.pape
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 
 from skelfix.methods.paper import CorrectionParams, limb_joints
 from skelfix.recording import Provenance, State
@@ -24,7 +27,9 @@ class ReferenceCorrection:
         self.last_root = np.full(3, np.nan)
         self.limb = limb_joints(topology)
 
-    def step(self, x: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, x: npt.NDArray[Any], states: npt.NDArray[Any]
+    ) -> tuple[npt.NDArray[Any], npt.NDArray[Any]]:
         t, p = self.t, self.p
         has = ~np.isnan(x[:, 0])
         tracked = (states == State.TRACKED) & has

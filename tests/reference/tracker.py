@@ -298,7 +298,8 @@ class ReferenceTracker(Stage):
             zr = np.where(use[:, None], mean_guess, zr)
             sig_r = np.where(use, 2 * p.noise_tracked, sig_r)
         root_idx = np.array([r0])
-        self._kalman(root_idx, dt, zr[:, None], (sig_r**2)[:, None], p.accel_psd_root)
+        var = np.asarray(sig_r**2, dtype=np.float64)[:, None]
+        self._kalman(root_idx, dt, zr[:, None], var, p.accel_psd_root)
         self.t_root = np.where(np.isfinite(sig_r), t, self.t_root)
         lost = ~(t - self.t_root <= p.max_root_coast_s)
         self.alive[lost, r0] = False

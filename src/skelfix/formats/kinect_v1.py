@@ -26,8 +26,10 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
@@ -48,7 +50,7 @@ MSR_ORDER = (
 _SEQ = re.compile(r"^s\d+_e\d+$")
 
 
-def _body_from(xyz: np.ndarray) -> Body:
+def _body_from(xyz: npt.NDArray[Any]) -> Body:
     n = xyz.shape[0]
     body = Body.empty("0", n, _J)
     missing = np.all(xyz == 0.0, axis=-1)
@@ -58,7 +60,7 @@ def _body_from(xyz: np.ndarray) -> Body:
     return body
 
 
-def _utk_times(index: np.ndarray) -> np.ndarray:
+def _utk_times(index: npt.NDArray[Any]) -> npt.NDArray[Any]:
     t = index.astype(np.float64) / _IMAGE_RATE_HZ
     out = t.copy()
     k = 0

@@ -12,9 +12,19 @@ import os
 from collections.abc import Callable
 from typing import Any, TypeVar
 
+import numpy.typing as npt
+
 from ..recording import Provenance, State
 
-__all__ = ["COMPILED", "jit", "jit_inline"]
+#: a numpy array of any dtype and shape, in kernel signatures (shapes in the docstrings)
+Arr = npt.NDArray[Any]
+
+__all__ = [
+    "COMPILED",
+    "Arr",
+    "jit",
+    "jit_inline",
+]
 
 F = TypeVar("F", bound=Callable[..., Any])
 

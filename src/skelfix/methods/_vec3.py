@@ -4,26 +4,24 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from ._jit import jit_inline
+from ._jit import Arr, jit_inline
 
 __all__ = ["dot3", "finite3", "norm3", "unit3"]
 
 
 @jit_inline
-def finite3(a: np.ndarray) -> bool:
+def finite3(a: Arr) -> bool:
     """Whether all three coordinates of ``a`` are finite (not NaN, not ±inf)."""
     return math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
 
 
 @jit_inline
-def norm3(a: np.ndarray) -> float:
+def norm3(a: Arr) -> float:
     return float(math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]))
 
 
 @jit_inline
-def unit3(a: np.ndarray, out: np.ndarray) -> float:
+def unit3(a: Arr, out: Arr) -> float:
     """``out`` = ``a`` / |a| (zero stays zero; ``out`` may be ``a``); returns |a|."""
     n = norm3(a)
     d = n if n > 1e-9 else 1.0
@@ -33,5 +31,5 @@ def unit3(a: np.ndarray, out: np.ndarray) -> float:
 
 
 @jit_inline
-def dot3(a: np.ndarray, b: np.ndarray) -> float:
+def dot3(a: Arr, b: Arr) -> float:
     return float(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])

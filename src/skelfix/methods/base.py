@@ -10,10 +10,10 @@ same code, once per frame.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import numpy.typing as npt
+
+from ._jit import Arr
 
 __all__ = ["BONE_CV", "HOLD", "JOINT_CV", "FloatArray", "Stage", "finite_points"]
 
@@ -40,7 +40,7 @@ class Stage:
         self.last_out = np.full((batch, n_joints, 3), np.nan)
         self.reset()
 
-    def initial_state(self, batch: int) -> dict[str, npt.NDArray[Any]]:
+    def initial_state(self, batch: int) -> dict[str, Arr]:
         """Fresh state arrays for ``batch`` bodies (override)."""
         return {}
 
@@ -61,10 +61,10 @@ class Stage:
         for name in self._arrays():
             getattr(self, name)[rows] = fresh[name][rows]
 
-    def snapshot(self) -> dict[str, npt.NDArray[Any]]:
+    def snapshot(self) -> dict[str, Arr]:
         return {name: getattr(self, name).copy() for name in self._arrays()}
 
-    def restore(self, snap: dict[str, npt.NDArray[Any]], rows: npt.NDArray[np.bool_]) -> None:
+    def restore(self, snap: dict[str, Arr], rows: npt.NDArray[np.bool_]) -> None:
         """Put back the state of the bodies where ``rows`` is true."""
         for name in self._arrays():
             getattr(self, name)[rows] = snap[name][rows]

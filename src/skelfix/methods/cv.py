@@ -17,15 +17,13 @@ A measurement ``z`` of variance ``r`` (m²) updates with the gains ``k0 = p00/(p
 
 from __future__ import annotations
 
-import numpy as np
-
-from ._jit import jit_inline
+from ._jit import Arr, jit_inline
 
 __all__ = ["cv_predict", "cv_start", "cv_update"]
 
 
 @jit_inline
-def cv_predict(x: np.ndarray, v: np.ndarray, cov: np.ndarray, dt: float, q: float,
+def cv_predict(x: Arr, v: Arr, cov: Arr, dt: float, q: float,
                decay: float) -> None:  # fmt: skip
     """Predict ``x`` ``(3,)``, ``v`` ``(3,)`` and ``cov`` ``(3,)`` by ``dt`` s, in place."""
     for k in range(3):
@@ -38,7 +36,7 @@ def cv_predict(x: np.ndarray, v: np.ndarray, cov: np.ndarray, dt: float, q: floa
 
 
 @jit_inline
-def cv_update(x: np.ndarray, v: np.ndarray, cov: np.ndarray, z: np.ndarray, r: float) -> None:
+def cv_update(x: Arr, v: Arr, cov: Arr, z: Arr, r: float) -> None:
     """Update with the measurement ``z`` ``(3,)`` m of variance ``r`` m², in place."""
     s = cov[0] + r
     k0, k1 = cov[0] / s, cov[1] / s
@@ -53,7 +51,7 @@ def cv_update(x: np.ndarray, v: np.ndarray, cov: np.ndarray, z: np.ndarray, r: f
 
 
 @jit_inline
-def cv_start(x: np.ndarray, v: np.ndarray, cov: np.ndarray, z: np.ndarray, r: float,
+def cv_start(x: Arr, v: Arr, cov: Arr, z: Arr, r: float,
              init_var: float) -> None:  # fmt: skip
     """Start the filter at ``z`` with zero velocity, in place."""
     for k in range(3):

@@ -27,7 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
-from .._jit import P_TRACKED, P_UNTRACKED, S_INFERRED, jit
+from .._jit import P_TRACKED, P_UNTRACKED, S_INFERRED, Arr, jit
 from .._vec3 import finite3
 from ..base import FloatArray, Stage
 
@@ -61,10 +61,10 @@ HOLT_PRESETS: dict[str, HoltParams] = {
 
 
 @jit
-def holt_kernel(raw: np.ndarray, states: np.ndarray, raw_prev: np.ndarray, f: np.ndarray,
-                trend: np.ndarray, count: np.ndarray, smoothing: float, correction: float,
-                prediction: float, jitter_radius: float, max_deviation: float, out: np.ndarray,
-                prov: np.ndarray) -> None:  # fmt: skip
+def holt_kernel(raw: Arr, states: Arr, raw_prev: Arr, f: Arr,
+                trend: Arr, count: Arr, smoothing: float, correction: float,
+                prediction: float, jitter_radius: float, max_deviation: float, out: Arr,
+                prov: Arr) -> None:  # fmt: skip
     """One frame of ``(B, J)`` joints; the state arrays are updated in place."""
     s, c, p = smoothing, correction, prediction
     fj, tj, dev = np.empty(3), np.empty(3), np.empty(3)

@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
-from .._jit import P_TRACKED, P_UNTRACKED, jit
+from .._jit import P_TRACKED, P_UNTRACKED, Arr, jit
 from .._vec3 import finite3
 from ..base import FloatArray, Stage
 
@@ -30,8 +30,8 @@ class LerpParams:
 
 
 @jit
-def lerp_kernel(x: np.ndarray, y: np.ndarray, alpha: float, out: np.ndarray,
-                prov: np.ndarray) -> None:  # fmt: skip
+def lerp_kernel(x: Arr, y: Arr, alpha: float, out: Arr,
+                prov: Arr) -> None:  # fmt: skip
     """One frame of ``(B, J)`` joints; the state ``y`` in place."""
     n_bodies, n_joints = prov.shape
     for b in range(n_bodies):

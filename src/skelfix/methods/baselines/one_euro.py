@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
-from .._jit import P_TRACKED, P_UNTRACKED, jit
+from .._jit import P_TRACKED, P_UNTRACKED, Arr, jit
 from .._vec3 import finite3
 from ..base import FloatArray, Stage
 
@@ -49,9 +49,9 @@ def one_euro_alpha(cutoff_hz: float, te_s: float) -> float:
 
 
 @jit
-def one_euro_kernel(t: np.ndarray, x: np.ndarray, x_prev: np.ndarray, x_hat: np.ndarray,
-                    dx_hat: np.ndarray, t_prev: np.ndarray, mincutoff: float, beta: float,
-                    dcutoff: float, out: np.ndarray, prov: np.ndarray) -> None:  # fmt: skip
+def one_euro_kernel(t: Arr, x: Arr, x_prev: Arr, x_hat: Arr,
+                    dx_hat: Arr, t_prev: Arr, mincutoff: float, beta: float,
+                    dcutoff: float, out: Arr, prov: Arr) -> None:  # fmt: skip
     """One frame of ``(B, J)`` joints, each coordinate filtered on its own; state in place."""
     n_bodies, n_joints = t_prev.shape
     for b in range(n_bodies):

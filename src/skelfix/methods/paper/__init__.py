@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...skeleton import Topology
-from .._jit import P_PREDICTED, P_UNTRACKED, jit, jit_inline
+from .._jit import P_PREDICTED, P_UNTRACKED, Arr, jit, jit_inline
 from ..base import FloatArray, Stage
 from .correction import BoneCorrection, CorrectionParams, correction_kernel, limb_joints
 from .kalman import KalmanParams, KalmanStage, Noise, kalman_kernel
@@ -27,8 +27,8 @@ __all__ = [
 
 
 @jit_inline
-def _stage2_noise(prov: np.ndarray, on_est: np.ndarray, by_prov: np.ndarray, estimated: float,
-                  sigma: np.ndarray) -> None:  # fmt: skip
+def _stage2_noise(prov: Arr, on_est: Arr, by_prov: Arr, estimated: float,
+                  sigma: Arr) -> None:  # fmt: skip
     """σ per joint for stage 2: as estimated where stage 1 built on an estimate."""
     n_bodies, n_joints = prov.shape
     for b in range(n_bodies):
@@ -37,7 +37,7 @@ def _stage2_noise(prov: np.ndarray, on_est: np.ndarray, by_prov: np.ndarray, est
 
 
 @jit_inline
-def _final_provenance(out: np.ndarray, measured: np.ndarray, prov: np.ndarray) -> None:
+def _final_provenance(out: Arr, measured: Arr, prov: Arr) -> None:
     n_bodies, n_joints = measured.shape
     for b in range(n_bodies):
         for j in range(n_joints):
@@ -48,15 +48,15 @@ def _final_provenance(out: np.ndarray, measured: np.ndarray, prov: np.ndarray) -
 
 
 @jit
-def paper_kernel(positions: np.ndarray, states: np.ndarray, order: np.ndarray,
-                 parents: np.ndarray, limb: np.ndarray, length_sum: np.ndarray,
-                 length_count: np.ndarray, last_dir: np.ndarray, last_root: np.ndarray,
+def paper_kernel(positions: Arr, states: Arr, order: Arr,
+                 parents: Arr, limb: Arr, length_sum: Arr,
+                 length_count: Arr, last_dir: Arr, last_root: Arr,
                  band: float, feed_tracked: bool, warmup: int, anchor_raw: bool, outside: int,
-                 reestimate: bool, corrected: np.ndarray, prov: np.ndarray, on_est: np.ndarray,
-                 t: np.ndarray, by_prov: np.ndarray, estimated: float, x: np.ndarray,
-                 v: np.ndarray, cov: np.ndarray, t_last: np.ndarray, t_meas: np.ndarray,
-                 alive: np.ndarray, q: float, max_coast: float, init_var: float,
-                 out: np.ndarray) -> None:  # fmt: skip
+                 reestimate: bool, corrected: Arr, prov: Arr, on_est: Arr,
+                 t: Arr, by_prov: Arr, estimated: float, x: Arr,
+                 v: Arr, cov: Arr, t_last: Arr, t_meas: Arr,
+                 alive: Arr, q: float, max_coast: float, init_var: float,
+                 out: Arr) -> None:  # fmt: skip
     """Stage 1, the noise it implies, and stage 2, in one compiled call."""
     correction_kernel(positions, states, order, parents, limb, length_sum, length_count,
                       last_dir, last_root, band, feed_tracked, warmup, anchor_raw, outside,

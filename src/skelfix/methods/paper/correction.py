@@ -48,7 +48,7 @@ import numpy.typing as npt
 
 from ...errors import MethodError
 from ...skeleton import Topology
-from .._jit import P_ESTIMATED, P_FITTED, P_TRACKED, P_UNTRACKED, S_TRACKED, jit, jit_inline
+from .._jit import P_ESTIMATED, P_FITTED, P_TRACKED, P_UNTRACKED, S_TRACKED, Arr, jit, jit_inline
 from ..base import FloatArray, Stage
 
 __all__ = [
@@ -102,9 +102,9 @@ def limb_joints(topology: Topology) -> npt.NDArray[np.bool_]:
 
 
 @jit_inline
-def _correct_root(b: int, root: int, positions: np.ndarray, states: np.ndarray,
-                  last_root: np.ndarray, reestimate: bool, out: np.ndarray, prov: np.ndarray,
-                  on_est: np.ndarray) -> None:  # fmt: skip
+def _correct_root(b: int, root: int, positions: Arr, states: Arr,
+                  last_root: Arr, reestimate: bool, out: Arr, prov: Arr,
+                  on_est: Arr) -> None:  # fmt: skip
     """The root as measured, else where it was last (provenance ``estimated``)."""
     has_r = not math.isnan(positions[b, root, 0])
     for a in range(3):
@@ -137,8 +137,8 @@ def _band(length: float, mean: float, band: float, outside: int) -> tuple[bool, 
 
 @jit_inline
 def _estimate_direction(
-    b: int, j: int, p: int, parents: np.ndarray, limb: np.ndarray, out: np.ndarray,
-    last_dir: np.ndarray,
+    b: int, j: int, p: int, parents: Arr, limb: Arr, out: Arr,
+    last_dir: Arr,
 ) -> tuple[float, float, float]:  # fmt: skip
     """Direction of an untracked joint's bone: a limb joint continues its parent's corrected
     bone; a fixed joint keeps its own bone's last direction (NaN: none)."""
@@ -155,7 +155,7 @@ def _estimate_direction(
 
 
 @jit_inline
-def _remember_direction(b: int, j: int, p: int, out: np.ndarray, last_dir: np.ndarray) -> None:
+def _remember_direction(b: int, j: int, p: int, out: Arr, last_dir: Arr) -> None:
     nx = out[b, j, 0] - out[b, p, 0]
     ny = out[b, j, 1] - out[b, p, 1]
     nz = out[b, j, 2] - out[b, p, 2]
@@ -166,10 +166,10 @@ def _remember_direction(b: int, j: int, p: int, out: np.ndarray, last_dir: np.nd
 
 @jit
 def correction_kernel(
-    positions: np.ndarray, states: np.ndarray, order: np.ndarray, parents: np.ndarray,
-    limb: np.ndarray, length_sum: np.ndarray, length_count: np.ndarray, last_dir: np.ndarray,
-    last_root: np.ndarray, band: float, feed_tracked: bool, warmup: int, anchor_raw: bool,
-    outside: int, reestimate: bool, out: np.ndarray, prov: np.ndarray, on_est: np.ndarray,
+    positions: Arr, states: Arr, order: Arr, parents: Arr,
+    limb: Arr, length_sum: Arr, length_count: Arr, last_dir: Arr,
+    last_root: Arr, band: float, feed_tracked: bool, warmup: int, anchor_raw: bool,
+    outside: int, reestimate: bool, out: Arr, prov: Arr, on_est: Arr,
 ) -> None:  # fmt: skip
     """Stage 1 for one frame of ``(B, J)`` joints, parent before child (see the module
     docstring); updates the length sums, last directions and root in place."""

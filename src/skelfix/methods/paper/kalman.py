@@ -31,6 +31,7 @@ from .._jit import (
     P_UNTRACKED,
     S_INFERRED,
     S_TRACKED,
+    Arr,
     jit,
 )
 from ..base import JOINT_CV, FloatArray, Stage
@@ -89,20 +90,20 @@ class KalmanParams:
 
 @jit
 def kalman_kernel(
-    t: np.ndarray,
-    z: np.ndarray,
-    sigma: np.ndarray,
-    x: np.ndarray,
-    v: np.ndarray,
-    cov: np.ndarray,
-    t_last: np.ndarray,
-    t_meas: np.ndarray,
-    alive: np.ndarray,
+    t: Arr,
+    z: Arr,
+    sigma: Arr,
+    x: Arr,
+    v: Arr,
+    cov: Arr,
+    t_last: Arr,
+    t_meas: Arr,
+    alive: Arr,
     q: float,
     max_coast: float,
     init_var: float,
-    out: np.ndarray,
-    measured: np.ndarray,
+    out: Arr,
+    measured: Arr,
 ) -> None:
     """One frame for ``(B, J)`` joints: ``t`` ``(B,)`` s, ``z`` ``(B, J, 3)`` m, ``sigma``
     ``(B, J)`` m (NaN: no measurement). Writes ``out`` (NaN where not alive) and ``measured``."""
@@ -131,8 +132,8 @@ def kalman_kernel(
 
 
 @jit
-def sample_kernel(t: np.ndarray, x: np.ndarray, v: np.ndarray, t_last: np.ndarray,
-                  alive: np.ndarray, out: np.ndarray) -> None:  # fmt: skip
+def sample_kernel(t: Arr, x: Arr, v: Arr, t_last: Arr,
+                  alive: Arr, out: Arr) -> None:  # fmt: skip
     """Render-time output ``x + v · (t − t_last)`` (``t`` not before ``t_last``)."""
     n_bodies, n_joints = alive.shape
     for b in range(n_bodies):
@@ -144,7 +145,7 @@ def sample_kernel(t: np.ndarray, x: np.ndarray, v: np.ndarray, t_last: np.ndarra
 
 
 @jit
-def _raw_provenance(measured: np.ndarray, out: np.ndarray, prov: np.ndarray) -> None:
+def _raw_provenance(measured: Arr, out: Arr, prov: Arr) -> None:
     n_bodies, n_joints = measured.shape
     for b in range(n_bodies):
         for j in range(n_joints):

@@ -24,6 +24,7 @@ from .._jit import (
     P_UNTRACKED,
     S_INFERRED,
     S_TRACKED,
+    Arr,
     jit,
     jit_inline,
 )
@@ -45,14 +46,14 @@ _SWAP_MIN_MISS = 0.05
 
 
 @jit_inline
-def _seen(a: np.ndarray) -> bool:
+def _seen(a: Arr) -> bool:
     """Whether a point inside the tracker is present (missing points are NaN by then)."""
     return not (math.isnan(a[0]) or math.isnan(a[1]) or math.isnan(a[2]))
 
 
 @jit
-def body_lengths(len_sum: np.ndarray, len_n: np.ndarray, mirror: np.ndarray, symmetric: bool,
-                 fixed: np.ndarray, has_fixed: bool, out: np.ndarray) -> None:  # fmt: skip
+def body_lengths(len_sum: Arr, len_n: Arr, mirror: Arr, symmetric: bool,
+                 fixed: Arr, has_fixed: bool, out: Arr) -> None:  # fmt: skip
     """One body's bone lengths ``(J,)`` m: fixed ones, else the mean of the samples (left and
     right pooled when ``symmetric``); NaN where there is no sample."""
     for j in range(out.shape[0]):
@@ -66,9 +67,9 @@ def body_lengths(len_sum: np.ndarray, len_n: np.ndarray, mirror: np.ndarray, sym
 
 
 @jit
-def predicted_tree(b: np.ndarray, v: np.ndarray, dt: float, lengths: np.ndarray,
-                   order: np.ndarray, parents: np.ndarray, constrain: bool, pred_b: np.ndarray,
-                   pred: np.ndarray) -> None:  # fmt: skip
+def predicted_tree(b: Arr, v: Arr, dt: float, lengths: Arr,
+                   order: Arr, parents: Arr, constrain: bool, pred_b: Arr,
+                   pred: Arr) -> None:  # fmt: skip
     """One body predicted by ``dt`` s: bone vectors ``pred_b`` (on their lengths when
     ``constrain``) and joint positions ``pred`` ``(J, 3)``, parent before child."""
     u = np.empty(3)
@@ -86,9 +87,9 @@ def predicted_tree(b: np.ndarray, v: np.ndarray, dt: float, lengths: np.ndarray,
 
 
 @jit_inline
-def _repair_swaps(z: np.ndarray, st: np.ndarray, pred: np.ndarray, pair_l: np.ndarray,
-                  pair_r: np.ndarray, pair_group: np.ndarray, swap_run: np.ndarray,
-                  ratio: float, max_frames: float, swapped: np.ndarray) -> None:  # fmt: skip
+def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
+                  pair_r: Arr, pair_group: Arr, swap_run: Arr,
+                  ratio: float, max_frames: float, swapped: Arr) -> None:  # fmt: skip
     """Exchange back, in ``z`` and ``st``, the left/right limb groups that fit the prediction
     clearly better swapped (or a little better while the whole body does)."""
     n_groups = swap_run.shape[0]
@@ -128,9 +129,9 @@ def _repair_swaps(z: np.ndarray, st: np.ndarray, pred: np.ndarray, pair_l: np.nd
 
 
 @jit_inline
-def _sample_lengths(z: np.ndarray, tracked: np.ndarray, b: np.ndarray, v: np.ndarray, dt: float,
-                    alive: np.ndarray, parents: np.ndarray, len_sum: np.ndarray,
-                    len_n: np.ndarray, prm: np.ndarray, work: np.ndarray) -> None:  # fmt: skip
+def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, dt: float,
+                    alive: Arr, parents: Arr, len_sum: Arr,
+                    len_n: Arr, prm: Arr, work: Arr) -> None:  # fmt: skip
     """Add this frame's length samples (both ends tracked), each the measured bone projected on
     the predicted direction; gated after the warm-up, none after ``length_samples``."""
     u, raw, pb = work[0], work[1], work[2]
@@ -159,8 +160,8 @@ def _sample_lengths(z: np.ndarray, tracked: np.ndarray, b: np.ndarray, v: np.nda
 
 
 @jit_inline
-def _filter(b: np.ndarray, v: np.ndarray, cov: np.ndarray, z: np.ndarray, r: float, dt: float,
-            q0: float, prm: np.ndarray, alive: bool, adapt: bool,
+def _filter(b: Arr, v: Arr, cov: Arr, z: Arr, r: float, dt: float,
+            q0: float, prm: Arr, alive: bool, adapt: bool,
             r_var: float) -> tuple[bool, float]:  # fmt: skip
     """One point's filter, its process noise grown with speed and, unmeasured (``r`` NaN), its
     velocity decaying; where ``adapt``, the innovation updates the noise estimate ``r_var``.
@@ -185,10 +186,10 @@ def _filter(b: np.ndarray, v: np.ndarray, cov: np.ndarray, z: np.ndarray, r: flo
 
 
 @jit_inline
-def _root_measurement(z: np.ndarray, tracked: np.ndarray, inferred: np.ndarray, root: int,
-                      root_kids: np.ndarray, b: np.ndarray, v: np.ndarray, dt: float,
-                      alive: np.ndarray, noise: float, zb: np.ndarray,
-                      acc: np.ndarray) -> float:  # fmt: skip
+def _root_measurement(z: Arr, tracked: Arr, inferred: Arr, root: int,
+                      root_kids: Arr, b: Arr, v: Arr, dt: float,
+                      alive: Arr, noise: float, zb: Arr,
+                      acc: Arr) -> float:  # fmt: skip
     """The root's measurement into ``zb``, and its σ (NaN: none): as the camera gave it, else
     the mean of its tracked children minus their predicted bones."""
     sig = noise if tracked[root] else (_SIGMA_ROOT_INFERRED if inferred[root] else math.nan)
@@ -211,10 +212,10 @@ def _root_measurement(z: np.ndarray, tracked: np.ndarray, inferred: np.ndarray, 
 
 
 @jit_inline
-def _bone_measurement(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.ndarray,
-                      inferred: np.ndarray, length: float, b: np.ndarray, v: np.ndarray,
-                      dt: float, r_var: np.ndarray, prm: np.ndarray, zb: np.ndarray,
-                      work: np.ndarray) -> float:  # fmt: skip
+def _bone_measurement(j: int, z: Arr, anchor: Arr, tracked: Arr,
+                      inferred: Arr, length: float, b: Arr, v: Arr,
+                      dt: float, r_var: Arr, prm: Arr, zb: Arr,
+                      work: Arr) -> float:  # fmt: skip
     """Bone ``j``'s measurement (joint minus its parent's output ``anchor``) into ``zb`` and its
     variance (NaN: none): tracked as measured; inferred as a direction at the bone's length,
     refused beyond ``inferred_gate_deg`` of the predicted bone; first seen inferred, as is."""
@@ -248,8 +249,8 @@ def _bone_measurement(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.nda
 
 
 @jit_inline
-def _remember_pole(j: int, z: np.ndarray, tracked: np.ndarray, parents: np.ndarray,
-                   ik_child: np.ndarray, pole: np.ndarray, work: np.ndarray) -> None:  # fmt: skip
+def _remember_pole(j: int, z: Arr, tracked: Arr, parents: Arr,
+                   ik_child: Arr, pole: Arr, work: Arr) -> None:  # fmt: skip
     """Joint ``j`` seen with its parent and IK child: remember the side the chain bends to."""
     c0, pj = ik_child[j, 0], parents[j]
     if not (c0 >= 0 and tracked[j] and tracked[c0] and tracked[pj]):
@@ -269,10 +270,10 @@ def _remember_pole(j: int, z: np.ndarray, tracked: np.ndarray, parents: np.ndarr
 
 
 @jit_inline
-def _ik_fuse(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.ndarray,
-             lengths: np.ndarray, ik_child: np.ndarray, b: np.ndarray, v: np.ndarray, dt: float,
-             pole: np.ndarray, prm: np.ndarray, zb: np.ndarray, r: float,
-             work: np.ndarray) -> float:  # fmt: skip
+def _ik_fuse(j: int, z: Arr, anchor: Arr, tracked: Arr,
+             lengths: Arr, ik_child: Arr, b: Arr, v: Arr, dt: float,
+             pole: Arr, prm: Arr, zb: Arr, r: float,
+             work: Arr) -> float:  # fmt: skip
     """Two-bone IK for an untracked joint ``j`` with a tracked child, fused with ``zb`` (of
     variance ``r``) by inverse variance; returns the fused variance (``r`` if no IK).
 
@@ -331,7 +332,7 @@ def _ik_fuse(j: int, z: np.ndarray, anchor: np.ndarray, tracked: np.ndarray,
 
 
 @jit_inline
-def _project(b: np.ndarray, v: np.ndarray, length: float, u: np.ndarray) -> None:
+def _project(b: Arr, v: Arr, length: float, u: Arr) -> None:
     """Estimate projection: the bone vector onto its length, its velocity across the bone."""
     unit3(b, u)
     vr = dot3(v, u)
@@ -341,7 +342,7 @@ def _project(b: np.ndarray, v: np.ndarray, length: float, u: np.ndarray) -> None
 
 
 @jit_inline
-def _load(positions: np.ndarray, states: np.ndarray, z: np.ndarray, st: np.ndarray) -> None:
+def _load(positions: Arr, states: Arr, z: Arr, st: Arr) -> None:
     """One body's frame: a point with any coordinate not finite is missing (NaN)."""
     for j in range(z.shape[0]):
         fin = finite3(positions[j])
@@ -352,13 +353,13 @@ def _load(positions: np.ndarray, states: np.ndarray, z: np.ndarray, st: np.ndarr
 
 @jit
 def tracker_kernel(
-    t: np.ndarray, positions: np.ndarray, states: np.ndarray, prm: np.ndarray,
-    order: np.ndarray, parents: np.ndarray, mirror: np.ndarray, ik_child: np.ndarray,
-    pair_l: np.ndarray, pair_r: np.ndarray, pair_group: np.ndarray, root_kids: np.ndarray,
-    b_s: np.ndarray, v_s: np.ndarray, cov: np.ndarray, alive: np.ndarray, t_last: np.ndarray,
-    t_root: np.ndarray, len_sum: np.ndarray, len_n: np.ndarray, r_var: np.ndarray,
-    swap_run: np.ndarray, pole: np.ndarray, fixed: np.ndarray, has_fixed: bool,
-    out: np.ndarray, prov: np.ndarray, last_var: np.ndarray, last_swapped: np.ndarray,
+    t: Arr, positions: Arr, states: Arr, prm: Arr,
+    order: Arr, parents: Arr, mirror: Arr, ik_child: Arr,
+    pair_l: Arr, pair_r: Arr, pair_group: Arr, root_kids: Arr,
+    b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
+    t_root: Arr, len_sum: Arr, len_n: Arr, r_var: Arr,
+    swap_run: Arr, pole: Arr, fixed: Arr, has_fixed: bool,
+    out: Arr, prov: Arr, last_var: Arr, last_swapped: Arr,
 ) -> None:  # fmt: skip
     """One frame for ``B`` bodies: ``t`` ``(B,)`` s, ``positions`` ``(B, J, 3)`` m, ``states``
     ``(B, J)``; the state arrays are updated in place, ``out``/``prov`` written, and per joint

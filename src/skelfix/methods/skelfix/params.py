@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import MethodError
+from .._jit import Arr
 
 __all__ = ["PARAM_ORDER", "SkelfixParams", "pack"]
 
@@ -85,6 +86,6 @@ PARAM_ORDER = (
 )  # fmt: skip
 
 
-def pack(params: SkelfixParams) -> np.ndarray:
+def pack(params: SkelfixParams) -> Arr:
     """The settings as the kernel's float array, in :data:`PARAM_ORDER`."""
     return np.array([float(getattr(params, k)) for k in PARAM_ORDER])
