@@ -255,6 +255,21 @@ class FloorEstimator:
         self.fixed_source = source
         self._apply(self._fit())
 
+    def set_up(self, up: tuple[float, float, float], source: str) -> None:
+        """Use a source's gravity (its up direction in camera space) from now on, unless the
+        floor was set by hand; the camera's height is still fitted from the feet."""
+        if self.fixed_source == "manual" and self.fixed_normal is not None:
+            return
+        n = np.asarray(up, dtype=np.float64)
+        norm = float(np.linalg.norm(n))
+        if not (np.isfinite(norm) and norm > 0):
+            raise ValueError(f"an up direction needs a non-zero vector, got {up}")
+        old = self.fixed_normal if self.fixed_source == source else None
+        if old is not None and float(np.dot(old, n / norm)) > np.cos(np.radians(0.5)):
+            return  # the same within half a degree: no refit
+        self.fixed_normal, self.fixed_source = n / norm, source
+        self._apply(self._fit())
+
     def _fixed_complete(self) -> bool:
         return self.fixed_normal is not None and self.fixed_height is not None
 

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 from .. import __version__
 from ..errors import SkelfixError
-from . import files, live, simulation
+from . import camera, files, live, simulation
 from ._common import OneLineParser, Subparsers
 from .files import info_dict
 
@@ -55,7 +55,13 @@ def build_parser() -> argparse.ArgumentParser:
         dest="command", metavar="COMMAND", parser_class=OneLineParser
     )
     sub.required = True
-    for add in (*files.COMMANDS, *simulation.COMMANDS, *live.COMMANDS, files.add_example):
+    for add in (
+        *files.COMMANDS,
+        *simulation.COMMANDS,
+        *live.COMMANDS,
+        *camera.COMMANDS,
+        files.add_example,
+    ):
         add(sub)
     return parser
 

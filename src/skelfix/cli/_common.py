@@ -21,11 +21,15 @@ __all__ = [
     "OneLineParser",
     "Subparsers",
     "add_floor_args",
+    "add_pose_args",
     "add_read_args",
     "floor_options",
+    "fov_deg",
+    "fraction",
     "need",
     "person_height",
     "port",
+    "pose_settings",
     "rate_hz",
     "read_options",
     "seconds",
@@ -140,3 +144,34 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> Any:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def fov_deg(text: str) -> float:
+    """A camera's horizontal field of view: 20 to 150 degrees."""
+    return _number(text, "a field of view in degrees from 20 to 150", lambda v: 20 <= v <= 150)
+
+
+def fraction(text: str) -> float:
+    """A number from 0 to 1."""
+    return _number(text, "a number from 0 to 1", lambda v: 0 <= v <= 1)
+
+
+def add_pose_args(p: argparse.ArgumentParser) -> None:
+    """The MediaPipe camera model and the visibility → tracking-state thresholds."""
+    p.add_argument("--fov", type=fov_deg, default=65.0, metavar="DEG",
+                   help="the camera's horizontal field of view (default 65)")  # fmt: skip
+    p.add_argument("--tracked-visibility", type=fraction, default=0.75, metavar="V",
+                   help="visibility from which a joint is Tracked (default 0.75)")  # fmt: skip
+    p.add_argument("--inferred-visibility", type=fraction, default=0.35, metavar="V",
+                   help="from which it is Inferred; below: NotTracked (default 0.35)")  # fmt: skip
+
+
+def pose_settings(args: argparse.Namespace) -> Any:
+    """:class:`skelfix.sources.mediapipe_pose.PoseSettings` from :func:`add_pose_args`."""
+    from ..sources.mediapipe_pose import PoseSettings
+
+    return PoseSettings(
+        fov_deg=args.fov,
+        tracked_visibility=args.tracked_visibility,
+        inferred_visibility=args.inferred_visibility,
+    )

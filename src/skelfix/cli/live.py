@@ -12,10 +12,12 @@ from ..performer import MOTIONS
 from ._common import (
     Subparsers,
     add_floor_args,
+    add_pose_args,
     floor_options,
     need,
     person_height,
     port,
+    pose_settings,
     rate_hz,
     seconds,
     speed,
@@ -34,6 +36,8 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
         help=f"built-in performer seen by a simulated Kinect ({', '.join(MOTIONS)})",
     )
     p.add_argument("--replay", default=None, metavar="FILE", help="replay a recording")
+    p.add_argument("--camera", default=None, metavar="webcam[:N]|video:FILE",
+                   help="a live camera through MediaPipe Pose (skelfix[camera])")  # fmt: skip
     p.add_argument("--loop", action="store_true", help="replay forever")
     p.add_argument("--listen", default=None, metavar="udp://HOST:PORT", help="UDP ingest")
     p.add_argument("--no-source", action="store_true", help="ingest only (no built-in source)")
@@ -54,6 +58,7 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--allow-origin", action="append", default=None, metavar="URL",
                    help="let pages from this origin (scheme://host[:port]) use /ws and /ingest "
                         "(default: the viewer's own origin only); repeatable")  # fmt: skip
+    add_pose_args(p)
     p.add_argument("--vr-rate", type=rate_hz, default=None, metavar="HZ",
                    help="send --vmc/--vrchat/--vmt at this rate (the headset's: 72, 90, 120), "
                         "the method's prediction between camera frames")  # fmt: skip
@@ -126,13 +131,20 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
     source = (
         args.simulate
         if args.simulate
-        else (None if args.replay or args.no_source else simulate_default)
+        else (None if args.replay or args.camera or args.no_source else simulate_default)
     )
     if source is not None and source not in MOTIONS:
         raise ValueError(f"--simulate takes one of {', '.join(MOTIONS)}, got {source!r}")
     need("aiohttp", "server", "skelfix serve")
-    if args.simulate and args.replay:
-        raise ValueError("--simulate and --replay are two sources: give one")
+    if sum(bool(x) for x in (args.simulate, args.replay, args.camera)) > 1:
+        raise ValueError("--simulate, --replay and --camera are each a source: give one")
+    camera = None
+    if args.camera:
+        from ..sources.camera import parse_camera
+
+        camera = parse_camera(args.camera)
+        need("mediapipe", "camera", "--camera")
+        need("cv2", "camera", "--camera")
     parse_method(args.method)
     for path in (args.replay, args.room):
         if path is not None and not Path(path).is_file():
@@ -147,7 +159,7 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         record=Path(args.record) if args.record else None, seed=args.seed,
         sinks=_vr_sinks(args), floor=floor_options(args), vr_rate_hz=args.vr_rate,
         allow_origins=args.allow_origin, max_connections=args.max_connections,
-        header_timeout_s=args.header_timeout,
+        header_timeout_s=args.header_timeout, camera=camera, pose=pose_settings(args),
     )  # fmt: skip
 
 
@@ -199,8 +211,18 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def add_send(sub: Subparsers) -> None:
-    p = sub.add_parser("send", help="replay a recording into a running 'skelfix serve'")
-    p.add_argument("file")
+    p = sub.add_parser(
+        "send", help="replay a recording, or bridge a Kinect, into a running 'skelfix serve'",
+        description="Send frames to 'skelfix serve' (--listen udp://..., or its /ingest "
+        "WebSocket): a recording's, or live from a Kinect v2 (--from kinect2: Windows, Kinect "
+        "SDK 2.0, pykinect2) or an Azure Kinect / Orbbec Femto (--from azure: Body Tracking "
+        "SDK, pykinect_azure) on this machine.",
+    )  # fmt: skip
+    p.add_argument("file", nargs="?", default=None, help="the recording (or give --from)")
+    p.add_argument("--from", dest="bridge", choices=("kinect2", "azure"), default=None,
+                   help="bridge a camera on this machine instead of a file")  # fmt: skip
+    p.add_argument("--seconds", type=seconds, default=None, metavar="S",
+                   help="stop a bridge after S seconds (default: Ctrl-C)")  # fmt: skip
     p.add_argument("--to", required=True, metavar="udp://HOST:PORT|ws://HOST:PORT/ingest")
     p.add_argument("--speed", type=speed, default=1.0, help="times real time; 0 = flat out")
     p.add_argument("--loop", action="store_true")
@@ -210,6 +232,17 @@ def add_send(sub: Subparsers) -> None:
 def _cmd_send(args: argparse.Namespace) -> int:
     from ..server.send import send
 
+    if args.bridge is not None:
+        if args.file is not None:
+            raise ValueError("give a recording or --from, not both")
+        from ..sources import azure, kinect2
+
+        bridge = kinect2.run_bridge if args.bridge == "kinect2" else azure.run_bridge
+        n = bridge(args.to, seconds=args.seconds)
+        print(f"sent {n} frames from the {args.bridge} camera to {args.to}")
+        return 0
+    if args.file is None:
+        raise ValueError("send needs a recording FILE, or --from kinect2|azure")
     if not args.to.startswith("udp://"):
         need("aiohttp", "server", "skelfix send over a WebSocket")
     n = send(Path(args.file), args.to, speed=args.speed, loop=args.loop)

@@ -64,6 +64,9 @@ class ServeOptions:
     max_connections: int = 256
     #: a connection that has not sent a complete request head by then is closed (s)
     header_timeout_s: float = 10.0
+    #: a live camera through MediaPipe (skelfix.sources.camera.CameraSpec) and its settings
+    camera: Any = None
+    pose: Any = None
 
 
 async def _replay(hub: Hub, rec: Recording, loop: bool) -> None:
@@ -320,6 +323,27 @@ async def _ingest_ws(request: web.Request) -> web.WebSocketResponse:
     return await ingest_websocket(request, request.app[HUB])
 
 
+def _start_camera(hub: Hub, opts: ServeOptions) -> Any:
+    """The live camera's threads; each pose-estimated frame is handed to the hub on the
+    event loop."""
+    from ..sources.camera import CameraFrame, CameraRunner
+    from ..sources.mediapipe_pose import PoseSettings
+
+    loop = asyncio.get_running_loop()
+    name = opts.camera.name
+
+    def take(f: CameraFrame) -> None:
+        hub.submit(f.t, f.bodies(), source=name, captured=f.captured)
+
+    def deliver(f: CameraFrame) -> None:
+        if not loop.is_closed():
+            loop.call_soon_threadsafe(take, f)
+
+    runner = CameraRunner(opts.camera, opts.pose or PoseSettings(), deliver, loop=True)
+    hub.cameras[name] = runner.stats
+    return runner.start()
+
+
 async def _sources(app: web.Application) -> AsyncIterator[None]:
     """The sources run for as long as the app: a replay or the simulator, and UDP ingest."""
     hub, opts = app[HUB], app[OPTS]
@@ -330,6 +354,7 @@ async def _sources(app: web.Application) -> AsyncIterator[None]:
     elif opts.simulate:
         rec = await asyncio.to_thread(simulated, opts.simulate, opts.seed)
         tasks.append(asyncio.create_task(_replay(hub, rec, True)))
+    camera = _start_camera(hub, opts) if opts.camera is not None else None
     if opts.vr_rate_hz and hub.sinks:
         hub.sink_rate_hz = opts.vr_rate_hz
         tasks.append(asyncio.create_task(_tick_sinks(hub, opts.vr_rate_hz)))
@@ -342,6 +367,8 @@ async def _sources(app: web.Application) -> AsyncIterator[None]:
         sock = transport.get_extra_info("socket")
         hub.udp_drops = lambda: kernel_drops(sock)
     yield
+    if camera is not None:
+        await asyncio.to_thread(camera.stop)
     for t in tasks:
         t.cancel()
     if transport is not None:

@@ -169,6 +169,8 @@ class Hub:
         self.out_times: deque[float] = deque(maxlen=120)
         self.recorder = Recorder(self.record) if self.record else None
         self.bodies_seen = 0
+        #: local cameras by source name: their CameraStats (rate, drops, latency)
+        self.cameras: dict[str, Any] = {}
         self.sinks: list[Any] = []  # VR outputs: .send(t, room-frame joints) for one body
         #: VR outputs at their own rate (Hz; None: at the camera's frames)
         self.sink_rate_hz: float | None = None
@@ -237,15 +239,25 @@ class Hub:
         bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]],
         floor: tuple[float, float, float, float] | None = None,
         source: str = "local",
+        *,
+        up: tuple[float, float, float] | None = None,
+        captured: float | None = None,
     ) -> None:
         """One camera frame of ``source``, camera space; never raises on content (counts an
-        error instead). ``floor``: the camera's own floor plane, when the source gives one."""
+        error instead). ``floor``: the camera's own floor plane, ``up``: its gravity (up)
+        direction, when the source gives them; ``captured``: ``time.monotonic()`` when a
+        local camera grabbed the frame (for its capture→clean latency)."""
         arrived = time.perf_counter()
         try:
             if floor is not None:
                 self.floor.set_plane(floor, "the camera's own")
+            elif up is not None:
+                self.floor.set_up(up, "the camera's gravity sensor")
             self._submit(t, bodies, arrived, source)
             self.failing_since = None
+            camera = self.cameras.get(source)
+            if camera is not None and captured is not None:
+                camera.latency_ms.append((time.monotonic() - captured) * 1000)
         except Exception:  # a bug must not take the service down; it is logged and counted
             self.errors += 1
             self.failing_since = self.failing_since or time.monotonic()
@@ -404,6 +416,8 @@ class Hub:
             "drops": sum(self.drops.values()), "clients": len(self.clients), "method": self.method,
             "bodies": self.bodies_tracked,
             "camera": self.floor.describe(),
+            "sources": {n: {k: v for k, v in c.as_dict().items() if k != "pose_ms"}
+                        for n, c in self.cameras.items()},
         }  # fmt: skip
 
     def metrics(self) -> dict[str, Any]:
@@ -422,4 +436,5 @@ class Hub:
             "stage_ms": {k: {"p50": _pct(v, 50), "p99": _pct(v, 99)}
                          for k, v in self.stage_ms.items()},
             "skipped_for_slow_clients": sum(c.skipped for c in self.clients),
+            "cameras": {n: c.as_dict() for n, c in self.cameras.items()},
         }  # fmt: skip

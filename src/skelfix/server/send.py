@@ -14,13 +14,43 @@ import socket
 from pathlib import Path
 from urllib.parse import urlparse
 
+import numpy as np
+import numpy.typing as npt
+
 from ..formats import read
 from ..mapping import to_kinect_v2
 from ..recording import Recording
 from ..sinks.vr import resolvable
 from ..sources.replay import apaced, paced
 
-__all__ = ["ingest_messages", "send"]
+__all__ = ["ingest_message", "ingest_messages", "send", "udp_sender"]
+
+
+def ingest_message(
+    t: float,
+    bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]],
+    *,
+    floor: tuple[float, float, float, float] | None = None,
+    up: tuple[float, float, float] | None = None,
+) -> str:
+    """One ingest message (JSON text): ``bodies`` as ``{id: ((25, 3) m, (25,) states)}``,
+    Kinect v2 camera space; non-finite coordinates are sent as ``null``."""
+    out = []
+    for bid, (positions, states) in bodies.items():
+        joints: list[list[float | int | None]] = []
+        for p, st in zip(positions, states, strict=True):
+            if not all(math.isfinite(v) for v in p):
+                joints.append([None, None, None, 0])
+            else:
+                joints.append([round(float(p[0]), 6), round(float(p[1]), 6),
+                               round(float(p[2]), 6), int(st)])  # fmt: skip
+        out.append({"id": bid, "joints": joints})
+    msg: dict[str, object] = {"v": 1, "t": t, "bodies": out}
+    if floor is not None:
+        msg["floor"] = [round(float(v), 6) for v in floor]
+    if up is not None:
+        msg["up"] = [round(float(v), 6) for v in up]
+    return json.dumps(msg, separators=(",", ":"))
 
 
 def ingest_messages(rec: Recording) -> list[tuple[float, str]]:
@@ -28,28 +58,22 @@ def ingest_messages(rec: Recording) -> list[tuple[float, str]]:
     out = []
     t0 = float(rec.times[0])
     for f in range(rec.n_frames):
-        bodies = []
-        for b in rec.bodies:
-            if not b.present[f]:
-                continue
-            joints: list[list[float | int | None]] = []
-            for p, s in zip(b.positions[f], b.states[f], strict=True):
-                if not all(math.isfinite(v) for v in p):
-                    joints.append([None, None, None, 0])
-                else:
-                    joints.append(
-                        [
-                            round(float(p[0]), 6),
-                            round(float(p[1]), 6),
-                            round(float(p[2]), 6),
-                            int(s),
-                        ]
-                    )
-            bodies.append({"id": b.id, "joints": joints})
+        bodies = {b.id: (b.positions[f], b.states[f]) for b in rec.bodies if b.present[f]}
         if bodies:
             t = float(rec.times[f]) - t0
-            out.append((t, json.dumps({"v": 1, "t": t, "bodies": bodies}, separators=(",", ":"))))
+            out.append((t, ingest_message(t, bodies)))
     return out
+
+
+def udp_sender(to: str) -> tuple[socket.socket, tuple[str, int]]:
+    """A UDP socket and the address of ``udp://HOST:PORT`` (checked and resolved), for a live
+    bridge's messages."""
+    scheme, host, port, _ = _target(to)
+    if scheme != "udp":
+        raise ValueError(f"a camera bridge sends over UDP: --to udp://HOST:PORT, got {to!r}")
+    resolvable(host)
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    return socket.socket(family, socket.SOCK_DGRAM), (host, port)
 
 
 def _target(to: str) -> tuple[str, str, int, str]:

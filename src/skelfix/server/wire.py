@@ -53,6 +53,8 @@ debugging.
 ``t``: capture time in seconds on the sender's clock, increasing per body; ``topology``
 optional (only ``kinect_v2``); ``floor`` optional, the camera's own floor plane
 ``[A, B, C, D]`` (Kinect's FloorClipPlane: unit up normal in camera space, camera height);
+``up`` optional, ``[x, y, z]``: the camera's up direction from its gravity sensor (camera space;
+the height is then fitted from the feet);
 ``joints``: Kinect v2 camera space in metres, ``state`` 0/1/2;
 a not-tracked joint may give ``null`` coordinates. Anything else is dropped and counted by
 reason (:data:`DROP_REASONS`).
@@ -322,6 +324,8 @@ class IngestFrame:
     bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]]
     #: the camera's own floor plane (Kinect FloorClipPlane A, B, C, D), when the bridge sends one
     floor: tuple[float, float, float, float] | None = None
+    #: the camera's up direction from its gravity sensor (Azure Kinect IMU), camera space
+    up: tuple[float, float, float] | None = None
 
 
 def parse_ingest(data: bytes | str) -> IngestFrame:
@@ -370,7 +374,7 @@ def parse_ingest(data: bytes | str) -> IngestFrame:
         if bid in out:
             raise IngestError("bad_schema", f"body {bid} twice in one frame")
         out[bid] = (pos, states)
-    return IngestFrame(float(t), out, _floor(msg.get("floor")))
+    return IngestFrame(float(t), out, _floor(msg.get("floor")), _up(msg.get("up")))
 
 
 _NUMBER_OR_NONE = (int, float, type(None))
@@ -433,6 +437,21 @@ def _joints_checked(joints: list[Any]) -> tuple[npt.NDArray[np.float64], npt.NDA
             pos[k] = xyz
             states[k] = state
     return pos, states
+
+
+def _up(value: Any) -> tuple[float, float, float] | None:
+    """The optional ``up`` field: three finite numbers, not all zero."""
+    if value is None:
+        return None
+    if not isinstance(value, list) or len(value) != 3:
+        raise IngestError("bad_schema", "up must be [x, y, z] (the camera's up direction)")
+    try:
+        x, y, z = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise IngestError("bad_schema", "up must be three numbers") from None
+    if not all(math.isfinite(v) for v in (x, y, z)) or x * x + y * y + z * z < 1e-6:
+        raise IngestError("bad_schema", "up must be finite and not zero")
+    return (x, y, z)
 
 
 def _floor(value: Any) -> tuple[float, float, float, float] | None:

@@ -36,6 +36,9 @@ class FrameSink(Protocol):
         bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]],
         floor: tuple[float, float, float, float] | None = None,
         source: str = "local",
+        *,
+        up: tuple[float, float, float] | None = None,
+        captured: float | None = None,
     ) -> None: ...
 
 
@@ -48,7 +51,7 @@ def ingest(hub: FrameSink, data: bytes | str, source: str = "ingest") -> bool:
         return False
     if not hub.check_time(msg.t, msg.bodies, source):
         return False
-    hub.submit(msg.t, msg.bodies, floor=msg.floor, source=source)
+    hub.submit(msg.t, msg.bodies, floor=msg.floor, source=source, up=msg.up)
     return True
 
 
