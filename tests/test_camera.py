@@ -186,3 +186,34 @@ def test_a_missing_webcam_is_reported_and_the_service_keeps_serving() -> None:
         assert get_json(base + "/health")["status"] == "ok"
         stats = get_json(base + "/metrics")
         assert stats["errors"] == 0
+
+
+def test_the_viewer_shows_the_cameras_figures(video: tuple[Path, Any, Any]) -> None:
+    import shutil
+
+    pw = pytest.importorskip("playwright.async_api", reason="playwright not installed")
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("Debian chromium not installed")
+    path, _, _ = video
+    with running_server("--camera", f"video:{path}") as (base, _):
+
+        async def hud() -> str:
+            async with pw.async_playwright() as p:
+                browser = await p.chromium.launch(
+                    executable_path=chromium, args=["--no-sandbox", "--use-angle=swiftshader"]
+                )
+                page = await browser.new_page()
+                await page.goto(base + "/")
+                await page.wait_for_function(
+                    "document.getElementById('figures').textContent.includes('capture→clean')",
+                    timeout=45_000,
+                )
+                text = str(await page.evaluate("document.getElementById('figures').textContent"))
+                await browser.close()
+                return text
+
+        text = asyncio.run(hud())
+    assert f"source video:{path} (running)" in text
+    rate = float(text.split(f"source video:{path} (running)\n")[1].split(" /s")[0])
+    assert 15 < rate < 45

@@ -119,11 +119,17 @@ FORGET_AFTER_S = 10.0
 MAX_SOURCES = 32
 
 
+#: sources whose drops are counted by name (beyond: under "(others)")
+MAX_DROP_NAMES = 64
+
+
 @dataclass
 class _Source:
     pipeline: LivePipeline
     last_t: float | None = None
     last_mono: float = 0.0
+    frames: int = 0
+    times: deque[float] = field(default_factory=lambda: deque(maxlen=90))
 
 
 @dataclass
@@ -158,6 +164,8 @@ class Hub:
         self.frames_out = 0
         self.bytes_out = 0
         self.drops: dict[str, int] = dict.fromkeys(DROP_REASONS, 0)
+        #: dropped messages per source (bounded: MAX_DROP_NAMES names)
+        self.source_drops: dict[str, int] = {}
         self.errors = 0
         self.last_ingest_t: dict[tuple[str, str], tuple[float, float]] = {}
         self.jumps: dict[tuple[str, str], int] = {}
@@ -176,8 +184,12 @@ class Hub:
         self.sink_rate_hz: float | None = None
 
     # -- input ---------------------------------------------------------------------------
-    def drop(self, reason: str, detail: str = "") -> None:
+    def drop(self, reason: str, detail: str = "", source: str | None = None) -> None:
         self.drops[reason] = self.drops.get(reason, 0) + 1
+        if source is not None:
+            if source not in self.source_drops and len(self.source_drops) >= MAX_DROP_NAMES:
+                source = "(others)"
+            self.source_drops[source] = self.source_drops.get(source, 0) + 1
         total = sum(self.drops.values())
         if total <= 10 or total % 100 == 0:
             log.warning(
@@ -195,13 +207,15 @@ class Hub:
             if last is None or now - last[1] > RESTART_AFTER_S:
                 continue
             if t <= last[0]:
-                self.drop("time_backwards", f"body {bid} from {source}: {t} after {last[0]}")
+                self.drop("time_backwards", f"body {bid} from {source}: {t} after {last[0]}",
+                          source)  # fmt: skip
                 return False
             if t - last[0] > (now - last[1]) + MAX_TIME_LEAD_S:
                 refused = self.jumps.get((source, bid), 0) + 1
                 self.jumps[(source, bid)] = refused
                 if refused < RESYNC_AFTER:  # a clock that stays jumped is taken, in time
-                    self.drop("time_jump", f"body {bid} from {source}: {t} after {last[0]}")
+                    self.drop("time_jump", f"body {bid} from {source}: {t} after {last[0]}",
+                              source)  # fmt: skip
                     return False
         for bid in bodies:
             self.last_ingest_t[(source, bid)] = (t, now)
@@ -277,13 +291,15 @@ class Hub:
             if len(self.sources) >= MAX_SOURCES:
                 self._prune(now)
             if len(self.sources) >= MAX_SOURCES:
-                self.drop("too_many_sources", f"{source}: {len(self.sources)} already")
+                self.drop("too_many_sources", f"{source}: {len(self.sources)} already", source)
                 return
             src = self.sources[source] = _Source(LivePipeline(self.method, KINECT_V2))
         if src.last_t is not None and t < src.last_t:
             # The source restarted (a replay looping): its clean-up starts afresh.
             src.pipeline = LivePipeline(self.method, KINECT_V2)
         src.last_t, src.last_mono = t, now
+        src.frames += 1
+        src.times.append(now)
         self.last_source = source
         if now - self._pruned >= 1.0:
             self._pruned = now
@@ -391,6 +407,24 @@ class Hub:
         span = times[-1] - times[0]
         return (len(times) - 1) / span if span > 0 else 0.0
 
+    def source_stats(self) -> dict[str, dict[str, Any]]:
+        """Per live source: frames taken, measured rate, drops; for a local camera also its
+        state, grabbed/dropped frames and capture→clean latency. (A bridge's capture time is
+        on its own clock: its latency cannot be measured here.)"""
+        out: dict[str, dict[str, Any]] = {}
+        for name in dict.fromkeys([*self.cameras, *self.sources]):
+            src = self.sources.get(name)
+            row: dict[str, Any] = {
+                "frames": src.frames if src else 0,
+                "rate_hz": round(self._rate(src.times), 2) if src else 0.0,
+                "dropped": self.source_drops.get(name, 0),
+            }
+            camera = self.cameras.get(name)
+            if camera is not None:
+                row.update({k: v for k, v in camera.as_dict().items() if k != "pose_ms"})
+            out[name] = row
+        return out
+
     def config(self, room_url: str | None) -> dict[str, Any]:
         return {
             "type": "config", "version": 1, "wire": schema(), "joints": list(KINECT_V2.joints),
@@ -416,8 +450,7 @@ class Hub:
             "drops": sum(self.drops.values()), "clients": len(self.clients), "method": self.method,
             "bodies": self.bodies_tracked,
             "camera": self.floor.describe(),
-            "sources": {n: {k: v for k, v in c.as_dict().items() if k != "pose_ms"}
-                        for n, c in self.cameras.items()},
+            "sources": self.source_stats(),
         }  # fmt: skip
 
     def metrics(self) -> dict[str, Any]:
@@ -436,5 +469,6 @@ class Hub:
             "stage_ms": {k: {"p50": _pct(v, 50), "p99": _pct(v, 99)}
                          for k, v in self.stage_ms.items()},
             "skipped_for_slow_clients": sum(c.skipped for c in self.clients),
+            "sources": self.source_stats(),
             "cameras": {n: c.as_dict() for n, c in self.cameras.items()},
         }  # fmt: skip

@@ -26,7 +26,7 @@ __all__ = ["FrameSink", "UdpIngest", "ingest", "ingest_websocket", "kernel_drops
 class FrameSink(Protocol):
     """What ingest feeds: the live service's hub."""
 
-    def drop(self, reason: str, detail: str = "") -> None: ...
+    def drop(self, reason: str, detail: str = "", source: str | None = None) -> None: ...
 
     def check_time(self, t: float, bodies: dict[str, Any], source: str = "local") -> bool: ...
 
@@ -47,7 +47,7 @@ def ingest(hub: FrameSink, data: bytes | str, source: str = "ingest") -> bool:
     try:
         msg = parse_ingest(data)
     except IngestError as e:
-        hub.drop(e.reason, f"from {source}: {e}")
+        hub.drop(e.reason, f"from {source}: {e}", source)
         return False
     if not hub.check_time(msg.t, msg.bodies, source):
         return False

@@ -328,10 +328,11 @@ function updateHud() {
     + `bodies      ${stats.bodies}\ncamera      ${fmt(s.camera?.height_m, 2)} m, `
     + `tilt ${fmt(s.camera?.tilt_deg)}°\nfloor       ${s.camera?.source ?? '–'}, `
     + `confidence ${fmt(s.camera?.confidence, 2)}`
-    + Object.entries(s.sources || {}).map(([name, c]) => `\n${name}\n  ${c.state}\n`
-      + `  ${fmt(c.rate_hz)} /s, dropped ${c.dropped}, body in ${c.with_body}/${c.processed}\n`
-      + `  capture→clean p50 ${fmt(c.capture_to_clean_ms?.p50)} ms, `
-      + `p99 ${fmt(c.capture_to_clean_ms?.p99)} ms`).join('');
+    + Object.entries(s.sources || {}).map(([name, c]) => `\nsource ${name}`
+      + (c.state ? ` (${c.state})` : '')
+      + `\n  ${fmt(c.rate_hz)} /s, dropped ${c.dropped}`
+      + (c.capture_to_clean_ms ? `, capture→clean p50 ${fmt(c.capture_to_clean_ms.p50)} ms, `
+        + `p99 ${fmt(c.capture_to_clean_ms.p99)} ms` : '')).join('');
 }
 
 function connect() {
