@@ -114,7 +114,7 @@ def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
     text = (tmp_path / "report.md").read_text()
     targets = text.split("## Targets for `skelfix`")[1].split("\n## ")[0]
     rows = [r for r in targets.splitlines() if r.startswith("| sim-builtin |")]
-    assert len(rows) == 6  # the six simulated targets, each with its figure and bar
+    assert len(rows) == 7  # the seven simulated targets, each with its figure and bar
     report = json.loads((tmp_path / "report.json").read_text())
     sim = report["datasets"]["sim-builtin"]["methods"]
     mpjpe_ratio = sim["skelfix"]["mpjpe_mm"] / min(

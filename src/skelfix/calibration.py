@@ -32,6 +32,19 @@ class CameraStats:
     not_tracked_pct: float
     inferred_run_mean_frames: float
     inferred_run_max_frames: int
+    #: inferred share per part of the body (the calibration is per joint, not in aggregate)
+    inferred_trunk_pct: float
+    inferred_head_shoulders_pct: float
+    inferred_arms_pct: float
+    inferred_legs_pct: float
+
+
+_PARTS = {
+    "trunk": ("SpineBase", "SpineMid", "SpineShoulder", "Neck", "HipLeft", "HipRight"),
+    "head_shoulders": ("Head", "ShoulderLeft", "ShoulderRight"),
+    "arms": ("ElbowLeft", "ElbowRight", "WristLeft", "WristRight", "HandLeft", "HandRight"),
+    "legs": ("KneeLeft", "KneeRight", "AnkleLeft", "AnkleRight", "FootLeft", "FootRight"),
+}
 
 
 def _runs(mask: npt.NDArray[Any]) -> list[int]:
@@ -47,6 +60,8 @@ def camera_stats(rec: Recording) -> CameraStats:
     sq, count = 0.0, 0
     inferred = not_tracked = total = 0
     runs: list[int] = []
+    part_inf = dict.fromkeys(_PARTS, 0)
+    part_n = dict.fromkeys(_PARTS, 0)
     for b in rec.bodies:
         p = b.positions[b.present]
         s = b.states[b.present]
@@ -55,6 +70,10 @@ def camera_stats(rec: Recording) -> CameraStats:
         inferred += int(np.sum(s == State.INFERRED))
         not_tracked += int(np.sum(s == State.NOT_TRACKED))
         runs += _runs(s == State.INFERRED)
+        for part, names in _PARTS.items():
+            cols = [rec.topology.index(n) for n in names if n in rec.topology.joints]
+            part_inf[part] += int(np.sum(s[:, cols] == State.INFERRED))
+            part_n[part] += s[:, cols].size
         if p.shape[0] < 9:
             continue
         # Speed from a 9-frame window (≈0.3 s at 30 Hz), so noise does not count as motion.
@@ -74,6 +93,7 @@ def camera_stats(rec: Recording) -> CameraStats:
         not_tracked_pct=100.0 * not_tracked / max(total, 1),
         inferred_run_mean_frames=float(np.mean(runs)) if runs else 0.0,
         inferred_run_max_frames=max(runs) if runs else 0,
+        **{f"inferred_{k}_pct": 100.0 * part_inf[k] / max(part_n[k], 1) for k in _PARTS},
     )
 
 

@@ -32,7 +32,15 @@ from .frames import WORLD
 from .recording import Body, Recording, State
 from .skeleton import KINECT_V2
 
-__all__ = ["MOTIONS", "SCENARIO_MOTIONS", "TUNING_MOTIONS", "Pose", "Proportions", "perform"]
+__all__ = [
+    "MOTIONS",
+    "SCENARIO_MOTIONS",
+    "TUNING_MOTIONS",
+    "Pose",
+    "Proportions",
+    "bone_ratios",
+    "perform",
+]
 
 FloatArray = npt.NDArray[np.float64]
 _J = KINECT_V2.index
@@ -238,6 +246,18 @@ TUNING_MOTIONS: dict[str, Callable[[FloatArray, Pose, float, float], None]] = {
 def _unit(v: FloatArray) -> FloatArray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return np.asarray(v / np.maximum(n, 1e-12))
+
+
+def bone_ratios() -> FloatArray:
+    """``(25,)`` each Kinect v2 bone's length (joint to parent) over body height, for the adult
+    averages of :class:`Proportions`; NaN for the root. The population prior of the
+    ``skelfix`` method's bone lengths."""
+    rest = _fk(Pose(1), Proportions(1.0))[0]
+    parents = np.asarray(KINECT_V2.parents)
+    out = np.full(KINECT_V2.n_joints, np.nan)
+    kids = parents >= 0
+    out[kids] = np.linalg.norm(rest[kids] - rest[parents[kids]], axis=-1)
+    return out
 
 
 def _fk(pose: Pose, prop: Proportions) -> FloatArray:

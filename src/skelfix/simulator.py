@@ -10,11 +10,14 @@ adds, each seeded and set by :class:`SimParams`:
 - **noise**: white plus slowly correlated (AR(1)) noise per joint, growing with depth,
   larger for hands and feet and larger still for hand tips and thumbs;
 - **proportion drift**: a slow Ornstein–Uhlenbeck bias per joint, so bone lengths wander;
-- **self-occlusion**: each joint's line of sight from the camera is tested against capsules
-  around the torso, head and limb segments not attached to it; an occluded joint becomes
-  ``Inferred`` (or, in a share of occlusion runs, ``NotTracked``), and its reported position is
-  wrong but plausible: frozen where it was last seen, folded towards its parent, or moved to
-  the mirror-image side of the body;
+- **occlusion** (by its own body and by other people in the room): each joint's line of sight
+  from the camera is tested against capsules around the torso, head and limb segments not
+  attached to it; an occluded limb joint or head becomes ``Inferred`` (or, in a share of
+  occlusion runs, ``NotTracked``), and its reported position is wrong but plausible: frozen
+  where it was last seen, folded towards its parent, or moved to the mirror-image side of the
+  body. An occluded **trunk** joint (spine, neck, hips) stays ``Tracked``, as the real files
+  show (0 % inferred in every shared take with the body in view), but its position wanders
+  off by a slowly varying error (``occluded_trunk_error_m``) while hidden;
 - **flicker**: short ``Inferred`` runs on hands, hand tips and thumbs even when visible (real
   Kinect v2 files show them);
 - **left/right swaps** while the body is side-on to the camera;
@@ -26,6 +29,7 @@ The calibration of these defaults against the shared real Kinect v2 recordings i
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,6 +59,8 @@ class Camera:
     height_m: float = 1.0
     offset_m: float = 0.0
     yaw_deg: float = 0.0
+    #: the height (m) of the point the camera aims at, above the performer's mean pelvis place
+    aim_height_m: float = 0.9
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.distance_m <= 6.0:
@@ -108,6 +114,8 @@ class SimParams:
     swap_mean_frames: float = 12.0
     drop_rate: float = 0.01
     time_jitter_s: float = 0.002
+    #: σ (m, per axis) of the error of a trunk joint that is hidden but still reported tracked
+    occluded_trunk_error_m: float = 0.025
     #: a field of view (horizontal, vertical degrees; Kinect v2's depth camera: 70.6, 60):
     #: joints outside it are inferred. Off (None) in the benchmark's takes until the simulator
     #: is recalibrated with it; the floor-fit scenarios (legs out of view) turn it on.
@@ -132,6 +140,8 @@ _CAPSULES = [
     ("HipLeft", "KneeLeft", 0.08), ("KneeLeft", "AnkleLeft", 0.06),
     ("HipRight", "KneeRight", 0.08), ("KneeRight", "AnkleRight", 0.06),
 ]  # fmt: skip
+#: joints the real Kinect keeps reporting Tracked when something hides them
+_TRUNK = [_J(n) for n in ("SpineBase", "SpineMid", "SpineShoulder", "Neck", "HipLeft", "HipRight")]
 _FLICKER = [
     _J(n)
     for n in (
@@ -159,14 +169,17 @@ def _resample(
     idx = np.flatnonzero(keep)
     times = grid[idx] + rng.normal(size=idx.size) * p.time_jitter_s
     times = np.maximum.accumulate(np.maximum(times, grid[idx] - 0.5 / rate_hz))
+    return times, _at(gt, grid[idx]), idx
+
+
+def _at(gt: Recording, times: FloatArray) -> FloatArray:
+    """The first body of ``gt`` linearly interpolated at ``times`` (held at the ends)."""
     pos = gt.bodies[0].positions
-    # Linear interpolation of the ground truth at the sensor's (true) frame times.
-    src = np.interp(grid[idx], gt.times, np.arange(gt.n_frames))
+    src = np.interp(times, gt.times, np.arange(gt.n_frames))
     lo = np.floor(src).astype(int)
     hi = np.minimum(lo + 1, gt.n_frames - 1)
     w = (src - lo)[:, None, None]
-    truth = pos[lo] * (1 - w) + pos[hi] * w
-    return times, truth, idx
+    return np.asarray(pos[lo] * (1 - w) + pos[hi] * w)
 
 
 def _ou(
@@ -197,30 +210,39 @@ def _runs(
     return on
 
 
-def _occluded(cam: FloatArray, margin: float) -> npt.NDArray[np.bool_]:
-    """``(T, J)``: the line of sight from the camera (origin) to the joint crosses a capsule."""
-    n = cam.shape[0]
-    occ = np.zeros((n, _N), dtype=bool)
+def _capsule_hits(ray: FloatArray, dist_j: FloatArray, a: FloatArray, b: FloatArray,
+                  radius: float, margin: float) -> npt.NDArray[np.bool_]:  # fmt: skip
+    """``(T, J)``: the ray to each joint (unit ``ray`` ``(T, J, 3)``, length ``dist_j``) passes
+    within ``radius`` of the segment ``a``–``b`` ``(T, 3)`` in front of the joint."""
+    ab = b - a
+    ab_len2 = np.maximum(np.sum(ab * ab, -1), 1e-12)
+    # Closest points between each ray (s·r, s in [0, dist]) and the segment a + u·ab.
+    d1 = np.einsum("tji,ti->tj", ray, ab)
+    d2 = np.einsum("tji,ti->tj", ray, a)
+    ab_a = np.sum(ab * a, -1)[:, None]
+    denom = ab_len2[:, None] - d1 * d1
+    u = np.where(denom > 1e-9, (d1 * d2 - ab_a) / np.maximum(denom, 1e-9), 0.0)
+    u = np.clip(u, 0.0, 1.0)
+    seg = a[:, None, :] + u[..., None] * ab[:, None, :]
+    s = np.clip(np.einsum("tji,tji->tj", ray, seg), 0.0, dist_j)
+    gap = np.linalg.norm(s[..., None] * ray - seg, axis=-1)
+    with np.errstate(invalid="ignore"):
+        return np.asarray((gap < radius) & (s < dist_j - margin - radius * 0.5))
+
+
+def _rays(cam: FloatArray) -> tuple[FloatArray, FloatArray]:
     dist_j = np.linalg.norm(cam, axis=-1)  # (T, J)
-    ray = cam / dist_j[..., None]
+    return cam / dist_j[..., None], dist_j
+
+
+def _occluded(cam: FloatArray, margin: float) -> npt.NDArray[np.bool_]:
+    """``(T, J)``: the line of sight from the camera (origin) to the joint crosses a capsule of
+    its own body."""
+    occ = np.zeros((cam.shape[0], _N), dtype=bool)
+    ray, dist_j = _rays(cam)
     for a_name, b_name, radius in _CAPSULES:
-        a, b = cam[:, _J(a_name)], cam[:, _J(b_name)]  # (T, 3)
         own = {_J(a_name), _J(b_name)}
-        ab = b - a
-        ab_len2 = np.maximum(np.sum(ab * ab, -1), 1e-12)
-        # Closest points between each ray (s·r, s in [0, dist]) and the segment a + u·ab.
-        r = ray  # (T, J, 3)
-        d1 = np.einsum("tji,ti->tj", r, ab)
-        d2 = np.einsum("tji,ti->tj", r, a)
-        ab_a = np.sum(ab * a, -1)[:, None]
-        denom = ab_len2[:, None] - d1 * d1
-        u = np.where(denom > 1e-9, (d1 * d2 - ab_a) / np.maximum(denom, 1e-9), 0.0)
-        u = np.clip(u, 0.0, 1.0)
-        seg = a[:, None, :] + u[..., None] * ab[:, None, :]
-        s = np.einsum("tji,tji->tj", r, seg)
-        s = np.clip(s, 0.0, dist_j)
-        gap = np.linalg.norm(s[..., None] * r - seg, axis=-1)
-        hit = (gap < radius) & (s < dist_j - margin - radius * 0.5)
+        hit = _capsule_hits(ray, dist_j, cam[:, _J(a_name)], cam[:, _J(b_name)], radius, margin)
         for j in own:
             hit[:, j] = False
         # A joint is not hidden by the capsule of the bone it ends or starts.
@@ -229,6 +251,17 @@ def _occluded(cam: FloatArray, margin: float) -> npt.NDArray[np.bool_]:
             if p in own or any(KINECT_V2.parents[k] == j for k in own):
                 hit[:, j] = False
         occ |= hit
+    return occ
+
+
+def _occluded_by(cam: FloatArray, other: FloatArray, margin: float) -> npt.NDArray[np.bool_]:
+    """``(T, J)``: the line of sight to each joint of ``cam`` crosses a capsule of another
+    body ``other`` ``(T, J, 3)`` (camera space)."""
+    occ = np.zeros((cam.shape[0], _N), dtype=bool)
+    ray, dist_j = _rays(cam)
+    for a_name, b_name, radius in _CAPSULES:
+        occ |= _capsule_hits(ray, dist_j, other[:, _J(a_name)], other[:, _J(b_name)], radius,
+                             margin)  # fmt: skip
     return occ
 
 
@@ -277,28 +310,49 @@ def _hide(rng: np.random.Generator, hidden: npt.NDArray[np.bool_], occ: npt.NDAr
 
 
 def observe(
-    gt: Recording, *, camera: Camera | None = None, params: SimParams | None = None, seed: int = 0
+    gt: Recording,
+    *,
+    camera: Camera | None = None,
+    params: SimParams | None = None,
+    seed: int = 0,
+    others: Sequence[Recording] = (),
 ) -> tuple[Recording, Recording]:
     """Simulate a Kinect v2 observing ``gt``; returns (observation, ground truth at its frames).
 
     Both are in Kinect camera space (``meta["frame"] == CAMERA``), at the observation's
     timestamps; the ground truth's joints are all tracked, the observation's carry the states the
-    simulated camera gave.
+    simulated camera gave. ``others``: more people in the room (one body each, same world, same
+    clock), seen too and hiding each other's joints; the performer is always body 0.
     """
-    if gt.topology is not KINECT_V2 or len(gt.bodies) != 1:
-        raise RecordingError("observe needs one body of Kinect v2 joints (map BVH files first)")
-    if gt.meta.get("frame", WORLD) != WORLD:
-        raise RecordingError("observe needs ground truth in the world frame (floor at y = 0)")
+    for rec in (gt, *others):
+        if rec.topology is not KINECT_V2 or len(rec.bodies) != 1:
+            raise RecordingError("observe needs one body of Kinect v2 joints per recording "
+                                 "(map BVH files first)")  # fmt: skip
+        if rec.meta.get("frame", WORLD) != WORLD:
+            raise RecordingError("observe needs ground truth in the world frame (floor at y = 0)")
     cam_p = camera or Camera()
     p = params or SimParams()
     rng = np.random.default_rng(seed)
     times, truth_w, src_idx = _resample(gt, p.rate_hz, rng, p)
-    n = times.size
-    dt = 1.0 / p.rate_hz
+    sensor_t = gt.times[0] + src_idx / p.rate_hz  # the true frame times
     target = truth_w[:, _J("SpineBase")].mean(axis=0)  # the middle of where the performer goes
-    target[1] = 0.9
+    target[1] = cam_p.aim_height_m
     rot, cpos = cam_p.pose(target)
-    truth = np.einsum("ij,tkj->tki", rot, truth_w - cpos)
+    truths = [np.einsum("ij,tkj->tki", rot, w - cpos)
+              for w in (truth_w, *(_at(o, sensor_t) for o in others))]  # fmt: skip
+    seen = []
+    for k, truth in enumerate(truths):
+        blockers = [x for i, x in enumerate(truths) if i != k]
+        seen.append(_see(rng, truth, blockers, p))
+    return _recordings(gt, seen, src_idx, times, truths, seed, cam_p, rot, cpos, p)
+
+
+def _see(
+    rng: np.random.Generator, truth: FloatArray, blockers: list[FloatArray], p: SimParams
+) -> tuple[FloatArray, npt.NDArray[np.int8], npt.NDArray[np.bool_]]:
+    """One body as the camera reports it: (positions, states, swapped frames)."""
+    n = truth.shape[0]
+    dt = 1.0 / p.rate_hz
     # Noise, growing with depth, larger at the extremities.
     factor = np.ones(_N)
     for part, f in p.extremity_factor.items():
@@ -311,16 +365,27 @@ def observe(
     bias = _ou(rng, n, (_N, 3), p.bias_m, p.bias_tau_s, dt)
     obs = truth + noise * scale[..., None] + bias
     states = np.full((n, _N), State.TRACKED, dtype=np.int8)
-    # Self-occlusion: inferred (or lost) runs, with wrong but plausible positions.
+    # Occlusion (by its own body and by the others): inferred (or lost) runs, with wrong but
+    # plausible positions.
     occ = _occluded(truth, p.occlusion_margin_m)
+    for other in blockers:
+        occ |= _occluded_by(truth, other, p.occlusion_margin_m)
     flick = np.zeros((n, _N), dtype=bool)
     flick[:, _FLICKER] = _runs(rng, n, len(_FLICKER), p.flicker_rate, p.flicker_mean_frames)
-    hidden = occ | flick
+    outside = np.zeros((n, _N), dtype=bool)
     if p.fov_deg is not None:
         half = np.radians(np.asarray(p.fov_deg)) / 2
-        hidden |= truth[..., 2] < 0.3
-        hidden |= np.abs(np.arctan2(truth[..., 0], truth[..., 2])) > half[0]
-        hidden |= np.abs(np.arctan2(truth[..., 1], truth[..., 2])) > half[1]
+        outside |= truth[..., 2] < 0.3
+        outside |= np.abs(np.arctan2(truth[..., 0], truth[..., 2])) > half[0]
+        outside |= np.abs(np.arctan2(truth[..., 1], truth[..., 2])) > half[1]
+    # Hidden trunk joints in the picture: still "tracked", somewhat off.
+    stay = np.zeros((n, _N), dtype=bool)
+    stay[:, _TRUNK] = occ[:, _TRUNK] & ~outside[:, _TRUNK]
+    if stay.any():
+        wander = _ou(rng, n, (_N, 3), p.occluded_trunk_error_m, 0.5, dt)
+        obs[stay] += wander[stay]
+    occ &= ~stay
+    hidden = occ | flick | outside
     mirror = np.asarray(KINECT_V2.mirror())
     _hide(rng, hidden, occ, truth, noise, obs, states, p.not_tracked_share)
     # Left/right swaps while side-on.
@@ -330,20 +395,34 @@ def observe(
     if swap.any():
         obs[swap] = obs[swap][:, mirror]
         states[swap] = states[swap][:, mirror]
-    return _recordings(gt, obs, states, swap, src_idx, times, truth, seed, cam_p, rot, cpos, p)
+    return obs, states, swap
 
 
-def _recordings(gt: Recording, obs: FloatArray, states: npt.NDArray[np.int8],
-                swap: npt.NDArray[np.bool_], src_idx: npt.NDArray[np.intp], times: FloatArray,
-                truth: FloatArray, seed: int, cam_p: Camera, rot: FloatArray, cpos: FloatArray,
+#: the simulated bodies' tracking ids (Kinect v2 style), the performer's first
+BODY_IDS = tuple(str(72057594037927936 + k) for k in range(6))
+
+
+def _recordings(gt: Recording,
+                seen: list[tuple[FloatArray, npt.NDArray[np.int8], npt.NDArray[np.bool_]]],
+                src_idx: npt.NDArray[np.intp], times: FloatArray, truths: list[FloatArray],
+                seed: int, cam_p: Camera, rot: FloatArray, cpos: FloatArray,
                 p: SimParams) -> tuple[Recording, Recording]:  # fmt: skip
     """The observation and the ground truth at its frames, as recordings."""
     n = len(times)
-    body = Body(
-        id="72057594037927936", positions=obs, states=states, present=np.ones(n, dtype=bool)
-    )
-    body.extras["swapped"] = swap
-    body.extras["source_frame"] = src_idx
+    bodies, truth_bodies = [], []
+    for k, ((obs, states, swap), truth) in enumerate(zip(seen, truths, strict=True)):
+        body = Body(id=BODY_IDS[k], positions=obs, states=states, present=np.ones(n, dtype=bool))
+        body.extras["swapped"] = swap
+        body.extras["source_frame"] = src_idx
+        bodies.append(body)
+        tb = Body(
+            id=body.id,
+            positions=truth,
+            states=np.full((n, _N), State.TRACKED, dtype=np.int8),
+            present=np.ones(n, dtype=bool),
+        )
+        tb.extras["source_frame"] = src_idx
+        truth_bodies.append(tb)
     meta = {
         "format": "simulated",
         "source": f"{gt.meta.get('source', 'ground truth')}",
@@ -357,15 +436,8 @@ def _recordings(gt: Recording, obs: FloatArray, states: npt.NDArray[np.int8],
         "camera_rotation": rot,
         "camera_position": cpos,
     }
-    observation = Recording(times=times, topology=KINECT_V2, bodies=[body], meta=meta)
-    tb = Body(
-        id=body.id,
-        positions=truth,
-        states=np.full((n, _N), State.TRACKED, dtype=np.int8),
-        present=np.ones(n, dtype=bool),
-    )
-    tb.extras["source_frame"] = src_idx
+    observation = Recording(times=times, topology=KINECT_V2, bodies=bodies, meta=meta)
     truth_rec = Recording(
-        times=times, topology=KINECT_V2, bodies=[tb], meta=dict(meta, format="ground-truth")
+        times=times, topology=KINECT_V2, bodies=truth_bodies, meta=dict(meta, format="ground-truth")
     )
     return observation, truth_rec

@@ -13,8 +13,9 @@ import numpy.typing as npt
 from skelfix.methods.base import FloatArray, Stage, finite_points
 from skelfix.methods.skelfix import SkelfixParams
 from skelfix.methods.skelfix.stage import _ik_children, _swap_groups
+from skelfix.performer import bone_ratios
 from skelfix.recording import Provenance, State
-from skelfix.skeleton import Topology
+from skelfix.skeleton import KINECT_V2, Topology
 
 __all__ = ["ReferenceTracker"]
 
@@ -41,7 +42,7 @@ class ReferenceTracker(Stage):
     """The ``skelfix`` method for ``batch`` bodies of ``topology`` (see the module docstring)."""
 
     STATE = (
-        "b", "v", "p00", "p01", "p11", "alive", "t_last", "t_root", "len_sum", "len_n",
+        "b", "v", "p00", "p01", "p11", "alive", "t_last", "t_root", "t_seen", "len_sum", "len_n",
         "r_var", "swap_run", "pole",
     )  # fmt: skip
     predicts = True
@@ -53,6 +54,7 @@ class ReferenceTracker(Stage):
     alive: npt.NDArray[np.bool_]
     t_last: FloatArray
     t_root: FloatArray
+    t_seen: FloatArray
     len_sum: FloatArray
     len_n: FloatArray
     r_var: FloatArray
@@ -75,6 +77,15 @@ class ReferenceTracker(Stage):
         self.root = topology.root
         self.levels = _levels(topology)
         self.mirror = np.asarray(topology.mirror(), dtype=np.intp)
+        # The length prior: the performer model's adult proportions, over height (Kinect v2).
+        if topology is KINECT_V2:
+            self.prior = bone_ratios()
+            names = ("SpineMid", "SpineShoulder", "Neck", "Head", "ShoulderLeft",
+                     "ShoulderRight", "HipLeft", "HipRight")  # fmt: skip
+            self.trunk = np.asarray([topology.index(n) for n in names], dtype=np.intp)
+        else:
+            self.prior = np.full(topology.n_joints, np.nan)
+            self.trunk = np.zeros(0, dtype=np.intp)
         self.groups = _swap_groups(topology) if self.params.swap_repair else []
         self.children_of_root = np.asarray(topology.children(self.root), dtype=np.intp)
         self.ik_child = _ik_children(topology)
@@ -96,6 +107,7 @@ class ReferenceTracker(Stage):
             "alive": np.zeros((batch, j), dtype=bool),
             "t_last": np.full(batch, np.nan),
             "t_root": np.full(batch, np.nan),  # last time the root had a measurement
+            "t_seen": np.full((batch, j), np.nan),  # last time each joint was tracked
             "len_sum": np.zeros((batch, j)),
             "len_n": np.zeros((batch, j)),
             "pole": np.full((batch, j, 3), np.nan),
@@ -114,11 +126,23 @@ class ReferenceTracker(Stage):
         if self.fixed is not None:
             return self.fixed
         s, n = self.len_sum, self.len_n
+        # The population prior's scale: the body's height from its trunk bones' sample means.
+        prior, trunk = self.prior, self.trunk
+        t_n = n[:, trunk]
+        got = (t_n > 0) & np.isfinite(prior[trunk])
+        h_num = np.where(got, self.len_sum[:, trunk] / np.maximum(t_n, 1e-12), 0.0).sum(axis=1)
+        h_den = np.where(got, prior[trunk], 0.0).sum(axis=1)
+        height = np.where(h_den > 0, h_num / np.where(h_den > 0, h_den, 1.0), 1.70)
         if self.params.symmetric_lengths:
             s, n = s + s[:, self.mirror], n + n[:, self.mirror]
             mid = self.mirror == np.arange(self.n_joints)
             s[:, mid] /= 2
             n[:, mid] /= 2
+        w = self.params.length_prior
+        if w > 0:
+            with_prior = (s + w * prior * height[:, None]) / (n + w)
+            return np.where(np.isfinite(prior), with_prior,
+                            np.where(n > 0, s / np.maximum(n, 1e-12), np.nan))  # fmt: skip
         return np.where(n > 0, s / np.maximum(n, 1e-12), np.nan)
 
     def _sample_lengths(
@@ -332,7 +356,13 @@ class ReferenceTracker(Stage):
             inf |= first
             zb = np.where(tr[..., None], meas, np.where(inf[..., None], guess, np.nan))
             r_tr = self.r_var[:, idx] if p.adapt_noise else np.full(tr.shape, p.noise_tracked**2)
-            r = np.where(tr, r_tr, np.where(inf, p.noise_inferred**2, np.nan))
+            # An inferred guess grows stale: its σ grows with the time since last tracked.
+            unseen = t - self.t_seen[:, idx]
+            grow = 1 + (np.where(np.isfinite(unseen), unseen, 0.0) / p.inferred_decay_s
+                        if p.inferred_decay_s > 0 else 0.0)  # fmt: skip
+            r_inf = np.where(first, p.noise_inferred**2, (p.noise_inferred * grow) ** 2)
+            r = np.where(tr, r_tr, np.where(inf, r_inf, np.nan))
+            self.t_seen[:, idx] = np.where(tr, t[:, None], self.t_seen[:, idx])
             if p.use_ik and not tr.all():
                 # An unseen joint between its parent and a tracked child: two-bone IK.
                 ik, sig_ik = self._ik(idx, anchor, z, tracked, lengths, b_pred[:, idx])

@@ -4,6 +4,12 @@
   camera placements, seen by the simulated Kinect (:mod:`skelfix.simulator`);
 - ``sim-cmu``: the CMU BVH files of the data folder, mapped onto Kinect v2 joints, put on the
   floor facing the camera, seen the same way;
+- ``sim-upper``: legs out of view, as with a seated user or a camera close to the body (the
+  simulated camera's field of view on, aimed at the chest from near), every built-in motion and
+  ``seated``;
+- ``sim-side2``: two people facing each other, seen side-on (as in NTU's two-person takes): the
+  near person hides the far one's arms, the far arm of each is behind its own body;
+- ``sim-crossing``: someone crossing between the camera and the performer, back and forth;
 - ``real-kinect2``: the real Kinect v2 recordings (Microsoft CSV and NTU files): no ground
   truth, so the metrics that need none plus leave-joint-out.
 
@@ -22,13 +28,14 @@ import numpy as np
 from ..formats import read
 from ..frames import WORLD
 from ..mapping import to_kinect_v2
-from ..performer import MOTIONS, TUNING_MOTIONS, Proportions, perform
+from ..performer import MOTIONS, SCENARIO_MOTIONS, TUNING_MOTIONS, Proportions, perform
 from ..recording import Recording
-from ..simulator import CAMERAS, observe
+from ..simulator import CAMERAS, Camera, SimParams, observe
 from ..skeleton import KINECT_V2
 
 __all__ = [
     "BENCH_SEEDS",
+    "SCENARIOS",
     "TUNING_SEEDS",
     "SimCase",
     "cmu_ground_truth",
@@ -75,6 +82,84 @@ def _takes(seeds: tuple[int, ...], cameras: list[str]) -> list[tuple[int, str]]:
     return [(s, c) for s in seeds for c in cameras]
 
 
+def placed(gt: Recording, yaw_deg: float, dx: float = 0.0, dz: float = 0.0) -> Recording:
+    """``gt`` turned by ``yaw_deg`` about +Y around its first pelvis place, then moved."""
+    pos = gt.bodies[0].positions.copy()
+    j0 = pos[0, KINECT_V2.index("SpineBase")].copy()
+    c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
+    x, z = pos[..., 0] - j0[0], pos[..., 2] - j0[2]
+    pos[..., 0] = c * x + s * z + j0[0] + dx
+    pos[..., 2] = -s * x + c * z + j0[2] + dz
+    body = gt.bodies[0].take(slice(None))
+    body.positions = pos
+    return Recording(gt.times.copy(), gt.topology, [body], dict(gt.meta))
+
+
+def _crossing(gt: Recording, depth_m: float, span_m: float, period_s: float) -> Recording:
+    """``gt``'s body ``depth_m`` nearer the camera (−Z), sliding across ±``span_m`` and back."""
+    out = placed(gt, 0.0, dz=-depth_m)
+    phase = 2 * np.pi * (gt.times - gt.times[0]) / period_s
+    out.bodies[0].positions[..., 0] += (span_m * np.sin(phase))[:, None]
+    return out
+
+
+#: the scenarios beyond the open floor: per data set, the cameras (name → camera, simulator
+#: settings) and how the room is filled (the others beside the performer)
+FOV = (70.6, 60.0)  # Kinect v2's depth camera, degrees
+SCENARIOS: dict[str, dict[str, tuple[Camera, SimParams]]] = {
+    "sim-upper": {
+        "near": (Camera(1.2, 1.25, 0.0, aim_height_m=1.25), SimParams(fov_deg=FOV)),
+        "desk": (Camera(1.0, 1.0, 0.2, aim_height_m=1.15), SimParams(fov_deg=FOV)),
+    },
+    "sim-side2": {
+        "front": (Camera(3.0, 1.0), SimParams(fov_deg=FOV)),
+        "diagonal": (Camera(3.0, 1.1, 1.5), SimParams(fov_deg=FOV)),
+    },
+    "sim-crossing": {
+        "front": (Camera(2.8, 1.0), SimParams(fov_deg=FOV)),
+        "near-low": (Camera(2.2, 0.8, 0.3), SimParams(fov_deg=FOV)),
+    },
+}
+
+
+def scenario_cases(
+    seconds: float, seeds: tuple[int, ...], quick: bool, *, tuning: bool = False
+) -> list[SimCase]:
+    """The :data:`SCENARIOS` takes: every built-in motion (and ``seated`` with the legs out of
+    view), at the report's seeds; ``tuning``: the tuning motions instead (data set names
+    prefixed ``tuning-``), the people around them doing built-in motions."""
+    out: list[SimCase] = []
+    names = list(MOTIONS)
+    for ds, cameras in SCENARIOS.items():
+        # Walking a circle leaves a near camera's view altogether: not an upper-body take.
+        motions = (
+            list(TUNING_MOTIONS)
+            if tuning
+            else [m for m in names if m != "walk-circle"] + list(SCENARIO_MOTIONS)
+            if ds == "sim-upper"
+            else names
+        )
+        for mi, motion in enumerate(motions):
+            for seed in seeds:
+                gt = perform(motion, seconds=seconds, seed=seed)
+                others: list[Recording] = []
+                if ds == "sim-side2":  # face to face, 1.1 m apart, side-on to the camera
+                    partner = perform(names[(mi + 1) % len(names)], seconds=seconds,
+                                      seed=seed + 40, proportions=Proportions(1.62))  # fmt: skip
+                    gt = placed(gt, 90.0)
+                    others = [placed(partner, -90.0, dx=1.1)]
+                elif ds == "sim-crossing":
+                    walker = perform(names[(mi + 2) % len(names)], seconds=seconds,
+                                     seed=seed + 80, proportions=Proportions(1.80))  # fmt: skip
+                    others = [_crossing(walker, 1.0, 1.6, 7.0)]
+                for cam, (camera, params) in list(cameras.items())[: 1 if quick else None]:
+                    obs, truth = observe(gt, camera=camera, params=params, others=others,
+                                         seed=1000 + 17 * seed)  # fmt: skip
+                    label = f"tuning-{ds[4:]}" if tuning else ds
+                    out.append(SimCase(label, f"{motion}/{cam}/s{seed}", obs, truth))
+    return out
+
+
 def sim_cases(
     data_dir: Path | None, *, quick: bool, seeds: tuple[int, ...] = BENCH_SEEDS
 ) -> list[SimCase]:
@@ -87,6 +172,7 @@ def sim_cases(
             gt = perform(motion, seconds=seconds, seed=seed)
             obs, truth = observe(gt, camera=CAMERAS[cam], seed=1000 + 17 * seed)
             out.append(SimCase("sim-builtin", f"{motion}/{cam}/s{seed}", obs, truth))
+    out += scenario_cases(seconds, seeds, quick)
     bvh_dir = data_dir / "cmu_mocap_bvh" if data_dir else None
     if bvh_dir and bvh_dir.is_dir():
         for path in sorted(bvh_dir.glob("*.bvh")):
@@ -97,9 +183,10 @@ def sim_cases(
     return out
 
 
-def tuning_cases(seconds: float = 20.0) -> list[SimCase]:
+def tuning_cases(seconds: float = 20.0, *, scenarios: bool = False) -> list[SimCase]:
     """The takes settings are tuned on: :data:`~skelfix.performer.TUNING_MOTIONS` (never in
-    the report) at :data:`TUNING_SEEDS`, every camera, body heights 1.55–1.90 m."""
+    the report) at :data:`TUNING_SEEDS`, every camera, body heights 1.55–1.90 m; with
+    ``scenarios`` also those motions in the :data:`SCENARIOS`."""
     out: list[SimCase] = []
     for motion in TUNING_MOTIONS:
         for k, seed in enumerate(TUNING_SEEDS):
@@ -108,6 +195,8 @@ def tuning_cases(seconds: float = 20.0) -> list[SimCase]:
             for cam in CAMERAS:
                 obs, truth = observe(gt, camera=CAMERAS[cam], seed=1000 + 17 * seed)
                 out.append(SimCase("tuning", f"{motion}/{cam}/s{seed}", obs, truth))
+    if scenarios:
+        out += scenario_cases(seconds, TUNING_SEEDS, False, tuning=True)
     return out
 
 

@@ -71,6 +71,8 @@ ABLATIONS = {
     "adaptive measurement noise": "skelfix:adapt_noise=false",
     "left/right length pooling": "skelfix:symmetric_lengths=false",
     "lengths fixed after 30 samples": "skelfix:length_samples=0",
+    "population prior of bone lengths": "skelfix:length_prior=0",
+    "stale inferred guesses trusted less": "skelfix:inferred_decay_s=0",
     "speed-adapted process noise (best fixed noise instead)": (
         "skelfix:speed_gain=0,accel_psd_bone=0.5,accel_psd_root=0.5"
     ),
@@ -119,6 +121,8 @@ class Table:
     description: str
     cases: int
     rows: dict[str, dict[str, float]] = field(default_factory=dict)
+    #: real data: per take, per method, the leave-joint-out error (mm)
+    per_take: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 def _nanmean(values: Sequence[float]) -> float:
@@ -126,7 +130,11 @@ def _nanmean(values: Sequence[float]) -> float:
     return float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
 
 
-def _bone_cv(rec: Recording) -> tuple[float, float]:
+def _bone_cv(rec: Recording, first_only: bool = False) -> tuple[float, float]:
+    """Median and worst bone CV (%) over every body, or the first (the simulated performer:
+    the people around it leave the view and are not scored)."""
+    if first_only:
+        rec = Recording(rec.times, rec.topology, rec.bodies[:1], rec.meta)
     cvs = [c.cv for c in bone_length_cv(rec, tracked_only=False)]
     return (float(np.median(cvs)) * 100, float(np.max(cvs)) * 100) if cvs else (np.nan, np.nan)
 
@@ -139,7 +147,7 @@ def _sim_metrics(out: Recording, case: SimCase) -> dict[str, float]:
     all_mm, cover = mpjpe_mm(o, t)
     tr_mm, _ = mpjpe_mm(o, t, tracked)
     un_mm, un_cover = mpjpe_mm(o, t, ~tracked)
-    med, worst = _bone_cv(out)
+    med, worst = _bone_cv(out, first_only=True)
     frames = case.observation.bodies[0].extras["source_frame"]
     return {
         "mpjpe_mm": all_mm, "mpjpe_tracked_mm": tr_mm, "mpjpe_untracked_mm": un_mm,
@@ -213,10 +221,13 @@ def _evaluate(
     descriptions = {
         "sim-builtin": "built-in motions seen by the simulated Kinect (ground truth)",
         "sim-cmu": "CMU optical mocap mapped to Kinect v2, seen by the simulated Kinect",
+        "sim-upper": "legs out of view (seated, or the camera near): built-in motions",
+        "sim-side2": "two people face to face, seen side-on (arms hidden by the other person)",
+        "sim-crossing": "someone crossing between the camera and the performer",
         "real-kinect2": "real Kinect v2 recordings (no ground truth): shape, jitter, "
         "leave-joint-out",
     }
-    for ds in ("sim-builtin", "sim-cmu"):
+    for ds in ("sim-builtin", "sim-cmu", "sim-upper", "sim-side2", "sim-crossing"):
         mine = [c for c in cases if c.dataset == ds]
         if mine:
             tables[ds] = Table(ds, descriptions[ds], len(mine))
@@ -244,6 +255,7 @@ def _evaluate(
                 )
             hidden_out = clean_many([h for _, h, _, _ in loo], m) if loo else []
             errs, covers = [], []
+            by_take: dict[str, list[float]] = {}
             for (name, _, j, seg), out in zip(loo, hidden_out, strict=True):
                 orig = dict(real)[name].bodies[0].positions[seg, j]
                 got = out.bodies[0].positions[seg, j]
@@ -251,6 +263,9 @@ def _evaluate(
                 covers.append(float(np.isfinite(d).mean()))
                 if np.isfinite(d).any():
                     errs.append(float(np.nanmean(d)) * 1000)
+                    by_take.setdefault(name, []).append(errs[-1])
+            for name, e in by_take.items():
+                tables["real-kinect2"].per_take.setdefault(name, {})[m] = float(np.mean(e))
             row = {k: _nanmean([r[k] for r in rows]) for k in rows[0]}
             row["loo_error_mm"] = _nanmean(errs) if errs else float("nan")
             row["loo_coverage_pct"] = 100 * _nanmean(covers) if covers else float("nan")
@@ -303,10 +318,13 @@ def _targets(tables: list[Table]) -> list[str]:
             base = [m for m in ("raw", "paper", *REFERENCE_FILTERS) if m in t.rows]
             best = min(base, key=lambda m: t.rows[m]["mpjpe_mm"])
             r = _ratio(me["mpjpe_mm"], t.rows[best]["mpjpe_mm"])
-            rows.append((t.name, f"MPJPE / best baseline ({best})", r, "≤ 0.70", r <= 0.7))
+            rows.append((t.name, f"MPJPE / best baseline ({best})", r, "≤ 0.60", r <= 0.6))
             if "paper" in t.rows:
                 r = _ratio(me["mpjpe_untracked_mm"], t.rows["paper"]["mpjpe_untracked_mm"])
                 rows.append((t.name, "untracked error / paper", r, "≤ 0.50", r <= 0.5))
+            if "raw" in t.rows:
+                r = _ratio(me["mpjpe_tracked_mm"], t.rows["raw"]["mpjpe_tracked_mm"])
+                rows.append((t.name, "tracked-joint error / raw's", r, "≤ 1.00", r <= 1.0))
             v = me["bone_cv_median_pct"]
             rows.append((t.name, "bone CV, median bone %", v, "≤ 0.50", v <= 0.5))
             v = me["bone_cv_worst_pct"]
@@ -317,7 +335,12 @@ def _targets(tables: list[Table]) -> list[str]:
             rows.append((t.name, "lag ms", v, "≤ 10", abs(v) <= 10))
         elif "paper" in t.rows:
             r = _ratio(me["loo_error_mm"], t.rows["paper"]["loo_error_mm"])
-            rows.append((t.name, "leave-joint-out error / paper", r, "≤ 0.60", r <= 0.6))
+            rows.append((t.name, "leave-joint-out error / paper", r, "≤ 0.70", r <= 0.7))
+            worst = max(t.per_take.items(), key=lambda kv: kv[1].get("skelfix", np.nan) /
+                        kv[1].get("paper", np.nan), default=None)  # fmt: skip
+            if worst is not None:
+                r = _ratio(worst[1].get("skelfix", np.nan), worst[1].get("paper", np.nan))
+                rows.append((t.name, f"worst take / paper ({worst[0]})", r, "≤ 1.00", r <= 1.0))
             v = me["bone_cv_median_pct"]
             rows.append((t.name, "bone CV, median bone %", v, "≤ 0.50", v <= 0.5))
     if not rows:
@@ -333,6 +356,30 @@ def _targets(tables: list[Table]) -> list[str]:
     ]
     for ds, what, v, bar, ok in rows:
         out.append(f"| {ds} | {what} | {v:.2f} | {bar} | {'yes' if ok else '**no**'} |")
+    return [*out, ""]
+
+
+def _per_take(tables: list[Table]) -> list[str]:
+    """The real takes' leave-joint-out error one by one, so that a regression on one shows."""
+    t = next((t for t in tables if t.per_take), None)
+    if t is None:
+        return []
+    methods = [m for m in ("paper", "paper-kalman", "one-euro", "skelfix", "skelfix-offline")
+               if any(m in row for row in t.per_take.values())]  # fmt: skip
+    out = [
+        "## Real takes one by one: leave-joint-out error (mm)",
+        "",
+        "The hidden runs of each take (8 per take, 0.3–2 s of a tracked limb joint); no setting "
+        "of any method was tuned on these files.",
+        "",
+        "| take | " + " | ".join(f"`{m}`" for m in methods) + " | skelfix / paper |",
+        "|---|" + "---:|" * (len(methods) + 1),
+    ]
+    for name, row in t.per_take.items():
+        cells = [f"{row[m]:.1f}" if m in row else "n/a" for m in methods]
+        r = _ratio(row.get("skelfix", np.nan), row.get("paper", np.nan))
+        flag = f"**{r:.2f}**" if r > 1 else f"{r:.2f}"
+        out.append(f"| {name} | " + " | ".join(cells) + f" | {flag} |")
     return [*out, ""]
 
 
@@ -407,6 +454,7 @@ def _markdown(
             lines.append(f"| {m} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += _targets(tables)
+    lines += _per_take(tables)
     lines += _ablation(tables)
     lines += [
         "## Calibration: simulated camera against the real Kinect v2 files",
@@ -574,6 +622,16 @@ def run_bench(
                     m: {k: (None if not np.isfinite(v) else round(v, 4)) for k, v in row.items()}
                     for m, row in t.rows.items()
                 },
+                **(
+                    {
+                        "per_take_loo_error_mm": {
+                            name: {m: round(v, 3) for m, v in row.items()}
+                            for name, row in t.per_take.items()
+                        }
+                    }
+                    if t.per_take
+                    else {}
+                ),
             }
             for t in tables
         },

@@ -31,14 +31,16 @@ from .._jit import (
 from .._vec3 import dot3, finite3, norm3, unit3
 from ..cv import cv_predict, cv_start, cv_update
 
-__all__ = ["body_lengths", "predicted_tree", "tracker_kernel"]
+__all__ = ["DEFAULT_HEIGHT_M", "body_lengths", "predicted_tree", "tracker_kernel"]
 
 # Positions in the packed settings (PARAM_ORDER).
 _I_ACCEL_ROOT, _I_ACCEL_BONE, _I_NOISE_TRACKED, _I_NOISE_INFERRED, _I_COAST_TAU = 0, 1, 2, 3, 4
 _I_ROOT_COAST, _I_INIT_SPEED, _I_LEN_WARMUP, _I_LEN_GATE, _I_LEN_SAMPLES = 5, 6, 7, 8, 9
 _I_SYMMETRIC, _I_CONSTRAIN, _I_USE_INFERRED, _I_SWAP_RATIO, _I_SWAP_MAX = 10, 11, 12, 13, 14
 _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 19
-_I_SPEED_GAIN, _I_INFERRED_GATE = 20, 21
+_I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
+#: a body's height (m) before any of its trunk bones was measured (the prior's scale)
+DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
 _SIGMA_ROOT_INFERRED = 0.03
 #: a limb group is exchanged only when it misses the prediction by more than this per pair (m)
@@ -53,9 +55,19 @@ def _seen(a: Arr) -> bool:
 
 @jit
 def body_lengths(len_sum: Arr, len_n: Arr, mirror: Arr, symmetric: bool,
-                 fixed: Arr, has_fixed: bool, out: Arr) -> None:  # fmt: skip
+                 fixed: Arr, has_fixed: bool, prior: Arr, prior_w: float,
+                 trunk: Arr, out: Arr) -> None:  # fmt: skip
     """One body's bone lengths ``(J,)`` m: fixed ones, else the mean of the samples (left and
-    right pooled when ``symmetric``); NaN where there is no sample."""
+    right pooled when ``symmetric``) with the population prior counted as ``prior_w`` samples
+    (``prior`` ``(J,)``: each bone over body height, NaN: none; the height from the ``trunk``
+    bones' samples, else :data:`DEFAULT_HEIGHT_M`); NaN where there is neither."""
+    hs, hr = 0.0, 0.0
+    for q in range(trunk.shape[0]):
+        j = trunk[q]
+        if len_n[j] > 0 and not math.isnan(prior[j]):
+            hs += len_sum[j] / len_n[j]
+            hr += prior[j]
+    height = hs / hr if hr > 0 else DEFAULT_HEIGHT_M
     for j in range(out.shape[0]):
         if has_fixed:
             out[j] = fixed[j]
@@ -63,7 +75,10 @@ def body_lengths(len_sum: Arr, len_n: Arr, mirror: Arr, symmetric: bool,
         s, n = len_sum[j], len_n[j]
         if symmetric and mirror[j] != j:
             s, n = s + len_sum[mirror[j]], n + len_n[mirror[j]]
-        out[j] = s / max(n, 1e-12) if n > 0 else math.nan
+        if prior_w > 0 and not math.isnan(prior[j]):
+            out[j] = (s + prior_w * prior[j] * height) / (n + prior_w)
+        else:
+            out[j] = s / max(n, 1e-12) if n > 0 else math.nan
 
 
 @jit
@@ -215,10 +230,12 @@ def _root_measurement(z: Arr, tracked: Arr, inferred: Arr, root: int,
 def _bone_measurement(j: int, z: Arr, anchor: Arr, tracked: Arr,
                       inferred: Arr, length: float, b: Arr, v: Arr,
                       dt: float, r_var: Arr, prm: Arr, zb: Arr,
-                      work: Arr) -> float:  # fmt: skip
+                      work: Arr, unseen_s: float) -> float:  # fmt: skip
     """Bone ``j``'s measurement (joint minus its parent's output ``anchor``) into ``zb`` and its
     variance (NaN: none): tracked as measured; inferred as a direction at the bone's length,
-    refused beyond ``inferred_gate_deg`` of the predicted bone; first seen inferred, as is."""
+    refused beyond ``inferred_gate_deg`` of the predicted bone, its σ growing by one
+    ``noise_inferred`` every ``inferred_decay_s`` since the joint was last tracked
+    (``unseen_s``; a camera's guess grows stale); first seen inferred, as is."""
     meas, u, w = work[0], work[1], work[2]
     for k in range(3):
         meas[k] = z[j, k] - anchor[k]
@@ -234,11 +251,14 @@ def _bone_measurement(j: int, z: Arr, anchor: Arr, tracked: Arr,
         for k in range(3):
             zb[k] = meas[k]
         return float(r_var[j] if prm[_I_ADAPT] > 0 else prm[_I_NOISE_TRACKED] ** 2)
+    grow = 1.0
+    if prm[_I_INFERRED_DECAY] > 0 and not math.isnan(unseen_s):
+        grow += unseen_s / prm[_I_INFERRED_DECAY]
     if inf:
         unit3(meas, u)
         for k in range(3):
             zb[k] = u[k] * length
-        return float(prm[_I_NOISE_INFERRED] ** 2)
+        return float((prm[_I_NOISE_INFERRED] * grow) ** 2)
     if inferred[j] and math.isnan(length):
         for k in range(3):
             zb[k] = meas[k]
@@ -355,9 +375,9 @@ def _load(positions: Arr, states: Arr, z: Arr, st: Arr) -> None:
 def tracker_kernel(
     t: Arr, positions: Arr, states: Arr, prm: Arr,
     order: Arr, parents: Arr, mirror: Arr, ik_child: Arr,
-    pair_l: Arr, pair_r: Arr, pair_group: Arr, root_kids: Arr,
+    pair_l: Arr, pair_r: Arr, pair_group: Arr, root_kids: Arr, prior: Arr, trunk: Arr,
     b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
-    t_root: Arr, len_sum: Arr, len_n: Arr, r_var: Arr,
+    t_root: Arr, t_seen: Arr, len_sum: Arr, len_n: Arr, r_var: Arr,
     swap_run: Arr, pole: Arr, fixed: Arr, has_fixed: bool,
     out: Arr, prov: Arr, last_var: Arr, last_swapped: Arr,
 ) -> None:  # fmt: skip
@@ -385,7 +405,8 @@ def tracker_kernel(
         _load(positions[bi], states[bi], z, st)
         swapped[:] = False
         dt = max(t[bi] - t_last[bi] if not math.isnan(t_last[bi]) else 0.0, 0.0)
-        body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], has_fixed, lengths)
+        body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], has_fixed, prior,
+                     prm[_I_PRIOR_W], trunk, lengths)  # fmt: skip
         if swap_run.shape[1] > 0:
             predicted_tree(b_s[bi], v_s[bi], dt, lengths, order, parents, constrain, pred_b, pred)
             _repair_swaps(z, st, pred, pair_l, pair_r, pair_group, swap_run[bi],
@@ -397,7 +418,8 @@ def tracker_kernel(
         if not has_fixed:
             _sample_lengths(z, tracked, b_s[bi], v_s[bi], dt, alive[bi], parents, len_sum[bi],
                             len_n[bi], prm, work)  # fmt: skip
-            body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], False, lengths)
+            body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], False, prior,
+                         prm[_I_PRIOR_W], trunk, lengths)  # fmt: skip
         out[bi] = math.nan
         prov[bi] = P_UNTRACKED
         # The root: measured, or from tracked children minus their predicted bones.
@@ -420,7 +442,9 @@ def tracker_kernel(
             length = lengths[j]
             anchor = out[bi, pj]
             r = _bone_measurement(j, z, anchor, tracked, inferred, length, b_s[bi], v_s[bi], dt,
-                                  r_var[bi], prm, zb, work)  # fmt: skip
+                                  r_var[bi], prm, zb, work, t[bi] - t_seen[bi, j])  # fmt: skip
+            if tracked[j]:
+                t_seen[bi, j] = t[bi]
             if use_ik:
                 _remember_pole(j, z, tracked, parents, ik_child, pole[bi], work)
                 if not tracked[j]:

@@ -45,6 +45,11 @@ class SkelfixParams:
     adapt_rate: float = 0.02
     speed_gain: float = 5.0
     inferred_gate_deg: float = 45.0
+    #: the population prior of bone lengths, counted as this many samples (0: no prior)
+    length_prior: float = 2.0
+    #: an inferred guess's σ grows by noise_inferred every this many seconds since the joint
+    #: was last tracked (0: it never grows)
+    inferred_decay_s: float = 0.5
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
@@ -53,7 +58,8 @@ class SkelfixParams:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise MethodError(f"{name} must be a positive number, got {v}")
-        for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples"):
+        for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples",
+                     "length_prior", "inferred_decay_s"):  # fmt: skip
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise MethodError(f"{name} must be >= 0, got {v}")
@@ -82,7 +88,7 @@ PARAM_ORDER = (
     "max_root_coast_s", "init_speed_m_s", "length_warmup", "length_gate", "length_samples",
     "symmetric_lengths", "constrain", "use_inferred", "swap_ratio", "swap_max_frames",
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
-    "inferred_gate_deg",
+    "inferred_gate_deg", "length_prior", "inferred_decay_s",
 )  # fmt: skip
 
 

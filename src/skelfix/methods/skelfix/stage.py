@@ -43,12 +43,28 @@ def _ik_children(topology: Topology) -> npt.NDArray[np.intp]:
     return out
 
 
+#: bones whose samples set a body's height for the prior (often tracked, little occluded)
+_TRUNK = ("SpineMid", "SpineShoulder", "Neck", "Head", "ShoulderLeft", "ShoulderRight",
+          "HipLeft", "HipRight")  # fmt: skip
+
+
+def _prior(topology: Topology) -> tuple[FloatArray, npt.NDArray[np.intp]]:
+    """The population prior (each bone over body height) and the trunk bones, for Kinect v2;
+    none (NaN, empty) for other topologies."""
+    from ...performer import bone_ratios
+    from ...skeleton import KINECT_V2
+
+    if topology is not KINECT_V2:
+        return np.full(topology.n_joints, np.nan), np.zeros(0, dtype=np.intp)
+    return bone_ratios(), np.asarray([topology.index(n) for n in _TRUNK], dtype=np.intp)
+
+
 class SkelfixTracker(Stage):
     """The ``skelfix`` method for ``batch`` bodies of ``topology`` (rules: the package doc)."""
 
     STATE = (
-        "b", "v", "cov", "alive", "t_last", "t_root", "len_sum", "len_n", "r_var", "swap_run",
-        "pole",
+        "b", "v", "cov", "alive", "t_last", "t_root", "t_seen", "len_sum", "len_n", "r_var",
+        "swap_run", "pole",
     )  # fmt: skip
     predicts = True
     b: FloatArray
@@ -57,6 +73,7 @@ class SkelfixTracker(Stage):
     alive: npt.NDArray[np.bool_]
     t_last: FloatArray
     t_root: FloatArray
+    t_seen: FloatArray
     len_sum: FloatArray
     len_n: FloatArray
     r_var: FloatArray
@@ -84,6 +101,7 @@ class SkelfixTracker(Stage):
         self._no_fixed = np.empty((batch, topology.n_joints))
         self._prm = pack(self.params)
         self.order = np.asarray(topology.order(), dtype=np.intp)
+        self.prior, self.trunk = _prior(topology)
         #: after :meth:`step`, ``(B, J)``: each bone vector's (the root position's) variance, m²
         self.last_var = np.full((batch, topology.n_joints), np.nan)
         #: the joints whose measurement the last step exchanged with its mirror twin
@@ -99,6 +117,7 @@ class SkelfixTracker(Stage):
             "alive": np.zeros((batch, j), dtype=bool),
             "t_last": np.full(batch, np.nan),
             "t_root": np.full(batch, np.nan),  # last time the root had a measurement
+            "t_seen": np.full((batch, j), np.nan),  # last time each joint was tracked
             "len_sum": np.zeros((batch, j)),
             "len_n": np.zeros((batch, j)),
             "pole": np.full((batch, j, 3), np.nan),
@@ -116,9 +135,9 @@ class SkelfixTracker(Stage):
         fixed = self.fixed if self.fixed is not None else self._no_fixed
         has_fixed, symmetric = self.fixed is not None, self.params.symmetric_lengths
         for i in range(self.batch):
-            body_lengths(
-                self.len_sum[i], self.len_n[i], self.mirror, symmetric, fixed[i], has_fixed, out[i]
-            )
+            body_lengths(self.len_sum[i], self.len_n[i], self.mirror, symmetric, fixed[i],
+                         has_fixed, self.prior, self.params.length_prior, self.trunk,
+                         out[i])  # fmt: skip
         return out
 
     def tree(self, b: FloatArray, lengths: FloatArray) -> FloatArray:
@@ -145,8 +164,9 @@ class SkelfixTracker(Stage):
             np.ascontiguousarray(positions, dtype=np.float64),
             np.ascontiguousarray(states, dtype=np.int8),
             self._prm, self.order, self.parents, self.mirror, self.ik_child, *self._pairs,
-            self.children_of_root, self.b, self.v, self.cov, self.alive, self.t_last,
-            self.t_root, self.len_sum, self.len_n, self.r_var, self.swap_run, self.pole,
+            self.children_of_root, self.prior, self.trunk, self.b, self.v, self.cov, self.alive,
+            self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n, self.r_var,
+            self.swap_run, self.pole,
             np.ascontiguousarray(fixed, dtype=np.float64), self.fixed is not None, out, prov,
             self.last_var, self.last_swapped,
         )  # fmt: skip
