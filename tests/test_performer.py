@@ -59,12 +59,13 @@ def test_walk_circle_turns_round() -> None:
 
 def test_tuning_motions_stay_out_of_the_benchmark() -> None:
     from skelfix.bench.cases import BENCH_SEEDS, TUNING_SEEDS, sim_cases, tuning_cases
-    from skelfix.performer import TUNING_MOTIONS
+    from skelfix.performer import SCENARIO_MOTIONS, TUNING_MOTIONS
 
     assert not set(TUNING_MOTIONS) & set(MOTIONS)
     assert not set(TUNING_SEEDS) & set(BENCH_SEEDS)
     bench = {c.name.split("/")[0] for c in sim_cases(None, quick=True)}
-    assert bench == set(MOTIONS)
+    assert bench == set(MOTIONS) | set(SCENARIO_MOTIONS)  # seated: with the legs out of view
+    assert not bench & set(TUNING_MOTIONS)
     tuning = tuning_cases(seconds=2.0)
     assert {c.name.split("/")[0] for c in tuning} == set(TUNING_MOTIONS)
     heights = {round(float(np.ptp(c.truth.bodies[0].positions[0, :, 1])), 1) for c in tuning}

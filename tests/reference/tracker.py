@@ -311,6 +311,24 @@ class ReferenceTracker(Stage):
         kids = self.children_of_root
         zr = z[:, r0].copy()
         sig_r = np.where(tracked[:, r0], p.noise_tracked, np.where(inferred[:, r0], 0.03, np.nan))
+        whole = np.zeros(sig_r.shape, dtype=bool)
+        if p.whole_body_root and self.trunk.size:
+            # Every tracked trunk joint places the root too: its position minus its predicted
+            # offset from the root, weighted as σ = 2 noise_tracked.
+            tk = self.trunk
+            ok = tracked[:, tk] & self.alive[:, tk] & finite_points(pred[:, tk])
+            est = z[:, tk] - (pred[:, tk] - pred[:, r0][:, None])
+            w_root = np.where(np.isfinite(sig_r), 1.0 / np.where(np.isfinite(sig_r), sig_r, 1) ** 2,
+                              0.0)  # fmt: skip
+            w_one = 1.0 / (2 * p.noise_tracked) ** 2
+            num = w_root[:, None] * np.nan_to_num(zr) + w_one * np.where(
+                ok[..., None], est, 0.0
+            ).sum(axis=1)
+            den = w_root + w_one * ok.sum(axis=1)
+            whole = self.alive[:, r0] & finite_points(pred[:, r0]) & (den > 0)
+            safe = np.where(den > 0, den, 1.0)
+            zr = np.where(whole[:, None], num / safe[:, None], zr)
+            sig_r = np.where(whole, np.sqrt(1.0 / safe), sig_r)
         if kids.size:
             guess = z[:, kids] - b_pred[:, kids]
             ok = tracked[:, kids] & self.alive[:, kids]
@@ -318,7 +336,7 @@ class ReferenceTracker(Stage):
             mean_guess = (
                 np.where(ok[..., None], guess, 0.0).sum(axis=1) / np.maximum(n_ok, 1)[:, None]
             )
-            use = ~np.isfinite(sig_r) & (n_ok > 0) & self.alive[:, r0]
+            use = ~whole & ~np.isfinite(sig_r) & (n_ok > 0) & self.alive[:, r0]
             zr = np.where(use[:, None], mean_guess, zr)
             sig_r = np.where(use, 2 * p.noise_tracked, sig_r)
         root_idx = np.array([r0])

@@ -39,6 +39,7 @@ _I_ROOT_COAST, _I_INIT_SPEED, _I_LEN_WARMUP, _I_LEN_GATE, _I_LEN_SAMPLES = 5, 6,
 _I_SYMMETRIC, _I_CONSTRAIN, _I_USE_INFERRED, _I_SWAP_RATIO, _I_SWAP_MAX = 10, 11, 12, 13, 14
 _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 19
 _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
+_I_WHOLE_BODY = 24
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -204,12 +205,31 @@ def _filter(b: Arr, v: Arr, cov: Arr, z: Arr, r: float, dt: float,
 def _root_measurement(z: Arr, tracked: Arr, inferred: Arr, root: int,
                       root_kids: Arr, b: Arr, v: Arr, dt: float,
                       alive: Arr, noise: float, zb: Arr,
-                      acc: Arr) -> float:  # fmt: skip
+                      acc: Arr, trunk: Arr, pred: Arr, whole: bool) -> float:  # fmt: skip
     """The root's measurement into ``zb``, and its σ (NaN: none): as the camera gave it, else
-    the mean of its tracked children minus their predicted bones."""
+    the mean of its tracked children minus their predicted bones. With ``whole``, every
+    tracked ``trunk`` joint also places the root (its position minus its predicted offset
+    from the root, ``pred`` the predicted tree): the body's translation from the whole trunk,
+    not from one joint the camera may see poorly."""
     sig = noise if tracked[root] else (_SIGMA_ROOT_INFERRED if inferred[root] else math.nan)
     for k in range(3):
         zb[k] = z[root, k]
+    if whole and alive[root] and _seen(pred[root]):
+        w_sum = 1.0 / (sig * sig) if not math.isnan(sig) else 0.0
+        for k in range(3):
+            acc[k] = zb[k] * w_sum if w_sum > 0 else 0.0
+        w_one = 1.0 / (2 * noise) ** 2  # a trunk joint's: its noise and its predicted bones'
+        for q in range(trunk.shape[0]):
+            c = trunk[q]
+            if not (tracked[c] and alive[c] and _seen(pred[c])):
+                continue
+            w_sum += w_one
+            for k in range(3):
+                acc[k] += w_one * (z[c, k] - (pred[c, k] - pred[root, k]))
+        if w_sum > 0:
+            for k in range(3):
+                zb[k] = acc[k] / w_sum
+            return math.sqrt(1.0 / w_sum)
     if math.isnan(sig) and alive[root]:
         cnt = 0
         acc[:] = 0.0
@@ -407,8 +427,8 @@ def tracker_kernel(
         dt = max(t[bi] - t_last[bi] if not math.isnan(t_last[bi]) else 0.0, 0.0)
         body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], has_fixed, prior,
                      prm[_I_PRIOR_W], trunk, lengths)  # fmt: skip
+        predicted_tree(b_s[bi], v_s[bi], dt, lengths, order, parents, constrain, pred_b, pred)
         if swap_run.shape[1] > 0:
-            predicted_tree(b_s[bi], v_s[bi], dt, lengths, order, parents, constrain, pred_b, pred)
             _repair_swaps(z, st, pred, pair_l, pair_r, pair_group, swap_run[bi],
                           prm[_I_SWAP_RATIO], prm[_I_SWAP_MAX], swapped)  # fmt: skip
         for j in range(n_joints):
@@ -424,7 +444,8 @@ def tracker_kernel(
         prov[bi] = P_UNTRACKED
         # The root: measured, or from tracked children minus their predicted bones.
         sig = _root_measurement(z, tracked, inferred, root, root_kids, b_s[bi], v_s[bi], dt,
-                                alive[bi], prm[_I_NOISE_TRACKED], zb, work[0])  # fmt: skip
+                                alive[bi], prm[_I_NOISE_TRACKED], zb, work[0], trunk, pred,
+                                prm[_I_WHOLE_BODY] > 0)  # fmt: skip
         alive[bi, root], _ = _filter(
             b_s[bi, root], v_s[bi, root], cov[bi, root], zb, sig * sig, dt, prm[_I_ACCEL_ROOT],
             prm, alive[bi, root], False, 0.0,

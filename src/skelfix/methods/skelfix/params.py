@@ -50,6 +50,8 @@ class SkelfixParams:
     #: an inferred guess's σ grows by noise_inferred every this many seconds since the joint
     #: was last tracked (0: it never grows)
     inferred_decay_s: float = 0.5
+    #: the root placed by every tracked trunk joint, not by its own measurement alone
+    whole_body_root: bool = True
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
@@ -88,7 +90,7 @@ PARAM_ORDER = (
     "max_root_coast_s", "init_speed_m_s", "length_warmup", "length_gate", "length_samples",
     "symmetric_lengths", "constrain", "use_inferred", "swap_ratio", "swap_max_frames",
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
-    "inferred_gate_deg", "length_prior", "inferred_decay_s",
+    "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
 )  # fmt: skip
 
 
