@@ -12,15 +12,13 @@ from typing import Any
 
 import numpy as np
 
-from ..formats import FORMATS, detect_format, read, write
+from ..formats import FORMATS, detect_format, for_output, read, write
 from ..formats._text import read_text
 from ..formats.kinect_v1 import read_utkinect_labels
-from ..mapping import to_kinect_v2
 from ..methods import METHODS, parse_method
 from ..metrics import bone_length_cv, state_shares
 from ..pipeline import clean, clean_many
 from ..recording import Recording
-from ..skeleton import KINECT_V2, TOPOLOGIES
 from ..synthetic import waving
 from ._common import Subparsers, add_read_args, need, rate_hz, read_options, seconds
 
@@ -188,33 +186,9 @@ def add_convert(sub: Subparsers) -> None:
     p.set_defaults(func=_cmd_convert)
 
 
-def _for_output(rec: Recording, output: str, to: str | None, body: str | None,
-                kinect_v2: bool) -> tuple[Recording, str]:  # fmt: skip
-    """The recording as the output format can hold it, and a note of what was done: one body
-    (chosen with ``--body``) for single-body formats, Kinect v2 joints where the format needs
-    them or where the skelfix CSV could not name the skeleton when read back."""
-    if body is not None:
-        b = rec.body(body)
-        rec = Recording(times=rec.times, topology=rec.topology, bodies=[b], meta=rec.meta)
-    suffix = Path(output).suffix.lower()
-    fmt = to or next((n for n, f in FORMATS.items() if suffix in f.extensions and f.writer), "")
-    if fmt in ("bvh", "kinect-csv") and len(rec.bodies) > 1:
-        ids = ", ".join(b.id for b in rec.bodies)
-        raise ValueError(f"{fmt} holds one body and {Path(output).name} would lose "
-                         f"{len(rec.bodies) - 1}: choose one with --body (ids: {ids})")  # fmt: skip
-    note = ""
-    unknown = rec.topology.name not in TOPOLOGIES
-    if rec.topology is not KINECT_V2 and (
-        kinect_v2 or fmt in ("kinect-csv", "ntu", "bvh") or (fmt == "skelfix-csv" and unknown)
-    ):
-        rec = to_kinect_v2(rec)
-        note = ", mapped onto Kinect v2 joints"
-    return rec, note
-
-
 def _cmd_convert(args: argparse.Namespace) -> int:
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
-    rec, note = _for_output(rec, args.output, args.to, args.body, args.kinect_v2)
+    rec, note = for_output(rec, args.output, args.to, args.body, args.kinect_v2)
     fmt = write(rec, args.output, args.to)
     print(f"wrote {args.output} ({fmt}, {rec.n_frames} frames, {len(rec.bodies)} "
           f"{'body' if len(rec.bodies) == 1 else 'bodies'}{note})")  # fmt: skip
@@ -226,10 +200,18 @@ def add_clean(sub: Subparsers) -> None:
         "clean",
         help="clean a recording with a method (default: skelfix)",
         description="Run a clean-up method over a recording and write the result; "
-        "the skelfix CSV keeps each joint's provenance.",
+        "the skelfix CSV keeps each joint's provenance. Given a folder or a glob, every "
+        "recording in it goes to the output folder (same relative paths; --jobs N local "
+        "processes, or --dask tcp://SCHEDULER:8786), skipping those already done.",
     )
-    p.add_argument("input")
-    p.add_argument("-o", "--output", required=True)
+    p.add_argument("input", help="a recording, a folder of them, or a glob ('data/**/*.csv')")
+    p.add_argument("-o", "--output", required=True, help="the output file (a folder for many)")
+    p.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="many files: N worker processes (default 1)")  # fmt: skip
+    p.add_argument("--dask", default=None, metavar="tcp://HOST:8786",
+                   help="many files: on this Dask scheduler (skelfix[scale])")  # fmt: skip
+    p.add_argument("--report", default=None, metavar="FILE.json",
+                   help="many files: write the summary (every file, failures)")  # fmt: skip
     p.add_argument("--method", default="skelfix", help="method spec (see 'skelfix methods')")
     p.add_argument(
         "--rate",
@@ -253,13 +235,60 @@ def add_clean(sub: Subparsers) -> None:
 
 def _cmd_clean(args: argparse.Namespace) -> int:
     offline = parse_method(args.method)[0].offline  # a bad spec is one line before any work
+    if Path(args.input).is_dir() or any(c in args.input for c in "*?["):
+        return _clean_many_files(args)
+    if args.jobs != 1 or args.dask or args.report:
+        raise ValueError("--jobs, --dask and --report are for a folder or a glob of files")
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
     out = _clean_with_progress(rec, args, offline)
-    out, note = _for_output(out, args.output, args.to, None, False)
+    out, note = for_output(out, args.output, args.to, None, False)
     fmt = write(out, args.output, args.to)
     rate = f", {args.rate:g} Hz" if args.rate else ""
     print(f"wrote {args.output} ({fmt}, {args.method}{rate}, {out.n_frames} frames{note})")
     return 0
+
+
+def _clean_many_files(args: argparse.Namespace) -> int:
+    import time
+
+    from tqdm import tqdm
+
+    from ..batch import plan, run_tasks, summary
+
+    if args.jobs < 1:
+        raise ValueError(f"--jobs takes a number of processes >= 1, got {args.jobs}")
+    if args.dask:
+        need("distributed", "scale", "--dask")
+    outdir = Path(args.output)
+    if outdir.exists() and not outdir.is_dir():
+        raise ValueError(f"{outdir} is a file: many recordings go to a folder")
+    tasks = plan(args.input, outdir, args.method, rate=args.rate, drop_after_s=args.drop_after,
+                 to=args.to)  # fmt: skip
+    t0 = time.perf_counter()
+    counts = {"body_frames": 0, "failed": 0}
+    with tqdm(total=len(tasks), unit="file", desc="clean", file=sys.stderr, leave=False,
+              disable=not sys.stderr.isatty()) as bar:  # fmt: skip
+
+        def one(r: Any) -> None:
+            counts["body_frames"] += r.body_frames
+            counts["failed"] += r.error is not None
+            if r.error is not None and not bar.disable:
+                tqdm.write(f"skelfix: {r.src}: {r.error}", file=sys.stderr)
+            bar.update(1)
+            rate = counts["body_frames"] / max(time.perf_counter() - t0, 1e-9)
+            bar.set_postfix_str(f"{rate:,.0f} body-frames/s, {counts['failed']} failed")
+
+        results = run_tasks(tasks, outdir, jobs=args.jobs, dask=args.dask, on_result=one)
+    report = summary(results, time.perf_counter() - t0)
+    if args.report:
+        Path(args.report).write_text(json.dumps(report, indent=2) + "\n")
+    rate = report["body_frames_per_s"] or 0
+    print(f"{report['files']} files: {report['cleaned']} cleaned, {report['skipped']} already "
+          f"done, {report['failed']} failed; {report['body_frames']:,} body-frames in "
+          f"{report['wall_s']:.1f} s ({rate:,.0f} body-frames/s)")  # fmt: skip
+    for f in report["failures"][:20]:
+        print(f"  failed: {f['file']}: {f['reason']}")
+    return 1 if report["failed"] else 0
 
 
 def _clean_with_progress(rec: Recording, args: argparse.Namespace, offline: bool) -> Recording:

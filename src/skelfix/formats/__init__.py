@@ -33,7 +33,7 @@ from typing import TextIO
 
 from ..errors import FormatError, TruncatedFileError, UnknownFormatError
 from ..recording import Recording
-from ..skeleton import Topology
+from ..skeleton import KINECT_V2, TOPOLOGIES, Topology
 from ._text import read_text, suffix
 from .bvh import read_bvh
 from .bvh_write import write_bvh
@@ -43,7 +43,7 @@ from .ntu import read_ntu, write_ntu
 from .table import HEADER, read_table, write_table
 from .uiprmd import read_uiprmd_kinect, read_uiprmd_vicon
 
-__all__ = ["FORMATS", "Format", "ReadOptions", "detect_format", "read", "write"]
+__all__ = ["FORMATS", "Format", "ReadOptions", "detect_format", "for_output", "read", "write"]
 
 log = logging.getLogger(__name__)
 
@@ -252,3 +252,29 @@ def write(rec: Recording, path: str | os.PathLike[str], fmt: str | None = None) 
         Path(tmp).unlink(missing_ok=True)
         raise
     return spec.name
+
+
+def for_output(rec: Recording, output: str, to: str | None, body: str | None,
+                kinect_v2: bool) -> tuple[Recording, str]:  # fmt: skip
+    """The recording as the output format can hold it, and a note of what was done: one body
+    (chosen with ``--body``) for single-body formats, Kinect v2 joints where the format needs
+    them or where the skelfix CSV could not name the skeleton when read back."""
+    if body is not None:
+        b = rec.body(body)
+        rec = Recording(times=rec.times, topology=rec.topology, bodies=[b], meta=rec.meta)
+    suffix = Path(output).suffix.lower()
+    fmt = to or next((n for n, f in FORMATS.items() if suffix in f.extensions and f.writer), "")
+    if fmt in ("bvh", "kinect-csv") and len(rec.bodies) > 1:
+        ids = ", ".join(b.id for b in rec.bodies)
+        raise ValueError(f"{fmt} holds one body and {Path(output).name} would lose "
+                         f"{len(rec.bodies) - 1}: choose one with --body (ids: {ids})")  # fmt: skip
+    note = ""
+    unknown = rec.topology.name not in TOPOLOGIES
+    if rec.topology is not KINECT_V2 and (
+        kinect_v2 or fmt in ("kinect-csv", "ntu", "bvh") or (fmt == "skelfix-csv" and unknown)
+    ):
+        from ..mapping import to_kinect_v2
+
+        rec = to_kinect_v2(rec)
+        note = ", mapped onto Kinect v2 joints"
+    return rec, note

@@ -1,0 +1,253 @@
+"""Cleaning whole datasets: one per-file function mapped over files, in this process, in local
+worker processes (``jobs``), or on a Dask cluster (``dask``: a ``distributed`` scheduler's
+address), so that the same command scales from a laptop to a cluster.
+
+- **Plan** (:func:`plan`): the inputs are a folder (every file under it a reader knows, by
+  extension) or a glob; each output keeps the input's path below the folder (below the glob's
+  fixed part), with the output format's extension.
+- **Resumable**: ``OUTDIR/.skelfix-clean.json`` records, per output, the input's size and
+  modification time and the settings; a file already done with the same input and settings is
+  skipped. Each output is written atomically (:func:`skelfix.write`), and the record after it,
+  so an interrupted run loses at most the files in flight.
+- **One bad file never stops the run**: its one-line reason is kept (:class:`FileResult`) and
+  the summary lists it.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import SkelfixError
+from .formats import FORMATS, for_output, read, write
+from .pipeline import clean
+
+__all__ = ["MANIFEST", "CleanTask", "FileResult", "clean_file", "plan", "run_tasks", "summary"]
+
+#: the record of finished files in the output folder
+MANIFEST = ".skelfix-clean.json"
+#: extensions that hold skeletons (a folder's other files are not inputs)
+_EXTENSIONS = {e for f in FORMATS.values() if f.reader is not None for e in f.extensions} | {
+    e + ".gz" for f in FORMATS.values() if f.reader is not None for e in f.extensions
+}
+
+
+@dataclass(frozen=True)
+class CleanTask:
+    """One file to clean (paths as strings: tasks travel to worker processes)."""
+
+    src: str
+    dst: str
+    method: str
+    rate: float | None = None
+    drop_after_s: float = 1.0
+    to: str | None = None
+
+    def key(self) -> dict[str, Any]:
+        """What decides whether an earlier output is still good."""
+        st = os.stat(self.src)
+        return {"src": self.src, "size": st.st_size, "mtime_ns": st.st_mtime_ns,
+                "method": self.method, "rate": self.rate, "drop_after_s": self.drop_after_s,
+                "to": self.to}  # fmt: skip
+
+
+@dataclass
+class FileResult:
+    src: str
+    dst: str
+    frames: int = 0
+    body_frames: int = 0
+    seconds: float = 0.0
+    skipped: bool = False
+    error: str | None = None
+
+
+def clean_file(task: CleanTask) -> FileResult:
+    """Read, clean and write one file; never raises for a bad file (the reason is returned)."""
+    t0 = time.perf_counter()
+    res = FileResult(task.src, task.dst)
+    try:
+        rec = read(task.src)
+        out = clean(rec, task.method, rate=task.rate, drop_after_s=task.drop_after_s)
+        out, _ = for_output(out, task.dst, task.to, None, False)
+        Path(task.dst).parent.mkdir(parents=True, exist_ok=True)
+        write(out, task.dst, task.to)
+        res.frames = rec.n_frames
+        res.body_frames = int(sum(int(b.present.sum()) for b in rec.bodies))
+    except (SkelfixError, ValueError, OSError, UnicodeDecodeError) as e:
+        res.error = f"{type(e).__name__}: {e}".splitlines()[0][:300]
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+def _is_glob(text: str) -> bool:
+    return any(c in text for c in "*?[")
+
+
+def plan(
+    source: str,
+    outdir: Path,
+    method: str,
+    *,
+    rate: float | None = None,
+    drop_after_s: float = 1.0,
+    to: str | None = None,
+) -> list[CleanTask]:
+    """The tasks for a folder or a glob of recordings (sorted; outputs mirror the inputs)."""
+    if _is_glob(source):
+        root = Path(source.split("*")[0].split("?")[0].split("[")[0])
+        root = root if root.is_dir() else root.parent
+        files = sorted(Path(p) for p in glob.glob(source, recursive=True) if Path(p).is_file())
+    else:
+        root = Path(source)
+        if not root.is_dir():
+            raise ValueError(f"no such folder: {source}")
+        files = sorted(p for p in root.rglob("*") if p.is_file() and _readable(p))
+    if not files:
+        raise ValueError(f"no recordings in {source}")
+    ext = FORMATS[to].extensions[0] if to else ".csv"
+    tasks = []
+    for f in files:
+        rel = f.relative_to(root) if f.is_relative_to(root) else Path(f.name)
+        name = rel.name[: -len(".gz")] if rel.name.endswith(".gz") else rel.name
+        dst = outdir / rel.parent / (Path(name).stem + ext)
+        tasks.append(CleanTask(str(f), str(dst), method, rate, drop_after_s, to))
+    return tasks
+
+
+def _readable(p: Path) -> bool:
+    name = p.name.lower()
+    return any(name.endswith(e) for e in _EXTENSIONS) and not name.startswith(".")
+
+
+class Manifest:
+    """``OUTDIR/.skelfix-clean.json``: the finished outputs and what they were made from."""
+
+    def __init__(self, outdir: Path) -> None:
+        self.path = outdir / MANIFEST
+        self.done: dict[str, Any] = {}
+        if self.path.is_file():
+            try:
+                self.done = json.loads(self.path.read_text())
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                self.done = {}  # a damaged record: everything is made again
+        self._unsaved = 0
+        self._saved_at = time.monotonic()
+
+    def fresh(self, task: CleanTask) -> bool:
+        return Path(task.dst).is_file() and self.done.get(task.dst) == task.key()
+
+    def add(self, task: CleanTask) -> None:
+        self.done[task.dst] = task.key()
+        self._unsaved += 1
+        if self._unsaved >= 200 or time.monotonic() - self._saved_at > 2.0:
+            self.save()
+
+    def save(self) -> None:
+        if not self._unsaved:
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text(json.dumps(self.done))
+        os.replace(tmp, self.path)
+        self._unsaved, self._saved_at = 0, time.monotonic()
+
+
+def run_tasks(
+    tasks: Sequence[CleanTask],
+    outdir: Path,
+    *,
+    jobs: int = 1,
+    dask: str | Any | None = None,
+    on_result: Callable[[FileResult], None] | None = None,
+) -> list[FileResult]:
+    """Every task, skipping those already done; results in the order they finish.
+
+    ``jobs`` > 1: that many local worker processes; ``dask``: a scheduler address
+    (``tcp://HOST:8786``) or a ``distributed.Client``."""
+    outdir.mkdir(parents=True, exist_ok=True)
+    manifest = Manifest(outdir)
+    todo = [t for t in tasks if not manifest.fresh(t)]
+    results = [FileResult(t.src, t.dst, skipped=True) for t in tasks if manifest.fresh(t)]
+    for r in results:
+        if on_result:
+            on_result(r)
+    by_dst = {t.dst: t for t in todo}
+    try:
+        for r in _results(todo, jobs, dask):
+            if r.error is None:
+                manifest.add(by_dst[r.dst])
+            results.append(r)
+            if on_result:
+                on_result(r)
+    finally:
+        manifest.save()
+    return results
+
+
+def _results(todo: Sequence[CleanTask], jobs: int, dask: str | Any | None) -> Iterator[FileResult]:
+    if dask is not None:
+        yield from _on_dask(todo, dask)
+    elif jobs <= 1:
+        for t in todo:
+            yield clean_file(t)
+    else:
+        import multiprocessing
+
+        # forkserver: workers do not inherit this process's threads (a progress bar's).
+        ctx = multiprocessing.get_context("forkserver")
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            pending: set[Future[FileResult]] = set()
+            queue = iter(todo)
+            for t in queue:  # a bounded window: 4 tasks per worker in flight
+                pending.add(pool.submit(clean_file, t))
+                if len(pending) >= 4 * jobs:
+                    break
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    yield f.result()
+                    nxt = next(queue, None)
+                    if nxt is not None:
+                        pending.add(pool.submit(clean_file, nxt))
+
+
+def _on_dask(todo: Sequence[CleanTask], dask: str | Any) -> Iterator[FileResult]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ModuleNotFoundError(
+            "--dask needs dask.distributed: pip install 'skelfix[scale]'"
+        ) from None
+    client = Client(dask) if isinstance(dask, str) else dask  # type: ignore[no-untyped-call]
+    try:
+        futures = client.map(clean_file, list(todo), pure=False)
+        for f in as_completed(futures):  # type: ignore[no-untyped-call]
+            yield f.result()
+    finally:
+        if isinstance(dask, str):
+            client.close()
+
+
+def summary(results: Sequence[FileResult], wall_s: float) -> dict[str, Any]:
+    """Files, frames, rates and failures (with their reasons), as ``--report`` writes it."""
+    done = [r for r in results if not r.skipped and r.error is None]
+    failed = [r for r in results if r.error is not None]
+    body_frames = sum(r.body_frames for r in done)
+    return {
+        "files": len(results), "cleaned": len(done),
+        "skipped": sum(r.skipped for r in results), "failed": len(failed),
+        "frames": sum(r.frames for r in done), "body_frames": body_frames,
+        "wall_s": round(wall_s, 3),
+        "files_per_s": round(len(done) / wall_s, 2) if wall_s > 0 else None,
+        "body_frames_per_s": round(body_frames / wall_s, 1) if wall_s > 0 else None,
+        "failures": [{"file": r.src, "reason": r.error} for r in failed],
+        "results": [asdict(r) for r in results],
+    }  # fmt: skip

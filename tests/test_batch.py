@@ -1,0 +1,93 @@
+"""``skelfix clean FOLDER|GLOB -o OUTDIR``: many files, in processes or on a real Dask cluster,
+resumable, one bad file never stopping the run."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import skelfix
+from skelfix.batch import MANIFEST, plan, run_tasks
+from skelfix.cli import main
+from skelfix.performer import perform
+from skelfix.simulator import observe
+
+
+def _tree(root: Path, n: int = 6) -> list[Path]:
+    """NTU-shaped files in two sub-folders, and a bad one."""
+    paths = []
+    for k in range(n):
+        obs, _ = observe(perform("arm-raise", seconds=1.5, seed=k), seed=k)
+        p = root / f"S00{k % 2 + 1}" / f"S00{k % 2 + 1}C001P00{k}R001A001.skeleton"
+        p.parent.mkdir(parents=True, exist_ok=True)
+        skelfix.write(obs, p)
+        paths.append(p)
+    (root / "S001" / "broken.skeleton").write_text("12\n1\n72057594037927936 0 1\n")
+    (root / "README.md").write_text("not a recording")
+    return paths
+
+
+def test_a_folder_in_two_processes_then_resumed(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+    src = _tree(tmp_path / "in")
+    out = tmp_path / "out"
+    report = tmp_path / "report.json"
+    code = main(["clean", str(tmp_path / "in"), "-o", str(out), "--jobs", "2", "--method",
+                 "paper", "--report", str(report)])  # fmt: skip
+    assert code == 1  # one file failed: said, and the run went on
+    text = capsys.readouterr().out
+    assert "7 files: 6 cleaned, 0 already done, 1 failed" in text
+    assert "broken.skeleton" in text
+    rep = json.loads(report.read_text())
+    assert rep["cleaned"] == 6 and rep["failed"] == 1
+    assert rep["failures"][0]["file"].endswith("broken.skeleton")
+    assert rep["body_frames"] == sum(skelfix.read(p).bodies[0].present.sum() for p in src)
+    # The outputs mirror the inputs and are what `clean` makes of each file alone.
+    for p in src:
+        got = out / p.parent.name / (p.stem + ".csv")
+        one = tmp_path / "one.csv"
+        assert main(["clean", str(p), "-o", str(one), "--method", "paper"]) == 0
+        a, b = skelfix.read(got), skelfix.read(one)
+        np.testing.assert_allclose(a.bodies[0].positions, b.bodies[0].positions, equal_nan=True)
+    capsys.readouterr()
+    # Again: nothing to do but the bad file; a changed input is made again.
+    os.utime(src[0], ns=(1, 1))
+    assert main(["clean", str(tmp_path / "in"), "-o", str(out), "--method", "paper"]) == 1
+    assert "7 files: 1 cleaned, 5 already done, 1 failed" in capsys.readouterr().out
+    assert (out / MANIFEST).is_file()
+
+
+def test_a_glob_and_a_changed_method_are_redone(tmp_path: Path) -> None:
+    _tree(tmp_path / "in", n=3)
+    pattern = str(tmp_path / "in" / "S001" / "*C001*.skeleton")
+    tasks = plan(pattern, tmp_path / "out", "raw")
+    assert [Path(t.dst).name for t in tasks] == [Path(t.src).stem + ".csv" for t in tasks]
+    first = run_tasks(tasks, tmp_path / "out")
+    assert all(r.error is None and not r.skipped for r in first)
+    again = run_tasks(plan(pattern, tmp_path / "out", "raw"), tmp_path / "out")
+    assert all(r.skipped for r in again)
+    other = run_tasks(plan(pattern, tmp_path / "out", "paper"), tmp_path / "out")
+    assert not any(r.skipped for r in other)
+
+
+def test_on_a_real_dask_cluster(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed", reason="dask.distributed not installed")
+    src = _tree(tmp_path / "in", n=4)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:  # fmt: skip
+        code = main(["clean", str(tmp_path / "in"), "-o", str(tmp_path / "out"), "--dask",
+                     cluster.scheduler_address])  # fmt: skip
+    assert code == 1  # the broken file
+    for p in src:
+        assert (tmp_path / "out" / p.parent.name / (p.stem + ".csv")).is_file()
+
+
+def test_bad_batch_options_are_one_line(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="no recordings in"):
+        plan(str(tmp_path / "*.skeleton"), tmp_path / "out", "raw")
+    with pytest.raises(ValueError, match="no such folder"):
+        plan(str(tmp_path / "missing"), tmp_path / "out", "raw")
