@@ -1,0 +1,128 @@
+"""Cleaning a whole dataset: ``python -m skelfix.bench.dataset`` (a benchmark, not a test).
+
+Makes a synthetic NTU-shaped tree (``--files``, default 2,000 ``.skeleton`` files of about 100
+frames, one or two bodies, in ``S0xx`` folders: simulated Kinect takes written in the NTU text
+format), then cleans it with ``skelfix clean``'s own function three ways in the same run —
+``--jobs 1``, ``--jobs 2`` and a local Dask cluster of 2 worker processes — and prints wall time,
+files/s and body-frames/s for each, the NTU text parse alone (files/s, body-frames/s), and the
+projected time for NTU RGB+D 120 (114,480 files, about 15 M body-frames) at each rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..batch import plan, run_tasks, summary
+from ..formats import read, write
+from ..performer import MOTIONS, perform
+from ..recording import Recording
+from ..simulator import observe
+
+__all__ = ["main", "make_tree"]
+
+#: NTU RGB+D 120: files and body-frames (about 130 body-frames a file)
+NTU120_FILES = 114_480
+NTU120_BODY_FRAMES = 15_000_000
+
+
+def make_tree(root: Path, n_files: int, seed: int = 0) -> int:
+    """``n_files`` NTU files under ``root`` (20 simulated takes, each file one of them with its
+    own noise, a third with a second person); returns the body-frames written."""
+    rng = np.random.default_rng(seed)
+    bases: list[Recording] = []
+    for k in range(20):
+        motion = list(MOTIONS)[k % len(MOTIONS)]
+        gt = perform(motion, seconds=3.3, seed=k)
+        others = []
+        if k % 3 == 0:
+            other = perform(list(MOTIONS)[(k + 1) % len(MOTIONS)], seconds=3.3, seed=k + 50)
+            other.bodies[0].positions[..., 0] += 1.0
+            others = [other]
+        obs, _ = observe(gt, seed=k, others=others)
+        bases.append(obs)
+    total = 0
+    for i in range(n_files):
+        base = bases[i % len(bases)]
+        rec = Recording(base.times.copy(), base.topology,
+                        [b.take(slice(None)) for b in base.bodies], dict(base.meta))  # fmt: skip
+        for b in rec.bodies:
+            b.positions = b.positions + rng.normal(scale=0.002, size=b.positions.shape)
+        setup = i // 1000 + 1
+        path = root / f"S{setup:03d}" / (
+            f"S{setup:03d}C{i % 3 + 1:03d}P{i % 40 + 1:03d}R{i % 2 + 1:03d}A{i % 120 + 1:03d}"
+            f"_{i:05d}.skeleton"
+        )  # fmt: skip
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write(rec, path, "ntu")
+        total += sum(int(b.present.sum()) for b in rec.bodies)
+    return total
+
+
+def _parse_rate(files: list[Path]) -> tuple[float, float]:
+    t0 = time.perf_counter()
+    body_frames = sum(sum(int(b.present.sum()) for b in read(p).bodies) for p in files)
+    dt = time.perf_counter() - t0
+    return len(files) / dt, body_frames / dt
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m skelfix.bench.dataset", description=__doc__)
+    ap.add_argument("--files", type=int, default=2000)
+    ap.add_argument("--method", default="skelfix")
+    ap.add_argument("--work", type=Path, default=None, help="where the tree goes (default: tmp)")
+    args = ap.parse_args(argv)
+    work = Path(tempfile.mkdtemp(prefix="skelfix-dataset-", dir=args.work))
+    try:
+        t0 = time.perf_counter()
+        body_frames = make_tree(work / "in", args.files)
+        print(f"tree: {args.files} NTU files, {body_frames:,} body-frames, made in "
+              f"{time.perf_counter() - t0:.0f} s under {work}")  # fmt: skip
+        files = sorted((work / "in").rglob("*.skeleton"))
+        fps, bps = _parse_rate(files[:300])
+        print(f"NTU text parse alone: {fps:,.0f} files/s, {bps:,.0f} body-frames/s (one core)")
+        print(f"\n| run ({args.method}) | wall s | files/s | body-frames/s | NTU-120 projected |")
+        print("|---|---:|---:|---:|---:|")
+        runs: list[tuple[str, dict[str, object]]] = [("--jobs 1", {"jobs": 1}),
+                                                     ("--jobs 2", {"jobs": 2})]  # fmt: skip
+        cluster: Any = None
+        client: Any = None
+        try:
+            from distributed import Client, LocalCluster
+
+            cluster = LocalCluster(  # type: ignore[no-untyped-call]
+                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+            )
+            client = Client(cluster)  # type: ignore[no-untyped-call]
+            runs.append(("Dask, 2 local workers", {"dask": client}))
+        except ImportError:
+            print("(no dask.distributed: pip install 'skelfix[scale]' for the Dask row)")
+        for label, kw in runs:
+            out = work / f"out-{label.replace(' ', '_').replace(',', '')}"
+            tasks = plan(str(work / "in"), out, args.method)
+            t1 = time.perf_counter()
+            results = run_tasks(tasks, out, **kw)  # type: ignore[arg-type]
+            rep = summary(results, time.perf_counter() - t1)
+            rate = float(rep["body_frames_per_s"] or 0)
+            hours = NTU120_BODY_FRAMES / rate / 3600 if rate else float("nan")
+            print(f"| {label} | {rep['wall_s']:.1f} | {rep['files_per_s']} | {rate:,.0f} | "
+                  f"{hours:.2f} h |")  # fmt: skip
+            if rep["failed"]:
+                print(f"  ({rep['failed']} failed: {rep['failures'][:1]})")
+            shutil.rmtree(out, ignore_errors=True)
+        if client is not None:
+            client.close()
+            cluster.close()
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
