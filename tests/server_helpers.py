@@ -28,10 +28,13 @@ def get_json(url: str) -> Any:
 
 
 @contextlib.contextmanager
-def running_server(*args: str, env: dict[str, str] | None = None) -> Iterator[tuple[str, int]]:
-    """(base URL, port) of a `skelfix serve` started with ``args``; stopped afterwards."""
-    port = free_port()
-    cmd = [sys.executable, "-m", "skelfix", "serve", "--port", str(port), *args]
+def running_server(
+    *args: str, env: dict[str, str] | None = None, command: str = "serve", port: int | None = None
+) -> Iterator[tuple[str, int]]:
+    """(base URL, port) of a `skelfix serve` (or ``command``, e.g. ``relay``) started with
+    ``args``, up when its /health says ok; stopped afterwards."""
+    port = port or free_port()
+    cmd = [sys.executable, "-m", "skelfix", command, "--port", str(port), *args]
     proc = subprocess.Popen(
         cmd,
         stdout=subprocess.PIPE,

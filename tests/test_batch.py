@@ -31,8 +31,9 @@ def _tree(root: Path, n: int = 6) -> list[Path]:
     return paths
 
 
-def test_a_folder_in_two_processes_then_resumed(tmp_path: Path,
-                                                capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+def test_a_folder_in_two_processes_then_resumed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     src = _tree(tmp_path / "in")
     out = tmp_path / "out"
     report = tmp_path / "report.json"
@@ -43,7 +44,8 @@ def test_a_folder_in_two_processes_then_resumed(tmp_path: Path,
     assert "7 files: 6 cleaned, 0 already done, 1 failed" in text
     assert "broken.skeleton" in text
     rep = json.loads(report.read_text())
-    assert rep["cleaned"] == 6 and rep["failed"] == 1
+    assert rep["cleaned"] == 6
+    assert rep["failed"] == 1
     assert rep["failures"][0]["file"].endswith("broken.skeleton")
     assert rep["body_frames"] == sum(skelfix.read(p).bodies[0].present.sum() for p in src)
     # The outputs mirror the inputs and are what `clean` makes of each file alone.

@@ -59,6 +59,10 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
                    help="let pages from this origin (scheme://host[:port]) use /ws and /ingest "
                         "(default: the viewer's own origin only); repeatable")  # fmt: skip
     add_pose_args(p)
+    p.add_argument("--nats", default=None, metavar="nats://HOST:4222",
+                   help="also publish the room on NATS, for relays (skelfix[scale])")  # fmt: skip
+    p.add_argument("--room-name", default="default", metavar="NAME",
+                   help="the room's name on NATS (subjects skelfix.NAME.*)")  # fmt: skip
     p.add_argument("--vr-rate", type=rate_hz, default=None, metavar="HZ",
                    help="send --vmc/--vrchat/--vmt at this rate (the headset's: 72, 90, 120), "
                         "the method's prediction between camera frames")  # fmt: skip
@@ -146,6 +150,12 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         need("mediapipe", "camera", "--camera")
         need("cv2", "camera", "--camera")
     parse_method(args.method)
+    from ..server.nats_link import check_room
+
+    if args.nats:
+        need("nats", "scale", "--nats")
+        if not args.nats.startswith(("nats://", "tls://")):
+            raise ValueError(f"--nats takes nats://HOST:PORT, got {args.nats!r}")
     for path in (args.replay, args.room):
         if path is not None and not Path(path).is_file():
             raise ValueError(f"no such file: {path}")
@@ -160,6 +170,7 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         sinks=_vr_sinks(args), floor=floor_options(args), vr_rate_hz=args.vr_rate,
         allow_origins=args.allow_origin, max_connections=args.max_connections,
         header_timeout_s=args.header_timeout, camera=camera, pose=pose_settings(args),
+        nats_url=args.nats, nats_room=check_room(args.room_name),
     )  # fmt: skip
 
 
@@ -292,4 +303,42 @@ def _cmd_stream(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = (add_serve, add_demo, add_send, add_stream)
+def add_relay(sub: Subparsers) -> None:
+    p = sub.add_parser(
+        "relay", help="serve the viewer and feed of rooms published on NATS",
+        description="Serve the browser/WebXR viewer and its WebSocket feed from rooms that "
+        "'skelfix serve --nats URL --room-name NAME' publishes: viewers scale by adding "
+        "relays (pip install 'skelfix[scale]').",
+    )  # fmt: skip
+    p.add_argument("--nats", required=True, metavar="nats://HOST:4222")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--room", default=None, metavar="NAME", help="one room (default: default)")
+    which.add_argument("--rooms", default=None, metavar="'*'", help="every room ('*')")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default: local)")
+    p.add_argument("--port", type=port, default=8766, help="HTTP port (default 8766)")
+    p.add_argument("--max-connections", type=int, default=1024, metavar="N")
+    p.add_argument("--header-timeout", type=seconds, default=10.0, metavar="S")
+    p.add_argument("--allow-origin", action="append", default=None, metavar="URL")
+    p.set_defaults(func=_cmd_relay)
+
+
+def _cmd_relay(args: argparse.Namespace) -> int:
+    need("aiohttp", "server", "skelfix relay")
+    need("nats", "scale", "skelfix relay")
+    from ..server.app import ServeOptions
+    from ..server.nats_link import check_room
+    from ..server.relay import relay
+
+    if args.rooms is not None and args.rooms != "*":
+        raise ValueError(f"--rooms takes '*' (every room), got {args.rooms!r}; one: --room NAME")
+    if not args.nats.startswith(("nats://", "tls://")):
+        raise ValueError(f"--nats takes nats://HOST:PORT, got {args.nats!r}")
+    rooms = check_room(args.rooms or args.room or "default")
+    opts = ServeOptions(host=args.host, port=args.port, simulate=None, method="raw",
+                        allow_origins=args.allow_origin, max_connections=args.max_connections,
+                        header_timeout_s=args.header_timeout)  # fmt: skip
+    relay(opts, args.nats, rooms)
+    return 0
+
+
+COMMANDS = (add_serve, add_demo, add_send, add_stream, add_relay)

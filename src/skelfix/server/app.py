@@ -67,6 +67,9 @@ class ServeOptions:
     #: a live camera through MediaPipe (skelfix.sources.camera.CameraSpec) and its settings
     camera: Any = None
     pose: Any = None
+    #: publish the room on NATS (serve --nats URL --room NAME)
+    nats_url: str | None = None
+    nats_room: str = "default"
 
 
 async def _replay(hub: Hub, rec: Recording, loop: bool) -> None:
@@ -323,6 +326,12 @@ async def _ingest_ws(request: web.Request) -> web.WebSocketResponse:
     return await ingest_websocket(request, request.app[HUB])
 
 
+async def _publish_stats(hub: Hub, publisher: Any) -> None:
+    while True:
+        await asyncio.sleep(1.0)
+        publisher.offer("stats", hub.stats_json().encode())
+
+
 def _start_camera(hub: Hub, opts: ServeOptions) -> Any:
     """The live camera's threads; each pose-estimated frame is handed to the hub on the
     event loop."""
@@ -355,6 +364,13 @@ async def _sources(app: web.Application) -> AsyncIterator[None]:
         rec = await asyncio.to_thread(simulated, opts.simulate, opts.seed)
         tasks.append(asyncio.create_task(_replay(hub, rec, True)))
     camera = _start_camera(hub, opts) if opts.camera is not None else None
+    if opts.nats_url:
+        from .nats_link import NatsPublisher
+
+        publisher = NatsPublisher(opts.nats_url, opts.nats_room, lambda: hub.config(None))
+        await publisher.start()
+        hub.publishers.append(publisher)
+        tasks.append(asyncio.create_task(_publish_stats(hub, publisher)))
     if opts.vr_rate_hz and hub.sinks:
         hub.sink_rate_hz = opts.vr_rate_hz
         tasks.append(asyncio.create_task(_tick_sinks(hub, opts.vr_rate_hz)))
@@ -369,6 +385,8 @@ async def _sources(app: web.Application) -> AsyncIterator[None]:
     yield
     if camera is not None:
         await asyncio.to_thread(camera.stop)
+    for p in hub.publishers:
+        await p.close()
     for t in tasks:
         t.cancel()
     if transport is not None:

@@ -179,6 +179,8 @@ class Hub:
         self.bodies_seen = 0
         #: local cameras by source name: their CameraStats (rate, drops, latency)
         self.cameras: dict[str, Any] = {}
+        #: NATS publishers (serve --nats): every frame's binary message, offered
+        self.publishers: list[Any] = []
         self.sinks: list[Any] = []  # VR outputs: .send(t, room-frame joints) for one body
         #: VR outputs at their own rate (Hz; None: at the camera's frames)
         self.sink_rate_hz: float | None = None
@@ -345,6 +347,8 @@ class Hub:
         self.stage_ms["encode"].append((t2 - t1) * 1000)
         for c in self.clients:
             c.offer(text if c.fmt == "json" else binary, arrived)
+        for p in self.publishers:
+            p.offer("frames", binary)
         self._after_sending(self._update_floor, seen)
         if self.recorder:
             self.recorder.write(t, frame, cleaned)
@@ -471,4 +475,5 @@ class Hub:
             "skipped_for_slow_clients": sum(c.skipped for c in self.clients),
             "sources": self.source_stats(),
             "cameras": {n: c.as_dict() for n, c in self.cameras.items()},
+            "nats": [p.metrics() for p in self.publishers],
         }  # fmt: skip

@@ -1,0 +1,139 @@
+"""Live rooms over NATS: ``serve --nats nats://HOST:4222 --room NAME`` publishes, relays on any
+machine (:mod:`.relay`) serve the viewers.
+
+Subjects, per room ``NAME`` (letters, digits, ``-`` and ``_``):
+
+- ``skelfix.NAME.frames``: every cleaned frame, the viewer feed's binary message as it is
+  (:mod:`.wire`);
+- ``skelfix.NAME.stats``: the service's stats JSON, once a second;
+- ``skelfix.NAME.config``: request/reply — the viewer's ``config`` message (wire layout,
+  joints, camera, method).
+
+The publisher never waits for NATS: frames go through a bounded queue to one publishing task;
+when NATS is slow or away the oldest queued frames are dropped and counted
+(``published``/``dropped`` in ``/metrics``), and nats-py reconnects on its own. A slow relay is
+NATS's business (its slow-consumer limit), never the camera's.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import re
+from collections.abc import Callable
+from typing import Any
+from urllib.parse import urlparse
+
+__all__ = ["NatsPublisher", "check_room", "subject"]
+
+log = logging.getLogger("skelfix.nats")
+_ROOM = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+#: frames waiting for NATS at most (about 4 s at 30 Hz)
+QUEUE = 128
+
+
+def check_room(name: str) -> str:
+    """A room name that is one NATS subject token; ``ValueError`` otherwise."""
+    if name != "*" and not _ROOM.match(name):
+        raise ValueError(f"--room takes letters, digits, '-' and '_' (1-64), got {name!r}")
+    return name
+
+
+def subject(room: str, kind: str) -> str:
+    return f"skelfix.{room}.{kind}"
+
+
+async def connect(url: str, name: str) -> Any:
+    """A nats-py connection that keeps reconnecting; one-line errors when there is none."""
+    try:
+        import nats
+    except ImportError:
+        raise ModuleNotFoundError("--nats needs nats-py: pip install 'skelfix[scale]'") from None
+
+    async def disconnected() -> None:
+        log.warning("NATS %s: disconnected; reconnecting", url)
+
+    async def reconnected() -> None:
+        log.info("NATS %s: reconnected", url)
+
+    async def error(e: Exception) -> None:
+        log.warning("NATS %s: %s", url, e)
+
+    # nats-py retries a first connection for as long as it retries reconnections (forever
+    # here): a server that is not there at the start is one line instead.
+    u = urlparse(url)
+    try:
+        _, writer = await asyncio.wait_for(
+            asyncio.open_connection(u.hostname or "127.0.0.1", u.port or 4222), 3.0
+        )
+        writer.close()
+    except (OSError, TimeoutError) as e:
+        raise ConnectionError(f"cannot reach NATS at {url}: {e or 'no answer in 3 s'}") from None
+    try:
+        return await nats.connect(
+            url, name=name, connect_timeout=3, max_reconnect_attempts=-1,
+            reconnect_time_wait=0.5, disconnected_cb=disconnected,
+            reconnected_cb=reconnected, error_cb=error,
+        )  # fmt: skip
+    except Exception as e:  # nats-py raises several kinds; all mean the same here
+        raise ConnectionError(f"cannot reach NATS at {url}: {e or type(e).__name__}") from None
+
+
+class NatsPublisher:
+    """One room's frames and stats onto NATS, without ever blocking the caller."""
+
+    def __init__(self, url: str, room: str, config: Callable[[], dict[str, Any]]) -> None:
+        self.url, self.room = url, check_room(room)
+        self.config = config
+        self.queue: asyncio.Queue[tuple[str, bytes]] = asyncio.Queue(QUEUE)
+        self.published = 0
+        self.dropped = 0
+        self.bytes = 0
+        self.nc: Any = None
+        self._task: asyncio.Task[None] | None = None
+
+    async def start(self) -> None:
+        self.nc = await connect(self.url, f"skelfix serve {self.room}")
+
+        async def reply(msg: Any) -> None:
+            await msg.respond(json.dumps(self.config()).encode())
+
+        await self.nc.subscribe(subject(self.room, "config"), cb=reply)
+        self._task = asyncio.create_task(self._run())
+        log.info("publishing room %s on %s", self.room, self.url)
+
+    def offer(self, kind: str, payload: bytes) -> None:
+        """Queue one message (``frames`` or ``stats``); the oldest goes when the queue is full."""
+        if self.queue.full():
+            self.queue.get_nowait()
+            self.dropped += 1
+        self.queue.put_nowait((subject(self.room, kind), payload))
+
+    async def _run(self) -> None:
+        while True:
+            subj, data = await self.queue.get()
+            try:
+                await self.nc.publish(subj, data)
+            except Exception as e:  # closed or reconnecting: counted, the stream goes on
+                self.dropped += 1
+                if self.dropped <= 10 or self.dropped % 100 == 0:
+                    log.warning("NATS publish failed (%s) [%d dropped]", e, self.dropped)
+                continue
+            self.published += 1
+            self.bytes += len(data)
+
+    def metrics(self) -> dict[str, Any]:
+        connected = bool(self.nc is not None and self.nc.is_connected)
+        return {"url": self.url, "room": self.room, "connected": connected,
+                "published": self.published, "dropped": self.dropped, "bytes": self.bytes,
+                "queued": self.queue.qsize()}  # fmt: skip
+
+    async def close(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+        if self.nc is not None:
+            try:
+                await asyncio.wait_for(self.nc.drain(), 2.0)
+            except Exception:  # closing: nothing more to send
+                await self.nc.close()

@@ -1,0 +1,231 @@
+"""``skelfix relay``: the viewer, its WebSocket feed and the health pages, served from NATS on any
+machine, so that viewers scale by adding relays and rooms by adding cameras.
+
+A relay subscribes to ``skelfix.ROOM.frames`` and ``skelfix.ROOM.stats`` (one room, or every
+room with ``--rooms '*'``) and hands each frame to its viewers exactly as ``serve`` would (the
+newest frame per viewer; a slow viewer skips frames, never lags). ``/ws?room=NAME`` picks the
+room (default: the relay's room, or the first one seen); ``/config?room=NAME`` and the config
+on connect come from the publishing ``serve`` (request/reply on ``skelfix.ROOM.config``). It
+keeps no state worth keeping: a relay killed and started again serves the next frame.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+from aiohttp import WSMsgType, web
+
+from .app import HUB, OPTS, STATIC, ServeOptions, _favicon, _feed, _guard, _index
+from .hub import Client, _pct
+from .nats_link import check_room, connect, subject
+from .wire import DROP_REASONS
+
+__all__ = ["Relay", "RelayRoom", "make_relay_app", "relay"]
+
+log = logging.getLogger("skelfix.relay")
+
+
+@dataclass
+class RelayRoom:
+    """One room's viewers on this relay."""
+
+    name: str
+    clients: set[Client] = field(default_factory=set)
+    config: dict[str, Any] | None = None
+    stats_text: str = '{"type": "stats"}'
+    frames_in: int = 0
+    bytes_in: int = 0
+    frames_out: int = 0
+    bytes_out: int = 0
+    last_frame: float = 0.0
+    latency_ms: deque[float] = field(default_factory=lambda: deque(maxlen=5000))
+
+    def offer(self, payload: bytes) -> None:
+        arrived = time.perf_counter()
+        self.frames_in += 1
+        self.bytes_in += len(payload)
+        self.last_frame = time.monotonic()
+        for c in self.clients:
+            c.offer(payload, arrived)
+
+    def sent(self, client: Client, nbytes: int, arrived: float) -> None:
+        self.frames_out += 1
+        self.bytes_out += nbytes
+        client.sent += 1
+        self.latency_ms.append((time.perf_counter() - arrived) * 1000)
+
+    def stats_json(self) -> str:
+        return self.stats_text
+
+
+class Relay:
+    """The relay's NATS side and its rooms; duck-types the hub for the shared HTTP guard."""
+
+    def __init__(self, url: str, rooms: str) -> None:
+        self.url, self.pattern = url, check_room(rooms)
+        self.rooms: dict[str, RelayRoom] = {}
+        if rooms != "*":
+            self.rooms[rooms] = RelayRoom(rooms)
+        self.nc: Any = None
+        self.started = time.monotonic()
+        self.drops: dict[str, int] = dict.fromkeys(DROP_REASONS, 0)
+        self.errors = 0
+        self.failing_since: float | None = None
+        self.connections: Any = None
+
+    def drop(self, reason: str, detail: str = "", source: str | None = None) -> None:
+        self.drops[reason] = self.drops.get(reason, 0) + 1
+        log.warning("refused a request (%s) %s", reason, detail)
+
+    def room(self, name: str | None) -> RelayRoom | None:
+        if name is None:
+            return next(iter(self.rooms.values()), None)
+        return self.rooms.get(name)
+
+    async def start(self) -> None:
+        self.nc = await connect(self.url, f"skelfix relay {self.pattern}")
+
+        async def on_frame(msg: Any) -> None:
+            name = msg.subject.split(".")[1]
+            room = self.rooms.get(name)
+            if room is None:
+                if len(self.rooms) >= 256:
+                    return  # a bounded relay: rooms beyond 256 are not served here
+                room = self.rooms[name] = RelayRoom(name)
+            room.offer(msg.data)
+
+        async def on_stats(msg: Any) -> None:
+            room = self.rooms.get(msg.subject.split(".")[1])
+            if room is not None:
+                with contextlib.suppress(UnicodeDecodeError):
+                    room.stats_text = msg.data.decode()
+
+        # A relay that falls behind is cut off by NATS (slow consumer), not the publisher.
+        limits = {"pending_msgs_limit": 512, "pending_bytes_limit": 16 << 20}
+        await self.nc.subscribe(subject(self.pattern, "frames"), cb=on_frame, **limits)
+        await self.nc.subscribe(subject(self.pattern, "stats"), cb=on_stats, **limits)
+        log.info("relaying %s from %s", subject(self.pattern, "frames"), self.url)
+
+    async def config(self, room: RelayRoom) -> dict[str, Any]:
+        """The publisher's viewer config (asked once, then kept); a stand-in when none replies."""
+        if room.config is None:
+            try:
+                reply = await self.nc.request(subject(room.name, "config"), b"", timeout=1.0)
+                room.config = json.loads(reply.data)
+            except Exception as e:  # no publisher yet: the viewer gets the layout it needs
+                log.info("room %s: no config from its publisher (%s)", room.name, e)
+                from .wire import schema
+
+                return {"type": "config", "version": 1, "wire": schema(), "room": None,
+                        "method": None, "methods": []}  # fmt: skip
+        return room.config
+
+    def metrics(self) -> dict[str, Any]:
+        return {
+            "uptime_s": round(time.monotonic() - self.started, 1),
+            "nats": {"url": self.url, "connected": bool(self.nc and self.nc.is_connected)},
+            "connections": None if self.connections is None else {
+                "open": self.connections.active, **self.connections.closed},
+            "drops": dict(self.drops),
+            "rooms": {
+                n: {"clients": len(r.clients), "frames_in": r.frames_in, "bytes_in": r.bytes_in,
+                    "frames_out": r.frames_out, "bytes_out": r.bytes_out,
+                    "skipped_for_slow_clients": sum(c.skipped for c in r.clients),
+                    "latency_ms": {"p50": _pct(r.latency_ms, 50), "p99": _pct(r.latency_ms, 99)}}
+                for n, r in self.rooms.items()
+            },
+        }  # fmt: skip
+
+    async def close(self) -> None:
+        if self.nc is not None:
+            with contextlib.suppress(Exception):
+                await self.nc.close()
+
+
+RELAY = web.AppKey("relay", Relay)
+
+
+async def _health(request: web.Request) -> web.Response:
+    relay = request.app[RELAY]
+    ok = bool(relay.nc and relay.nc.is_connected)
+    body = {"status": "ok" if ok else "no NATS", "rooms": sorted(relay.rooms),
+            "uptime_s": round(time.monotonic() - relay.started, 1)}  # fmt: skip
+    return web.json_response(body, status=200 if ok else 503)
+
+
+async def _metrics(request: web.Request) -> web.Response:
+    return web.json_response(request.app[RELAY].metrics())
+
+
+async def _config(request: web.Request) -> web.Response:
+    relay = request.app[RELAY]
+    room = relay.room(request.query.get("room"))
+    if room is None:
+        raise web.HTTPNotFound(text="no such room on this relay (yet)")
+    return web.json_response(await relay.config(room))
+
+
+async def _viewer_ws(request: web.Request) -> web.WebSocketResponse:
+    relay = request.app[RELAY]
+    room = relay.room(request.query.get("room"))
+    if room is None:
+        raise web.HTTPNotFound(text="no such room on this relay (yet)")
+    ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 16, compress=False)
+    await ws.prepare(request)
+    client = Client("binary")
+    room.clients.add(client)
+    await ws.send_str(json.dumps(await relay.config(room)))
+    task = asyncio.create_task(_feed(ws, room, client))  # type: ignore[arg-type]
+    try:
+        async for msg in ws:
+            if msg.type == WSMsgType.TEXT:
+                await ws.send_str(
+                    json.dumps(
+                        {
+                            "type": "error",
+                            "message": "a relay only relays: switch the method where the camera is",
+                        }
+                    )
+                )
+    finally:
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError, ConnectionError):
+            await task
+        room.clients.discard(client)
+    return ws
+
+
+async def _lifetime(app: web.Application) -> Any:
+    relay = app[RELAY]
+    await relay.start()
+    yield
+    await relay.close()
+
+
+def make_relay_app(opts: ServeOptions, url: str, rooms: str) -> web.Application:
+    relay = Relay(url, rooms)
+    app = web.Application(client_max_size=1 << 16, middlewares=[_guard])
+    app[RELAY] = relay
+    app[HUB] = relay  # type: ignore[misc]  # the shared guard: drop(), connections
+    app[OPTS] = opts
+    routes = {"/": _index, "/favicon.ico": _favicon, "/health": _health, "/metrics": _metrics,
+              "/config": _config, "/ws": _viewer_ws}  # fmt: skip
+    for path, handler in routes.items():
+        app.router.add_get(path, handler)
+    app.router.add_static("/static", STATIC)
+    app.cleanup_ctx.append(_lifetime)
+    return app
+
+
+def relay(opts: ServeOptions, url: str, rooms: str) -> None:
+    """Run a relay until Ctrl+C."""
+    from .app import _run
+
+    asyncio.run(_run(make_relay_app(opts, url, rooms), opts, None))
