@@ -21,6 +21,7 @@ import subprocess
 import sys
 import time
 import urllib.request
+from typing import Any
 
 import numpy as np
 
@@ -66,14 +67,17 @@ async def _client(url: str, latencies: list[float], sizes: list[int], stop: asyn
 
 
 async def _run(
-    port: int, udp: int, bodies: int, rate: float, seconds: float, clients: int
+    ports: list[int], udp: int, bodies: int, rate: float, seconds: float, clients: int
 ) -> tuple[list[list[float]], list[int], float]:
+    """Clients split over ``ports`` (serve's own, or relays'), frames sent to ``udp``."""
     stop = asyncio.Event()
     lat: list[list[float]] = [[] for _ in range(clients)]
     sizes: list[int] = []
     tasks = [
         asyncio.create_task(
-            _client(f"ws://127.0.0.1:{port}/ws", lat[k], sizes if k == 0 else [], stop)
+            _client(
+                f"ws://127.0.0.1:{ports[k % len(ports)]}/ws", lat[k], sizes if k == 0 else [], stop
+            )
         )
         for k in range(clients)
     ]
@@ -105,6 +109,63 @@ async def _run(
     return lat, sizes, time.perf_counter() - start
 
 
+def _start(args: list[str], port: int) -> subprocess.Popen[bytes]:
+    proc = subprocess.Popen([sys.executable, "-m", "skelfix", *args, "--port", str(port)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    for _ in range(300):
+        try:
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=1)
+            return proc
+        except OSError:
+            time.sleep(0.1)
+    proc.kill()
+    raise RuntimeError(f"skelfix {args[0]} did not come up on port {port}")
+
+
+def _json(url: str) -> dict[str, object]:
+    with urllib.request.urlopen(url, timeout=5) as r:
+        out: dict[str, object] = json.loads(r.read())
+        return out
+
+
+def measure(bodies: int, rate: float, seconds: float, clients: int, method: str,
+            relays: int = 0, nats: str = "nats://127.0.0.1:4222") -> dict[str, object]:  # fmt: skip
+    """One run: serve (and ``relays`` relays over NATS, the clients split over them)."""
+    port, udp = _free_port(socket.SOCK_STREAM), _free_port(socket.SOCK_DGRAM)
+    room = f"bench{os.getpid()}"
+    serve = ["serve", "--no-source", "--listen", f"udp://127.0.0.1:{udp}", "--method", method]
+    if relays:
+        serve += ["--nats", nats, "--room-name", room]
+    procs = [_start(serve, port)]
+    try:
+        ports = []
+        for _ in range(relays):
+            ports.append(_free_port(socket.SOCK_STREAM))
+            procs.append(_start(["relay", "--nats", nats, "--room", room], ports[-1]))
+        cpu0 = _cpu_seconds(procs[0].pid)
+        lat, sizes, wall = asyncio.run(_run(ports or [port], udp, bodies, rate, seconds, clients))
+        cpu = _cpu_seconds(procs[0].pid) - cpu0
+        metrics = _json(f"http://127.0.0.1:{port}/metrics")
+    finally:
+        for proc in procs:
+            proc.send_signal(signal.SIGINT)
+        for proc in procs:
+            proc.wait(timeout=10)
+    all_lat = np.concatenate([np.asarray(x) for x in lat if x])
+    per_client = [len(x) for x in lat]
+    nats_out: Any = metrics.get("nats") or [{}]
+    room_bytes = nats_out[0].get("bytes", 0) if relays else float(np.sum(sizes))
+    return {
+        "clients": clients, "relays": relays, "frames_in": metrics["frames_in"],
+        "frames_per_client_min": min(per_client), "frames_per_client_max": max(per_client),
+        "fps_per_client": float(np.mean(per_client)) / wall,
+        "p50_ms": float(np.percentile(all_lat, 50)), "p99_ms": float(np.percentile(all_lat, 99)),
+        "bytes_per_frame": float(np.mean(sizes)) if sizes else float("nan"),
+        "room_bytes_per_s": room_bytes / wall,
+        "serve_cpu_pct": 100 * cpu / wall, "metrics": metrics,
+    }  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m skelfix.bench.live", description=__doc__)
     ap.add_argument("--bodies", type=int, default=6)
@@ -112,76 +173,32 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--clients", type=int, default=20)
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--method", default="skelfix")
+    ap.add_argument("--relays", type=int, default=0,
+                    help="viewers through this many relays over NATS (0: direct)")  # fmt: skip
+    ap.add_argument("--nats", default="nats://127.0.0.1:4222")
     args = ap.parse_args(argv)
-    port, udp = _free_port(socket.SOCK_STREAM), _free_port(socket.SOCK_DGRAM)
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "skelfix",
-            "serve",
-            "--port",
-            str(port),
-            "--no-source",
-            "--listen",
-            f"udp://127.0.0.1:{udp}",
-            "--method",
-            args.method,
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
-        for _ in range(300):
-            try:
-                urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=1)
-                break
-            except OSError:
-                time.sleep(0.1)
-        cpu0 = _cpu_seconds(proc.pid)
-        lat, sizes, wall = asyncio.run(
-            _run(port, udp, args.bodies, args.rate, args.seconds, args.clients)
-        )
-        cpu = _cpu_seconds(proc.pid) - cpu0
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}/metrics", timeout=5) as r:
-            metrics = json.loads(r.read())
-    finally:
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=10)
-    all_lat = np.concatenate([np.asarray(x) for x in lat if x])
-    per_client = [len(x) for x in lat]
-    print(
-        f"{args.bodies} bodies at {args.rate:g} Hz for {args.seconds:g} s, {args.clients} "
-        f"clients, method {args.method}"
-    )
-    print(
-        f"frames in {metrics['frames_in']}, drops {metrics['drops_total']}, frames per client "
-        f"min {min(per_client)} max {max(per_client)}"
-    )
-    print(
-        f"ingest -> client latency: p50 {np.percentile(all_lat, 50):.2f} ms, "
-        f"p99 {np.percentile(all_lat, 99):.2f} ms, max {all_lat.max():.2f} ms"
-    )
-    per_body = np.mean(sizes) / args.bodies if sizes else float("nan")
-    print(
-        f"bandwidth: {np.mean(sizes):.0f} B per frame, {per_body * args.rate / 1000:.2f} kB/s "
-        f"per body at {args.rate:g} Hz"
-    )
-    print(
-        f"server CPU: {cpu:.2f} s over {wall:.1f} s = {100 * cpu / wall:.1f} % of a core, "
-        f"{100 * cpu / wall / args.bodies:.2f} % per body"
-    )
-    srv = metrics["latency_ms"]
-    print(
-        f"server-side latency (arrival -> sent to each client): p50 {srv['p50']:.2f} ms, "
-        f"p99 {srv['p99']:.2f} ms"
-    )
-    stage = metrics["stage_ms"]
-    print(
-        f"server stages p50/p99 ms: pipeline {stage['pipeline']['p50']:.3f}/"
-        f"{stage['pipeline']['p99']:.3f}, encode {stage['encode']['p50']:.3f}/"
-        f"{stage['encode']['p99']:.3f}"
-    )
+    r = measure(args.bodies, args.rate, args.seconds, args.clients, args.method, args.relays,
+                args.nats)  # fmt: skip
+    metrics = r["metrics"]
+    assert isinstance(metrics, dict)
+    via = f"through {args.relays} relay(s) over NATS" if args.relays else "direct"
+    print(f"{args.bodies} bodies at {args.rate:g} Hz for {args.seconds:g} s, {args.clients} "
+          f"clients {via}, method {args.method}")  # fmt: skip
+    print(f"frames in {r['frames_in']}, drops {metrics['drops_total']}, frames per client "
+          f"min {r['frames_per_client_min']} max {r['frames_per_client_max']}")  # fmt: skip
+    print(f"ingest -> client latency: p50 {r['p50_ms']:.2f} ms, p99 {r['p99_ms']:.2f} ms")
+    per_body = float(r["bytes_per_frame"]) / args.bodies  # type: ignore[arg-type]
+    print(f"bandwidth: {r['bytes_per_frame']:.0f} B per frame, "
+          f"{per_body * args.rate / 1000:.2f} kB/s per body at {args.rate:g} Hz; "
+          f"the room: {r['room_bytes_per_s']:.0f} B/s")  # fmt: skip
+    print(f"serve CPU: {r['serve_cpu_pct']:.1f} % of a core")
+    srv, stage = metrics["latency_ms"], metrics["stage_ms"]
+    if not args.relays:
+        print(f"server-side latency (arrival -> sent to each client): p50 {srv['p50']:.2f} ms, "
+              f"p99 {srv['p99']:.2f} ms")  # fmt: skip
+    print(f"server stages p50/p99 ms: pipeline {stage['pipeline']['p50']:.3f}/"
+          f"{stage['pipeline']['p99']:.3f}, encode {stage['encode']['p50']:.3f}/"
+          f"{stage['encode']['p99']:.3f}")  # fmt: skip
     return 0
 
 
