@@ -170,7 +170,7 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         sinks=_vr_sinks(args), floor=floor_options(args), vr_rate_hz=args.vr_rate,
         allow_origins=args.allow_origin, max_connections=args.max_connections,
         header_timeout_s=args.header_timeout, camera=camera, pose=pose_settings(args),
-        nats_url=args.nats, nats_room=check_room(args.room_name),
+        nats_url=args.nats, nats_room=check_room(args.room_name, "--room-name"),
     )  # fmt: skip
 
 

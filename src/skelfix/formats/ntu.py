@@ -24,8 +24,10 @@ import numpy.typing as npt
 
 from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
+from ..methods._jit import COMPILED
 from ..recording import Body, Recording, State
 from ..skeleton import KINECT_V2
+from ._scan import NOT_INT, scan_numbers
 from ._text import (
     cut_short,
     fmt_float,
@@ -169,8 +171,102 @@ def _resize(b: Body, n: int) -> None:
     b.extras = {k: grown(v, 0.0) for k, v in b.extras.items()}
 
 
+_TWELVES = [12] * _J
+
+
+def _read_fast(text: str, where: str) -> Recording | None:
+    """A well-formed file in one compiled pass over its numbers (:mod:`._scan`); ``None`` at
+    the first thing out of the ordinary (the careful reader then says what and where, or reads
+    what it can). Gives exactly what the careful reader gives for a well-formed file."""
+    if not COMPILED:
+        return None  # interpreted, the byte-by-byte scan would be the slow path
+    scanned = scan_numbers(text)
+    if scanned is None:
+        return None
+    numbers, ints, counts = scanned
+    try:
+        if not counts or counts[0] != 1 or ints[0] == NOT_INT:
+            return None
+        n_frames = int(ints[0])
+        if not 0 <= n_frames <= 10_000_000:
+            return None
+        li, t = 1, 1
+        rows: list[tuple[int, str]] = []  # (frame, body id) per body-frame
+        starts: list[int] = []  # token offset of its info line
+        for f in range(n_frames):
+            if counts[li] != 1 or ints[t] == NOT_INT:
+                return None
+            n_bodies = int(ints[t])
+            li, t = li + 1, t + 1
+            if not 0 <= n_bodies <= _MAX_BODIES:
+                return None
+            seen = set()
+            for _ in range(n_bodies):
+                if counts[li] != 10 or counts[li + 1] != 1 or ints[t + 10] != _J:
+                    return None
+                if counts[li + 2 : li + 27] != _TWELVES or ints[t] == NOT_INT:
+                    return None
+                bid = str(int(ints[t]))
+                if bid in seen:
+                    return None
+                seen.add(bid)
+                rows.append((f, bid))
+                starts.append(t)
+                li, t = li + 27, t + 311
+        if li != len(counts) or t != len(numbers):
+            return None
+    except IndexError:
+        return None
+    ids = list(dict.fromkeys(bid for _, bid in rows))
+    if len(ids) > _MAX_BODY_IDS:
+        return None
+    where_vals = np.asarray(starts, dtype=np.intp)[:, None] + 1 + np.arange(310)
+    vals = numbers[where_vals] if starts else np.zeros((0, 310))
+    if not np.isfinite(vals).all():
+        return None
+    info = vals[:, :9]
+    joints = vals[:, 10:].reshape(len(starts), _J, 12)
+    state = joints[..., 11]
+    if not np.isin(state, (0.0, 1.0, 2.0)).all():
+        return None
+    frame = np.array([f for f, _ in rows], dtype=np.intp)
+    slot = np.array([ids.index(b) for _, b in rows], dtype=np.intp) if rows else frame
+    xyz = joints[..., 0:3]
+    lost = (state == State.NOT_TRACKED) | (xyz == 0.0).all(axis=-1)
+    bodies = []
+    for k, bid in enumerate(ids):
+        mine = slot == k
+        f = frame[mine]
+        b = Body.empty(bid, n_frames, _J)
+        b.extras = {"depth_xy": np.zeros((n_frames, _J, 2)),
+                    "color_xy": np.zeros((n_frames, _J, 2)),
+                    "orientation_wxyz": np.zeros((n_frames, _J, 4)),
+                    "ntu_info": np.zeros((n_frames, 9))}  # fmt: skip
+        b.present[f] = True
+        b.extras["ntu_info"][f] = info[mine]
+        gone = lost[mine]
+        b.positions[f] = np.where(gone[..., None], np.nan, xyz[mine])
+        b.states[f] = np.where(gone, State.NOT_TRACKED, state[mine]).astype(np.int8)
+        b.extras["depth_xy"][f] = joints[mine][..., 3:5]
+        b.extras["color_xy"][f] = joints[mine][..., 5:7]
+        b.extras["orientation_wxyz"][f] = joints[mine][..., 7:11]
+        bodies.append(b)
+    return Recording(
+        times=np.arange(n_frames) / NTU_RATE_HZ, topology=KINECT_V2,
+        bodies=[b for b in bodies if b.present.any()],
+        meta=recording_meta("ntu", where, CAMERA, 30.0, True),
+    )  # fmt: skip
+
+
 def read_ntu(path: Path, text: str) -> Recording:
     where = str(path)
+    fast = _read_fast(text, where)
+    if fast is not None:
+        return fast
+    return _read_careful(text, where)
+
+
+def _read_careful(text: str, where: str) -> Recording:
     lines = _Lines(text, where)
     if not text.strip():
         raise FormatError("empty file", path=where, expected="the frame count on line 1")

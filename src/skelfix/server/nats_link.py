@@ -33,10 +33,10 @@ _ROOM = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 QUEUE = 128
 
 
-def check_room(name: str) -> str:
+def check_room(name: str, option: str = "--room") -> str:
     """A room name that is one NATS subject token; ``ValueError`` otherwise."""
     if name != "*" and not _ROOM.match(name):
-        raise ValueError(f"--room takes letters, digits, '-' and '_' (1-64), got {name!r}")
+        raise ValueError(f"{option} takes letters, digits, '-' and '_' (1-64), got {name!r}")
     return name
 
 
