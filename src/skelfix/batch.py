@@ -27,12 +27,25 @@ from typing import Any
 
 from .errors import SkelfixError
 from .formats import FORMATS, for_output, read, write
-from .pipeline import clean
+from .pipeline import clean, clean_many
+from .recording import Recording
 
-__all__ = ["MANIFEST", "CleanTask", "FileResult", "clean_file", "plan", "run_tasks", "summary"]
+__all__ = [
+    "CHUNK",
+    "MANIFEST",
+    "CleanTask",
+    "FileResult",
+    "clean_file",
+    "clean_files",
+    "plan",
+    "run_tasks",
+    "summary",
+]
 
 #: the record of finished files in the output folder
 MANIFEST = ".skelfix-clean.json"
+#: files cleaned together in one batch (one task for a worker)
+CHUNK = 16
 #: extensions that hold skeletons (a folder's other files are not inputs)
 _EXTENSIONS = {e for f in FORMATS.values() if f.reader is not None for e in f.extensions} | {
     e + ".gz" for f in FORMATS.values() if f.reader is not None for e in f.extensions
@@ -69,22 +82,62 @@ class FileResult:
     error: str | None = None
 
 
+_FILE_ERRORS = (SkelfixError, ValueError, OSError, UnicodeDecodeError)
+
+
+def _reason(e: Exception) -> str:
+    return f"{type(e).__name__}: {e}".splitlines()[0][:300]
+
+
 def clean_file(task: CleanTask) -> FileResult:
     """Read, clean and write one file; never raises for a bad file (the reason is returned)."""
+    return clean_files([task])[0]
+
+
+def clean_files(tasks: Sequence[CleanTask]) -> list[FileResult]:
+    """Several files in one go: read each, clean those of one topology and settings together
+    (every body of every file in one batch: one compiled call per frame for all of them),
+    write each; a bad file gets its reason and the others go on."""
     t0 = time.perf_counter()
-    res = FileResult(task.src, task.dst)
-    try:
-        rec = read(task.src)
-        out = clean(rec, task.method, rate=task.rate, drop_after_s=task.drop_after_s)
-        out, _ = for_output(out, task.dst, task.to, None, False)
-        Path(task.dst).parent.mkdir(parents=True, exist_ok=True)
-        write(out, task.dst, task.to)
-        res.frames = rec.n_frames
-        res.body_frames = int(sum(int(b.present.sum()) for b in rec.bodies))
-    except (SkelfixError, ValueError, OSError, UnicodeDecodeError) as e:
-        res.error = f"{type(e).__name__}: {e}".splitlines()[0][:300]
-    res.seconds = time.perf_counter() - t0
-    return res
+    results = [FileResult(t.src, t.dst) for t in tasks]
+    groups: dict[tuple[Any, ...], list[tuple[int, Recording]]] = {}
+    for k, task in enumerate(tasks):
+        try:
+            rec = read(task.src)
+        except _FILE_ERRORS as e:
+            results[k].error = _reason(e)
+            continue
+        key = (rec.topology.name, task.method, task.rate, task.drop_after_s)
+        groups.setdefault(key, []).append((k, rec))
+    for (_, method, rate, drop_after_s), members in groups.items():
+        try:
+            outs = clean_many([r for _, r in members], method, rate_hz=rate,
+                              drop_after_s=drop_after_s)  # fmt: skip
+        except _FILE_ERRORS:  # one of them cannot be cleaned: each alone, to say which
+            outs = []
+            for _, r in members:
+                try:
+                    outs.append(clean(r, method, rate=rate, drop_after_s=drop_after_s))
+                except _FILE_ERRORS as e:
+                    outs.append(e)  # type: ignore[arg-type]
+        for (k, rec), out in zip(members, outs, strict=True):
+            task, res = tasks[k], results[k]
+            if isinstance(out, Exception):
+                res.error = _reason(out)
+                continue
+            try:
+                fitted, _ = for_output(out, task.dst, task.to, None, False)
+                Path(task.dst).parent.mkdir(parents=True, exist_ok=True)
+                write(fitted, task.dst, task.to)
+            except _FILE_ERRORS as e:
+                res.error = _reason(e)
+                continue
+            res.frames = rec.n_frames
+            res.body_frames = int(sum(int(b.present.sum()) for b in rec.bodies))
+    per_file = (time.perf_counter() - t0) / max(len(tasks), 1)
+    for res in results:
+        res.seconds = per_file
+    return results
 
 
 def _is_glob(text: str) -> bool:
@@ -193,33 +246,34 @@ def run_tasks(
 
 
 def _results(todo: Sequence[CleanTask], jobs: int, dask: str | Any | None) -> Iterator[FileResult]:
+    chunks = [list(todo[i : i + CHUNK]) for i in range(0, len(todo), CHUNK)]
     if dask is not None:
-        yield from _on_dask(todo, dask)
+        yield from _on_dask(chunks, dask)
     elif jobs <= 1:
-        for t in todo:
-            yield clean_file(t)
+        for c in chunks:
+            yield from clean_files(c)
     else:
         import multiprocessing
 
         # forkserver: workers do not inherit this process's threads (a progress bar's).
         ctx = multiprocessing.get_context("forkserver")
         with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-            pending: set[Future[FileResult]] = set()
-            queue = iter(todo)
-            for t in queue:  # a bounded window: 4 tasks per worker in flight
-                pending.add(pool.submit(clean_file, t))
-                if len(pending) >= 4 * jobs:
+            pending: set[Future[list[FileResult]]] = set()
+            queue = iter(chunks)
+            for c in queue:  # a bounded window: 2 chunks per worker in flight
+                pending.add(pool.submit(clean_files, c))
+                if len(pending) >= 2 * jobs:
                     break
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in done:
-                    yield f.result()
+                    yield from f.result()
                     nxt = next(queue, None)
                     if nxt is not None:
-                        pending.add(pool.submit(clean_file, nxt))
+                        pending.add(pool.submit(clean_files, nxt))
 
 
-def _on_dask(todo: Sequence[CleanTask], dask: str | Any) -> Iterator[FileResult]:
+def _on_dask(chunks: list[list[CleanTask]], dask: str | Any) -> Iterator[FileResult]:
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -228,9 +282,9 @@ def _on_dask(todo: Sequence[CleanTask], dask: str | Any) -> Iterator[FileResult]
         ) from None
     client = Client(dask) if isinstance(dask, str) else dask  # type: ignore[no-untyped-call]
     try:
-        futures = client.map(clean_file, list(todo), pure=False)
+        futures = client.map(clean_files, chunks, pure=False)
         for f in as_completed(futures):  # type: ignore[no-untyped-call]
-            yield f.result()
+            yield from f.result()
     finally:
         if isinstance(dask, str):
             client.close()

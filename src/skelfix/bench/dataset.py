@@ -52,8 +52,9 @@ def make_tree(root: Path, n_files: int, seed: int = 0) -> int:
         base = bases[i % len(bases)]
         rec = Recording(base.times.copy(), base.topology,
                         [b.take(slice(None)) for b in base.bodies], dict(base.meta))  # fmt: skip
-        for b in rec.bodies:
-            b.positions = b.positions + rng.normal(scale=0.002, size=b.positions.shape)
+        for b in rec.bodies:  # NTU's own precision: 7 significant digits, like "3.810989"
+            noisy = b.positions + rng.normal(scale=0.002, size=b.positions.shape)
+            b.positions = np.asarray(np.round(noisy, 6), dtype=np.float64)
         setup = i // 1000 + 1
         path = root / f"S{setup:03d}" / (
             f"S{setup:03d}C{i % 3 + 1:03d}P{i % 40 + 1:03d}R{i % 2 + 1:03d}A{i % 120 + 1:03d}"
