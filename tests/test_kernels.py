@@ -67,10 +67,11 @@ def test_kernel_equals_reference(name: str, seed: int) -> None:
         {"constrain": False, "adapt_noise": False},
         {"use_ik": False, "use_inferred": False, "symmetric_lengths": False},
         {"swap_repair": False, "length_samples": 0},
+        {"whole_body_root": True, "length_prior": 0.0, "inferred_decay_s": 0.0},
     ],
 )
 @pytest.mark.parametrize("seed", [0, 1])
-def test_skelfix_kernel_equals_reference(seed: int, spec: dict[str, bool | int]) -> None:
+def test_skelfix_kernel_equals_reference(seed: int, spec: dict[str, bool | int | float]) -> None:
     times, pos, states = side_on_walk(seed)
     assert (states == State.INFERRED).any()
     params = SkelfixParams(**spec)  # type: ignore[arg-type]

@@ -50,8 +50,9 @@ class SkelfixParams:
     #: an inferred guess's σ grows by noise_inferred every this many seconds since the joint
     #: was last tracked (0: it never grows)
     inferred_decay_s: float = 0.5
-    #: the root placed by every tracked trunk joint, not by its own measurement alone
-    whole_body_root: bool = True
+    #: the root placed by every tracked trunk joint, not by its own measurement alone (off:
+    #: no gain on the real takes' leave-joint-out, and a hand crossing the midline on one)
+    whole_body_root: bool = False
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
