@@ -203,6 +203,7 @@ class ReferenceTracker(Stage):
             costs.append((cost(zl, pl) + cost(zr, pr), cost(zl, pr) + cost(zr, pl), ok.sum(axis=1)))
         # A limb is exchanged back when it fits the prediction clearly better swapped, or a
         # little better while the whole body does (the camera tends to swap every limb at once).
+        side_on = self._side_on(pred)
         keep_all = sum(c[0] for c in costs)
         swap_all = sum(c[1] for c in costs)
         body = swap_all < p.swap_ratio * keep_all
@@ -213,6 +214,7 @@ class ReferenceTracker(Stage):
                 & ((swap < p.swap_ratio * keep) | (body & (swap < keep)))
                 & (keep > n_ok * 0.05**2)
                 & (self.swap_run[:, g] < p.swap_max_frames)
+                & side_on
             )
             self.swap_run[:, g] = np.where(do, self.swap_run[:, g] + 1, 0)
             if not do.any():
@@ -224,6 +226,27 @@ class ReferenceTracker(Stage):
             states[np.ix_(rows, both)] = states[np.ix_(rows, other)]
             swapped[np.ix_(rows, both)] = True
         return swapped
+
+    def _side_on(self, pred: FloatArray) -> npt.NDArray[np.bool_]:
+        """``(B,)``: the predicted body turned beyond ``swap_facing_deg`` from the camera (by
+        its hips, else its shoulders); true where that cannot be told."""
+        n = pred.shape[0]
+        limit = self.params.swap_facing_deg
+        if self.trunk.size < 8 or limit >= 90:
+            return np.ones(n, dtype=bool)
+        hips, shoulders = self.trunk[[6, 7]], self.trunk[[4, 5]]
+        use_hips = finite_points(pred[:, hips]).all(axis=1)
+        use_sh = ~use_hips & finite_points(pred[:, shoulders]).all(axis=1)
+        pair = np.where(use_hips[:, None], hips, shoulders)
+        rows = np.arange(n)
+        lat = pred[rows, pair[:, 0]] - pred[rows, pair[:, 1]]
+        face = np.stack([-lat[:, 2], lat[:, 0]], axis=-1)  # (x, z) of left-right × up
+        cam = -pred[:, self.root][:, [0, 2]]
+        den = np.sqrt((face**2).sum(-1) * (cam**2).sum(-1))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos = np.abs((face * cam).sum(-1)) / den
+        known = (use_hips | use_sh) & (den > 0)
+        return ~known | (cos < np.cos(np.radians(limit)))
 
     def _kalman(
         self,

@@ -73,6 +73,7 @@ ABLATIONS = {
     "lengths fixed after 30 samples": "skelfix:length_samples=0",
     "population prior of bone lengths": "skelfix:length_prior=0",
     "stale inferred guesses trusted less": "skelfix:inferred_decay_s=0",
+    "swap repair only side-on": "skelfix:swap_facing_deg=90",
     "speed-adapted process noise (best fixed noise instead)": (
         "skelfix:speed_gain=0,accel_psd_bone=0.5,accel_psd_root=0.5"
     ),

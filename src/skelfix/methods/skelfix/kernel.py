@@ -39,7 +39,7 @@ _I_ROOT_COAST, _I_INIT_SPEED, _I_LEN_WARMUP, _I_LEN_GATE, _I_LEN_SAMPLES = 5, 6,
 _I_SYMMETRIC, _I_CONSTRAIN, _I_USE_INFERRED, _I_SWAP_RATIO, _I_SWAP_MAX = 10, 11, 12, 13, 14
 _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 19
 _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
-_I_WHOLE_BODY = 24
+_I_WHOLE_BODY, _I_SWAP_FACING = 24, 25
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -142,6 +142,28 @@ def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
             st[a], st[c] = st[c], st[a]
             swapped[a] = True
             swapped[c] = True
+
+
+@jit_inline
+def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
+    """Whether the predicted body is turned more than ``limit_deg`` from facing the camera
+    (its hips' left–right line, else its shoulders', against the line of sight; +Y up). A
+    camera swaps left and right only side-on; facing it, a swap is not believed. Unknown
+    (another skeleton, nothing predicted): true."""
+    if trunk.shape[0] < 8 or limit_deg >= 90:
+        return True
+    a, c = trunk[6], trunk[7]
+    if not (_seen(pred[a]) and _seen(pred[c])):
+        a, c = trunk[4], trunk[5]
+        if not (_seen(pred[a]) and _seen(pred[c])):
+            return True
+    lx, lz = pred[a, 0] - pred[c, 0], pred[a, 2] - pred[c, 2]
+    fx, fz = -lz, lx  # the left-right line × up: the way the body faces (or its back)
+    cx, cz = -pred[root, 0], -pred[root, 2]
+    den = math.sqrt((fx * fx + fz * fz) * (cx * cx + cz * cz))
+    if not den > 0:
+        return True
+    return abs(fx * cx + fz * cz) / den < math.cos(math.radians(limit_deg))
 
 
 @jit_inline
@@ -428,9 +450,11 @@ def tracker_kernel(
         body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], has_fixed, prior,
                      prm[_I_PRIOR_W], trunk, lengths)  # fmt: skip
         predicted_tree(b_s[bi], v_s[bi], dt, lengths, order, parents, constrain, pred_b, pred)
-        if swap_run.shape[1] > 0:
+        if swap_run.shape[1] > 0 and _side_on(pred, trunk, root, prm[_I_SWAP_FACING]):
             _repair_swaps(z, st, pred, pair_l, pair_r, pair_group, swap_run[bi],
                           prm[_I_SWAP_RATIO], prm[_I_SWAP_MAX], swapped)  # fmt: skip
+        elif swap_run.shape[1] > 0:
+            swap_run[bi] = 0.0
         for j in range(n_joints):
             seen = _seen(z[j])
             tracked[j] = seen and st[j] == S_TRACKED

@@ -53,6 +53,9 @@ class SkelfixParams:
     #: the root placed by every tracked trunk joint, not by its own measurement alone (off:
     #: no gain on the real takes' leave-joint-out, and a hand crossing the midline on one)
     whole_body_root: bool = False
+    #: swap repair only while the body is turned more than this from facing the camera
+    #: (cameras swap left and right side-on); 90: always
+    swap_facing_deg: float = 30.0
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
@@ -92,6 +95,7 @@ PARAM_ORDER = (
     "symmetric_lengths", "constrain", "use_inferred", "swap_ratio", "swap_max_frames",
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
+    "swap_facing_deg",
 )  # fmt: skip
 
 
