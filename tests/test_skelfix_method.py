@@ -56,7 +56,12 @@ def test_bones_keep_one_length_once_estimated() -> None:
 
 
 def test_left_right_swap_is_repaired() -> None:
-    obs, truth = _take("squat")
+    # Side-on to the camera, where cameras swap left and right (the simulator's swaps are off
+    # in this quiet take; one is put in by hand).
+    from skelfix.bench.cases import placed
+
+    obs, truth = observe(placed(perform("squat", seconds=8.0, seed=3), 70.0), params=QUIET,
+                         seed=5)  # fmt: skip
     body = obs.bodies[0]
     mirror = list(KINECT_V2.mirror())
     seg = slice(120, 132)
@@ -72,6 +77,20 @@ def test_left_right_swap_is_repaired() -> None:
     assert prov is not None
     assert (prov[seg, wrist] == Provenance.SWAPPED).all()
     assert not (prov[:120] == Provenance.SWAPPED).any()
+
+
+def test_a_swap_facing_the_camera_is_not_believed() -> None:
+    # Facing the camera left and right are plain to see: a "swap" there is the prediction's
+    # mistake (e.g. after the arms left the view), and the measurement is kept.
+    obs, _ = _take("squat")
+    body = obs.bodies[0]
+    body.positions[120:132] = body.positions[120:132][:, list(KINECT_V2.mirror())]
+    kept = clean(obs, "skelfix").bodies[0].provenance
+    exchanged = clean(obs, "skelfix:swap_facing_deg=90").bodies[0].provenance
+    assert kept is not None
+    assert exchanged is not None
+    assert not (kept == Provenance.SWAPPED).any()
+    assert (exchanged[120:132] == Provenance.SWAPPED).any()  # the gate is what keeps it
 
 
 def test_hidden_elbow_is_placed_by_ik_from_the_tracked_wrist() -> None:
@@ -164,6 +183,25 @@ def test_garbage_frames_do_not_break_the_tracker() -> None:
 _SIDE_ON = observe(perform("walk-circle", seconds=4.0, seed=7), seed=11)[0]
 
 
+def _moved(rot: np.ndarray[Any, Any], shift: Any) -> Recording:
+    body = _SIDE_ON.bodies[0]
+    moved = Body(body.id, body.positions @ rot.T + shift, body.states, body.present)
+    return Recording(_SIDE_ON.times, KINECT_V2, [moved], dict(_SIDE_ON.meta))
+
+
+def _check_moved(rot: np.ndarray[Any, Any], shift: Any, method: str) -> None:
+    want = clean(_SIDE_ON, method).bodies[0].positions @ rot.T + shift
+    got = clean(_moved(rot, shift), method).bodies[0]
+    np.testing.assert_allclose(got.positions, want, atol=1e-6, equal_nan=True)
+    prov = clean(_SIDE_ON, method).bodies[0].provenance
+    assert prov is not None
+    assert got.provenance is not None
+    np.testing.assert_array_equal(got.provenance, prov)
+    # The take exercises the swap repair and the estimates, not only tracked joints.
+    assert (prov == Provenance.SWAPPED).any()
+    assert (prov == Provenance.ESTIMATED).any()
+
+
 @settings(max_examples=8, deadline=None)
 @given(
     st.floats(-np.pi, np.pi), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0),
@@ -172,23 +210,20 @@ _SIDE_ON = observe(perform("walk-circle", seconds=4.0, seed=7), seed=11)[0]
 def test_a_rigid_motion_of_the_input_moves_the_output_the_same_way(
     angle: float, ax: float, ay: float, shift: tuple[float, float, float]
 ) -> None:
-    """Swaps, gates, IK, lengths and noise all use distances and angles only."""
+    """With swap repair at any heading, every rule uses distances and angles only."""
     axis = np.array([ax, ay, 1.0]) / np.linalg.norm([ax, ay, 1.0])
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     rot = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
-    body = _SIDE_ON.bodies[0]
-    moved = Body(body.id, body.positions @ rot.T + shift, body.states, body.present)
-    rec = Recording(_SIDE_ON.times, KINECT_V2, [moved], dict(_SIDE_ON.meta))
-    want = clean(_SIDE_ON, "skelfix").bodies[0].positions @ rot.T + shift
-    got = clean(rec, "skelfix").bodies[0]
-    np.testing.assert_allclose(got.positions, want, atol=1e-6, equal_nan=True)
-    prov = clean(_SIDE_ON, "skelfix").bodies[0].provenance
-    assert prov is not None
-    assert got.provenance is not None
-    np.testing.assert_array_equal(got.provenance, prov)
-    # The take exercises the swap repair and the estimates, not only tracked joints.
-    assert (prov == Provenance.SWAPPED).any()
-    assert (prov == Provenance.ESTIMATED).any()
+    _check_moved(rot, shift, "skelfix:swap_facing_deg=90")
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.floats(-np.pi, np.pi))
+def test_turning_the_scene_about_the_camera_moves_the_output_the_same_way(angle: float) -> None:
+    """The default swap repair depends on how the body faces the camera: turning everything
+    about the camera's vertical axis keeps that, and the output turns with the input."""
+    c, s = np.cos(angle), np.sin(angle)
+    _check_moved(np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]), np.zeros(3), "skelfix")
 
 
 def test_offline_smoother_keeps_bodies_apart_and_absent_frames_absent() -> None:

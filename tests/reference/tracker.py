@@ -246,7 +246,7 @@ class ReferenceTracker(Stage):
         with np.errstate(invalid="ignore", divide="ignore"):
             cos = np.abs((face * cam).sum(-1)) / den
         known = (use_hips | use_sh) & (den > 0)
-        return ~known | (cos < np.cos(np.radians(limit)))
+        return np.asarray(~known | (cos < np.cos(np.radians(limit))), dtype=bool)
 
     def _kalman(
         self,

@@ -163,7 +163,7 @@ def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
     den = math.sqrt((fx * fx + fz * fz) * (cx * cx + cz * cz))
     if not den > 0:
         return True
-    return abs(fx * cx + fz * cz) / den < math.cos(math.radians(limit_deg))
+    return bool(abs(fx * cx + fz * cz) / den < math.cos(math.radians(limit_deg)))
 
 
 @jit_inline
