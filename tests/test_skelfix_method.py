@@ -89,8 +89,11 @@ def test_a_swap_facing_the_camera_is_not_believed() -> None:
     exchanged = clean(obs, "skelfix:swap_facing_deg=90").bodies[0].provenance
     assert kept is not None
     assert exchanged is not None
-    assert not (kept == Provenance.SWAPPED).any()
-    assert (exchanged[120:132] == Provenance.SWAPPED).any()  # the gate is what keeps it
+    # The first frames of it are kept as measured (the gate); without the gate they are
+    # exchanged at once. (A mirrored input that goes on is followed, and then looks like a
+    # body with its back to the camera: there the repair is allowed again.)
+    assert not (kept[:123] == Provenance.SWAPPED).any()
+    assert (exchanged[120:123] == Provenance.SWAPPED).any()
 
 
 def test_hidden_elbow_is_placed_by_ik_from_the_tracked_wrist() -> None:

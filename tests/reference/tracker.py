@@ -244,7 +244,7 @@ class ReferenceTracker(Stage):
         cam = -pred[:, self.root][:, [0, 2]]
         den = np.sqrt((face**2).sum(-1) * (cam**2).sum(-1))
         with np.errstate(invalid="ignore", divide="ignore"):
-            cos = np.abs((face * cam).sum(-1)) / den
+            cos = (face * cam).sum(-1) / den
         known = (use_hips | use_sh) & (den > 0)
         return np.asarray(~known | (cos < np.cos(np.radians(limit))), dtype=bool)
 

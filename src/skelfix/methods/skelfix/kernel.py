@@ -148,8 +148,8 @@ def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
 def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
     """Whether the predicted body is turned more than ``limit_deg`` from facing the camera
     (its hips' left–right line, else its shoulders', against the line of sight; +Y up). A
-    camera swaps left and right only side-on; facing it, a swap is not believed. Unknown
-    (another skeleton, nothing predicted): true."""
+    camera swaps left and right side-on and with the back to it (then most of all); facing
+    it, a swap is not believed. Unknown (another skeleton, nothing predicted): true."""
     if trunk.shape[0] < 8 or limit_deg >= 90:
         return True
     a, c = trunk[6], trunk[7]
@@ -158,12 +158,12 @@ def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
         if not (_seen(pred[a]) and _seen(pred[c])):
             return True
     lx, lz = pred[a, 0] - pred[c, 0], pred[a, 2] - pred[c, 2]
-    fx, fz = -lz, lx  # the left-right line × up: the way the body faces (or its back)
+    fx, fz = -lz, lx  # the left-right line × up: the way the body faces
     cx, cz = -pred[root, 0], -pred[root, 2]
     den = math.sqrt((fx * fx + fz * fz) * (cx * cx + cz * cz))
     if not den > 0:
         return True
-    return bool(abs(fx * cx + fz * cz) / den < math.cos(math.radians(limit_deg)))
+    return bool((fx * cx + fz * cz) / den < math.cos(math.radians(limit_deg)))
 
 
 @jit_inline
