@@ -184,6 +184,72 @@ def _hide_runs(
     return out
 
 
+def _loo_copies(real: list[tuple[str, Recording]]) -> list[tuple[str, Recording, int, slice]]:
+    """The leave-joint-out copies of the real takes (seeded: the same every run)."""
+    rng = np.random.default_rng(20261212)
+    return [(name, *h) for name, rec in real for h in _hide_runs(rec, rng, 8)]
+
+
+def _leave_out(
+    m: str, loo: list[tuple[str, Recording, int, slice]], real: list[tuple[str, Recording]]
+) -> tuple[list[float], list[float], dict[str, list[float]]]:
+    """Method ``m`` on every leave-joint-out copy: errors (mm), coverages, errors by take."""
+    hidden_out = clean_many([h for _, h, _, _ in loo], m) if loo else []
+    errs, covers = [], []
+    by_take: dict[str, list[float]] = {}
+    originals = dict(real)
+    for (name, _, j, seg), out in zip(loo, hidden_out, strict=True):
+        orig = originals[name].bodies[0].positions[seg, j]
+        d = np.linalg.norm(out.bodies[0].positions[seg, j] - orig, axis=-1)
+        covers.append(float(np.isfinite(d).mean()))
+        if np.isfinite(d).any():
+            errs.append(float(np.nanmean(d)) * 1000)
+            by_take.setdefault(name, []).append(errs[-1])
+    return errs, covers, by_take
+
+
+#: the tuned settings of ``skelfix``, each tried at these values for the cross-validation
+LOTO_GRID: dict[str, tuple[float, ...]] = {
+    "length_prior": (0.0, 2.0, 5.0),
+    "inferred_decay_s": (0.0, 0.5, 2.0),
+    "swap_facing_deg": (30.0, 90.0),
+    "noise_inferred": (0.03, 0.06, 0.12),
+    "ik_slack": (0.02, 0.05),
+    "coast_tau_s": (0.15, 0.3, 0.6),
+}
+
+
+def _cross_validated(
+    loo: list[tuple[str, Recording, int, slice]], real: list[tuple[str, Recording]]
+) -> list[dict[str, Any]]:
+    """Leave one take out over the real files, per tuned setting: were it chosen on the other
+    takes (lowest mean leave-joint-out error), what would the held-out take's error be, against
+    the default's. No default was chosen this way: this says how far that would move them."""
+    from ..methods.skelfix import SkelfixParams
+
+    out = []
+    for name, values in LOTO_GRID.items():
+        per = {}  # value -> take -> error
+        for v in values:
+            _, _, by_take = _leave_out(f"skelfix:{name}={v:g}", loo, real)
+            per[v] = {t: float(np.mean(e)) for t, e in by_take.items()}
+        takes = sorted(set.intersection(*(set(d) for d in per.values())))
+        if len(takes) < 3:
+            continue
+        default = float(getattr(SkelfixParams(), name))
+        chosen, cv = [], []
+        for held in takes:
+            rest = [t for t in takes if t != held]
+            best = min(values, key=lambda v: float(np.mean([per[v][t] for t in rest])))
+            chosen.append(best)
+            cv.append(per[best][held])
+        base = [per[default][t] for t in takes] if default in per else [np.nan] * len(takes)
+        out.append({"setting": name, "default": default, "values": list(values),
+                    "default_mm": float(np.mean(base)), "cross_validated_mm": float(np.mean(cv)),
+                    "chosen": chosen, "takes": takes})  # fmt: skip
+    return out
+
+
 def _overshoot(method: str) -> float:
     n = 60
     still = np.tile(np.linspace(0, 1, KINECT_V2.n_joints)[:, None] * [0.0, 1.0, 0.0], (n, 1, 1))
@@ -234,8 +300,7 @@ def _evaluate(
             tables[ds] = Table(ds, descriptions[ds], len(mine))
     if real:
         tables["real-kinect2"] = Table("real-kinect2", descriptions["real-kinect2"], len(real))
-    rng = np.random.default_rng(20261212)
-    loo = [(name, *h) for name, rec in real for h in _hide_runs(rec, rng, 8)]
+    loo = _loo_copies(real)
     per_case: dict[str, dict[str, list[dict[str, float]]]] = {}
     overshoot: dict[str, float] = {}
     for m in methods:
@@ -254,17 +319,7 @@ def _evaluate(
                         "jitter_mm": jitter_mm(out),
                     }
                 )
-            hidden_out = clean_many([h for _, h, _, _ in loo], m) if loo else []
-            errs, covers = [], []
-            by_take: dict[str, list[float]] = {}
-            for (name, _, j, seg), out in zip(loo, hidden_out, strict=True):
-                orig = dict(real)[name].bodies[0].positions[seg, j]
-                got = out.bodies[0].positions[seg, j]
-                d = np.linalg.norm(got - orig, axis=-1)
-                covers.append(float(np.isfinite(d).mean()))
-                if np.isfinite(d).any():
-                    errs.append(float(np.nanmean(d)) * 1000)
-                    by_take.setdefault(name, []).append(errs[-1])
+            errs, covers, by_take = _leave_out(m, loo, real)
             for name, e in by_take.items():
                 tables["real-kinect2"].per_take.setdefault(name, {})[m] = float(np.mean(e))
             row = {k: _nanmean([r[k] for r in rows]) for k in rows[0]}
@@ -422,9 +477,33 @@ def _ablation(tables: list[Table]) -> list[str]:
     return out
 
 
+def _cv_section(cv: list[dict[str, Any]]) -> list[str]:
+    if not cv:
+        return []
+    out = [
+        "## Cross-validated over the real takes: leave one take out",
+        "",
+        "Each tuned setting of `skelfix` (tuned on simulated takes only), as if it had been "
+        "chosen on the real takes instead: for each take, the value with the lowest mean "
+        "leave-joint-out error over the *other* takes, scored on the held-out one. Equal or "
+        "lower than the default's error: the default would not be bettered by tuning on real "
+        "data.",
+        "",
+        "| setting | default | values tried | default mm | cross-validated mm | chosen per take |",
+        "|---|---:|---|---:|---:|---|",
+    ]
+    for r in cv:
+        chosen = ", ".join(f"{v:g}" for v in r["chosen"])
+        values = ", ".join(f"{v:g}" for v in r["values"])
+        out.append(f"| `{r['setting']}` | {r['default']:g} | {values} | {r['default_mm']:.1f} | "
+                   f"{r['cross_validated_mm']:.1f} | {chosen} |")  # fmt: skip
+    return [*out, ""]
+
+
 def _markdown(
-    tables: list[Table], calibration: str, settings: dict[str, Any], methods: Sequence[str]
-) -> str:
+    tables: list[Table], calibration: str, settings: dict[str, Any], methods: Sequence[str],
+    cv: list[dict[str, Any]] | None = None,
+) -> str:  # fmt: skip
     lines = [
         "# skelfix bench",
         "",
@@ -456,6 +535,7 @@ def _markdown(
         lines.append("")
     lines += _targets(tables)
     lines += _per_take(tables)
+    lines += _cv_section(cv or [])
     lines += _ablation(tables)
     lines += [
         "## Calibration: simulated camera against the real Kinect v2 files",
@@ -605,7 +685,8 @@ def run_bench(
         "seeds": "0" if quick else "0, 1, 2",
         "data": "shared recordings" if data else "none (built-in motions only)",
     }
-    (out_dir / "report.md").write_text(_markdown(tables, calibration, settings, methods))
+    cv = _cross_validated(_loo_copies(real), real) if real and "skelfix" in methods else []
+    (out_dir / "report.md").write_text(_markdown(tables, calibration, settings, methods, cv))
     _plots(out_dir, tables, cases, real, methods)
     sample = cases[0].observation.bodies[0]
     cost = {
@@ -636,6 +717,7 @@ def run_bench(
             }
             for t in tables
         },
+        "cross_validated_real": cv,
         "machine": {
             "live_cost_us_per_body_frame": cost,
             "note": "measured on the machine that ran the bench; varies run to run",
