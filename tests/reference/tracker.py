@@ -138,8 +138,15 @@ class ReferenceTracker(Stage):
             mid = self.mirror == np.arange(self.n_joints)
             s[:, mid] /= 2
             n[:, mid] /= 2
-        w = self.params.length_prior
-        if w > 0:
+        w: FloatArray | float = self.params.length_prior
+        if self.params.length_prior > 0:
+            spread = self.params.length_spread
+            if spread > 0:
+                # As many samples as a sample's noise (two joints') over the population's spread.
+                var = 2 * self.params.noise_tracked**2
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    need = var / (spread * prior * height[:, None]) ** 2
+                w = np.maximum(self.params.length_prior, np.nan_to_num(need))
             with_prior = (s + w * prior * height[:, None]) / (n + w)
             return np.where(np.isfinite(prior), with_prior,
                             np.where(n > 0, s / np.maximum(n, 1e-12), np.nan))  # fmt: skip

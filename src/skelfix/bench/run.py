@@ -72,6 +72,7 @@ ABLATIONS = {
     "left/right length pooling": "skelfix:symmetric_lengths=false",
     "lengths fixed after 30 samples": "skelfix:length_samples=0",
     "population prior of bone lengths": "skelfix:length_prior=0",
+    "prior weighted by each bone's noise": "skelfix:length_spread=0",
     "stale inferred guesses trusted less": "skelfix:inferred_decay_s=0",
     "swap repair only side-on": "skelfix:swap_facing_deg=90",
     "speed-adapted process noise (best fixed noise instead)": (
@@ -211,6 +212,7 @@ def _leave_out(
 #: the tuned settings of ``skelfix``, each tried at these values for the cross-validation
 LOTO_GRID: dict[str, tuple[float, ...]] = {
     "length_prior": (0.0, 2.0, 5.0),
+    "length_spread": (0.0, 0.05, 0.1),
     "inferred_decay_s": (0.0, 0.5, 2.0),
     "swap_facing_deg": (30.0, 90.0),
     "noise_inferred": (0.03, 0.06, 0.12),

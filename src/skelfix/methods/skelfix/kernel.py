@@ -39,7 +39,7 @@ _I_ROOT_COAST, _I_INIT_SPEED, _I_LEN_WARMUP, _I_LEN_GATE, _I_LEN_SAMPLES = 5, 6,
 _I_SYMMETRIC, _I_CONSTRAIN, _I_USE_INFERRED, _I_SWAP_RATIO, _I_SWAP_MAX = 10, 11, 12, 13, 14
 _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 19
 _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
-_I_WHOLE_BODY, _I_SWAP_FACING = 24, 25
+_I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD = 24, 25, 26
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -57,7 +57,8 @@ def _seen(a: Arr) -> bool:
 @jit
 def body_lengths(len_sum: Arr, len_n: Arr, mirror: Arr, symmetric: bool,
                  fixed: Arr, has_fixed: bool, prior: Arr, prior_w: float,
-                 trunk: Arr, out: Arr) -> None:  # fmt: skip
+                 trunk: Arr, sample_var: float, spread: float,
+                 out: Arr) -> None:  # fmt: skip
     """One body's bone lengths ``(J,)`` m: fixed ones, else the mean of the samples (left and
     right pooled when ``symmetric``) with the population prior counted as ``prior_w`` samples
     (``prior`` ``(J,)``: each bone over body height, NaN: none; the height from the ``trunk``
@@ -77,7 +78,10 @@ def body_lengths(len_sum: Arr, len_n: Arr, mirror: Arr, symmetric: bool,
         if symmetric and mirror[j] != j:
             s, n = s + len_sum[mirror[j]], n + len_n[mirror[j]]
         if prior_w > 0 and not math.isnan(prior[j]):
-            out[j] = (s + prior_w * prior[j] * height) / (n + prior_w)
+            w = prior_w
+            if spread > 0:  # as many samples as a sample's noise over the population's spread
+                w = max(prior_w, sample_var / (spread * prior[j] * height) ** 2)
+            out[j] = (s + w * prior[j] * height) / (n + w)
         else:
             out[j] = s / max(n, 1e-12) if n > 0 else math.nan
 
@@ -448,7 +452,8 @@ def tracker_kernel(
         swapped[:] = False
         dt = max(t[bi] - t_last[bi] if not math.isnan(t_last[bi]) else 0.0, 0.0)
         body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], has_fixed, prior,
-                     prm[_I_PRIOR_W], trunk, lengths)  # fmt: skip
+                     prm[_I_PRIOR_W], trunk, 2 * prm[_I_NOISE_TRACKED] ** 2, prm[_I_SPREAD],
+                     lengths)  # fmt: skip
         predicted_tree(b_s[bi], v_s[bi], dt, lengths, order, parents, constrain, pred_b, pred)
         if swap_run.shape[1] > 0 and _side_on(pred, trunk, root, prm[_I_SWAP_FACING]):
             _repair_swaps(z, st, pred, pair_l, pair_r, pair_group, swap_run[bi],
@@ -463,7 +468,8 @@ def tracker_kernel(
             _sample_lengths(z, tracked, b_s[bi], v_s[bi], dt, alive[bi], parents, len_sum[bi],
                             len_n[bi], prm, work)  # fmt: skip
             body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], False, prior,
-                         prm[_I_PRIOR_W], trunk, lengths)  # fmt: skip
+                         prm[_I_PRIOR_W], trunk, 2 * prm[_I_NOISE_TRACKED] ** 2,
+                         prm[_I_SPREAD], lengths)  # fmt: skip
         out[bi] = math.nan
         prov[bi] = P_UNTRACKED
         # The root: measured, or from tracked children minus their predicted bones.

@@ -56,6 +56,10 @@ class SkelfixParams:
     #: swap repair only while the body is turned more than this from facing the camera
     #: (cameras swap left and right side-on); 90: always
     swap_facing_deg: float = 30.0
+    #: adults' spread of a bone's length around the prior, as a share of it (about 5 % once
+    #: height is accounted for): a short bone's prior counts as more samples (a sample's noise,
+    #: 2 noise_tracked², over this spread²), a long one's as ``length_prior``; 0: plain prior
+    length_spread: float = 0.05
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
@@ -65,7 +69,7 @@ class SkelfixParams:
             if not (np.isfinite(v) and v > 0):
                 raise MethodError(f"{name} must be a positive number, got {v}")
         for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples",
-                     "length_prior", "inferred_decay_s"):  # fmt: skip
+                     "length_prior", "inferred_decay_s", "length_spread"):  # fmt: skip
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise MethodError(f"{name} must be >= 0, got {v}")
@@ -95,7 +99,7 @@ PARAM_ORDER = (
     "symmetric_lengths", "constrain", "use_inferred", "swap_ratio", "swap_max_frames",
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
-    "swap_facing_deg",
+    "swap_facing_deg", "length_spread",
 )  # fmt: skip
 
 

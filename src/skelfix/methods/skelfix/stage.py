@@ -137,6 +137,7 @@ class SkelfixTracker(Stage):
         for i in range(self.batch):
             body_lengths(self.len_sum[i], self.len_n[i], self.mirror, symmetric, fixed[i],
                          has_fixed, self.prior, self.params.length_prior, self.trunk,
+                         2 * self.params.noise_tracked**2, self.params.length_spread,
                          out[i])  # fmt: skip
         return out
 
