@@ -173,10 +173,12 @@ def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
 @jit_inline
 def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, dt: float,
                     alive: Arr, parents: Arr, len_sum: Arr,
-                    len_n: Arr, prm: Arr, work: Arr) -> None:  # fmt: skip
+                    len_n: Arr, prm: Arr, work: Arr) -> bool:  # fmt: skip
     """Add this frame's length samples (both ends tracked), each the measured bone projected on
-    the predicted direction; gated after the warm-up, none after ``length_samples``."""
+    the predicted direction; gated after the warm-up, none after ``length_samples``. Returns
+    whether any was added (else the lengths stand as they were)."""
     u, raw, pb = work[0], work[1], work[2]
+    added = False
     for j in range(z.shape[0]):
         pj = parents[j]
         if pj < 0 or not (tracked[j] and tracked[pj]):
@@ -199,6 +201,8 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, dt: float,
             continue
         len_sum[j] += sample
         len_n[j] += 1.0
+        added = True
+    return added
 
 
 @jit_inline
@@ -464,9 +468,10 @@ def tracker_kernel(
             seen = _seen(z[j])
             tracked[j] = seen and st[j] == S_TRACKED
             inferred[j] = seen and st[j] == S_INFERRED and use_inf
-        if not has_fixed:
-            _sample_lengths(z, tracked, b_s[bi], v_s[bi], dt, alive[bi], parents, len_sum[bi],
-                            len_n[bi], prm, work)  # fmt: skip
+        # New samples change the lengths; none (most frames, once learnt) leave them as they are.
+        if not has_fixed and _sample_lengths(
+            z, tracked, b_s[bi], v_s[bi], dt, alive[bi], parents, len_sum[bi], len_n[bi], prm, work
+        ):
             body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], False, prior,
                          prm[_I_PRIOR_W], trunk, 2 * prm[_I_NOISE_TRACKED] ** 2,
                          prm[_I_SPREAD], lengths)  # fmt: skip
