@@ -181,3 +181,34 @@ def test_azure_gravity_is_the_cameras_up() -> None:
     # The live service takes it as the floor's normal.
     msg = parse_ingest(ingest_message(0.0, {}, up=(0.0, 0.9, -0.1)))
     assert msg.up == pytest.approx((0.0, 0.9, -0.1))
+
+
+def test_the_bridge_loop_sends_each_frame_with_a_body_and_releases_the_camera() -> None:
+    import socket
+
+    from skelfix.server.send import bridge
+
+    released: list[bool] = []
+    pos = np.zeros((25, 3)) + [0.0, 0.0, 2.0]
+    states = np.full(25, 2, dtype=np.int8)
+
+    def frames() -> Any:
+        try:
+            yield 1.0, {"7": (pos, states)}, (0.0, 1.0, 0.0, 1.2), None
+            yield 1.1, {}, None, None  # nobody in view: nothing sent
+            yield 1.2, {"7": (pos, states)}, None, (0.0, 0.9, -0.1)
+        finally:
+            released.append(True)
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rx:
+        rx.bind(("127.0.0.1", 0))
+        rx.settimeout(5)
+        port = rx.getsockname()[1]
+        assert bridge(f"udp://127.0.0.1:{port}", frames(), "test") == 2
+        got = [parse_ingest(rx.recv(65536)) for _ in range(2)]
+    assert released == [True]
+    assert [m.t for m in got] == [1.0, 1.2]
+    assert got[0].floor == pytest.approx((0.0, 1.0, 0.0, 1.2))
+    assert got[1].up == pytest.approx((0.0, 0.9, -0.1))
+    with pytest.raises(ValueError, match="a camera bridge sends over UDP"):
+        bridge("ws://127.0.0.1:1/ingest", frames(), "test")

@@ -8,9 +8,12 @@ timestamps (``speed`` × real time; 0 = as fast as possible), to ``udp://HOST:PO
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
+import logging
 import math
 import socket
+from collections.abc import Generator
 from pathlib import Path
 from urllib.parse import urlparse
 
@@ -23,7 +26,9 @@ from ..recording import Recording
 from ..sinks.vr import resolvable
 from ..sources.replay import apaced, paced
 
-__all__ = ["ingest_message", "ingest_messages", "send", "udp_sender"]
+log = logging.getLogger("skelfix.send")
+
+__all__ = ["BridgeFrame", "bridge", "ingest_message", "ingest_messages", "send"]
 
 
 def ingest_message(
@@ -65,15 +70,37 @@ def ingest_messages(rec: Recording) -> list[tuple[float, str]]:
     return out
 
 
-def udp_sender(to: str) -> tuple[socket.socket, tuple[str, int]]:
-    """A UDP socket and the address of ``udp://HOST:PORT`` (checked and resolved), for a live
-    bridge's messages."""
+#: one live frame of a camera bridge: time (s, the SDK's clock), bodies ``{id: ((25, 3) m,
+#: (25,) states)}``, the camera's floor plane and its up direction (each ``None`` if unknown)
+BridgeFrame = tuple[
+    float,
+    dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]],
+    tuple[float, float, float, float] | None,
+    tuple[float, float, float] | None,
+]
+
+
+def bridge(to: str, frames: Generator[BridgeFrame, None, None], name: str) -> int:
+    """Send a camera bridge's ``frames`` (those with a body) to ``udp://HOST:PORT`` until they
+    end or Ctrl-C; the iterator is closed either way (it releases the camera). Returns the
+    messages sent."""
     scheme, host, port, _ = _target(to)
     if scheme != "udp":
         raise ValueError(f"a camera bridge sends over UDP: --to udp://HOST:PORT, got {to!r}")
     resolvable(host)
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    return socket.socket(family, socket.SOCK_DGRAM), (host, port)
+    sent = 0
+    with socket.socket(family, socket.SOCK_DGRAM) as sock, contextlib.closing(frames):
+        try:
+            for t, bodies, floor, up in frames:
+                if bodies:
+                    sock.sendto(ingest_message(t, bodies, floor=floor, up=up).encode(),
+                                (host, port))  # fmt: skip
+                    sent += 1
+        except KeyboardInterrupt:
+            pass
+    log.info("%s bridge: sent %d frames to %s", name, sent, to)
+    return sent
 
 
 def _target(to: str) -> tuple[str, str, int, str]:

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Generator, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -31,6 +31,9 @@ from ..mapping import to_kinect_v2
 from ..recording import Body, Recording, State
 from ..skeleton import AZURE_KINECT
 from .mediapipe_pose import TO_KINECT, CameraError
+
+if TYPE_CHECKING:
+    from ..server.send import BridgeFrame
 
 __all__ = ["CONFIDENCE_STATES", "from_skeletons", "run_bridge", "up_from_accelerometer"]
 
@@ -91,7 +94,7 @@ def up_from_accelerometer(
 def run_bridge(to: str, *, seconds: float | None = None) -> int:
     """Send every body frame of the local Azure Kinect (or Orbbec Femto) to ``to``
     (``udp://HOST:PORT``) until Ctrl-C (or ``seconds``); returns the messages sent."""
-    from ..server.send import ingest_message, udp_sender
+    from ..server.send import bridge
 
     try:
         import pykinect_azure as pykinect
@@ -101,7 +104,6 @@ def run_bridge(to: str, *, seconds: float | None = None) -> int:
             "the Azure Kinect bridge needs the Azure Kinect Sensor and Body Tracking SDKs and "
             f"pip install pykinect_azure: {e}"
         ) from None
-    sock, address = udp_sender(to)
     pykinect.initialize_libraries(track_body=True)
     config = pykinect.default_configuration
     config.color_resolution = pykinect.K4A_COLOR_RESOLUTION_OFF
@@ -115,8 +117,9 @@ def run_bridge(to: str, *, seconds: float | None = None) -> int:
         rotation = list(ext[pykinect.K4A_CALIBRATION_TYPE_DEPTH].rotation)
     except Exception as e:  # an SDK without the IMU calibration: the floor is fitted instead
         log.warning("no accelerometer calibration (%s): the floor comes from the feet only", e)
-    sent, start = 0, time.monotonic()
-    try:
+
+    def frames() -> Generator[BridgeFrame, None, None]:
+        start = time.monotonic()
         while seconds is None or time.monotonic() - start < seconds:
             device.update()
             frame = tracker.update()
@@ -128,14 +131,7 @@ def run_bridge(to: str, *, seconds: float | None = None) -> int:
             )
             up = None
             if rotation is not None:
-                imu = device.update_imu()
-                up = up_from_accelerometer(imu.get_acc(), rotation)
-            if bodies:
-                sock.sendto(ingest_message(t, bodies, up=up).encode(), address)
-                sent += 1
-    except KeyboardInterrupt:
-        pass
-    finally:
-        sock.close()
-    log.info("azure bridge: sent %d frames to %s", sent, to)
-    return sent
+                up = up_from_accelerometer(device.update_imu().get_acc(), rotation)
+            yield t, bodies, None, up
+
+    return bridge(to, frames(), "azure")

@@ -17,9 +17,9 @@ the SDK's own ctypes layout (``tests/test_bridges.py``).
 
 from __future__ import annotations
 
-import logging
 import time
-from typing import Any
+from collections.abc import Generator
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -28,9 +28,11 @@ from ..recording import State
 from ..skeleton import KINECT_V2
 from .mediapipe_pose import CameraError
 
+if TYPE_CHECKING:
+    from ..server.send import BridgeFrame
+
 __all__ = ["JOINT_TYPES", "from_body_frame", "run_bridge"]
 
-log = logging.getLogger("skelfix.kinect2")
 
 #: the SDK's JointType enum, in its order (Kinect.h: JointType_SpineBase = 0 … ThumbRight = 24)
 JOINT_TYPES = (
@@ -82,7 +84,7 @@ def from_body_frame(
 def run_bridge(to: str, *, seconds: float | None = None) -> int:
     """Send every new body frame of the local Kinect v2 to ``to`` (``udp://HOST:PORT``) until
     Ctrl-C (or ``seconds``); returns the number of messages sent."""
-    from ..server.send import ingest_message, udp_sender
+    from ..server.send import bridge
 
     try:
         from pykinect2 import PyKinectRuntime, PyKinectV2
@@ -91,24 +93,20 @@ def run_bridge(to: str, *, seconds: float | None = None) -> int:
             "the Kinect v2 bridge runs on Windows with the Kinect SDK 2.0 and "
             f"pip install pykinect2: {e}"
         ) from None
-    sock, address = udp_sender(to)
-    kinect = PyKinectRuntime.PyKinectRuntime(PyKinectV2.FrameSourceTypes_Body)
-    sent, last_t, start = 0, None, time.monotonic()
-    try:
-        while seconds is None or time.monotonic() - start < seconds:
-            if not kinect.has_new_body_frame():
-                time.sleep(0.002)
-                continue
-            t, bodies, floor = from_body_frame(kinect.get_last_body_frame())
-            if not bodies or t == last_t:
-                continue
-            last_t = t
-            sock.sendto(ingest_message(t, bodies, floor=floor).encode(), address)
-            sent += 1
-    except KeyboardInterrupt:
-        pass
-    finally:
-        kinect.close()
-        sock.close()
-    log.info("kinect2 bridge: sent %d frames to %s", sent, to)
-    return sent
+
+    def frames() -> Generator[BridgeFrame, None, None]:
+        kinect = PyKinectRuntime.PyKinectRuntime(PyKinectV2.FrameSourceTypes_Body)
+        last_t, start = None, time.monotonic()
+        try:
+            while seconds is None or time.monotonic() - start < seconds:
+                if not kinect.has_new_body_frame():
+                    time.sleep(0.002)
+                    continue
+                t, bodies, floor = from_body_frame(kinect.get_last_body_frame())
+                if t != last_t:
+                    last_t = t
+                    yield t, bodies, floor, None
+        finally:
+            kinect.close()
+
+    return bridge(to, frames(), "kinect2")
