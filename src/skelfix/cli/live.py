@@ -26,9 +26,22 @@ from ._common import (
 __all__ = ["COMMANDS"]
 
 
-def _add_serve_args(p: argparse.ArgumentParser) -> None:
+def _add_http_args(p: argparse.ArgumentParser, default_port: int, max_connections: int) -> None:
+    """Where a viewer-serving command listens, and its guard (``serve``, ``demo``, ``relay``)."""
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default: local)")
-    p.add_argument("--port", type=port, default=8765, help="HTTP(S) port (default 8765)")
+    p.add_argument("--port", type=port, default=default_port,
+                   help=f"HTTP(S) port (default {default_port})")  # fmt: skip
+    p.add_argument("--max-connections", type=int, default=max_connections, metavar="N",
+                   help=f"open connections at most (default {max_connections})")  # fmt: skip
+    p.add_argument("--header-timeout", type=seconds, default=10.0, metavar="S",
+                   help="close a connection without a whole request in S s")  # fmt: skip
+    p.add_argument("--allow-origin", action="append", default=None, metavar="URL",
+                   help="let pages from this origin (scheme://host[:port]) use /ws and /ingest "
+                        "(default: the viewer's own origin only); repeatable")  # fmt: skip
+
+
+def _add_serve_args(p: argparse.ArgumentParser) -> None:
+    _add_http_args(p, 8765, 256)
     p.add_argument(
         "--simulate",
         default=None,
@@ -51,13 +64,6 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
         help="write FILE.raw.csv and FILE.clean.csv as frames pass",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated take")
-    p.add_argument("--max-connections", type=int, default=256, metavar="N",
-                   help="open connections at most (default 256)")  # fmt: skip
-    p.add_argument("--header-timeout", type=seconds, default=10.0, metavar="S",
-                   help="close a connection without a whole request in S s")  # fmt: skip
-    p.add_argument("--allow-origin", action="append", default=None, metavar="URL",
-                   help="let pages from this origin (scheme://host[:port]) use /ws and /ingest "
-                        "(default: the viewer's own origin only); repeatable")  # fmt: skip
     add_pose_args(p)
     p.add_argument("--nats", default=None, metavar="nats://HOST:4222",
                    help="also publish the room on NATS, for relays (skelfix[scale])")  # fmt: skip
@@ -314,11 +320,7 @@ def add_relay(sub: Subparsers) -> None:
     which = p.add_mutually_exclusive_group()
     which.add_argument("--room", default=None, metavar="NAME", help="one room (default: default)")
     which.add_argument("--rooms", default=None, metavar="'*'", help="every room ('*')")
-    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default: local)")
-    p.add_argument("--port", type=port, default=8766, help="HTTP port (default 8766)")
-    p.add_argument("--max-connections", type=int, default=1024, metavar="N")
-    p.add_argument("--header-timeout", type=seconds, default=10.0, metavar="S")
-    p.add_argument("--allow-origin", action="append", default=None, metavar="URL")
+    _add_http_args(p, 8766, 1024)
     p.set_defaults(func=_cmd_relay)
 
 

@@ -22,6 +22,7 @@ import numpy.typing as npt
 
 from ..formats.table import TableWriter
 from ..methods import live_method_names, parse_method
+from ..metrics import p50_p99, percentile, rate_hz
 from ..pipeline import BodyFrame, LivePipeline
 from ..room import FloorEstimator
 from ..skeleton import KINECT_V2
@@ -41,10 +42,6 @@ def _warm(method: str) -> None:
         [0.0, 0.0, 2.0]
     )
     scratch.process(0.0, {"warm": BodyFrame(pos, np.full(KINECT_V2.n_joints, 2, np.int8))})
-
-
-def _pct(values: deque[float], q: float) -> float | None:
-    return float(np.percentile(np.asarray(values), q)) if values else None
 
 
 class Client:
@@ -404,13 +401,6 @@ class Hub:
         self.out_times.append(time.monotonic())
         self.latency_ms.append((time.perf_counter() - arrived) * 1000)
 
-    @staticmethod
-    def _rate(times: deque[float]) -> float:
-        if len(times) < 2:
-            return 0.0
-        span = times[-1] - times[0]
-        return (len(times) - 1) / span if span > 0 else 0.0
-
     def source_stats(self) -> dict[str, dict[str, Any]]:
         """Per live source: frames taken, measured rate, drops; for a local camera also its
         state, grabbed/dropped frames and capture→clean latency. (A bridge's capture time is
@@ -420,7 +410,7 @@ class Hub:
             src = self.sources.get(name)
             row: dict[str, Any] = {
                 "frames": src.frames if src else 0,
-                "rate_hz": round(self._rate(src.times), 2) if src else 0.0,
+                "rate_hz": round(rate_hz(src.times), 2) if src else 0.0,
                 "dropped": self.source_drops.get(name, 0),
             }
             camera = self.cameras.get(name)
@@ -447,10 +437,10 @@ class Hub:
 
     def stats(self) -> dict[str, Any]:
         return {
-            "type": "stats", "fps_in": round(self._rate(self.in_times), 2),
-            "fps_out": round(self._rate(self.out_times), 2),
-            "latency_ms_p50": _pct(self.latency_ms, 50),
-            "latency_ms_p99": _pct(self.latency_ms, 99),
+            "type": "stats", "fps_in": round(rate_hz(self.in_times), 2),
+            "fps_out": round(rate_hz(self.out_times), 2),
+            "latency_ms_p50": percentile(self.latency_ms, 50),
+            "latency_ms_p99": percentile(self.latency_ms, 99),
             "drops": sum(self.drops.values()), "clients": len(self.clients), "method": self.method,
             "bodies": self.bodies_tracked,
             "camera": self.floor.describe(),
@@ -469,9 +459,8 @@ class Hub:
             "drops_total": sum(self.drops.values()), "errors": self.errors,
             "clients": len(self.clients), "bodies_tracked": self.bodies_tracked,
             "bodies_seen": self.bodies_seen, "method": self.method,
-            "latency_ms": {"p50": _pct(self.latency_ms, 50), "p99": _pct(self.latency_ms, 99)},
-            "stage_ms": {k: {"p50": _pct(v, 50), "p99": _pct(v, 99)}
-                         for k, v in self.stage_ms.items()},
+            "latency_ms": p50_p99(self.latency_ms),
+            "stage_ms": {k: p50_p99(v) for k, v in self.stage_ms.items()},
             "skipped_for_slow_clients": sum(c.skipped for c in self.clients),
             "sources": self.source_stats(),
             "cameras": {n: c.as_dict() for n, c in self.cameras.items()},

@@ -22,8 +22,9 @@ from typing import Any
 
 from aiohttp import WSMsgType, web
 
+from ..metrics import p50_p99
 from .app import HUB, OPTS, STATIC, ServeOptions, _favicon, _feed, _guard, _index
-from .hub import Client, _pct
+from .hub import Client
 from .nats_link import check_room, connect, subject
 from .wire import DROP_REASONS
 
@@ -138,7 +139,7 @@ class Relay:
                 n: {"clients": len(r.clients), "frames_in": r.frames_in, "bytes_in": r.bytes_in,
                     "frames_out": r.frames_out, "bytes_out": r.bytes_out,
                     "skipped_for_slow_clients": sum(c.skipped for c in r.clients),
-                    "latency_ms": {"p50": _pct(r.latency_ms, 50), "p99": _pct(r.latency_ms, 99)}}
+                    "latency_ms": p50_p99(r.latency_ms)}
                 for n, r in self.rooms.items()
             },
         }  # fmt: skip

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..metrics import p50_p99, rate_hz
 from ..recording import Body, Recording, State
 from ..skeleton import KINECT_V2
 from .mediapipe_pose import CameraError, PoseBody, PoseEstimator, PoseSettings
@@ -114,17 +115,10 @@ class CameraStats:
     pose_ms: deque[float] = field(default_factory=lambda: deque(maxlen=3000))
 
     def as_dict(self) -> dict[str, Any]:
-        def pct(v: deque[float], q: float) -> float | None:
-            return round(float(np.percentile(list(v), q)), 2) if v else None
-
-        ts = list(self.times)
-        rate = (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 1 and ts[-1] > ts[0] else 0.0
         return {
-            "state": self.state, "rate_hz": round(rate, 2), "frames": self.frames,
+            "state": self.state, "rate_hz": round(rate_hz(self.times), 2), "frames": self.frames,
             "processed": self.processed, "dropped": self.dropped, "with_body": self.with_body,
-            "capture_to_clean_ms": {"p50": pct(self.latency_ms, 50),
-                                    "p99": pct(self.latency_ms, 99)},
-            "pose_ms": {"p50": pct(self.pose_ms, 50), "p99": pct(self.pose_ms, 99)},
+            "capture_to_clean_ms": p50_p99(self.latency_ms, 2), "pose_ms": p50_p99(self.pose_ms, 2),
         }  # fmt: skip
 
 
