@@ -18,7 +18,7 @@ import signal
 import socket
 import ssl
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -293,33 +293,49 @@ async def _feed(ws: web.WebSocketResponse, hub: Hub, client: Client) -> None:
             await ws.send_str(hub.stats_json())
 
 
-async def _viewer_ws(request: web.Request) -> web.WebSocketResponse:
-    """``/ws``: config on connect, then frames (:mod:`.wire`); takes ``{"type": "method"}``."""
-    hub = request.app[HUB]
+async def viewer_session(
+    request: web.Request, feed: Any, clients: set[Client], config: dict[str, Any],
+    command: Callable[[str], None], fmt: str = "binary",
+) -> web.WebSocketResponse:  # fmt: skip
+    """One viewer's WebSocket (``serve``'s and a relay's): ``config`` on connect, then the
+    newest frame of ``feed`` (its ``sent``/``stats_json``) as it comes; each text message goes
+    to ``command``, whose ``ValueError``/``TypeError`` is sent back as an error message."""
     # No per-message deflate: frames are compact already, and compressing each one for each
     # client was the live path's largest cost and the source of its latency tail.
     ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 16, compress=False)
     await ws.prepare(request)
-    client = Client("json" if request.query.get("format") == "json" else "binary")
-    hub.clients.add(client)
-    await ws.send_str(json.dumps(hub.config(_room_url(request.app[OPTS]))))
-    task = asyncio.create_task(_feed(ws, hub, client))
+    client = Client(fmt)
+    clients.add(client)
+    await ws.send_str(json.dumps(config))
+    task = asyncio.create_task(_feed(ws, feed, client))
     try:
         async for msg in ws:
             if msg.type != WSMsgType.TEXT:
                 continue
             try:
-                cmd = json.loads(msg.data)
-                if isinstance(cmd, dict) and cmd.get("type") == "method":
-                    hub.set_method(str(cmd.get("name")))
+                command(msg.data)
             except (ValueError, TypeError) as e:
                 await ws.send_str(json.dumps({"type": "error", "message": str(e)}))
     finally:
         task.cancel()
         with contextlib.suppress(asyncio.CancelledError, ConnectionError):
             await task
-        hub.clients.discard(client)
+        clients.discard(client)
     return ws
+
+
+async def _viewer_ws(request: web.Request) -> web.WebSocketResponse:
+    """``/ws``: config on connect, then frames (:mod:`.wire`); takes ``{"type": "method"}``."""
+    hub = request.app[HUB]
+
+    def command(text: str) -> None:
+        cmd = json.loads(text)
+        if isinstance(cmd, dict) and cmd.get("type") == "method":
+            hub.set_method(str(cmd.get("name")))
+
+    fmt = "json" if request.query.get("format") == "json" else "binary"
+    config = hub.config(_room_url(request.app[OPTS]))
+    return await viewer_session(request, hub, hub.clients, config, command, fmt)
 
 
 async def _ingest_ws(request: web.Request) -> web.WebSocketResponse:

@@ -20,10 +20,10 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
-from aiohttp import WSMsgType, web
+from aiohttp import web
 
 from ..metrics import p50_p99
-from .app import HUB, OPTS, STATIC, ServeOptions, _favicon, _feed, _guard, _index
+from .app import HUB, OPTS, STATIC, ServeOptions, _favicon, _guard, _index, viewer_session
 from .hub import Client
 from .nats_link import check_room, connect, subject
 from .wire import DROP_REASONS
@@ -178,29 +178,12 @@ async def _viewer_ws(request: web.Request) -> web.WebSocketResponse:
     room = relay.room(request.query.get("room"))
     if room is None:
         raise web.HTTPNotFound(text="no such room on this relay (yet)")
-    ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 16, compress=False)
-    await ws.prepare(request)
-    client = Client("binary")
-    room.clients.add(client)
-    await ws.send_str(json.dumps(await relay.config(room)))
-    task = asyncio.create_task(_feed(ws, room, client))  # type: ignore[arg-type]
-    try:
-        async for msg in ws:
-            if msg.type == WSMsgType.TEXT:
-                await ws.send_str(
-                    json.dumps(
-                        {
-                            "type": "error",
-                            "message": "a relay only relays: switch the method where the camera is",
-                        }
-                    )
-                )
-    finally:
-        task.cancel()
-        with contextlib.suppress(asyncio.CancelledError, ConnectionError):
-            await task
-        room.clients.discard(client)
-    return ws
+
+    def command(_: str) -> None:
+        raise ValueError("a relay only relays: switch the method where the camera is")
+
+    config = await relay.config(room)
+    return await viewer_session(request, room, room.clients, config, command)
 
 
 async def _lifetime(app: web.Application) -> Any:
