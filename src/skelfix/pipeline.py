@@ -206,17 +206,20 @@ def _at_frames(
     progress: Callable[[int], Any] | None = None,
 ) -> list[tuple[FloatArray, npt.NDArray[np.uint8], npt.NDArray[np.bool_]]]:  # fmt: skip
     """Per batch row: output positions, provenance and presence at the input's frames."""
-    all_pos = np.full(batch.pos.shape, np.nan)
-    all_prov = np.zeros(batch.states.shape, dtype=np.uint8)
-    for f, _, res, prov in _steps(stage, batch, drop_after_s, progress):
-        all_pos[f], all_prov[f] = res, prov
-    all_pos[~batch.present.T] = np.nan
-    all_prov[~batch.present.T] = 0
+    n_rows = len(batch.slots)
+    # Body-major, so that each row's output is one contiguous block (no gather at the end).
+    all_pos = np.empty((n_rows,) + batch.pos.shape[:1] + batch.pos.shape[2:])
+    all_prov = np.zeros((n_rows,) + batch.states.shape[:1] + batch.states.shape[2:], np.uint8)
+    done = np.zeros(batch.pos.shape[0], dtype=bool)
+    for f, here, res, prov in _steps(stage, batch, drop_after_s, progress):
+        all_pos[:, f], all_prov[:, f], done[f] = res, prov, True
+        if not here.all():
+            all_pos[~here, f], all_prov[~here, f] = np.nan, 0
+    all_pos[:, ~done] = np.nan  # frames where no body was present
     out = []
     for s, (k, _) in enumerate(batch.slots):
         n = recordings[k].n_frames
-        out.append((np.ascontiguousarray(all_pos[:n, s]), np.ascontiguousarray(all_prov[:n, s]),
-                    batch.present[s, :n]))  # fmt: skip
+        out.append((all_pos[s, :n], all_prov[s, :n], batch.present[s, :n]))
     return out
 
 

@@ -23,7 +23,7 @@ __all__ = [
     "COMPILED",
     "Arr",
     "jit",
-    "jit_inline",
+    "jit_noalloc",
 ]
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -38,10 +38,12 @@ if COMPILED:
         """Compile ``fn`` with numba (cached on disk, releasing the GIL)."""
         return numba.njit(cache=True, nogil=True)(fn)  # type: ignore[return-value]
 
-    def jit_inline(fn: F) -> F:
-        """Compile a small helper that is inlined where a kernel calls it (no call, no array
-        views built per joint)."""
-        return numba.njit(cache=True, nogil=True, inline="always")(fn)  # type: ignore[return-value]
+    def jit_noalloc(fn: F) -> F:
+        """Compile a kernel or helper that reads and writes the arrays it is given but never
+        makes one, without numba's reference counting (``_nrt=False``; LLVM inlines small
+        ones). Otherwise every array passed to a helper costs an atomic increment and
+        decrement per call: measured on the ``skelfix`` kernel, 40 % of its time."""
+        return numba.njit(cache=True, nogil=True, _nrt=False)(fn)  # type: ignore[return-value]
 
 else:
 
@@ -49,7 +51,7 @@ else:
         """``SKELFIX_NO_JIT=1``: the kernel runs as written, interpreted."""
         return fn
 
-    jit_inline = jit
+    jit_noalloc = jit
 
 
 # Codes as plain module-level ints: compiled code reads them as constants.

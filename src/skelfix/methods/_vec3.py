@@ -1,35 +1,33 @@
-"""Scalar 3-vector helpers for the kernels (compiled with them; see :mod:`._jit`)."""
+"""Scalar 3-vector helpers for the kernels (compiled with them; see :mod:`._jit`).
+
+Points are read by index (``a[b, j, k]``) and vectors passed as three numbers: compiled, a slice
+such as ``a[b, j]`` is a new array view with a reference count taken and given back, which in a
+per-joint loop costs more than the arithmetic.
+"""
 
 from __future__ import annotations
 
 import math
 
-from ._jit import Arr, jit_inline
+from ._jit import Arr, jit_noalloc
 
-__all__ = ["dot3", "finite3", "norm3", "unit3"]
-
-
-@jit_inline
-def finite3(a: Arr) -> bool:
-    """Whether all three coordinates of ``a`` are finite (not NaN, not ±inf)."""
-    return math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
+__all__ = ["finite3", "norm", "unit"]
 
 
-@jit_inline
-def norm3(a: Arr) -> float:
-    return float(math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]))
+@jit_noalloc
+def finite3(a: Arr, b: int, j: int) -> bool:
+    """Whether point ``j`` of body ``b`` of ``a`` ``(B, J, 3)`` is finite."""
+    return math.isfinite(a[b, j, 0]) and math.isfinite(a[b, j, 1]) and math.isfinite(a[b, j, 2])
 
 
-@jit_inline
-def unit3(a: Arr, out: Arr) -> float:
-    """``out`` = ``a`` / |a| (zero stays zero; ``out`` may be ``a``); returns |a|."""
-    n = norm3(a)
+@jit_noalloc
+def norm(x: float, y: float, z: float) -> float:
+    return float(math.sqrt(x * x + y * y + z * z))
+
+
+@jit_noalloc
+def unit(x: float, y: float, z: float) -> tuple[float, float, float, float]:
+    """The unit vector along ``(x, y, z)`` and the length (a length ≤ 1e-9 is left as is)."""
+    n = norm(x, y, z)
     d = n if n > 1e-9 else 1.0
-    for k in range(3):
-        out[k] = a[k] / d
-    return n
-
-
-@jit_inline
-def dot3(a: Arr, b: Arr) -> float:
-    return float(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+    return x / d, y / d, z / d, n

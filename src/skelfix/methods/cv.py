@@ -13,48 +13,49 @@ A measurement ``z`` of variance ``r`` (m²) updates with the gains ``k0 = p00/(p
 ``p00 = r`` and velocity variance ``init_var``. Used by the paper's stage 2
 (:mod:`skelfix.methods.paper.kalman`) and by the ``skelfix`` tracker
 (:mod:`skelfix.methods.skelfix.kernel`).
+
+Each helper works on point ``j`` of body ``b`` of the ``(B, J, 3)`` state arrays, by index, and
+takes the measurement as three numbers: compiled, a slice such as ``x[b, j]`` would be a new
+array view (a reference count taken and given back) per point per frame, most of a kernel's time.
 """
 
 from __future__ import annotations
 
-from ._jit import Arr, jit_inline
+from ._jit import Arr, jit_noalloc
 
 __all__ = ["cv_predict", "cv_start", "cv_update"]
 
 
-@jit_inline
-def cv_predict(x: Arr, v: Arr, cov: Arr, dt: float, q: float,
+@jit_noalloc
+def cv_predict(x: Arr, v: Arr, cov: Arr, b: int, j: int, dt: float, q: float,
                decay: float) -> None:  # fmt: skip
-    """Predict ``x`` ``(3,)``, ``v`` ``(3,)`` and ``cov`` ``(3,)`` by ``dt`` s, in place."""
     for k in range(3):
-        x[k] = x[k] + v[k] * dt
-        v[k] = v[k] * decay
-    p00, p01, p11 = cov[0], cov[1], cov[2]
-    cov[0] = p00 + dt * (2 * p01 + dt * p11) + q * dt**3 / 3
-    cov[1] = (p01 + dt * p11 + q * dt**2 / 2) * decay
-    cov[2] = (p11 + q * dt) * decay**2
+        x[b, j, k] = x[b, j, k] + v[b, j, k] * dt
+        v[b, j, k] = v[b, j, k] * decay
+    p00, p01, p11 = cov[b, j, 0], cov[b, j, 1], cov[b, j, 2]
+    cov[b, j, 0] = p00 + dt * (2 * p01 + dt * p11) + q * dt**3 / 3
+    cov[b, j, 1] = (p01 + dt * p11 + q * dt**2 / 2) * decay
+    cov[b, j, 2] = (p11 + q * dt) * decay**2
 
 
-@jit_inline
-def cv_update(x: Arr, v: Arr, cov: Arr, z: Arr, r: float) -> None:
-    """Update with the measurement ``z`` ``(3,)`` m of variance ``r`` m², in place."""
-    s = cov[0] + r
-    k0, k1 = cov[0] / s, cov[1] / s
+@jit_noalloc
+def cv_update(x: Arr, v: Arr, cov: Arr, b: int, j: int, z0: float, z1: float, z2: float,
+              r: float) -> None:  # fmt: skip
+    s = cov[b, j, 0] + r
+    k0, k1 = cov[b, j, 0] / s, cov[b, j, 1] / s
     for k in range(3):
-        innov = z[k] - x[k]
-        x[k] = x[k] + k0 * innov
-        v[k] = v[k] + k1 * innov
-    p01 = cov[1]
-    cov[2] = cov[2] - k1 * p01
-    cov[1] = (1 - k0) * p01
-    cov[0] = (1 - k0) * cov[0]
+        innov = (z0 if k == 0 else z1 if k == 1 else z2) - x[b, j, k]
+        x[b, j, k] = x[b, j, k] + k0 * innov
+        v[b, j, k] = v[b, j, k] + k1 * innov
+    p01 = cov[b, j, 1]
+    cov[b, j, 2] = cov[b, j, 2] - k1 * p01
+    cov[b, j, 1] = (1 - k0) * p01
+    cov[b, j, 0] = (1 - k0) * cov[b, j, 0]
 
 
-@jit_inline
-def cv_start(x: Arr, v: Arr, cov: Arr, z: Arr, r: float,
-             init_var: float) -> None:  # fmt: skip
-    """Start the filter at ``z`` with zero velocity, in place."""
-    for k in range(3):
-        x[k] = z[k]
-        v[k] = 0.0
-    cov[0], cov[1], cov[2] = r, 0.0, init_var
+@jit_noalloc
+def cv_start(x: Arr, v: Arr, cov: Arr, b: int, j: int, z0: float, z1: float, z2: float,
+             r: float, init_var: float) -> None:  # fmt: skip
+    x[b, j, 0], x[b, j, 1], x[b, j, 2] = z0, z1, z2
+    v[b, j, 0], v[b, j, 1], v[b, j, 2] = 0.0, 0.0, 0.0
+    cov[b, j, 0], cov[b, j, 1], cov[b, j, 2] = r, 0.0, init_var

@@ -71,7 +71,7 @@ def holt_kernel(raw: Arr, states: Arr, raw_prev: Arr, f: Arr,
     n_bodies, n_joints = states.shape
     for b in range(n_bodies):
         for j in range(n_joints):
-            valid = finite3(raw[b, j])
+            valid = finite3(raw, b, j)
             n = count[b, j] if valid else 0
             scale = 2.0 if states[b, j] == S_INFERRED else 1.0
             jr = max(jitter_radius, 1e-4) * scale

@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
-from .._jit import P_TRACKED, P_UNTRACKED, Arr, jit
+from .._jit import P_TRACKED, P_UNTRACKED, Arr, jit_noalloc
 from .._vec3 import finite3
 from ..base import FloatArray, Stage
 
@@ -29,14 +29,14 @@ class LerpParams:
             raise MethodError(f"alpha must be in (0, 1], got {self.alpha}")
 
 
-@jit
+@jit_noalloc
 def lerp_kernel(x: Arr, y: Arr, alpha: float, out: Arr,
                 prov: Arr) -> None:  # fmt: skip
     """One frame of ``(B, J)`` joints; the state ``y`` in place."""
     n_bodies, n_joints = prov.shape
     for b in range(n_bodies):
         for j in range(n_joints):
-            valid = finite3(x[b, j])
+            valid = finite3(x, b, j)
             for k in range(3):
                 if valid:
                     old = y[b, j, k]

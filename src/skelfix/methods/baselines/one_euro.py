@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
-from .._jit import P_TRACKED, P_UNTRACKED, Arr, jit
+from .._jit import P_TRACKED, P_UNTRACKED, Arr, jit_noalloc
 from .._vec3 import finite3
 from ..base import FloatArray, Stage
 
@@ -41,14 +41,14 @@ class OneEuroParams:
             raise MethodError(f"beta must be >= 0, got {self.beta}")
 
 
-@jit
+@jit_noalloc
 def one_euro_alpha(cutoff_hz: float, te_s: float) -> float:
     """Smoothing factor ``1 / (1 + τ/Te)``, ``τ = 1/(2π·cutoff)``."""
     tau = 1.0 / (2 * math.pi * cutoff_hz)
     return 1.0 / (1.0 + tau / te_s)
 
 
-@jit
+@jit_noalloc
 def one_euro_kernel(t: Arr, x: Arr, x_prev: Arr, x_hat: Arr,
                     dx_hat: Arr, t_prev: Arr, mincutoff: float, beta: float,
                     dcutoff: float, out: Arr, prov: Arr) -> None:  # fmt: skip
@@ -56,7 +56,7 @@ def one_euro_kernel(t: Arr, x: Arr, x_prev: Arr, x_hat: Arr,
     n_bodies, n_joints = t_prev.shape
     for b in range(n_bodies):
         for j in range(n_joints):
-            valid = finite3(x[b, j])
+            valid = finite3(x, b, j)
             first = valid and not math.isfinite(t_prev[b, j])
             te = t[b] - t_prev[b, j]
             ok = valid and not first and te > 0

@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...skeleton import Topology
-from .._jit import P_PREDICTED, P_UNTRACKED, Arr, jit, jit_inline
+from .._jit import P_PREDICTED, P_UNTRACKED, Arr, jit_noalloc
 from ..base import FloatArray, Stage
 from .correction import BoneCorrection, CorrectionParams, correction_kernel, limb_joints
 from .kalman import KalmanParams, KalmanStage, Noise, kalman_kernel
@@ -26,7 +26,7 @@ __all__ = [
 ]
 
 
-@jit_inline
+@jit_noalloc
 def _stage2_noise(prov: Arr, on_est: Arr, by_prov: Arr, estimated: float,
                   sigma: Arr) -> None:  # fmt: skip
     """σ per joint for stage 2: as estimated where stage 1 built on an estimate."""
@@ -36,7 +36,7 @@ def _stage2_noise(prov: Arr, on_est: Arr, by_prov: Arr, estimated: float,
             sigma[b, j] = estimated if on_est[b, j] else by_prov[prov[b, j]]
 
 
-@jit_inline
+@jit_noalloc
 def _final_provenance(out: Arr, measured: Arr, prov: Arr) -> None:
     n_bodies, n_joints = measured.shape
     for b in range(n_bodies):
@@ -47,7 +47,7 @@ def _final_provenance(out: Arr, measured: Arr, prov: Arr) -> None:
                 prov[b, j] = P_PREDICTED
 
 
-@jit
+@jit_noalloc
 def paper_kernel(positions: Arr, states: Arr, order: Arr,
                  parents: Arr, limb: Arr, length_sum: Arr,
                  length_count: Arr, last_dir: Arr, last_root: Arr,
@@ -56,14 +56,13 @@ def paper_kernel(positions: Arr, states: Arr, order: Arr,
                  t: Arr, by_prov: Arr, estimated: float, x: Arr,
                  v: Arr, cov: Arr, t_last: Arr, t_meas: Arr,
                  alive: Arr, q: float, max_coast: float, init_var: float,
-                 out: Arr) -> None:  # fmt: skip
-    """Stage 1, the noise it implies, and stage 2, in one compiled call."""
+                 out: Arr, sigma: Arr, measured: Arr) -> None:  # fmt: skip
+    """Stage 1, the noise it implies, and stage 2, in one compiled call (``sigma``,
+    ``measured`` ``(B, J)``: scratch)."""
     correction_kernel(positions, states, order, parents, limb, length_sum, length_count,
                       last_dir, last_root, band, feed_tracked, warmup, anchor_raw, outside,
                       reestimate, corrected, prov, on_est)  # fmt: skip
-    sigma = np.empty(prov.shape)
     _stage2_noise(prov, on_est, by_prov, estimated, sigma)
-    measured = np.empty(prov.shape, dtype=np.bool_)
     kalman_kernel(t, corrected, sigma, x, v, cov, t_last, t_meas, alive, q, max_coast, init_var,
                   out, measured)  # fmt: skip
     _final_provenance(out, measured, prov)
@@ -83,6 +82,8 @@ class PaperMethod(Stage):
     ) -> None:
         self.correction = BoneCorrection(topology, correction, batch)
         self.kalman = KalmanStage(topology.n_joints, kalman, batch)
+        shape = (batch, topology.n_joints)  # the kernel's scratch, made once
+        self._scratch = (np.empty(shape), np.empty(shape, dtype=bool))
         super().__init__(topology.n_joints, batch)
 
     def reset(self) -> None:
@@ -115,7 +116,7 @@ class PaperMethod(Stage):
             np.ascontiguousarray(positions, dtype=np.float64), np.ascontiguousarray(states),
             *c.kernel_args(), corrected, prov, on_est, np.ascontiguousarray(t, dtype=np.float64),
             kp.noise.prov_table, kp.noise.estimated, k.x, k.v, k.cov, k.t_last, k.t_meas,
-            k.alive, kp.accel_psd, kp.max_coast_s, kp.init_speed_m_s**2, out,
+            k.alive, kp.accel_psd, kp.max_coast_s, kp.init_speed_m_s**2, out, *self._scratch,
         )  # fmt: skip
         c.last_out, c.on_estimate = corrected, on_est
         k.last_out = self.last_out = out

@@ -48,7 +48,7 @@ import numpy.typing as npt
 
 from ...errors import MethodError
 from ...skeleton import Topology
-from .._jit import P_ESTIMATED, P_FITTED, P_TRACKED, P_UNTRACKED, S_TRACKED, Arr, jit, jit_inline
+from .._jit import P_ESTIMATED, P_FITTED, P_TRACKED, P_UNTRACKED, S_TRACKED, Arr, jit_noalloc
 from ..base import FloatArray, Stage
 
 __all__ = [
@@ -101,7 +101,7 @@ def limb_joints(topology: Topology) -> npt.NDArray[np.bool_]:
     return out
 
 
-@jit_inline
+@jit_noalloc
 def _correct_root(b: int, root: int, positions: Arr, states: Arr,
                   last_root: Arr, reestimate: bool, out: Arr, prov: Arr,
                   on_est: Arr) -> None:  # fmt: skip
@@ -120,7 +120,7 @@ def _correct_root(b: int, root: int, positions: Arr, states: Arr,
     on_est[b, root] = False
 
 
-@jit_inline
+@jit_noalloc
 def _band(length: float, mean: float, band: float, outside: int) -> tuple[bool, float]:
     """A measured bone outside ``band`` of the mean: fitted anyway (``fit``, 2), put at the
     band's nearer edge (``clamp``, 0) or left as measured (``keep``, 1). Returns whether it is
@@ -135,7 +135,7 @@ def _band(length: float, mean: float, band: float, outside: int) -> tuple[bool, 
     return True, (mean if inside else min(max(length, lo), hi))
 
 
-@jit_inline
+@jit_noalloc
 def _estimate_direction(
     b: int, j: int, p: int, parents: Arr, limb: Arr, out: Arr,
     last_dir: Arr,
@@ -154,7 +154,7 @@ def _estimate_direction(
     return math.nan, math.nan, math.nan
 
 
-@jit_inline
+@jit_noalloc
 def _remember_direction(b: int, j: int, p: int, out: Arr, last_dir: Arr) -> None:
     nx = out[b, j, 0] - out[b, p, 0]
     ny = out[b, j, 1] - out[b, p, 1]
@@ -164,7 +164,7 @@ def _remember_direction(b: int, j: int, p: int, out: Arr, last_dir: Arr) -> None
         last_dir[b, j, 0], last_dir[b, j, 1], last_dir[b, j, 2] = nx / nl, ny / nl, nz / nl
 
 
-@jit
+@jit_noalloc
 def correction_kernel(
     positions: Arr, states: Arr, order: Arr, parents: Arr,
     limb: Arr, length_sum: Arr, length_count: Arr, last_dir: Arr,
@@ -207,7 +207,8 @@ def correction_kernel(
                 out[b, j, 0], out[b, j, 1], out[b, j, 2] = ax + s * dx, ay + s * dy, az + s * dz
                 prov[b, j] = P_FITTED
             elif meas:
-                out[b, j] = positions[b, j]
+                for a in range(3):
+                    out[b, j, a] = positions[b, j, a]
                 prov[b, j] = P_TRACKED
             else:  # estimation: at the mean length along the chosen direction
                 ux, uy, uz = math.nan, math.nan, math.nan
@@ -219,7 +220,8 @@ def correction_kernel(
                     prov[b, j] = P_ESTIMATED
                     est = True
                 else:  # not yet estimable: the camera's guess (or NaN) passes through
-                    out[b, j] = positions[b, j]
+                    for a in range(3):
+                        out[b, j, a] = positions[b, j, a]
                     prov[b, j] = P_UNTRACKED
             relative = (fit or est) and not raw_anchor
             on_est[b, j] = est or (relative and on_est[b, p])

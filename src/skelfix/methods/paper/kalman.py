@@ -32,7 +32,7 @@ from .._jit import (
     S_INFERRED,
     S_TRACKED,
     Arr,
-    jit,
+    jit_noalloc,
 )
 from ..base import JOINT_CV, FloatArray, Stage
 from ..cv import cv_predict, cv_start, cv_update
@@ -88,7 +88,7 @@ class KalmanParams:
             raise MethodError(f"init_speed_m_s must be positive, got {self.init_speed_m_s}")
 
 
-@jit
+@jit_noalloc
 def kalman_kernel(
     t: Arr,
     z: Arr,
@@ -115,13 +115,13 @@ def kalman_kernel(
             has = not math.isnan(s) and not (
                 math.isnan(z[b, j, 0]) or math.isnan(z[b, j, 1]) or math.isnan(z[b, j, 2])
             )
-            cv_predict(x[b, j], v[b, j], cov[b, j], dt, q, 1.0)
+            cv_predict(x, v, cov, b, j, dt, q, 1.0)
             if t[b] - t_meas[b, j] > max_coast:
                 alive[b, j] = False
             if has and alive[b, j]:
-                cv_update(x[b, j], v[b, j], cov[b, j], z[b, j], s * s)
+                cv_update(x, v, cov, b, j, z[b, j, 0], z[b, j, 1], z[b, j, 2], s * s)
             elif has:
-                cv_start(x[b, j], v[b, j], cov[b, j], z[b, j], s * s, init_var)
+                cv_start(x, v, cov, b, j, z[b, j, 0], z[b, j, 1], z[b, j, 2], s * s, init_var)
                 alive[b, j] = True
             if has:
                 t_meas[b, j] = t[b]
@@ -131,7 +131,7 @@ def kalman_kernel(
         t_last[b] = t[b]
 
 
-@jit
+@jit_noalloc
 def sample_kernel(t: Arr, x: Arr, v: Arr, t_last: Arr,
                   alive: Arr, out: Arr) -> None:  # fmt: skip
     """Render-time output ``x + v · (t − t_last)`` (``t`` not before ``t_last``)."""
@@ -144,7 +144,7 @@ def sample_kernel(t: Arr, x: Arr, v: Arr, t_last: Arr,
                 out[b, j, a] = x[b, j, a] + v[b, j, a] * dt if alive[b, j] else math.nan
 
 
-@jit
+@jit_noalloc
 def _raw_provenance(measured: Arr, out: Arr, prov: Arr) -> None:
     n_bodies, n_joints = measured.shape
     for b in range(n_bodies):

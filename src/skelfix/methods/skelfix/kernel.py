@@ -8,13 +8,14 @@ the length sums ``len_sum``/``len_n``, the adaptive noise ``r_var``, the swap ru
 and the last bend direction ``pole`` of every IK joint. Settings arrive packed in a float array
 in the order of :data:`~skelfix.methods.skelfix.params.PARAM_ORDER`; the ``_I*`` constants name
 each position.
+
+Inside the per-joint loop points are read by index and vectors pass as three numbers (see
+:mod:`skelfix.methods._vec3`): no array view is made per joint.
 """
 
 from __future__ import annotations
 
 import math
-
-import numpy as np
 
 from .._jit import (
     P_ESTIMATED,
@@ -25,10 +26,9 @@ from .._jit import (
     S_INFERRED,
     S_TRACKED,
     Arr,
-    jit,
-    jit_inline,
+    jit_noalloc,
 )
-from .._vec3 import dot3, finite3, norm3, unit3
+from .._vec3 import finite3, norm, unit
 from ..cv import cv_predict, cv_start, cv_update
 
 __all__ = ["DEFAULT_HEIGHT_M", "body_lengths", "predicted_tree", "tracker_kernel"]
@@ -48,35 +48,47 @@ _SIGMA_ROOT_INFERRED = 0.03
 _SWAP_MIN_MISS = 0.05
 
 
-@jit_inline
-def _seen(a: Arr) -> bool:
-    """Whether a point inside the tracker is present (missing points are NaN by then)."""
-    return not (math.isnan(a[0]) or math.isnan(a[1]) or math.isnan(a[2]))
+@jit_noalloc
+def _seen(a: Arr, j: int) -> bool:
+    """Whether point ``j`` of ``a`` ``(J, 3)`` is present (missing points are NaN by then)."""
+    return not (math.isnan(a[j, 0]) or math.isnan(a[j, 1]) or math.isnan(a[j, 2]))
 
 
-@jit
-def body_lengths(len_sum: Arr, len_n: Arr, mirror: Arr, symmetric: bool,
+@jit_noalloc
+def _seen_at(a: Arr, bi: int, j: int) -> bool:
+    """:func:`_seen` for point ``j`` of body ``bi`` of ``a`` ``(B, J, 3)``."""
+    return not (math.isnan(a[bi, j, 0]) or math.isnan(a[bi, j, 1]) or math.isnan(a[bi, j, 2]))
+
+
+@jit_noalloc
+def _nan3(x: float, y: float, z: float) -> bool:
+    return math.isnan(x) or math.isnan(y) or math.isnan(z)
+
+
+@jit_noalloc
+def body_lengths(len_sum: Arr, len_n: Arr, bi: int, mirror: Arr, symmetric: bool,
                  fixed: Arr, has_fixed: bool, prior: Arr, prior_w: float,
                  trunk: Arr, sample_var: float, spread: float,
                  out: Arr) -> None:  # fmt: skip
-    """One body's bone lengths ``(J,)`` m: fixed ones, else the mean of the samples (left and
-    right pooled when ``symmetric``) with the population prior counted as ``prior_w`` samples
-    (``prior`` ``(J,)``: each bone over body height, NaN: none; the height from the ``trunk``
-    bones' samples, else :data:`DEFAULT_HEIGHT_M`); NaN where there is neither."""
+    """Body ``bi``'s bone lengths ``(J,)`` m from its row of ``len_sum``/``len_n``/``fixed``
+    ``(B, J)``: fixed ones, else the mean of the samples (left and right pooled when
+    ``symmetric``) with the population prior counted as ``prior_w`` samples (``prior`` ``(J,)``:
+    each bone over body height, NaN: none; the height from the ``trunk`` bones' samples, else
+    :data:`DEFAULT_HEIGHT_M`); NaN where there is neither."""
     hs, hr = 0.0, 0.0
     for q in range(trunk.shape[0]):
         j = trunk[q]
-        if len_n[j] > 0 and not math.isnan(prior[j]):
-            hs += len_sum[j] / len_n[j]
+        if len_n[bi, j] > 0 and not math.isnan(prior[j]):
+            hs += len_sum[bi, j] / len_n[bi, j]
             hr += prior[j]
     height = hs / hr if hr > 0 else DEFAULT_HEIGHT_M
     for j in range(out.shape[0]):
         if has_fixed:
-            out[j] = fixed[j]
+            out[j] = fixed[bi, j]
             continue
-        s, n = len_sum[j], len_n[j]
+        s, n = len_sum[bi, j], len_n[bi, j]
         if symmetric and mirror[j] != j:
-            s, n = s + len_sum[mirror[j]], n + len_n[mirror[j]]
+            s, n = s + len_sum[bi, mirror[j]], n + len_n[bi, mirror[j]]
         if prior_w > 0 and not math.isnan(prior[j]):
             w = prior_w
             if spread > 0:  # as many samples as a sample's noise over the population's spread
@@ -86,37 +98,43 @@ def body_lengths(len_sum: Arr, len_n: Arr, mirror: Arr, symmetric: bool,
             out[j] = s / max(n, 1e-12) if n > 0 else math.nan
 
 
-@jit
-def predicted_tree(b: Arr, v: Arr, dt: float, lengths: Arr,
+@jit_noalloc
+def predicted_tree(b: Arr, v: Arr, bi: int, dt: float, lengths: Arr,
                    order: Arr, parents: Arr, constrain: bool, pred_b: Arr,
                    pred: Arr) -> None:  # fmt: skip
-    """One body predicted by ``dt`` s: bone vectors ``pred_b`` (on their lengths when
-    ``constrain``) and joint positions ``pred`` ``(J, 3)``, parent before child."""
-    u = np.empty(3)
-    for j in range(b.shape[0]):
+    """Body ``bi`` of ``b``, ``v`` ``(B, J, 3)`` predicted by ``dt`` s: bone vectors ``pred_b``
+    (on their ``lengths`` when ``constrain``) and joint positions ``pred`` ``(J, 3)``, parent
+    before child."""
+    for j in range(pred_b.shape[0]):
         for k in range(3):
-            pred_b[j, k] = b[j, k] + v[j, k] * dt
+            pred_b[j, k] = b[bi, j, k] + v[bi, j, k] * dt
     for idx in range(order.shape[0]):
         j = order[idx]
         if constrain and not math.isnan(lengths[j]):
-            unit3(pred_b[j], u)
-            for k in range(3):
-                pred_b[j, k] = u[k] * lengths[j]
+            ux, uy, uz, _ = unit(pred_b[j, 0], pred_b[j, 1], pred_b[j, 2])
+            pred_b[j, 0], pred_b[j, 1], pred_b[j, 2] = (
+                ux * lengths[j],
+                uy * lengths[j],
+                uz * lengths[j],
+            )
+        pj = parents[j]
         for k in range(3):
-            pred[j, k] = pred_b[j, k] if parents[j] < 0 else pred[parents[j], k] + pred_b[j, k]
+            pred[j, k] = pred_b[j, k] if pj < 0 else pred[pj, k] + pred_b[j, k]
 
 
-@jit_inline
+@jit_noalloc
 def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
-                  pair_r: Arr, pair_group: Arr, swap_run: Arr,
-                  ratio: float, max_frames: float, swapped: Arr) -> None:  # fmt: skip
+                  pair_r: Arr, pair_group: Arr, swap_run: Arr, bi: int,
+                  ratio: float, max_frames: float, swapped: Arr, sums: Arr) -> None:  # fmt: skip
     """Exchange back, in ``z`` and ``st``, the left/right limb groups that fit the prediction
-    clearly better swapped (or a little better while the whole body does)."""
-    n_groups = swap_run.shape[0]
-    keep, swap, n_ok = np.zeros(n_groups), np.zeros(n_groups), np.zeros(n_groups)
+    clearly better swapped (or a little better while the whole body does). ``sums``
+    ``(3, groups)``: scratch."""
+    n_groups = swap_run.shape[1]
+    sums[:, :] = 0.0
+    keep, swap, n_ok = sums[0], sums[1], sums[2]
     for q in range(pair_l.shape[0]):
         a, c, g = pair_l[q], pair_r[q], pair_group[q]
-        if not (_seen(z[a]) and _seen(z[c]) and _seen(pred[a]) and _seen(pred[c])):
+        if not (_seen(z, a) and _seen(z, c) and _seen(pred, a) and _seen(pred, c)):
             continue
         n_ok[g] += 1
         for k in range(3):
@@ -132,9 +150,9 @@ def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
             n_ok[g] > 0
             and (swap[g] < ratio * keep[g] or (body and swap[g] < keep[g]))
             and keep[g] > n_ok[g] * _SWAP_MIN_MISS**2
-            and swap_run[g] < max_frames
+            and swap_run[bi, g] < max_frames
         )
-        swap_run[g] = swap_run[g] + 1 if do else 0.0
+        swap_run[bi, g] = swap_run[bi, g] + 1 if do else 0.0
         if not do:
             continue
         for q in range(pair_l.shape[0]):
@@ -148,7 +166,7 @@ def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
             swapped[c] = True
 
 
-@jit_inline
+@jit_noalloc
 def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
     """Whether the predicted body is turned more than ``limit_deg`` from facing the camera
     (its hips' left–right line, else its shoulders', against the line of sight; +Y up). A
@@ -157,9 +175,9 @@ def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
     if trunk.shape[0] < 8 or limit_deg >= 90:
         return True
     a, c = trunk[6], trunk[7]
-    if not (_seen(pred[a]) and _seen(pred[c])):
+    if not (_seen(pred, a) and _seen(pred, c)):
         a, c = trunk[4], trunk[5]
-        if not (_seen(pred[a]) and _seen(pred[c])):
+        if not (_seen(pred, a) and _seen(pred, c)):
             return True
     lx, lz = pred[a, 0] - pred[c, 0], pred[a, 2] - pred[c, 2]
     fx, fz = -lz, lx  # the left-right line × up: the way the body faces
@@ -170,182 +188,172 @@ def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
     return bool((fx * cx + fz * cz) / den < math.cos(math.radians(limit_deg)))
 
 
-@jit_inline
-def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, dt: float,
+@jit_noalloc
+def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
                     alive: Arr, parents: Arr, len_sum: Arr,
-                    len_n: Arr, prm: Arr, work: Arr) -> bool:  # fmt: skip
+                    len_n: Arr, prm: Arr) -> bool:  # fmt: skip
     """Add this frame's length samples (both ends tracked), each the measured bone projected on
     the predicted direction; gated after the warm-up, none after ``length_samples``. Returns
     whether any was added (else the lengths stand as they were)."""
-    u, raw, pb = work[0], work[1], work[2]
     added = False
     for j in range(z.shape[0]):
         pj = parents[j]
         if pj < 0 or not (tracked[j] and tracked[pj]):
             continue
-        for k in range(3):
-            raw[k] = z[j, k] - z[pj, k]
-            pb[k] = b[j, k] + v[j, k] * dt
-        if alive[j]:
-            unit3(pb, u)
-            sample = dot3(raw, u)
+        n = len_n[bi, j]
+        if prm[_I_LEN_SAMPLES] > 0 and not n < prm[_I_LEN_SAMPLES]:
+            continue
+        rx, ry, rz = z[j, 0] - z[pj, 0], z[j, 1] - z[pj, 1], z[j, 2] - z[pj, 2]
+        if alive[bi, j]:
+            ux, uy, uz, _ = unit(b[bi, j, 0] + v[bi, j, 0] * dt, b[bi, j, 1] + v[bi, j, 1] * dt,
+                                 b[bi, j, 2] + v[bi, j, 2] * dt)  # fmt: skip
+            sample = rx * ux + ry * uy + rz * uz
         else:
-            sample = norm3(raw)
-        n = len_n[j]
-        mean = len_sum[j] / max(n, 1.0)
+            sample = norm(rx, ry, rz)
+        mean = len_sum[bi, j] / max(n, 1.0)
         if n >= prm[_I_LEN_WARMUP] and abs(sample - mean) > prm[_I_LEN_GATE] * mean:
             continue
         if not sample > 0:
             continue
-        if prm[_I_LEN_SAMPLES] > 0 and not n < prm[_I_LEN_SAMPLES]:
-            continue
-        len_sum[j] += sample
-        len_n[j] += 1.0
+        len_sum[bi, j] += sample
+        len_n[bi, j] += 1.0
         added = True
     return added
 
 
-@jit_inline
-def _filter(b: Arr, v: Arr, cov: Arr, z: Arr, r: float, dt: float,
-            q0: float, prm: Arr, alive: bool, adapt: bool,
+@jit_noalloc
+def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2: float,
+            r: float, dt: float, q0: float, prm: Arr, alive: bool, adapt: bool,
             r_var: float) -> tuple[bool, float]:  # fmt: skip
-    """One point's filter, its process noise grown with speed and, unmeasured (``r`` NaN), its
-    velocity decaying; where ``adapt``, the innovation updates the noise estimate ``r_var``.
-    Returns whether the point is alive after, and ``r_var``."""
-    has = not math.isnan(r) and _seen(z)
+    """Point ``j``'s filter, its process noise grown with speed and, unmeasured (``r`` NaN),
+    its velocity decaying; where ``adapt``, the innovation updates the noise estimate
+    ``r_var``. Returns whether the point is alive after, and ``r_var``."""
+    has = not math.isnan(r) and not _nan3(z0, z1, z2)
     decay = 1.0 if has else math.exp(-dt / prm[_I_COAST_TAU])
-    q = q0 + prm[_I_SPEED_GAIN] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    cv_predict(b, v, cov, dt, q, decay)
+    vx, vy, vz = v[bi, j, 0], v[bi, j, 1], v[bi, j, 2]
+    q = q0 + prm[_I_SPEED_GAIN] * (vx * vx + vy * vy + vz * vz)
+    cv_predict(b, v, cov, bi, j, dt, q, decay)
     if has and alive:
         if adapt:
             # Innovation spread per axis minus the prediction's share: the joint's noise.
-            i0, i1, i2 = z[0] - b[0], z[1] - b[1], z[2] - b[2]
-            est = (i0 * i0 + i1 * i1 + i2 * i2) / 3 - cov[0]
+            i0, i1, i2 = z0 - b[bi, j, 0], z1 - b[bi, j, 1], z2 - b[bi, j, 2]
+            est = (i0 * i0 + i1 * i1 + i2 * i2) / 3 - cov[bi, j, 0]
             floor, ceil = (0.5 * prm[_I_NOISE_TRACKED]) ** 2, (8 * prm[_I_NOISE_TRACKED]) ** 2
             if est < ceil:
                 r_var = r_var + prm[_I_ADAPT_RATE] * (min(max(est, floor), ceil) - r_var)
-        cv_update(b, v, cov, z, r)
+        cv_update(b, v, cov, bi, j, z0, z1, z2, r)
     elif has:
-        cv_start(b, v, cov, z, r, prm[_I_INIT_SPEED] ** 2)
+        cv_start(b, v, cov, bi, j, z0, z1, z2, r, prm[_I_INIT_SPEED] ** 2)
         alive = True
     return alive, r_var
 
 
-@jit_inline
+@jit_noalloc
 def _root_measurement(z: Arr, tracked: Arr, inferred: Arr, root: int,
-                      root_kids: Arr, b: Arr, v: Arr, dt: float,
-                      alive: Arr, noise: float, zb: Arr,
-                      acc: Arr, trunk: Arr, pred: Arr, whole: bool) -> float:  # fmt: skip
-    """The root's measurement into ``zb``, and its σ (NaN: none): as the camera gave it, else
-    the mean of its tracked children minus their predicted bones. With ``whole``, every
-    tracked ``trunk`` joint also places the root (its position minus its predicted offset
-    from the root, ``pred`` the predicted tree): the body's translation from the whole trunk,
-    not from one joint the camera may see poorly."""
+                      root_kids: Arr, b: Arr, v: Arr, bi: int, dt: float,
+                      alive: Arr, noise: float, trunk: Arr, pred: Arr,
+                      whole: bool) -> tuple[float, float, float, float]:  # fmt: skip
+    """The root's σ (NaN: none) and measurement: as the camera gave it, else the mean of its
+    tracked children minus their predicted bones. With ``whole``, every tracked ``trunk``
+    joint also places the root (its position minus its predicted offset from the root,
+    ``pred`` the predicted tree): the body's translation from the whole trunk, not from one
+    joint the camera may see poorly."""
     sig = noise if tracked[root] else (_SIGMA_ROOT_INFERRED if inferred[root] else math.nan)
-    for k in range(3):
-        zb[k] = z[root, k]
-    if whole and alive[root] and _seen(pred[root]):
+    zx, zy, zz = z[root, 0], z[root, 1], z[root, 2]
+    if whole and alive[bi, root] and _seen(pred, root):
         w_sum = 1.0 / (sig * sig) if not math.isnan(sig) else 0.0
-        for k in range(3):
-            acc[k] = zb[k] * w_sum if w_sum > 0 else 0.0
+        ax = zx * w_sum if w_sum > 0 else 0.0
+        ay = zy * w_sum if w_sum > 0 else 0.0
+        az = zz * w_sum if w_sum > 0 else 0.0
         w_one = 1.0 / (2 * noise) ** 2  # a trunk joint's: its noise and its predicted bones'
         for q in range(trunk.shape[0]):
             c = trunk[q]
-            if not (tracked[c] and alive[c] and _seen(pred[c])):
+            if not (tracked[c] and alive[bi, c] and _seen(pred, c)):
                 continue
             w_sum += w_one
-            for k in range(3):
-                acc[k] += w_one * (z[c, k] - (pred[c, k] - pred[root, k]))
+            ax += w_one * (z[c, 0] - (pred[c, 0] - pred[root, 0]))
+            ay += w_one * (z[c, 1] - (pred[c, 1] - pred[root, 1]))
+            az += w_one * (z[c, 2] - (pred[c, 2] - pred[root, 2]))
         if w_sum > 0:
-            for k in range(3):
-                zb[k] = acc[k] / w_sum
-            return math.sqrt(1.0 / w_sum)
-    if math.isnan(sig) and alive[root]:
+            return math.sqrt(1.0 / w_sum), ax / w_sum, ay / w_sum, az / w_sum
+    if math.isnan(sig) and alive[bi, root]:
         cnt = 0
-        acc[:] = 0.0
+        ax, ay, az = 0.0, 0.0, 0.0
         for q in range(root_kids.shape[0]):
             c = root_kids[q]
-            if tracked[c] and alive[c]:
+            if tracked[c] and alive[bi, c]:
                 cnt += 1
-                for k in range(3):
-                    acc[k] += z[c, k] - (b[c, k] + v[c, k] * dt)
+                ax += z[c, 0] - (b[bi, c, 0] + v[bi, c, 0] * dt)
+                ay += z[c, 1] - (b[bi, c, 1] + v[bi, c, 1] * dt)
+                az += z[c, 2] - (b[bi, c, 2] + v[bi, c, 2] * dt)
         if cnt > 0:
-            for k in range(3):
-                zb[k] = acc[k] / cnt
-            sig = 2 * noise
-    return sig
+            return 2 * noise, ax / cnt, ay / cnt, az / cnt
+    return sig, zx, zy, zz
 
 
-@jit_inline
-def _bone_measurement(j: int, z: Arr, anchor: Arr, tracked: Arr,
-                      inferred: Arr, length: float, b: Arr, v: Arr,
-                      dt: float, r_var: Arr, prm: Arr, zb: Arr,
-                      work: Arr, unseen_s: float) -> float:  # fmt: skip
-    """Bone ``j``'s measurement (joint minus its parent's output ``anchor``) into ``zb`` and its
-    variance (NaN: none): tracked as measured; inferred as a direction at the bone's length,
+@jit_noalloc
+def _bone_measurement(j: int, z: Arr, ax: float, ay: float, az: float, tracked: Arr,
+                      inferred: Arr, length: float, b: Arr, v: Arr, bi: int,
+                      dt: float, r_var: Arr, prm: Arr,
+                      unseen_s: float) -> tuple[float, float, float, float]:  # fmt: skip
+    """Bone ``j``'s variance (NaN: none) and measurement (joint minus its parent's output,
+    the anchor ``a*``): tracked as measured; inferred as a direction at the bone's length,
     refused beyond ``inferred_gate_deg`` of the predicted bone, its σ growing by one
     ``noise_inferred`` every ``inferred_decay_s`` since the joint was last tracked
     (``unseen_s``; a camera's guess grows stale); first seen inferred, as is."""
-    meas, u, w = work[0], work[1], work[2]
-    for k in range(3):
-        meas[k] = z[j, k] - anchor[k]
+    mx, my, mz = z[j, 0] - ax, z[j, 1] - ay, z[j, 2] - az
     inf = inferred[j] and not math.isnan(length)
     if inf and prm[_I_INFERRED_GATE] < 180:
-        unit3(meas, u)
-        for k in range(3):
-            w[k] = b[j, k] + v[j, k] * dt
-        unit3(w, w)
-        if dot3(w, u) < math.cos(math.radians(prm[_I_INFERRED_GATE])):
+        ux, uy, uz, _ = unit(mx, my, mz)
+        wx, wy, wz, _ = unit(b[bi, j, 0] + v[bi, j, 0] * dt, b[bi, j, 1] + v[bi, j, 1] * dt,
+                             b[bi, j, 2] + v[bi, j, 2] * dt)  # fmt: skip
+        if wx * ux + wy * uy + wz * uz < math.cos(math.radians(prm[_I_INFERRED_GATE])):
             inf = False
     if tracked[j]:
-        for k in range(3):
-            zb[k] = meas[k]
-        return float(r_var[j] if prm[_I_ADAPT] > 0 else prm[_I_NOISE_TRACKED] ** 2)
+        var = r_var[bi, j] if prm[_I_ADAPT] > 0 else prm[_I_NOISE_TRACKED] ** 2
+        return float(var), mx, my, mz
     grow = 1.0
     if prm[_I_INFERRED_DECAY] > 0 and not math.isnan(unseen_s):
         grow += unseen_s / prm[_I_INFERRED_DECAY]
     if inf:
-        unit3(meas, u)
-        for k in range(3):
-            zb[k] = u[k] * length
-        return float((prm[_I_NOISE_INFERRED] * grow) ** 2)
+        ux, uy, uz, _ = unit(mx, my, mz)
+        return float((prm[_I_NOISE_INFERRED] * grow) ** 2), ux * length, uy * length, uz * length
     if inferred[j] and math.isnan(length):
-        for k in range(3):
-            zb[k] = meas[k]
-        return float(prm[_I_NOISE_INFERRED] ** 2)
-    for k in range(3):
-        zb[k] = math.nan
-    return math.nan
+        return float(prm[_I_NOISE_INFERRED] ** 2), mx, my, mz
+    return math.nan, math.nan, math.nan, math.nan
 
 
-@jit_inline
+@jit_noalloc
 def _remember_pole(j: int, z: Arr, tracked: Arr, parents: Arr,
-                   ik_child: Arr, pole: Arr, work: Arr) -> None:  # fmt: skip
+                   ik_child: Arr, pole: Arr, bi: int) -> None:  # fmt: skip
     """Joint ``j`` seen with its parent and IK child: remember the side the chain bends to."""
     c0, pj = ik_child[j, 0], parents[j]
     if not (c0 >= 0 and tracked[j] and tracked[c0] and tracked[pj]):
         return
-    axis, off, w = work[0], work[1], work[2]
-    for k in range(3):
-        axis[k] = z[c0, k] - z[pj, k]
-    unit3(axis, axis)
-    for k in range(3):
-        off[k] = z[j, k] - z[pj, k]
-    dot = dot3(off, axis)
-    for k in range(3):
-        off[k] -= dot * axis[k]
-    if unit3(off, w) > 0.01:
-        for k in range(3):
-            pole[j, k] = w[k]
+    ax, ay, az, _ = unit(z[c0, 0] - z[pj, 0], z[c0, 1] - z[pj, 1], z[c0, 2] - z[pj, 2])
+    ox, oy, oz = z[j, 0] - z[pj, 0], z[j, 1] - z[pj, 1], z[j, 2] - z[pj, 2]
+    dot = ox * ax + oy * ay + oz * az
+    wx, wy, wz, n = unit(ox - dot * ax, oy - dot * ay, oz - dot * az)
+    if n > 0.01:
+        pole[bi, j, 0], pole[bi, j, 1], pole[bi, j, 2] = wx, wy, wz
 
 
-@jit_inline
-def _ik_fuse(j: int, z: Arr, anchor: Arr, tracked: Arr,
-             lengths: Arr, ik_child: Arr, b: Arr, v: Arr, dt: float,
-             pole: Arr, prm: Arr, zb: Arr, r: float,
-             work: Arr) -> float:  # fmt: skip
-    """Two-bone IK for an untracked joint ``j`` with a tracked child, fused with ``zb`` (of
-    variance ``r``) by inverse variance; returns the fused variance (``r`` if no IK).
+@jit_noalloc
+def _fuse(zk: float, w_z: float, ik_k: float, w_ik: float, total: float) -> float:
+    """One coordinate of the inverse-variance blend of a measurement and an IK position."""
+    zk = zk if not math.isnan(zk) else 0.0
+    ik_k = ik_k if not math.isnan(ik_k) else 0.0
+    return zk * (w_z / total) + ik_k * (w_ik / total)
+
+
+@jit_noalloc
+def _ik_fuse(j: int, z: Arr, ax: float, ay: float, az: float, tracked: Arr,
+             lengths: Arr, ik_child: Arr, b: Arr, v: Arr, bi: int, dt: float,
+             pole: Arr, prm: Arr, r: float, zx: float, zy: float,
+             zz: float) -> tuple[float, float, float, float]:  # fmt: skip
+    """Two-bone IK for an untracked joint ``j`` with a tracked child, fused with the
+    measurement ``z*`` (of variance ``r``) by inverse variance; returns the fused variance and
+    measurement (``r`` and ``z*`` if no IK). The anchor is ``a*``.
 
     The joint lies on the circle where its bone's sphere about the parent meets the child bone's
     sphere about the child, at the side the chain bent to when last seen (else the prediction's);
@@ -359,69 +367,70 @@ def _ik_fuse(j: int, z: Arr, anchor: Arr, tracked: Arr,
             child = c
             break
     if child < 0:
-        return r
+        return r, zx, zy, zz
     l1, l2 = lengths[j], lengths[child]
-    axis, guess, x, side = work[0], work[1], work[2], work[3]
-    for k in range(3):
-        axis[k] = z[child, k] - anchor[k]
-        guess[k] = anchor[k] + b[j, k] + v[j, k] * dt
-    d = unit3(axis, axis)
-    if not (_seen(guess) and not math.isnan(l1) and not math.isnan(l2) and d > 1e-6):
-        return r
+    ux, uy, uz, d = unit(z[child, 0] - ax, z[child, 1] - ay, z[child, 2] - az)
+    gx = ax + b[bi, j, 0] + v[bi, j, 0] * dt
+    gy = ay + b[bi, j, 1] + v[bi, j, 1] * dt
+    gz = az + b[bi, j, 2] + v[bi, j, 2] * dt
+    if not (not _nan3(gx, gy, gz) and not math.isnan(l1) and not math.isnan(l2) and d > 1e-6):
+        return r, zx, zy, zz
     h = (d * d + l1 * l1 - l2 * l2) / max(2 * d, 1e-9)
     reach = d <= l1 + l2
     h = min(max(h, -l1), l1) if reach else l1
     radius = math.sqrt(max(l1 * l1 - h * h, 0.0))
-    for k in range(3):
-        x[k] = anchor[k] + h * axis[k]  # the circle's centre
-    for k in range(3):
-        side[k] = pole[j, k] if _seen(pole[j]) else guess[k] - x[k]
-    dot = dot3(side, axis)
-    for k in range(3):
-        side[k] -= dot * axis[k]
-    wn = norm3(side)
+    cx, cy, cz = ax + h * ux, ay + h * uy, az + h * uz  # the circle's centre
+    if _seen_at(pole, bi, j):
+        sx, sy, sz = pole[bi, j, 0], pole[bi, j, 1], pole[bi, j, 2]
+    else:
+        sx, sy, sz = gx - cx, gy - cy, gz - cz
+    dot = sx * ux + sy * uy + sz * uz
+    sx, sy, sz = sx - dot * ux, sy - dot * uy, sz - dot * uz
+    wn = norm(sx, sy, sz)
     dn = wn if wn > 1e-9 else 1.0
-    for k in range(3):
-        x[k] = x[k] + (radius * side[k] / dn if wn > 1e-6 else 0.0)
+    if wn > 1e-6:
+        cx, cy, cz = cx + radius * sx / dn, cy + radius * sy / dn, cz + radius * sz / dn
     dh = 0.5 * (1 - (l1 * l1 - l2 * l2) / max(d * d, 1e-12))
     drdd = abs(h * dh) / max(radius, 1e-9)
     spread = min(radius, drdd * prm[_I_IK_SLACK] * (l1 + l2))
     sig_ik = prm[_I_NOISE_IK] + (spread if reach else 0.0)
-    if not _seen(x):
-        return r
+    if _nan3(cx, cy, cz):
+        return r, zx, zy, zz
     w_ik = 1.0 / sig_ik**2
     w_z = 1.0 / r if not math.isnan(r) else 0.0
     total = max(w_ik + w_z, 1e-300)
-    for k in range(3):
-        zk = zb[k] if not math.isnan(zb[k]) else 0.0
-        ik_k = x[k] - anchor[k]
-        if math.isnan(ik_k):
-            ik_k = 0.0
-        zb[k] = zk * (w_z / total) + ik_k * (w_ik / total)
-    return float(1.0 / total)
+    return (
+        float(1.0 / total),
+        _fuse(zx, w_z, cx - ax, w_ik, total),
+        _fuse(zy, w_z, cy - ay, w_ik, total),
+        _fuse(zz, w_z, cz - az, w_ik, total),
+    )
 
 
-@jit_inline
-def _project(b: Arr, v: Arr, length: float, u: Arr) -> None:
+@jit_noalloc
+def _project(b: Arr, v: Arr, bi: int, j: int, length: float) -> None:
     """Estimate projection: the bone vector onto its length, its velocity across the bone."""
-    unit3(b, u)
-    vr = dot3(v, u)
-    for k in range(3):
-        b[k] = u[k] * length
-        v[k] = v[k] - vr * u[k]
+    ux, uy, uz, _ = unit(b[bi, j, 0], b[bi, j, 1], b[bi, j, 2])
+    vr = v[bi, j, 0] * ux + v[bi, j, 1] * uy + v[bi, j, 2] * uz
+    b[bi, j, 0], b[bi, j, 1], b[bi, j, 2] = ux * length, uy * length, uz * length
+    v[bi, j, 0], v[bi, j, 1], v[bi, j, 2] = (
+        v[bi, j, 0] - vr * ux,
+        v[bi, j, 1] - vr * uy,
+        v[bi, j, 2] - vr * uz,
+    )
 
 
-@jit_inline
-def _load(positions: Arr, states: Arr, z: Arr, st: Arr) -> None:
-    """One body's frame: a point with any coordinate not finite is missing (NaN)."""
+@jit_noalloc
+def _load(positions: Arr, states: Arr, bi: int, z: Arr, st: Arr) -> None:
+    """Body ``bi``'s frame: a point with any coordinate not finite is missing (NaN)."""
     for j in range(z.shape[0]):
-        fin = finite3(positions[j])
+        fin = finite3(positions, bi, j)
         for k in range(3):
-            z[j, k] = positions[j, k] if fin else math.nan
-        st[j] = states[j]
+            z[j, k] = positions[bi, j, k] if fin else math.nan
+        st[j] = states[bi, j]
 
 
-@jit
+@jit_noalloc
 def tracker_kernel(
     t: Arr, positions: Arr, states: Arr, prm: Arr,
     order: Arr, parents: Arr, mirror: Arr, ik_child: Arr,
@@ -430,10 +439,13 @@ def tracker_kernel(
     t_root: Arr, t_seen: Arr, len_sum: Arr, len_n: Arr, r_var: Arr,
     swap_run: Arr, pole: Arr, fixed: Arr, has_fixed: bool,
     out: Arr, prov: Arr, last_var: Arr, last_swapped: Arr,
+    pts: Arr, st: Arr, lengths: Arr, flags: Arr, sums: Arr,
 ) -> None:  # fmt: skip
     """One frame for ``B`` bodies: ``t`` ``(B,)`` s, ``positions`` ``(B, J, 3)`` m, ``states``
     ``(B, J)``; the state arrays are updated in place, ``out``/``prov`` written, and per joint
-    the filter variance ``last_var`` and whether its measurement was exchanged.
+    the filter variance ``last_var`` and whether its measurement was exchanged. ``pts``
+    ``(3, J, 3)``, ``st``, ``lengths``, ``flags`` ``(3, J)`` and ``sums`` ``(3, groups)`` are the
+    caller's scratch: compiled without reference counting, the kernel makes no array.
 
     Longer than the house's ~80 lines on purpose: it is the frame's order of steps (load, swap
     repair, lengths, root, every bone parent before child, provenance), each step a named
@@ -443,84 +455,84 @@ def tracker_kernel(
     root = order[0]
     symmetric, constrain = prm[_I_SYMMETRIC] > 0, prm[_I_CONSTRAIN] > 0
     use_inf, use_ik, adapt = prm[_I_USE_INFERRED] > 0, prm[_I_USE_IK] > 0, prm[_I_ADAPT] > 0
-    z, pred_b, pred = np.empty((n_joints, 3)), np.empty((n_joints, 3)), np.empty((n_joints, 3))
-    st = np.empty(n_joints, dtype=np.int8)
-    lengths = np.empty(n_joints)
-    swapped = np.zeros(n_joints, dtype=np.bool_)
-    tracked = np.zeros(n_joints, dtype=np.bool_)
-    inferred = np.zeros(n_joints, dtype=np.bool_)
-    zb, u = np.empty(3), np.empty(3)
-    work = np.empty((4, 3))  # scratch for the helpers: no allocation per joint
+    z, pred_b, pred = pts[0], pts[1], pts[2]
+    swapped, tracked, inferred = flags[0], flags[1], flags[2]
     for bi in range(n_bodies):
-        _load(positions[bi], states[bi], z, st)
-        swapped[:] = False
+        _load(positions, states, bi, z, st)
+        for j in range(n_joints):
+            swapped[j] = False
         dt = max(t[bi] - t_last[bi] if not math.isnan(t_last[bi]) else 0.0, 0.0)
-        body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], has_fixed, prior,
+        body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, has_fixed, prior,
                      prm[_I_PRIOR_W], trunk, 2 * prm[_I_NOISE_TRACKED] ** 2, prm[_I_SPREAD],
                      lengths)  # fmt: skip
-        predicted_tree(b_s[bi], v_s[bi], dt, lengths, order, parents, constrain, pred_b, pred)
+        predicted_tree(b_s, v_s, bi, dt, lengths, order, parents, constrain, pred_b, pred)
         if swap_run.shape[1] > 0 and _side_on(pred, trunk, root, prm[_I_SWAP_FACING]):
-            _repair_swaps(z, st, pred, pair_l, pair_r, pair_group, swap_run[bi],
-                          prm[_I_SWAP_RATIO], prm[_I_SWAP_MAX], swapped)  # fmt: skip
-        elif swap_run.shape[1] > 0:
-            swap_run[bi] = 0.0
+            _repair_swaps(z, st, pred, pair_l, pair_r, pair_group, swap_run, bi,
+                          prm[_I_SWAP_RATIO], prm[_I_SWAP_MAX], swapped, sums)  # fmt: skip
+        else:
+            for g in range(swap_run.shape[1]):
+                swap_run[bi, g] = 0.0
         for j in range(n_joints):
-            seen = _seen(z[j])
+            seen = _seen(z, j)
             tracked[j] = seen and st[j] == S_TRACKED
             inferred[j] = seen and st[j] == S_INFERRED and use_inf
         # New samples change the lengths; none (most frames, once learnt) leave them as they are.
         if not has_fixed and _sample_lengths(
-            z, tracked, b_s[bi], v_s[bi], dt, alive[bi], parents, len_sum[bi], len_n[bi], prm, work
+            z, tracked, b_s, v_s, bi, dt, alive, parents, len_sum, len_n, prm
         ):
-            body_lengths(len_sum[bi], len_n[bi], mirror, symmetric, fixed[bi], False, prior,
+            body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, False, prior,
                          prm[_I_PRIOR_W], trunk, 2 * prm[_I_NOISE_TRACKED] ** 2,
                          prm[_I_SPREAD], lengths)  # fmt: skip
-        out[bi] = math.nan
-        prov[bi] = P_UNTRACKED
+        for j in range(n_joints):
+            out[bi, j, 0], out[bi, j, 1], out[bi, j, 2] = math.nan, math.nan, math.nan
+            prov[bi, j] = P_UNTRACKED
         # The root: measured, or from tracked children minus their predicted bones.
-        sig = _root_measurement(z, tracked, inferred, root, root_kids, b_s[bi], v_s[bi], dt,
-                                alive[bi], prm[_I_NOISE_TRACKED], zb, work[0], trunk, pred,
-                                prm[_I_WHOLE_BODY] > 0)  # fmt: skip
+        sig, zx, zy, zz = _root_measurement(z, tracked, inferred, root, root_kids, b_s, v_s, bi,
+                                            dt, alive, prm[_I_NOISE_TRACKED], trunk, pred,
+                                            prm[_I_WHOLE_BODY] > 0)  # fmt: skip
         alive[bi, root], _ = _filter(
-            b_s[bi, root], v_s[bi, root], cov[bi, root], zb, sig * sig, dt, prm[_I_ACCEL_ROOT],
-            prm, alive[bi, root], False, 0.0,
+            b_s, v_s, cov, bi, root, zx, zy, zz, sig * sig, dt, prm[_I_ACCEL_ROOT], prm,
+            alive[bi, root], False, 0.0,
         )  # fmt: skip
         t_root[bi] = t[bi] if not math.isnan(sig) else t_root[bi]
         if not (t[bi] - t_root[bi] <= prm[_I_ROOT_COAST]):
             alive[bi, root] = False  # unseen too long: the body's output is NaN until seen
         if alive[bi, root] and not math.isnan(b_s[bi, root, 0]):
-            out[bi, root] = b_s[bi, root]
+            for k in range(3):
+                out[bi, root, k] = b_s[bi, root, k]
             prov[bi, root] = P_TRACKED if tracked[root] else P_ESTIMATED
         # The other joints, parent before child.
         for idx in range(1, n_joints):
             j = order[idx]
             pj = parents[j]
             length = lengths[j]
-            anchor = out[bi, pj]
-            r = _bone_measurement(j, z, anchor, tracked, inferred, length, b_s[bi], v_s[bi], dt,
-                                  r_var[bi], prm, zb, work, t[bi] - t_seen[bi, j])  # fmt: skip
+            ax, ay, az = out[bi, pj, 0], out[bi, pj, 1], out[bi, pj, 2]  # the anchor
+            r, zx, zy, zz = _bone_measurement(j, z, ax, ay, az, tracked, inferred, length, b_s,
+                                              v_s, bi, dt, r_var, prm,
+                                              t[bi] - t_seen[bi, j])  # fmt: skip
             if tracked[j]:
                 t_seen[bi, j] = t[bi]
             if use_ik:
-                _remember_pole(j, z, tracked, parents, ik_child, pole[bi], work)
+                _remember_pole(j, z, tracked, parents, ik_child, pole, bi)
                 if not tracked[j]:
-                    r = _ik_fuse(j, z, anchor, tracked, lengths, ik_child, b_s[bi], v_s[bi], dt,
-                                 pole[bi], prm, zb, r, work)  # fmt: skip
+                    r, zx, zy, zz = _ik_fuse(j, z, ax, ay, az, tracked, lengths, ik_child, b_s,
+                                             v_s, bi, dt, pole, prm, r, zx, zy, zz)  # fmt: skip
             alive[bi, j], r_var[bi, j] = _filter(
-                b_s[bi, j], v_s[bi, j], cov[bi, j], zb, r, dt, prm[_I_ACCEL_BONE], prm,
+                b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], prm,
                 alive[bi, j], adapt and tracked[j], r_var[bi, j],
             )  # fmt: skip
-            if alive[bi, j] and not math.isnan(anchor[0]):
+            if alive[bi, j] and not math.isnan(ax):
                 if constrain and not math.isnan(length):
-                    _project(b_s[bi, j], v_s[bi, j], length, u)
-                for k in range(3):
-                    out[bi, j, k] = anchor[k] + b_s[bi, j, k]
+                    _project(b_s, v_s, bi, j, length)
+                out[bi, j, 0] = ax + b_s[bi, j, 0]
+                out[bi, j, 1] = ay + b_s[bi, j, 1]
+                out[bi, j, 2] = az + b_s[bi, j, 2]
                 if tracked[j]:
                     prov[bi, j] = P_FITTED if constrain else P_TRACKED
                 else:
                     prov[bi, j] = P_ESTIMATED
         for j in range(n_joints):
-            if swapped[j] and _seen(out[bi, j]):
+            if swapped[j] and _seen_at(out, bi, j):
                 prov[bi, j] = P_SWAPPED
             last_var[bi, j] = cov[bi, j, 0] if alive[bi, j] else math.nan
             last_swapped[bi, j] = swapped[j]

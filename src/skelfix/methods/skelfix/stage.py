@@ -100,6 +100,9 @@ class SkelfixTracker(Stage):
         self._pairs = (left.copy(), right.copy(), group.copy())  # contiguous, for the kernel
         self._no_fixed = np.empty((batch, topology.n_joints))
         self._prm = pack(self.params)
+        j = topology.n_joints  # the kernel's scratch, made once
+        self._scratch = (np.empty((3, j, 3)), np.empty(j, dtype=np.int8), np.empty(j),
+                         np.zeros((3, j), dtype=bool), np.empty((3, len(self.groups))))  # fmt: skip
         self.order = np.asarray(topology.order(), dtype=np.intp)
         self.prior, self.trunk = _prior(topology)
         #: after :meth:`step`, ``(B, J)``: each bone vector's (the root position's) variance, m²
@@ -135,8 +138,8 @@ class SkelfixTracker(Stage):
         fixed = self.fixed if self.fixed is not None else self._no_fixed
         has_fixed, symmetric = self.fixed is not None, self.params.symmetric_lengths
         for i in range(self.batch):
-            body_lengths(self.len_sum[i], self.len_n[i], self.mirror, symmetric, fixed[i],
-                         has_fixed, self.prior, self.params.length_prior, self.trunk,
+            body_lengths(self.len_sum, self.len_n, i, self.mirror, symmetric, fixed, has_fixed,
+                         self.prior, self.params.length_prior, self.trunk,
                          2 * self.params.noise_tracked**2, self.params.length_spread,
                          out[i])  # fmt: skip
         return out
@@ -146,11 +149,11 @@ class SkelfixTracker(Stage):
         put on their ``lengths`` ``(N, J)`` (when the method constrains lengths)."""
         out = np.empty_like(b, dtype=np.float64)
         pred_b = np.empty((self.n_joints, 3))
-        still = np.zeros((self.n_joints, 3))
         b = np.ascontiguousarray(b, dtype=np.float64)
+        still = np.zeros_like(b)
         lengths = np.ascontiguousarray(lengths, dtype=np.float64)
         for i in range(b.shape[0]):
-            predicted_tree(b[i], still, 0.0, lengths[i], self.order, self.parents,
+            predicted_tree(b, still, i, 0.0, lengths[i], self.order, self.parents,
                            self.params.constrain, pred_b, out[i])  # fmt: skip
         return out
 
@@ -169,7 +172,7 @@ class SkelfixTracker(Stage):
             self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n, self.r_var,
             self.swap_run, self.pole,
             np.ascontiguousarray(fixed, dtype=np.float64), self.fixed is not None, out, prov,
-            self.last_var, self.last_swapped,
+            self.last_var, self.last_swapped, *self._scratch,
         )  # fmt: skip
         self.last_out = out
         return out, prov
@@ -188,7 +191,7 @@ class SkelfixTracker(Stage):
         out = np.empty((self.batch, self.n_joints, 3))
         pred_b = np.empty((self.n_joints, 3))
         for i in range(self.batch):
-            predicted_tree(self.b[i], self.v[i], float(dt[i]), lengths[i], self.order,
+            predicted_tree(self.b, self.v, i, float(dt[i]), lengths[i], self.order,
                            self.parents, self.params.constrain, pred_b, out[i])  # fmt: skip
         out[~np.isfinite(self.last_out).all(axis=-1)] = np.nan
         return out
