@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 import numpy.typing as npt
 
@@ -43,7 +43,8 @@ if COMPILED:
         makes one, without numba's reference counting (``_nrt=False``; LLVM inlines small
         ones). Otherwise every array passed to a helper costs an atomic increment and
         decrement per call: measured on the ``skelfix`` kernel, 40 % of its time."""
-        return numba.njit(cache=True, nogil=True, _nrt=False)(fn)  # type: ignore[return-value]
+        no_nrt: dict[str, Any] = {"_nrt": False}  # numba's own flag, absent from its stubs
+        return cast(F, numba.njit(cache=True, nogil=True, **no_nrt)(fn))
 
 else:
 
