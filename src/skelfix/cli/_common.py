@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -122,6 +123,46 @@ def port(text: str) -> int:
 def seconds(text: str) -> float:
     """A positive duration in seconds."""
     return _number(text, "a positive number of seconds", lambda v: v > 0)
+
+
+_UNITS = {"s": 1.0, "m": 60.0, "h": 3600.0, "d": 86400.0}
+
+
+def duration(text: str) -> float:
+    """A positive duration: seconds, or a number with ``s``, ``m``, ``h`` or ``d`` (``24h``)."""
+    t = text.strip().lower()
+    scale = _UNITS.get(t[-1:])
+    try:
+        value = _number(t[:-1] if scale else t, "", lambda v: v > 0)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"a duration such as 90s, 30m, 24h or 7d, got {text!r}"
+        ) from None
+    return value * (scale or 1.0)
+
+
+def since(text: str) -> datetime | None:
+    """Where a replay starts: ``start`` (None), that long ago (``10m``, ``2h``) or an ISO-8601
+    time (UTC when it gives no offset)."""
+    t = text.strip()
+    if t.lower() == "start":
+        return None
+    try:
+        return datetime.now(UTC) - timedelta(seconds=duration(t))
+    except argparse.ArgumentTypeError:
+        pass
+    try:
+        when = datetime.fromisoformat(t)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"'start', a time ago (10m, 2h) or an ISO-8601 time (2026-12-16T18:00), got {text!r}"
+        ) from None
+    return when if when.tzinfo else when.replace(tzinfo=UTC)
+
+
+def megabytes(text: str) -> int:
+    """A size in MB: a whole number from 1."""
+    return int(_number(text, "a whole number of MB from 1", lambda v: v.is_integer() and v >= 1))
 
 
 def person_height(text: str) -> float:

@@ -13,13 +13,16 @@ from ._common import (
     Subparsers,
     add_floor_args,
     add_pose_args,
+    duration,
     floor_options,
+    megabytes,
     need,
     person_height,
     port,
     pose_settings,
     rate_hz,
     seconds,
+    since,
     speed,
 )
 
@@ -69,6 +72,13 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
                    help="also publish the room on NATS, for relays (skelfix[scale])")  # fmt: skip
     p.add_argument("--room-name", default="default", metavar="NAME",
                    help="the room's name on NATS (subjects skelfix.NAME.*)")  # fmt: skip
+    p.add_argument("--nats-record", action="store_true",
+                   help="also record the room in JetStream (stream SKELFIX_NAME), for "
+                        "'skelfix relay --replay'")  # fmt: skip
+    p.add_argument("--nats-keep", type=duration, default=86400.0, metavar="DURATION",
+                   help="how long the recording keeps frames (default 24h)")  # fmt: skip
+    p.add_argument("--nats-max-mb", type=megabytes, default=2048, metavar="MB",
+                   help="the recording's size limit, oldest out first (default 2048)")  # fmt: skip
     p.add_argument("--vr-rate", type=rate_hz, default=None, metavar="HZ",
                    help="send --vmc/--vrchat/--vmt at this rate (the headset's: 72, 90, 120), "
                         "the method's prediction between camera frames")  # fmt: skip
@@ -162,6 +172,8 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         need("nats", "scale", "--nats")
         if not args.nats.startswith(("nats://", "tls://")):
             raise ValueError(f"--nats takes nats://HOST:PORT, got {args.nats!r}")
+    elif args.nats_record:
+        raise ValueError("--nats-record records the room published with --nats URL: give it")
     for path in (args.replay, args.room):
         if path is not None and not Path(path).is_file():
             raise ValueError(f"no such file: {path}")
@@ -177,6 +189,7 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         allow_origins=args.allow_origin, max_connections=args.max_connections,
         header_timeout_s=args.header_timeout, camera=camera, pose=pose_settings(args),
         nats_url=args.nats, nats_room=check_room(args.room_name, "--room-name"),
+        nats_record=(args.nats_keep, args.nats_max_mb << 20) if args.nats_record else None,
     )  # fmt: skip
 
 
@@ -320,6 +333,10 @@ def add_relay(sub: Subparsers) -> None:
     which = p.add_mutually_exclusive_group()
     which.add_argument("--room", default=None, metavar="NAME", help="one room (default: default)")
     which.add_argument("--rooms", default=None, metavar="'*'", help="every room ('*')")
+    p.add_argument("--replay", nargs="?", const=None, default=False, type=since,
+                   metavar="FROM", help="play the room's JetStream recording (serve "
+                   "--nats-record) at its own pace instead of the live room, from FROM: "
+                   "'start' (default), that long ago (10m, 2h) or an ISO-8601 time")  # fmt: skip
     _add_http_args(p, 8766, 1024)
     p.set_defaults(func=_cmd_relay)
 
@@ -329,17 +346,20 @@ def _cmd_relay(args: argparse.Namespace) -> int:
     need("nats", "scale", "skelfix relay")
     from ..server.app import ServeOptions
     from ..server.nats_link import check_room
-    from ..server.relay import relay
+    from ..server.relay import Replay, relay
 
     if args.rooms is not None and args.rooms != "*":
         raise ValueError(f"--rooms takes '*' (every room), got {args.rooms!r}; one: --room NAME")
     if not args.nats.startswith(("nats://", "tls://")):
         raise ValueError(f"--nats takes nats://HOST:PORT, got {args.nats!r}")
     rooms = check_room(args.rooms or args.room or "default")
+    replay = None if args.replay is False else Replay(args.replay)
+    if replay is not None and rooms == "*":
+        raise ValueError("--replay plays one room's recording: give --room NAME")
     opts = ServeOptions(host=args.host, port=args.port, simulate=None, method="raw",
                         allow_origins=args.allow_origin, max_connections=args.max_connections,
                         header_timeout_s=args.header_timeout)  # fmt: skip
-    relay(opts, args.nats, rooms)
+    relay(opts, args.nats, rooms, replay)
     return 0
 
 

@@ -70,6 +70,8 @@ class ServeOptions:
     #: publish the room on NATS (serve --nats URL --room NAME)
     nats_url: str | None = None
     nats_room: str = "default"
+    #: also record the room in JetStream: (max age s, max bytes); None: do not
+    nats_record: tuple[float, int] | None = None
 
 
 async def _replay(hub: Hub, rec: Recording, loop: bool) -> None:
@@ -346,6 +348,7 @@ async def _publish_stats(hub: Hub, publisher: Any) -> None:
     while True:
         await asyncio.sleep(1.0)
         publisher.offer("stats", hub.stats_json().encode())
+        publisher.note_config()  # a method switched from a viewer reaches the recording
 
 
 def _start_camera(hub: Hub, opts: ServeOptions) -> Any:
@@ -383,7 +386,8 @@ async def _sources(app: web.Application) -> AsyncIterator[None]:
     if opts.nats_url:
         from .nats_link import NatsPublisher
 
-        publisher = NatsPublisher(opts.nats_url, opts.nats_room, lambda: hub.config(None))
+        publisher = NatsPublisher(opts.nats_url, opts.nats_room, lambda: hub.config(None),
+                                  opts.nats_record)  # fmt: skip
         await publisher.start()
         hub.publishers.append(publisher)
         tasks.append(asyncio.create_task(_publish_stats(hub, publisher)))

@@ -7,7 +7,14 @@ Subjects, per room ``NAME`` (letters, digits, ``-`` and ``_``):
   (:mod:`.wire`);
 - ``skelfix.NAME.stats``: the service's stats JSON, once a second;
 - ``skelfix.NAME.config``: request/reply — the viewer's ``config`` message (wire layout,
-  joints, camera, method).
+  joints, camera, method);
+- ``skelfix.NAME.meta``: the same config, published at the start and whenever it changes (so
+  that a recording carries it).
+
+Recording (``serve ... --nats-record``): a JetStream stream ``SKELFIX_NAME`` on the frames,
+stats and meta subjects (file storage, the oldest messages go past ``--nats-keep`` or the size
+limit). The publisher still only publishes: JetStream stores what passes. ``skelfix relay
+--room NAME --replay [FROM]`` plays it back (:mod:`.relay`).
 
 The publisher never waits for NATS: frames go through a bounded queue to one publishing task;
 when NATS is slow or away the oldest queued frames are dropped and counted
@@ -25,7 +32,7 @@ from collections.abc import Callable
 from typing import Any
 from urllib.parse import urlparse
 
-__all__ = ["NatsPublisher", "check_room", "subject"]
+__all__ = ["NatsPublisher", "check_room", "ensure_recording", "stream_name", "subject"]
 
 log = logging.getLogger("skelfix.nats")
 _ROOM = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
@@ -44,6 +51,44 @@ def subject(room: str, kind: str) -> str:
     return f"skelfix.{room}.{kind}"
 
 
+def stream_name(room: str) -> str:
+    """The JetStream stream that records ``room``."""
+    return f"SKELFIX_{room}"
+
+
+#: what a recording keeps (the config subject is request/reply: JetStream would answer it)
+RECORDED = ("frames", "stats", "meta")
+
+
+def no_jetstream(url: str, why: str) -> ConnectionError:
+    return ConnectionError(f"NATS at {url} has no JetStream ({why}); start nats-server with -js")
+
+
+async def ensure_recording(nc: Any, url: str, room: str, keep_s: float, max_bytes: int) -> None:
+    """Make (or bring up to date) the stream that records ``room``; one-line errors."""
+    from nats.errors import NoRespondersError
+    from nats.errors import TimeoutError as NatsTimeout
+    from nats.js.api import DiscardPolicy, StorageType, StreamConfig
+    from nats.js.errors import BadRequestError, ServiceUnavailableError
+
+    js = nc.jetstream()
+    config = StreamConfig(
+        name=stream_name(room), subjects=[subject(room, k) for k in RECORDED],
+        description=f"skelfix room {room}", storage=StorageType.FILE, max_age=keep_s,
+        max_bytes=max_bytes, discard=DiscardPolicy.OLD,
+    )  # fmt: skip
+    try:
+        try:
+            await js.add_stream(config)
+        except BadRequestError:  # there with other limits: take these
+            await js.update_stream(config)
+    except (NoRespondersError, ServiceUnavailableError, NatsTimeout) as e:
+        raise no_jetstream(url, type(e).__name__) from None
+    except BadRequestError as e:
+        raise ConnectionError(f"NATS at {url} refused the recording of {room}: {e}") from None
+    log.info("recording room %s in JetStream stream %s", room, stream_name(room))
+
+
 async def connect(url: str, name: str) -> Any:
     """A nats-py connection that keeps reconnecting; one-line errors when there is none."""
     try:
@@ -51,7 +96,11 @@ async def connect(url: str, name: str) -> Any:
     except ImportError:
         raise ModuleNotFoundError("--nats needs nats-py: pip install 'skelfix[scale]'") from None
 
+    conn: list[Any] = []
+
     async def disconnected() -> None:
+        if conn and (conn[0].is_closed or conn[0].is_draining):
+            return  # our own close
         log.warning("NATS %s: disconnected; reconnecting", url)
 
     async def reconnected() -> None:
@@ -71,11 +120,12 @@ async def connect(url: str, name: str) -> Any:
     except (OSError, TimeoutError) as e:
         raise ConnectionError(f"cannot reach NATS at {url}: {e or 'no answer in 3 s'}") from None
     try:
-        return await nats.connect(
+        conn.append(await nats.connect(
             url, name=name, connect_timeout=3, max_reconnect_attempts=-1,
             reconnect_time_wait=0.5, disconnected_cb=disconnected,
             reconnected_cb=reconnected, error_cb=error,
-        )  # fmt: skip
+        ))  # fmt: skip
+        return conn[0]
     except Exception as e:  # nats-py raises several kinds; all mean the same here
         raise ConnectionError(f"cannot reach NATS at {url}: {e or type(e).__name__}") from None
 
@@ -83,9 +133,15 @@ async def connect(url: str, name: str) -> Any:
 class NatsPublisher:
     """One room's frames and stats onto NATS, without ever blocking the caller."""
 
-    def __init__(self, url: str, room: str, config: Callable[[], dict[str, Any]]) -> None:
+    def __init__(
+        self, url: str, room: str, config: Callable[[], dict[str, Any]],
+        record: tuple[float, int] | None = None,
+    ) -> None:  # fmt: skip
+        """``record``: keep the room in JetStream, ``(max age s, max bytes)``."""
         self.url, self.room = url, check_room(room)
         self.config = config
+        self.record = record
+        self._meta = b""
         self.queue: asyncio.Queue[tuple[str, bytes]] = asyncio.Queue(QUEUE)
         self.published = 0
         self.dropped = 0
@@ -99,9 +155,19 @@ class NatsPublisher:
         async def reply(msg: Any) -> None:
             await msg.respond(json.dumps(self.config()).encode())
 
+        if self.record is not None:
+            await ensure_recording(self.nc, self.url, self.room, *self.record)
         await self.nc.subscribe(subject(self.room, "config"), cb=reply)
         self._task = asyncio.create_task(self._run())
+        self.note_config()
         log.info("publishing room %s on %s", self.room, self.url)
+
+    def note_config(self) -> None:
+        """Publish the config on ``meta`` if it changed since it last was."""
+        meta = json.dumps(self.config()).encode()
+        if meta != self._meta:
+            self._meta = meta
+            self.offer("meta", meta)
 
     def offer(self, kind: str, payload: bytes) -> None:
         """Queue one message (``frames`` or ``stats``); the oldest goes when the queue is full."""
@@ -127,7 +193,8 @@ class NatsPublisher:
         connected = bool(self.nc is not None and self.nc.is_connected)
         return {"url": self.url, "room": self.room, "connected": connected,
                 "published": self.published, "dropped": self.dropped, "bytes": self.bytes,
-                "queued": self.queue.qsize()}  # fmt: skip
+                "queued": self.queue.qsize(),
+                "recording": None if self.record is None else stream_name(self.room)}  # fmt: skip
 
     async def close(self) -> None:
         if self._task is not None:

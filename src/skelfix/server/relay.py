@@ -7,6 +7,12 @@ newest frame per viewer; a slow viewer skips frames, never lags). ``/ws?room=NAM
 room (default: the relay's room, or the first one seen); ``/config?room=NAME`` and the config
 on connect come from the publishing ``serve`` (request/reply on ``skelfix.ROOM.config``). It
 keeps no state worth keeping: a relay killed and started again serves the next frame.
+
+``--replay [FROM]`` serves a room's JetStream recording (``serve --nats-record``) instead:
+JetStream delivers it at the pace it was recorded (its ``original`` replay policy, an ordered
+consumer), from the recording's start, a time ago or a given time, then carries on with the
+room live if it is still being recorded. The viewer's config is the recording's last ``meta``
+and follows the ones replayed.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import logging
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from datetime import datetime
 from typing import Any
 
 from aiohttp import web
@@ -25,10 +32,10 @@ from aiohttp import web
 from ..metrics import p50_p99
 from .app import HUB, OPTS, STATIC, ServeOptions, _favicon, _guard, _index, viewer_session
 from .hub import Client
-from .nats_link import check_room, connect, subject
+from .nats_link import check_room, connect, no_jetstream, stream_name, subject
 from .wire import DROP_REASONS
 
-__all__ = ["Relay", "RelayRoom", "make_relay_app", "relay"]
+__all__ = ["Relay", "RelayRoom", "Replay", "make_relay_app", "relay"]
 
 log = logging.getLogger("skelfix.relay")
 
@@ -66,11 +73,31 @@ class RelayRoom:
         return self.stats_text
 
 
+@dataclass
+class Replay:
+    """Serve one room's recording from ``start`` (None: its first message) at its own pace."""
+
+    start: datetime | None = None
+    delivered: int = 0
+    #: when the newest message served was recorded (JetStream's timestamp)
+    recorded_at: datetime | None = None
+
+    def describe(self) -> dict[str, Any]:
+        def iso(t: datetime | None) -> str | None:
+            return None if t is None else t.isoformat()
+
+        return {"from": iso(self.start) or "start", "delivered": self.delivered,
+                "recorded_at": iso(self.recorded_at)}  # fmt: skip
+
+
 class Relay:
     """The relay's NATS side and its rooms; duck-types the hub for the shared HTTP guard."""
 
-    def __init__(self, url: str, rooms: str) -> None:
+    def __init__(self, url: str, rooms: str, replay: Replay | None = None) -> None:
         self.url, self.pattern = url, check_room(rooms)
+        if replay is not None and rooms == "*":
+            raise ValueError("a replay is of one room, not '*'")
+        self.replay = replay
         self.rooms: dict[str, RelayRoom] = {}
         if rooms != "*":
             self.rooms[rooms] = RelayRoom(rooms)
@@ -108,24 +135,74 @@ class Relay:
                 with contextlib.suppress(UnicodeDecodeError):
                     room.stats_text = msg.data.decode()
 
+        if self.replay is not None:
+            await self._start_replay(self.replay)
+            return
         # A relay that falls behind is cut off by NATS (slow consumer), not the publisher.
         limits = {"pending_msgs_limit": 512, "pending_bytes_limit": 16 << 20}
         await self.nc.subscribe(subject(self.pattern, "frames"), cb=on_frame, **limits)
         await self.nc.subscribe(subject(self.pattern, "stats"), cb=on_stats, **limits)
         log.info("relaying %s from %s", subject(self.pattern, "frames"), self.url)
 
+    async def _start_replay(self, replay: Replay) -> None:
+        """Subscribe to the room's recording; one-line errors when there is none."""
+        from nats.errors import NoRespondersError
+        from nats.errors import TimeoutError as NatsTimeout
+        from nats.js.api import AckPolicy, ConsumerConfig, DeliverPolicy, ReplayPolicy
+        from nats.js.errors import NotFoundError, ServiceUnavailableError
+
+        name, js = self.pattern, self.nc.jetstream()
+        stream, room = stream_name(name), self.rooms[self.pattern]
+        try:
+            await js.stream_info(stream)
+            with contextlib.suppress(NotFoundError):  # the config the viewers start with
+                room.config = json.loads(
+                    (await js.get_last_msg(stream, subject(name, "meta"))).data
+                )
+        except NotFoundError:
+            raise ConnectionError(
+                f"no recording of room {name} on {self.url} (serve --nats {self.url} "
+                f"--room-name {name} --nats-record makes one)"
+            ) from None
+        except (NoRespondersError, ServiceUnavailableError, NatsTimeout) as e:
+            raise no_jetstream(self.url, type(e).__name__) from None
+
+        async def on_msg(msg: Any) -> None:
+            kind = msg.subject.rsplit(".", 1)[1]
+            replay.delivered += 1
+            replay.recorded_at = msg.metadata.timestamp
+            if kind == "frames":
+                room.offer(msg.data)
+            elif kind == "stats":
+                with contextlib.suppress(UnicodeDecodeError):
+                    room.stats_text = msg.data.decode()
+            elif kind == "meta":
+                with contextlib.suppress(ValueError):
+                    room.config = json.loads(msg.data)
+
+        policy = DeliverPolicy.ALL if replay.start is None else DeliverPolicy.BY_START_TIME
+        config = ConsumerConfig(deliver_policy=policy, opt_start_time=replay.start,
+                                replay_policy=ReplayPolicy.ORIGINAL,
+                                ack_policy=AckPolicy.NONE)  # fmt: skip
+        await js.subscribe(subject(name, "*"), stream=stream, ordered_consumer=True,
+                           config=config, cb=on_msg)  # fmt: skip
+        log.info("replaying room %s from %s (JetStream %s)", name,
+                 replay.describe()["from"], stream)  # fmt: skip
+
     async def config(self, room: RelayRoom) -> dict[str, Any]:
-        """The publisher's viewer config (asked once, then kept); a stand-in when none replies."""
-        if room.config is None:
+        """The publisher's viewer config (asked once, then kept; a replay's comes from the
+        recording); a stand-in with the wire layout the viewer needs when there is none."""
+        if room.config is None and self.replay is None:
             try:
                 reply = await self.nc.request(subject(room.name, "config"), b"", timeout=1.0)
                 room.config = json.loads(reply.data)
-            except Exception as e:  # no publisher yet: the viewer gets the layout it needs
+            except Exception as e:  # no publisher yet
                 log.info("room %s: no config from its publisher (%s)", room.name, e)
-                from .wire import schema
+        if room.config is None:
+            from .wire import schema
 
-                return {"type": "config", "version": 1, "wire": schema(), "room": None,
-                        "method": None, "methods": []}  # fmt: skip
+            return {"type": "config", "version": 1, "wire": schema(), "room": None,
+                    "method": None, "methods": []}  # fmt: skip
         return room.config
 
     def metrics(self) -> dict[str, Any]:
@@ -135,6 +212,7 @@ class Relay:
             "connections": None if self.connections is None else {
                 "open": self.connections.active, **self.connections.closed},
             "drops": dict(self.drops),
+            "replay": None if self.replay is None else self.replay.describe(),
             "rooms": {
                 n: {"clients": len(r.clients), "frames_in": r.frames_in, "bytes_in": r.bytes_in,
                     "frames_out": r.frames_out, "bytes_out": r.bytes_out,
@@ -193,8 +271,10 @@ async def _lifetime(app: web.Application) -> Any:
     await relay.close()
 
 
-def make_relay_app(opts: ServeOptions, url: str, rooms: str) -> web.Application:
-    relay = Relay(url, rooms)
+def make_relay_app(
+    opts: ServeOptions, url: str, rooms: str, replay: Replay | None = None
+) -> web.Application:
+    relay = Relay(url, rooms, replay)
     app = web.Application(client_max_size=1 << 16, middlewares=[_guard])
     app[RELAY] = relay
     app[HUB] = relay  # type: ignore[misc]  # the shared guard: drop(), connections
@@ -208,8 +288,8 @@ def make_relay_app(opts: ServeOptions, url: str, rooms: str) -> web.Application:
     return app
 
 
-def relay(opts: ServeOptions, url: str, rooms: str) -> None:
+def relay(opts: ServeOptions, url: str, rooms: str, replay: Replay | None = None) -> None:
     """Run a relay until Ctrl+C."""
     from .app import _run
 
-    asyncio.run(_run(make_relay_app(opts, url, rooms), opts, None))
+    asyncio.run(_run(make_relay_app(opts, url, rooms, replay), opts, None))
