@@ -1,7 +1,8 @@
 """Mapping other skeletons onto Kinect v2 joints.
 
 **CMU BVH** (both naming families of the cgspeed conversions) → Kinect v2. Each Kinect joint is
-the position of one BVH joint, or the mean of two where Kinect's joint sits between them:
+the position of one BVH joint, the mean of two where Kinect's joint sits between them, or
+derived where Kinect puts its joint elsewhere than the mocap does:
 
 ==============  ==============================  ==============================
 Kinect v2       MotionBuilder-friendly names    3dsMax-friendly names
@@ -9,7 +10,7 @@ Kinect v2       MotionBuilder-friendly names    3dsMax-friendly names
 SpineBase       mean(LeftUpLeg, RightUpLeg)     mean(LeftHip, RightHip)
 SpineMid        Spine                           Chest
 SpineShoulder   mean(LeftArm, RightArm)         mean(LeftShoulder, RightShoulder)
-Neck            Neck1                           Neck
+Neck            derived (below)                 derived (below)
 Head            Head                            mean(Head, Head_End)
 Shoulder*       LeftArm                         LeftShoulder
 Elbow*          LeftForeArm                     LeftElbow
@@ -29,8 +30,11 @@ end sites sit on their joints; those are **derived**: ``HandTip = Hand + 0.6 · 
 and ``Thumb = Wrist + 0.6 · (Hand − Wrist) + 0.35 · |Hand − Wrist| · n``, where ``n`` is the
 unit vector perpendicular to the forearm pointing from the wrist towards SpineMid (the thumb side
 of a relaxed hand turned towards the body). Ratios from Kinect v2 recordings (hand tip ≈ 0.6 hand
-lengths beyond the hand). The derived joints are only as good as that rule; the other joints are
-the mocap's own.
+lengths beyond the hand). Kinect's Neck is not the mocap's neck joint (which sits 1.5–4.5 cm
+above the shoulders' midpoint in the CMU takes, where Kinect reports 6–7.6 cm): it is derived as
+``Neck = SpineShoulder + 0.345 · (Head − SpineShoulder)``, the share along that line measured on
+the shared Kinect v2 and NTU recordings (0.29–0.36, median 0.345, within 0.2–2.8 cm of the line).
+The derived joints are only as good as those rules; the other joints are the mocap's own.
 """
 
 from __future__ import annotations
@@ -46,7 +50,6 @@ __all__ = ["CMU_FAMILIES", "bvh_family", "to_kinect_v2"]
 
 _MB = {
     "SpineMid": "Spine",
-    "Neck": "Neck1",
     "Head": "Head",
     "ShoulderLeft": "LeftArm",
     "ElbowLeft": "LeftForeArm",
@@ -59,7 +62,6 @@ _MB = {
 }
 _MAX = {
     "SpineMid": "Chest",
-    "Neck": "Neck",
     "ShoulderLeft": "LeftShoulder",
     "ElbowLeft": "LeftElbow",
     "WristLeft": "LeftWrist",
@@ -111,6 +113,10 @@ def bvh_family(names: tuple[str, ...]) -> str | None:
     return None
 
 
+#: where Kinect v2 puts its Neck on the line from SpineShoulder to Head (shared real recordings)
+NECK_SHARE = 0.345
+
+
 def _derive_hand(
     pos: npt.NDArray[np.float64], side: str, spine_mid: npt.NDArray[np.float64]
 ) -> None:
@@ -143,7 +149,7 @@ def _sides(table: dict[str, list[tuple[str, float]]], left: str, right: str) -> 
 _V1: _MIX = _sides({
     "SpineBase": [("HipCenter", 1.0)], "SpineMid": [("Spine", 1.0)],
     "SpineShoulder": [("ShoulderCenter", 1.0)],
-    "Neck": [("ShoulderCenter", 0.7), ("Head", 0.3)], "Head": [("Head", 1.0)],
+    "Neck": [("ShoulderCenter", 1 - NECK_SHARE), ("Head", NECK_SHARE)], "Head": [("Head", 1.0)],
     "ShoulderLeft": [("ShoulderLeft", 1.0)], "ElbowLeft": [("ElbowLeft", 1.0)],
     "WristLeft": [("WristLeft", 1.0)], "HandLeft": [("HandLeft", 1.0)],
     "HipLeft": [("HipLeft", 1.0)], "KneeLeft": [("KneeLeft", 1.0)],
@@ -235,6 +241,8 @@ def to_kinect_v2(rec: Recording) -> Recording:
         for side in ("Left", "Right"):
             if f"HandTip{side}" not in table:
                 _derive_hand(pos, side, pos[:, KINECT_V2.index("SpineMid")])
+        shoulders, head = pos[:, KINECT_V2.index("SpineShoulder")], pos[:, KINECT_V2.index("Head")]
+        pos[:, KINECT_V2.index("Neck")] = shoulders + NECK_SHARE * (head - shoulders)
         out = Body.empty(b.id, n, KINECT_V2.n_joints)
         out.positions = np.where(b.present[:, None, None], pos, np.nan)
         out.present = b.present.copy()

@@ -168,7 +168,8 @@ class ReferenceTracker(Stage):
         n = self.len_n[:, kids]
         w = p.length_warmup
         mean = self.len_sum[:, kids] / np.maximum(n, 1)
-        gated = (n >= w) & (np.abs(sample - mean) > p.length_gate * mean)
+        gate = np.maximum(p.length_gate * mean, p.length_gate_sigma * np.sqrt(2) * p.noise_tracked)
+        gated = (n >= w) & (np.abs(sample - mean) > gate)
         take = both & ~gated & (sample > 0)
         if p.length_samples:
             take &= n < p.length_samples

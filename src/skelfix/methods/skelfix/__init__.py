@@ -11,7 +11,9 @@ filter (``design/method.md`` §5). Per body it holds
 - a robust **length** per bone: the mean of samples taken when both ends are ``Tracked``, each
   sample the measured bone projected on the filter's predicted bone direction (so measurement
   noise across the bone does not inflate it, as ``|x_j − x_p|`` would), samples more than
-  ``length_gate`` from the current estimate refused after a warm-up, left and right bones pooled
+  ``length_gate`` from the current estimate (and at least ``length_gate_sigma`` σ of a sample,
+  so that a short bone's honest samples are not refused) refused after a warm-up, left and
+  right bones pooled
   (a body is symmetric to well under the camera's noise), fixed once ``length_samples`` samples
   are in (a length that keeps being refined keeps changing the skeleton; 30 samples cost 0.1 mm
   of MPJPE on the tuning takes against never fixing it).

@@ -39,11 +39,12 @@ _I_ROOT_COAST, _I_INIT_SPEED, _I_LEN_WARMUP, _I_LEN_GATE, _I_LEN_SAMPLES = 5, 6,
 _I_SYMMETRIC, _I_CONSTRAIN, _I_USE_INFERRED, _I_SWAP_RATIO, _I_SWAP_MAX = 10, 11, 12, 13, 14
 _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 19
 _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
-_I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD = 24, 25, 26
+_I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA = 24, 25, 26, 27
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
 _SIGMA_ROOT_INFERRED = 0.03
+_SQRT2 = math.sqrt(2.0)
 #: a limb group is exchanged only when it misses the prediction by more than this per pair (m)
 _SWAP_MIN_MISS = 0.05
 
@@ -193,7 +194,8 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
                     alive: Arr, parents: Arr, len_sum: Arr,
                     len_n: Arr, prm: Arr) -> bool:  # fmt: skip
     """Add this frame's length samples (both ends tracked), each the measured bone projected on
-    the predicted direction; gated after the warm-up, none after ``length_samples``. Returns
+    the predicted direction; gated after the warm-up (beyond ``length_gate`` of the mean, and at
+    least ``length_gate_sigma`` σ of a sample), none after ``length_samples``. Returns
     whether any was added (else the lengths stand as they were)."""
     added = False
     for j in range(z.shape[0]):
@@ -211,7 +213,8 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
         else:
             sample = norm(rx, ry, rz)
         mean = len_sum[bi, j] / max(n, 1.0)
-        if n >= prm[_I_LEN_WARMUP] and abs(sample - mean) > prm[_I_LEN_GATE] * mean:
+        gate = max(prm[_I_LEN_GATE] * mean, prm[_I_GATE_SIGMA] * _SQRT2 * prm[_I_NOISE_TRACKED])
+        if n >= prm[_I_LEN_WARMUP] and abs(sample - mean) > gate:
             continue
         if not sample > 0:
             continue

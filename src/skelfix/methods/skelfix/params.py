@@ -60,6 +60,10 @@ class SkelfixParams:
     #: height is accounted for): a short bone's prior counts as more samples (a sample's noise,
     #: 2 noise_tracked², over this spread²), a long one's as ``length_prior``; 0: plain prior
     length_spread: float = 0.05
+    #: the length gate is never narrower than this many σ of one sample (two joints' noise,
+    #: √2·noise_tracked): on a short bone the share alone refuses honest samples, and those
+    #: it keeps drag the estimate down (0: the share alone)
+    length_gate_sigma: float = 3.0
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
@@ -69,7 +73,8 @@ class SkelfixParams:
             if not (np.isfinite(v) and v > 0):
                 raise MethodError(f"{name} must be a positive number, got {v}")
         for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples",
-                     "length_prior", "inferred_decay_s", "length_spread"):  # fmt: skip
+                     "length_prior", "inferred_decay_s", "length_spread",
+                     "length_gate_sigma"):  # fmt: skip
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise MethodError(f"{name} must be >= 0, got {v}")
@@ -99,7 +104,7 @@ PARAM_ORDER = (
     "symmetric_lengths", "constrain", "use_inferred", "swap_ratio", "swap_max_frames",
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
-    "swap_facing_deg", "length_spread",
+    "swap_facing_deg", "length_spread", "length_gate_sigma",
 )  # fmt: skip
 
 
