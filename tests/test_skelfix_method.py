@@ -251,3 +251,32 @@ def test_offline_smoother_keeps_bodies_apart_and_absent_frames_absent() -> None:
     assert np.nanmax(np.nanstd(lb, axis=0)) < 1e-9
     alone = clean(Recording(a.times[:n], KINECT_V2, [first], dict(a.meta)), "skelfix-offline")
     np.testing.assert_allclose(out.bodies[0].positions, alone.bodies[0].positions, atol=1e-9)
+
+
+def test_a_hidden_knee_stays_where_the_camera_put_it_not_where_the_mean_lengths_do() -> None:
+    """Cameras place a joint a few centimetres off from where the take's mean bone lengths
+    would, and the offset wanders: a knee hidden from a still leg should stay where the camera
+    last had it (``ik_residual_s``) instead of jumping onto the mean lengths' answer."""
+    obs, _ = _take("arm-raise")
+    body = obs.bodies[0]
+    knee, hip, ankle = J("KneeLeft"), J("HipLeft"), J("AnkleLeft")
+    t = obs.times - obs.times[0]
+    down = body.positions[:, ankle] - body.positions[:, hip]
+    across = np.cross(down, body.positions[:, hip] - body.positions[:, J("HipRight")])
+    across /= np.linalg.norm(across, axis=-1, keepdims=True)
+    # The camera's knee moves 4 cm off the hip-ankle line over seconds 2-4, after the lengths
+    # are learnt (as a camera's knee on the kneecap, or its wandering bias, does).
+    slide = 0.04 * np.clip((t - 2.0) / 2.0, 0.0, 1.0)
+    body.positions[:, knee] += slide[:, None] * across
+    seen_knee = body.positions[:, knee].copy()
+    seg = slice(int(np.searchsorted(t, 5.0)), int(np.searchsorted(t, 6.5)))
+    body.positions[seg, knee] = np.nan
+    body.states[seg, knee] = State.NOT_TRACKED
+
+    def error(method: str) -> float:
+        out = clean(obs, method).bodies[0].positions[seg, knee]
+        return float(np.mean(np.linalg.norm(out - seen_knee[seg], axis=-1)))
+
+    kept, plain = error("skelfix"), error("skelfix:ik_residual_s=0")
+    assert kept < 0.015
+    assert kept < 0.5 * plain

@@ -38,12 +38,22 @@ def _unit(v: FloatArray) -> tuple[FloatArray, FloatArray]:
     return v / np.where(n > 1e-9, n, 1.0)[..., None], n
 
 
+def _circle(
+    d: FloatArray, l1: FloatArray, l2: FloatArray
+) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
+    """Two-bone IK in the chain's plane: along the parent–child line, away from it, in reach."""
+    h = (d * d + l1 * l1 - l2 * l2) / np.maximum(2 * d, 1e-9)
+    reach = d <= l1 + l2
+    h = np.where(reach, np.clip(h, -l1, l1), l1)
+    return h, np.sqrt(np.maximum(l1 * l1 - h * h, 0.0)), reach
+
+
 class ReferenceTracker(Stage):
     """The ``skelfix`` method for ``batch`` bodies of ``topology`` (see the module docstring)."""
 
     STATE = (
         "b", "v", "p00", "p01", "p11", "alive", "t_last", "t_root", "t_seen", "len_sum", "len_n",
-        "r_var", "swap_run", "pole",
+        "r_var", "swap_run", "pole", "ik_res",
     )  # fmt: skip
     predicts = True
     b: FloatArray
@@ -59,6 +69,7 @@ class ReferenceTracker(Stage):
     len_n: FloatArray
     r_var: FloatArray
     pole: FloatArray
+    ik_res: FloatArray
     swap_run: FloatArray
 
     def __init__(
@@ -111,6 +122,7 @@ class ReferenceTracker(Stage):
             "len_sum": np.zeros((batch, j)),
             "len_n": np.zeros((batch, j)),
             "pole": np.full((batch, j, 3), np.nan),
+            "ik_res": np.full((batch, j, 2), np.nan),
             "r_var": np.full((batch, j), self.params.noise_tracked**2),
             "swap_run": np.zeros((batch, len(self.groups))),
         }
@@ -383,7 +395,7 @@ class ReferenceTracker(Stage):
             int(Provenance.UNTRACKED),
         )
         if p.use_ik:
-            self._remember_poles(self.non_root, z, tracked)
+            self._remember_poles(self.non_root, z, tracked, lengths, dt)
         for idx in self.levels:
             par = self.parents[idx]
             anchor = out[:, par]
@@ -450,18 +462,30 @@ class ReferenceTracker(Stage):
         return out, prov
 
     def _remember_poles(
-        self, idx: npt.NDArray[np.intp], z: FloatArray, tracked: npt.NDArray[np.bool_]
-    ) -> None:
-        """For joints seen with their parent and IK child: the side the chain bends to."""
+        self, idx: npt.NDArray[np.intp], z: FloatArray, tracked: npt.NDArray[np.bool_],
+        lengths: FloatArray, dt: FloatArray,
+    ) -> None:  # fmt: skip
+        """For joints seen with their parent and IK child: the side the chain bends to, and
+        how far the joint sat from the IK's answer (along the line, away from it)."""
         child = self.ik_child[idx, 0]
         has_child = child >= 0
         j, c, par = idx[has_child], child[has_child], self.parents[idx[has_child]]
         seen = tracked[:, j] & tracked[:, c] & tracked[:, par]
-        axis, _ = _unit(z[:, c] - z[:, par])
+        axis, d = _unit(z[:, c] - z[:, par])
         off = z[:, j] - z[:, par]
-        off = off - np.sum(off * axis, axis=-1, keepdims=True) * axis
+        along = np.sum(off * axis, axis=-1)
+        off = off - along[..., None] * axis
         w, wn = _unit(off)
         self.pole[:, j] = np.where((seen & (wn > 0.01))[..., None], w, self.pole[:, j])
+        tau = self.params.ik_residual_s
+        if tau > 0:
+            h, radius, _ = _circle(d, lengths[:, j], lengths[:, c])
+            miss = np.stack([along - h, wn - radius], axis=-1)
+            rate = (1 - np.exp(-dt / tau))[:, None, None]
+            old = self.ik_res[:, j]
+            new = np.where(np.isfinite(old), old + rate * (miss - old), miss)
+            ok = seen & (d > 1e-6) & np.isfinite(lengths[:, j] + lengths[:, c])
+            self.ik_res[:, j] = np.where(ok[..., None], new, old)
 
     def _ik(
         self,
@@ -491,10 +515,19 @@ class ReferenceTracker(Stage):
         l2 = lengths[rows, child]
         guess = anchor + b_pred
         axis, d = _unit(target - anchor)
-        h = (d * d + l1 * l1 - l2 * l2) / np.maximum(2 * d, 1e-9)
-        reach = d <= l1 + l2
-        h = np.where(reach, np.clip(h, -l1, l1), l1)
-        radius = np.sqrt(np.maximum(l1 * l1 - h * h, 0.0))
+        h, radius, reach = _circle(d, l1, l2)
+        # Near full stretch the bend is ill-conditioned (a length 2 % long bends a straight leg
+        # by centimetres): the IK's noise grows by how far the joint moves when the reach is
+        # off by ``ik_slack`` of the chain (|dr/dd|·δ, at most the bend radius itself).
+        dh = 0.5 * (1 - (l1 * l1 - l2 * l2) / np.maximum(d * d, 1e-12))
+        drdd = np.abs(h * dh) / np.maximum(radius, 1e-9)
+        spread = np.minimum(radius, drdd * self.params.ik_slack * (l1 + l2))
+        if self.params.ik_residual_s > 0:
+            # Where the camera's joint sat from the IK's answer while seen (that child only).
+            res = self.ik_res[:, idx]
+            known = (child == self.ik_child[idx, 0][None]) & np.isfinite(res[..., 0])
+            h = np.where(known, h + res[..., 0], h)
+            radius = np.where(known, np.maximum(radius + res[..., 1], 0.0), radius)
         centre = anchor + h[..., None] * axis
         off = guess - centre
         # The bend keeps the side it had when last seen (the pole), else the prediction's.
@@ -504,12 +537,6 @@ class ReferenceTracker(Stage):
         w, wn = _unit(off)
         x = centre + np.where((wn > 1e-6)[..., None], radius[..., None] * w, 0.0)
         ok &= np.isfinite(l1) & np.isfinite(l2) & (d > 1e-6) & finite_points(guess)
-        # Near full stretch the bend is ill-conditioned (a length 2 % long bends a straight leg
-        # by centimetres): the IK's noise grows by how far the joint moves when the reach is
-        # off by ``ik_slack`` of the chain (|dr/dd|·δ, at most the bend radius itself).
-        dh = 0.5 * (1 - (l1 * l1 - l2 * l2) / np.maximum(d * d, 1e-12))
-        drdd = np.abs(h * dh) / np.maximum(radius, 1e-9)
-        spread = np.minimum(radius, drdd * self.params.ik_slack * (l1 + l2))
         sigma = self.params.noise_ik + np.where(reach, spread, 0.0)
         return np.where(ok[..., None], x, np.nan), np.where(ok, sigma, np.nan)
 

@@ -39,7 +39,7 @@ _I_ROOT_COAST, _I_INIT_SPEED, _I_LEN_WARMUP, _I_LEN_GATE, _I_LEN_SAMPLES = 5, 6,
 _I_SYMMETRIC, _I_CONSTRAIN, _I_USE_INFERRED, _I_SWAP_RATIO, _I_SWAP_MAX = 10, 11, 12, 13, 14
 _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 19
 _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
-_I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA = 24, 25, 26, 27
+_I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -327,18 +327,38 @@ def _bone_measurement(j: int, z: Arr, ax: float, ay: float, az: float, tracked: 
 
 
 @jit_noalloc
-def _remember_pole(j: int, z: Arr, tracked: Arr, parents: Arr,
-                   ik_child: Arr, pole: Arr, bi: int) -> None:  # fmt: skip
-    """Joint ``j`` seen with its parent and IK child: remember the side the chain bends to."""
+def _ik_circle(d: float, l1: float, l2: float) -> tuple[float, float, bool]:
+    """Two-bone IK in the chain's plane: the joint's distance along the parent–child line
+    (``d`` apart), its distance from that line, and whether the child is in reach."""
+    h = (d * d + l1 * l1 - l2 * l2) / max(2 * d, 1e-9)
+    reach = d <= l1 + l2
+    h = min(max(h, -l1), l1) if reach else l1
+    return h, math.sqrt(max(l1 * l1 - h * h, 0.0)), reach
+
+
+@jit_noalloc
+def _remember_pole(j: int, z: Arr, tracked: Arr, parents: Arr, ik_child: Arr,
+                   lengths: Arr, pole: Arr, ik_res: Arr, bi: int, tau: float,
+                   dt: float) -> None:  # fmt: skip
+    """Joint ``j`` seen with its parent and IK child: remember the side the chain bends to and
+    (``tau`` > 0: an exponential average over about ``tau`` s) how far the joint sits from the
+    IK's answer, along the line and away from it."""
     c0, pj = ik_child[j, 0], parents[j]
     if not (c0 >= 0 and tracked[j] and tracked[c0] and tracked[pj]):
         return
-    ax, ay, az, _ = unit(z[c0, 0] - z[pj, 0], z[c0, 1] - z[pj, 1], z[c0, 2] - z[pj, 2])
+    ax, ay, az, d = unit(z[c0, 0] - z[pj, 0], z[c0, 1] - z[pj, 1], z[c0, 2] - z[pj, 2])
     ox, oy, oz = z[j, 0] - z[pj, 0], z[j, 1] - z[pj, 1], z[j, 2] - z[pj, 2]
     dot = ox * ax + oy * ay + oz * az
     wx, wy, wz, n = unit(ox - dot * ax, oy - dot * ay, oz - dot * az)
     if n > 0.01:
         pole[bi, j, 0], pole[bi, j, 1], pole[bi, j, 2] = wx, wy, wz
+    if not (tau > 0 and d > 1e-6 and not math.isnan(lengths[j] + lengths[c0])):
+        return
+    rate = 1.0 - math.exp(-dt / tau)
+    h, radius, _ = _ik_circle(d, lengths[j], lengths[c0])
+    for k, miss in ((0, dot - h), (1, n - radius)):
+        old = ik_res[bi, j, k]
+        ik_res[bi, j, k] = miss if math.isnan(old) else old + rate * (miss - old)
 
 
 @jit_noalloc
@@ -352,7 +372,7 @@ def _fuse(zk: float, w_z: float, ik_k: float, w_ik: float, total: float) -> floa
 @jit_noalloc
 def _ik_fuse(j: int, z: Arr, ax: float, ay: float, az: float, tracked: Arr,
              lengths: Arr, ik_child: Arr, b: Arr, v: Arr, bi: int, dt: float,
-             pole: Arr, prm: Arr, r: float, zx: float, zy: float,
+             pole: Arr, ik_res: Arr, prm: Arr, r: float, zx: float, zy: float,
              zz: float) -> tuple[float, float, float, float]:  # fmt: skip
     """Two-bone IK for an untracked joint ``j`` with a tracked child, fused with the
     measurement ``z*`` (of variance ``r``) by inverse variance; returns the fused variance and
@@ -378,10 +398,12 @@ def _ik_fuse(j: int, z: Arr, ax: float, ay: float, az: float, tracked: Arr,
     gz = az + b[bi, j, 2] + v[bi, j, 2] * dt
     if not (not _nan3(gx, gy, gz) and not math.isnan(l1) and not math.isnan(l2) and d > 1e-6):
         return r, zx, zy, zz
-    h = (d * d + l1 * l1 - l2 * l2) / max(2 * d, 1e-9)
-    reach = d <= l1 + l2
-    h = min(max(h, -l1), l1) if reach else l1
-    radius = math.sqrt(max(l1 * l1 - h * h, 0.0))
+    h, radius, reach = _ik_circle(d, l1, l2)
+    dh = 0.5 * (1 - (l1 * l1 - l2 * l2) / max(d * d, 1e-12))
+    drdd = abs(h * dh) / max(radius, 1e-9)
+    spread = min(radius, drdd * prm[_I_IK_SLACK] * (l1 + l2))
+    if prm[_I_IK_RESIDUAL] > 0 and child == ik_child[j, 0] and not math.isnan(ik_res[bi, j, 0]):
+        h, radius = h + ik_res[bi, j, 0], max(radius + ik_res[bi, j, 1], 0.0)  # as last seen
     cx, cy, cz = ax + h * ux, ay + h * uy, az + h * uz  # the circle's centre
     if _seen_at(pole, bi, j):
         sx, sy, sz = pole[bi, j, 0], pole[bi, j, 1], pole[bi, j, 2]
@@ -393,9 +415,6 @@ def _ik_fuse(j: int, z: Arr, ax: float, ay: float, az: float, tracked: Arr,
     dn = wn if wn > 1e-9 else 1.0
     if wn > 1e-6:
         cx, cy, cz = cx + radius * sx / dn, cy + radius * sy / dn, cz + radius * sz / dn
-    dh = 0.5 * (1 - (l1 * l1 - l2 * l2) / max(d * d, 1e-12))
-    drdd = abs(h * dh) / max(radius, 1e-9)
-    spread = min(radius, drdd * prm[_I_IK_SLACK] * (l1 + l2))
     sig_ik = prm[_I_NOISE_IK] + (spread if reach else 0.0)
     if _nan3(cx, cy, cz):
         return r, zx, zy, zz
@@ -440,7 +459,7 @@ def tracker_kernel(
     pair_l: Arr, pair_r: Arr, pair_group: Arr, root_kids: Arr, prior: Arr, trunk: Arr,
     b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
     t_root: Arr, t_seen: Arr, len_sum: Arr, len_n: Arr, r_var: Arr,
-    swap_run: Arr, pole: Arr, fixed: Arr, has_fixed: bool,
+    swap_run: Arr, pole: Arr, ik_res: Arr, fixed: Arr, has_fixed: bool,
     out: Arr, prov: Arr, last_var: Arr, last_swapped: Arr,
     pts: Arr, st: Arr, lengths: Arr, flags: Arr, sums: Arr,
 ) -> None:  # fmt: skip
@@ -516,10 +535,12 @@ def tracker_kernel(
             if tracked[j]:
                 t_seen[bi, j] = t[bi]
             if use_ik:
-                _remember_pole(j, z, tracked, parents, ik_child, pole, bi)
+                _remember_pole(j, z, tracked, parents, ik_child, lengths, pole, ik_res, bi,
+                               prm[_I_IK_RESIDUAL], dt)  # fmt: skip
                 if not tracked[j]:
                     r, zx, zy, zz = _ik_fuse(j, z, ax, ay, az, tracked, lengths, ik_child, b_s,
-                                             v_s, bi, dt, pole, prm, r, zx, zy, zz)  # fmt: skip
+                                             v_s, bi, dt, pole, ik_res, prm, r, zx, zy,
+                                             zz)  # fmt: skip
             alive[bi, j], r_var[bi, j] = _filter(
                 b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], prm,
                 alive[bi, j], adapt and tracked[j], r_var[bi, j],

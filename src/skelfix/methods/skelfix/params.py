@@ -64,6 +64,11 @@ class SkelfixParams:
     #: √2·noise_tracked): on a short bone the share alone refuses honest samples, and those
     #: it keeps drag the estimate down (0: the share alone)
     length_gate_sigma: float = 3.0
+    #: two-bone IK corrected by how far the camera's joint sat from the IK's answer while it
+    #: was seen (along and away from the parent–child line; an exponential average over about
+    #: this many seconds): the camera's own lengths and joint definitions, not the mean
+    #: lengths, say where a hidden knee is (0: uncorrected)
+    ik_residual_s: float = 0.3
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
@@ -74,7 +79,7 @@ class SkelfixParams:
                 raise MethodError(f"{name} must be a positive number, got {v}")
         for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples",
                      "length_prior", "inferred_decay_s", "length_spread",
-                     "length_gate_sigma"):  # fmt: skip
+                     "length_gate_sigma", "ik_residual_s"):  # fmt: skip
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise MethodError(f"{name} must be >= 0, got {v}")
@@ -104,7 +109,7 @@ PARAM_ORDER = (
     "symmetric_lengths", "constrain", "use_inferred", "swap_ratio", "swap_max_frames",
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
-    "swap_facing_deg", "length_spread", "length_gate_sigma",
+    "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
 )  # fmt: skip
 
 

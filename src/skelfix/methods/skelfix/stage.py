@@ -64,7 +64,7 @@ class SkelfixTracker(Stage):
 
     STATE = (
         "b", "v", "cov", "alive", "t_last", "t_root", "t_seen", "len_sum", "len_n", "r_var",
-        "swap_run", "pole",
+        "swap_run", "pole", "ik_res",
     )  # fmt: skip
     predicts = True
     b: FloatArray
@@ -78,6 +78,7 @@ class SkelfixTracker(Stage):
     len_n: FloatArray
     r_var: FloatArray
     pole: FloatArray
+    ik_res: FloatArray
     swap_run: FloatArray
 
     def __init__(
@@ -124,6 +125,7 @@ class SkelfixTracker(Stage):
             "len_sum": np.zeros((batch, j)),
             "len_n": np.zeros((batch, j)),
             "pole": np.full((batch, j, 3), np.nan),
+            "ik_res": np.full((batch, j, 2), np.nan),  # the IK's miss while seen: along, away
             "r_var": np.full((batch, j), self.params.noise_tracked**2),
             "swap_run": np.zeros((batch, len(self.groups))),
         }
@@ -170,7 +172,7 @@ class SkelfixTracker(Stage):
             self._prm, self.order, self.parents, self.mirror, self.ik_child, *self._pairs,
             self.children_of_root, self.prior, self.trunk, self.b, self.v, self.cov, self.alive,
             self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n, self.r_var,
-            self.swap_run, self.pole,
+            self.swap_run, self.pole, self.ik_res,
             np.ascontiguousarray(fixed, dtype=np.float64), self.fixed is not None, out, prov,
             self.last_var, self.last_swapped, *self._scratch,
         )  # fmt: skip
