@@ -23,11 +23,12 @@ CASES = {c.name: c for c in floor_cases()}
 HEIGHT_MISSES = {
     "standing: quad-stretch, camera 3 m away, 2.2 m high",
     "sitting: seated, camera 2.5 m away, 1 m high",
-    "sitting: seated, camera 2.8 m away, 1.8 m high",
 }
 #: known misses since the simulated camera keeps hidden trunk joints "tracked" but off by a
 #: few cm (as real Kinects do): the height from the trunk's proportions carries that error
-WANDER_MISSES = {"legs out of view: shoulder-stretch, camera 1 m away, 1 m high"}
+#: (none of the takes here since the simulated camera places joints off their centres too:
+#: the seeded take's draw now lands within the bar)
+WANDER_MISSES: set[str] = set()
 
 
 @pytest.mark.parametrize("name", list(CASES))

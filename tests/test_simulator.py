@@ -71,7 +71,9 @@ def test_swaps_happen_only_side_on(walk: tuple) -> None:  # type: ignore[type-ar
 
 def test_noise_grows_with_distance() -> None:
     gt = perform("arm-raise", seconds=10.0, seed=1)
-    quiet = SimParams(flicker_rate=0.0, swap_rate=0.0, bias_m=0.0, corr_noise_m=0.0)
+    quiet = SimParams(
+        flicker_rate=0.0, swap_rate=0.0, bias_m=0.0, corr_noise_m=0.0, placement_m=0.0
+    )
     errs = []
     for cam in (Camera(1.6, 1.0), Camera(3.6, 1.0)):
         obs, truth = observe(gt, camera=cam, params=quiet, seed=3)

@@ -2,7 +2,9 @@
 
 For a recording (real or simulated) :func:`camera_stats` gives: the median and worst bone-length
 CV over tracked bones, the jitter of tracked joints while they move slowly, the share of
-``Inferred`` (and ``NotTracked``) joints, and the mean and longest run of ``Inferred`` frames.
+``Inferred`` (and ``NotTracked``) joints, the mean and longest run of ``Inferred`` frames, and
+how unlike its mirror twin each limb bone is (left/right asymmetry of the median lengths: a
+camera places shoulders and hips differently on the side facing it).
 :func:`calibration_table` prints real and simulated figures side by side.
 """
 
@@ -37,6 +39,11 @@ class CameraStats:
     inferred_head_shoulders_pct: float
     inferred_arms_pct: float
     inferred_legs_pct: float
+    #: |left/right − 1| of the median tracked length, median over the mirror bone pairs; and
+    #: per part (shoulder and hip bones; the long limb bones)
+    asymmetry_pct: float
+    asymmetry_girdles_pct: float
+    asymmetry_limbs_pct: float
 
 
 _PARTS = {
@@ -45,6 +52,40 @@ _PARTS = {
     "arms": ("ElbowLeft", "ElbowRight", "WristLeft", "WristRight", "HandLeft", "HandRight"),
     "legs": ("KneeLeft", "KneeRight", "AnkleLeft", "AnkleRight", "FootLeft", "FootRight"),
 }
+
+
+_GIRDLES = ("Shoulder", "Hip")
+_LIMBS = ("Elbow", "Wrist", "Knee", "Ankle")
+
+
+def _asymmetry(rec: Recording, parts: Sequence[str]) -> float:
+    """Median over bodies and bones (joint ``part`` Left/Right to its parent) of |left/right − 1|
+    of the bones' median tracked length, %; NaN where none is measured."""
+    topo, out = rec.topology, []
+    for b in rec.bodies:
+        for part in parts:
+            meds = []
+            for side in ("Left", "Right"):
+                name = part + side
+                if name not in topo.joints or topo.parents[topo.index(name)] < 0:
+                    break
+                j = topo.index(name)
+                pj = topo.parents[j]
+                ok = (
+                    b.present
+                    & (b.states[:, j] == State.TRACKED)
+                    & (b.states[:, pj] == State.TRACKED)
+                )
+                if ok.sum() < 10:
+                    break
+                meds.append(
+                    float(
+                        np.median(np.linalg.norm(b.positions[ok, j] - b.positions[ok, pj], axis=-1))
+                    )
+                )
+            if len(meds) == 2 and meds[1] > 0:
+                out.append(abs(meds[0] / meds[1] - 1) * 100)
+    return float(np.median(out)) if out else float("nan")
 
 
 def _runs(mask: npt.NDArray[Any]) -> list[int]:
@@ -94,6 +135,9 @@ def camera_stats(rec: Recording) -> CameraStats:
         inferred_run_mean_frames=float(np.mean(runs)) if runs else 0.0,
         inferred_run_max_frames=max(runs) if runs else 0,
         **{f"inferred_{k}_pct": 100.0 * part_inf[k] / max(part_n[k], 1) for k in _PARTS},
+        asymmetry_pct=_asymmetry(rec, _GIRDLES + _LIMBS),
+        asymmetry_girdles_pct=_asymmetry(rec, _GIRDLES),
+        asymmetry_limbs_pct=_asymmetry(rec, _LIMBS),
     )
 
 

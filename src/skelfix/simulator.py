@@ -9,6 +9,10 @@ adds, each seeded and set by :class:`SimParams`:
   performer's start, aimed at the pelvis (so tilted down);
 - **noise**: white plus slowly correlated (AR(1)) noise per joint, growing with depth,
   larger for hands and feet and larger still for hand tips and thumbs;
+- **placement**: a constant offset per joint and take — where the camera puts a joint is not
+  the joint's centre, and not the same on the left as on the right (the shared real files'
+  limb bones differ left from right by 1.6–8 %, shoulder and hip bones by 2–40 %), most at
+  the shoulders and hips, then elbows, wrists and knees (``placement_factor``);
 - **proportion drift**: a slow Ornstein–Uhlenbeck bias per joint, so bone lengths wander;
 - **occlusion** (by its own body and by other people in the room): each joint's line of sight
   from the camera is tested against capsules around the torso, head and limb segments not
@@ -105,6 +109,10 @@ class SimParams:
     noise_per_m: float = 0.6  # relative growth of noise per metre of depth beyond 2 m
     bias_m: float = 0.004  # proportion drift: per-axis bias std
     bias_tau_s: float = 1.5
+    #: a constant offset per joint and take, per-axis std (m): the camera's own placement;
+    #: ``placement_factor`` scales it per joint (shoulders and hips, which the real files show
+    #: most unlike left from right, most)
+    placement_m: float = 0.005
     occlusion_margin_m: float = 0.03
     not_tracked_share: float = 0.02  # of occlusion runs (the shared real files have none)
     flicker_rate: float = 0.01  # per frame, start of a flicker run on a hand/tip/thumb
@@ -123,11 +131,15 @@ class SimParams:
     extremity_factor: dict[str, float] = field(default_factory=lambda: {
         "Hand": 2.4, "Wrist": 1.5, "Foot": 1.8, "Ankle": 1.4, "HandTip": 3.8, "Thumb": 3.8,
     })  # fmt: skip
+    placement_factor: dict[str, float] = field(default_factory=lambda: {
+        "Shoulder": 4.0, "Hip": 4.0, "Elbow": 2.0, "Wrist": 2.0, "Knee": 2.0,
+    })  # fmt: skip
 
     def __post_init__(self) -> None:
         if not self.rate_hz > 0:
             raise ValueError(f"rate_hz must be positive, got {self.rate_hz}")
-        for name in ("noise_m", "corr_noise_m", "bias_m", "drop_rate", "flicker_rate"):
+        for name in ("noise_m", "corr_noise_m", "bias_m", "placement_m", "drop_rate",
+                     "flicker_rate"):  # fmt: skip
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0")
 
@@ -363,6 +375,12 @@ def _see(
     noise = rng.normal(size=truth.shape) * p.noise_m
     noise += _ou(rng, n, (_N, 3), p.corr_noise_m, p.corr_tau_s, dt)
     bias = _ou(rng, n, (_N, 3), p.bias_m, p.bias_tau_s, dt)
+    place = np.full(_N, p.placement_m)
+    for part, f in p.placement_factor.items():
+        for side in ("Left", "Right"):
+            place[_J(part + side)] *= f
+    # The same all take long; from a stream of its own, so the other faults stay as they were.
+    bias += rng.spawn(1)[0].normal(size=(_N, 3)) * place[:, None]
     obs = truth + noise * scale[..., None] + bias
     states = np.full((n, _N), State.TRACKED, dtype=np.int8)
     # Occlusion (by its own body and by the others): inferred (or lost) runs, with wrong but
