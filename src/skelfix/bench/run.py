@@ -219,6 +219,8 @@ LOTO_GRID: dict[str, tuple[float, ...]] = {
     "ik_slack": (0.02, 0.05),
     "ik_residual_s": (0.0, 0.3, 1.0),
     "length_gate_sigma": (0.0, 3.0),
+    "whole_body_root": (0.0, 1.0),
+    "symmetric_lengths": (0.0, 1.0),
     "coast_tau_s": (0.15, 0.3, 0.6),
 }
 
@@ -235,7 +237,9 @@ def _cross_validated(
     for name, values in LOTO_GRID.items():
         per = {}  # value -> take -> error
         for v in values:
-            _, _, by_take = _leave_out(f"skelfix:{name}={v:g}", loo, real)
+            flag = isinstance(getattr(SkelfixParams(), name), bool)
+            text = ("true" if v else "false") if flag else f"{v:g}"
+            _, _, by_take = _leave_out(f"skelfix:{name}={text}", loo, real)
             per[v] = {t: float(np.mean(e)) for t, e in by_take.items()}
         takes = sorted(set.intersection(*(set(d) for d in per.values())))
         if len(takes) < 3:

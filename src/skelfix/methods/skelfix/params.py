@@ -51,7 +51,9 @@ class SkelfixParams:
     #: was last tracked (0: it never grows)
     inferred_decay_s: float = 0.5
     #: the root placed by every tracked trunk joint, not by its own measurement alone (off:
-    #: no gain on the real takes' leave-joint-out, and a hand crossing the midline on one)
+    #: 1-7 % lower MPJPE on the tuning takes since the simulated camera places joints off
+    #: their centres, but no gain on the real takes' leave-joint-out, and on a real take
+    #: the Unity avatar's hand crosses the midline in 2 frames of 126)
     whole_body_root: bool = False
     #: swap repair only while the body is turned more than this from facing the camera
     #: (cameras swap left and right side-on); 90: always
