@@ -27,7 +27,9 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import math
 import re
+import time
 from collections.abc import Callable
 from typing import Any
 from urllib.parse import urlparse
@@ -38,6 +40,8 @@ log = logging.getLogger("skelfix.nats")
 _ROOM = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 #: frames waiting for NATS at most (about 4 s at 30 Hz)
 QUEUE = 128
+#: the config republished for a moved camera estimate at most this often (s)
+META_EVERY_S = 30.0
 
 
 def check_room(name: str, option: str = "--room") -> str:
@@ -141,7 +145,7 @@ class NatsPublisher:
         self.url, self.room = url, check_room(room)
         self.config = config
         self.record = record
-        self._meta = b""
+        self._meta, self._meta_rest, self._meta_at = b"", "", -math.inf
         self.queue: asyncio.Queue[tuple[str, bytes]] = asyncio.Queue(QUEUE)
         self.published = 0
         self.dropped = 0
@@ -163,11 +167,19 @@ class NatsPublisher:
         log.info("publishing room %s on %s", self.room, self.url)
 
     def note_config(self) -> None:
-        """Publish the config on ``meta`` if it changed since it last was."""
-        meta = json.dumps(self.config()).encode()
-        if meta != self._meta:
-            self._meta = meta
-            self.offer("meta", meta)
+        """Publish the config on ``meta`` when it changed: at once when the method or layout
+        did, at most every :data:`META_EVERY_S` when only the camera's pose estimate moved
+        (it is refined all the time, and a room's bytes are mostly frames)."""
+        config = self.config()
+        meta = json.dumps(config).encode()
+        if meta == self._meta:
+            return
+        rest = json.dumps({k: v for k, v in config.items() if k != "camera"})
+        now = time.monotonic()
+        if rest == self._meta_rest and now - self._meta_at < META_EVERY_S:
+            return
+        self._meta, self._meta_rest, self._meta_at = meta, rest, now
+        self.offer("meta", meta)
 
     def offer(self, kind: str, payload: bytes) -> None:
         """Queue one message (``frames`` or ``stats``); the oldest goes when the queue is full."""
