@@ -146,7 +146,18 @@ class ReferenceTracker(Stage):
         h_den = np.where(got, prior[trunk], 0.0).sum(axis=1)
         height = np.where(h_den > 0, h_num / np.where(h_den > 0, h_den, 1.0), 1.70)
         if self.params.symmetric_lengths:
-            s, n = s + s[:, self.mirror], n + n[:, self.mirror]
+            s2, n2 = s[:, self.mirror], n[:, self.mirror]
+            tol = self.params.symmetric_tolerance
+            apart = np.zeros(s.shape, dtype=bool)
+            if tol > 0:
+                # Pooled only while the two sides agree (a camera sees one side unlike the other).
+                both = (n > 0) & (n2 > 0)
+                m1 = s / np.where(both, n, 1.0)
+                m2 = s2 / np.where(both, n2, 1.0)
+                var = 2 * self.params.noise_tracked**2
+                se = np.sqrt(var * (1 / np.where(both, n, 1.0) + 1 / np.where(both, n2, 1.0)))
+                apart = both & (np.abs(m1 - m2) > tol * 0.5 * (m1 + m2) + 3 * se)
+            s, n = np.where(apart, s, s + s2), np.where(apart, n, n + n2)
             mid = self.mirror == np.arange(self.n_joints)
             s[:, mid] /= 2
             n[:, mid] /= 2

@@ -221,6 +221,7 @@ LOTO_GRID: dict[str, tuple[float, ...]] = {
     "length_gate_sigma": (0.0, 3.0),
     "whole_body_root": (0.0, 1.0),
     "symmetric_lengths": (0.0, 1.0),
+    "symmetric_tolerance": (0.0, 0.03),
     "coast_tau_s": (0.15, 0.3, 0.6),
 }
 

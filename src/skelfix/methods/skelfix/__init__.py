@@ -13,10 +13,10 @@ filter (``design/method.md`` §5). Per body it holds
   noise across the bone does not inflate it, as ``|x_j − x_p|`` would), samples more than
   ``length_gate`` from the current estimate (and at least ``length_gate_sigma`` σ of a sample,
   so that a short bone's honest samples are not refused) refused after a warm-up, left and
-  right bones pooled
-  (a body is symmetric to well under the camera's noise), fixed once ``length_samples`` samples
-  are in (a length that keeps being refined keeps changing the skeleton; 30 samples cost 0.1 mm
-  of MPJPE on the tuning takes against never fixing it).
+  right bones pooled (a body is symmetric; a camera seeing it from one side is not, and
+  ``symmetric_tolerance`` > 0 pools only while the sides agree), fixed once
+  ``length_samples`` samples are in (a length that keeps being refined keeps changing the
+  skeleton; 30 samples cost 0.1 mm of MPJPE on the tuning takes against never fixing it).
 
 Each frame, joints are taken parent before child:
 

@@ -40,6 +40,7 @@ _I_SYMMETRIC, _I_CONSTRAIN, _I_USE_INFERRED, _I_SWAP_RATIO, _I_SWAP_MAX = 10, 11
 _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 19
 _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
 _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
+_I_SYM_TOL = 29
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -69,13 +70,14 @@ def _nan3(x: float, y: float, z: float) -> bool:
 @jit_noalloc
 def body_lengths(len_sum: Arr, len_n: Arr, bi: int, mirror: Arr, symmetric: bool,
                  fixed: Arr, has_fixed: bool, prior: Arr, prior_w: float,
-                 trunk: Arr, sample_var: float, spread: float,
+                 trunk: Arr, sample_var: float, spread: float, sym_tol: float,
                  out: Arr) -> None:  # fmt: skip
     """Body ``bi``'s bone lengths ``(J,)`` m from its row of ``len_sum``/``len_n``/``fixed``
     ``(B, J)``: fixed ones, else the mean of the samples (left and right pooled when
-    ``symmetric``) with the population prior counted as ``prior_w`` samples (``prior`` ``(J,)``:
-    each bone over body height, NaN: none; the height from the ``trunk`` bones' samples, else
-    :data:`DEFAULT_HEIGHT_M`); NaN where there is neither."""
+    ``symmetric``, while the two sides' means agree within ``sym_tol`` of the length and 3 σ
+    of their difference) with the population prior counted as ``prior_w`` samples (``prior``
+    ``(J,)``: each bone over body height, NaN: none; the height from the ``trunk`` bones'
+    samples, else :data:`DEFAULT_HEIGHT_M`); NaN where there is neither."""
     hs, hr = 0.0, 0.0
     for q in range(trunk.shape[0]):
         j = trunk[q]
@@ -89,7 +91,14 @@ def body_lengths(len_sum: Arr, len_n: Arr, bi: int, mirror: Arr, symmetric: bool
             continue
         s, n = len_sum[bi, j], len_n[bi, j]
         if symmetric and mirror[j] != j:
-            s, n = s + len_sum[bi, mirror[j]], n + len_n[bi, mirror[j]]
+            s2, n2 = len_sum[bi, mirror[j]], len_n[bi, mirror[j]]
+            apart = False
+            if sym_tol > 0 and n > 0 and n2 > 0:
+                m1, m2 = s / n, s2 / n2
+                allowed = sym_tol * 0.5 * (m1 + m2) + 3 * math.sqrt(sample_var * (1 / n + 1 / n2))
+                apart = abs(m1 - m2) > allowed
+            if not apart:
+                s, n = s + s2, n + n2
         if prior_w > 0 and not math.isnan(prior[j]):
             w = prior_w
             if spread > 0:  # as many samples as a sample's noise over the population's spread
@@ -486,7 +495,7 @@ def tracker_kernel(
         dt = max(t[bi] - t_last[bi] if not math.isnan(t_last[bi]) else 0.0, 0.0)
         body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, has_fixed, prior,
                      prm[_I_PRIOR_W], trunk, 2 * prm[_I_NOISE_TRACKED] ** 2, prm[_I_SPREAD],
-                     lengths)  # fmt: skip
+                     prm[_I_SYM_TOL], lengths)  # fmt: skip
         predicted_tree(b_s, v_s, bi, dt, lengths, order, parents, constrain, pred_b, pred)
         if swap_run.shape[1] > 0 and _side_on(pred, trunk, root, prm[_I_SWAP_FACING]):
             _repair_swaps(z, st, pred, pair_l, pair_r, pair_group, swap_run, bi,
@@ -504,7 +513,7 @@ def tracker_kernel(
         ):
             body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, False, prior,
                          prm[_I_PRIOR_W], trunk, 2 * prm[_I_NOISE_TRACKED] ** 2,
-                         prm[_I_SPREAD], lengths)  # fmt: skip
+                         prm[_I_SPREAD], prm[_I_SYM_TOL], lengths)  # fmt: skip
         for j in range(n_joints):
             out[bi, j, 0], out[bi, j, 1], out[bi, j, 2] = math.nan, math.nan, math.nan
             prov[bi, j] = P_UNTRACKED

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,6 +67,13 @@ class SkelfixParams:
     #: √2·noise_tracked): on a short bone the share alone refuses honest samples, and those
     #: it keeps drag the estimate down (0: the share alone)
     length_gate_sigma: float = 3.0
+    #: left and right lengths are pooled (``symmetric_lengths``) only while their sample means
+    #: agree within this share of the length plus 3 σ of the difference, since a camera seeing
+    #: a body from one side measures its shoulders and hips unalike (the real NTU files: by
+    #: 13-40 %). 0 (the default): always pool — 0.03 lowers the tuning takes' MPJPE by 2-6 %
+    #: but raises their worst bone CV from 1.8-3.4 % to 3-5.7 % (sides joining and parting
+    #: change lengths mid-take), and the real takes' leave-joint-out from 38.8 to 40.2 mm
+    symmetric_tolerance: float = 0.0
     #: two-bone IK corrected by how far the camera's joint sat from the IK's answer while it
     #: was seen (along and away from the parent–child line; an exponential average over about
     #: this many seconds): the camera's own lengths and joint definitions, not the mean
@@ -81,7 +89,7 @@ class SkelfixParams:
                 raise MethodError(f"{name} must be a positive number, got {v}")
         for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples",
                      "length_prior", "inferred_decay_s", "length_spread",
-                     "length_gate_sigma", "ik_residual_s"):  # fmt: skip
+                     "length_gate_sigma", "ik_residual_s", "symmetric_tolerance"):  # fmt: skip
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise MethodError(f"{name} must be >= 0, got {v}")
@@ -112,9 +120,15 @@ PARAM_ORDER = (
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
     "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
+    "symmetric_tolerance",
 )  # fmt: skip
 
 
 def pack(params: SkelfixParams) -> Arr:
-    """The settings as the kernel's float array, in :data:`PARAM_ORDER`."""
+    """The settings as the kernel's float array, in :data:`PARAM_ORDER` (which must name every
+    setting the kernel reads — all but ``swap_repair``, the stage's —: the compiled kernel
+    reads positions without bounds checks)."""
+    missing = {f.name for f in dataclasses.fields(params)} - set(PARAM_ORDER) - {"swap_repair"}
+    if missing:
+        raise AssertionError(f"PARAM_ORDER lacks {sorted(missing)}")
     return np.array([float(getattr(params, k)) for k in PARAM_ORDER])

@@ -143,7 +143,7 @@ class SkelfixTracker(Stage):
             body_lengths(self.len_sum, self.len_n, i, self.mirror, symmetric, fixed, has_fixed,
                          self.prior, self.params.length_prior, self.trunk,
                          2 * self.params.noise_tracked**2, self.params.length_spread,
-                         out[i])  # fmt: skip
+                         self.params.symmetric_tolerance, out[i])  # fmt: skip
         return out
 
     def tree(self, b: FloatArray, lengths: FloatArray) -> FloatArray:
