@@ -52,7 +52,7 @@ class SkelfixParams:
     #: was last tracked (0: it never grows)
     inferred_decay_s: float = 0.5
     #: the root placed by every tracked trunk joint, not by its own measurement alone (off:
-    #: 1-7 % lower MPJPE on the tuning takes since the simulated camera places joints off
+    #: 0-7 % lower MPJPE on the tuning takes since the simulated camera places joints off
     #: their centres, but no gain on the real takes' leave-joint-out, and on a real take
     #: the Unity avatar's hand crosses the midline in 2 frames of 126)
     whole_body_root: bool = False
@@ -70,7 +70,7 @@ class SkelfixParams:
     #: left and right lengths are pooled (``symmetric_lengths``) only while their sample means
     #: agree within this share of the length plus 3 σ of the difference, since a camera seeing
     #: a body from one side measures its shoulders and hips unalike (the real NTU files: by
-    #: 13-40 %). 0 (the default): always pool — 0.03 lowers the tuning takes' MPJPE by 2-6 %
+    #: 13-40 %). 0 (the default): always pool — 0.03 lowers the tuning takes' MPJPE by 0-6.5 %
     #: but raises their worst bone CV from 1.8-3.4 % to 3-5.7 % (sides joining and parting
     #: change lengths mid-take), and the real takes' leave-joint-out from 38.8 to 40.2 mm
     symmetric_tolerance: float = 0.0
