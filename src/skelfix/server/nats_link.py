@@ -68,12 +68,19 @@ def no_jetstream(url: str, why: str) -> ConnectionError:
     return ConnectionError(f"NATS at {url} has no JetStream ({why}); start nats-server with -js")
 
 
-async def ensure_recording(nc: Any, url: str, room: str, keep_s: float, max_bytes: int) -> None:
-    """Make (or bring up to date) the stream that records ``room``; one-line errors."""
+def jetstream_missing() -> tuple[type[Exception], ...]:
+    """What nats-py raises for a JetStream request to a server without JetStream."""
     from nats.errors import NoRespondersError
     from nats.errors import TimeoutError as NatsTimeout
+    from nats.js.errors import ServiceUnavailableError
+
+    return (NoRespondersError, ServiceUnavailableError, NatsTimeout)
+
+
+async def ensure_recording(nc: Any, url: str, room: str, keep_s: float, max_bytes: int) -> None:
+    """Make (or bring up to date) the stream that records ``room``; one-line errors."""
     from nats.js.api import DiscardPolicy, StorageType, StreamConfig
-    from nats.js.errors import BadRequestError, ServiceUnavailableError
+    from nats.js.errors import BadRequestError
 
     js = nc.jetstream()
     config = StreamConfig(
@@ -86,7 +93,7 @@ async def ensure_recording(nc: Any, url: str, room: str, keep_s: float, max_byte
             await js.add_stream(config)
         except BadRequestError:  # there with other limits: take these
             await js.update_stream(config)
-    except (NoRespondersError, ServiceUnavailableError, NatsTimeout) as e:
+    except jetstream_missing() as e:
         raise no_jetstream(url, type(e).__name__) from None
     except BadRequestError as e:
         raise ConnectionError(f"NATS at {url} refused the recording of {room}: {e}") from None

@@ -32,7 +32,7 @@ from aiohttp import web
 from ..metrics import p50_p99
 from .app import HUB, OPTS, STATIC, ServeOptions, _favicon, _guard, _index, viewer_session
 from .hub import Client
-from .nats_link import check_room, connect, no_jetstream, stream_name, subject
+from .nats_link import check_room, connect, jetstream_missing, no_jetstream, stream_name, subject
 from .wire import DROP_REASONS
 
 __all__ = ["Relay", "RelayRoom", "Replay", "make_relay_app", "relay"]
@@ -71,6 +71,11 @@ class RelayRoom:
 
     def stats_json(self) -> str:
         return self.stats_text
+
+    def take_stats(self, data: bytes) -> None:
+        """The publisher's stats message (kept as text for the viewers; undecodable: ignored)."""
+        with contextlib.suppress(UnicodeDecodeError):
+            self.stats_text = data.decode()
 
 
 @dataclass
@@ -132,8 +137,7 @@ class Relay:
         async def on_stats(msg: Any) -> None:
             room = self.rooms.get(msg.subject.split(".")[1])
             if room is not None:
-                with contextlib.suppress(UnicodeDecodeError):
-                    room.stats_text = msg.data.decode()
+                room.take_stats(msg.data)
 
         if self.replay is not None:
             await self._start_replay(self.replay)
@@ -146,10 +150,8 @@ class Relay:
 
     async def _start_replay(self, replay: Replay) -> None:
         """Subscribe to the room's recording; one-line errors when there is none."""
-        from nats.errors import NoRespondersError
-        from nats.errors import TimeoutError as NatsTimeout
         from nats.js.api import AckPolicy, ConsumerConfig, DeliverPolicy, ReplayPolicy
-        from nats.js.errors import NotFoundError, ServiceUnavailableError
+        from nats.js.errors import NotFoundError
 
         name, js = self.pattern, self.nc.jetstream()
         stream, room = stream_name(name), self.rooms[self.pattern]
@@ -164,7 +166,7 @@ class Relay:
                 f"no recording of room {name} on {self.url} (serve --nats {self.url} "
                 f"--room-name {name} --nats-record makes one)"
             ) from None
-        except (NoRespondersError, ServiceUnavailableError, NatsTimeout) as e:
+        except jetstream_missing() as e:
             raise no_jetstream(self.url, type(e).__name__) from None
 
         async def on_msg(msg: Any) -> None:
@@ -174,8 +176,7 @@ class Relay:
             if kind == "frames":
                 room.offer(msg.data)
             elif kind == "stats":
-                with contextlib.suppress(UnicodeDecodeError):
-                    room.stats_text = msg.data.decode()
+                room.take_stats(msg.data)
             elif kind == "meta":
                 with contextlib.suppress(ValueError):
                     room.config = json.loads(msg.data)
