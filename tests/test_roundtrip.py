@@ -122,3 +122,24 @@ def test_bvh_maps_to_kinect_v2_and_writes_as_ntu(tmp_path: Path, path: Path) -> 
     first = np.flatnonzero(np.diff(np.concatenate([[-1], slot])) > 0)
     assert back.n_frames == slot[-1] + 1
     np.testing.assert_array_equal(back.bodies[0].positions, rec.bodies[0].positions[first])
+
+
+@settings(max_examples=200, deadline=None)
+@given(values=st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), max_size=50))
+def test_written_numbers_read_back_exactly_with_pythons_own_parser(values: list[float]) -> None:
+    """The fast number text (orjson's) against Python's ``float()``: every finite double comes
+    back bit for bit (``-0.0`` included), NaN is the empty field, ±inf its ``repr``."""
+    from skelfix.formats._text import fmt_float, fmt_floats
+
+    tokens = fmt_floats(np.asarray(values, dtype=np.float64))
+    assert len(tokens) == len(values)
+    for v, tok in zip(values, tokens, strict=True):
+        assert "," not in tok
+        assert "\n" not in tok
+        if np.isnan(v):
+            assert tok == ""
+        else:
+            back = float(tok)
+            assert back == v, (v, tok)
+            assert np.signbit(back) == np.signbit(v), (v, tok)
+        assert fmt_float(v) == tok

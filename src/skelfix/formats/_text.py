@@ -8,6 +8,10 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+import numpy.typing as npt
+import orjson
+
 from ..errors import FormatError
 
 if TYPE_CHECKING:
@@ -18,6 +22,7 @@ __all__ = [
     "cut_short",
     "decode",
     "fmt_float",
+    "fmt_floats",
     "parse_float",
     "parse_floats",
     "parse_int",
@@ -87,9 +92,21 @@ def parse_int(token: str, *, path: str, line: int, what: str) -> int:
 
 def fmt_float(value: float) -> str:
     """Shortest text that reads back to exactly the same float (``repr``); NaN as empty."""
-    if math.isnan(value):
-        return ""
-    return repr(float(value))
+    return fmt_floats([value])[0]
+
+
+def fmt_floats(values: npt.ArrayLike) -> list[str]:
+    """:func:`fmt_float` of every value (flattened), in one pass: orjson's shortest round-trip
+    text (Ryu; ``1e-7`` where ``repr`` says ``1e-07``), 15-20 times faster than ``repr`` per
+    value, which made writing a CSV ten times slower than cleaning it."""
+    flat = np.asarray(values, dtype=np.float64).reshape(-1)
+    if flat.size == 0:
+        return []
+    tokens = orjson.dumps(flat.tolist())[1:-1].decode().split(",")
+    odd = ~np.isfinite(flat)  # orjson writes NaN and ±inf as null
+    for i in np.flatnonzero(odd).tolist():
+        tokens[i] = "" if math.isnan(flat[i]) else repr(float(flat[i]))
+    return tokens
 
 
 def parse_floats(

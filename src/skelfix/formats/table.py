@@ -33,7 +33,7 @@ from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
 from ..recording import PROVENANCE_WORDS, STATE_WORDS, Body, FloatArray, Provenance, Recording
 from ..skeleton import KINECT_V2, TOPOLOGIES, Topology
-from ._text import cut_short, fmt_float, parse_float, parse_int, recording_meta
+from ._text import cut_short, fmt_float, fmt_floats, parse_float, parse_int, recording_meta
 
 __all__ = ["HEADER", "MAX_BODY_IDS", "TableWriter", "read_table", "write_table"]
 
@@ -249,8 +249,35 @@ def _line_start(text: str, line: int) -> int:
     return pos
 
 
+#: state and provenance words by code, for looking a whole array up at once
+_STATE_TEXT = np.array([STATE_WORDS.get(k, "") for k in range(max(STATE_WORDS) + 1)], object)
+_PROV_TEXT = np.array(
+    [PROVENANCE_WORDS.get(k, "") for k in range(max(PROVENANCE_WORDS) + 1)], object
+)
+#: frames formatted together by :func:`write_table` (bounds the text held in memory)
+_CHUNK_FRAMES = 2048
+
+
+def _blocks(frames: Sequence[str], times: Sequence[str], bid: str, names: Sequence[str],
+            pos: FloatArray, states: npt.NDArray[np.int8],
+            prov: npt.NDArray[np.uint8] | None) -> list[str]:  # fmt: skip
+    """One body's rows over ``n`` frames, one text block (``J`` lines) per frame: ``frames``
+    and ``times`` ``(n,)`` as text, ``pos`` ``(n, J, 3)``, ``states``/``prov`` ``(n, J)``."""
+    n, j = states.shape
+    bid = bid.replace(",", "_").replace("\n", "_")
+    xyz = fmt_floats(pos)
+    words = _PROV_TEXT[prov.reshape(-1)].tolist() if prov is not None else [""] * (n * j)
+    lines = list(map(",".join, zip(
+        [s for s in frames for _ in range(j)], [s for s in times for _ in range(j)],
+        [bid] * (n * j), list(names) * n, xyz[0::3], xyz[1::3], xyz[2::3],
+        _STATE_TEXT[states.reshape(-1)].tolist(), words, strict=True,
+    )))  # fmt: skip
+    return ["\n".join(lines[k * j : (k + 1) * j]) + "\n" for k in range(n)]
+
+
 class TableWriter:
-    """Writes a skelfix CSV frame by frame (the whole-recording writer and ``serve --record``).
+    """Writes a skelfix CSV frame by frame (``serve --record``; :func:`write_table` writes a
+    whole recording with the same rows).
 
     ``write_frame`` takes the bodies present in one frame: ``(id, positions (J, 3) m, states
     (J,), provenance (J,) or None)``; frames are numbered in the order they are written.
@@ -269,32 +296,35 @@ class TableWriter:
             tuple[str, FloatArray, npt.NDArray[np.int8], npt.NDArray[np.uint8] | None]
         ],
     ) -> None:
-        f, ts = self.frame, fmt_float(t)
+        f, ts = str(self.frame), fmt_float(t)
         self.frame += 1
         if not bodies:
             self.out.write(f"{f},{ts},,,,,,,\n")
             return
-        lines = []
-        for bid, pos, states, prov in bodies:
-            bid = bid.replace(",", "_").replace("\n", "_")
-            for j, name in enumerate(self.names):
-                p = pos[j]
-                word = PROVENANCE_WORDS[int(prov[j])] if prov is not None else ""
-                lines.append(
-                    f"{f},{ts},{bid},{name},{fmt_float(p[0])},{fmt_float(p[1])},"
-                    f"{fmt_float(p[2])},{STATE_WORDS[int(states[j])]},{word}\n"
-                )
-        self.out.write("".join(lines))
+        self.out.write("".join(
+            _blocks([f], [ts], bid, self.names, np.asarray(pos)[None],
+                    np.asarray(states)[None], None if prov is None else np.asarray(prov)[None])[0]
+            for bid, pos, states, prov in bodies
+        ))  # fmt: skip
 
 
 def write_table(rec: Recording, out: TextIO) -> None:
+    """The whole recording, :data:`_CHUNK_FRAMES` frames at a time (rows as
+    :meth:`TableWriter.write_frame` writes them)."""
     writer = TableWriter(out, rec.topology)
-    for f in range(rec.n_frames):
-        writer.write_frame(
-            float(rec.times[f]),
-            [
-                (b.id, b.positions[f], b.states[f],
-                 b.provenance[f] if b.provenance is not None else None)
-                for b in rec.bodies if b.present[f]
-            ],
-        )  # fmt: skip
+    times = fmt_floats(rec.times)
+    for c0 in range(0, rec.n_frames, _CHUNK_FRAMES):
+        c1 = min(c0 + _CHUNK_FRAMES, rec.n_frames)
+        per_body = []
+        for b in rec.bodies:
+            idx = c0 + np.flatnonzero(b.present[c0:c1])
+            prov = b.provenance[idx] if b.provenance is not None else None
+            blocks = _blocks([str(f) for f in idx.tolist()], [times[f] for f in idx.tolist()],
+                             b.id, writer.names, b.positions[idx], b.states[idx], prov)  # fmt: skip
+            per_body.append(dict(zip(idx.tolist(), blocks, strict=True)))
+        text = []
+        for f in range(c0, c1):
+            parts = [pb[f] for pb in per_body if f in pb]
+            text.append("".join(parts) if parts else f"{f},{times[f]},,,,,,,\n")
+        out.write("".join(text))
+    writer.frame = rec.n_frames
