@@ -9,6 +9,7 @@ than the coasting limit, left/right swaps, a body lost for over a second.
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -91,3 +92,25 @@ def test_skelfix_kernel_equals_reference(seed: int, spec: dict[str, bool | int |
     t = np.array([times[-1] + 0.01])
     np.testing.assert_allclose(a.sample(t), b.sample(t), atol=1e-9, equal_nan=True)
     np.testing.assert_allclose(a.lengths(), b.lengths(), atol=1e-12, equal_nan=True)
+
+
+def test_numba_caches_go_when_any_source_changes(tmp_path: Path) -> None:
+    """numba would keep a caller's cache after an edit to a helper in another file; the
+    package drops every cache when any source differs from the one they were made from."""
+    from skelfix.methods._jit import drop_stale_caches
+
+    (tmp_path / "methods" / "__pycache__").mkdir(parents=True)
+    (tmp_path / "methods" / "cv.py").write_text("x = 1\n")
+    (tmp_path / "methods" / "kernel.py").write_text("y = 2\n")
+    cached = tmp_path / "methods" / "__pycache__" / "kernel.tracker_kernel-1.py311.nbi"
+    pyc = tmp_path / "methods" / "__pycache__" / "kernel.cpython-311.pyc"
+    cached.write_bytes(b"old"), pyc.write_bytes(b"pyc")
+    assert drop_stale_caches(tmp_path)  # no record yet: made by unknown sources
+    assert not cached.exists()
+    assert pyc.exists()
+    cached.write_bytes(b"new")
+    assert not drop_stale_caches(tmp_path)
+    assert cached.exists()
+    (tmp_path / "methods" / "cv.py").write_text("x = 3\n")  # the helper's file, not the caller's
+    assert drop_stale_caches(tmp_path)
+    assert not cached.exists()

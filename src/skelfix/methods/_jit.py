@@ -8,8 +8,10 @@ implementation to keep in step.
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar, cast
 
 import numpy.typing as npt
@@ -31,8 +33,34 @@ F = TypeVar("F", bound=Callable[..., Any])
 #: whether kernels are compiled (false only under ``SKELFIX_NO_JIT=1``)
 COMPILED = not os.environ.get("SKELFIX_NO_JIT")
 
+
+def drop_stale_caches(root: Path) -> bool:
+    """Delete numba's on-disk caches under the package ``root`` when any of its sources has
+    changed since they were made; returns whether it did.
+
+    numba checks a cached function against its own file only: after an edit to a helper in
+    another file (``cv.py``, under the ``paper`` kernel) the caller's old machine code would
+    go on running. A digest of every source, kept beside the caches, catches that."""
+    digest = hashlib.sha1()
+    for p in sorted(root.rglob("*.py")):
+        digest.update(p.relative_to(root).as_posix().encode() + b"\0" + p.read_bytes())
+    stamp = root / "__pycache__" / "numba-sources.sha1"
+    try:
+        if stamp.is_file() and stamp.read_text() == digest.hexdigest():
+            return False
+        for f in root.rglob("__pycache__/*.nb[ic]"):
+            f.unlink(missing_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.write_text(digest.hexdigest())
+    except OSError:  # a read-only install: numba keeps its caches in the user's folder
+        return False
+    return True
+
+
 if COMPILED:
     import numba
+
+    drop_stale_caches(Path(__file__).resolve().parents[1])
 
     def jit(fn: F) -> F:
         """Compile ``fn`` with numba (cached on disk, releasing the GIL)."""

@@ -33,9 +33,9 @@ def cv_predict(x: Arr, v: Arr, cov: Arr, b: int, j: int, dt: float, q: float,
         x[b, j, k] = x[b, j, k] + v[b, j, k] * dt
         v[b, j, k] = v[b, j, k] * decay
     p00, p01, p11 = cov[b, j, 0], cov[b, j, 1], cov[b, j, 2]
-    cov[b, j, 0] = p00 + dt * (2 * p01 + dt * p11) + q * dt**3 / 3
-    cov[b, j, 1] = (p01 + dt * p11 + q * dt**2 / 2) * decay
-    cov[b, j, 2] = (p11 + q * dt) * decay**2
+    cov[b, j, 0] = p00 + dt * (2 * p01 + dt * p11) + q * (dt * dt * dt) / 3
+    cov[b, j, 1] = (p01 + dt * p11 + q * (dt * dt) / 2) * decay
+    cov[b, j, 2] = (p11 + q * dt) * (decay * decay)
 
 
 @jit_noalloc

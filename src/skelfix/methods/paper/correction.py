@@ -150,7 +150,8 @@ def _estimate_direction(
     bz = out[b, p, 2] - out[b, g, 2]
     bl = math.sqrt(bx * bx + by * by + bz * bz)
     if bl > 1e-12:
-        return bx / bl, by / bl, bz / bl
+        inv = 1.0 / bl
+        return bx * inv, by * inv, bz * inv
     return math.nan, math.nan, math.nan
 
 
@@ -161,7 +162,8 @@ def _remember_direction(b: int, j: int, p: int, out: Arr, last_dir: Arr) -> None
     nz = out[b, j, 2] - out[b, p, 2]
     nl = math.sqrt(nx * nx + ny * ny + nz * nz)
     if nl > 1e-12:
-        last_dir[b, j, 0], last_dir[b, j, 1], last_dir[b, j, 2] = nx / nl, ny / nl, nz / nl
+        inv = 1.0 / nl
+        last_dir[b, j, 0], last_dir[b, j, 1], last_dir[b, j, 2] = nx * inv, ny * inv, nz * inv
 
 
 @jit_noalloc
