@@ -128,8 +128,9 @@ def test_bvh_maps_to_kinect_v2_and_writes_as_ntu(tmp_path: Path, path: Path) -> 
 @given(values=st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), max_size=50))
 def test_written_numbers_read_back_exactly_with_pythons_own_parser(values: list[float]) -> None:
     """The fast number text (orjson's) against Python's ``float()``: every finite double comes
-    back bit for bit (``-0.0`` included), NaN is the empty field, ±inf its ``repr``."""
-    from skelfix.formats._text import fmt_float, fmt_floats
+    back bit for bit (``-0.0`` included), NaN is the empty field, ±inf its ``repr``; rows of
+    points say the same numbers."""
+    from skelfix.formats._text import fmt_float, fmt_floats, fmt_points
 
     tokens = fmt_floats(np.asarray(values, dtype=np.float64))
     assert len(tokens) == len(values)
@@ -143,3 +144,6 @@ def test_written_numbers_read_back_exactly_with_pythons_own_parser(values: list[
             assert back == v, (v, tok)
             assert np.signbit(back) == np.signbit(v), (v, tok)
         assert fmt_float(v) == tok
+    usable = len(values) - len(values) % 3
+    points = fmt_points(np.asarray(values[:usable], dtype=np.float64).reshape(-1, 3))
+    assert ",".join(points).split(",") == (tokens[:usable] if usable else [""])

@@ -23,6 +23,7 @@ __all__ = [
     "decode",
     "fmt_float",
     "fmt_floats",
+    "fmt_points",
     "parse_float",
     "parse_floats",
     "parse_int",
@@ -107,6 +108,20 @@ def fmt_floats(values: npt.ArrayLike) -> list[str]:
     for i in np.flatnonzero(odd).tolist():
         tokens[i] = "" if math.isnan(flat[i]) else repr(float(flat[i]))
     return tokens
+
+
+def fmt_points(points: npt.ArrayLike) -> list[str]:
+    """``x,y,z`` of every point ``(N, 3)``, each coordinate as :func:`fmt_floats` writes it
+    (one orjson call on the array: its nested lists are already the rows' text)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if pts.shape[0] == 0:
+        return []
+    if np.isinf(pts).any():  # orjson would write null: the per-value path says inf
+        flat = fmt_floats(pts)
+        return [",".join(flat[k : k + 3]) for k in range(0, len(flat), 3)]
+    raw = orjson.dumps(np.ascontiguousarray(pts), option=orjson.OPT_SERIALIZE_NUMPY)
+    text = raw[2:-2].replace(b"null", b"").decode()
+    return text.split("],[")
 
 
 def parse_floats(

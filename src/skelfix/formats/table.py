@@ -33,7 +33,15 @@ from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
 from ..recording import PROVENANCE_WORDS, STATE_WORDS, Body, FloatArray, Provenance, Recording
 from ..skeleton import KINECT_V2, TOPOLOGIES, Topology
-from ._text import cut_short, fmt_float, fmt_floats, parse_float, parse_int, recording_meta
+from ._text import (
+    cut_short,
+    fmt_float,
+    fmt_floats,
+    fmt_points,
+    parse_float,
+    parse_int,
+    recording_meta,
+)
 
 __all__ = ["HEADER", "MAX_BODY_IDS", "TableWriter", "read_table", "write_table"]
 
@@ -249,11 +257,13 @@ def _line_start(text: str, line: int) -> int:
     return pos
 
 
-#: state and provenance words by code, for looking a whole array up at once
-_STATE_TEXT = np.array([STATE_WORDS.get(k, "") for k in range(max(STATE_WORDS) + 1)], object)
-_PROV_TEXT = np.array(
-    [PROVENANCE_WORDS.get(k, "") for k in range(max(PROVENANCE_WORDS) + 1)], object
-)
+#: the end of a row (``,state,provenance``) by state and provenance code; the last column:
+#: no provenance (raw input)
+_TAILS = np.array(
+    [[f",{STATE_WORDS.get(st, '')},{PROVENANCE_WORDS.get(pv, '')}" for pv in
+      range(max(PROVENANCE_WORDS) + 1)] + [f",{STATE_WORDS.get(st, '')},"]
+     for st in range(max(STATE_WORDS) + 1)], dtype=object,
+)  # fmt: skip
 #: frames formatted together by :func:`write_table` (bounds the text held in memory)
 _CHUNK_FRAMES = 2048
 
@@ -265,13 +275,11 @@ def _blocks(frames: Sequence[str], times: Sequence[str], bid: str, names: Sequen
     and ``times`` ``(n,)`` as text, ``pos`` ``(n, J, 3)``, ``states``/``prov`` ``(n, J)``."""
     n, j = states.shape
     bid = bid.replace(",", "_").replace("\n", "_")
-    xyz = fmt_floats(pos)
-    words = _PROV_TEXT[prov.reshape(-1)].tolist() if prov is not None else [""] * (n * j)
-    lines = list(map(",".join, zip(
-        [s for s in frames for _ in range(j)], [s for s in times for _ in range(j)],
-        [bid] * (n * j), list(names) * n, xyz[0::3], xyz[1::3], xyz[2::3],
-        _STATE_TEXT[states.reshape(-1)].tolist(), words, strict=True,
-    )))  # fmt: skip
+    cols = prov.reshape(-1) if prov is not None else _TAILS.shape[1] - 1
+    tails = _TAILS[states.reshape(-1), cols].tolist()
+    named = [f"{name}," for name in names]
+    heads = [f"{f},{t},{bid},{name}" for f, t in zip(frames, times, strict=True) for name in named]
+    lines = [h + xyz + tl for h, xyz, tl in zip(heads, fmt_points(pos), tails, strict=True)]
     return ["\n".join(lines[k * j : (k + 1) * j]) + "\n" for k in range(n)]
 
 
