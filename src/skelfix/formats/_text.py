@@ -92,8 +92,12 @@ def parse_int(token: str, *, path: str, line: int, what: str) -> int:
 
 
 def fmt_float(value: float) -> str:
-    """Shortest text that reads back to exactly the same float (``repr``); NaN as empty."""
-    return fmt_floats([value])[0]
+    """Shortest text that reads back to exactly the same float (orjson's; ``repr`` for ±inf,
+    which orjson writes as null); NaN as empty."""
+    v = float(value)
+    if math.isfinite(v):
+        return orjson.dumps(v).decode()
+    return "" if math.isnan(v) else repr(v)
 
 
 def fmt_floats(values: npt.ArrayLike) -> list[str]:

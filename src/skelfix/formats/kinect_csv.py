@@ -22,7 +22,7 @@ from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
 from ..recording import Body, Recording, State
 from ..skeleton import KINECT_V2
-from ._text import cut_short, fmt_float, parse_floats, parse_int, recording_meta, require_topology
+from ._text import cut_short, fmt_points, parse_floats, parse_int, recording_meta, require_topology
 
 __all__ = ["TICKS_PER_SECOND", "read_kinect_csv", "write_kinect_csv"]
 
@@ -126,11 +126,8 @@ def write_kinect_csv(rec: Recording, out: TextIO) -> None:
     for f in np.flatnonzero(body.present):
         tick = origin + round(float(rec.times[f]) * TICKS_PER_SECOND)
         parts = [str(tick)]
-        for j in range(_J):
-            p = body.positions[f, j]
-            state = int(body.states[f, j])
-            if not np.all(np.isfinite(p)):
-                parts.append("0,0,0,0")
-            else:
-                parts.append(f"{fmt_float(p[0])},{fmt_float(p[1])},{fmt_float(p[2])},{state}")
+        seen = np.isfinite(body.positions[f]).all(axis=-1).tolist()
+        states = body.states[f].tolist()
+        for j, xyz in enumerate(fmt_points(body.positions[f])):
+            parts.append(f"{xyz},{states[j]}" if seen[j] else "0,0,0,0")
         out.write(",".join(parts) + ",\n")

@@ -31,6 +31,7 @@ from ._scan import NOT_INT, scan_numbers
 from ._text import (
     cut_short,
     fmt_float,
+    fmt_floats,
     parse_floats,
     parse_int,
     recording_meta,
@@ -394,15 +395,17 @@ def write_ntu(rec: Recording, out: TextIO) -> None:
             ]
             out.write(_ntu_id(b.id, k) + " " + " ".join(text) + "\n")
             out.write(f"{_J}\n")
-            ex = {name: b.extras.get(name) for name in zeros}
-            for j in range(_J):
-                p = b.positions[f, j]
-                state = int(b.states[f, j])
-                xyz = [0.0, 0.0, 0.0] if not np.all(np.isfinite(p)) else list(p)
-                if not np.all(np.isfinite(p)):
-                    state = 0
-                cols = list(xyz)
-                for name, width in zeros.items():
-                    arr = ex[name]
-                    cols.extend(arr[f, j] if arr is not None else [0.0] * width)
-                out.write(" ".join(fmt_float(c) for c in cols) + f" {state}\n")
+            # Per joint: x y z, depth x y, colour x y, orientation w x y z (zeros if unknown).
+            cols = np.zeros((_J, 11))
+            seen = np.isfinite(b.positions[f]).all(axis=-1)
+            cols[seen, :3] = b.positions[f][seen]
+            at = 3
+            for name, width in zeros.items():
+                arr = b.extras.get(name)
+                if arr is not None:
+                    cols[:, at : at + width] = arr[f]
+                at += width
+            tokens = fmt_floats(cols)
+            states = np.where(seen, b.states[f], 0).tolist()
+            out.write("".join(" ".join(tokens[j * 11 : (j + 1) * 11]) + f" {states[j]}\n"
+                              for j in range(_J)))  # fmt: skip
