@@ -68,6 +68,8 @@ def test_a_written_file_with_two_bodies_reads_the_same(tmp_path: Path) -> None:
         # a field moved from one joint line to the next: the same number of tokens
         (lambda t: _move_field(t), "has 11 fields"),
         (lambda t: t + "1\n", "content after the last frame"),
+        (lambda t: "\n".join(t.split("\n")[: t.count("\n") // 2]), "file ends early"),
+        (lambda t: _same_body_twice(t), "appears twice in one frame"),
     ],
 )
 def test_out_of_the_ordinary_goes_to_the_careful_reader(
@@ -80,6 +82,16 @@ def test_out_of_the_ordinary_goes_to_the_careful_reader(
     p.write_text(bad)
     with pytest.raises(FormatError, match=error):
         skelfix.read(p)
+
+
+def _same_body_twice(text: str) -> str:
+    """The second body of the first two-body frame given the first one's id."""
+    lines = text.split("\n")
+    k = next(i for i, ln in enumerate(lines) if ln.strip() == "2")
+    parts = lines[k + 28].split()
+    parts[0] = lines[k + 1].split()[0]
+    lines[k + 28] = " ".join(parts)
+    return "\n".join(lines)
 
 
 def _move_field(text: str) -> str:
@@ -99,7 +111,7 @@ def test_the_scan_matches_python_floats() -> None:
     got, _, counts = scanned
     want = [float(tok) for tok in text.split()]
     assert got.tolist() == want  # exactly Python's own float of each token
-    assert counts == [3] * len(vals)
+    assert counts.tolist() == [3] * len(vals)
     assert scan_numbers("1.0 inf") is None
     assert scan_numbers("0.12345678901234567") is None  # 17 digits: the careful reader
     assert scan_numbers("5.09155387784432e-09") is None  # 10^-23: beyond the exact fast path

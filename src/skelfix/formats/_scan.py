@@ -96,7 +96,7 @@ def _scan(buf: Arr, pow10: Arr, values: Arr, ints: Arr, counts: Arr) -> tuple[in
 NOT_INT = -(2**62)
 
 
-def scan_numbers(text: str) -> tuple[Arr, Arr, list[int]] | None:
+def scan_numbers(text: str) -> tuple[Arr, Arr, Arr] | None:
     """``(values, ints, tokens per non-blank line)`` of ``text``, or ``None`` when it holds
     anything but plain decimals (or is not ASCII)."""
     try:
@@ -111,4 +111,4 @@ def scan_numbers(text: str) -> tuple[Arr, Arr, list[int]] | None:
     n_tok, n_lines, ok = _scan(buf, _POW10, values, ints, counts)
     if not ok:
         return None
-    return values[:n_tok], ints[:n_tok], counts[:n_lines].tolist()
+    return values[:n_tok], ints[:n_tok], counts[:n_lines]

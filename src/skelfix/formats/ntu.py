@@ -24,7 +24,7 @@ import numpy.typing as npt
 
 from ..errors import FormatError, TruncatedFileError
 from ..frames import CAMERA
-from ..methods._jit import COMPILED
+from ..methods._jit import COMPILED, Arr, jit
 from ..recording import Body, Recording, State
 from ..skeleton import KINECT_V2
 from ._scan import NOT_INT, scan_numbers
@@ -172,7 +172,52 @@ def _resize(b: Body, n: int) -> None:
     b.extras = {k: grown(v, 0.0) for k, v in b.extras.items()}
 
 
-_TWELVES = [12] * _J
+@jit
+def _layout(counts: Arr, ints: Arr, n_numbers: int, max_bodies: int,
+            n_joints: int) -> tuple[int, Arr, Arr, Arr]:  # fmt: skip
+    """The layout of a scanned NTU file (``counts`` tokens per line, ``ints`` each token's
+    integer value): ``(frames, frame, body id, token offset of the info line)`` per body-frame;
+    frames ``-1`` at the first line out of its place (the careful reader then says which)."""
+    cap = counts.shape[0] // (n_joints + 2) + 1
+    frame = np.empty(cap, dtype=np.int64)
+    ids = np.empty(cap, dtype=np.int64)
+    starts = np.empty(cap, dtype=np.int64)
+    bad = (-1, frame[:0], ids[:0], starts[:0])
+    n_lines = counts.shape[0]
+    if n_lines == 0 or counts[0] != 1 or ints[0] == NOT_INT:
+        return bad
+    n_frames = ints[0]
+    if not 0 <= n_frames <= 10_000_000:
+        return bad
+    li, t, k = 1, 1, 0
+    per_body = 10 + 1 + n_joints * 12
+    for f in range(n_frames):
+        if li >= n_lines or counts[li] != 1 or ints[t] == NOT_INT:
+            return bad
+        n_bodies = ints[t]
+        li, t = li + 1, t + 1
+        if not 0 <= n_bodies <= max_bodies:
+            return bad
+        first = k
+        for _ in range(n_bodies):
+            if li + 2 + n_joints > n_lines or k >= cap:
+                return bad
+            if counts[li] != 10 or counts[li + 1] != 1 or ints[t + 10] != n_joints:
+                return bad
+            for q in range(li + 2, li + 2 + n_joints):
+                if counts[q] != 12:
+                    return bad
+            if ints[t] == NOT_INT:
+                return bad
+            for q in range(first, k):
+                if ids[q] == ints[t]:
+                    return bad  # one body twice in a frame
+            frame[k], ids[k], starts[k] = f, ints[t], t
+            k += 1
+            li, t = li + 2 + n_joints, t + per_body
+    if li != n_lines or t != n_numbers:
+        return bad
+    return n_frames, frame[:k], ids[:k], starts[:k]
 
 
 def _read_fast(text: str, where: str) -> Recording | None:
@@ -185,44 +230,18 @@ def _read_fast(text: str, where: str) -> Recording | None:
     if scanned is None:
         return None
     numbers, ints, counts = scanned
-    try:
-        if not counts or counts[0] != 1 or ints[0] == NOT_INT:
-            return None
-        n_frames = int(ints[0])
-        if not 0 <= n_frames <= 10_000_000:
-            return None
-        li, t = 1, 1
-        rows: list[tuple[int, str]] = []  # (frame, body id) per body-frame
-        starts: list[int] = []  # token offset of its info line
-        for f in range(n_frames):
-            if counts[li] != 1 or ints[t] == NOT_INT:
-                return None
-            n_bodies = int(ints[t])
-            li, t = li + 1, t + 1
-            if not 0 <= n_bodies <= _MAX_BODIES:
-                return None
-            seen = set()
-            for _ in range(n_bodies):
-                if counts[li] != 10 or counts[li + 1] != 1 or ints[t + 10] != _J:
-                    return None
-                if counts[li + 2 : li + 27] != _TWELVES or ints[t] == NOT_INT:
-                    return None
-                bid = str(int(ints[t]))
-                if bid in seen:
-                    return None
-                seen.add(bid)
-                rows.append((f, bid))
-                starts.append(t)
-                li, t = li + 27, t + 311
-        if li != len(counts) or t != len(numbers):
-            return None
-    except IndexError:
+    n_frames, frame, ids_int, starts = _layout(counts, ints, len(numbers), _MAX_BODIES, _J)
+    if n_frames < 0:
         return None
-    ids = list(dict.fromkeys(bid for _, bid in rows))
-    if len(ids) > _MAX_BODY_IDS:
+    # Body ids in the order they first appear; each body-frame's slot among them.
+    uniq, first, slot = np.unique(ids_int, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    if len(order) > _MAX_BODY_IDS:
         return None
-    where_vals = np.asarray(starts, dtype=np.intp)[:, None] + 1 + np.arange(310)
-    vals = numbers[where_vals] if starts else np.zeros((0, 310))
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    slot, ids = rank[slot], [str(int(uniq[o])) for o in order]
+    vals = numbers[starts[:, None] + 1 + np.arange(310)]
     if not np.isfinite(vals).all():
         return None
     info = vals[:, :9]
@@ -230,8 +249,6 @@ def _read_fast(text: str, where: str) -> Recording | None:
     state = joints[..., 11]
     if not np.isin(state, (0.0, 1.0, 2.0)).all():
         return None
-    frame = np.array([f for f, _ in rows], dtype=np.intp)
-    slot = np.array([ids.index(b) for _, b in rows], dtype=np.intp) if rows else frame
     xyz = joints[..., 0:3]
     lost = (state == State.NOT_TRACKED) | (xyz == 0.0).all(axis=-1)
     bodies = []
