@@ -226,6 +226,23 @@ def _seated(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
     pose.lean += np.radians(6) + np.radians(8) * amount * amp
 
 
+def _desk_swivel(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    """Sitting on a swivel chair at a desk (knees less bent than on a chair), the hands
+    working in front, now and then swivelling to one side and leaning in."""
+    for side in ("Left", "Right"):
+        pose.hip_flex[side][:] = np.radians(78)
+        pose.knee[side][:] = np.radians(70)
+        pose.hip_abd[side][:] = np.radians(10)
+    work = np.sin(2 * np.pi * t * tempo / 1.7)
+    for k, side in enumerate(("Left", "Right")):
+        pose.arm_flex[side] += np.radians(45) + np.radians(15) * amp * (work if k else -work)
+        pose.elbow[side] += np.radians(75)
+        pose.arm_cross[side] += np.radians(10)
+    amount, which = _hold_cycle(t * tempo, 6.0)
+    pose.yaw[:] = np.radians(35) * amp * amount * np.where(which == 0, 1.0, -1.0)
+    pose.lean += np.radians(10) + np.radians(12) * amount * amp
+
+
 MOTIONS: dict[str, Callable[[FloatArray, Pose, float, float], None]] = {
     "shoulder-stretch": _shoulder_stretch,
     "quad-stretch": _quad_stretch,
@@ -240,6 +257,7 @@ TUNING_MOTIONS: dict[str, Callable[[FloatArray, Pose, float, float], None]] = {
     "march": _march,
     "reach-across": _reach_across,
     "lunge-wave": _lunge_wave,
+    "desk-swivel": _desk_swivel,
 }
 
 
