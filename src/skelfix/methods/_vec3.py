@@ -29,5 +29,5 @@ def norm(x: float, y: float, z: float) -> float:
 def unit(x: float, y: float, z: float) -> tuple[float, float, float, float]:
     """The unit vector along ``(x, y, z)`` and the length (a length ≤ 1e-9 is left as is)."""
     n = norm(x, y, z)
-    d = n if n > 1e-9 else 1.0
-    return x / d, y / d, z / d, n
+    inv = 1.0 / n if n > 1e-9 else 1.0
+    return x * inv, y * inv, z * inv, n

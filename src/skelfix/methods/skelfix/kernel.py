@@ -236,12 +236,13 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
 @jit_noalloc
 def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2: float,
             r: float, dt: float, q0: float, prm: Arr, alive: bool, adapt: bool,
-            r_var: float) -> tuple[bool, float]:  # fmt: skip
+            r_var: float, coast: float) -> tuple[bool, float]:  # fmt: skip
     """Point ``j``'s filter, its process noise grown with speed and, unmeasured (``r`` NaN),
-    its velocity decaying; where ``adapt``, the innovation updates the noise estimate
-    ``r_var``. Returns whether the point is alive after, and ``r_var``."""
+    its velocity decaying by ``coast`` (e^(−dt/coast_tau_s)); where ``adapt``, the innovation
+    updates the noise estimate ``r_var``. Returns whether the point is alive after, and
+    ``r_var``."""
     has = not math.isnan(r) and not _nan3(z0, z1, z2)
-    decay = 1.0 if has else math.exp(-dt / prm[_I_COAST_TAU])
+    decay = 1.0 if has else coast
     vx, vy, vz = v[bi, j, 0], v[bi, j, 1], v[bi, j, 2]
     q = q0 + prm[_I_SPEED_GAIN] * (vx * vx + vy * vy + vz * vz)
     cv_predict(b, v, cov, bi, j, dt, q, decay)
@@ -306,12 +307,12 @@ def _root_measurement(z: Arr, tracked: Arr, inferred: Arr, root: int,
 @jit_noalloc
 def _bone_measurement(j: int, z: Arr, ax: float, ay: float, az: float, tracked: Arr,
                       inferred: Arr, length: float, b: Arr, v: Arr, bi: int,
-                      dt: float, r_var: Arr, prm: Arr,
-                      unseen_s: float) -> tuple[float, float, float, float]:  # fmt: skip
+                      dt: float, r_var: Arr, prm: Arr, unseen_s: float,
+                      cos_gate: float) -> tuple[float, float, float, float]:  # fmt: skip
     """Bone ``j``'s variance (NaN: none) and measurement (joint minus its parent's output,
     the anchor ``a*``): tracked as measured; inferred as a direction at the bone's length,
-    refused beyond ``inferred_gate_deg`` of the predicted bone, its σ growing by one
-    ``noise_inferred`` every ``inferred_decay_s`` since the joint was last tracked
+    refused beyond ``inferred_gate_deg`` (its cosine ``cos_gate``) of the predicted bone, its
+    σ growing by one ``noise_inferred`` every ``inferred_decay_s`` since the joint was last tracked
     (``unseen_s``; a camera's guess grows stale); first seen inferred, as is."""
     mx, my, mz = z[j, 0] - ax, z[j, 1] - ay, z[j, 2] - az
     inf = inferred[j] and not math.isnan(length)
@@ -319,7 +320,7 @@ def _bone_measurement(j: int, z: Arr, ax: float, ay: float, az: float, tracked: 
         ux, uy, uz, _ = unit(mx, my, mz)
         wx, wy, wz, _ = unit(b[bi, j, 0] + v[bi, j, 0] * dt, b[bi, j, 1] + v[bi, j, 1] * dt,
                              b[bi, j, 2] + v[bi, j, 2] * dt)  # fmt: skip
-        if wx * ux + wy * uy + wz * uz < math.cos(math.radians(prm[_I_INFERRED_GATE])):
+        if wx * ux + wy * uy + wz * uz < cos_gate:
             inf = False
     if tracked[j]:
         var = r_var[bi, j] if prm[_I_ADAPT] > 0 else prm[_I_NOISE_TRACKED] ** 2
@@ -348,10 +349,10 @@ def _ik_circle(d: float, l1: float, l2: float) -> tuple[float, float, bool]:
 @jit_noalloc
 def _remember_pole(j: int, z: Arr, tracked: Arr, parents: Arr, ik_child: Arr,
                    lengths: Arr, pole: Arr, ik_res: Arr, bi: int, tau: float,
-                   dt: float) -> None:  # fmt: skip
+                   rate: float) -> None:  # fmt: skip
     """Joint ``j`` seen with its parent and IK child: remember the side the chain bends to and
-    (``tau`` > 0: an exponential average over about ``tau`` s) how far the joint sits from the
-    IK's answer, along the line and away from it."""
+    (``tau`` > 0: an exponential average over about ``tau`` s, ``rate`` = 1 − e^(−dt/tau) this
+    frame) how far the joint sits from the IK's answer, along the line and away from it."""
     c0, pj = ik_child[j, 0], parents[j]
     if not (c0 >= 0 and tracked[j] and tracked[c0] and tracked[pj]):
         return
@@ -363,7 +364,6 @@ def _remember_pole(j: int, z: Arr, tracked: Arr, parents: Arr, ik_child: Arr,
         pole[bi, j, 0], pole[bi, j, 1], pole[bi, j, 2] = wx, wy, wz
     if not (tau > 0 and d > 1e-6 and not math.isnan(lengths[j] + lengths[c0])):
         return
-    rate = 1.0 - math.exp(-dt / tau)
     h, radius, _ = _ik_circle(d, lengths[j], lengths[c0])
     for k, miss in ((0, dot - h), (1, n - radius)):
         old = ik_res[bi, j, k]
@@ -488,11 +488,14 @@ def tracker_kernel(
     use_inf, use_ik, adapt = prm[_I_USE_INFERRED] > 0, prm[_I_USE_IK] > 0, prm[_I_ADAPT] > 0
     z, pred_b, pred = pts[0], pts[1], pts[2]
     swapped, tracked, inferred = flags[0], flags[1], flags[2]
+    cos_gate = math.cos(math.radians(prm[_I_INFERRED_GATE]))
     for bi in range(n_bodies):
         _load(positions, states, bi, z, st)
         for j in range(n_joints):
             swapped[j] = False
         dt = max(t[bi] - t_last[bi] if not math.isnan(t_last[bi]) else 0.0, 0.0)
+        coast = math.exp(-dt / prm[_I_COAST_TAU])  # per frame, not per joint
+        ik_rate = 1.0 - math.exp(-dt / prm[_I_IK_RESIDUAL]) if prm[_I_IK_RESIDUAL] > 0 else 0.0
         body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, has_fixed, prior,
                      prm[_I_PRIOR_W], trunk, 2 * prm[_I_NOISE_TRACKED] ** 2, prm[_I_SPREAD],
                      prm[_I_SYM_TOL], lengths)  # fmt: skip
@@ -523,7 +526,7 @@ def tracker_kernel(
                                             prm[_I_WHOLE_BODY] > 0)  # fmt: skip
         alive[bi, root], _ = _filter(
             b_s, v_s, cov, bi, root, zx, zy, zz, sig * sig, dt, prm[_I_ACCEL_ROOT], prm,
-            alive[bi, root], False, 0.0,
+            alive[bi, root], False, 0.0, coast,
         )  # fmt: skip
         t_root[bi] = t[bi] if not math.isnan(sig) else t_root[bi]
         if not (t[bi] - t_root[bi] <= prm[_I_ROOT_COAST]):
@@ -540,19 +543,19 @@ def tracker_kernel(
             ax, ay, az = out[bi, pj, 0], out[bi, pj, 1], out[bi, pj, 2]  # the anchor
             r, zx, zy, zz = _bone_measurement(j, z, ax, ay, az, tracked, inferred, length, b_s,
                                               v_s, bi, dt, r_var, prm,
-                                              t[bi] - t_seen[bi, j])  # fmt: skip
+                                              t[bi] - t_seen[bi, j], cos_gate)  # fmt: skip
             if tracked[j]:
                 t_seen[bi, j] = t[bi]
             if use_ik:
                 _remember_pole(j, z, tracked, parents, ik_child, lengths, pole, ik_res, bi,
-                               prm[_I_IK_RESIDUAL], dt)  # fmt: skip
+                               prm[_I_IK_RESIDUAL], ik_rate)  # fmt: skip
                 if not tracked[j]:
                     r, zx, zy, zz = _ik_fuse(j, z, ax, ay, az, tracked, lengths, ik_child, b_s,
                                              v_s, bi, dt, pole, ik_res, prm, r, zx, zy,
                                              zz)  # fmt: skip
             alive[bi, j], r_var[bi, j] = _filter(
                 b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], prm,
-                alive[bi, j], adapt and tracked[j], r_var[bi, j],
+                alive[bi, j], adapt and tracked[j], r_var[bi, j], coast,
             )  # fmt: skip
             if alive[bi, j] and not math.isnan(ax):
                 if constrain and not math.isnan(length):
