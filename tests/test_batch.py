@@ -93,3 +93,23 @@ def test_bad_batch_options_are_one_line(tmp_path: Path) -> None:
         plan(str(tmp_path / "*.skeleton"), tmp_path / "out", "raw")
     with pytest.raises(ValueError, match="no such folder"):
         plan(str(tmp_path / "missing"), tmp_path / "out", "raw")
+
+
+def test_a_record_cut_short_by_a_crash_redoes_only_that_file(tmp_path: Path) -> None:
+    """The record is appended one line per finished file; a crash that cuts its last line
+    costs that file only, and the record stays readable after the next run."""
+    _tree(tmp_path / "in", n=3)
+    pattern = str(tmp_path / "in" / "S001" / "*C001*.skeleton")
+    out = tmp_path / "out"
+    first = run_tasks(plan(pattern, out, "raw"), out)
+    assert len(first) == 2
+    assert all(r.error is None for r in first)
+    record = out / MANIFEST
+    lines = record.read_bytes().splitlines(keepends=True)
+    assert len(lines) == 2
+    record.write_bytes(lines[0] + lines[1][: len(lines[1]) // 2])  # torn
+    again = run_tasks(plan(pattern, out, "raw"), out)
+    assert sorted(r.skipped for r in again) == [False, True]
+    entries = [json.loads(x) for x in record.read_bytes().splitlines() if x.strip()[-1:] == b"}"]
+    assert len(entries) == 2  # the kept line and the file made again
+    assert all(r.skipped for r in run_tasks(plan(pattern, out, "raw"), out))

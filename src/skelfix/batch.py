@@ -5,10 +5,11 @@ address), so that the same command scales from a laptop to a cluster.
 - **Plan** (:func:`plan`): the inputs are a folder (every file under it a reader knows, by
   extension) or a glob; each output keeps the input's path below the folder (below the glob's
   fixed part), with the output format's extension.
-- **Resumable**: ``OUTDIR/.skelfix-clean.json`` records, per output, the input's size and
-  modification time and the settings; a file already done with the same input and settings is
-  skipped. Each output is written atomically (:func:`skelfix.write`), and the record after it,
-  so an interrupted run loses at most the files in flight.
+- **Resumable**: ``OUTDIR/.skelfix-clean.jsonl`` records, per output, the input's size and
+  modification time and the settings (one line appended per finished file); a file already
+  done with the same input and settings is skipped. Each output is written atomically
+  (:func:`skelfix.write`), and its line after it, so an interrupted run loses at most the
+  files in flight and those of the last second.
 - **One bad file never stops the run**: its one-line reason is kept (:class:`FileResult`) and
   the summary lists it.
 """
@@ -43,7 +44,7 @@ __all__ = [
 ]
 
 #: the record of finished files in the output folder
-MANIFEST = ".skelfix-clean.json"
+MANIFEST = ".skelfix-clean.jsonl"
 #: files cleaned together in one batch (one task for a worker)
 CHUNK = 16
 #: extensions that hold skeletons (a folder's other files are not inputs)
@@ -181,36 +182,47 @@ def _readable(p: Path) -> bool:
 
 
 class Manifest:
-    """``OUTDIR/.skelfix-clean.json``: the finished outputs and what they were made from."""
+    """``OUTDIR/.skelfix-clean.jsonl``: the finished outputs and what they were made from, one
+    JSON line per file appended as it finishes (the last line about an output wins). Appending
+    keeps a whole-dataset run linear: rewriting one record of 114,480 files (27 MB) every two
+    seconds cost a core a tenth of its time. A line cut short by a crash is ignored (that file
+    is made again)."""
 
     def __init__(self, outdir: Path) -> None:
         self.path = outdir / MANIFEST
         self.done: dict[str, Any] = {}
+        self.damaged = 0
         if self.path.is_file():
-            try:
-                self.done = json.loads(self.path.read_text())
-            except (json.JSONDecodeError, UnicodeDecodeError):
-                self.done = {}  # a damaged record: everything is made again
-        self._unsaved = 0
-        self._saved_at = time.monotonic()
+            with open(self.path, "rb") as f:
+                for line in f:
+                    try:
+                        entry = json.loads(line)
+                        self.done[entry["dst"]] = entry["key"]
+                    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError):
+                        self.damaged += 1
+        self._out: Any = None
+        self._flushed_at = time.monotonic()
 
     def fresh(self, task: CleanTask) -> bool:
         return Path(task.dst).is_file() and self.done.get(task.dst) == task.key()
 
     def add(self, task: CleanTask) -> None:
-        self.done[task.dst] = task.key()
-        self._unsaved += 1
-        if self._unsaved >= 200 or time.monotonic() - self._saved_at > 2.0:
-            self.save()
+        key = task.key()
+        self.done[task.dst] = key
+        if self._out is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._out = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 (closed in save)
+            if self._out.tell() > 0 and self.damaged:
+                self._out.write("\n")  # a torn last line: the next entry starts afresh
+        self._out.write(json.dumps({"dst": task.dst, "key": key}) + "\n")
+        if time.monotonic() - self._flushed_at > 1.0:
+            self._out.flush()
+            self._flushed_at = time.monotonic()
 
     def save(self) -> None:
-        if not self._unsaved:
-            return
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        tmp.write_text(json.dumps(self.done))
-        os.replace(tmp, self.path)
-        self._unsaved, self._saved_at = 0, time.monotonic()
+        if self._out is not None:
+            self._out.close()
+            self._out = None
 
 
 def run_tasks(
