@@ -14,6 +14,7 @@ Both paths run the same :class:`~skelfix.methods.base.Stage` code once per frame
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, overload
@@ -201,21 +202,43 @@ def _steps(
         yield f, here, res, prov
 
 
+def _resets(batch: _Batch, drop_after_s: float) -> dict[int, npt.NDArray[np.bool_]]:
+    """The frames where a body comes back after more than ``drop_after_s`` (it starts afresh
+    there, as :func:`_steps` does): frame -> rows."""
+    out: dict[int, npt.NDArray[np.bool_]] = {}
+    for s in range(len(batch.slots)):
+        idx = np.flatnonzero(batch.present[s])
+        back = idx[1:][batch.times[s, idx[1:]] - batch.times[s, idx[:-1]] > drop_after_s]
+        for f in back.tolist():
+            out.setdefault(f, np.zeros(len(batch.slots), dtype=bool))[s] = True
+    return out
+
+
 def _at_frames(
     stage: Stage, batch: _Batch, recordings: Sequence[Recording], drop_after_s: float,
     progress: Callable[[int], Any] | None = None,
 ) -> list[tuple[FloatArray, npt.NDArray[np.uint8], npt.NDArray[np.bool_]]]:  # fmt: skip
     """Per batch row: output positions, provenance and presence at the input's frames."""
-    n_rows = len(batch.slots)
-    # Body-major, so that each row's output is one contiguous block (no gather at the end).
-    all_pos = np.empty((n_rows,) + batch.pos.shape[:1] + batch.pos.shape[2:])
+    n_rows, n_frames = len(batch.slots), batch.pos.shape[0]
+    # Body-major, so that each row's output is one contiguous block (no gather at the end);
+    # NaN and provenance 0 wherever a body is absent.
+    all_pos = np.full((n_rows,) + batch.pos.shape[:1] + batch.pos.shape[2:], np.nan)
     all_prov = np.zeros((n_rows,) + batch.states.shape[:1] + batch.states.shape[2:], np.uint8)
-    done = np.zeros(batch.pos.shape[0], dtype=bool)
-    for f, here, res, prov in _steps(stage, batch, drop_after_s, progress):
-        all_pos[:, f], all_prov[:, f], done[f] = res, prov, True
-        if not here.all():
-            all_pos[~here, f], all_prov[~here, f] = np.nan, 0
-    all_pos[:, ~done] = np.nan  # frames where no body was present
+    args = (batch.times, batch.pos, batch.states, batch.present)
+    if stage.frames(*args, 0, 0, all_pos, all_prov):
+        # The whole frame loop compiled; it stops only where a body starts afresh (and every
+        # 256 frames, for progress and so that an interrupt is heard).
+        resets = _resets(batch, drop_after_s)
+        cuts = sorted(set(resets) | set(range(0, n_frames, 256)) | {n_frames})
+        for f0, f1 in itertools.pairwise(cuts):
+            if f0 in resets:
+                stage.reset_rows(resets[f0])
+            stage.frames(*args, f0, f1, all_pos, all_prov)
+            if progress is not None and f1 % 256 == 0:
+                progress(256)
+    else:
+        for f, here, res, prov in _steps(stage, batch, drop_after_s, progress):
+            all_pos[here, f], all_prov[here, f] = res[here], prov[here]
     out = []
     for s, (k, _) in enumerate(batch.slots):
         n = recordings[k].n_frames

@@ -78,6 +78,16 @@ class Stage:
         """
         raise NotImplementedError
 
+    def frames(self, times: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8],
+               present: npt.NDArray[np.bool_], f0: int, f1: int, out: FloatArray,
+               prov: npt.NDArray[np.uint8]) -> bool:  # fmt: skip
+        """Frames ``f0``..``f1`` of a whole batch in one compiled call, as :meth:`step` frame by
+        frame would with the absent bodies left untouched: ``times``, ``present`` ``(B, F)``,
+        ``positions`` ``(F, B, J, 3)``, ``states`` ``(F, B, J)``; writes ``out``
+        ``(B, F, J, 3)`` and ``prov`` ``(B, F, J)`` where a body is present. Returns false, and
+        does nothing, for a stage without such a loop (the caller then steps each frame)."""
+        return False
+
     def sample(self, t: FloatArray) -> FloatArray:
         """Output at render time ``t`` ``(B,)`` (not before the last step); no state changes."""
         return self.last_out.copy()

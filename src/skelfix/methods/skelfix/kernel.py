@@ -16,6 +16,7 @@ Inside the per-joint loop points are read by index and vectors pass as three num
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from .._jit import (
     P_ESTIMATED,
@@ -31,7 +32,7 @@ from .._jit import (
 from .._vec3 import finite3, norm, unit
 from ..cv import cv_predict, cv_start, cv_update
 
-__all__ = ["DEFAULT_HEIGHT_M", "body_lengths", "predicted_tree", "tracker_kernel"]
+__all__ = ["DEFAULT_HEIGHT_M", "body_lengths", "predicted_tree", "tracker_frames", "tracker_kernel"]
 
 # Positions in the packed settings (PARAM_ORDER).
 _I_ACCEL_ROOT, _I_ACCEL_BONE, _I_NOISE_TRACKED, _I_NOISE_INFERRED, _I_COAST_TAU = 0, 1, 2, 3, 4
@@ -463,18 +464,19 @@ def _load(positions: Arr, states: Arr, bi: int, z: Arr, st: Arr) -> None:
 
 @jit_noalloc
 def tracker_kernel(
-    t: Arr, positions: Arr, states: Arr, prm: Arr,
+    t: Arr, positions: Arr, states: Arr, active: Arr, out: Arr, prov: Arr, prm: Arr,
     order: Arr, parents: Arr, mirror: Arr, ik_child: Arr,
     pair_l: Arr, pair_r: Arr, pair_group: Arr, root_kids: Arr, prior: Arr, trunk: Arr,
     b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
     t_root: Arr, t_seen: Arr, len_sum: Arr, len_n: Arr, r_var: Arr,
     swap_run: Arr, pole: Arr, ik_res: Arr, fixed: Arr, has_fixed: bool,
-    out: Arr, prov: Arr, last_var: Arr, last_swapped: Arr,
+    last_var: Arr, last_swapped: Arr,
     pts: Arr, st: Arr, lengths: Arr, flags: Arr, sums: Arr,
 ) -> None:  # fmt: skip
     """One frame for ``B`` bodies: ``t`` ``(B,)`` s, ``positions`` ``(B, J, 3)`` m, ``states``
-    ``(B, J)``; the state arrays are updated in place, ``out``/``prov`` written, and per joint
-    the filter variance ``last_var`` and whether its measurement was exchanged. ``pts``
+    ``(B, J)``; for the bodies where ``active`` ``(B,)`` (the others are left as they are) the
+    state arrays are updated in place, ``out``/``prov`` written, and per joint the filter
+    variance ``last_var`` and whether its measurement was exchanged. ``pts``
     ``(3, J, 3)``, ``st``, ``lengths``, ``flags`` ``(3, J)`` and ``sums`` ``(3, groups)`` are the
     caller's scratch: compiled without reference counting, the kernel makes no array.
 
@@ -490,6 +492,8 @@ def tracker_kernel(
     swapped, tracked, inferred = flags[0], flags[1], flags[2]
     cos_gate = math.cos(math.radians(prm[_I_INFERRED_GATE]))
     for bi in range(n_bodies):
+        if not active[bi]:
+            continue
         _load(positions, states, bi, z, st)
         for j in range(n_joints):
             swapped[j] = False
@@ -573,3 +577,15 @@ def tracker_kernel(
             last_var[bi, j] = cov[bi, j, 0] if alive[bi, j] else math.nan
             last_swapped[bi, j] = swapped[j]
         t_last[bi] = t[bi]
+
+
+@jit_noalloc
+def tracker_frames(times: Arr, positions: Arr, states: Arr, present: Arr, f0: int, f1: int,
+                   out: Arr, prov: Arr, rest: tuple[Any, ...]) -> None:  # fmt: skip
+    """:func:`tracker_kernel` over frames ``f0``..``f1`` of a batch in one compiled call:
+    ``times`` and ``present`` ``(B, F)``, ``positions`` ``(F, B, J, 3)``, ``states``
+    ``(F, B, J)``; ``out`` ``(B, F, J, 3)`` and ``prov`` ``(B, F, J)`` written where a body is
+    present (elsewhere untouched); ``rest``: the kernel's arguments after ``prov``."""
+    for f in range(f0, f1):
+        tracker_kernel(times[:, f], positions[f], states[f], present[:, f], out[:, f],
+                       prov[:, f], *rest)  # fmt: skip

@@ -3,13 +3,15 @@ the state arrays, and :func:`~skelfix.methods.skelfix.kernel.tracker_kernel` onc
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
 from ...skeleton import Topology
 from ..base import BONE_CV, FloatArray, Stage
-from .kernel import body_lengths, predicted_tree, tracker_kernel
+from .kernel import body_lengths, predicted_tree, tracker_frames, tracker_kernel
 from .params import SkelfixParams, pack
 
 __all__ = ["SkelfixTracker"]
@@ -101,6 +103,7 @@ class SkelfixTracker(Stage):
         self._pairs = (left.copy(), right.copy(), group.copy())  # contiguous, for the kernel
         self._no_fixed = np.empty((batch, topology.n_joints))
         self._prm = pack(self.params)
+        self._everyone = np.ones(batch, dtype=bool)
         j = topology.n_joints  # the kernel's scratch, made once
         self._scratch = (np.empty((3, j, 3)), np.empty(j, dtype=np.int8), np.empty(j),
                          np.zeros((3, j), dtype=bool), np.empty((3, len(self.groups))))  # fmt: skip
@@ -159,25 +162,37 @@ class SkelfixTracker(Stage):
                            self.params.constrain, pred_b, out[i])  # fmt: skip
         return out
 
+    def _rest(self) -> tuple[Any, ...]:
+        """The kernel's arguments after the frame's own (its settings, tables and state)."""
+        fixed = self.fixed if self.fixed is not None else self._no_fixed
+        return (
+            self._prm, self.order, self.parents, self.mirror, self.ik_child, *self._pairs,
+            self.children_of_root, self.prior, self.trunk, self.b, self.v, self.cov, self.alive,
+            self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n, self.r_var,
+            self.swap_run, self.pole, self.ik_res,
+            np.ascontiguousarray(fixed, dtype=np.float64), self.fixed is not None,
+            self.last_var, self.last_swapped, *self._scratch,
+        )  # fmt: skip
+
     def step(
         self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
     ) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
         out = np.empty((self.batch, self.n_joints, 3))
         prov = np.empty((self.batch, self.n_joints), dtype=np.uint8)
-        fixed = self.fixed if self.fixed is not None else self._no_fixed
         tracker_kernel(
             np.ascontiguousarray(t, dtype=np.float64),
             np.ascontiguousarray(positions, dtype=np.float64),
-            np.ascontiguousarray(states, dtype=np.int8),
-            self._prm, self.order, self.parents, self.mirror, self.ik_child, *self._pairs,
-            self.children_of_root, self.prior, self.trunk, self.b, self.v, self.cov, self.alive,
-            self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n, self.r_var,
-            self.swap_run, self.pole, self.ik_res,
-            np.ascontiguousarray(fixed, dtype=np.float64), self.fixed is not None, out, prov,
-            self.last_var, self.last_swapped, *self._scratch,
+            np.ascontiguousarray(states, dtype=np.int8), self._everyone, out, prov,
+            *self._rest(),
         )  # fmt: skip
         self.last_out = out
         return out, prov
+
+    def frames(self, times: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8],
+               present: npt.NDArray[np.bool_], f0: int, f1: int, out: FloatArray,
+               prov: npt.NDArray[np.uint8]) -> bool:  # fmt: skip
+        tracker_frames(times, positions, states, present, f0, f1, out, prov, self._rest())
+        return True
 
     def motion(self) -> tuple[int, FloatArray]:
         """The root's velocity and every bone vector's (:data:`~skelfix.methods.base.BONE_CV`):
