@@ -37,6 +37,8 @@ class Stage:
     def __init__(self, n_joints: int, batch: int = 1) -> None:
         self.n_joints = n_joints
         self.batch = batch
+        #: every body active: the mask :meth:`step` gives kernels that skip inactive bodies
+        self.everyone = np.ones(batch, dtype=bool)
         self.last_out = np.full((batch, n_joints, 3), np.nan)
         self.reset()
 

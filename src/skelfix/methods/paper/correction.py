@@ -168,15 +168,18 @@ def _remember_direction(b: int, j: int, p: int, out: Arr, last_dir: Arr) -> None
 
 @jit_noalloc
 def correction_kernel(
-    positions: Arr, states: Arr, order: Arr, parents: Arr,
+    positions: Arr, states: Arr, active: Arr, order: Arr, parents: Arr,
     limb: Arr, length_sum: Arr, length_count: Arr, last_dir: Arr,
     last_root: Arr, band: float, feed_tracked: bool, warmup: int, anchor_raw: bool,
     outside: int, reestimate: bool, out: Arr, prov: Arr, on_est: Arr,
 ) -> None:  # fmt: skip
     """Stage 1 for one frame of ``(B, J)`` joints, parent before child (see the module
-    docstring); updates the length sums, last directions and root in place."""
+    docstring), for the bodies where ``active`` ``(B,)``; updates the length sums, last
+    directions and root in place."""
     n_bodies, n_joints = states.shape
     for b in range(n_bodies):
+        if not active[b]:
+            continue
         _correct_root(b, order[0], positions, states, last_root, reestimate, out, prov, on_est)
         for k in range(1, n_joints):
             j = order[k]
@@ -271,7 +274,8 @@ class BoneCorrection(Stage):
 
     def kernel_args(self) -> tuple[Any, ...]:
         """The topology, state and settings in the order :func:`correction_kernel` takes them
-        after ``positions, states`` (the ``paper`` method calls the kernels in one go)."""
+        after ``positions, states, active`` (the ``paper`` method calls the kernels in one
+        go)."""
         prm = self.params
         return (
             self.order, self.parents, self.limb, self.length_sum, self.length_count,
@@ -297,7 +301,7 @@ class BoneCorrection(Stage):
         on_est = np.empty(states.shape, dtype=bool)
         correction_kernel(  # type: ignore[call-arg]
             np.ascontiguousarray(positions, dtype=np.float64), np.ascontiguousarray(states),
-            *self.kernel_args(), out, prov, on_est,
+            self.everyone, *self.kernel_args(), out, prov, on_est,
         )  # fmt: skip
         self.on_estimate = on_est
         self.last_out = out

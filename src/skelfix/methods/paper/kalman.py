@@ -93,6 +93,7 @@ def kalman_kernel(
     t: Arr,
     z: Arr,
     sigma: Arr,
+    active: Arr,
     x: Arr,
     v: Arr,
     cov: Arr,
@@ -106,9 +107,12 @@ def kalman_kernel(
     measured: Arr,
 ) -> None:
     """One frame for ``(B, J)`` joints: ``t`` ``(B,)`` s, ``z`` ``(B, J, 3)`` m, ``sigma``
-    ``(B, J)`` m (NaN: no measurement). Writes ``out`` (NaN where not alive) and ``measured``."""
+    ``(B, J)`` m (NaN: no measurement), for the bodies where ``active`` ``(B,)``. Writes
+    ``out`` (NaN where not alive) and ``measured``."""
     n_bodies, n_joints = sigma.shape
     for b in range(n_bodies):
+        if not active[b]:
+            continue
         dt = t[b] - t_last[b] if not math.isnan(t_last[b]) else 0.0
         for j in range(n_joints):
             s = sigma[b, j]
@@ -196,7 +200,8 @@ class KalmanStage(Stage):
         p = self.params
         kalman_kernel(
             np.ascontiguousarray(t, dtype=np.float64), np.ascontiguousarray(z),
-            np.ascontiguousarray(sigma, dtype=np.float64), self.x, self.v, self.cov, self.t_last,
+            np.ascontiguousarray(sigma, dtype=np.float64), self.everyone, self.x, self.v,
+            self.cov, self.t_last,
             self.t_meas, self.alive, p.accel_psd, p.max_coast_s, p.init_speed_m_s**2, out,
             measured,
         )  # fmt: skip

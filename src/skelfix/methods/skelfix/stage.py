@@ -103,7 +103,6 @@ class SkelfixTracker(Stage):
         self._pairs = (left.copy(), right.copy(), group.copy())  # contiguous, for the kernel
         self._no_fixed = np.empty((batch, topology.n_joints))
         self._prm = pack(self.params)
-        self._everyone = np.ones(batch, dtype=bool)
         j = topology.n_joints  # the kernel's scratch, made once
         self._scratch = (np.empty((3, j, 3)), np.empty(j, dtype=np.int8), np.empty(j),
                          np.zeros((3, j), dtype=bool), np.empty((3, len(self.groups))))  # fmt: skip
@@ -182,7 +181,7 @@ class SkelfixTracker(Stage):
         tracker_kernel(
             np.ascontiguousarray(t, dtype=np.float64),
             np.ascontiguousarray(positions, dtype=np.float64),
-            np.ascontiguousarray(states, dtype=np.int8), self._everyone, out, prov,
+            np.ascontiguousarray(states, dtype=np.int8), self.everyone, out, prov,
             *self._rest(),
         )  # fmt: skip
         self.last_out = out
