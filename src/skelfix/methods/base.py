@@ -3,9 +3,11 @@
 A stage holds state for a batch of ``B`` bodies as named arrays whose first dimension is ``B``.
 :meth:`Stage.step` takes one frame for all ``B`` bodies; :meth:`Stage.sample` evaluates the
 output at a later render time (methods that cannot predict return their last output). The
-offline runner uses :meth:`snapshot`/:meth:`restore` to leave absent bodies untouched and
-:meth:`reset_rows` to forget bodies that were gone too long; live and offline therefore run the
-same code, once per frame.
+offline runner gives a stage with a compiled frame loop (:meth:`Stage.frames`: ``skelfix``,
+``paper``) many frames at once, absent bodies skipped by a mask; any other stage it steps frame
+by frame, with :meth:`snapshot`/:meth:`restore` leaving absent bodies untouched. Either way
+:meth:`reset_rows` forgets bodies that were gone too long, and live and offline run the same
+kernel on every frame.
 """
 
 from __future__ import annotations
