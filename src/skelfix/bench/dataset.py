@@ -67,6 +67,7 @@ def make_tree(root: Path, n_files: int, seed: int = 0) -> int:
 
 
 def _parse_rate(files: list[Path]) -> tuple[float, float]:
+    read(files[0])  # compiled (or loaded from the cache) before the clock starts
     t0 = time.perf_counter()
     body_frames = sum(sum(int(b.present.sum()) for b in read(p).bodies) for p in files)
     dt = time.perf_counter() - t0
@@ -87,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{time.perf_counter() - t0:.0f} s under {work}")  # fmt: skip
         files = sorted((work / "in").rglob("*.skeleton"))
         fps, bps = _parse_rate(files[:300])
+        # The method compiled (or loaded from the cache) before any run is timed.
+        run_tasks(plan(str(files[0]).replace(".skeleton", "*"), work / "warm", args.method),
+                  work / "warm")  # fmt: skip
         print(f"NTU text parse alone: {fps:,.0f} files/s, {bps:,.0f} body-frames/s (one core)")
         print(f"\n| run ({args.method}) | wall s | files/s | body-frames/s | NTU-120 projected |")
         print("|---|---:|---:|---:|---:|")

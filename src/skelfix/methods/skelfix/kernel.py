@@ -52,20 +52,21 @@ _SWAP_MIN_MISS = 0.05
 
 
 @jit_noalloc
+def _nan3(x: float, y: float, z: float) -> bool:
+    """Whether a point is missing (any coordinate NaN: missing points are NaN by then)."""
+    return math.isnan(x) or math.isnan(y) or math.isnan(z)
+
+
+@jit_noalloc
 def _seen(a: Arr, j: int) -> bool:
-    """Whether point ``j`` of ``a`` ``(J, 3)`` is present (missing points are NaN by then)."""
-    return not (math.isnan(a[j, 0]) or math.isnan(a[j, 1]) or math.isnan(a[j, 2]))
+    """Whether point ``j`` of ``a`` ``(J, 3)`` is present."""
+    return not _nan3(a[j, 0], a[j, 1], a[j, 2])
 
 
 @jit_noalloc
 def _seen_at(a: Arr, bi: int, j: int) -> bool:
     """:func:`_seen` for point ``j`` of body ``bi`` of ``a`` ``(B, J, 3)``."""
-    return not (math.isnan(a[bi, j, 0]) or math.isnan(a[bi, j, 1]) or math.isnan(a[bi, j, 2]))
-
-
-@jit_noalloc
-def _nan3(x: float, y: float, z: float) -> bool:
-    return math.isnan(x) or math.isnan(y) or math.isnan(z)
+    return not _nan3(a[bi, j, 0], a[bi, j, 1], a[bi, j, 2])
 
 
 @jit_noalloc
