@@ -163,13 +163,14 @@ class _Batch:
         slots = [(k, b) for k, r in enumerate(recordings) for b in r.bodies]
         n_frames = max(r.n_frames for r in recordings)
         batch, j = len(slots), recordings[0].topology.n_joints
-        pos = np.full((n_frames, batch, j, 3), np.nan)
+        pos = np.empty((n_frames, batch, j, 3))  # written once: each row, then NaN past its end
         st = np.zeros((n_frames, batch, j), dtype=np.int8)
         present = np.zeros((batch, n_frames), dtype=bool)
         times = np.full((batch, n_frames), np.inf)
         for s, (k, b) in enumerate(slots):
             n = recordings[k].n_frames
             pos[:n, s], st[:n, s], present[s, :n] = b.positions, b.states, b.present
+            pos[n:, s] = np.nan
             times[s, :n] = recordings[k].times
         return cls(slots, pos, st, present, times)
 
@@ -221,8 +222,8 @@ def _at_frames(
     """Per batch row: output positions, provenance and presence at the input's frames."""
     n_rows, n_frames = len(batch.slots), batch.pos.shape[0]
     # Body-major, so that each row's output is one contiguous block (no gather at the end);
-    # NaN and provenance 0 wherever a body is absent.
-    all_pos = np.full((n_rows,) + batch.pos.shape[:1] + batch.pos.shape[2:], np.nan)
+    # written where a body is present, NaN (and provenance 0) wherever it is absent.
+    all_pos = np.empty((n_rows,) + batch.pos.shape[:1] + batch.pos.shape[2:])
     all_prov = np.zeros((n_rows,) + batch.states.shape[:1] + batch.states.shape[2:], np.uint8)
     args = (batch.times, batch.pos, batch.states, batch.present)
     if stage.frames(*args, 0, 0, all_pos, all_prov):
@@ -239,6 +240,7 @@ def _at_frames(
     else:
         for f, here, res, prov in _steps(stage, batch, drop_after_s, progress):
             all_pos[here, f], all_prov[here, f] = res[here], prov[here]
+    all_pos[~batch.present] = np.nan
     out = []
     for s, (k, _) in enumerate(batch.slots):
         n = recordings[k].n_frames
