@@ -86,11 +86,14 @@ def test_ninety_hz_from_thirty_holds_three_distinct_updates_per_frame() -> None:
     np.testing.assert_array_equal(held[31], held[30])
 
 
-def test_many_recordings_in_one_batch_equal_one_by_one() -> None:
+@pytest.mark.parametrize("spec", ["paper", "skelfix", "one-euro"])
+def test_many_recordings_in_one_batch_equal_one_by_one(spec: str) -> None:
+    """Takes of different lengths in one batch (``skelfix`` and ``paper``: the compiled frame
+    loop, bodies past their take's end skipped; ``one-euro``: frame by frame)."""
     recs = [waving(seconds=1.0 + 0.5 * k, seed=k) for k in range(4)]
-    together = clean_many(recs, "paper")
+    together = clean_many(recs, spec)
     for r, t in zip(recs, together, strict=True):
-        alone = clean(r, "paper")
+        alone = clean(r, spec)
         np.testing.assert_allclose(
             t.bodies[0].positions, alone.bodies[0].positions, atol=1e-12, equal_nan=True
         )
