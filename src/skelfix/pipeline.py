@@ -259,21 +259,31 @@ def _on_grid(
              np.zeros(len(grids[k]), dtype=bool)) for k, _ in batch.slots]  # fmt: skip
     cursor = [0] * n_rows
     for f, here, res, prov in _steps(stage, batch, drop_after_s, progress):
+        # Each present body's grid points from this frame to its next one.
+        spans = []
         for s in map(int, np.flatnonzero(here)):
             k = batch.slots[s][0]
-            g, (o_pos, o_prov, o_present) = grids[k], rows[s]
+            g, t_f = grids[k], batch.times[s, f]
             end = batch.times[s, f + 1] if f + 1 < recordings[k].n_frames else np.inf
-            c = cursor[s]
-            while c < len(g) and g[c] < batch.times[s, f]:
-                c += 1  # grid points before this body's frame: nothing to show
-            while c < len(g) and g[c] < end:
-                sample = stage.sample(np.full(n_rows, g[c]))[s]
-                exact = g[c] == batch.times[s, f]
-                o_pos[c] = res[s] if exact else sample
+            c0 = cursor[s] + int(np.searchsorted(g[cursor[s] :], t_f))  # none before the frame
+            c1 = c0 + int(np.searchsorted(g[c0:], end))
+            cursor[s] = c1
+            if c1 > c0:
+                spans.append((s, g, c0, c1, t_f))
+        # The q-th point of every body at once: one render-time sample for all of them.
+        for q in range(max((c1 - c0 for _, _, c0, c1, _ in spans), default=0)):
+            now = [(s, g, c0 + q, t_f) for s, g, c0, c1, t_f in spans if c0 + q < c1]
+            t_at = np.zeros(n_rows)
+            for s, g, c, _ in now:
+                t_at[s] = g[c]
+            between = any(g[c] != t_f for _, g, c, t_f in now)
+            sample = stage.sample(t_at) if between else res
+            for s, g, c, t_f in now:
+                o_pos, o_prov, o_present = rows[s]
+                exact = g[c] == t_f
+                o_pos[c] = res[s] if exact else sample[s]
                 o_prov[c] = prov[s] if exact or not stage.predicts else Provenance.PREDICTED
                 o_present[c] = True
-                c += 1
-            cursor[s] = c
     return rows
 
 
