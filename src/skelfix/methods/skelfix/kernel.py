@@ -590,3 +590,18 @@ def tracker_frames(times: Arr, positions: Arr, states: Arr, present: Arr, f0: in
     for f in range(f0, f1):
         tracker_kernel(times[:, f], positions[f], states[f], present[:, f], out[:, f],
                        prov[:, f], *rest)  # fmt: skip
+
+
+@jit_noalloc
+def sample_kernel(b: Arr, v: Arr, dt: Arr, len_sum: Arr, len_n: Arr, mirror: Arr,
+                  symmetric: bool, fixed: Arr, has_fixed: bool, prior: Arr, prior_w: float,
+                  trunk: Arr, sample_var: float, spread: float, sym_tol: float, order: Arr,
+                  parents: Arr, constrain: bool, lengths: Arr, pred_b: Arr,
+                  out: Arr) -> None:  # fmt: skip
+    """Every body's render-time output ``out`` ``(B, J, 3)``: its lengths
+    (:func:`body_lengths`) and its tree predicted by ``dt`` ``(B,)`` s
+    (:func:`predicted_tree`); ``lengths`` ``(J,)`` and ``pred_b`` ``(J, 3)``: scratch."""
+    for bi in range(b.shape[0]):
+        body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, has_fixed, prior, prior_w,
+                     trunk, sample_var, spread, sym_tol, lengths)  # fmt: skip
+        predicted_tree(b, v, bi, dt[bi], lengths, order, parents, constrain, pred_b, out[bi])

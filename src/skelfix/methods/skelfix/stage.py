@@ -11,7 +11,7 @@ import numpy.typing as npt
 from ...errors import MethodError
 from ...skeleton import Topology
 from ..base import BONE_CV, FloatArray, Stage
-from .kernel import body_lengths, predicted_tree, tracker_frames, tracker_kernel
+from .kernel import body_lengths, predicted_tree, sample_kernel, tracker_frames, tracker_kernel
 from .params import SkelfixParams, pack
 
 __all__ = ["SkelfixTracker"]
@@ -136,16 +136,22 @@ class SkelfixTracker(Stage):
         """Use these bone lengths ``(B, J)`` m from now on instead of estimating them."""
         self.fixed = np.array(lengths, dtype=np.float64)
 
+    def _length_args(
+        self,
+    ) -> tuple[FloatArray | npt.NDArray[np.intp], bool, FloatArray, bool, FloatArray, float,
+               npt.NDArray[np.intp], float, float, float]:  # fmt: skip
+        """:func:`body_lengths`'s arguments after the body's index: its tables and settings."""
+        prm = self.params
+        fixed = self.fixed if self.fixed is not None else self._no_fixed
+        return (self.mirror, prm.symmetric_lengths, fixed, self.fixed is not None, self.prior,
+                prm.length_prior, self.trunk, 2 * prm.noise_tracked**2, prm.length_spread,
+                prm.symmetric_tolerance)  # fmt: skip
+
     def lengths(self) -> FloatArray:
         """Current bone-length estimate ``(B, J)`` m (NaN where no sample yet; root NaN)."""
         out = np.empty((self.batch, self.n_joints))
-        fixed = self.fixed if self.fixed is not None else self._no_fixed
-        has_fixed, symmetric = self.fixed is not None, self.params.symmetric_lengths
         for i in range(self.batch):
-            body_lengths(self.len_sum, self.len_n, i, self.mirror, symmetric, fixed, has_fixed,
-                         self.prior, self.params.length_prior, self.trunk,
-                         2 * self.params.noise_tracked**2, self.params.length_spread,
-                         self.params.symmetric_tolerance, out[i])  # fmt: skip
+            body_lengths(self.len_sum, self.len_n, i, *self._length_args(), out[i])
         return out
 
     def tree(self, b: FloatArray, lengths: FloatArray) -> FloatArray:
@@ -202,12 +208,10 @@ class SkelfixTracker(Stage):
     def sample(self, t: FloatArray) -> FloatArray:
         """Render-time output: every filter predicted to ``t``, the tree put back together."""
         dt = np.maximum(np.asarray(t, dtype=np.float64) - self.t_last, 0.0)
-        dt = np.where(np.isfinite(dt), dt, 0.0)
-        lengths = self.lengths()
+        dt = np.ascontiguousarray(np.where(np.isfinite(dt), dt, 0.0))
         out = np.empty((self.batch, self.n_joints, 3))
-        pred_b = np.empty((self.n_joints, 3))
-        for i in range(self.batch):
-            predicted_tree(self.b, self.v, i, float(dt[i]), lengths[i], self.order,
-                           self.parents, self.params.constrain, pred_b, out[i])  # fmt: skip
+        sample_kernel(self.b, self.v, dt, self.len_sum, self.len_n, *self._length_args(),
+                      self.order, self.parents, self.params.constrain, np.empty(self.n_joints),
+                      np.empty((self.n_joints, 3)), out)  # fmt: skip
         out[~np.isfinite(self.last_out).all(axis=-1)] = np.nan
         return out
