@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 from array import array
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -257,11 +258,11 @@ def _line_start(text: str, line: int) -> int:
     return pos
 
 
-#: the end of a row (``,state,provenance``) by state and provenance code; the last column:
-#: no provenance (raw input)
+#: the end of a row (``,state,provenance`` and the newline) by state and provenance code; the
+#: last column: no provenance (raw input)
 _TAILS = np.array(
-    [[f",{STATE_WORDS.get(st, '')},{PROVENANCE_WORDS.get(pv, '')}" for pv in
-      range(max(PROVENANCE_WORDS) + 1)] + [f",{STATE_WORDS.get(st, '')},"]
+    [[f",{STATE_WORDS.get(st, '')},{PROVENANCE_WORDS.get(pv, '')}\n" for pv in
+      range(max(PROVENANCE_WORDS) + 1)] + [f",{STATE_WORDS.get(st, '')},\n"]
      for st in range(max(STATE_WORDS) + 1)], dtype=object,
 )  # fmt: skip
 #: frames formatted together by :func:`write_table` (bounds the text held in memory)
@@ -277,9 +278,12 @@ def _blocks(frames: Sequence[str], times: Sequence[str], bid: str, names: Sequen
     bid = bid.replace(",", "_").replace("\n", "_")
     cols = prov.reshape(-1) if prov is not None else _TAILS.shape[1] - 1
     tails = _TAILS[states.reshape(-1), cols].tolist()
-    named = [f"{name}," for name in names]
-    heads = [f"{f},{t},{bid},{name}" for f, t in zip(frames, times, strict=True) for name in named]
-    lines = [h + xyz + tl for h, xyz, tl in zip(heads, fmt_points(pos), tails, strict=True)]
+    starts = [f"{f},{t},{bid}," for f, t in zip(frames, times, strict=True)]
+    # The fields of every row in order, joined once (no string made per row), then cut into
+    # the frames' blocks.
+    parts = zip([s for s in starts for _ in range(j)], [f"{name}," for name in names] * n,
+                fmt_points(pos), tails, strict=True)  # fmt: skip
+    lines = "".join(itertools.chain.from_iterable(parts)).split("\n")
     return ["\n".join(lines[k * j : (k + 1) * j]) + "\n" for k in range(n)]
 
 
