@@ -25,6 +25,7 @@ __all__ = [
     "COMPILED",
     "Arr",
     "jit",
+    "jit_kernel",
     "jit_noalloc",
 ]
 
@@ -68,9 +69,17 @@ if COMPILED:
 
     def jit_noalloc(fn: F) -> F:
         """Compile a kernel or helper that reads and writes the arrays it is given but never
-        makes one, without numba's reference counting (``_nrt=False``; LLVM inlines small
-        ones). Otherwise every array passed to a helper costs an atomic increment and
-        decrement per call: measured on the ``skelfix`` kernel, 40 % of its time."""
+        makes one, without numba's reference counting (``_nrt=False``), and inline it into
+        its compiled callers (numba's own ``inline="always"``: ~20 % off the ``skelfix``
+        kernel, whose helpers take twenty arguments each). Without ``_nrt=False`` every array
+        passed to a helper costs an atomic increment and decrement per call: measured on the
+        ``skelfix`` kernel, 40 % of its time."""
+        flags: dict[str, Any] = {"_nrt": False, "inline": "always"}  # absent from the stubs
+        return cast(F, numba.njit(cache=True, nogil=True, **flags)(fn))
+
+    def jit_kernel(fn: F) -> F:
+        """:func:`jit_noalloc` for a kernel that a frame loop calls with its arguments unpacked
+        (``*rest``), which numba cannot inline."""
         no_nrt: dict[str, Any] = {"_nrt": False}  # numba's own flag, absent from its stubs
         return cast(F, numba.njit(cache=True, nogil=True, **no_nrt)(fn))
 
@@ -81,6 +90,7 @@ else:
         return fn
 
     jit_noalloc = jit
+    jit_kernel = jit
 
 
 # Codes as plain module-level ints: compiled code reads them as constants.

@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...skeleton import Topology
-from .._jit import P_PREDICTED, P_UNTRACKED, Arr, jit_noalloc
+from .._jit import P_PREDICTED, P_UNTRACKED, Arr, jit_kernel, jit_noalloc
 from ..base import FloatArray, Stage
 from .correction import BoneCorrection, CorrectionParams, correction_kernel, limb_joints
 from .kalman import KalmanParams, KalmanStage, Noise, kalman_kernel
@@ -50,7 +50,7 @@ def _final_provenance(out: Arr, measured: Arr, active: Arr, prov: Arr) -> None:
                 prov[b, j] = P_PREDICTED
 
 
-@jit_noalloc
+@jit_kernel
 def paper_kernel(t: Arr, positions: Arr, states: Arr, active: Arr, out: Arr, prov: Arr,
                  order: Arr, parents: Arr, limb: Arr, length_sum: Arr,
                  length_count: Arr, last_dir: Arr, last_root: Arr,

@@ -27,6 +27,7 @@ from .._jit import (
     S_INFERRED,
     S_TRACKED,
     Arr,
+    jit_kernel,
     jit_noalloc,
 )
 from .._vec3 import finite3, norm, unit
@@ -463,7 +464,7 @@ def _load(positions: Arr, states: Arr, bi: int, z: Arr, st: Arr) -> None:
         st[j] = states[bi, j]
 
 
-@jit_noalloc
+@jit_kernel
 def tracker_kernel(
     t: Arr, positions: Arr, states: Arr, active: Arr, out: Arr, prov: Arr, prm: Arr,
     order: Arr, parents: Arr, mirror: Arr, ik_child: Arr,
