@@ -226,7 +226,7 @@ def _at_frames(
     all_pos = np.empty((n_rows,) + batch.pos.shape[:1] + batch.pos.shape[2:])
     all_prov = np.zeros((n_rows,) + batch.states.shape[:1] + batch.states.shape[2:], np.uint8)
     args = (batch.times, batch.pos, batch.states, batch.present)
-    if stage.frames(*args, 0, 0, all_pos, all_prov):
+    if stage.has_frames:
         # The whole frame loop compiled; it stops only where a body starts afresh (and every
         # 256 frames, for progress and so that an interrupt is heard).
         resets = _resets(batch, drop_after_s)

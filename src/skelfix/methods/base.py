@@ -35,6 +35,8 @@ class Stage:
     STATE: tuple[str, ...] = ()
     #: whether :meth:`sample` predicts between frames (render-time interpolation)
     predicts: bool = False
+    #: whether :meth:`frames` runs many frames in one compiled call
+    has_frames: bool = False
 
     def __init__(self, n_joints: int, batch: int = 1) -> None:
         self.n_joints = n_joints
@@ -84,13 +86,13 @@ class Stage:
 
     def frames(self, times: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8],
                present: npt.NDArray[np.bool_], f0: int, f1: int, out: FloatArray,
-               prov: npt.NDArray[np.uint8]) -> bool:  # fmt: skip
+               prov: npt.NDArray[np.uint8]) -> None:  # fmt: skip
         """Frames ``f0``..``f1`` of a whole batch in one compiled call, as :meth:`step` frame by
         frame would with the absent bodies left untouched: ``times``, ``present`` ``(B, F)``,
         ``positions`` ``(F, B, J, 3)``, ``states`` ``(F, B, J)``; writes ``out``
-        ``(B, F, J, 3)`` and ``prov`` ``(B, F, J)`` where a body is present. Returns false, and
-        does nothing, for a stage without such a loop (the caller then steps each frame)."""
-        return False
+        ``(B, F, J, 3)`` and ``prov`` ``(B, F, J)`` where a body is present. Only for a stage
+        with :attr:`has_frames` (the caller steps any other frame by frame)."""
+        raise NotImplementedError(f"{type(self).__name__} has no compiled frame loop")
 
     def sample(self, t: FloatArray) -> FloatArray:
         """Output at render time ``t`` ``(B,)`` (not before the last step); no state changes."""

@@ -87,6 +87,7 @@ class PaperMethod(Stage):
     """Stage 1 then stage 2; stage 2's measurement noise comes from stage 1's provenance."""
 
     predicts = True
+    has_frames = True
 
     def __init__(
         self,
@@ -147,11 +148,10 @@ class PaperMethod(Stage):
 
     def frames(self, times: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8],
                present: npt.NDArray[np.bool_], f0: int, f1: int, out: FloatArray,
-               prov: npt.NDArray[np.uint8]) -> bool:  # fmt: skip
+               prov: npt.NDArray[np.uint8]) -> None:  # fmt: skip
         shape = (self.batch, self.n_joints)  # stage 1's output, each frame afresh
         rest = self._rest(np.empty((*shape, 3)), np.zeros(shape, dtype=bool))
         paper_frames(times, positions, states, present, f0, f1, out, prov, rest)
-        return True
 
     def sample(self, t: FloatArray) -> FloatArray:
         return self.kalman.sample(t)

@@ -69,6 +69,7 @@ class SkelfixTracker(Stage):
         "swap_run", "pole", "ik_res",
     )  # fmt: skip
     predicts = True
+    has_frames = True
     b: FloatArray
     v: FloatArray
     cov: FloatArray
@@ -195,9 +196,8 @@ class SkelfixTracker(Stage):
 
     def frames(self, times: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8],
                present: npt.NDArray[np.bool_], f0: int, f1: int, out: FloatArray,
-               prov: npt.NDArray[np.uint8]) -> bool:  # fmt: skip
+               prov: npt.NDArray[np.uint8]) -> None:  # fmt: skip
         tracker_frames(times, positions, states, present, f0, f1, out, prov, self._rest())
-        return True
 
     def motion(self) -> tuple[int, FloatArray]:
         """The root's velocity and every bone vector's (:data:`~skelfix.methods.base.BONE_CV`):
