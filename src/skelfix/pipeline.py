@@ -30,7 +30,7 @@ from .methods.skelfix import smooth_many
 from .recording import Body, Provenance, Recording, State
 from .skeleton import KINECT_V2, TOPOLOGIES, Topology, topology_by_name
 
-__all__ = ["BodyFrame", "LivePipeline", "clean", "clean_many"]
+__all__ = ["BodyFrame", "LivePipeline", "clean", "clean_many", "warm_up"]
 
 DROP_AFTER_S = 1.0
 
@@ -419,3 +419,20 @@ def _as_recording(
     st = _default_states(pos) if states is None else np.asarray(states, dtype=np.int8)
     body = Body("0", pos, st, np.ones(pos.shape[0], dtype=bool))
     return Recording(t, topology, [body], {"frame": CAMERA})
+
+
+def warm_up(methods: Sequence[str] = ("skelfix", "paper")) -> None:
+    """Compile (or load from numba's cache) what cleaning with ``methods`` runs, live and
+    offline and at a display rate, on a 1 s synthetic take: ``scripts/setup`` does it so that
+    the first live session does not wait ~20 s for the compiler."""
+    from .synthetic import waving
+
+    rec = waving(seconds=1.0, seed=0)
+    body = rec.bodies[0]
+    for m in methods:
+        clean_many([rec], m)
+        clean_many([rec], m, rate_hz=90.0)
+        live = LivePipeline(m, rec.topology)
+        for f in range(3):
+            live.process(float(rec.times[f]), {"w": BodyFrame(body.positions[f], body.states[f])})
+        live.sample(float(rec.times[2]) + 0.01)
