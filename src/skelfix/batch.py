@@ -181,6 +181,15 @@ def _readable(p: Path) -> bool:
     return any(name.endswith(e) for e in _EXTENSIONS) and not name.startswith(".")
 
 
+def _ends_a_line(path: Path) -> bool:
+    """Whether ``path`` is empty or ends with a newline."""
+    with open(path, "rb") as f:
+        if f.seek(0, os.SEEK_END) == 0:
+            return True
+        f.seek(-1, os.SEEK_END)
+        return f.read(1) == b"\n"
+
+
 class Manifest:
     """``OUTDIR/.skelfix-clean.jsonl``: the finished outputs and what they were made from, one
     JSON line per file appended as it finishes (the last line about an output wins). Appending
@@ -191,7 +200,6 @@ class Manifest:
     def __init__(self, outdir: Path) -> None:
         self.path = outdir / MANIFEST
         self.done: dict[str, Any] = {}
-        self.damaged = 0
         if self.path.is_file():
             with open(self.path, "rb") as f:
                 for line in f:
@@ -199,7 +207,7 @@ class Manifest:
                         entry = json.loads(line)
                         self.done[entry["dst"]] = entry["key"]
                     except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError):
-                        self.damaged += 1
+                        continue  # a damaged line: that file is made again
         self._out: Any = None
         self._flushed_at = time.monotonic()
 
@@ -211,8 +219,9 @@ class Manifest:
         self.done[task.dst] = key
         if self._out is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+            torn = self.path.is_file() and not _ends_a_line(self.path)
             self._out = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 (closed in save)
-            if self._out.tell() > 0 and self.damaged:
+            if torn:
                 self._out.write("\n")  # a torn last line: the next entry starts afresh
         self._out.write(json.dumps({"dst": task.dst, "key": key}) + "\n")
         if time.monotonic() - self._flushed_at > 1.0:
@@ -239,8 +248,10 @@ def run_tasks(
     (``tcp://HOST:8786``) or a ``distributed.Client``."""
     outdir.mkdir(parents=True, exist_ok=True)
     manifest = Manifest(outdir)
-    todo = [t for t in tasks if not manifest.fresh(t)]
-    results = [FileResult(t.src, t.dst, skipped=True) for t in tasks if manifest.fresh(t)]
+    fresh = [manifest.fresh(t) for t in tasks]  # one stat of each input, not two
+    todo = [t for t, done in zip(tasks, fresh, strict=True) if not done]
+    results = [FileResult(t.src, t.dst, skipped=True)
+               for t, done in zip(tasks, fresh, strict=True) if done]  # fmt: skip
     for r in results:
         if on_result:
             on_result(r)

@@ -183,8 +183,7 @@ def _steps(
     A body absent from a frame keeps its state untouched; one back after more than
     ``drop_after_s`` starts afresh (as :class:`LivePipeline` does).
     """
-    last_seen = np.full(len(batch.slots), -np.inf)
-    alive = np.zeros(len(batch.slots), dtype=bool)
+    resets = _resets(batch, drop_after_s)
     for f in range(batch.pos.shape[0]):
         if progress is not None and f % 256 == 255:
             progress(256)
@@ -193,19 +192,18 @@ def _steps(
             continue
         tf = batch.times[:, f]
         t = np.where(here, tf, np.where(np.isfinite(tf), tf, 0.0))
-        stage.reset_rows(here & alive & (t - last_seen > drop_after_s))
+        if f in resets:
+            stage.reset_rows(resets[f])
         snap = stage.snapshot() if not here.all() else None
         res, prov = stage.step(t, batch.pos[f], batch.states[f])
         if snap is not None:
             stage.restore(snap, ~here)
-        last_seen = np.where(here, t, last_seen)
-        alive |= here
         yield f, here, res, prov
 
 
 def _resets(batch: _Batch, drop_after_s: float) -> dict[int, npt.NDArray[np.bool_]]:
-    """The frames where a body comes back after more than ``drop_after_s`` (it starts afresh
-    there, as :func:`_steps` does): frame -> rows."""
+    """The frames where a body comes back after more than ``drop_after_s`` and starts afresh
+    (as :class:`LivePipeline` does): frame -> rows."""
     out: dict[int, npt.NDArray[np.bool_]] = {}
     for s in range(len(batch.slots)):
         idx = np.flatnonzero(batch.present[s])

@@ -110,7 +110,7 @@ def fmt_floats(values: npt.ArrayLike) -> list[str]:
     tokens = orjson.dumps(flat.tolist())[1:-1].decode().split(",")
     odd = ~np.isfinite(flat)  # orjson writes NaN and ±inf as null
     for i in np.flatnonzero(odd).tolist():
-        tokens[i] = "" if math.isnan(flat[i]) else repr(float(flat[i]))
+        tokens[i] = fmt_float(flat[i])
     return tokens
 
 
