@@ -253,30 +253,67 @@ def test_offline_smoother_keeps_bodies_apart_and_absent_frames_absent() -> None:
     np.testing.assert_allclose(out.bodies[0].positions, alone.bodies[0].positions, atol=1e-9)
 
 
-def test_a_hidden_knee_stays_where_the_camera_put_it_not_where_the_mean_lengths_do() -> None:
-    """Cameras place a joint a few centimetres off from where the take's mean bone lengths
-    would, and the offset wanders: a knee hidden from a still leg should stay where the camera
-    last had it (``ik_residual_s``) instead of jumping onto the mean lengths' answer."""
-    obs, _ = _take("arm-raise")
+def _left_leg(obs: Recording) -> tuple[Body, npt.NDArray[Any], npt.NDArray[Any]]:
+    """The performer, and per frame the unit vectors down its left leg (hip to ankle) and
+    across it (sideways, out of the plane of the leg and the hips)."""
     body = obs.bodies[0]
-    knee, hip, ankle = J("KneeLeft"), J("HipLeft"), J("AnkleLeft")
-    t = obs.times - obs.times[0]
-    down = body.positions[:, ankle] - body.positions[:, hip]
-    across = np.cross(down, body.positions[:, hip] - body.positions[:, J("HipRight")])
+    down = body.positions[:, J("AnkleLeft")] - body.positions[:, J("HipLeft")]
+    down /= np.linalg.norm(down, axis=-1, keepdims=True)
+    across = np.cross(down, body.positions[:, J("HipLeft")] - body.positions[:, J("HipRight")])
     across /= np.linalg.norm(across, axis=-1, keepdims=True)
-    # The camera's knee moves 4 cm off the hip-ankle line over seconds 2-4, after the lengths
-    # are learnt (as a camera's knee on the kneecap, or its wandering bias, does).
-    slide = 0.04 * np.clip((t - 2.0) / 2.0, 0.0, 1.0)
-    body.positions[:, knee] += slide[:, None] * across
-    seen_knee = body.positions[:, knee].copy()
-    seg = slice(int(np.searchsorted(t, 5.0)), int(np.searchsorted(t, 6.5)))
+    return body, down, across
+
+
+def _hidden_knee_error(obs: Recording, seen: npt.NDArray[Any], seconds: tuple[float, float],
+                       methods: tuple[str, str]) -> tuple[float, float]:  # fmt: skip
+    """The left knee hidden over ``seconds``: each method's mean distance (m) there from the
+    knee as the camera had it (``seen``, every frame)."""
+    body, knee = obs.bodies[0], J("KneeLeft")
+    t = obs.times - obs.times[0]
+    seg = slice(int(np.searchsorted(t, seconds[0])), int(np.searchsorted(t, seconds[1])))
     body.positions[seg, knee] = np.nan
     body.states[seg, knee] = State.NOT_TRACKED
 
     def error(method: str) -> float:
         out = clean(obs, method).bodies[0].positions[seg, knee]
-        return float(np.mean(np.linalg.norm(out - seen_knee[seg], axis=-1)))
+        return float(np.mean(np.linalg.norm(out - seen[seg], axis=-1)))
 
-    kept, plain = error("skelfix"), error("skelfix:ik_residual_s=0")
+    return error(methods[0]), error(methods[1])
+
+
+def test_a_hidden_knee_stays_where_the_camera_put_it_not_where_the_mean_lengths_do() -> None:
+    """Cameras place a joint a few centimetres off from where the take's mean bone lengths
+    would, and the offset wanders: a knee hidden from a still leg should stay where the camera
+    last had it (``ik_residual_s``) instead of jumping onto the mean lengths' answer."""
+    obs, _ = _take("arm-raise")
+    body, _, across = _left_leg(obs)
+    t = obs.times - obs.times[0]
+    # The camera's knee moves 4 cm off the hip-ankle line over seconds 2-4, after the lengths
+    # are learnt (as a camera's knee on the kneecap, or its wandering bias, does).
+    slide = 0.04 * np.clip((t - 2.0) / 2.0, 0.0, 1.0)
+    body.positions[:, J("KneeLeft")] += slide[:, None] * across
+    seen = body.positions[:, J("KneeLeft")].copy()
+    kept, plain = _hidden_knee_error(obs, seen, (5.0, 6.5), ("skelfix", "skelfix:ik_residual_s=0"))
     assert kept < 0.015
     assert kept < 0.5 * plain
+
+
+def test_a_hidden_knee_of_a_still_straight_leg_stays_put_while_the_camera_shin_shrinks() -> None:
+    """Near full stretch a centimetre on the hip-ankle distance moves a two-bone IK's knee by
+    several, and real cameras' limb lengths wander by 3-36 mm: a knee hidden on a still,
+    nearly straight leg keeps the place it was seen at relative to the leg (``ik_hold_m``)
+    instead of bending out as the camera's ankle creeps up."""
+    obs, _ = _take("arm-raise")
+    body, down, across = _left_leg(obs)
+    body.positions[:, J("KneeLeft")] += 0.025 * across  # the camera's knee 2.5 cm off the line
+    seen = body.positions[:, J("KneeLeft")].copy()
+    # While the knee is hidden (5-6.5 s) the camera's ankle creeps 3 cm up the leg (its shin
+    # shrinking, as a real camera's did), with a few millimetres of jitter on top.
+    t = obs.times - obs.times[0]
+    seg = slice(int(np.searchsorted(t, 5.0)), int(np.searchsorted(t, 6.5)))
+    n = seg.stop - seg.start
+    creep = -0.03 * np.linspace(0.0, 1.0, n) + np.random.default_rng(7).normal(0.0, 0.003, n)
+    body.positions[seg, J("AnkleLeft")] += creep[:, None] * down[seg]
+    held, ik_alone = _hidden_knee_error(obs, seen, (5.0, 6.5), ("skelfix", "skelfix:ik_hold_m=0"))
+    assert held < 0.01
+    assert held < 0.5 * ik_alone

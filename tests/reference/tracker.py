@@ -122,7 +122,7 @@ class ReferenceTracker(Stage):
             "len_sum": np.zeros((batch, j)),
             "len_n": np.zeros((batch, j)),
             "pole": np.full((batch, j, 3), np.nan),
-            "ik_res": np.full((batch, j, 2), np.nan),
+            "ik_res": np.full((batch, j, 5), np.nan),
             "r_var": np.full((batch, j), self.params.noise_tracked**2),
             "swap_run": np.zeros((batch, len(self.groups))),
         }
@@ -491,7 +491,8 @@ class ReferenceTracker(Stage):
         tau = self.params.ik_residual_s
         if tau > 0:
             h, radius, _ = _circle(d, lengths[:, j], lengths[:, c])
-            miss = np.stack([along - h, wn - radius], axis=-1)
+            # The IK's miss (along, away), and the reach and the joint's place as seen.
+            miss = np.stack([along - h, wn - radius, d, along, wn], axis=-1)
             rate = (1 - np.exp(-dt / tau))[:, None, None]
             old = self.ik_res[:, j]
             new = np.where(np.isfinite(old), old + rate * (miss - old), miss)
@@ -539,6 +540,15 @@ class ReferenceTracker(Stage):
             known = (child == self.ik_child[idx, 0][None]) & np.isfinite(res[..., 0])
             h = np.where(known, h + res[..., 0], h)
             radius = np.where(known, np.maximum(radius + res[..., 1], 0.0), radius)
+            hold = self.params.ik_hold_m
+            if hold > 0:
+                # A reach within the camera's length noise of the one seen: the joint stays
+                # where it was seen, relative to the chain.
+                change = d - res[..., 2]
+                w = change**2 / (change**2 + hold**2)
+                seen_h = res[..., 3] * d / np.maximum(res[..., 2], 1e-9)
+                h = np.where(known, w * h + (1 - w) * seen_h, h)
+                radius = np.where(known, w * radius + (1 - w) * res[..., 4], radius)
         centre = anchor + h[..., None] * axis
         off = guess - centre
         # The bend keeps the side it had when last seen (the pole), else the prediction's.

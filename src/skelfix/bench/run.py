@@ -218,6 +218,7 @@ LOTO_GRID: dict[str, tuple[float, ...]] = {
     "noise_inferred": (0.03, 0.06, 0.12),
     "ik_slack": (0.02, 0.05),
     "ik_residual_s": (0.0, 0.3, 1.0),
+    "ik_hold_m": (0.0, 0.08, 0.32),
     "length_gate_sigma": (0.0, 3.0),
     "whole_body_root": (0.0, 1.0),
     "symmetric_lengths": (0.0, 1.0),

@@ -36,9 +36,12 @@ Each frame, joints are taken parent before child:
    sphere about the child, at the side the chain bent to when last seen (the pole), moved by
    how far the camera's joint sat from that answer while it was seen (along the parent–child
    line and away from it, averaged over ``ik_residual_s``: the camera's own lengths and joint
-   placement, which the mean lengths do not have), with noise ``noise_ik`` growing where the
-   bend is ill-conditioned (near full stretch, by how far the joint moves if the reach is off
-   by ``ik_slack`` of the chain), fused with the camera's guess by inverse variance;
+   placement, which the mean lengths do not have), and drawn back to where the joint was seen
+   relative to the chain for as long as the parent–child reach has changed little since
+   (``ik_hold_m``: a still limb's hidden knee stays, a bend moves it); with noise ``noise_ik``
+   growing where the bend is ill-conditioned (near full stretch, by how far the joint moves if
+   the reach is off by ``ik_slack`` of the chain), fused with the camera's guess by inverse
+   variance;
 4. with no measurement the bone vector is predicted with its velocity decaying (time constant
    ``coast_tau_s``): an occluded limb keeps its last pose relative to its parent and moves with
    the body instead of falling back to a rest direction or drifting away;

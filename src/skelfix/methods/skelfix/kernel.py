@@ -42,7 +42,7 @@ _I_SYMMETRIC, _I_CONSTRAIN, _I_USE_INFERRED, _I_SWAP_RATIO, _I_SWAP_MAX = 10, 11
 _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 19
 _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
 _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
-_I_SYM_TOL = 29
+_I_SYM_TOL, _I_IK_HOLD = 29, 30
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -355,7 +355,8 @@ def _remember_pole(j: int, z: Arr, tracked: Arr, parents: Arr, ik_child: Arr,
                    rate: float) -> None:  # fmt: skip
     """Joint ``j`` seen with its parent and IK child: remember the side the chain bends to and
     (``tau`` > 0: an exponential average over about ``tau`` s, ``rate`` = 1 − e^(−dt/tau) this
-    frame) how far the joint sits from the IK's answer, along the line and away from it."""
+    frame) how far the joint sits from the IK's answer, along the line and away from it, and
+    the reach and the joint's own place (along, away) as seen."""
     c0, pj = ik_child[j, 0], parents[j]
     if not (c0 >= 0 and tracked[j] and tracked[c0] and tracked[pj]):
         return
@@ -368,9 +369,9 @@ def _remember_pole(j: int, z: Arr, tracked: Arr, parents: Arr, ik_child: Arr,
     if not (tau > 0 and d > 1e-6 and not math.isnan(lengths[j] + lengths[c0])):
         return
     h, radius, _ = _ik_circle(d, lengths[j], lengths[c0])
-    for k, miss in ((0, dot - h), (1, n - radius)):
+    for k, seen in ((0, dot - h), (1, n - radius), (2, d), (3, dot), (4, n)):
         old = ik_res[bi, j, k]
-        ik_res[bi, j, k] = miss if math.isnan(old) else old + rate * (miss - old)
+        ik_res[bi, j, k] = seen if math.isnan(old) else old + rate * (seen - old)
 
 
 @jit_noalloc
@@ -394,6 +395,8 @@ def _ik_fuse(j: int, z: Arr, ax: float, ay: float, az: float, tracked: Arr,
     sphere about the child, at the side the chain bent to when last seen (else the prediction's);
     a child out of reach puts it on the line. Near full stretch the bend is ill-conditioned: the
     noise grows by how far the joint moves if the reach is off by ``ik_slack`` of the chain.
+    With ``ik_hold_m``, the joint's place as seen weighs against that answer while the reach
+    has changed little since (see :class:`~skelfix.methods.skelfix.params.SkelfixParams`).
     """
     child = -1
     for q in range(ik_child.shape[1]):
@@ -416,6 +419,14 @@ def _ik_fuse(j: int, z: Arr, ax: float, ay: float, az: float, tracked: Arr,
     spread = min(radius, drdd * prm[_I_IK_SLACK] * (l1 + l2))
     if prm[_I_IK_RESIDUAL] > 0 and child == ik_child[j, 0] and not math.isnan(ik_res[bi, j, 0]):
         h, radius = h + ik_res[bi, j, 0], max(radius + ik_res[bi, j, 1], 0.0)  # as last seen
+        hold = prm[_I_IK_HOLD]
+        if hold > 0:
+            # Where it was seen, in the chain's frame: the IK's answer only as far as the reach
+            # changed by more than the camera's own length noise.
+            change = d - ik_res[bi, j, 2]
+            w = change * change / (change * change + hold * hold)
+            h = w * h + (1 - w) * ik_res[bi, j, 3] * d / max(ik_res[bi, j, 2], 1e-9)
+            radius = w * radius + (1 - w) * ik_res[bi, j, 4]
     cx, cy, cz = ax + h * ux, ay + h * uy, az + h * uz  # the circle's centre
     if _seen_at(pole, bi, j):
         sx, sy, sz = pole[bi, j, 0], pole[bi, j, 1], pole[bi, j, 2]

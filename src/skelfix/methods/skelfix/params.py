@@ -79,6 +79,16 @@ class SkelfixParams:
     #: this many seconds): the camera's own lengths and joint definitions, not the mean
     #: lengths, say where a hidden knee is (0: uncorrected)
     ik_residual_s: float = 0.3
+    #: a hidden IK joint keeps the place it was last seen at relative to its chain (along the
+    #: parent-child line, scaled with the reach, and its distance off the line; averaged over
+    #: ``ik_residual_s`` while seen) and moves to the IK's answer only as the reach changes:
+    #: the two weigh equally when the reach has changed by this much (m; 0: the IK alone).
+    #: Near full stretch a centimetre of noise on the reach moves the IK's knee by several,
+    #: and real cameras' limb lengths wander by 3-36 mm while seen. 0.32 was chosen by
+    #: leave-one-take-out on the real files (9 of 10 folds); on the simulated tuning takes the
+    #: IK alone is slightly better (untracked error up to 6 % lower), the simulated camera's
+    #: lengths being steadier than the real ones
+    ik_hold_m: float = 0.32
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
@@ -88,8 +98,8 @@ class SkelfixParams:
             if not (np.isfinite(v) and v > 0):
                 raise MethodError(f"{name} must be a positive number, got {v}")
         for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples",
-                     "length_prior", "inferred_decay_s", "length_spread",
-                     "length_gate_sigma", "ik_residual_s", "symmetric_tolerance"):  # fmt: skip
+                     "length_prior", "inferred_decay_s", "length_spread", "length_gate_sigma",
+                     "ik_residual_s", "symmetric_tolerance", "ik_hold_m"):  # fmt: skip
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise MethodError(f"{name} must be >= 0, got {v}")
@@ -120,7 +130,7 @@ PARAM_ORDER = (
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
     "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
-    "symmetric_tolerance",
+    "symmetric_tolerance", "ik_hold_m",
 )  # fmt: skip
 
 

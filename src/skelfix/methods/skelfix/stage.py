@@ -128,7 +128,9 @@ class SkelfixTracker(Stage):
             "len_sum": np.zeros((batch, j)),
             "len_n": np.zeros((batch, j)),
             "pole": np.full((batch, j, 3), np.nan),
-            "ik_res": np.full((batch, j, 2), np.nan),  # the IK's miss while seen: along, away
+            "ik_res": np.full(
+                (batch, j, 5), np.nan
+            ),  # while seen: the IK's miss along, away; reach, along, away
             "r_var": np.full((batch, j), self.params.noise_tracked**2),
             "swap_run": np.zeros((batch, len(self.groups))),
         }
