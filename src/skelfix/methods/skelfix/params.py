@@ -83,12 +83,11 @@ class SkelfixParams:
     #: parent-child line, scaled with the reach, and its distance off the line; averaged over
     #: ``ik_residual_s`` while seen) and moves to the IK's answer only as the reach changes:
     #: the two weigh equally when the reach has changed by this much (m; 0: the IK alone).
-    #: Near full stretch a centimetre of noise on the reach moves the IK's knee by several,
-    #: and real cameras' limb lengths wander by 3-36 mm while seen. 0.32 was chosen by
-    #: leave-one-take-out on the real files (9 of 10 folds); on the simulated tuning takes the
-    #: IK alone is slightly better (untracked error up to 6 % lower), the simulated camera's
-    #: lengths being steadier than the real ones
-    ik_hold_m: float = 0.32
+    #: Near full stretch a centimetre on the reach moves the IK's knee by several, and real
+    #: cameras' limb lengths wander by 3-36 mm while seen. Chosen on the tuning takes with the
+    #: real files' leave-joint-out protocol (tracked joints hidden 0.3-2 s, scored against the
+    #: truth): 0.04-0.08 best there (IK alone 3 % worse); the real files would pick 0.32
+    ik_hold_m: float = 0.08
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
