@@ -72,3 +72,30 @@ def test_tuning_motions_stay_out_of_the_benchmark() -> None:
     assert len(heights) >= 3  # several body sizes
     for c in tuning:
         assert np.isfinite(c.truth.bodies[0].positions).all()
+
+
+def test_a_person_has_their_own_proportions_left_and_right_alike() -> None:
+    """The benchmark's and tuning takes' performers are people, not the averages that the
+    ``skelfix`` prior is built from: their bones differ from the prior by a few per cent."""
+    from skelfix.bench.cases import tuning_cases
+    from skelfix.performer import bone_ratios
+
+    body = perform("arm-raise", seconds=1.0, seed=3, proportions=Proportions.person(1.75, 11))
+    p = body.bodies[0].positions[0]
+    kids = [j for j, q in enumerate(KINECT_V2.parents) if q >= 0]
+    lengths = np.linalg.norm(p[kids] - p[[KINECT_V2.parents[j] for j in kids]], axis=-1)
+    off = lengths / (bone_ratios()[kids] * 1.75) - 1
+    assert 0.01 < np.median(np.abs(off)) < 0.08
+    for a, b in (("ElbowLeft", "ElbowRight"), ("KneeLeft", "KneeRight")):
+        la = np.linalg.norm(p[J(a)] - p[KINECT_V2.parents[J(a)]])
+        lb = np.linalg.norm(p[J(b)] - p[KINECT_V2.parents[J(b)]])
+        assert la == pytest.approx(lb, rel=1e-9)
+    again = perform("arm-raise", seconds=1.0, seed=3, proportions=Proportions.person(1.75, 11))
+    np.testing.assert_array_equal(again.bodies[0].positions, body.bodies[0].positions)
+    other = perform("arm-raise", seconds=1.0, seed=3, proportions=Proportions.person(1.75, 12))
+    assert not np.allclose(other.bodies[0].positions, body.bodies[0].positions)
+    # The tuning takes' people are not the averages either.
+    truth = tuning_cases(seconds=1.0)[0].truth.bodies[0].positions[0]
+    t_len = np.linalg.norm(truth[kids] - truth[[KINECT_V2.parents[j] for j in kids]], axis=-1)
+    ratio = t_len / bone_ratios()[kids]
+    assert np.std(ratio / np.median(ratio)) > 0.01

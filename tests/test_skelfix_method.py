@@ -315,5 +315,5 @@ def test_a_hidden_knee_of_a_still_straight_leg_stays_put_while_the_camera_shin_s
     creep = -0.03 * np.linspace(0.0, 1.0, n) + np.random.default_rng(7).normal(0.0, 0.003, n)
     body.positions[seg, J("AnkleLeft")] += creep[:, None] * down[seg]
     held, ik_alone = _hidden_knee_error(obs, seen, (5.0, 6.5), ("skelfix", "skelfix:ik_hold_m=0"))
-    assert held < 0.01
-    assert held < 0.5 * ik_alone
+    assert held < 0.015
+    assert held < 0.3 * ik_alone

@@ -46,6 +46,18 @@ FloatArray = npt.NDArray[np.float64]
 _J = KINECT_V2.index
 
 
+#: each segment's length over the standing height, adult averages
+_RATIOS = {
+    "spine_low": 0.155, "spine_high": 0.12, "neck": 0.04, "head": 0.075,
+    "shoulder_w": 0.10, "upper_arm": 0.155, "forearm": 0.145, "hand": 0.045,
+    "hand_tip": 0.035, "hip_w": 0.05, "thigh": 0.24, "shin": 0.23, "foot": 0.075,
+    "ankle_h": 0.04,
+}  # fmt: skip
+#: people's spread of a segment's share of the height around the average (a standard deviation,
+#: as a fraction): anthropometric tables put limb segments' share within a few per cent
+PERSON_SPREAD = 0.04
+
+
 @dataclass(frozen=True)
 class Proportions:
     """Segment lengths in metres, by default scaled from ``height_m`` (adult averages)."""
@@ -57,14 +69,20 @@ class Proportions:
         if not 1.0 <= self.height_m <= 2.3:
             raise ValueError(f"height_m must be a human height in metres, got {self.height_m}")
 
+    @classmethod
+    def person(cls, height_m: float, seed: int, spread: float = PERSON_SPREAD) -> Proportions:
+        """One adult of ``height_m``: every segment's share of the height off the average by a
+        normal factor of standard deviation ``spread`` (left and right alike), drawn from
+        ``seed``. People differ from the averages (and from each other) segment by segment,
+        so a body built from the averages alone would hand any method that assumes them the
+        exact answer."""
+        rng = np.random.default_rng(seed)
+        names = sorted(_RATIOS)
+        factors = np.clip(rng.normal(1.0, spread, len(names)), 1 - 3 * spread, 1 + 3 * spread)
+        return cls(height_m, dict(zip(names, map(float, factors), strict=True)))
+
     def length(self, name: str) -> float:
-        ratios = {
-            "spine_low": 0.155, "spine_high": 0.12, "neck": 0.04, "head": 0.075,
-            "shoulder_w": 0.10, "upper_arm": 0.155, "forearm": 0.145, "hand": 0.045,
-            "hand_tip": 0.035, "hip_w": 0.05, "thigh": 0.24, "shin": 0.23, "foot": 0.075,
-            "ankle_h": 0.04,
-        }  # fmt: skip
-        return ratios[name] * self.height_m * self.scale.get(name, 1.0)
+        return _RATIOS[name] * self.height_m * self.scale.get(name, 1.0)
 
 
 @dataclass

@@ -78,6 +78,12 @@ def cmu_ground_truth(path: Path) -> Recording:
     return rec
 
 
+def _person(height_m: float, seed: int) -> Proportions:
+    """The simulated performer of the takes of ``seed``: one person, with their own segment
+    proportions (the same person for every motion and camera of that seed)."""
+    return Proportions.person(height_m, seed=7000 + seed)
+
+
 def _takes(seeds: tuple[int, ...], cameras: list[str]) -> list[tuple[int, str]]:
     return [(s, c) for s in seeds for c in cameras]
 
@@ -141,16 +147,18 @@ def scenario_cases(
         )
         for mi, motion in enumerate(motions):
             for seed in seeds:
-                gt = perform(motion, seconds=seconds, seed=seed)
+                gt = perform(motion, seconds=seconds, seed=seed, proportions=_person(1.75, seed))
                 others: list[Recording] = []
                 if ds == "sim-side2":  # face to face, 1.1 m apart, side-on to the camera
                     partner = perform(names[(mi + 1) % len(names)], seconds=seconds,
-                                      seed=seed + 40, proportions=Proportions(1.62))  # fmt: skip
+                                      seed=seed + 40,
+                                      proportions=_person(1.62, seed + 40))  # fmt: skip
                     gt = placed(gt, 90.0)
                     others = [placed(partner, -90.0, dx=1.1)]
                 elif ds == "sim-crossing":
                     walker = perform(names[(mi + 2) % len(names)], seconds=seconds,
-                                     seed=seed + 80, proportions=Proportions(1.80))  # fmt: skip
+                                     seed=seed + 80,
+                                     proportions=_person(1.80, seed + 80))  # fmt: skip
                     others = [_crossing(walker, 1.0, 1.6, 7.0)]
                 for cam, (camera, params) in list(cameras.items())[: 1 if quick else None]:
                     obs, truth = observe(gt, camera=camera, params=params, others=others,
@@ -169,7 +177,7 @@ def sim_cases(
     out: list[SimCase] = []
     for motion in MOTIONS:
         for seed, cam in _takes(seeds, cams):
-            gt = perform(motion, seconds=seconds, seed=seed)
+            gt = perform(motion, seconds=seconds, seed=seed, proportions=_person(1.75, seed))
             obs, truth = observe(gt, camera=CAMERAS[cam], seed=1000 + 17 * seed)
             out.append(SimCase("sim-builtin", f"{motion}/{cam}/s{seed}", obs, truth))
     out += scenario_cases(seconds, seeds, quick)
@@ -191,7 +199,7 @@ def tuning_cases(seconds: float = 20.0, *, scenarios: bool = False) -> list[SimC
     for motion in TUNING_MOTIONS:
         for k, seed in enumerate(TUNING_SEEDS):
             height = 1.55 + 0.35 * k / max(len(TUNING_SEEDS) - 1, 1)
-            gt = perform(motion, seconds=seconds, seed=seed, proportions=Proportions(height))
+            gt = perform(motion, seconds=seconds, seed=seed, proportions=_person(height, seed))
             for cam in CAMERAS:
                 obs, truth = observe(gt, camera=CAMERAS[cam], seed=1000 + 17 * seed)
                 out.append(SimCase("tuning", f"{motion}/{cam}/s{seed}", obs, truth))

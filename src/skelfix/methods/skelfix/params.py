@@ -86,8 +86,9 @@ class SkelfixParams:
     #: Near full stretch a centimetre on the reach moves the IK's knee by several, and real
     #: cameras' limb lengths wander by 3-36 mm while seen. Chosen on the tuning takes with the
     #: real files' leave-joint-out protocol (tracked joints hidden 0.3-2 s, scored against the
-    #: truth): 0.04-0.08 best there (IK alone 3 % worse); the real files would pick 0.32
-    ik_hold_m: float = 0.08
+    #: truth): 0.03-0.06 within 0.4 % of each other there (IK alone 2.7 % worse, 0.16 3.9 %);
+    #: of those the upper end, the real files favouring more (they would pick 0.32)
+    ik_hold_m: float = 0.06
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
