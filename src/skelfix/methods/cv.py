@@ -41,8 +41,8 @@ def cv_predict(x: Arr, v: Arr, cov: Arr, b: int, j: int, dt: float, q: float,
 @jit_noalloc
 def cv_update(x: Arr, v: Arr, cov: Arr, b: int, j: int, z0: float, z1: float, z2: float,
               r: float) -> None:  # fmt: skip
-    s = cov[b, j, 0] + r
-    k0, k1 = cov[b, j, 0] / s, cov[b, j, 1] / s
+    inv_s = 1.0 / (cov[b, j, 0] + r)
+    k0, k1 = cov[b, j, 0] * inv_s, cov[b, j, 1] * inv_s
     for k in range(3):
         innov = (z0 if k == 0 else z1 if k == 1 else z2) - x[b, j, k]
         x[b, j, k] = x[b, j, k] + k0 * innov

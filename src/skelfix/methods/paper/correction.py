@@ -33,8 +33,9 @@ position), the cumulative mean (paper mode), ``warmup`` samples per bone before 
 fitted or used for estimates, the ``anchor`` (the corrected parent, or the raw one), and
 whether ``Inferred`` joints count as "no tracked data" (``reestimate_inferred``, default yes).
 
-State per body: the running sums and counts of the bone lengths, the last direction of every bone
-and the last root position. Arrays are batched: ``(B, J, 3)`` positions for ``B`` bodies.
+State per body: the running sums and counts of the bone lengths, the last output vector of every
+bone (its direction when an estimate needs it) and the last root position. Arrays are batched:
+``(B, J, 3)`` positions for ``B`` bodies.
 """
 
 from __future__ import annotations
@@ -141,9 +142,12 @@ def _estimate_direction(
     last_dir: Arr,
 ) -> tuple[float, float, float]:  # fmt: skip
     """Direction of an untracked joint's bone: a limb joint continues its parent's corrected
-    bone; a fixed joint keeps its own bone's last direction (NaN: none)."""
+    bone; a fixed joint keeps its own bone's last direction (``last_dir``: its last output
+    vector; NaN: none)."""
     if not limb[j]:
-        return last_dir[b, j, 0], last_dir[b, j, 1], last_dir[b, j, 2]
+        lx, ly, lz = last_dir[b, j, 0], last_dir[b, j, 1], last_dir[b, j, 2]
+        inv = 1.0 / math.sqrt(lx * lx + ly * ly + lz * lz)  # NaN: never seen
+        return lx * inv, ly * inv, lz * inv
     g = parents[p]
     bx = out[b, p, 0] - out[b, g, 0]
     by = out[b, p, 1] - out[b, g, 1]
@@ -157,13 +161,13 @@ def _estimate_direction(
 
 @jit_noalloc
 def _remember_direction(b: int, j: int, p: int, out: Arr, last_dir: Arr) -> None:
+    """The bone's output vector (made a direction only where an estimate needs one: most
+    frames need none)."""
     nx = out[b, j, 0] - out[b, p, 0]
     ny = out[b, j, 1] - out[b, p, 1]
     nz = out[b, j, 2] - out[b, p, 2]
-    nl = math.sqrt(nx * nx + ny * ny + nz * nz)
-    if nl > 1e-12:
-        inv = 1.0 / nl
-        last_dir[b, j, 0], last_dir[b, j, 1], last_dir[b, j, 2] = nx * inv, ny * inv, nz * inv
+    if nx * nx + ny * ny + nz * nz > 1e-24:
+        last_dir[b, j, 0], last_dir[b, j, 1], last_dir[b, j, 2] = nx, ny, nz
 
 
 @jit_noalloc
@@ -262,7 +266,7 @@ class BoneCorrection(Stage):
         return {
             "length_sum": np.zeros((batch, j)),  # per joint: the bone ending at it
             "length_count": np.zeros((batch, j)),
-            "last_dir": np.full((batch, j, 3), np.nan),
+            "last_dir": np.full((batch, j, 3), np.nan),  # each bone's last output vector
             "last_root": np.full((batch, 3), np.nan),
         }
 
