@@ -140,14 +140,20 @@ class SkelfixTracker(Stage):
         """Use these bone lengths ``(B, J)`` m from now on instead of estimating them."""
         self.fixed = np.array(lengths, dtype=np.float64)
 
+    def _fixed_lengths(self) -> tuple[FloatArray, bool]:
+        """The lengths given to :meth:`fix_lengths` as the kernels take them (a stand-in when
+        none were), and whether there are any."""
+        if self.fixed is None:
+            return self._no_fixed, False
+        return np.ascontiguousarray(self.fixed, dtype=np.float64), True
+
     def _length_args(
         self,
     ) -> tuple[FloatArray | npt.NDArray[np.intp], bool, FloatArray, bool, FloatArray, float,
                npt.NDArray[np.intp], float, float, float]:  # fmt: skip
         """:func:`body_lengths`'s arguments after the body's index: its tables and settings."""
         prm = self.params
-        fixed = self.fixed if self.fixed is not None else self._no_fixed
-        return (self.mirror, prm.symmetric_lengths, fixed, self.fixed is not None, self.prior,
+        return (self.mirror, prm.symmetric_lengths, *self._fixed_lengths(), self.prior,
                 prm.length_prior, self.trunk, 2 * prm.noise_tracked**2, prm.length_spread,
                 prm.symmetric_tolerance)  # fmt: skip
 
@@ -173,13 +179,11 @@ class SkelfixTracker(Stage):
 
     def _rest(self) -> tuple[Any, ...]:
         """The kernel's arguments after the frame's own (its settings, tables and state)."""
-        fixed = self.fixed if self.fixed is not None else self._no_fixed
         return (
             self._prm, self.order, self.parents, self.mirror, self.ik_child, *self._pairs,
             self.children_of_root, self.prior, self.trunk, self.b, self.v, self.cov, self.alive,
             self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n, self.r_var,
-            self.swap_run, self.pole, self.ik_res,
-            np.ascontiguousarray(fixed, dtype=np.float64), self.fixed is not None,
+            self.swap_run, self.pole, self.ik_res, *self._fixed_lengths(),
             self.last_var, self.last_swapped, *self._scratch,
         )  # fmt: skip
 
