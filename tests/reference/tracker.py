@@ -138,10 +138,8 @@ class ReferenceTracker(Stage):
         if self.fixed is not None:
             return self.fixed
         s, n = self.len_sum, self.len_n
-        # The population prior's scale: the body's height from its midline trunk bones' sample
-        # means (a camera measures the shoulder and hip bones unalike, side by side).
-        prior = self.prior
-        trunk = self.trunk[self.mirror[self.trunk] == self.trunk]
+        # The population prior's scale: the body's height from its trunk bones' sample means.
+        prior, trunk = self.prior, self.trunk
         t_n = n[:, trunk]
         got = (t_n > 0) & np.isfinite(prior[trunk])
         h_num = np.where(got, self.len_sum[:, trunk] / np.maximum(t_n, 1e-12), 0.0).sum(axis=1)

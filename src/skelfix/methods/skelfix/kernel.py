@@ -79,13 +79,12 @@ def body_lengths(len_sum: Arr, len_n: Arr, bi: int, mirror: Arr, symmetric: bool
     ``(B, J)``: fixed ones, else the mean of the samples (left and right pooled when
     ``symmetric``, while the two sides' means agree within ``sym_tol`` of the length and 3 σ
     of their difference) with the population prior counted as ``prior_w`` samples (``prior``
-    ``(J,)``: each bone over body height, NaN: none; the height from the samples of the
-    ``trunk`` bones on the midline — a camera measures the shoulder and hip bones unalike, by
-    which side faces it —, else :data:`DEFAULT_HEIGHT_M`); NaN where there is neither."""
+    ``(J,)``: each bone over body height, NaN: none; the height from the ``trunk`` bones'
+    samples, else :data:`DEFAULT_HEIGHT_M`); NaN where there is neither."""
     hs, hr = 0.0, 0.0
     for q in range(trunk.shape[0]):
         j = trunk[q]
-        if len_n[bi, j] > 0 and not math.isnan(prior[j]) and mirror[j] == j:
+        if len_n[bi, j] > 0 and not math.isnan(prior[j]):
             hs += len_sum[bi, j] / len_n[bi, j]
             hr += prior[j]
     height = hs / hr if hr > 0 else DEFAULT_HEIGHT_M

@@ -45,8 +45,7 @@ def _ik_children(topology: Topology) -> npt.NDArray[np.intp]:
     return out
 
 
-#: the trunk (often tracked, little occluded): its midline bones' samples set a body's height for
-#: the prior; all of it tells which way the body faces and, optionally, places the root
+#: bones whose samples set a body's height for the prior (often tracked, little occluded)
 _TRUNK = ("SpineMid", "SpineShoulder", "Neck", "Head", "ShoulderLeft", "ShoulderRight",
           "HipLeft", "HipRight")  # fmt: skip
 
