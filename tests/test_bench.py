@@ -139,3 +139,28 @@ def test_simulate_names_what_it_could_not_find(
     assert err.count("\n") == 1  # one line, no traceback
     # The tuning-only motions can be simulated too (to reproduce the tuning takes).
     assert main(["simulate", "march", "-o", str(tmp_path / "m.csv"), "--seconds", "1"]) == 0
+
+
+def test_tune_reports_each_value_on_the_tuning_takes(capsys: pytest.CaptureFixture[str]) -> None:
+    """``python -m skelfix.bench.tune``: every value (the default first) on every tuning group
+    and the leave-joint-out protocol; the IK switched off misses hidden knees and elbows by more
+    on that protocol than the default; an unknown setting is refused by name."""
+    from skelfix.bench import tune
+
+    assert tune.main(["use_ik", "false", "--seconds", "4"]) == 0
+    out = capsys.readouterr().out
+    loo = {}
+    for line in out.splitlines():
+        words = line.split()
+        if len(words) > 2 and words[1] == "leave-joint-out":
+            loo[words[0]] = float(words[2])
+    assert set(loo) == {"true", "false"}
+    assert loo["false"] > loo["true"]
+    rows = [
+        line.split()[:2] for line in out.splitlines() if line.split()[:1] in (["true"], ["false"])
+    ]
+    for group in ("tuning", "tuning-crossing", "tuning-side2", "tuning-upper"):
+        assert sorted(v for v, g in rows if g == group) == ["false", "true"]
+    with pytest.raises(SystemExit):
+        tune.main(["no_such_setting", "1"])
+    assert "unknown setting 'no_such_setting'" in capsys.readouterr().err

@@ -1,0 +1,78 @@
+"""How a ``skelfix`` setting does on the tuning takes: ``python -m skelfix.bench.tune``.
+
+``python -m skelfix.bench.tune SETTING VALUE [VALUE ...]`` runs ``skelfix:SETTING=VALUE`` for
+each value (and the default) on :func:`~skelfix.bench.cases.tuning_cases` — motions, seeds and
+people the report never uses — and prints, per value, the tuning takes' figures by group (MPJPE,
+error on the joints the camera did not track, on those it did, worst bone CV) and the real
+files' leave-joint-out protocol replayed on the tuning takes: a tracked limb joint hidden for
+0.3-2 s, four runs per take, scored against the truth. A setting's default is chosen on these
+figures; the report then measures it on data it was never chosen on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..methods.skelfix import SkelfixParams
+from ..pipeline import clean_many
+from .cases import SimCase, tuning_cases
+from .run import _hide_runs, _nanmean, _sim_metrics
+
+__all__ = ["leave_joint_out_mm", "main"]
+
+
+def leave_joint_out_mm(method: str, cases: Sequence[SimCase], runs_per_take: int = 4) -> float:
+    """Mean error (mm) against the truth of a tracked limb joint hidden for 0.3-2 s, over
+    ``runs_per_take`` seeded hidden runs per take (the same runs for every method)."""
+    rng = np.random.default_rng(5)
+    runs = [(c, *h) for c in cases for h in _hide_runs(c.observation, rng, runs_per_take)]
+    outs = clean_many([h for _, h, _, _ in runs], method)
+    errs = []
+    for (case, _, j, seg), out in zip(runs, outs, strict=True):
+        d = out.bodies[0].positions[seg, j] - case.truth.bodies[0].positions[seg, j]
+        errs.append(float(np.nanmean(np.linalg.norm(d, axis=-1))) * 1000)
+    return _nanmean(errs)
+
+
+def _spec(setting: str, value: str) -> str:
+    return f"skelfix:{setting}={value}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m skelfix.bench.tune", description=__doc__)
+    ap.add_argument("setting", help="a SkelfixParams field, e.g. ik_hold_m")
+    ap.add_argument("values", nargs="+", help="values to try (the default is added)")
+    ap.add_argument("--seconds", type=float, default=20.0, help="length of each tuning take")
+    args = ap.parse_args(argv)
+    fields = {f.name for f in dataclasses.fields(SkelfixParams)}
+    if args.setting not in fields:
+        ap.error(f"unknown setting {args.setting!r}; one of: {', '.join(sorted(fields))}")
+    default = getattr(SkelfixParams(), args.setting)
+    shown = str(default).lower() if isinstance(default, bool) else f"{default:g}"
+    values = list(dict.fromkeys([shown, *args.values]))
+    scenes = tuning_cases(args.seconds, scenarios=True)
+    plain = [c for c in scenes if c.dataset == "tuning"]
+    groups = sorted({c.dataset for c in scenes})
+    print(f"{len(scenes)} tuning takes ({len(plain)} in the plain group); default {shown}")
+    print(f"{'value':>10} {'group':<18}{'MPJPE':>8}{'untracked':>11}{'tracked':>9}"
+          f"{'CV worst %':>12}")  # fmt: skip
+    for v in values:
+        outs = clean_many([c.observation for c in scenes], _spec(args.setting, v))
+        rows: dict[str, list[dict[str, float]]] = {}
+        for case, out in zip(scenes, outs, strict=True):
+            rows.setdefault(case.dataset, []).append(_sim_metrics(out, case))
+        for g in groups:
+            m = {k: _nanmean([r[k] for r in rows[g]]) for k in rows[g][0]}
+            print(f"{v:>10} {g:<18}{m['mpjpe_mm']:8.2f}{m['mpjpe_untracked_mm']:11.2f}"
+                  f"{m['mpjpe_tracked_mm']:9.2f}{m['bone_cv_worst_pct']:12.2f}")  # fmt: skip
+        loo = leave_joint_out_mm(_spec(args.setting, v), plain)
+        print(f"{v:>10} {'leave-joint-out':<18}{loo:8.2f}  (mm against the truth)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
