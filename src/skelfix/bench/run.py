@@ -68,6 +68,7 @@ ABLATIONS = {
     "inferred as weak measurements": "skelfix:use_inferred=false",
     "gate on inferred guesses": "skelfix:inferred_gate_deg=180",
     "IK from a tracked child": "skelfix:use_ik=false",
+    "hidden IK joint held where seen": "skelfix:ik_hold_m=0",
     "adaptive measurement noise": "skelfix:adapt_noise=false",
     "left/right length pooling": "skelfix:symmetric_lengths=false",
     "lengths fixed after 30 samples": "skelfix:length_samples=0",
