@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ..calibration import calibration_table
 from ..methods import parse_method
@@ -48,7 +49,10 @@ from ..recording import Body, Recording, State
 from ..skeleton import KINECT_V2
 from .cases import SimCase, real_recordings, sim_cases
 
-__all__ = ["DEFAULT_METHODS", "SCHEMA_VERSION", "run_bench"]
+__all__ = [
+    "DEFAULT_METHODS", "SCHEMA_VERSION", "hidden_joint_errors", "hide_runs", "nanmean",
+    "run_bench", "sim_metrics",
+]  # fmt: skip
 
 SCHEMA_VERSION = 1
 DEFAULT_METHODS = (
@@ -128,7 +132,7 @@ class Table:
     per_take: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
-def _nanmean(values: Sequence[float]) -> float:
+def nanmean(values: Sequence[float]) -> float:
     v = np.asarray(values, dtype=float)
     return float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
 
@@ -142,7 +146,7 @@ def _bone_cv(rec: Recording, first_only: bool = False) -> tuple[float, float]:
     return (float(np.median(cvs)) * 100, float(np.max(cvs)) * 100) if cvs else (np.nan, np.nan)
 
 
-def _sim_metrics(out: Recording, case: SimCase) -> dict[str, float]:
+def sim_metrics(out: Recording, case: SimCase) -> dict[str, float]:
     o = out.bodies[0].positions
     t = case.truth.bodies[0].positions
     cam_states = case.observation.bodies[0].states
@@ -161,7 +165,7 @@ def _sim_metrics(out: Recording, case: SimCase) -> dict[str, float]:
     }  # fmt: skip
 
 
-def _hide_runs(
+def hide_runs(
     rec: Recording, rng: np.random.Generator, n_runs: int
 ) -> list[tuple[Recording, int, slice]]:
     """Copies of ``rec`` with one Tracked joint hidden for 0.3–2 s each (joint, frames)."""
@@ -189,24 +193,38 @@ def _hide_runs(
 def _loo_copies(real: list[tuple[str, Recording]]) -> list[tuple[str, Recording, int, slice]]:
     """The leave-joint-out copies of the real takes (seeded: the same every run)."""
     rng = np.random.default_rng(20261212)
-    return [(name, *h) for name, rec in real for h in _hide_runs(rec, rng, 8)]
+    return [(name, *h) for name, rec in real for h in hide_runs(rec, rng, 8)]
+
+
+def hidden_joint_errors(
+    m: str, runs: Sequence[tuple[Recording, int, slice, npt.NDArray[np.float64]]]
+) -> list[tuple[float, float]]:
+    """Method ``m`` on copies with joint ``j`` hidden over frames ``seg`` (:func:`hide_runs`),
+    each scored against ``reference`` ``(seg, 3)`` (the camera's own measurement, or the
+    truth): per run the mean error (mm; NaN where the output has none) and the coverage."""
+    outs = clean_many([h for h, _, _, _ in runs], m) if runs else []
+    scores = []
+    for (_, j, seg, reference), out in zip(runs, outs, strict=True):
+        d = np.linalg.norm(out.bodies[0].positions[seg, j] - reference, axis=-1)
+        err = float(np.nanmean(d)) * 1000 if np.isfinite(d).any() else float("nan")
+        scores.append((err, float(np.isfinite(d).mean())))
+    return scores
 
 
 def _leave_out(
     m: str, loo: list[tuple[str, Recording, int, slice]], real: list[tuple[str, Recording]]
 ) -> tuple[list[float], list[float], dict[str, list[float]]]:
-    """Method ``m`` on every leave-joint-out copy: errors (mm), coverages, errors by take."""
-    hidden_out = clean_many([h for _, h, _, _ in loo], m) if loo else []
+    """Method ``m`` on every leave-joint-out copy, against the camera's own measurement of
+    the hidden joint: errors (mm), coverages, errors by take."""
+    originals = dict(real)
+    runs = [(h, j, seg, originals[name].bodies[0].positions[seg, j]) for name, h, j, seg in loo]
     errs, covers = [], []
     by_take: dict[str, list[float]] = {}
-    originals = dict(real)
-    for (name, _, j, seg), out in zip(loo, hidden_out, strict=True):
-        orig = originals[name].bodies[0].positions[seg, j]
-        d = np.linalg.norm(out.bodies[0].positions[seg, j] - orig, axis=-1)
-        covers.append(float(np.isfinite(d).mean()))
-        if np.isfinite(d).any():
-            errs.append(float(np.nanmean(d)) * 1000)
-            by_take.setdefault(name, []).append(errs[-1])
+    for (name, _, _, _), (err, cover) in zip(loo, hidden_joint_errors(m, runs), strict=True):
+        covers.append(cover)
+        if np.isfinite(err):
+            errs.append(err)
+            by_take.setdefault(name, []).append(err)
     return errs, covers, by_take
 
 
@@ -317,7 +335,7 @@ def _evaluate(
     for m in methods:
         outs = clean_many([c.observation for c in cases], m) if cases else []
         for case, out in zip(cases, outs, strict=True):
-            per_case.setdefault(case.dataset, {}).setdefault(m, []).append(_sim_metrics(out, case))
+            per_case.setdefault(case.dataset, {}).setdefault(m, []).append(sim_metrics(out, case))
         if real:
             cleaned = clean_many([r for _, r in real], m)
             rows = []
@@ -333,15 +351,15 @@ def _evaluate(
             errs, covers, by_take = _leave_out(m, loo, real)
             for name, e in by_take.items():
                 tables["real-kinect2"].per_take.setdefault(name, {})[m] = float(np.mean(e))
-            row = {k: _nanmean([r[k] for r in rows]) for k in rows[0]}
-            row["loo_error_mm"] = _nanmean(errs) if errs else float("nan")
-            row["loo_coverage_pct"] = 100 * _nanmean(covers) if covers else float("nan")
+            row = {k: nanmean([r[k] for r in rows]) for k in rows[0]}
+            row["loo_error_mm"] = nanmean(errs) if errs else float("nan")
+            row["loo_coverage_pct"] = 100 * nanmean(covers) if covers else float("nan")
             tables["real-kinect2"].rows[m] = row
         overshoot[m] = _overshoot(m)
         progress.step(m)
     for ds, by_method in per_case.items():
         for m, rows in by_method.items():
-            tables[ds].rows[m] = {k: _nanmean([r[k] for r in rows]) for k in rows[0]}
+            tables[ds].rows[m] = {k: nanmean([r[k] for r in rows]) for k in rows[0]}
             tables[ds].rows[m]["overshoot_pct"] = overshoot[m]
     # Jitter as a ratio to raw's, per data set.
     for t in tables.values():

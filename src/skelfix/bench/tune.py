@@ -20,7 +20,7 @@ import numpy as np
 from ..methods.skelfix import SkelfixParams
 from ..pipeline import clean_many
 from .cases import SimCase, tuning_cases
-from .run import _hide_runs, _nanmean, _sim_metrics
+from .run import hidden_joint_errors, hide_runs, nanmean, sim_metrics
 
 __all__ = ["leave_joint_out_mm", "main"]
 
@@ -29,13 +29,9 @@ def leave_joint_out_mm(method: str, cases: Sequence[SimCase], runs_per_take: int
     """Mean error (mm) against the truth of a tracked limb joint hidden for 0.3-2 s, over
     ``runs_per_take`` seeded hidden runs per take (the same runs for every method)."""
     rng = np.random.default_rng(5)
-    runs = [(c, *h) for c in cases for h in _hide_runs(c.observation, rng, runs_per_take)]
-    outs = clean_many([h for _, h, _, _ in runs], method)
-    errs = []
-    for (case, _, j, seg), out in zip(runs, outs, strict=True):
-        d = out.bodies[0].positions[seg, j] - case.truth.bodies[0].positions[seg, j]
-        errs.append(float(np.nanmean(np.linalg.norm(d, axis=-1))) * 1000)
-    return _nanmean(errs)
+    runs = [(h, j, seg, c.truth.bodies[0].positions[seg, j]) for c in cases
+            for h, j, seg in hide_runs(c.observation, rng, runs_per_take)]  # fmt: skip
+    return nanmean([err for err, _ in hidden_joint_errors(method, runs)])
 
 
 def _spec(setting: str, value: str) -> str:
@@ -64,9 +60,9 @@ def main(argv: list[str] | None = None) -> int:
         outs = clean_many([c.observation for c in scenes], _spec(args.setting, v))
         rows: dict[str, list[dict[str, float]]] = {}
         for case, out in zip(scenes, outs, strict=True):
-            rows.setdefault(case.dataset, []).append(_sim_metrics(out, case))
+            rows.setdefault(case.dataset, []).append(sim_metrics(out, case))
         for g in groups:
-            m = {k: _nanmean([r[k] for r in rows[g]]) for k in rows[g][0]}
+            m = {k: nanmean([r[k] for r in rows[g]]) for k in rows[g][0]}
             print(f"{v:>10} {g:<18}{m['mpjpe_mm']:8.2f}{m['mpjpe_untracked_mm']:11.2f}"
                   f"{m['mpjpe_tracked_mm']:9.2f}{m['bone_cv_worst_pct']:12.2f}")  # fmt: skip
         loo = leave_joint_out_mm(_spec(args.setting, v), plain)

@@ -421,8 +421,8 @@ def _ik_fuse(j: int, z: Arr, ax: float, ay: float, az: float, tracked: Arr,
         h, radius = h + ik_res[bi, j, 0], max(radius + ik_res[bi, j, 1], 0.0)  # as last seen
         hold = prm[_I_IK_HOLD]
         if hold > 0:
-            # Where it was seen, in the chain's frame: the IK's answer only as far as the reach
-            # changed by more than the camera's own length noise.
+            # Where it was seen, in the chain's frame, against the IK's answer: the IK weighs in
+            # as the reach changes (equally at a change of ik_hold_m).
             change = d - ik_res[bi, j, 2]
             w = change * change / (change * change + hold * hold)
             h = w * h + (1 - w) * ik_res[bi, j, 3] * d / max(ik_res[bi, j, 2], 1e-9)

@@ -82,7 +82,8 @@ class SkelfixParams:
     #: a hidden IK joint keeps the place it was last seen at relative to its chain (along the
     #: parent-child line, scaled with the reach, and its distance off the line; averaged over
     #: ``ik_residual_s`` while seen) and moves to the IK's answer only as the reach changes:
-    #: the two weigh equally when the reach has changed by this much (m; 0: the IK alone).
+    #: the two weigh equally when the reach has changed by this much (m; 0, or
+    #: ``ik_residual_s`` = 0: the IK alone).
     #: Near full stretch a centimetre on the reach moves the IK's knee by several, and real
     #: cameras' limb lengths wander by 3-36 mm while seen. Chosen on the tuning takes with the
     #: real files' leave-joint-out protocol (tracked joints hidden 0.3-2 s, scored against the

@@ -128,9 +128,8 @@ class SkelfixTracker(Stage):
             "len_sum": np.zeros((batch, j)),
             "len_n": np.zeros((batch, j)),
             "pole": np.full((batch, j, 3), np.nan),
-            "ik_res": np.full(
-                (batch, j, 5), np.nan
-            ),  # while seen: the IK's miss along, away; reach, along, away
+            # while seen: the IK's miss (along the line, away from it), the reach, the place
+            "ik_res": np.full((batch, j, 5), np.nan),
             "r_var": np.full((batch, j), self.params.noise_tracked**2),
             "swap_run": np.zeros((batch, len(self.groups))),
         }
