@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from skelfix.methods.skelfix import SkelfixParams, SkelfixTracker
-from skelfix.performer import perform
+from skelfix.performer import Proportions, perform
 from skelfix.pipeline import LivePipeline, clean
 from skelfix.recording import Body, Provenance, Recording, State
 from skelfix.simulator import SimParams, observe
@@ -317,3 +317,45 @@ def test_a_hidden_knee_of_a_still_straight_leg_stays_put_while_the_camera_shin_s
     held, ik_alone = _hidden_knee_error(obs, seen, (5.0, 6.5), ("skelfix", "skelfix:ik_hold_m=0"))
     assert held < 0.015
     assert held < 0.3 * ik_alone
+
+
+def _bone(pos: npt.NDArray[Any], joint: str) -> npt.NDArray[Any]:
+    """The length (m) per frame of the bone ending at ``joint``."""
+    j = J(joint)
+    return np.asarray(np.linalg.norm(pos[:, j] - pos[:, KINECT_V2.parents[j]], axis=-1))
+
+
+def test_a_hand_seen_in_flashes_stops_changing_length_once_the_body_is_learnt() -> None:
+    """A hand tracked for two frames a second (behind the other person the rest of the time)
+    would take its length samples one by one all through the take, its length changing with
+    each; after ``length_learn_s`` it takes only what it lacks of the warm-up."""
+    obs, _ = _take(seconds=12.0)
+    body = obs.bodies[0]
+    hidden = (np.arange(obs.n_frames) % 30) >= 2
+    for name in ("HandLeft", "HandTipLeft", "ThumbLeft", "HandRight", "HandTipRight",
+                 "ThumbRight"):  # fmt: skip
+        body.states[hidden, J(name)] = State.NOT_TRACKED
+        body.positions[hidden, J(name)] = np.nan
+    late = obs.times - obs.times[0] > 6.0  # 2 s of learning, then 10 samples at most: by 5 s
+    learnt = _bone(clean(obs, "skelfix").bodies[0].positions, "HandLeft")[late]
+    endless = _bone(clean(obs, "skelfix:length_learn_s=0").bodies[0].positions, "HandLeft")[late]
+    assert np.ptp(learnt) < 1e-9
+    assert np.ptp(endless) > 1e-4  # the same take, learning without end: it keeps changing
+
+
+def test_legs_that_come_into_view_late_still_learn_their_length() -> None:
+    """Legs out of view for the first 4 s (the user close to the camera, then stepping back):
+    past ``length_learn_s`` they still take their warm-up's samples, so the shins end near the
+    camera's length instead of staying at the population prior."""
+    gt = perform("arm-raise", seconds=10.0, seed=3, proportions=Proportions.person(1.75, 11))
+    obs, truth = observe(gt, params=QUIET, seed=5)
+    body = obs.bodies[0]
+    early = obs.times - obs.times[0] < 4.0
+    for name in ("KneeLeft", "AnkleLeft", "FootLeft", "KneeRight", "AnkleRight", "FootRight"):
+        body.states[early, J(name)] = State.NOT_TRACKED
+        body.positions[early, J(name)] = np.nan
+    shin = float(_bone(truth.bodies[0].positions, "AnkleLeft")[0])
+    prior = Proportions(1.75).length("shin")
+    assert abs(prior - shin) > 0.01  # this person's shins are not the average's
+    out = _bone(clean(obs, "skelfix").bodies[0].positions, "AnkleLeft")[-1]
+    assert abs(out - shin) < 0.35 * abs(prior - shin)

@@ -53,7 +53,7 @@ class ReferenceTracker(Stage):
 
     STATE = (
         "b", "v", "p00", "p01", "p11", "alive", "t_last", "t_root", "t_seen", "len_sum", "len_n",
-        "r_var", "swap_run", "pole", "ik_res",
+        "t_learn", "r_var", "swap_run", "pole", "ik_res",
     )  # fmt: skip
     predicts = True
     b: FloatArray
@@ -67,6 +67,7 @@ class ReferenceTracker(Stage):
     t_seen: FloatArray
     len_sum: FloatArray
     len_n: FloatArray
+    t_learn: FloatArray
     r_var: FloatArray
     pole: FloatArray
     ik_res: FloatArray
@@ -121,6 +122,7 @@ class ReferenceTracker(Stage):
             "t_seen": np.full((batch, j), np.nan),  # last time each joint was tracked
             "len_sum": np.zeros((batch, j)),
             "len_n": np.zeros((batch, j)),
+            "t_learn": np.zeros(batch),
             "pole": np.full((batch, j, 3), np.nan),
             "ik_res": np.full((batch, j, 5), np.nan),
             "r_var": np.full((batch, j), self.params.noise_tracked**2),
@@ -176,10 +178,15 @@ class ReferenceTracker(Stage):
         return np.where(n > 0, s / np.maximum(n, 1e-12), np.nan)
 
     def _sample_lengths(
-        self, z: FloatArray, tracked: npt.NDArray[np.bool_], b_pred: FloatArray
+        self, z: FloatArray, tracked: npt.NDArray[np.bool_], b_pred: FloatArray, dt: FloatArray
     ) -> None:
-        """Add this frame's bone-length samples (both ends tracked) to the estimates."""
+        """Add this frame's bone-length samples (both ends tracked) to the estimates; after
+        ``length_learn_s`` of learning only to bones short of the warm-up."""
         p = self.params
+        late = (
+            (self.t_learn >= p.length_learn_s) if p.length_learn_s > 0 else np.zeros_like(dt, bool)
+        )
+        self.t_learn = self.t_learn + dt
         kids = self.non_root
         par = self.parents[kids]
         both = tracked[:, kids] & tracked[:, par]
@@ -196,6 +203,7 @@ class ReferenceTracker(Stage):
         take = both & ~gated & (sample > 0)
         if p.length_samples:
             take &= n < p.length_samples
+        take &= ~late[:, None] | (n < w)
         self.len_sum[:, kids] += np.where(take, sample, 0.0)
         self.len_n[:, kids] += take
 
@@ -356,7 +364,7 @@ class ReferenceTracker(Stage):
         tracked = seen & (st == _TRACKED)
         inferred = seen & (st == _INFERRED) & p.use_inferred
         if self.fixed is None:
-            self._sample_lengths(z, tracked, b_pred)
+            self._sample_lengths(z, tracked, b_pred, dt)
         lengths = self.lengths()
         out = np.full_like(z, np.nan)
         prov = np.full(st.shape, int(Provenance.UNTRACKED), dtype=np.uint8)

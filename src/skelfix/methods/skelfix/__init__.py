@@ -16,7 +16,10 @@ filter (``design/method.md`` §5). Per body it holds
   right bones pooled (a body is symmetric; a camera seeing it from one side is not, and
   ``symmetric_tolerance`` > 0 pools only while the sides agree), fixed once
   ``length_samples`` samples are in (a length that keeps being refined keeps changing the
-  skeleton; 30 samples cost 0.1 mm of MPJPE on the tuning takes against never fixing it).
+  skeleton; 30 samples cost 0.1 mm of MPJPE on the tuning takes against never fixing it), and
+  learnt during the body's first ``length_learn_s`` in view: after that a bone takes samples
+  only while it is short of the warm-up (a limb coming into view late), so that a bone seldom
+  seen does not change length all through the take.
 
 Each frame, joints are taken parent before child:
 

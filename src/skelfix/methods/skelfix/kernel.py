@@ -4,7 +4,8 @@ The rules are stated in :mod:`skelfix.methods.skelfix` (the package docstring); 
 is one of them. Compiled by numba (``SKELFIX_NO_JIT=1``: run as written). Per body the state is
 ``b`` ``(J, 3)`` (the root's position, every other joint's bone vector), its velocity ``v``, the
 shared covariance ``cov`` ``(J, 3)`` = p00, p01, p11 (:mod:`skelfix.methods.cv`), ``alive``,
-the length sums ``len_sum``/``len_n``, the adaptive noise ``r_var``, the swap run per limb group
+the length sums ``len_sum``/``len_n`` and the seconds spent learning them ``t_learn``, the
+adaptive noise ``r_var``, the swap run per limb group
 and the last bend direction ``pole`` of every IK joint. Settings arrive packed in a float array
 in the order of :data:`~skelfix.methods.skelfix.params.PARAM_ORDER`; the ``_I*`` constants name
 each position.
@@ -42,7 +43,7 @@ _I_SYMMETRIC, _I_CONSTRAIN, _I_USE_INFERRED, _I_SWAP_RATIO, _I_SWAP_MAX = 10, 11
 _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 19
 _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
 _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
-_I_SYM_TOL, _I_IK_HOLD = 29, 30
+_I_SYM_TOL, _I_IK_HOLD, _I_LEARN = 29, 30, 31
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -204,18 +205,23 @@ def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
 @jit_noalloc
 def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
                     alive: Arr, parents: Arr, len_sum: Arr,
-                    len_n: Arr, prm: Arr) -> bool:  # fmt: skip
+                    len_n: Arr, t_learn: Arr, prm: Arr) -> bool:  # fmt: skip
     """Add this frame's length samples (both ends tracked), each the measured bone projected on
     the predicted direction; gated after the warm-up (beyond ``length_gate`` of the mean, and at
-    least ``length_gate_sigma`` σ of a sample), none after ``length_samples``. Returns
-    whether any was added (else the lengths stand as they were)."""
+    least ``length_gate_sigma`` σ of a sample), none after ``length_samples``, and once the
+    body has been learning for ``length_learn_s`` (``t_learn``) only for bones short of the
+    warm-up. Returns whether any was added (else the lengths stand as they were)."""
+    late = prm[_I_LEARN] > 0 and t_learn[bi] >= prm[_I_LEARN]
+    t_learn[bi] += dt
     added = False
     for j in range(z.shape[0]):
         pj = parents[j]
         if pj < 0 or not (tracked[j] and tracked[pj]):
             continue
         n = len_n[bi, j]
-        if prm[_I_LEN_SAMPLES] > 0 and not n < prm[_I_LEN_SAMPLES]:
+        if (prm[_I_LEN_SAMPLES] > 0 and not n < prm[_I_LEN_SAMPLES]) or (
+            late and n >= prm[_I_LEN_WARMUP]
+        ):
             continue
         rx, ry, rz = z[j, 0] - z[pj, 0], z[j, 1] - z[pj, 1], z[j, 2] - z[pj, 2]
         if alive[bi, j]:
@@ -481,7 +487,7 @@ def tracker_kernel(
     order: Arr, parents: Arr, mirror: Arr, ik_child: Arr,
     pair_l: Arr, pair_r: Arr, pair_group: Arr, root_kids: Arr, prior: Arr, trunk: Arr,
     b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
-    t_root: Arr, t_seen: Arr, len_sum: Arr, len_n: Arr, r_var: Arr,
+    t_root: Arr, t_seen: Arr, len_sum: Arr, len_n: Arr, t_learn: Arr, r_var: Arr,
     swap_run: Arr, pole: Arr, ik_res: Arr, fixed: Arr, has_fixed: bool,
     last_var: Arr, last_swapped: Arr,
     pts: Arr, st: Arr, lengths: Arr, flags: Arr, sums: Arr,
@@ -529,7 +535,7 @@ def tracker_kernel(
             inferred[j] = seen and st[j] == S_INFERRED and use_inf
         # New samples change the lengths; none (most frames, once learnt) leave them as they are.
         if not has_fixed and _sample_lengths(
-            z, tracked, b_s, v_s, bi, dt, alive, parents, len_sum, len_n, prm
+            z, tracked, b_s, v_s, bi, dt, alive, parents, len_sum, len_n, t_learn, prm
         ):
             body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, False, prior,
                          prm[_I_PRIOR_W], trunk, 2 * prm[_I_NOISE_TRACKED] ** 2,

@@ -90,6 +90,12 @@ class SkelfixParams:
     #: truth): 0.03-0.06 within 0.4 % of each other there (IK alone 2.7 % worse, 0.16 3.9 %);
     #: of those the upper end, the real files favouring more (they would pick 0.32)
     ik_hold_m: float = 0.06
+    #: a body learns its bone lengths during its first this many seconds in view; after that
+    #: only a bone still short of ``length_warmup`` samples takes more (a limb that comes into
+    #: view later). A bone seldom seen (a hand behind the other person, hips at the frame's
+    #: edge) otherwise takes its samples one by one all through the take, its length changing
+    #: with each (0: no limit)
+    length_learn_s: float = 2.0
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
@@ -100,7 +106,8 @@ class SkelfixParams:
                 raise MethodError(f"{name} must be a positive number, got {v}")
         for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples",
                      "length_prior", "inferred_decay_s", "length_spread", "length_gate_sigma",
-                     "ik_residual_s", "symmetric_tolerance", "ik_hold_m"):  # fmt: skip
+                     "ik_residual_s", "symmetric_tolerance", "ik_hold_m",
+                     "length_learn_s"):  # fmt: skip
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise MethodError(f"{name} must be >= 0, got {v}")
@@ -131,7 +138,7 @@ PARAM_ORDER = (
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
     "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
-    "symmetric_tolerance", "ik_hold_m",
+    "symmetric_tolerance", "ik_hold_m", "length_learn_s",
 )  # fmt: skip
 
 

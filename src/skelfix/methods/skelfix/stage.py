@@ -65,8 +65,8 @@ class SkelfixTracker(Stage):
     """The ``skelfix`` method for ``batch`` bodies of ``topology`` (rules: the package doc)."""
 
     STATE = (
-        "b", "v", "cov", "alive", "t_last", "t_root", "t_seen", "len_sum", "len_n", "r_var",
-        "swap_run", "pole", "ik_res",
+        "b", "v", "cov", "alive", "t_last", "t_root", "t_seen", "len_sum", "len_n", "t_learn",
+        "r_var", "swap_run", "pole", "ik_res",
     )  # fmt: skip
     predicts = True
     has_frames = True
@@ -79,6 +79,7 @@ class SkelfixTracker(Stage):
     t_seen: FloatArray
     len_sum: FloatArray
     len_n: FloatArray
+    t_learn: FloatArray
     r_var: FloatArray
     pole: FloatArray
     ik_res: FloatArray
@@ -127,6 +128,7 @@ class SkelfixTracker(Stage):
             "t_seen": np.full((batch, j), np.nan),  # last time each joint was tracked
             "len_sum": np.zeros((batch, j)),
             "len_n": np.zeros((batch, j)),
+            "t_learn": np.zeros(batch),  # seconds the body has been learning its lengths
             "pole": np.full((batch, j, 3), np.nan),
             # while seen: the IK's miss (along the line, away from it), the reach, the place
             "ik_res": np.full((batch, j, 5), np.nan),
@@ -180,7 +182,8 @@ class SkelfixTracker(Stage):
         return (
             self._prm, self.order, self.parents, self.mirror, self.ik_child, *self._pairs,
             self.children_of_root, self.prior, self.trunk, self.b, self.v, self.cov, self.alive,
-            self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n, self.r_var,
+            self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n, self.t_learn,
+            self.r_var,
             self.swap_run, self.pole, self.ik_res, *self._fixed_lengths(),
             self.last_var, self.last_swapped, *self._scratch,
         )  # fmt: skip
