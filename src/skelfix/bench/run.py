@@ -76,6 +76,7 @@ ABLATIONS = {
     "adaptive measurement noise": "skelfix:adapt_noise=false",
     "left/right length pooling": "skelfix:symmetric_lengths=false",
     "lengths fixed after 30 samples": "skelfix:length_samples=0",
+    "lengths learnt in the first 2 s": "skelfix:length_learn_s=0",
     "population prior of bone lengths": "skelfix:length_prior=0",
     "prior weighted by each bone's noise": "skelfix:length_spread=0",
     "stale inferred guesses trusted less": "skelfix:inferred_decay_s=0",
