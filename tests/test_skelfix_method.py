@@ -359,3 +359,22 @@ def test_legs_that_come_into_view_late_still_learn_their_length() -> None:
     assert abs(prior - shin) > 0.01  # this person's shins are not the average's
     out = _bone(clean(obs, "skelfix").bodies[0].positions, "AnkleLeft")[-1]
     assert abs(out - shin) < 0.35 * abs(prior - shin)
+
+
+def test_a_knee_seen_in_flashes_at_the_frame_edge_gets_its_thigh_length() -> None:
+    """Legs below the view but for the knees, tracked a few frames at a time as they rise: the
+    thigh's length samples must not be projected on a direction predicted without seeing the
+    knee (hanging down while the knee is forward: each sample the cosine of the miss short, the
+    tracked knee put short of where the camera had it)."""
+    gt = perform("march", seconds=10.0, seed=3, proportions=Proportions.person(1.75, 11))
+    obs, truth = observe(gt, params=QUIET, seed=5)
+    body = obs.bodies[0]
+    seen = (np.arange(obs.n_frames) % 20) < 3
+    for side in ("Left", "Right"):
+        for name in ("Knee", "Ankle", "Foot"):
+            gone = ~seen if name == "Knee" else slice(None)
+            body.states[gone, J(name + side)] = State.NOT_TRACKED
+            body.positions[gone, J(name + side)] = np.nan
+    thigh = float(_bone(truth.bodies[0].positions, "KneeLeft")[0])
+    out = float(_bone(clean(obs, "skelfix").bodies[0].positions, "KneeLeft")[-1])
+    assert abs(out - thigh) < 0.006  # projected on the guess: 18 mm short

@@ -194,7 +194,11 @@ class ReferenceTracker(Stage):
         # On the predicted direction: noise across the bone does not lengthen it.
         u_pred, _ = _unit(b_pred[:, kids])
         alive = self.alive[:, kids]
-        sample = np.where(alive, np.sum(raw * u_pred, axis=-1), np.linalg.norm(raw, axis=-1))
+        along, full = np.sum(raw * u_pred, axis=-1), np.linalg.norm(raw, axis=-1)
+        # Projected only while the measured bone lies near the predicted direction.
+        across_max = 12.0 * np.sqrt(2) * p.noise_tracked
+        near = full**2 - along**2 <= across_max**2
+        sample = np.where(alive & near, along, full)
         n = self.len_n[:, kids]
         w = p.length_warmup
         mean = self.len_sum[:, kids] / np.maximum(n, 1)

@@ -10,7 +10,9 @@ filter (``design/method.md`` §5). Per body it holds
   (``accel_psd + speed_gain·|v|²``: a still joint is smoothed hard, a moving one followed);
 - a robust **length** per bone: the mean of samples taken when both ends are ``Tracked``, each
   sample the measured bone projected on the filter's predicted bone direction (so measurement
-  noise across the bone does not inflate it, as ``|x_j − x_p|`` would), samples more than
+  noise across the bone does not inflate it, as ``|x_j − x_p|`` would) unless the measured bone
+  lies far across that direction (a prediction made without seeing the joint, which would
+  shorten the sample: then ``|x_j − x_p|``), samples more than
   ``length_gate`` from the current estimate (and at least ``length_gate_sigma`` σ of a sample,
   so that a short bone's honest samples are not refused) refused after a warm-up, left and
   right bones pooled (a body is symmetric; a camera seeing it from one side is not, and

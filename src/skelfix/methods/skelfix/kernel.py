@@ -49,6 +49,12 @@ DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
 _SIGMA_ROOT_INFERRED = 0.03
 _SQRT2 = math.sqrt(2.0)
+#: a length sample is the measured bone projected on the predicted direction unless the bone
+#: lies further across that direction than this many σ of one sample (the prediction is then
+#: not the bone's direction: a knee the camera had not seen for seconds, predicted straight
+#: down, seen bent forward; the projection would be the cosine of the miss short). 12 σ: on
+#: the tuning takes 3 and 6 σ raised the plain group's MPJPE 0.5 and 0.2 %, 12 σ left it
+_ACROSS_SIGMAS = 12.0
 #: a limb group is exchanged only when it misses the prediction by more than this per pair (m)
 _SWAP_MIN_MISS = 0.05
 
@@ -212,6 +218,7 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
     body has been learning for ``length_learn_s`` (``t_learn``) only for bones short of the
     warm-up. Returns whether any was added (else the lengths stand as they were)."""
     late = prm[_I_LEARN] > 0 and t_learn[bi] >= prm[_I_LEARN]
+    across_max = _ACROSS_SIGMAS * _SQRT2 * prm[_I_NOISE_TRACKED]
     t_learn[bi] += dt
     added = False
     for j in range(z.shape[0]):
@@ -224,12 +231,15 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
         ):
             continue
         rx, ry, rz = z[j, 0] - z[pj, 0], z[j, 1] - z[pj, 1], z[j, 2] - z[pj, 2]
+        sample = norm(rx, ry, rz)
         if alive[bi, j]:
             ux, uy, uz, _ = unit(b[bi, j, 0] + v[bi, j, 0] * dt, b[bi, j, 1] + v[bi, j, 1] * dt,
                                  b[bi, j, 2] + v[bi, j, 2] * dt)  # fmt: skip
-            sample = rx * ux + ry * uy + rz * uz
-        else:
-            sample = norm(rx, ry, rz)
+            along = rx * ux + ry * uy + rz * uz
+            # On the predicted direction only while the measured bone lies near it
+            # (_ACROSS_SIGMAS): a bone predicted without seeing it can point elsewhere.
+            if sample * sample - along * along <= across_max * across_max:
+                sample = along
         mean = len_sum[bi, j] / max(n, 1.0)
         gate = max(prm[_I_LEN_GATE] * mean, prm[_I_GATE_SIGMA] * _SQRT2 * prm[_I_NOISE_TRACKED])
         if n >= prm[_I_LEN_WARMUP] and abs(sample - mean) > gate:
