@@ -107,6 +107,7 @@ def filterpy_cost_us(rec: Recording, repeats: int) -> float | None:
 
 def offline_rate(method: str, recs: list[Recording], repeats: int) -> float:
     frames = sum(r.n_frames * len(r.bodies) for r in recs)
+    clean_many(recs[:1], method)  # compiled (after a source change: ~20 s) before the clock
 
     def once() -> float:
         t0 = time.perf_counter()
