@@ -107,7 +107,7 @@ def scan_numbers(text: str) -> tuple[Arr, Arr, Arr] | None:
     cap = len(raw) // 2 + 1  # a token and its separator take two bytes at least
     values = np.empty(cap)
     ints = np.empty(cap, dtype=np.int64)
-    counts = np.empty(text.count("\n") + 2, dtype=np.int64)
+    counts = np.empty(cap + 1, dtype=np.int64)  # a non-blank line holds a token at least
     n_tok, n_lines, ok = _scan(buf, _POW10, values, ints, counts)
     if not ok:
         return None

@@ -15,6 +15,7 @@ text in ``Body.id``). Per-joint extras kept for writing back: ``depth_xy`` ``(T,
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
@@ -220,6 +221,39 @@ def _layout(counts: Arr, ints: Arr, n_numbers: int, max_bodies: int,
     return n_frames, frame[:k], ids[:k], starts[:k]
 
 
+@jit
+def _fill(numbers: Arr, starts: Arr, slot: Arr, frame: Arr, pos: Arr, states: Arr,
+          present: Arr, depth: Arr, color: Arr, orient: Arr, info: Arr) -> bool:  # fmt: skip
+    """Each body-frame ``k``'s numbers (after its id: 9 info values, the joint count, a row of
+    12 per joint) into body ``slot[k]``'s arrays ``(B, F, ...)`` at ``frame[k]`` (``pos`` NaN
+    and the state ``NOT_TRACKED`` where the file has state 0 or the point 0, 0, 0); ``False``
+    at a value that is not finite or a state not 0-2."""
+    n_joints = pos.shape[2]
+    for k in range(starts.shape[0]):
+        s, f, t = slot[k], frame[k], starts[k] + 1
+        present[s, f] = True
+        for q in range(10 + 12 * n_joints):
+            if not math.isfinite(numbers[t + q]):
+                return False
+        for q in range(9):
+            info[s, f, q] = numbers[t + q]
+        for j in range(n_joints):
+            r = t + 10 + 12 * j
+            x, y, z, st = numbers[r], numbers[r + 1], numbers[r + 2], numbers[r + 11]
+            if not (st == 0.0 or st == 1.0 or st == 2.0):
+                return False
+            lost = st == 0.0 or (x == 0.0 and y == 0.0 and z == 0.0)
+            pos[s, f, j, 0] = math.nan if lost else x
+            pos[s, f, j, 1] = math.nan if lost else y
+            pos[s, f, j, 2] = math.nan if lost else z
+            states[s, f, j] = 0 if lost else int(st)
+            depth[s, f, j, 0], depth[s, f, j, 1] = numbers[r + 3], numbers[r + 4]
+            color[s, f, j, 0], color[s, f, j, 1] = numbers[r + 5], numbers[r + 6]
+            for q in range(4):
+                orient[s, f, j, q] = numbers[r + 7 + q]
+    return True
+
+
 def _read_fast(text: str, where: str) -> Recording | None:
     """A well-formed file in one compiled pass over its numbers (:mod:`._scan`); ``None`` at
     the first thing out of the ordinary (the careful reader then says what and where, or reads
@@ -241,33 +275,19 @@ def _read_fast(text: str, where: str) -> Recording | None:
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
     slot, ids = rank[slot], [str(int(uniq[o])) for o in order]
-    vals = numbers[starts[:, None] + 1 + np.arange(310)]
-    if not np.isfinite(vals).all():
+    nb = len(ids)
+    pos = np.full((nb, n_frames, _J, 3), np.nan)
+    states = np.zeros((nb, n_frames, _J), dtype=np.int8)
+    present = np.zeros((nb, n_frames), dtype=bool)
+    extras = (np.zeros((nb, n_frames, _J, 2)), np.zeros((nb, n_frames, _J, 2)),
+              np.zeros((nb, n_frames, _J, 4)), np.zeros((nb, n_frames, 9)))  # fmt: skip
+    if not _fill(numbers, starts, slot, frame, pos, states, present, *extras):
         return None
-    info = vals[:, :9]
-    joints = vals[:, 10:].reshape(len(starts), _J, 12)
-    state = joints[..., 11]
-    if not np.isin(state, (0.0, 1.0, 2.0)).all():
-        return None
-    xyz = joints[..., 0:3]
-    lost = (state == State.NOT_TRACKED) | (xyz == 0.0).all(axis=-1)
     bodies = []
     for k, bid in enumerate(ids):
-        mine = slot == k
-        f = frame[mine]
-        b = Body.empty(bid, n_frames, _J)
-        b.extras = {"depth_xy": np.zeros((n_frames, _J, 2)),
-                    "color_xy": np.zeros((n_frames, _J, 2)),
-                    "orientation_wxyz": np.zeros((n_frames, _J, 4)),
-                    "ntu_info": np.zeros((n_frames, 9))}  # fmt: skip
-        b.present[f] = True
-        b.extras["ntu_info"][f] = info[mine]
-        gone = lost[mine]
-        b.positions[f] = np.where(gone[..., None], np.nan, xyz[mine])
-        b.states[f] = np.where(gone, State.NOT_TRACKED, state[mine]).astype(np.int8)
-        b.extras["depth_xy"][f] = joints[mine][..., 3:5]
-        b.extras["color_xy"][f] = joints[mine][..., 5:7]
-        b.extras["orientation_wxyz"][f] = joints[mine][..., 7:11]
+        b = Body(bid, pos[k], states[k], present[k])
+        b.extras = {"depth_xy": extras[0][k], "color_xy": extras[1][k],
+                    "orientation_wxyz": extras[2][k], "ntu_info": extras[3][k]}  # fmt: skip
         bodies.append(b)
     return Recording(
         times=np.arange(n_frames) / NTU_RATE_HZ, topology=KINECT_V2,
