@@ -269,22 +269,29 @@ _TAILS = np.array(
 _CHUNK_FRAMES = 2048
 
 
-def _blocks(frames: Sequence[str], times: Sequence[str], bid: str, names: Sequence[str],
-            pos: FloatArray, states: npt.NDArray[np.int8],
-            prov: npt.NDArray[np.uint8] | None) -> list[str]:  # fmt: skip
-    """One body's rows over ``n`` frames, one text block (``J`` lines) per frame: ``frames``
-    and ``times`` ``(n,)`` as text, ``pos`` ``(n, J, 3)``, ``states``/``prov`` ``(n, J)``."""
+#: one row of the table as the four pieces that make it (frame, time and body; the joint's
+#: name; ``x,y,z``; state, provenance and the newline)
+_Row = tuple[str, str, str, str]
+
+
+def _body_rows(frames: Sequence[str], times: Sequence[str], bid: str, names: Sequence[str],
+          pos: FloatArray, states: npt.NDArray[np.int8],
+          prov: npt.NDArray[np.uint8] | None) -> list[_Row]:  # fmt: skip
+    """One body's rows over ``n`` frames, frame by frame (``J`` rows a frame): ``frames`` and
+    ``times`` ``(n,)`` as text, ``pos`` ``(n, J, 3)``, ``states``/``prov`` ``(n, J)``. The
+    pieces are joined once, with every other body's, where the text is written (no string is
+    made per row)."""
     n, j = states.shape
     bid = bid.replace(",", "_").replace("\n", "_")
     cols = prov.reshape(-1) if prov is not None else _TAILS.shape[1] - 1
     tails = _TAILS[states.reshape(-1), cols].tolist()
     starts = [f"{f},{t},{bid}," for f, t in zip(frames, times, strict=True)]
-    # The fields of every row in order, joined once (no string made per row), then cut into
-    # the frames' blocks.
-    parts = zip([s for s in starts for _ in range(j)], [f"{name}," for name in names] * n,
-                fmt_points(pos), tails, strict=True)  # fmt: skip
-    lines = "".join(itertools.chain.from_iterable(parts)).split("\n")
-    return ["\n".join(lines[k * j : (k + 1) * j]) + "\n" for k in range(n)]
+    return list(zip([s for s in starts for _ in range(j)], [f"{name}," for name in names] * n,
+                    fmt_points(pos), tails, strict=True))  # fmt: skip
+
+
+def _text(rows: Sequence[tuple[str, ...]]) -> str:
+    return "".join(itertools.chain.from_iterable(rows))
 
 
 class TableWriter:
@@ -314,8 +321,9 @@ class TableWriter:
             self.out.write(f"{f},{ts},,,,,,,\n")
             return
         self.out.write("".join(
-            _blocks([f], [ts], bid, self.names, np.asarray(pos)[None],
-                    np.asarray(states)[None], None if prov is None else np.asarray(prov)[None])[0]
+            _text(_body_rows([f], [ts], bid, self.names, np.asarray(pos)[None],
+                        np.asarray(states)[None],
+                        None if prov is None else np.asarray(prov)[None]))
             for bid, pos, states, prov in bodies
         ))  # fmt: skip
 
@@ -325,18 +333,27 @@ def write_table(rec: Recording, out: TextIO) -> None:
     :meth:`TableWriter.write_frame` writes them)."""
     writer = TableWriter(out, rec.topology)
     times = fmt_floats(rec.times)
+    j = rec.topology.n_joints
     for c0 in range(0, rec.n_frames, _CHUNK_FRAMES):
         c1 = min(c0 + _CHUNK_FRAMES, rec.n_frames)
-        per_body = []
+        per_body = []  # each body's rows in the chunk, and where each frame's start
         for b in rec.bodies:
             idx = c0 + np.flatnonzero(b.present[c0:c1])
             prov = b.provenance[idx] if b.provenance is not None else None
-            blocks = _blocks([str(f) for f in idx.tolist()], [times[f] for f in idx.tolist()],
-                             b.id, writer.names, b.positions[idx], b.states[idx], prov)  # fmt: skip
-            per_body.append(dict(zip(idx.tolist(), blocks, strict=True)))
-        text = []
+            frames = idx.tolist()
+            rows = _body_rows([str(f) for f in frames], [times[f] for f in frames], b.id,
+                         writer.names, b.positions[idx], b.states[idx], prov)  # fmt: skip
+            per_body.append((dict(zip(frames, range(0, len(rows), j), strict=True)), rows))
+        if len(per_body) == 1 and len(per_body[0][0]) == c1 - c0:  # one body, every frame
+            out.write(_text(per_body[0][1]))
+            continue
+        pieces: list[tuple[str, ...]] = []
         for f in range(c0, c1):
-            parts = [pb[f] for pb in per_body if f in pb]
-            text.append("".join(parts) if parts else f"{f},{times[f]},,,,,,,\n")
-        out.write("".join(text))
+            here = [rows[at[f] : at[f] + j] for at, rows in per_body if f in at]
+            if here:
+                for part in here:
+                    pieces += part
+            else:
+                pieces.append((f"{f},{times[f]},,,,,,,\n",))
+        out.write(_text(pieces))
     writer.frame = rec.n_frames
