@@ -34,7 +34,15 @@ from .._jit import (
 from .._vec3 import finite3, norm, unit
 from ..cv import cv_predict, cv_start, cv_update
 
-__all__ = ["DEFAULT_HEIGHT_M", "body_lengths", "predicted_tree", "tracker_frames", "tracker_kernel"]
+__all__ = [
+    "DEFAULT_HEIGHT_M",
+    "body_lengths",
+    "predicted_tree",
+    "traced_frames",
+    "tracker_frames",
+    "tracker_kernel",
+    "trees",
+]
 
 # Positions in the packed settings (PARAM_ORDER).
 _I_ACCEL_ROOT, _I_ACCEL_BONE, _I_NOISE_TRACKED, _I_NOISE_INFERRED, _I_COAST_TAU = 0, 1, 2, 3, 4
@@ -618,6 +626,30 @@ def tracker_frames(times: Arr, positions: Arr, states: Arr, present: Arr, f0: in
     for f in range(f0, f1):
         tracker_kernel(times[:, f], positions[f], states[f], present[:, f], out[:, f],
                        prov[:, f], *rest)  # fmt: skip
+
+
+@jit_noalloc
+def traced_frames(times: Arr, positions: Arr, states: Arr, present: Arr, out: Arr, prov: Arr,
+                  var: Arr, swapped: Arr, head: tuple[Any, ...],
+                  scratch: tuple[Any, ...]) -> None:  # fmt: skip
+    """:func:`tracker_kernel` over every frame as :func:`tracker_frames`, each frame's filter
+    variances and exchanged joints kept too (``var``, ``swapped`` ``(B, F, J)``; the offline
+    smoother fuses by them): ``head``, the kernel's arguments from ``prm`` to its fixed lengths;
+    ``scratch``, those after its ``last_swapped`` (mypy cannot count through ``*head``)."""
+    for f in range(times.shape[1]):
+        tracker_kernel(  # type: ignore[call-arg]
+            times[:, f], positions[f], states[f], present[:, f], out[:, f], prov[:, f], *head,
+            var[:, f], swapped[:, f], *scratch,
+        )  # fmt: skip
+
+
+@jit_noalloc
+def trees(b: Arr, lengths: Arr, order: Arr, parents: Arr, constrain: bool, pred_b: Arr,
+          still: Arr, out: Arr) -> None:  # fmt: skip
+    """:func:`predicted_tree` of each of ``N`` rows of ``b`` ``(N, J, 3)`` on its ``lengths``
+    ``(N, J)``, unmoved (``still``: zeros like ``b``), into ``out`` ``(N, J, 3)``."""
+    for i in range(b.shape[0]):
+        predicted_tree(b, still, i, 0.0, lengths[i], order, parents, constrain, pred_b, out[i])
 
 
 @jit_noalloc

@@ -37,17 +37,16 @@ __all__ = ["smooth_many"]
 def _run(
     tracker: SkelfixTracker, times: FloatArray, pos: FloatArray, states: npt.NDArray[np.int8]
 ) -> tuple[FloatArray, FloatArray, npt.NDArray[np.uint8], npt.NDArray[np.bool_]]:
-    """Step ``tracker`` over frame-major arrays: outputs, bone variances, provenance, swaps."""
-    n = times.shape[0]
-    out = np.full(pos.shape, np.nan)
-    var = np.full(states.shape, np.nan)
-    prov = np.zeros(states.shape, dtype=np.uint8)
-    swapped = np.zeros(states.shape, dtype=bool)
-    for f in range(n):
-        out[f], prov[f] = tracker.step(times[f], pos[f], states[f])
-        var[f] = tracker.last_var
-        swapped[f] = tracker.last_swapped
-    return out, var, prov, swapped
+    """Step ``tracker`` over frame-major arrays (one compiled call): outputs, bone variances,
+    provenance, swaps, frame-major too."""
+    n, batch, j = states.shape
+    out = np.empty((batch, n, j, 3))
+    var = np.full((batch, n, j), np.nan)
+    prov = np.zeros((batch, n, j), dtype=np.uint8)
+    swapped = np.zeros((batch, n, j), dtype=bool)
+    tracker.frames_traced(np.ascontiguousarray(times.T), pos, states, out, prov, var, swapped)
+    return (out.transpose(1, 0, 2, 3), var.transpose(1, 0, 2), prov.transpose(1, 0, 2),
+            swapped.transpose(1, 0, 2))  # fmt: skip
 
 
 def _bones(out: FloatArray, parents: npt.NDArray[np.intp], root: int) -> FloatArray:

@@ -11,7 +11,14 @@ import numpy.typing as npt
 from ...errors import MethodError
 from ...skeleton import Topology
 from ..base import BONE_CV, FloatArray, Stage
-from .kernel import body_lengths, predicted_tree, sample_kernel, tracker_frames, tracker_kernel
+from .kernel import (
+    body_lengths,
+    sample_kernel,
+    traced_frames,
+    tracker_frames,
+    tracker_kernel,
+    trees,
+)
 from .params import SkelfixParams, pack
 
 __all__ = ["SkelfixTracker"]
@@ -168,13 +175,10 @@ class SkelfixTracker(Stage):
         """Joint positions ``(N, J, 3)`` from root positions and bone vectors ``b`` ``(N, J, 3)``
         put on their ``lengths`` ``(N, J)`` (when the method constrains lengths)."""
         out = np.empty_like(b, dtype=np.float64)
-        pred_b = np.empty((self.n_joints, 3))
         b = np.ascontiguousarray(b, dtype=np.float64)
-        still = np.zeros_like(b)
         lengths = np.ascontiguousarray(lengths, dtype=np.float64)
-        for i in range(b.shape[0]):
-            predicted_tree(b, still, i, 0.0, lengths[i], self.order, self.parents,
-                           self.params.constrain, pred_b, out[i])  # fmt: skip
+        trees(b, lengths, self.order, self.parents, self.params.constrain,
+              np.empty((self.n_joints, 3)), np.zeros_like(b), out)  # fmt: skip
         return out
 
     def _rest(self) -> tuple[Any, ...]:
@@ -206,6 +210,18 @@ class SkelfixTracker(Stage):
                present: npt.NDArray[np.bool_], f0: int, f1: int, out: FloatArray,
                prov: npt.NDArray[np.uint8]) -> None:  # fmt: skip
         tracker_frames(times, positions, states, present, f0, f1, out, prov, self._rest())
+
+    def frames_traced(self, times: FloatArray, positions: FloatArray,
+                      states: npt.NDArray[np.int8], out: FloatArray,
+                      prov: npt.NDArray[np.uint8], var: FloatArray,
+                      swapped: npt.NDArray[np.bool_]) -> None:  # fmt: skip
+        """Every frame of a batch (arrays as :meth:`frames` has them; every body stepped in
+        every frame, as :meth:`step` does), each frame's ``last_var`` and ``last_swapped`` kept
+        in ``var`` and ``swapped`` ``(B, F, J)``: the offline smoother's passes."""
+        rest = self._rest()  # ..., the fixed lengths, last_var, last_swapped, 5 scratch arrays
+        everyone = np.ones(times.shape, dtype=bool)
+        traced_frames(times, positions, states, everyone, out, prov, var, swapped, rest[:-7],
+                      rest[-5:])  # fmt: skip
 
     def motion(self) -> tuple[int, FloatArray]:
         """The root's velocity and every bone vector's (:data:`~skelfix.methods.base.BONE_CV`):
