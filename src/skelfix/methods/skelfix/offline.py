@@ -19,6 +19,7 @@ absent frames stay absent.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -27,6 +28,7 @@ import numpy.typing as npt
 
 from ...recording import Body, Recording
 from ...skeleton import Topology
+from .._jit import Arr, jit_noalloc
 from ..base import FloatArray
 from .params import SkelfixParams
 from .stage import SkelfixTracker
@@ -38,21 +40,53 @@ def _run(
     tracker: SkelfixTracker, times: FloatArray, pos: FloatArray, states: npt.NDArray[np.int8]
 ) -> tuple[FloatArray, FloatArray, npt.NDArray[np.uint8], npt.NDArray[np.bool_]]:
     """Step ``tracker`` over frame-major arrays (one compiled call): outputs, bone variances,
-    provenance, swaps, frame-major too."""
+    provenance, swaps, body-major ``(B, F, ...)``."""
     n, batch, j = states.shape
     out = np.empty((batch, n, j, 3))
     var = np.full((batch, n, j), np.nan)
     prov = np.zeros((batch, n, j), dtype=np.uint8)
     swapped = np.zeros((batch, n, j), dtype=bool)
     tracker.frames_traced(np.ascontiguousarray(times.T), pos, states, out, prov, var, swapped)
-    return (out.transpose(1, 0, 2, 3), var.transpose(1, 0, 2), prov.transpose(1, 0, 2),
-            swapped.transpose(1, 0, 2))  # fmt: skip
+    return out, var, prov, swapped
 
 
-def _bones(out: FloatArray, parents: npt.NDArray[np.intp], root: int) -> FloatArray:
-    b = out - out[..., np.maximum(parents, 0), :]
-    b[..., root, :] = out[..., root, :]
-    return b
+@jit_noalloc
+def _bone(x: Arr, i: int, k: int, p: int) -> tuple[float, float, float]:
+    """Bone ``k`` of frame ``i`` of ``x`` ``(F, J, 3)`` (its parent ``p``; the root: its place)."""
+    if p < 0:
+        return x[i, k, 0], x[i, k, 1], x[i, k, 2]
+    return x[i, k, 0] - x[i, p, 0], x[i, k, 1] - x[i, p, 1], x[i, k, 2] - x[i, p, 2]
+
+
+@jit_noalloc
+def _weight(var: float, x: float, y: float, z: float) -> float:
+    """Inverse-variance weight of a pass's bone (0 where it has none)."""
+    ok = math.isfinite(var) and math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
+    return 1.0 / max(var, 1e-12) if ok else 0.0
+
+
+@jit_noalloc
+def _fuse(out_f: Arr, var_f: Arr, out_b: Arr, var_b: Arr, parents: Arr, fused: Arr) -> None:
+    """One body's bone vectors (and root) per frame ``(F, J, 3)`` from the forward pass and the
+    backward one (whose frames run the other way), weighted by their inverse variances; NaN
+    where neither has the bone."""
+    n, n_joints = var_f.shape
+    for i in range(n):
+        r = n - 1 - i
+        for k in range(n_joints):
+            p = parents[k]
+            fx, fy, fz = _bone(out_f, i, k, p)
+            bx, by, bz = _bone(out_b, r, k, p)
+            wf, wb = _weight(var_f[i, k], fx, fy, fz), _weight(var_b[r, k], bx, by, bz)
+            total = wf + wb
+            if total > 0:
+                fx, fy, fz = (fx, fy, fz) if wf > 0 else (0.0, 0.0, 0.0)
+                bx, by, bz = (bx, by, bz) if wb > 0 else (0.0, 0.0, 0.0)
+                fused[i, k, 0] = (fx * wf + bx * wb) / total
+                fused[i, k, 1] = (fy * wf + by * wb) / total
+                fused[i, k, 2] = (fz * wf + bz * wb) / total
+            else:
+                fused[i, k, 0], fused[i, k, 1], fused[i, k, 2] = math.nan, math.nan, math.nan
 
 
 def smooth_many(
@@ -92,8 +126,11 @@ def smooth_many(
     # Backwards, on the forward pass's left/right decisions (a pass that started on a swapped
     # body would otherwise repair the wrong frames): each body's frames reversed, padding last.
     mirror = np.asarray(topology.mirror(), dtype=np.intp)
-    pos = np.where(swapped[..., None], pos[:, :, mirror], pos)
-    st = np.where(swapped, st[:, :, mirror], st)
+    sw = swapped.transpose(1, 0, 2)  # frame-major, as the input
+    rows = np.flatnonzero(sw.any(axis=(0, 2)))  # the bodies with an exchange
+    if rows.size:
+        pos[:, rows] = np.where(sw[:, rows, :, None], pos[:, rows][:, :, mirror], pos[:, rows])
+        st[:, rows] = np.where(sw[:, rows], st[:, rows][:, :, mirror], st[:, rows])
     rpos, rst, rtimes = pos.copy(), st.copy(), times.copy()
     for s, idx in enumerate(frames):
         m = len(idx)
@@ -103,24 +140,17 @@ def smooth_many(
     bwd = SkelfixTracker(topology, dataclasses.replace(params, swap_repair=False), batch)
     bwd.fix_lengths(lengths)
     out_b, var_b, _, _ = _run(bwd, rtimes, rpos, rst)
-    parents, root = np.asarray(topology.parents, dtype=np.intp), topology.root
+    parents = np.asarray(topology.parents, dtype=np.intp)
     results: list[list[Body]] = [[] for _ in recordings]
     for s, ((k, b), idx) in enumerate(zip(slots, frames, strict=True)):
         m = len(idx)
-        bf, vf = _bones(out_f[:m, s], parents, root), var_f[:m, s]
-        bb, vb = _bones(out_b[:m, s][::-1], parents, root), var_b[:m, s][::-1]
-        wf = np.where(np.isfinite(vf) & np.isfinite(bf).all(-1), 1 / np.maximum(vf, 1e-12), 0.0)
-        wb = np.where(np.isfinite(vb) & np.isfinite(bb).all(-1), 1 / np.maximum(vb, 1e-12), 0.0)
-        total = wf + wb
-        fused = (np.nan_to_num(bf) * wf[..., None] + np.nan_to_num(bb) * wb[..., None]) / np.where(
-            total > 0, total, 1.0
-        )[..., None]
-        fused[total == 0] = np.nan
+        fused = np.empty((m, j, 3))
+        _fuse(out_f[s, :m], var_f[s, :m], out_b[s, :m], var_b[s, :m], parents, fused)
         tree = fwd.tree(fused, np.broadcast_to(lengths[s], (m, j)))
         positions = np.full((recordings[k].n_frames, j, 3), np.nan)
         positions[idx] = tree
         provenance = np.zeros((recordings[k].n_frames, j), dtype=np.uint8)
-        provenance[idx] = np.where(np.isfinite(tree).all(-1), prov[:m, s], 0)
+        provenance[idx] = np.where(np.isfinite(tree).all(-1), prov[s, :m], 0)
         results[k].append(Body(b.id, positions, b.states.copy(), b.present.copy(), provenance))
     return [
         Recording(r.times, topology, bodies, dict(r.meta, method=method))
