@@ -275,8 +275,8 @@ _Row = tuple[str, str, str, str]
 
 
 def _body_rows(frames: Sequence[str], times: Sequence[str], bid: str, names: Sequence[str],
-          pos: FloatArray, states: npt.NDArray[np.int8],
-          prov: npt.NDArray[np.uint8] | None) -> list[_Row]:  # fmt: skip
+               pos: FloatArray, states: npt.NDArray[np.int8],
+               prov: npt.NDArray[np.uint8] | None) -> list[_Row]:  # fmt: skip
     """One body's rows over ``n`` frames, frame by frame (``J`` rows a frame): ``frames`` and
     ``times`` ``(n,)`` as text, ``pos`` ``(n, J, 3)``, ``states``/``prov`` ``(n, J)``. The
     pieces are joined once, with every other body's, where the text is written (no string is
@@ -322,8 +322,8 @@ class TableWriter:
             return
         self.out.write("".join(
             _text(_body_rows([f], [ts], bid, self.names, np.asarray(pos)[None],
-                        np.asarray(states)[None],
-                        None if prov is None else np.asarray(prov)[None]))
+                             np.asarray(states)[None],
+                             None if prov is None else np.asarray(prov)[None]))
             for bid, pos, states, prov in bodies
         ))  # fmt: skip
 
@@ -336,24 +336,24 @@ def write_table(rec: Recording, out: TextIO) -> None:
     j = rec.topology.n_joints
     for c0 in range(0, rec.n_frames, _CHUNK_FRAMES):
         c1 = min(c0 + _CHUNK_FRAMES, rec.n_frames)
-        per_body = []  # each body's rows in the chunk, and where each frame's start
+        per_body = []  # each body's rows in the chunk, and where each frame's rows start
         for b in rec.bodies:
             idx = c0 + np.flatnonzero(b.present[c0:c1])
             prov = b.provenance[idx] if b.provenance is not None else None
             frames = idx.tolist()
             rows = _body_rows([str(f) for f in frames], [times[f] for f in frames], b.id,
-                         writer.names, b.positions[idx], b.states[idx], prov)  # fmt: skip
+                              writer.names, b.positions[idx], b.states[idx], prov)  # fmt: skip
             per_body.append((dict(zip(frames, range(0, len(rows), j), strict=True)), rows))
         if len(per_body) == 1 and len(per_body[0][0]) == c1 - c0:  # one body, every frame
             out.write(_text(per_body[0][1]))
             continue
         pieces: list[tuple[str, ...]] = []
         for f in range(c0, c1):
-            here = [rows[at[f] : at[f] + j] for at, rows in per_body if f in at]
-            if here:
-                for part in here:
-                    pieces += part
-            else:
+            n_before = len(pieces)
+            for at, rows in per_body:
+                if f in at:
+                    pieces += rows[at[f] : at[f] + j]
+            if len(pieces) == n_before:  # no body in this frame
                 pieces.append((f"{f},{times[f]},,,,,,,\n",))
         out.write(_text(pieces))
     writer.frame = rec.n_frames

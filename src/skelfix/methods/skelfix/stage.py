@@ -181,16 +181,19 @@ class SkelfixTracker(Stage):
               np.empty((self.n_joints, 3)), np.zeros_like(b), out)  # fmt: skip
         return out
 
-    def _rest(self) -> tuple[Any, ...]:
-        """The kernel's arguments after the frame's own (its settings, tables and state)."""
+    def _state_args(self) -> tuple[Any, ...]:
+        """The kernel's arguments from its settings to its fixed lengths (tables and state):
+        those before ``last_var``, ``last_swapped`` and the scratch."""
         return (
             self._prm, self.order, self.parents, self.mirror, self.ik_child, *self._pairs,
             self.children_of_root, self.prior, self.trunk, self.b, self.v, self.cov, self.alive,
             self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n, self.t_learn,
-            self.r_var,
-            self.swap_run, self.pole, self.ik_res, *self._fixed_lengths(),
-            self.last_var, self.last_swapped, *self._scratch,
+            self.r_var, self.swap_run, self.pole, self.ik_res, *self._fixed_lengths(),
         )  # fmt: skip
+
+    def _rest(self) -> tuple[Any, ...]:
+        """The kernel's arguments after the frame's own (its settings, tables and state)."""
+        return (*self._state_args(), self.last_var, self.last_swapped, *self._scratch)
 
     def step(
         self, t: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8]
@@ -218,10 +221,9 @@ class SkelfixTracker(Stage):
         """Every frame of a batch (arrays as :meth:`frames` has them; every body stepped in
         every frame, as :meth:`step` does), each frame's ``last_var`` and ``last_swapped`` kept
         in ``var`` and ``swapped`` ``(B, F, J)``: the offline smoother's passes."""
-        rest = self._rest()  # ..., the fixed lengths, last_var, last_swapped, 5 scratch arrays
         everyone = np.ones(times.shape, dtype=bool)
-        traced_frames(times, positions, states, everyone, out, prov, var, swapped, rest[:-7],
-                      rest[-5:])  # fmt: skip
+        traced_frames(times, positions, states, everyone, out, prov, var, swapped,
+                      self._state_args(), self._scratch)  # fmt: skip
 
     def motion(self) -> tuple[int, FloatArray]:
         """The root's velocity and every bone vector's (:data:`~skelfix.methods.base.BONE_CV`):
