@@ -67,3 +67,44 @@ def test_ntu_keeps_a_dropped_frames_slot(tmp_path: Path) -> None:
     assert counts.count(0) == int(np.sum(gaps - 1))  # each dropped frame: a slot, no body
     back = skelfix.read(out)
     assert back.duration == pytest.approx(rec.duration, abs=1 / 60)
+
+
+def test_skelfix_csv_as_the_standard_csv_module_reads_it(tmp_path: Path) -> None:
+    """The skelfix CSV read by Python's own ``csv.DictReader`` (what a spreadsheet or pandas
+    sees), not by our reader: one row per body, frame and joint in frame order, an empty row for
+    a frame with no body, every coordinate the recording's exact double (empty where NaN)."""
+    import csv
+
+    from skelfix.recording import STATE_WORDS
+
+    rec = skelfix.clean(_take(), "skelfix")
+    first = rec.bodies[0]
+    second = first.take(slice(None))
+    second.id = "guest,2"  # a comma in the id: the writer must not split the row on it
+    second.present[:40] = False
+    first.present[60:70] = False
+    second.present[60:65] = False  # frames 60-64: nobody
+    first.positions[80, 3] = np.nan
+    rec.bodies.append(second)
+    out = tmp_path / "take.csv"
+    skelfix.write(rec, out)
+    with out.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    joints = rec.topology.joints
+    expected = []
+    for f in range(rec.n_frames):
+        here = [b for b in rec.bodies if b.present[f]]
+        expected += [(f, b, j) for b in here for j in range(len(joints))] or [(f, None, -1)]
+    assert len(rows) == len(expected)
+    for row, (f, b, j) in zip(rows, expected, strict=True):
+        assert int(row["frame"]) == f
+        assert float(row["time_s"]) == rec.times[f]
+        if b is None:
+            assert row["body"] == row["joint"] == row["x"] == ""
+            continue
+        assert row["body"] == b.id.replace(",", "_")
+        assert row["joint"] == joints[j]
+        for axis, key in enumerate("xyz"):
+            v = b.positions[f, j, axis]
+            assert (row[key] == "") if np.isnan(v) else (float(row[key]) == v)
+        assert row["state"] == STATE_WORDS[int(b.states[f, j])]
