@@ -75,7 +75,7 @@ def test_skelfix_csv_as_the_standard_csv_module_reads_it(tmp_path: Path) -> None
     a frame with no body, every coordinate the recording's exact double (empty where NaN)."""
     import csv
 
-    from skelfix.recording import STATE_WORDS
+    from skelfix.recording import STATE_WORDS, Body
 
     rec = skelfix.clean(_take(), "skelfix")
     first = rec.bodies[0]
@@ -91,7 +91,7 @@ def test_skelfix_csv_as_the_standard_csv_module_reads_it(tmp_path: Path) -> None
     with out.open(newline="") as fh:
         rows = list(csv.DictReader(fh))
     joints = rec.topology.joints
-    expected = []
+    expected: list[tuple[int, Body | None, int]] = []
     for f in range(rec.n_frames):
         here = [b for b in rec.bodies if b.present[f]]
         expected += [(f, b, j) for b in here for j in range(len(joints))] or [(f, None, -1)]
