@@ -59,3 +59,27 @@ def test_camera_stats_runs_and_shares() -> None:
     assert s.inferred_pct == pytest.approx(100 * 4 / (n * KINECT_V2.n_joints))
     assert s.inferred_run_mean_frames == 2.0
     assert s.inferred_run_max_frames == 3
+
+
+def test_camera_stats_noise_shape_and_inferred_exit_by_hand() -> None:
+    n, nj = 12, KINECT_V2.n_joints
+    pos = np.zeros((n, nj, 3))
+    for j in range(nj):
+        pos[:, j, 0] = j * 0.1  # a still body: every bone 0.1 m or more, no acceleration
+    elbow = KINECT_V2.index("ElbowLeft")
+    # Two 2 cm pops (second differences 20, 40, 20 mm at frames 8-10): 6 of ~250 joint-frames.
+    pos[9, elbow, 1] = 0.02
+    pos[9, KINECT_V2.index("KneeRight"), 1] = 0.02
+    st = np.full((n, nj), State.TRACKED, dtype=np.int8)
+    st[3:5, elbow] = State.INFERRED  # an inferred run ending at frame 4; frame 5 tracked
+    pos[3:5, elbow, 2] = 0.03  # off by 3 cm while inferred: a 30 mm jump back
+    rec = Recording(np.arange(n) / 30, KINECT_V2, [Body("b", pos, st, np.ones(n, dtype=bool))])
+    s = camera_stats(rec)
+    assert s.accel_p50_mm == pytest.approx(0.0, abs=1e-9)
+    assert 20.0 <= s.accel_p99_mm <= 40.0
+    # ElbowLeft's bone and the bone of its child WristLeft both jump by 30 mm at that frame.
+    assert s.inferred_exit_mm == pytest.approx(30.0)
+    shoulder = KINECT_V2.parents[elbow]
+    tracked_len = abs(pos[0, elbow, 0] - pos[0, shoulder, 0])
+    off_len = float(np.hypot(tracked_len, 0.03))
+    assert s.inferred_length_ratio == pytest.approx(off_len / tracked_len)

@@ -109,3 +109,51 @@ def test_refuses_what_it_cannot_observe() -> None:
     with pytest.raises(ValueError, match="distance"):
         Camera(distance_m=10.0)
     assert set(CAMERAS) == {"front", "near-low", "far-high"}
+
+
+def test_a_leg_out_of_the_picture_hangs_down_at_its_length() -> None:
+    # A camera close to a standing performer sees the trunk, not the legs: the real
+    # legs-out-of-view file's inferred legs point 9-13 degrees from straight down at steady
+    # lengths; folded or mirrored guesses would fail both bounds below.
+    gt = perform("arm-raise", seconds=4.0, seed=1)
+    cam = Camera(1.2, 1.25, 0.0, aim_height_m=1.25)
+    obs, truth = observe(gt, camera=cam, params=SimParams(fov_deg=(70.6, 60.0)), seed=2)
+    b, t = obs.bodies[0], truth.bodies[0]
+    down = obs.meta["camera_rotation"] @ np.array([0.0, -1.0, 0.0])
+    for knee, ankle in (("KneeLeft", "AnkleLeft"), ("KneeRight", "AnkleRight")):
+        shin = b.positions[:, J(ankle)] - b.positions[:, J(knee)]
+        out = b.states[:, J(ankle)] == State.INFERRED
+        assert out.mean() > 0.9  # out of the picture nearly all the take
+        length = np.linalg.norm(shin[out], axis=-1)
+        true_len = np.linalg.norm(t.positions[out, J(ankle)] - t.positions[out, J(knee)], axis=-1)
+        assert np.all(np.abs(length / true_len - 1) < 0.05)
+        angle = np.degrees(np.arccos(np.clip(shin[out] @ down / length, -1, 1)))
+        assert np.median(angle) < 20.0
+
+
+def test_noise_and_guesses_within_the_real_files_range() -> None:
+    # Calibrated joint by joint against the shared real Kinect v2 files (read in place): the
+    # simulated plain takes' noise shape and inferred guesses must lie within the real files'
+    # range, each figure on its own.
+    from skelfix.bench.cases import real_recordings
+    from skelfix.calibration import camera_stats
+
+    from .conftest import SHARED_DATA
+
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"shared recordings not present at {SHARED_DATA}")
+    real = [camera_stats(r) for _, r in real_recordings(SHARED_DATA)]
+    sims = []
+    for k, motion in enumerate(("arm-raise", "squat", "shoulder-stretch")):
+        gt = perform(motion, seconds=10.0, seed=k)
+        for cam in CAMERAS.values():
+            sims.append(camera_stats(observe(gt, camera=cam, seed=k)[0]))
+    for name in ("accel_p50_mm", "accel_p99_mm", "inferred_exit_mm", "inferred_length_ratio"):
+        lo = min(getattr(s, name) for s in real)
+        hi = max(getattr(s, name) for s in real)
+        values = [getattr(s, name) for s in sims if np.isfinite(getattr(s, name))]
+        assert values, name
+        print(f"{name}: real {lo:.2f}-{hi:.2f}, simulated {min(values):.2f}-{max(values):.2f}")
+        assert lo <= np.median(values) <= hi, name
+        assert lo / 2 <= min(values), name
+        assert max(values) <= hi * 2, name

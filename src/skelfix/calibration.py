@@ -44,6 +44,15 @@ class CameraStats:
     asymmetry_pct: float
     asymmetry_girdles_pct: float
     asymmetry_limbs_pct: float
+    #: the shape of the noise: median and 99th percentile of a tracked joint's |second
+    #: difference| (mm per frame²) — real Kinect v2 files are tiny most frames, with rare jumps
+    accel_p50_mm: float
+    accel_p99_mm: float
+    #: how far off an ``Inferred`` guess is when the camera sees the joint again: the jump (mm)
+    #: of the bone vector where an inferred run ends in a tracked frame, median; and an inferred
+    #: bone's length over the same bone's tracked median, median over inferred frames
+    inferred_exit_mm: float
+    inferred_length_ratio: float
 
 
 _PARTS = {
@@ -96,9 +105,33 @@ def _runs(mask: npt.NDArray[Any]) -> list[int]:
     return lengths
 
 
+def _inferred_shape(rec: Recording) -> tuple[float, float]:
+    """(median exit jump mm, median inferred/tracked length ratio) over the limb joints."""
+    topo, jumps, ratios = rec.topology, [], []
+    for b in rec.bodies:
+        st = np.where(b.present[:, None], b.states, State.NOT_TRACKED)
+        for j, pj in enumerate(topo.parents):
+            if pj < 0:
+                continue
+            vec = b.positions[:, j] - b.positions[:, pj]
+            length = np.linalg.norm(vec, axis=-1)
+            both = (st[:, j] == State.TRACKED) & (st[:, pj] == State.TRACKED)
+            inf = (st[:, j] == State.INFERRED) & np.isfinite(length)
+            if both.sum() >= 10 and inf.any():
+                ratios += list(length[inf] / np.median(length[both]))
+            # a run's last inferred frame followed by a tracked frame of both ends
+            ends = np.flatnonzero(inf[:-1] & both[1:])
+            jumps += list(np.linalg.norm(vec[ends + 1] - vec[ends], axis=-1) * 1000)
+    return (
+        float(np.median(jumps)) if jumps else float("nan"),
+        float(np.median(ratios)) if ratios else float("nan"),
+    )
+
+
 def camera_stats(rec: Recording) -> CameraStats:
     cvs = [c.cv for c in bone_length_cv(rec)]
     sq, count = 0.0, 0
+    accel: list[npt.NDArray[np.float64]] = []
     inferred = not_tracked = total = 0
     runs: list[int] = []
     part_inf = dict.fromkeys(_PARTS, 0)
@@ -126,6 +159,10 @@ def camera_stats(rec: Recording) -> CameraStats:
         ok = tracked[3:-3] & (speed < SLOW_M_S) & np.isfinite(e)
         sq += float(e[ok].sum())
         count += int(ok.sum())
+        every = tracked & np.isfinite(np.einsum("tji,tji->tj", d2, d2))
+        accel.append(np.sqrt(np.einsum("tji,tji->tj", d2, d2)[every]) * 1000)
+    acc = np.concatenate(accel) if accel else np.zeros(0)
+    exit_mm, length_ratio = _inferred_shape(rec)
     return CameraStats(
         bone_cv_median_pct=float(np.median(cvs)) * 100 if cvs else float("nan"),
         bone_cv_worst_pct=float(np.max(cvs)) * 100 if cvs else float("nan"),
@@ -138,6 +175,10 @@ def camera_stats(rec: Recording) -> CameraStats:
         asymmetry_pct=_asymmetry(rec, _GIRDLES + _LIMBS),
         asymmetry_girdles_pct=_asymmetry(rec, _GIRDLES),
         asymmetry_limbs_pct=_asymmetry(rec, _LIMBS),
+        accel_p50_mm=float(np.percentile(acc, 50)) if acc.size else float("nan"),
+        accel_p99_mm=float(np.percentile(acc, 99)) if acc.size else float("nan"),
+        inferred_exit_mm=exit_mm,
+        inferred_length_ratio=length_ratio,
     )
 
 

@@ -7,8 +7,11 @@ adds, each seeded and set by :class:`SimParams`:
 
 - **camera placement** (:class:`Camera`): height, distance and lateral offset from the
   performer's start, aimed at the pelvis (so tilted down);
-- **noise**: white plus slowly correlated (AR(1)) noise per joint, growing with depth,
-  larger for hands and feet and larger still for hand tips and thumbs;
+- **noise**: shaped as the shared real Kinect v2 files show it (:mod:`skelfix.calibration`,
+  a tracked joint's frame-to-frame second difference: median 0.9–8.7 mm, 99th percentile
+  61–235 mm): a little white noise, a slow error that changes smoothly, and rare "pops" — a
+  joint put off by a centimetre or two for a couple of frames; all growing with depth, larger
+  for hands and feet and larger still for hand tips and thumbs;
 - **placement**: a constant offset per joint and take — where the camera puts a joint is not
   the joint's centre, and not the same on the left as on the right (the shared real files'
   limb bones differ left from right by 1.6–8 %, shoulder and hip bones by 2–40 %), most at
@@ -17,11 +20,14 @@ adds, each seeded and set by :class:`SimParams`:
 - **occlusion** (by its own body and by other people in the room): each joint's line of sight
   from the camera is tested against capsules around the torso, head and limb segments not
   attached to it; an occluded limb joint or head becomes ``Inferred`` (or, in a share of
-  occlusion runs, ``NotTracked``), and its reported position is wrong but plausible: frozen
-  where it was last seen, folded towards its parent, or moved to the mirror-image side of the
-  body. An occluded **trunk** joint (spine, neck, hips) stays ``Tracked``, as the real files
-  show (0 % inferred in every shared take with the body in view), but its position wanders
-  off by a slowly varying error (``occluded_trunk_error_m``) while hidden;
+  occlusion runs, ``NotTracked``), and its reported position is wrong but plausible: it leaves
+  the last measurement smoothly and drifts off by a few centimetres (the real files: a median
+  jump of 6–53 mm where an inferred run ends, inferred bones 0.78–1.19 of their tracked
+  length). A leg outside the camera's view hangs straight down at its length, the foot
+  forward, as the real legs-out-of-view file shows. An occluded **trunk** joint (spine, neck,
+  hips) stays ``Tracked``, as the real files show (0 % inferred in every shared take with the
+  body in view), but its position wanders off by a slowly varying error
+  (``occluded_trunk_error_m``) while hidden;
 - **flicker**: short ``Inferred`` runs on hands, hand tips and thumbs even when visible (real
   Kinect v2 files show them);
 - **left/right swaps** while the body is side-on to the camera;
@@ -103,7 +109,12 @@ class SimParams:
     """The simulated camera's faults (metres, seconds, per-frame probabilities)."""
 
     rate_hz: float = 30.0
-    noise_m: float = 0.0035  # white noise per axis at 2 m for a torso joint
+    noise_m: float = 0.0004  # white noise per axis at 2 m for a torso joint
+    #: "pops": a joint put off for a few frames now and then (rate per frame, mean frames, std
+    #: per axis m), the rare jumps of the real files' heavy-tailed frame-to-frame changes
+    pop_rate: float = 0.02
+    pop_mean_frames: float = 2.0
+    pop_m: float = 0.012
     corr_noise_m: float = 0.003  # slowly correlated noise per axis
     corr_tau_s: float = 0.25
     noise_per_m: float = 0.6  # relative growth of noise per metre of depth beyond 2 m
@@ -124,6 +135,13 @@ class SimParams:
     time_jitter_s: float = 0.002
     #: σ (m, per axis) of the error of a trunk joint that is hidden but still reported tracked
     occluded_trunk_error_m: float = 0.025
+    #: the error of an ``Inferred`` guess (a joint hidden in the picture): it starts at zero
+    #: where the joint was last measured and grows towards this std per axis (m) with time
+    #: constant ``inferred_tau_s``; each run's scale is log-normal with log-σ ``inferred_spread``
+    #: (calibrated on the shared real files: the bone's jump where a run ends)
+    inferred_error_m: float = 0.02
+    inferred_tau_s: float = 0.3
+    inferred_spread: float = 0.7
     #: a field of view (horizontal, vertical degrees; Kinect v2's depth camera: 70.6, 60):
     #: joints outside it are inferred. Off (None) in the benchmark's takes until the simulator
     #: is recalibrated with it; the floor-fit scenarios (legs out of view) turn it on.
@@ -195,16 +213,51 @@ def _at(gt: Recording, times: FloatArray) -> FloatArray:
 
 
 def _ou(
-    rng: np.random.Generator, n: int, shape: tuple[int, ...], sigma: float, tau: float, dt: float
+    rng: np.random.Generator,
+    n: int,
+    shape: tuple[int, ...],
+    sigma: float,
+    tau: float,
+    dt: float,
+    *,
+    from_zero: bool = False,
 ) -> FloatArray:
-    """Ornstein–Uhlenbeck noise ``(n, *shape)``: stationary std ``sigma``, time constant ``tau``."""
+    """Ornstein–Uhlenbeck noise ``(n, *shape)``: stationary std ``sigma``, time constant ``tau``
+    (``from_zero``: starting at 0 instead of in the stationary spread)."""
     a = np.exp(-dt / tau) if tau > 0 else 0.0
     out = np.empty((n, *shape))
-    out[0] = rng.normal(size=shape) * sigma
+    out[0] = 0.0 if from_zero else rng.normal(size=shape) * sigma
     kick = rng.normal(size=(n, *shape)) * sigma * np.sqrt(1 - a * a)
     for k in range(1, n):
         out[k] = a * out[k - 1] + kick[k]
     return out
+
+
+def _smooth_ou(
+    rng: np.random.Generator, n: int, shape: tuple[int, ...], sigma: float, tau: float, dt: float
+) -> FloatArray:
+    """:func:`_ou` through a first-order low-pass of the same time constant, scaled back to
+    std ``sigma``: a slow error that changes smoothly from frame to frame (a plain OU's steps
+    are a random walk's, ~0.5 σ per frame at τ = 0.25 s: ten times the real files' typical
+    frame-to-frame change)."""
+    x = _ou(rng, n, shape, sigma, tau, dt)
+    a = np.exp(-dt / tau) if tau > 0 else 0.0
+    out = np.empty_like(x)
+    out[0] = x[0]
+    for k in range(1, n):
+        out[k] = a * out[k - 1] + (1 - a) * x[k]
+    return np.asarray(out * ((1 + a) / np.sqrt(1 + a * a)))
+
+
+def _pops(rng: np.random.Generator, n: int, p: SimParams) -> FloatArray:
+    """``(n, J, 3)``: each joint now and then put off by a constant displacement for a few
+    frames (``pop_rate`` per frame, ``pop_mean_frames`` long, ``pop_m`` per axis): the real
+    files' frame-to-frame changes are tiny most of the time with rare jumps, not Gaussian."""
+    on = _runs(rng, n, _N, p.pop_rate, p.pop_mean_frames)
+    disp = rng.normal(size=(n, _N, 3)) * p.pop_m
+    start = on & ~np.vstack([np.zeros((1, _N), dtype=bool), on[:-1]])
+    first = np.maximum.accumulate(np.where(start, np.arange(n)[:, None], 0), axis=0)
+    return np.asarray(disp[first, np.arange(_N)] * on[..., None])
 
 
 def _runs(
@@ -290,35 +343,62 @@ def _facing_yaw(truth: FloatArray) -> FloatArray:
     return np.asarray(np.arccos(np.clip(cosang, -1, 1)))
 
 
+#: joints that hang in the rest pose when the camera cannot see them at all (outside its view):
+#: the bone points down (knees, ankles) or forward along the floor (feet)
+_HANG = {_J(n): "down" for n in ("KneeLeft", "KneeRight", "AnkleLeft", "AnkleRight")}
+_HANG.update({_J("FootLeft"): "forward", _J("FootRight"): "forward"})
+
+
+def _hang(rng: np.random.Generator, seg: slice, j: int, par: int, truth: FloatArray,
+          obs: FloatArray, down: FloatArray, dt: float) -> None:  # fmt: skip
+    """A leg joint out of the picture, as a Kinect guesses it: its true bone length from its
+    parent's reported place, straight down (or, a foot, forward along the floor) a few degrees
+    off, with a slow wobble. In place."""
+    length = np.linalg.norm(truth[seg, j] - truth[seg, par], axis=-1)
+    if _HANG[j] == "down":
+        d = np.broadcast_to(down, (length.size, 3))
+    else:  # the body's front: across the hips and up
+        left = truth[seg, _J("HipLeft")] - truth[seg, _J("HipRight")]
+        d = np.cross(left, -down)
+    tilt = rng.normal(size=3) * 0.15  # one lean per run: ~8° from the rest direction
+    d = d / np.linalg.norm(d, axis=-1, keepdims=True) + tilt
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    wobble = _ou(rng, length.size, (3,), 0.004, 0.5, dt)
+    obs[seg, j] = obs[seg, par] + d * length[:, None] + wobble
+
+
 def _hide(rng: np.random.Generator, hidden: npt.NDArray[np.bool_], occ: npt.NDArray[np.bool_],
-          truth: FloatArray, noise: FloatArray, obs: FloatArray, states: npt.NDArray[np.int8],
-          not_tracked_share: float) -> None:  # fmt: skip
-    """Each run of hidden frames of a joint: lost (NaN, ``not_tracked``; occluded runs only, at
-    ``not_tracked_share``), or ``inferred`` at a wrong but plausible place: frozen relative to
-    its parent, folded towards it, or at its mirror twin's place. In place."""
-    mirror = np.asarray(KINECT_V2.mirror())
-    for j in range(_N):
+          outside: npt.NDArray[np.bool_], truth: FloatArray, obs: FloatArray,
+          states: npt.NDArray[np.int8], p: SimParams, down: FloatArray) -> None:  # fmt: skip
+    """Each run of hidden frames of a joint, parent before child: lost (NaN, ``not_tracked``;
+    occluded runs only, at ``not_tracked_share``), or ``inferred``: a leg out of the picture
+    hangs (:func:`_hang`); any other joint keeps its reported offset from its parent's
+    reported place plus an error that starts at zero and grows towards ``inferred_error_m``
+    per axis (time constant ``inferred_tau_s``; each run's scale log-normal with log-σ
+    ``inferred_spread``). In place."""
+    dt = 1.0 / p.rate_hz
+    seen = obs.copy()  # each joint's offset from its parent as the camera would measure it
+    for j in KINECT_V2.order():
         col = hidden[:, j]
         if not col.any():
             continue
+        par = max(KINECT_V2.parents[j], 0)
         edges = np.flatnonzero(np.diff(np.concatenate([[0], col.astype(int), [0]])))
         for start, end in zip(edges[::2], edges[1::2], strict=True):
-            kind = rng.choice(["freeze", "fold", "mirror"], p=[0.4, 0.4, 0.2])
-            par = max(KINECT_V2.parents[j], 0)
             seg = slice(start, end)
-            if occ[seg, j].any() and rng.random() < not_tracked_share:
+            if occ[seg, j].any() and rng.random() < p.not_tracked_share:
                 states[seg, j] = State.NOT_TRACKED
                 obs[seg, j] = np.nan
                 continue
             states[seg, j] = State.INFERRED
-            if kind == "freeze" and start > 0:
-                obs[seg, j] = obs[start - 1, j] + (obs[seg, par] - obs[start - 1, par])
-            elif kind == "fold":
-                obs[seg, j] = obs[seg, par] + 0.55 * (obs[seg, j] - obs[seg, par])
-            elif mirror[j] != j:
-                base = truth[seg, _J("SpineBase")]
-                m = truth[seg, mirror[j]] - base
-                obs[seg, j] = base + m + noise[seg, j] * 2
+            if j in _HANG and outside[seg, j].all():
+                _hang(rng, seg, j, par, truth, obs, down, dt)
+                continue
+            scale = p.inferred_error_m * np.exp(rng.normal() * p.inferred_spread)
+            # From zero: the guess leaves the last measurement smoothly.
+            err = _ou(rng, end - start + 1, (3,), scale, p.inferred_tau_s, dt, from_zero=True)[1:]
+            base = obs[seg, par] - seen[seg, par] if par != j else 0.0
+            obs[seg, j] = seen[seg, j] + base + err
 
 
 def observe(
@@ -355,14 +435,19 @@ def observe(
     seen = []
     for k, truth in enumerate(truths):
         blockers = [x for i, x in enumerate(truths) if i != k]
-        seen.append(_see(rng, truth, blockers, p))
+        seen.append(_see(rng, truth, blockers, p, rot @ np.array([0.0, -1.0, 0.0])))
     return _recordings(gt, seen, src_idx, times, truths, seed, cam_p, rot, cpos, p)
 
 
 def _see(
-    rng: np.random.Generator, truth: FloatArray, blockers: list[FloatArray], p: SimParams
+    rng: np.random.Generator,
+    truth: FloatArray,
+    blockers: list[FloatArray],
+    p: SimParams,
+    down: FloatArray,
 ) -> tuple[FloatArray, npt.NDArray[np.int8], npt.NDArray[np.bool_]]:
-    """One body as the camera reports it: (positions, states, swapped frames)."""
+    """One body as the camera reports it: (positions, states, swapped frames); ``down``: the
+    world's down in camera space."""
     n = truth.shape[0]
     dt = 1.0 / p.rate_hz
     # Noise, growing with depth, larger at the extremities.
@@ -373,8 +458,9 @@ def _see(
     depth = truth[..., 2]
     scale = factor[None, :] * (1 + p.noise_per_m * np.clip(depth - 2.0, -1.0, None))
     noise = rng.normal(size=truth.shape) * p.noise_m
-    noise += _ou(rng, n, (_N, 3), p.corr_noise_m, p.corr_tau_s, dt)
-    bias = _ou(rng, n, (_N, 3), p.bias_m, p.bias_tau_s, dt)
+    noise += _smooth_ou(rng, n, (_N, 3), p.corr_noise_m, p.corr_tau_s, dt)
+    noise += _pops(rng, n, p)
+    bias = _smooth_ou(rng, n, (_N, 3), p.bias_m, p.bias_tau_s, dt)
     place = np.full(_N, p.placement_m)
     for part, f in p.placement_factor.items():
         for side in ("Left", "Right"):
@@ -400,12 +486,12 @@ def _see(
     stay = np.zeros((n, _N), dtype=bool)
     stay[:, _TRUNK] = occ[:, _TRUNK] & ~outside[:, _TRUNK]
     if stay.any():
-        wander = _ou(rng, n, (_N, 3), p.occluded_trunk_error_m, 0.5, dt)
+        wander = _smooth_ou(rng, n, (_N, 3), p.occluded_trunk_error_m, 0.5, dt)
         obs[stay] += wander[stay]
     occ &= ~stay
     hidden = occ | flick | outside
     mirror = np.asarray(KINECT_V2.mirror())
-    _hide(rng, hidden, occ, truth, noise, obs, states, p.not_tracked_share)
+    _hide(rng, hidden, occ, outside, truth, obs, states, p, down)
     # Left/right swaps while side-on.
     side_on = np.degrees(_facing_yaw(truth)) > p.swap_yaw_deg
     swap = _runs(rng, n, 1, np.where(side_on, p.swap_rate, 0.0)[:, None], p.swap_mean_frames)[:, 0]
