@@ -21,6 +21,7 @@ J = KINECT_V2.index
 QUIET = SimParams(
     noise_m=0.002, corr_noise_m=0.0, bias_m=0.0, flicker_rate=0.0, swap_rate=0.0, drop_rate=0.0,
     not_tracked_share=0.0, occlusion_margin_m=-10.0, time_jitter_s=0.0, placement_m=0.0,
+    pop_rate=0.0,
 )  # fmt: skip
 
 
@@ -378,3 +379,19 @@ def test_a_knee_seen_in_flashes_at_the_frame_edge_gets_its_thigh_length() -> Non
     thigh = float(_bone(truth.bodies[0].positions, "KneeLeft")[0])
     out = float(_bone(clean(obs, "skelfix").bodies[0].positions, "KneeLeft")[-1])
     assert abs(out - thigh) < 0.006  # projected on the guess: 18 mm short
+
+
+def test_a_pop_of_the_camera_is_weighed_down() -> None:
+    # Real Kinect v2 files jump now and then by centimetres for a frame or two while the joint
+    # is still: an 8 cm jump of the head for two frames. A Gaussian update follows it most of
+    # the way; Huber's rule (robust_sigmas) caps each frame's pull.
+    obs, _ = _take()
+    popped = Recording(obs.times, obs.topology, [obs.bodies[0].take(slice(None))], obs.meta)
+    popped.bodies[0].positions[150:152, J("Head"), 0] += 0.08
+    moved = {}
+    for spec in ("skelfix", "skelfix:robust_sigmas=0"):
+        a = clean(obs, spec).bodies[0].positions[:, J("Head")]
+        b = clean(popped, spec).bodies[0].positions[:, J("Head")]
+        moved[spec] = float(np.linalg.norm(b - a, axis=-1).max())
+    assert moved["skelfix"] < 0.035
+    assert moved["skelfix:robust_sigmas=0"] > 0.045

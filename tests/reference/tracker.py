@@ -321,9 +321,13 @@ class ReferenceTracker(Stage):
         rr = np.where(has, r, 1.0)
         upd = has & alive
         s = p00 + rr
+        innov = np.where(upd[..., None], z - b, 0.0)
+        k = self.params.robust_sigmas
+        if k > 0:  # Huber: an innovation beyond k σ pulls as one of k σ
+            dist = np.sqrt(np.sum(innov * innov, axis=-1) / (3 * s))
+            s = np.where(upd & (dist > k), s * dist / k, s)
         k0 = np.where(upd, p00 / s, 0.0)
         k1 = np.where(upd, p01 / s, 0.0)
-        innov = np.where(upd[..., None], z - b, 0.0)
         if adapt is not None:
             # Innovation spread per axis minus the prediction's share: the joint's noise.
             est = np.sum(innov * innov, axis=-1) / 3 - p00

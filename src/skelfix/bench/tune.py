@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     groups = sorted({c.dataset for c in scenes})
     print(f"{len(scenes)} tuning takes ({len(plain)} in the plain group); default {shown}")
     print(f"{'value':>10} {'group':<18}{'MPJPE':>8}{'untracked':>11}{'tracked':>9}"
-          f"{'CV med %':>10}{'CV worst %':>12}")  # fmt: skip
+          f"{'CV med %':>10}{'CV worst %':>12}{'jitter':>8}{'lag ms':>8}")  # fmt: skip
     for v in values:
         outs = clean_many([c.observation for c in scenes], _spec(args.setting, v))
         rows: dict[str, list[dict[str, float]]] = {}
@@ -65,7 +65,8 @@ def main(argv: list[str] | None = None) -> int:
             m = {k: nanmean([r[k] for r in rows[g]]) for k in rows[g][0]}
             print(f"{v:>10} {g:<18}{m['mpjpe_mm']:8.2f}{m['mpjpe_untracked_mm']:11.2f}"
                   f"{m['mpjpe_tracked_mm']:9.2f}{m['bone_cv_median_pct']:10.2f}"
-                  f"{m['bone_cv_worst_pct']:12.2f}")  # fmt: skip
+                  f"{m['bone_cv_worst_pct']:12.2f}{m['jitter_mm']:8.2f}"
+                  f"{m['lag_ms']:8.2f}")  # fmt: skip
         loo = leave_joint_out_mm(_spec(args.setting, v), plain)
         print(f"{v:>10} {'leave-joint-out':<18}{loo:8.2f}  (mm against the truth)", flush=True)
     return 0

@@ -51,7 +51,7 @@ _I_SYMMETRIC, _I_CONSTRAIN, _I_USE_INFERRED, _I_SWAP_RATIO, _I_SWAP_MAX = 10, 11
 _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 19
 _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
 _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
-_I_SYM_TOL, _I_IK_HOLD, _I_LEARN = 29, 30, 31
+_I_SYM_TOL, _I_IK_HOLD, _I_LEARN, _I_ROBUST = 29, 30, 31, 32
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -281,6 +281,13 @@ def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2:
             floor, ceil = (0.5 * prm[_I_NOISE_TRACKED]) ** 2, (8 * prm[_I_NOISE_TRACKED]) ** 2
             if est < ceil:
                 r_var = r_var + prm[_I_ADAPT_RATE] * (min(max(est, floor), ceil) - r_var)
+        k = prm[_I_ROBUST]
+        if k > 0:  # Huber: beyond k σ, the measurement's pull is capped at k σ
+            i0, i1, i2 = z0 - b[bi, j, 0], z1 - b[bi, j, 1], z2 - b[bi, j, 2]
+            s = cov[bi, j, 0] + r
+            d = math.sqrt((i0 * i0 + i1 * i1 + i2 * i2) / (3 * s))
+            if d > k:
+                r = s * d / k - cov[bi, j, 0]
         cv_update(b, v, cov, bi, j, z0, z1, z2, r)
     elif has:
         cv_start(b, v, cov, bi, j, z0, z1, z2, r, prm[_I_INIT_SPEED] ** 2)

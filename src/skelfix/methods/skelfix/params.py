@@ -96,6 +96,14 @@ class SkelfixParams:
     #: edge) otherwise takes its samples one by one all through the take, its length changing
     #: with each (0: no limit)
     length_learn_s: float = 2.0
+    #: a measurement further than this many σ from the prediction (its innovation against the
+    #: prediction's and the measurement's spread) is weighed down as by Huber's rule, its
+    #: pull capped at this many σ: the real files' frame-to-frame changes are tiny most frames
+    #: with rare jumps of a centimetre or more, which a Gaussian update follows (0: off).
+    #: Chosen on the tuning takes (``python -m skelfix.bench.tune robust_sigmas 1.5 2 2.5 3``):
+    #: against off, MPJPE −4.8 % (plain), −2.1 % (crossing), −20 % (side2), −0.3 % (upper),
+    #: leave-joint-out −5.0 %, jitter −8 to −16 %; 2 is best side-on, 3 on the plain takes
+    robust_sigmas: float = 2.5
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
@@ -107,7 +115,7 @@ class SkelfixParams:
         for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples",
                      "length_prior", "inferred_decay_s", "length_spread", "length_gate_sigma",
                      "ik_residual_s", "symmetric_tolerance", "ik_hold_m",
-                     "length_learn_s"):  # fmt: skip
+                     "length_learn_s", "robust_sigmas"):  # fmt: skip
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise MethodError(f"{name} must be >= 0, got {v}")
@@ -138,7 +146,7 @@ PARAM_ORDER = (
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
     "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
-    "symmetric_tolerance", "ik_hold_m", "length_learn_s",
+    "symmetric_tolerance", "ik_hold_m", "length_learn_s", "robust_sigmas",
 )  # fmt: skip
 
 
