@@ -47,10 +47,14 @@ Each frame, joints are taken parent before child:
    growing where the bend is ill-conditioned (near full stretch, by how far the joint moves if
    the reach is off by ``ik_slack`` of the chain), fused with the camera's guess by inverse
    variance;
-4. with no measurement the bone vector is predicted with its velocity decaying (time constant
+4. every measurement's pull is capped by Huber's rule (``robust_sigmas``): an innovation
+   beyond that many σ of the prediction's and the measurement's spread counts as one of that
+   many σ, so that a camera's jump of a centimetre or more for a frame or two (the real
+   files' heavy-tailed frame-to-frame changes) is not followed;
+5. with no measurement the bone vector is predicted with its velocity decaying (time constant
    ``coast_tau_s``): an occluded limb keeps its last pose relative to its parent and moves with
    the body instead of falling back to a rest direction or drifting away;
-5. **constraint** (``constrain``): the updated bone vector is projected onto its length and its
+6. **constraint** (``constrain``): the updated bone vector is projected onto its length and its
    velocity onto the plane across it (estimate projection), and the result is fed back into the
    filter; the output joint is parent + bone vector.
 

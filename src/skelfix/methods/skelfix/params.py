@@ -25,8 +25,14 @@ class SkelfixParams:
 
     accel_psd_root: float = 0.02
     accel_psd_bone: float = 0.02
+    #: σ (m) of a tracked measurement before the filter learns each joint's own (adapt_noise)
     noise_tracked: float = 0.008
-    noise_inferred: float = 0.06
+    #: σ (m) of an inferred guess as a direction. ``noise_inferred`` and ``inferred_gate_deg``
+    #: were chosen together on the tuning takes of the simulator calibrated on the real files'
+    #: noise and guesses (0.06 and 45° before, for guesses the old simulator made folded or
+    #: mirrored): MPJPE −0.4 % (plain), −0.6 % (crossing), −8.4 % (side2), −4.6 % (upper),
+    #: leave-joint-out −0.2 %, jitter −7 % side2, +17 % upper (legs following the hanging guess)
+    noise_inferred: float = 0.03
     coast_tau_s: float = 0.3
     max_root_coast_s: float = 1.0
     init_speed_m_s: float = 1.0
@@ -45,7 +51,8 @@ class SkelfixParams:
     ik_slack: float = 0.02
     adapt_rate: float = 0.02
     speed_gain: float = 5.0
-    inferred_gate_deg: float = 45.0
+    #: an inferred guess is refused beyond this angle from the predicted bone (180: never)
+    inferred_gate_deg: float = 90.0
     #: the population prior of bone lengths, counted as this many samples (0: no prior)
     length_prior: float = 2.0
     #: an inferred guess's σ grows by noise_inferred every this many seconds since the joint
