@@ -395,3 +395,20 @@ def test_a_pop_of_the_camera_is_weighed_down() -> None:
         moved[spec] = float(np.linalg.norm(b - a, axis=-1).max())
     assert moved["skelfix"] < 0.035
     assert moved["skelfix:robust_sigmas=0"] > 0.045
+
+
+def test_a_whole_body_move_is_not_taken_for_a_jump() -> None:
+    # The whole body 10 cm to the side in one frame: every bone as measured is unchanged, so
+    # Huber's rule must not hold the bones back while the root's filter catches up (measured
+    # on their anchors alone it did: 31 % overshoot against 21 % without the rule).
+    obs, _ = _take()
+    moved = Recording(obs.times, obs.topology, [obs.bodies[0].take(slice(None))], obs.meta)
+    moved.bodies[0].positions[150:, :, 0] += 0.10
+    shift = {}
+    for spec in ("skelfix", "skelfix:robust_sigmas=0"):
+        a = clean(obs, spec).bodies[0].positions[:, J("HandLeft"), 0]
+        b = clean(moved, spec).bodies[0].positions[:, J("HandLeft"), 0]
+        shift[spec] = b - a
+    on, off = shift["skelfix"], shift["skelfix:robust_sigmas=0"]
+    assert np.abs(on[150:170] - off[150:170]).max() < 0.005
+    assert on[160] > 0.09  # followed within a third of a second

@@ -299,6 +299,8 @@ class ReferenceTracker(Stage):
         r: FloatArray,
         q: float,
         adapt: npt.NDArray[np.bool_] | None = None,
+        robust: float = 0.0,
+        offset: FloatArray | None = None,
     ) -> None:
         """Predict joints ``idx`` by ``dt`` and update with ``z`` ``(B, k, 3)`` of variance ``r``.
 
@@ -322,9 +324,12 @@ class ReferenceTracker(Stage):
         upd = has & alive
         s = p00 + rr
         innov = np.where(upd[..., None], z - b, 0.0)
-        k = self.params.robust_sigmas
+        k = robust
         if k > 0:  # Huber: an innovation beyond k σ pulls as one of k σ
-            dist = np.sqrt(np.sum(innov * innov, axis=-1) / (3 * s))
+            # A bone's innovation as measured (its anchor's miss of the parent's measurement
+            # added back): a body moving at once, its root behind, is not a jump.
+            off = innov + (0.0 if offset is None else offset)
+            dist = np.sqrt(np.sum(off * off, axis=-1) / (3 * s))
             s = np.where(upd & (dist > k), s * dist / k, s)
         k0 = np.where(upd, p00 / s, 0.0)
         k1 = np.where(upd, p01 / s, 0.0)
@@ -465,7 +470,10 @@ class ReferenceTracker(Stage):
                 )
                 zb = np.where(use[..., None], fused, zb)
                 r = np.where(use, 1.0 / total, r)
-            self._kalman(idx, dt, zb, r, p.accel_psd_bone, tr if p.adapt_noise else None)
+            both = (tr & tracked[:, par])[..., None]
+            offset = np.where(both, anchor - z[:, par], 0.0)
+            self._kalman(idx, dt, zb, r, p.accel_psd_bone, tr if p.adapt_noise else None,
+                         p.robust_sigmas, offset)  # fmt: skip
             alive = self.alive[:, idx] & np.isfinite(anchor[..., 0])
             if p.constrain:
                 known = np.isfinite(length) & alive

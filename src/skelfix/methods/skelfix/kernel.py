@@ -263,11 +263,14 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
 @jit_noalloc
 def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2: float,
             r: float, dt: float, q0: float, prm: Arr, alive: bool, adapt: bool,
-            r_var: float, coast: float) -> tuple[bool, float]:  # fmt: skip
+            r_var: float, coast: float, robust: float, o0: float, o1: float,
+            o2: float) -> tuple[bool, float]:  # fmt: skip
     """Point ``j``'s filter, its process noise grown with speed and, unmeasured (``r`` NaN),
     its velocity decaying by ``coast`` (e^(−dt/coast_tau_s)); where ``adapt``, the innovation
-    updates the noise estimate ``r_var``. Returns whether the point is alive after, and
-    ``r_var``."""
+    updates the noise estimate ``r_var``; with ``robust`` > 0, Huber's rule at that many σ on
+    the innovation plus ``o*`` (a bone's: its anchor's miss of the parent's measurement, so
+    that a body that moves at once, its root's filter behind, is not taken for a jump).
+    Returns whether the point is alive after, and ``r_var``."""
     has = not math.isnan(r) and not _nan3(z0, z1, z2)
     decay = 1.0 if has else coast
     vx, vy, vz = v[bi, j, 0], v[bi, j, 1], v[bi, j, 2]
@@ -281,9 +284,9 @@ def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2:
             floor, ceil = (0.5 * prm[_I_NOISE_TRACKED]) ** 2, (8 * prm[_I_NOISE_TRACKED]) ** 2
             if est < ceil:
                 r_var = r_var + prm[_I_ADAPT_RATE] * (min(max(est, floor), ceil) - r_var)
-        k = prm[_I_ROBUST]
+        k = robust
         if k > 0:  # Huber: beyond k σ, the measurement's pull is capped at k σ
-            i0, i1, i2 = z0 - b[bi, j, 0], z1 - b[bi, j, 1], z2 - b[bi, j, 2]
+            i0, i1, i2 = z0 - b[bi, j, 0] + o0, z1 - b[bi, j, 1] + o1, z2 - b[bi, j, 2] + o2
             s = cov[bi, j, 0] + r
             d = math.sqrt((i0 * i0 + i1 * i1 + i2 * i2) / (3 * s))
             if d > k:
@@ -574,7 +577,7 @@ def tracker_kernel(
                                             prm[_I_WHOLE_BODY] > 0)  # fmt: skip
         alive[bi, root], _ = _filter(
             b_s, v_s, cov, bi, root, zx, zy, zz, sig * sig, dt, prm[_I_ACCEL_ROOT], prm,
-            alive[bi, root], False, 0.0, coast,
+            alive[bi, root], False, 0.0, coast, 0.0, 0.0, 0.0, 0.0,
         )  # fmt: skip
         t_root[bi] = t[bi] if not math.isnan(sig) else t_root[bi]
         if not (t[bi] - t_root[bi] <= prm[_I_ROOT_COAST]):
@@ -601,9 +604,14 @@ def tracker_kernel(
                     r, zx, zy, zz = _ik_fuse(j, z, ax, ay, az, tracked, lengths, ik_child, b_s,
                                              v_s, bi, dt, pole, ik_res, prm, r, zx, zy,
                                              zz)  # fmt: skip
+            both = tracked[j] and tracked[pj]  # the bone as measured: for Huber's rule
+            o0 = ax - z[pj, 0] if both else 0.0
+            o1 = ay - z[pj, 1] if both else 0.0
+            o2 = az - z[pj, 2] if both else 0.0
             alive[bi, j], r_var[bi, j] = _filter(
                 b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], prm,
-                alive[bi, j], adapt and tracked[j], r_var[bi, j], coast,
+                alive[bi, j], adapt and tracked[j], r_var[bi, j], coast, prm[_I_ROBUST],
+                o0, o1, o2,
             )  # fmt: skip
             if alive[bi, j] and not math.isnan(ax):
                 if constrain and not math.isnan(length):

@@ -104,12 +104,14 @@ class SkelfixParams:
     #: with each (0: no limit)
     length_learn_s: float = 2.0
     #: a measurement further than this many σ from the prediction (its innovation against the
-    #: prediction's and the measurement's spread) is weighed down as by Huber's rule, its
-    #: pull capped at this many σ: the real files' frame-to-frame changes are tiny most frames
-    #: with rare jumps of a centimetre or more, which a Gaussian update follows (0: off).
-    #: Chosen on the tuning takes (``python -m skelfix.bench.tune robust_sigmas 1.5 2 2.5 3``):
-    #: against off, MPJPE −4.8 % (plain), −2.1 % (crossing), −20 % (side2), −0.3 % (upper),
-    #: leave-joint-out −5.0 %, jitter −8 to −16 %; 2 is best side-on, 3 on the plain takes
+    #: prediction's and the measurement's spread; a bone's as the camera measured it, its
+    #: parent's filter lag left out) is weighed down as by Huber's rule, its pull capped at
+    #: this many σ: the real files' frame-to-frame changes are tiny most frames with rare jumps
+    #: of a centimetre or more, which a Gaussian update follows (0: off). The root has none (a
+    #: body's own move). Chosen on the tuning takes (``python -m skelfix.bench.tune
+    #: robust_sigmas 0 2 3``): against off, MPJPE −4.7 % (plain), −3.2 % (crossing), −5.8 %
+    #: (side2), +0.3 % (upper), leave-joint-out −5.0 %, jitter −3 to −21 %; 3 within 0.3 %
+    #: of it (side2's lag 4.7 → 6.1 ms), 2 worse
     robust_sigmas: float = 2.5
 
     def __post_init__(self) -> None:
