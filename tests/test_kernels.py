@@ -67,7 +67,7 @@ def test_kernel_equals_reference(name: str, seed: int) -> None:
         {},
         {"constrain": False, "adapt_noise": False},
         {"use_ik": False, "use_inferred": False, "symmetric_lengths": False},
-        {"swap_repair": False, "length_samples": 0, "robust_sigmas": 0.0},
+        {"swap_repair": False, "length_samples": 0, "robust_sigmas": 2.5},
         {"whole_body_root": True, "length_prior": 0.0, "inferred_decay_s": 0.0},
         {"symmetric_tolerance": 0.03, "ik_residual_s": 0.0, "length_gate_sigma": 0.0},
     ],

@@ -383,18 +383,18 @@ def test_a_knee_seen_in_flashes_at_the_frame_edge_gets_its_thigh_length() -> Non
 
 def test_a_pop_of_the_camera_is_weighed_down() -> None:
     # Real Kinect v2 files jump now and then by centimetres for a frame or two while the joint
-    # is still: an 8 cm jump of the head for two frames. A Gaussian update follows it most of
-    # the way; Huber's rule (robust_sigmas) caps each frame's pull.
+    # is still: an 8 cm jump of the head for two frames. A Gaussian update (the default)
+    # follows it most of the way; Huber's rule (robust_sigmas, an option) caps each frame's pull.
     obs, _ = _take()
     popped = Recording(obs.times, obs.topology, [obs.bodies[0].take(slice(None))], obs.meta)
     popped.bodies[0].positions[150:152, J("Head"), 0] += 0.08
     moved = {}
-    for spec in ("skelfix", "skelfix:robust_sigmas=0"):
+    for spec in ("skelfix:robust_sigmas=2.5", "skelfix"):
         a = clean(obs, spec).bodies[0].positions[:, J("Head")]
         b = clean(popped, spec).bodies[0].positions[:, J("Head")]
         moved[spec] = float(np.linalg.norm(b - a, axis=-1).max())
-    assert moved["skelfix"] < 0.035
-    assert moved["skelfix:robust_sigmas=0"] > 0.045
+    assert moved["skelfix:robust_sigmas=2.5"] < 0.035
+    assert moved["skelfix"] > 0.045
 
 
 def test_a_whole_body_move_is_not_taken_for_a_jump() -> None:
@@ -405,10 +405,10 @@ def test_a_whole_body_move_is_not_taken_for_a_jump() -> None:
     moved = Recording(obs.times, obs.topology, [obs.bodies[0].take(slice(None))], obs.meta)
     moved.bodies[0].positions[150:, :, 0] += 0.10
     shift = {}
-    for spec in ("skelfix", "skelfix:robust_sigmas=0"):
+    for spec in ("skelfix:robust_sigmas=2.5", "skelfix"):
         a = clean(obs, spec).bodies[0].positions[:, J("HandLeft"), 0]
         b = clean(moved, spec).bodies[0].positions[:, J("HandLeft"), 0]
         shift[spec] = b - a
-    on, off = shift["skelfix"], shift["skelfix:robust_sigmas=0"]
+    on, off = shift["skelfix:robust_sigmas=2.5"], shift["skelfix"]
     assert np.abs(on[150:170] - off[150:170]).max() < 0.005
     assert on[160] > 0.09  # followed within a third of a second

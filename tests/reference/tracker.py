@@ -299,7 +299,7 @@ class ReferenceTracker(Stage):
         r: FloatArray,
         q: float,
         adapt: npt.NDArray[np.bool_] | None = None,
-        robust: float = 0.0,
+        robust: float | FloatArray = 0.0,
         offset: FloatArray | None = None,
     ) -> None:
         """Predict joints ``idx`` by ``dt`` and update with ``z`` ``(B, k, 3)`` of variance ``r``.
@@ -324,13 +324,13 @@ class ReferenceTracker(Stage):
         upd = has & alive
         s = p00 + rr
         innov = np.where(upd[..., None], z - b, 0.0)
-        k = robust
-        if k > 0:  # Huber: an innovation beyond k σ pulls as one of k σ
+        k = np.broadcast_to(robust, has.shape)
+        if np.any(k > 0):  # Huber: an innovation beyond k σ pulls as one of k σ
             # A bone's innovation as measured (its anchor's miss of the parent's measurement
             # added back): a body moving at once, its root behind, is not a jump.
             off = innov + (0.0 if offset is None else offset)
             dist = np.sqrt(np.sum(off * off, axis=-1) / (3 * s))
-            s = np.where(upd & (dist > k), s * dist / k, s)
+            s = np.where(upd & (k > 0) & (dist > k), s * dist / np.where(k > 0, k, 1.0), s)
         k0 = np.where(upd, p00 / s, 0.0)
         k1 = np.where(upd, p01 / s, 0.0)
         if adapt is not None:
@@ -455,6 +455,8 @@ class ReferenceTracker(Stage):
                         if p.inferred_decay_s > 0 else 0.0)  # fmt: skip
             r_inf = np.where(first, p.noise_inferred**2, (p.noise_inferred * grow) ** 2)
             r = np.where(tr, r_tr, np.where(inf, r_inf, np.nan))
+            # Huber's rule only where the joint was tracked the frame before too.
+            steady = tr & (unseen <= 1.5 * dt[:, None])
             self.t_seen[:, idx] = np.where(tr, t[:, None], self.t_seen[:, idx])
             if p.use_ik and not tr.all():
                 # An unseen joint between its parent and a tracked child: two-bone IK.
@@ -473,7 +475,7 @@ class ReferenceTracker(Stage):
             both = (tr & tracked[:, par])[..., None]
             offset = np.where(both, anchor - z[:, par], 0.0)
             self._kalman(idx, dt, zb, r, p.accel_psd_bone, tr if p.adapt_noise else None,
-                         p.robust_sigmas, offset)  # fmt: skip
+                         np.where(steady, p.robust_sigmas, 0.0), offset)  # fmt: skip
             alive = self.alive[:, idx] & np.isfinite(anchor[..., 0])
             if p.constrain:
                 known = np.isfinite(length) & alive

@@ -475,9 +475,10 @@ def _per_take(tables: list[Table]) -> list[str]:
 def _ablation(tables: list[Table]) -> list[str]:
     """``skelfix`` with each component off in turn: the change of each figure."""
     keys = {
-        "sim": ["mpjpe_mm", "mpjpe_untracked_mm", "bone_cv_median_pct", "bone_cv_worst_pct",
-                "jitter_ratio", "lag_ms"],
-        "real": ["loo_error_mm", "bone_cv_median_pct", "bone_cv_worst_pct", "jitter_ratio"],
+        "sim": ["coverage_pct", "mpjpe_mm", "mpjpe_untracked_mm", "bone_cv_median_pct",
+                "bone_cv_worst_pct", "jitter_ratio", "lag_ms"],
+        "real": ["loo_coverage_pct", "loo_error_mm", "bone_cv_median_pct", "bone_cv_worst_pct",
+                 "jitter_ratio"],
     }  # fmt: skip
     out: list[str] = []
     for t in tables:
@@ -492,7 +493,8 @@ def _ablation(tables: list[Table]) -> list[str]:
                 "",
                 "Each row is `skelfix` without one component; figures as in the tables above, "
                 "with the change from `skelfix` in brackets (positive = the component helps, "
-                "for every column but lag).",
+                "for every column but lag and coverage; an error over fewer joints covered is "
+                "not a better one).",
                 "",
             ]
         out += [

@@ -47,12 +47,12 @@ Each frame, joints are taken parent before child:
    growing where the bend is ill-conditioned (near full stretch, by how far the joint moves if
    the reach is off by ``ik_slack`` of the chain), fused with the camera's guess by inverse
    variance;
-4. every bone measurement's pull is capped by Huber's rule (``robust_sigmas``): an
-   innovation beyond that many σ of the prediction's and the measurement's spread counts as
-   one of that many σ, so that a camera's jump of a centimetre or more for a frame or two (the
-   real files' heavy-tailed frame-to-frame changes) is not followed; the distance is the bone
-   as the camera measured it (parent to joint) against the prediction, so that the whole body
-   moving at once, the root's filter a frame behind, is not taken for a jump;
+4. optionally (``robust_sigmas`` > 0; off by default) a bone measurement's pull is capped
+   by Huber's rule: an innovation beyond that many σ of the prediction's and the measurement's
+   spread counts as one of that many σ, so that a camera's jump of a centimetre or more for a
+   frame or two is not followed; the distance is the bone as the camera measured it (parent
+   to joint) against the prediction, so that the whole body moving at once, the root's filter
+   a frame behind, is not taken for a jump, and only on a joint tracked the frame before;
 5. with no measurement the bone vector is predicted with its velocity decaying (time constant
    ``coast_tau_s``): an occluded limb keeps its last pose relative to its parent and moves with
    the body instead of falling back to a rest direction or drifting away;

@@ -595,6 +595,9 @@ def tracker_kernel(
             r, zx, zy, zz = _bone_measurement(j, z, ax, ay, az, tracked, inferred, length, b_s,
                                               v_s, bi, dt, r_var, prm,
                                               t[bi] - t_seen[bi, j], cos_gate)  # fmt: skip
+            # Huber's rule only on a joint tracked the frame before too: one the camera finds
+            # again is far from the prediction by the prediction's fault, not the camera's.
+            steady = tracked[j] and t[bi] - t_seen[bi, j] <= 1.5 * dt
             if tracked[j]:
                 t_seen[bi, j] = t[bi]
             if use_ik:
@@ -610,8 +613,8 @@ def tracker_kernel(
             o2 = az - z[pj, 2] if both else 0.0
             alive[bi, j], r_var[bi, j] = _filter(
                 b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], prm,
-                alive[bi, j], adapt and tracked[j], r_var[bi, j], coast, prm[_I_ROBUST],
-                o0, o1, o2,
+                alive[bi, j], adapt and tracked[j], r_var[bi, j], coast,
+                prm[_I_ROBUST] if steady else 0.0, o0, o1, o2,
             )  # fmt: skip
             if alive[bi, j] and not math.isnan(ax):
                 if constrain and not math.isnan(length):

@@ -30,8 +30,9 @@ class SkelfixParams:
     #: σ (m) of an inferred guess as a direction. ``noise_inferred`` and ``inferred_gate_deg``
     #: were chosen together on the tuning takes of the simulator calibrated on the real files'
     #: noise and guesses (0.06 and 45° before, for guesses the old simulator made folded or
-    #: mirrored): MPJPE −0.4 % (plain), −0.6 % (crossing), −8.4 % (side2), −4.6 % (upper),
-    #: leave-joint-out −0.2 %, jitter −7 % side2, +17 % upper (legs following the hanging guess)
+    #: mirrored): MPJPE −0.5 % (plain), −2.9 % (crossing), −1.5 % (side2), −5.2 % (upper),
+    #: leave-joint-out −0.2 %; jitter −4 to −5 % crossing and side2, +37 % upper (the unseen
+    #: legs follow the camera's hanging guess, which wobbles)
     noise_inferred: float = 0.03
     coast_tau_s: float = 0.3
     max_root_coast_s: float = 1.0
@@ -103,16 +104,15 @@ class SkelfixParams:
     #: edge) otherwise takes its samples one by one all through the take, its length changing
     #: with each (0: no limit)
     length_learn_s: float = 2.0
-    #: a measurement further than this many σ from the prediction (its innovation against the
-    #: prediction's and the measurement's spread; a bone's as the camera measured it, its
-    #: parent's filter lag left out) is weighed down as by Huber's rule, its pull capped at
-    #: this many σ: the real files' frame-to-frame changes are tiny most frames with rare jumps
-    #: of a centimetre or more, which a Gaussian update follows (0: off). The root has none (a
-    #: body's own move). Chosen on the tuning takes (``python -m skelfix.bench.tune
-    #: robust_sigmas 0 2 3``): against off, MPJPE −4.7 % (plain), −3.2 % (crossing), −5.8 %
-    #: (side2), +0.3 % (upper), leave-joint-out −5.0 %, jitter −3 to −21 %; 3 within 0.3 %
-    #: of it (side2's lag 4.7 → 6.1 ms), 2 worse
-    robust_sigmas: float = 2.5
+    #: a bone measurement further than this many σ from the prediction (its innovation
+    #: against the prediction's and the measurement's spread, the bone as the camera measured
+    #: it; only on a joint tracked the frame before too) is weighed down as by Huber's rule, its
+    #: pull capped at this many σ (0: off, the default). For cameras whose joints jump by
+    #: centimetres now and then. Off because it does not carry over: on the tuning takes 2.5
+    #: gave MPJPE −4.7 % (plain), −3.2 % (crossing), −0.1 % (side2), 0 (upper) and
+    #: leave-joint-out −5.1 %, but on the report's held-out takes −0.3 % (builtin), +2.0 %
+    #: (cmu), +19 % (side2) and +0.3 % on the real files' leave-joint-out
+    robust_sigmas: float = 0.0
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
