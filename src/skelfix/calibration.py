@@ -106,7 +106,7 @@ def _runs(mask: npt.NDArray[Any]) -> list[int]:
 
 
 def _inferred_shape(rec: Recording) -> tuple[float, float]:
-    """(median exit jump mm, median inferred/tracked length ratio) over the limb joints."""
+    """(median exit jump mm, median inferred/tracked length ratio) over every bone."""
     topo, jumps, ratios = rec.topology, [], []
     for b in rec.bodies:
         st = np.where(b.present[:, None], b.states, State.NOT_TRACKED)
@@ -154,13 +154,13 @@ def camera_stats(rec: Recording) -> CameraStats:
         dt = np.maximum(t[8:] - t[:-8], 1e-6)
         speed = np.linalg.norm(p[8:] - p[:-8], axis=-1) / dt[:, None]
         d2 = p[2:] - 2 * p[1:-1] + p[:-2]
-        e = np.einsum("tji,tji->tj", d2, d2)[3:-3]  # centre the 9-frame window
+        d2_sq = np.einsum("tji,tji->tj", d2, d2)
+        e = d2_sq[3:-3]  # centre the 9-frame window
         tracked = (s[2:] == State.TRACKED) & (s[1:-1] == State.TRACKED) & (s[:-2] == State.TRACKED)
         ok = tracked[3:-3] & (speed < SLOW_M_S) & np.isfinite(e)
         sq += float(e[ok].sum())
         count += int(ok.sum())
-        every = tracked & np.isfinite(np.einsum("tji,tji->tj", d2, d2))
-        accel.append(np.sqrt(np.einsum("tji,tji->tj", d2, d2)[every]) * 1000)
+        accel.append(np.sqrt(d2_sq[tracked & np.isfinite(d2_sq)]) * 1000)
     acc = np.concatenate(accel) if accel else np.zeros(0)
     exit_mm, length_ratio = _inferred_shape(rec)
     return CameraStats(

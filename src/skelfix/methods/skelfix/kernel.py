@@ -284,13 +284,12 @@ def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2:
             floor, ceil = (0.5 * prm[_I_NOISE_TRACKED]) ** 2, (8 * prm[_I_NOISE_TRACKED]) ** 2
             if est < ceil:
                 r_var = r_var + prm[_I_ADAPT_RATE] * (min(max(est, floor), ceil) - r_var)
-        k = robust
-        if k > 0:  # Huber: beyond k σ, the measurement's pull is capped at k σ
+        if robust > 0:  # Huber: beyond that many σ, the measurement's pull is capped there
             i0, i1, i2 = z0 - b[bi, j, 0] + o0, z1 - b[bi, j, 1] + o1, z2 - b[bi, j, 2] + o2
             s = cov[bi, j, 0] + r
             d = math.sqrt((i0 * i0 + i1 * i1 + i2 * i2) / (3 * s))
-            if d > k:
-                r = s * d / k - cov[bi, j, 0]
+            if d > robust:
+                r = s * d / robust - cov[bi, j, 0]
         cv_update(b, v, cov, bi, j, z0, z1, z2, r)
     elif has:
         cv_start(b, v, cov, bi, j, z0, z1, z2, r, prm[_I_INIT_SPEED] ** 2)
@@ -598,6 +597,7 @@ def tracker_kernel(
             # Huber's rule only on a joint tracked the frame before too: one the camera finds
             # again is far from the prediction by the prediction's fault, not the camera's.
             steady = tracked[j] and t[bi] - t_seen[bi, j] <= 1.5 * dt
+            robust = prm[_I_ROBUST] if steady else 0.0
             if tracked[j]:
                 t_seen[bi, j] = t[bi]
             if use_ik:
@@ -607,14 +607,15 @@ def tracker_kernel(
                     r, zx, zy, zz = _ik_fuse(j, z, ax, ay, az, tracked, lengths, ik_child, b_s,
                                              v_s, bi, dt, pole, ik_res, prm, r, zx, zy,
                                              zz)  # fmt: skip
-            both = tracked[j] and tracked[pj]  # the bone as measured: for Huber's rule
+            # For Huber's rule, the bone as measured: the anchor's miss of the parent's own
+            # measurement (none where the parent is not tracked, or the rule is off).
+            both = robust > 0 and tracked[pj]
             o0 = ax - z[pj, 0] if both else 0.0
             o1 = ay - z[pj, 1] if both else 0.0
             o2 = az - z[pj, 2] if both else 0.0
             alive[bi, j], r_var[bi, j] = _filter(
                 b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], prm,
-                alive[bi, j], adapt and tracked[j], r_var[bi, j], coast,
-                prm[_I_ROBUST] if steady else 0.0, o0, o1, o2,
+                alive[bi, j], adapt and tracked[j], r_var[bi, j], coast, robust, o0, o1, o2,
             )  # fmt: skip
             if alive[bi, j] and not math.isnan(ax):
                 if constrain and not math.isnan(length):
