@@ -65,11 +65,21 @@ def test_kernel_equals_reference(name: str, seed: int) -> None:
     "spec",
     [
         {},
-        {"constrain": False, "adapt_noise": False},
+        {"constrain": False, "adapt_noise": False, "tree_fit_sweeps": 3, "tree_fit_tau_s": 0.0},
         {"use_ik": False, "use_inferred": False, "symmetric_lengths": False},
         {"swap_repair": False, "length_samples": 0, "robust_sigmas": 2.5},
-        {"whole_body_root": True, "length_prior": 0.0, "inferred_decay_s": 0.0},
-        {"symmetric_tolerance": 0.03, "ik_residual_s": 0.0, "length_gate_sigma": 0.0},
+        {
+            "whole_body_root": True,
+            "length_prior": 0.0,
+            "inferred_decay_s": 0.0,
+            "tree_fit_sweeps": 0,
+        },
+        {
+            "symmetric_tolerance": 0.03,
+            "ik_residual_s": 0.0,
+            "length_gate_sigma": 0.0,
+            "tree_fit_gate_m": 0.01,
+        },
     ],
 )
 @pytest.mark.parametrize("seed", [0, 1])

@@ -412,3 +412,58 @@ def test_a_whole_body_move_is_not_taken_for_a_jump() -> None:
     on, off = shift["skelfix:robust_sigmas=2.5"], shift["skelfix"]
     assert np.abs(on[150:170] - off[150:170]).max() < 0.005
     assert on[160] > 0.09  # followed within a third of a second
+
+
+def _placed_take() -> tuple[Recording, Recording]:
+    """A take seen whole, slight noise, each joint put off its centre the same way all take
+    (the camera's own placement, most at the shoulders and hips, as the simulator has it)."""
+    params = SimParams(**{**QUIET.__dict__, "placement_m": 0.008})
+    obs, truth = observe(perform("shoulder-stretch", seconds=8.0, seed=4), params=params, seed=9)
+    assert (obs.bodies[0].states == State.TRACKED).all()
+    return obs, truth
+
+
+def test_the_tree_fit_keeps_every_length_and_brings_the_joints_to_the_camera() -> None:
+    # Placed parent first, every joint inherits its parent's miss; the fit moves the whole
+    # tree (translation, then each bone's direction) towards the camera's joints instead.
+    obs, truth = _placed_take()
+    fit = clean(obs, "skelfix").bodies[0].positions
+    plain = clean(obs, "skelfix:tree_fit_sweeps=0").bodies[0].positions
+    # Every bone keeps the length the filter gave it, in every frame.
+    np.testing.assert_allclose(_lengths(fit), _lengths(plain), atol=1e-9)
+    rows = slice(60, None)
+    cam = obs.bodies[0].positions[rows]
+    to_cam = {k: np.linalg.norm(p[rows] - cam, axis=-1).mean(axis=0) for k, p in
+              (("fit", fit), ("plain", plain))}  # fmt: skip
+    to_truth = {k: float(np.linalg.norm(p[rows] - truth.bodies[0].positions[rows], axis=-1).mean())
+                for k, p in (("fit", fit), ("plain", plain))}  # fmt: skip
+    print("to the camera (mm):", (to_cam["plain"].mean() * 1e3).round(1), "->",
+          (to_cam["fit"].mean() * 1e3).round(1), "; to the truth:",
+          round(to_truth["plain"] * 1e3, 1), "->", round(to_truth["fit"] * 1e3, 1))  # fmt: skip
+    assert to_cam["fit"].mean() < 0.9 * to_cam["plain"].mean()
+    assert to_truth["fit"] < 0.95 * to_truth["plain"]
+
+
+def test_the_tree_fit_does_not_learn_a_pop() -> None:
+    # An 8 cm jump of a wrist for two frames is beyond the fit's gate: the fit follows it no
+    # more than the filters do.
+    obs, _ = _placed_take()
+    popped = Recording(obs.times, obs.topology, [obs.bodies[0].take(slice(None))], obs.meta)
+    popped.bodies[0].positions[150:152, J("WristLeft"), 0] += 0.08
+    moved = {}
+    for spec in ("skelfix", "skelfix:tree_fit_sweeps=0"):
+        a = clean(obs, spec).bodies[0].positions
+        b = clean(popped, spec).bodies[0].positions
+        moved[spec] = np.linalg.norm(b - a, axis=-1).max(axis=1)
+    fit, plain = moved["skelfix"], moved["skelfix:tree_fit_sweeps=0"]
+    after = slice(154, 170)  # (later the two runs part by the filters' own adaptation)
+    print(
+        "moved (mm):",
+        (fit.max() * 1e3).round(1),
+        (plain.max() * 1e3).round(1),
+        "after:",
+        (fit[after].max() * 1e3).round(1),
+        (plain[after].max() * 1e3).round(1),
+    )
+    assert fit.max() < plain.max() + 0.003
+    assert fit[after].max() < plain[after].max() + 0.002  # nothing of it is kept

@@ -97,8 +97,12 @@ def test_unity_avatar_shows_the_person_as_they_stand(
     for side in ("Left", "Right"):
         hand_rec = np.sum((pos[:, J(f"Hand{side}")] - pos[:, J("SpineBase")]) * left_rec, -1)
         hand_av = np.sum((av(f"{side}Hand") - av("Hips")) * left_av, -1)
+        # "Clearly on one side": 0.15 hip widths (2.4 cm) from the midline. The avatar's own
+        # bone offsets (VMC sends rotations on fixed offsets) put its hand up to 1.8-2.1 cm off
+        # the sent one across the body on the real takes, so a hand 1.6 cm (0.10) out could
+        # show on the midline's other side with nothing wrong in what was sent.
         ok, n = _agree(hand_rec / np.linalg.norm(left_rec, axis=-1),
-                       hand_av / np.linalg.norm(left_av, axis=-1), 0.10)  # fmt: skip
+                       hand_av / np.linalg.norm(left_av, axis=-1), 0.15)  # fmt: skip
         # With the avatar's own proportions (rotations only) a hand near the midline may cross.
         need = n if bone_positions else 0.99 * n
         assert ok >= need, f"{side} hand on the avatar's wrong side in {n - ok} of {n} frames"

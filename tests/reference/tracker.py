@@ -71,6 +71,8 @@ class ReferenceTracker(Stage):
     r_var: FloatArray
     pole: FloatArray
     ik_res: FloatArray
+    fit_res: FloatArray
+    fit_w: FloatArray
     swap_run: FloatArray
 
     def __init__(
@@ -102,6 +104,15 @@ class ReferenceTracker(Stage):
         self.children_of_root = np.asarray(topology.children(self.root), dtype=np.intp)
         self.ik_child = _ik_children(topology)
         self.non_root = np.flatnonzero(self.parents >= 0)
+        # Each joint's subtree (itself and every joint below it), for the tree fit.
+        below: list[list[int]] = [[j] for j in range(topology.n_joints)]
+        for level in reversed(self.levels):
+            for j in level:
+                below[self.parents[j]] += below[j]
+        self.subtree = [np.asarray(s, dtype=np.intp) for s in below]
+        # The trunk's axis (bones carrying more than half the joints) keeps its direction.
+        self.turns = [a for level in self.levels for a in level
+                      if 2 * len(below[a]) <= topology.n_joints]  # fmt: skip
         self.fixed: FloatArray | None = None
         self.last_var = np.full((batch, topology.n_joints), np.nan)
         #: the joints whose measurement the last step exchanged with its mirror twin
@@ -127,6 +138,8 @@ class ReferenceTracker(Stage):
             "ik_res": np.full((batch, j, 5), np.nan),
             "r_var": np.full((batch, j), self.params.noise_tracked**2),
             "swap_run": np.zeros((batch, len(self.groups))),
+            "fit_res": np.zeros((batch, j, 3)),
+            "fit_w": np.zeros((batch, j)),
         }
 
     # -- pieces ------------------------------------------------------------------------------
@@ -490,6 +503,9 @@ class ReferenceTracker(Stage):
                 int(Provenance.ESTIMATED),
             )
             prov[:, idx] = np.where(alive, code, int(Provenance.UNTRACKED))
+        if p.tree_fit_sweeps > 0:
+            self._learn_misses(out, z, tracked, dt)
+            out = self._fit(out)
         prov[swapped & finite_points(out)] = int(Provenance.SWAPPED)
         self.t_last = t.copy()
         self.last_out = out
@@ -587,9 +603,63 @@ class ReferenceTracker(Stage):
         sigma = self.params.noise_ik + np.where(reach, spread, 0.0)
         return np.where(ok[..., None], x, np.nan), np.where(ok, sigma, np.nan)
 
+    def _learn_misses(
+        self, out: FloatArray, z: FloatArray, tracked: npt.NDArray[np.bool_], dt: FloatArray
+    ) -> None:
+        """The averaged miss of each tracked joint with an output (a jump from the average
+        of the gate or more not learnt; the average kept within the gate), and the fit's
+        weights: how steadily each joint has been tracked, averaged the same way."""
+        p = self.params
+        gate = p.tree_fit_gate_m
+        tau = p.tree_fit_tau_s
+        rate = 1.0 - np.exp(-dt / tau) if tau > 0 else np.ones_like(dt)
+        use = tracked & finite_points(out)
+        jump = np.where(use[..., None], z - out - self.fit_res, 0.0)
+        learn = use & (np.linalg.norm(jump, axis=-1) < gate)
+        res = self.fit_res + np.where(learn[..., None], rate[:, None, None] * jump, 0.0)
+        size = np.linalg.norm(res, axis=-1, keepdims=True)
+        over = use[..., None] & (size > gate)
+        self.fit_res = np.where(over, res * gate / np.where(over, size, 1.0), res)
+        # The weights follow whether the joint is tracked at the same rate (a joint that
+        # flickers in and out of view does not jerk the fit).
+        have = finite_points(out)
+        w = self.fit_w + rate[:, None] * (use - self.fit_w)
+        self.fit_w = np.where(have, w, 0.0)
+
+    def _fit(self, out: FloatArray) -> FloatArray:
+        """The output moved towards output + averaged miss, lengths kept: per sweep the
+        weighted mean miss as a translation, then bone by bone (parents first; not the trunk's
+        axis) the direction that best fits the misses of its subtree, those weighed by the
+        joint's own weight, the subtree moved with it."""
+        y = out.copy()
+        ok = finite_points(y)
+        w = np.where(ok, self.fit_w, 0.0)
+        has = w > 0
+        target = np.where(has[..., None], y + self.fit_res, 0.0)
+        for _ in range(self.params.tree_fit_sweeps):
+            miss = np.where(has[..., None], target - y, 0.0)
+            total = w.sum(axis=1)
+            move = (w[..., None] * miss).sum(axis=1) / np.where(total > 0, total, 1.0)[:, None]
+            y = y + np.where((total > 0)[:, None], move, 0.0)[:, None, :]
+            for a in self.turns:
+                sub = self.subtree[a]
+                miss = np.where(has[:, sub, None], target[:, sub] - y[:, sub], 0.0)
+                weight = w[:, sub].sum(axis=1)
+                bone = y[:, a] - y[:, self.parents[a]]
+                length = np.linalg.norm(bone, axis=-1)
+                pull = (w[:, sub, None] * miss).sum(axis=1) * w[:, a, None]
+                v = weight[:, None] * bone + pull
+                u, size = _unit(v)
+                turn = (weight > 0) & (size > 1e-9) & (length > 1e-9) & ok[:, a]
+                step = np.where(turn[:, None], u * length[:, None] - bone, 0.0)
+                y[:, sub] += step[:, None, :]
+        return np.where(ok[..., None], y, np.nan)
+
     def sample(self, t: FloatArray) -> FloatArray:
         """Render-time output: every filter predicted to ``t``, the tree put back together."""
         dt = np.maximum(np.asarray(t, dtype=np.float64) - self.t_last, 0.0)
         dt = np.where(np.isfinite(dt), dt, 0.0)
         _, tree = self._predicted(dt)
+        if self.params.tree_fit_sweeps > 0:
+            tree = self._fit(tree)
         return np.where(finite_points(self.last_out)[..., None], tree, np.nan)

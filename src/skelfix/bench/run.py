@@ -81,6 +81,7 @@ ABLATIONS = {
     "prior weighted by each bone's noise": "skelfix:length_spread=0",
     "stale inferred guesses trusted less": "skelfix:inferred_decay_s=0",
     "swap repair only side-on": "skelfix:swap_facing_deg=90",
+    "tree fit to the camera's joints": "skelfix:tree_fit_sweeps=0",
     "speed-adapted process noise (best fixed noise instead)": (
         "skelfix:speed_gain=0,accel_psd_bone=0.5,accel_psd_root=0.5"
     ),
@@ -244,6 +245,7 @@ LOTO_GRID: dict[str, tuple[float, ...]] = {
     "symmetric_lengths": (0.0, 1.0),
     "symmetric_tolerance": (0.0, 0.03),
     "coast_tau_s": (0.15, 0.3, 0.6),
+    "tree_fit_tau_s": (0.05, 0.1, 0.2),
 }
 
 

@@ -58,12 +58,25 @@ Each frame, joints are taken parent before child:
    the body instead of falling back to a rest direction or drifting away;
 6. **constraint** (``constrain``): the updated bone vector is projected onto its length and its
    velocity onto the plane across it (estimate projection), and the result is fed back into the
-   filter; the output joint is parent + bone vector.
+   filter; the output joint is parent + bone vector;
+7. **tree fit** (``tree_fit_sweeps`` passes; 0: off): placed parent first, every joint would
+   inherit its parent's miss (a shoulder the camera puts 2 cm off carries the whole arm 2 cm
+   off). So the output skeleton is then moved towards where the camera puts its tracked joints,
+   every length kept: the body's translation (the weighted mean miss), then each bone's direction
+   parent before child (the direction that best fits the misses of the joints it carries, which
+   move with it) — but for the trunk's axis (the bones carrying more than half the body), which
+   turned to fit the arms and head would lean with every reach. The targets are each tracked
+   joint's output plus the camera's miss of it averaged over ``tree_fit_tau_s`` (its placement of
+   the joint, without the frame-to-frame noise); a miss that differs from that average by
+   ``tree_fit_gate_m`` (a pop, a swap, the filter catching up) is not learnt, and a joint's pull
+   follows at the same rate whether it is tracked, so that one flickering in and out of view does
+   not jerk the skeleton. The fit is not fed back: the filters keep their own state.
 
 A root without a measurement is estimated from its tracked children (child minus its predicted
 bone vector); after ``max_root_coast_s`` with neither, the body's output is NaN until it is
 seen again. Output can be sampled at any render time after the last frame (prediction of every
-filter, then the tree put back together with the bone lengths).
+filter, then the tree put back together with the bone lengths and fitted as the last frame
+was).
 
 Provenance: ``fitted`` (tracked, put on the bone length), ``estimated`` (inferred or unseen),
 ``swapped`` (a repaired left/right exchange), ``untracked`` (no output).

@@ -37,6 +37,7 @@ from ..cv import cv_predict, cv_start, cv_update
 __all__ = [
     "DEFAULT_HEIGHT_M",
     "body_lengths",
+    "fit_tree",
     "predicted_tree",
     "traced_frames",
     "tracker_frames",
@@ -52,6 +53,7 @@ _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 1
 _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
 _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
 _I_SYM_TOL, _I_IK_HOLD, _I_LEARN, _I_ROBUST = 29, 30, 31, 32
+_I_FIT_SWEEPS, _I_FIT_TAU, _I_FIT_GATE = 33, 34, 35
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -499,6 +501,98 @@ def _project(b: Arr, v: Arr, bi: int, j: int, length: float) -> None:
 
 
 @jit_noalloc
+def _learn_residuals(
+    z: Arr, tracked: Arr, out: Arr, bi: int, res: Arr, fit_w: Arr, rate: float, gate: float
+) -> None:
+    """The camera's own placement of each tracked joint, as the tree fit takes it: ``res``
+    ``(B, J, 3)`` moves by ``rate`` towards the measurement's miss of the output (a miss that
+    differs from ``res`` by ``gate`` or more — a pop, a swap, the filter catching up — is not
+    learnt) and stays within ``gate`` of zero; ``fit_w`` ``(B, J)``, how hard the fit pulls on
+    each joint, follows at the same rate whether the joint is tracked (1) or not (0), so that
+    a joint flickering in and out of view does not jerk the skeleton (0 without an output)."""
+    for j in range(z.shape[0]):
+        use = tracked[j] and finite3(out, bi, j)
+        if not finite3(out, bi, j):
+            fit_w[bi, j] = 0.0
+        else:
+            fit_w[bi, j] += rate * ((1.0 if use else 0.0) - fit_w[bi, j])
+        if not use:
+            continue
+        dx = z[j, 0] - out[bi, j, 0] - res[bi, j, 0]
+        dy = z[j, 1] - out[bi, j, 1] - res[bi, j, 1]
+        dz = z[j, 2] - out[bi, j, 2] - res[bi, j, 2]
+        if norm(dx, dy, dz) < gate:
+            res[bi, j, 0] += rate * dx
+            res[bi, j, 1] += rate * dy
+            res[bi, j, 2] += rate * dz
+        r = norm(res[bi, j, 0], res[bi, j, 1], res[bi, j, 2])
+        if r > gate:
+            for k in range(3):
+                res[bi, j, k] *= gate / r
+
+
+@jit_noalloc
+def fit_tree(out: Arr, bi: int, res: Arr, fit_w: Arr, order: Arr, parents: Arr, turns: Arr,
+             sweeps: int, left: Arr, shift: Arr, acc: Arr) -> None:  # fmt: skip
+    """Body ``bi``'s output ``out`` ``(B, J, 3)`` moved towards ``out + res`` at the joints
+    where ``fit_w`` ``(B, J)`` > 0, every bone keeping its length: ``sweeps`` passes of
+    coordinate descent on the weighted squared misses, the body's translation first (the
+    weighted mean miss), then each bone's direction parent before child (the direction that
+    best fits the misses of the joints it carries, its subtree moving with it; by as much less
+    as the joint's own weight is below 1) where ``turns`` ``(J,)`` says so. ``left``,
+    ``shift`` ``(J, 3)`` and ``acc`` ``(J, 4)`` are scratch."""
+    n = order.shape[0]
+    root = order[0]
+    if sweeps <= 0 or not finite3(out, bi, root):
+        return
+    for j in range(n):
+        w = fit_w[bi, j] if finite3(out, bi, j) else 0.0
+        for k in range(3):
+            left[j, k] = res[bi, j, k] if w > 0 else 0.0
+    for _ in range(sweeps):
+        # Each joint's weighted miss and weight, summed over the joints it carries.
+        for j in range(n):
+            w = fit_w[bi, j] if finite3(out, bi, j) else 0.0
+            acc[j, 0], acc[j, 1], acc[j, 2] = w * left[j, 0], w * left[j, 1], w * left[j, 2]
+            acc[j, 3] = w
+        for idx in range(n - 1, 0, -1):
+            j = order[idx]
+            for k in range(4):
+                acc[parents[j], k] += acc[j, k]
+        w = acc[root, 3]
+        for k in range(3):
+            shift[root, k] = acc[root, k] / w if w > 0 else 0.0
+        for idx in range(1, n):
+            j = order[idx]
+            pj = parents[j]
+            sx, sy, sz = shift[pj, 0], shift[pj, 1], shift[pj, 2]
+            w = acc[j, 3]
+            if w > 0 and turns[j] and finite3(out, bi, j):
+                bx = out[bi, j, 0] - out[bi, pj, 0]
+                by = out[bi, j, 1] - out[bi, pj, 1]
+                bz = out[bi, j, 2] - out[bi, pj, 2]
+                length = norm(bx, by, bz)
+                # The best direction: the bone weighted by the subtree's weight plus its misses
+                # once the ancestors' moves are taken off; the misses weighed by the joint's own
+                # weight (a joint the camera does not see now is the IK's and the filters').
+                own = fit_w[bi, j]
+                vx = w * bx + own * (acc[j, 0] - w * sx)
+                vy = w * by + own * (acc[j, 1] - w * sy)
+                vz = w * bz + own * (acc[j, 2] - w * sz)
+                ux, uy, uz, vn = unit(vx, vy, vz)
+                if vn > 1e-9 and length > 1e-9:
+                    sx += ux * length - bx
+                    sy += uy * length - by
+                    sz += uz * length - bz
+            shift[j, 0], shift[j, 1], shift[j, 2] = sx, sy, sz
+        for j in range(n):
+            if finite3(out, bi, j):
+                for k in range(3):
+                    out[bi, j, k] += shift[j, k]
+                    left[j, k] -= shift[j, k]
+
+
+@jit_noalloc
 def _load(positions: Arr, states: Arr, bi: int, z: Arr, st: Arr) -> None:
     """Body ``bi``'s frame: a point with any coordinate not finite is missing (NaN)."""
     for j in range(z.shape[0]):
@@ -513,21 +607,22 @@ def tracker_kernel(
     t: Arr, positions: Arr, states: Arr, active: Arr, out: Arr, prov: Arr, prm: Arr,
     order: Arr, parents: Arr, mirror: Arr, ik_child: Arr,
     pair_l: Arr, pair_r: Arr, pair_group: Arr, root_kids: Arr, prior: Arr, trunk: Arr,
-    b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
+    fit_turns: Arr, b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
     t_root: Arr, t_seen: Arr, len_sum: Arr, len_n: Arr, t_learn: Arr, r_var: Arr,
-    swap_run: Arr, pole: Arr, ik_res: Arr, fixed: Arr, has_fixed: bool,
-    last_var: Arr, last_swapped: Arr,
-    pts: Arr, st: Arr, lengths: Arr, flags: Arr, sums: Arr,
+    swap_run: Arr, pole: Arr, ik_res: Arr, fit_res: Arr, fit_w: Arr, fixed: Arr,
+    has_fixed: bool, last_var: Arr, last_swapped: Arr,
+    pts: Arr, st: Arr, lengths: Arr, flags: Arr, sums: Arr, acc: Arr,
 ) -> None:  # fmt: skip
     """One frame for ``B`` bodies: ``t`` ``(B,)`` s, ``positions`` ``(B, J, 3)`` m, ``states``
     ``(B, J)``; for the bodies where ``active`` ``(B,)`` (the others are left as they are) the
     state arrays are updated in place, ``out``/``prov`` written, and per joint the filter
     variance ``last_var`` and whether its measurement was exchanged. ``pts``
-    ``(3, J, 3)``, ``st``, ``lengths``, ``flags`` ``(3, J)`` and ``sums`` ``(3, groups)`` are the
-    caller's scratch: compiled without reference counting, the kernel makes no array.
+    ``(3, J, 3)``, ``st``, ``lengths``, ``flags`` ``(3, J)``, ``sums`` ``(3, groups)`` and
+    ``acc`` ``(J, 4)`` are the caller's scratch: compiled without reference counting, the kernel
+    makes no array.
 
     Longer than the house's ~80 lines on purpose: it is the frame's order of steps (load, swap
-    repair, lengths, root, every bone parent before child, provenance), each step a named
+    repair, lengths, root, every bone parent before child, tree fit, provenance), each step a named
     helper above, kept in one place so that the order reads as the package docstring states it.
     """
     n_bodies, n_joints = states.shape
@@ -627,6 +722,12 @@ def tracker_kernel(
                     prov[bi, j] = P_FITTED if constrain else P_TRACKED
                 else:
                     prov[bi, j] = P_ESTIMATED
+        if prm[_I_FIT_SWEEPS] > 0:
+            tau = prm[_I_FIT_TAU]
+            rate = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
+            _learn_residuals(z, tracked, out, bi, fit_res, fit_w, rate, prm[_I_FIT_GATE])
+            fit_tree(out, bi, fit_res, fit_w, order, parents, fit_turns,
+                     int(prm[_I_FIT_SWEEPS]), pred_b, pred, acc)  # fmt: skip
         for j in range(n_joints):
             if swapped[j] and _seen_at(out, bi, j):
                 prov[bi, j] = P_SWAPPED
@@ -675,12 +776,17 @@ def trees(b: Arr, lengths: Arr, order: Arr, parents: Arr, constrain: bool, pred_
 def sample_kernel(b: Arr, v: Arr, dt: Arr, len_sum: Arr, len_n: Arr, mirror: Arr,
                   symmetric: bool, fixed: Arr, has_fixed: bool, prior: Arr, prior_w: float,
                   trunk: Arr, sample_var: float, spread: float, sym_tol: float, order: Arr,
-                  parents: Arr, constrain: bool, lengths: Arr, pred_b: Arr,
+                  parents: Arr, constrain: bool, fit_res: Arr, fit_w: Arr, fit_turns: Arr,
+                  sweeps: int,
+                  lengths: Arr, pred_b: Arr, shift: Arr, acc: Arr,
                   out: Arr) -> None:  # fmt: skip
     """Every body's render-time output ``out`` ``(B, J, 3)``: its lengths
-    (:func:`body_lengths`) and its tree predicted by ``dt`` ``(B,)`` s
-    (:func:`predicted_tree`); ``lengths`` ``(J,)`` and ``pred_b`` ``(J, 3)``: scratch."""
+    (:func:`body_lengths`), its tree predicted by ``dt`` ``(B,)`` s (:func:`predicted_tree`)
+    and fitted as the last frame was (:func:`fit_tree`: ``fit_res``, ``fit_w``, ``fit_turns``
+    and ``sweeps``); ``lengths`` ``(J,)``, ``pred_b``, ``shift`` ``(J, 3)``
+    and ``acc`` ``(J, 4)``: scratch."""
     for bi in range(b.shape[0]):
         body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, has_fixed, prior, prior_w,
                      trunk, sample_var, spread, sym_tol, lengths)  # fmt: skip
         predicted_tree(b, v, bi, dt[bi], lengths, order, parents, constrain, pred_b, out[bi])
+        fit_tree(out, bi, fit_res, fit_w, order, parents, fit_turns, sweeps, pred_b, shift, acc)

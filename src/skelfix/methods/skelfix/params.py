@@ -113,6 +113,23 @@ class SkelfixParams:
     #: leave-joint-out −5.1 %, but on the report's held-out takes −0.3 % (builtin), +2.0 %
     #: (cmu), +19 % (side2) and +0.3 % on the real files' leave-joint-out
     robust_sigmas: float = 0.0
+    #: the tree fit: after the filters, the whole skeleton is moved (its translation, then each
+    #: bone's direction, parent before child; every length kept) towards where the camera puts
+    #: its tracked joints, in this many passes (0: off, each joint placed from its parent
+    #: alone, which hands a parent's miss down to every joint below it). On the tuning takes,
+    #: 0 -> 2: MPJPE -9.8 % (plain), -9.3 % (crossing), -4.7 % (side2), -1.5 % (upper), on
+    #: tracked joints -10 % (plain), leave-joint-out -5.9 %, jitter +0.3 to +1.2 %, lag 2.0 ->
+    #: 0.7 ms (plain); 1 pass gets two thirds of it, 3 another 0.7 %
+    tree_fit_sweeps: int = 2
+    #: the fit's targets: each tracked joint's output plus the camera's miss of it, averaged
+    #: over about this many seconds (the camera's own placement of the joint, without its
+    #: frame-to-frame noise; 0: this frame's miss). 0.05 and 0.2 on the tuning takes: MPJPE
+    #: -0.9 % / +1.3 %, jitter +2.5 % / -0.7 %
+    tree_fit_tau_s: float = 0.1
+    #: a miss further than this (m) from the average is not learnt (a pop, a swap, the filter
+    #: catching up), and the average stays within it (0.03: MPJPE +1.5 %, 0.12: -0.6 %, on the
+    #: tuning takes with hard weights)
+    tree_fit_gate_m: float = 0.05
 
     def __post_init__(self) -> None:
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
@@ -124,10 +141,13 @@ class SkelfixParams:
         for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples",
                      "length_prior", "inferred_decay_s", "length_spread", "length_gate_sigma",
                      "ik_residual_s", "symmetric_tolerance", "ik_hold_m",
-                     "length_learn_s", "robust_sigmas"):  # fmt: skip
+                     "length_learn_s", "robust_sigmas", "tree_fit_sweeps", "tree_fit_tau_s",
+                     "tree_fit_gate_m"):  # fmt: skip
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise MethodError(f"{name} must be >= 0, got {v}")
+        if self.tree_fit_sweeps != int(self.tree_fit_sweeps):
+            raise MethodError(f"tree_fit_sweeps must be a whole number, got {self.tree_fit_sweeps}")
         if not self.swap_max_frames >= 1:
             raise MethodError(f"swap_max_frames must be >= 1, got {self.swap_max_frames}")
         if not (np.isfinite(self.speed_gain) and self.speed_gain >= 0):
@@ -155,7 +175,8 @@ PARAM_ORDER = (
     "adapt_noise", "use_ik", "noise_ik", "ik_slack", "adapt_rate", "speed_gain",
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
     "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
-    "symmetric_tolerance", "ik_hold_m", "length_learn_s", "robust_sigmas",
+    "symmetric_tolerance", "ik_hold_m", "length_learn_s", "robust_sigmas", "tree_fit_sweeps",
+    "tree_fit_tau_s", "tree_fit_gate_m",
 )  # fmt: skip
 
 

@@ -68,12 +68,25 @@ def _prior(topology: Topology) -> tuple[FloatArray, npt.NDArray[np.intp]]:
     return bone_ratios(), np.asarray([topology.index(n) for n in _TRUNK], dtype=np.intp)
 
 
+def _fit_turns(topology: Topology) -> npt.NDArray[np.bool_]:
+    """``(J,)`` the bones the tree fit turns: all but the root and the trunk's axis — the bones
+    that carry more than half the body (Kinect v2: SpineMid, SpineShoulder), which turned to fit
+    the arms and head above them would lean the trunk with every reach (and the floor fit and
+    an avatar's posture read the trunk)."""
+    parents = topology.parent_array()
+    size = np.ones(topology.n_joints, dtype=np.intp)
+    for j in reversed(topology.order()):
+        if parents[j] >= 0:
+            size[parents[j]] += size[j]
+    return np.asarray((parents >= 0) & (2 * size <= topology.n_joints))
+
+
 class SkelfixTracker(Stage):
     """The ``skelfix`` method for ``batch`` bodies of ``topology`` (rules: the package doc)."""
 
     STATE = (
         "b", "v", "cov", "alive", "t_last", "t_root", "t_seen", "len_sum", "len_n", "t_learn",
-        "r_var", "swap_run", "pole", "ik_res",
+        "r_var", "swap_run", "pole", "ik_res", "fit_res", "fit_w",
     )  # fmt: skip
     predicts = True
     has_frames = True
@@ -90,6 +103,8 @@ class SkelfixTracker(Stage):
     r_var: FloatArray
     pole: FloatArray
     ik_res: FloatArray
+    fit_res: FloatArray
+    fit_w: FloatArray
     swap_run: FloatArray
 
     def __init__(
@@ -114,9 +129,11 @@ class SkelfixTracker(Stage):
         self._prm = pack(self.params)
         j = topology.n_joints  # the kernel's scratch, made once
         self._scratch = (np.empty((3, j, 3)), np.empty(j, dtype=np.int8), np.empty(j),
-                         np.zeros((3, j), dtype=bool), np.empty((3, len(self.groups))))  # fmt: skip
+                         np.zeros((3, j), dtype=bool), np.empty((3, len(self.groups))),
+                         np.empty((j, 4)))  # fmt: skip
         self.order = np.asarray(topology.order(), dtype=np.intp)
         self.prior, self.trunk = _prior(topology)
+        self.fit_turns = _fit_turns(topology)
         #: after :meth:`step`, ``(B, J)``: each bone vector's (the root position's) variance, m²
         self.last_var = np.full((batch, topology.n_joints), np.nan)
         #: the joints whose measurement the last step exchanged with its mirror twin
@@ -140,6 +157,9 @@ class SkelfixTracker(Stage):
             # while seen: the IK's miss (along the line, away from it), the reach, the place
             "ik_res": np.full((batch, j, 5), np.nan),
             "r_var": np.full((batch, j), self.params.noise_tracked**2),
+            # the tree fit's averaged miss of each tracked joint, and its weights last frame
+            "fit_res": np.zeros((batch, j, 3)),
+            "fit_w": np.zeros((batch, j)),
             "swap_run": np.zeros((batch, len(self.groups))),
         }
 
@@ -186,9 +206,11 @@ class SkelfixTracker(Stage):
         those before ``last_var``, ``last_swapped`` and the scratch."""
         return (
             self._prm, self.order, self.parents, self.mirror, self.ik_child, *self._pairs,
-            self.children_of_root, self.prior, self.trunk, self.b, self.v, self.cov, self.alive,
-            self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n, self.t_learn,
-            self.r_var, self.swap_run, self.pole, self.ik_res, *self._fixed_lengths(),
+            self.children_of_root, self.prior, self.trunk, self.fit_turns, self.b, self.v,
+            self.cov, self.alive, self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n,
+            self.t_learn,
+            self.r_var, self.swap_run, self.pole, self.ik_res, self.fit_res, self.fit_w,
+            *self._fixed_lengths(),
         )  # fmt: skip
 
     def _rest(self) -> tuple[Any, ...]:
@@ -237,7 +259,9 @@ class SkelfixTracker(Stage):
         dt = np.ascontiguousarray(np.where(np.isfinite(dt), dt, 0.0))
         out = np.empty((self.batch, self.n_joints, 3))
         sample_kernel(self.b, self.v, dt, self.len_sum, self.len_n, *self._length_args(),
-                      self.order, self.parents, self.params.constrain, np.empty(self.n_joints),
-                      np.empty((self.n_joints, 3)), out)  # fmt: skip
+                      self.order, self.parents, self.params.constrain, self.fit_res, self.fit_w,
+                      self.fit_turns, self.params.tree_fit_sweeps, np.empty(self.n_joints),
+                      np.empty((self.n_joints, 3)), np.empty((self.n_joints, 3)),
+                      np.empty((self.n_joints, 4)), out)  # fmt: skip
         out[~np.isfinite(self.last_out).all(axis=-1)] = np.nan
         return out
