@@ -117,9 +117,9 @@ class SkelfixParams:
     #: bone's direction, parent before child; every length kept) towards where the camera puts
     #: its tracked joints, in this many passes (0: off, each joint placed from its parent
     #: alone, which hands a parent's miss down to every joint below it). On the tuning takes,
-    #: 0 -> 2: MPJPE -9.8 % (plain), -9.3 % (crossing), -4.7 % (side2), -1.5 % (upper), on
-    #: tracked joints -10 % (plain), leave-joint-out -5.9 %, jitter +0.3 to +1.2 %, lag 2.0 ->
-    #: 0.7 ms (plain); 1 pass gets two thirds of it, 3 another 0.7 %
+    #: 0 -> 2: MPJPE -9.6 % (plain), -8.9 % (crossing), -4.6 % (side2), -1.3 % (upper), on
+    #: tracked joints -9.9 % (plain), leave-joint-out -6.3 %, jitter +0.6 to +1.4 %, lag 2.0 ->
+    #: 0.7 ms (plain); 1 pass gets four fifths of it, 3 another 0.7 %
     tree_fit_sweeps: int = 2
     #: the fit's targets: each tracked joint's output plus the camera's miss of it, averaged
     #: over about this many seconds (the camera's own placement of the joint, without its
