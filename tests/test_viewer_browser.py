@@ -90,7 +90,7 @@ def test_rendered_frames_keep_bone_lengths_between_camera_frames() -> None:
     from skelfix.skeleton import KINECT_V2
 
     with running_server("--simulate", "arm-raise") as (base, _):
-        frames, errors = asyncio.run(_record_rendered(base + "/", 1.0))
+        frames, errors = asyncio.run(_record_rendered(base + "/", 2.0))
     assert errors == []
     assert len(frames) >= 5, "the page drew too few frames to judge"
     pos = np.array([f["positions"] for f in frames], dtype=float).reshape(len(frames), -1, 3)
