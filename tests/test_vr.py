@@ -251,9 +251,11 @@ def test_serve_sends_vmc_at_the_headsets_rate() -> None:
         with running_server("--simulate", "arm-raise", "--vmc", f"udp://127.0.0.1:{vmc.port}",
                             "--vr-rate", "90"):  # fmt: skip
             wait_for(lambda: len(vmc.datagrams) > 400, timeout=30)
+            # Over 4 s: the schedule does not drift, so a tick held up by the event loop is sent
+            # late in a catch-up; a short window can hold the hold-up without the catch-up.
             start = len(vmc.datagrams)
-            time.sleep(2.0)
-            per_s = (len(vmc.datagrams) - start) / 2.0
+            time.sleep(4.0)
+            per_s = (len(vmc.datagrams) - start) / 4.0
         msgs = vmc.drain()
     finally:
         vmc.close()

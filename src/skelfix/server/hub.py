@@ -34,14 +34,16 @@ log = logging.getLogger(__name__)
 
 
 def _warm(method: str) -> None:
-    """Check ``method`` and run one throw-away frame through it, so that compiled code is
-    loaded before the first real frame (the first call of a numba kernel costs a few hundred
-    ms). A bad spec raises here, before anything is kept."""
+    """Check ``method`` and run one throw-away frame and one render-time sample through it, so
+    that compiled code is loaded before the first real frame and the first VR tick (the first
+    call of a numba kernel costs a few hundred ms, which in the event loop would stall every
+    output). A bad spec raises here, before anything is kept."""
     scratch = LivePipeline(method, KINECT_V2)
     pos = np.tile(np.linspace(0.0, 1.0, KINECT_V2.n_joints)[:, None], (1, 3)) + np.array(
         [0.0, 0.0, 2.0]
     )
     scratch.process(0.0, {"warm": BodyFrame(pos, np.full(KINECT_V2.n_joints, 2, np.int8))})
+    scratch.sample(0.01)
 
 
 class Client:
