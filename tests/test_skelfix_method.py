@@ -32,6 +32,11 @@ def _take(motion: str = "arm-raise", seconds: float = 8.0) -> tuple[Recording, R
     return obs, truth
 
 
+def _copy(obs: Recording) -> Recording:
+    """The one-body recording ``obs`` with its own arrays, to be changed by a test."""
+    return Recording(obs.times, obs.topology, [obs.bodies[0].take(slice(None))], obs.meta)
+
+
 def _lengths(pos: npt.NDArray[Any]) -> npt.NDArray[Any]:
     kids = [j for j, p in enumerate(KINECT_V2.parents) if p >= 0]
     par = [KINECT_V2.parents[j] for j in kids]
@@ -386,7 +391,7 @@ def test_a_pop_of_the_camera_is_weighed_down() -> None:
     # is still: an 8 cm jump of the head for two frames. A Gaussian update (the default)
     # follows it most of the way; Huber's rule (robust_sigmas, an option) caps each frame's pull.
     obs, _ = _take()
-    popped = Recording(obs.times, obs.topology, [obs.bodies[0].take(slice(None))], obs.meta)
+    popped = _copy(obs)
     popped.bodies[0].positions[150:152, J("Head"), 0] += 0.08
     moved = {}
     for spec in ("skelfix:robust_sigmas=2.5", "skelfix"):
@@ -402,7 +407,7 @@ def test_a_whole_body_move_is_not_taken_for_a_jump() -> None:
     # Huber's rule must not hold the bones back while the root's filter catches up (measured
     # on their anchors alone it did: 31 % overshoot against 21 % without the rule).
     obs, _ = _take()
-    moved = Recording(obs.times, obs.topology, [obs.bodies[0].take(slice(None))], obs.meta)
+    moved = _copy(obs)
     moved.bodies[0].positions[150:, :, 0] += 0.10
     shift = {}
     for spec in ("skelfix:robust_sigmas=2.5", "skelfix"):
@@ -448,7 +453,7 @@ def test_the_tree_fit_does_not_learn_a_pop() -> None:
     # An 8 cm jump of a wrist for two frames is beyond the fit's gate: the fit follows it no
     # more than the filters do.
     obs, _ = _placed_take()
-    popped = Recording(obs.times, obs.topology, [obs.bodies[0].take(slice(None))], obs.meta)
+    popped = _copy(obs)
     popped.bodies[0].positions[150:152, J("WristLeft"), 0] += 0.08
     moved = {}
     for spec in ("skelfix", "skelfix:tree_fit_sweeps=0"):

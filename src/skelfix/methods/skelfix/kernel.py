@@ -511,12 +511,11 @@ def _learn_residuals(
     each joint, follows at the same rate whether the joint is tracked (1) or not (0), so that
     a joint flickering in and out of view does not jerk the skeleton (0 without an output)."""
     for j in range(z.shape[0]):
-        use = tracked[j] and finite3(out, bi, j)
         if not finite3(out, bi, j):
             fit_w[bi, j] = 0.0
-        else:
-            fit_w[bi, j] += rate * ((1.0 if use else 0.0) - fit_w[bi, j])
-        if not use:
+            continue
+        fit_w[bi, j] += rate * ((1.0 if tracked[j] else 0.0) - fit_w[bi, j])
+        if not tracked[j]:
             continue
         dx = z[j, 0] - out[bi, j, 0] - res[bi, j, 0]
         dy = z[j, 1] - out[bi, j, 1] - res[bi, j, 1]
@@ -540,19 +539,21 @@ def fit_tree(out: Arr, bi: int, res: Arr, fit_w: Arr, order: Arr, parents: Arr, 
     weighted mean miss), then each bone's direction parent before child (the direction that
     best fits the misses of the joints it carries, its subtree moving with it; by as much less
     as the joint's own weight is below 1) where ``turns`` ``(J,)`` says so. ``left``,
-    ``shift`` ``(J, 3)`` and ``acc`` ``(J, 4)`` are scratch."""
+    ``shift`` ``(J, 3)`` and ``acc`` ``(J, 5)`` are scratch (its last column: whether the joint
+    has an output, worked out once)."""
     n = order.shape[0]
     root = order[0]
     if sweeps <= 0 or not finite3(out, bi, root):
         return
     for j in range(n):
-        w = fit_w[bi, j] if finite3(out, bi, j) else 0.0
+        acc[j, 4] = 1.0 if finite3(out, bi, j) else 0.0
+        w = fit_w[bi, j] * acc[j, 4]
         for k in range(3):
             left[j, k] = res[bi, j, k] if w > 0 else 0.0
     for _ in range(sweeps):
         # Each joint's weighted miss and weight, summed over the joints it carries.
         for j in range(n):
-            w = fit_w[bi, j] if finite3(out, bi, j) else 0.0
+            w = fit_w[bi, j] * acc[j, 4]
             acc[j, 0], acc[j, 1], acc[j, 2] = w * left[j, 0], w * left[j, 1], w * left[j, 2]
             acc[j, 3] = w
         for idx in range(n - 1, 0, -1):
@@ -567,7 +568,7 @@ def fit_tree(out: Arr, bi: int, res: Arr, fit_w: Arr, order: Arr, parents: Arr, 
             pj = parents[j]
             sx, sy, sz = shift[pj, 0], shift[pj, 1], shift[pj, 2]
             w = acc[j, 3]
-            if w > 0 and turns[j] and finite3(out, bi, j):
+            if w > 0 and turns[j] and acc[j, 4] > 0:
                 bx = out[bi, j, 0] - out[bi, pj, 0]
                 by = out[bi, j, 1] - out[bi, pj, 1]
                 bz = out[bi, j, 2] - out[bi, pj, 2]
@@ -586,7 +587,7 @@ def fit_tree(out: Arr, bi: int, res: Arr, fit_w: Arr, order: Arr, parents: Arr, 
                     sz += uz * length - bz
             shift[j, 0], shift[j, 1], shift[j, 2] = sx, sy, sz
         for j in range(n):
-            if finite3(out, bi, j):
+            if acc[j, 4] > 0:
                 for k in range(3):
                     out[bi, j, k] += shift[j, k]
                     left[j, k] -= shift[j, k]
@@ -618,7 +619,7 @@ def tracker_kernel(
     state arrays are updated in place, ``out``/``prov`` written, and per joint the filter
     variance ``last_var`` and whether its measurement was exchanged. ``pts``
     ``(3, J, 3)``, ``st``, ``lengths``, ``flags`` ``(3, J)``, ``sums`` ``(3, groups)`` and
-    ``acc`` ``(J, 4)`` are the caller's scratch: compiled without reference counting, the kernel
+    ``acc`` ``(J, 5)`` are the caller's scratch: compiled without reference counting, the kernel
     makes no array.
 
     Longer than the house's ~80 lines on purpose: it is the frame's order of steps (load, swap
@@ -784,7 +785,7 @@ def sample_kernel(b: Arr, v: Arr, dt: Arr, len_sum: Arr, len_n: Arr, mirror: Arr
     (:func:`body_lengths`), its tree predicted by ``dt`` ``(B,)`` s (:func:`predicted_tree`)
     and fitted as the last frame was (:func:`fit_tree`: ``fit_res``, ``fit_w``, ``fit_turns``
     and ``sweeps``); ``lengths`` ``(J,)``, ``pred_b``, ``shift`` ``(J, 3)``
-    and ``acc`` ``(J, 4)``: scratch."""
+    and ``acc`` ``(J, 5)``: scratch."""
     for bi in range(b.shape[0]):
         body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, has_fixed, prior, prior_w,
                      trunk, sample_var, spread, sym_tol, lengths)  # fmt: skip

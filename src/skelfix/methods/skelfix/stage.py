@@ -130,7 +130,9 @@ class SkelfixTracker(Stage):
         j = topology.n_joints  # the kernel's scratch, made once
         self._scratch = (np.empty((3, j, 3)), np.empty(j, dtype=np.int8), np.empty(j),
                          np.zeros((3, j), dtype=bool), np.empty((3, len(self.groups))),
-                         np.empty((j, 4)))  # fmt: skip
+                         np.empty((j, 5)))  # fmt: skip
+        # :meth:`sample`'s scratch (lengths, two (J, 3) and the fit's sums), made once too
+        self._sample_scratch = (np.empty(j), np.empty((j, 3)), np.empty((j, 3)), np.empty((j, 5)))
         self.order = np.asarray(topology.order(), dtype=np.intp)
         self.prior, self.trunk = _prior(topology)
         self.fit_turns = _fit_turns(topology)
@@ -260,8 +262,7 @@ class SkelfixTracker(Stage):
         out = np.empty((self.batch, self.n_joints, 3))
         sample_kernel(self.b, self.v, dt, self.len_sum, self.len_n, *self._length_args(),
                       self.order, self.parents, self.params.constrain, self.fit_res, self.fit_w,
-                      self.fit_turns, self.params.tree_fit_sweeps, np.empty(self.n_joints),
-                      np.empty((self.n_joints, 3)), np.empty((self.n_joints, 3)),
-                      np.empty((self.n_joints, 4)), out)  # fmt: skip
+                      self.fit_turns, self.params.tree_fit_sweeps, *self._sample_scratch,
+                      out)  # fmt: skip
         out[~np.isfinite(self.last_out).all(axis=-1)] = np.nan
         return out
