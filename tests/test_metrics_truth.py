@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 from skelfix.calibration import camera_stats
 from skelfix.metrics import error_jitter_mm, lag_ms, mpjpe_mm, step_overshoot_pct
 from skelfix.recording import Body, Recording, State
 from skelfix.skeleton import KINECT_V2
+
+FloatArr = npt.NDArray[Any]
 
 
 def test_mpjpe_by_hand() -> None:
@@ -83,3 +88,33 @@ def test_camera_stats_noise_shape_and_inferred_exit_by_hand() -> None:
     tracked_len = abs(pos[0, elbow, 0] - pos[0, shoulder, 0])
     off_len = float(np.hypot(tracked_len, 0.03))
     assert s.inferred_length_ratio == pytest.approx(off_len / tracked_len)
+
+
+def _limbs_scaled(pos: FloatArr, factor: float, whole: float = 1.0) -> FloatArr:
+    """``pos`` ``(T, J, 3)`` with every long limb bone (to an elbow, wrist, knee, ankle)
+    ``factor`` times as long, the joints below following, and the whole body ``whole`` times."""
+    out = pos.copy()
+    for j in KINECT_V2.order()[1:]:
+        p = KINECT_V2.parents[j]
+        name = KINECT_V2.joints[j]
+        f = factor if name.startswith(("Elbow", "Wrist", "Knee", "Ankle")) else 1.0
+        out[:, j] = out[:, p] + f * (pos[:, j] - pos[:, p])
+    return out * whole
+
+
+def test_limb_proportion_by_hand() -> None:
+    # A body with the adult averages' proportions measures 1; its long limb bones a fifth short,
+    # 0.8; the whole body larger, still 1 (a share, not a size).
+    from skelfix.performer import perform
+
+    truth = perform("arm-raise", seconds=1.0, seed=0).bodies[0]
+    n = truth.positions.shape[0]
+    st = np.full((n, KINECT_V2.n_joints), State.TRACKED, dtype=np.int8)
+
+    def measured(pos: FloatArr) -> float:
+        body = Body("b", pos, st, np.ones(n, dtype=bool))
+        return camera_stats(Recording(np.arange(n) / 30, KINECT_V2, [body])).limb_proportion
+
+    assert measured(truth.positions) == pytest.approx(1.0, abs=1e-6)
+    assert measured(_limbs_scaled(truth.positions, 0.8)) == pytest.approx(0.8, abs=1e-6)
+    assert measured(_limbs_scaled(truth.positions, 1.0, whole=1.3)) == pytest.approx(1.0, abs=1e-6)

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
+from skelfix.calibration import CameraStats, camera_stats
 from skelfix.errors import RecordingError
 from skelfix.frames import CAMERA
 from skelfix.performer import perform
@@ -131,12 +134,11 @@ def test_a_leg_out_of_the_picture_hangs_down_at_its_length() -> None:
         assert np.median(angle) < 20.0
 
 
-def test_noise_and_guesses_within_the_real_files_range() -> None:
-    # Calibrated joint by joint against the shared real Kinect v2 files (read in place): the
-    # simulated plain takes' noise shape and inferred guesses must lie within the real files'
-    # range, each figure on its own.
+@functools.cache
+def _real_and_simulated_stats() -> tuple[list[CameraStats], list[CameraStats]]:
+    """:func:`camera_stats` of the shared real Kinect v2 files (read in place; the test skips
+    where they are absent) and of simulated plain takes: three motions, every camera."""
     from skelfix.bench.cases import real_recordings
-    from skelfix.calibration import camera_stats
 
     from .conftest import SHARED_DATA
 
@@ -148,6 +150,14 @@ def test_noise_and_guesses_within_the_real_files_range() -> None:
         gt = perform(motion, seconds=10.0, seed=k)
         for cam in CAMERAS.values():
             sims.append(camera_stats(observe(gt, camera=cam, seed=k)[0]))
+    return real, sims
+
+
+def test_noise_and_guesses_within_the_real_files_range() -> None:
+    # Calibrated joint by joint against the shared real Kinect v2 files (read in place): the
+    # simulated plain takes' noise shape and inferred guesses must lie within the real files'
+    # range, each figure on its own.
+    real, sims = _real_and_simulated_stats()
     for name in ("accel_p50_mm", "accel_p99_mm", "inferred_exit_mm", "inferred_length_ratio"):
         lo = min(getattr(s, name) for s in real)
         hi = max(getattr(s, name) for s in real)
@@ -157,3 +167,21 @@ def test_noise_and_guesses_within_the_real_files_range() -> None:
         assert lo <= np.median(values) <= hi, name
         assert lo / 2 <= min(values), name
         assert max(values) <= hi * 2, name
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="not calibrated yet: the simulated camera measures "
+    "limbs against the trunk as the adult averages have them (0.96-1.05), a "
+    "real Kinect v2 about a fifth shorter (median 0.81)",
+)
+def test_limb_proportions_within_the_real_files_quartiles() -> None:
+    # A Kinect v2 measures its long limb bones short against its trunk, as a share of the adult
+    # averages (the length prior's table): the real files put the median of the ten takes at
+    # 0.81. The simulator draws its people from those averages, which is why tuning takes favour
+    # a tight length prior that the real files do not. Strict: this passes once calibrated.
+    real, sims = _real_and_simulated_stats()
+    lo, hi = np.percentile([s.limb_proportion for s in real], [25, 75])
+    sim = float(np.median([s.limb_proportion for s in sims]))
+    print(f"limb proportion: real quartiles {lo:.2f}-{hi:.2f}, simulated median {sim:.2f}")
+    assert lo <= sim <= hi

@@ -4,7 +4,9 @@ For a recording (real or simulated) :func:`camera_stats` gives: the median and w
 CV over tracked bones, the jitter of tracked joints while they move slowly, the share of
 ``Inferred`` (and ``NotTracked``) joints, the mean and longest run of ``Inferred`` frames, and
 how unlike its mirror twin each limb bone is (left/right asymmetry of the median lengths: a
-camera places shoulders and hips differently on the side facing it).
+camera places shoulders and hips differently on the side facing it), and the long limb bones'
+length against the trunk's, as a share of the adult averages' (a camera's own joint definitions
+set its proportions).
 :func:`calibration_table` prints real and simulated figures side by side.
 """
 
@@ -18,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .metrics import bone_length_cv
-from .recording import Recording, State
+from .recording import Body, Recording, State
 
 __all__ = ["CameraStats", "calibration_table", "camera_stats"]
 
@@ -53,6 +55,11 @@ class CameraStats:
     #: bone's length over the same bone's tracked median, median over inferred frames
     inferred_exit_mm: float
     inferred_length_ratio: float
+    #: the long limb bones (upper and lower arms and legs) against the trunk (SpineBase to Neck),
+    #: each bone's median tracked length over the trunk's, as a share of the same in the adult
+    #: averages (:func:`~skelfix.performer.bone_ratios`); median over bodies and bones; 1: the
+    #: averages' proportions. Kinect v2 only (NaN for other skeletons)
+    limb_proportion: float
 
 
 _PARTS = {
@@ -67,33 +74,51 @@ _GIRDLES = ("Shoulder", "Hip")
 _LIMBS = ("Elbow", "Wrist", "Knee", "Ankle")
 
 
+def _median_length(b: Body, j: int, pj: int) -> float:
+    """The bone's median length over the frames both its ends are tracked (NaN: under 10)."""
+    ok = b.present & (b.states[:, j] == State.TRACKED) & (b.states[:, pj] == State.TRACKED)
+    if ok.sum() < 10:
+        return float("nan")
+    return float(np.median(np.linalg.norm(b.positions[ok, j] - b.positions[ok, pj], axis=-1)))
+
+
 def _asymmetry(rec: Recording, parts: Sequence[str]) -> float:
     """Median over bodies and bones (joint ``part`` Left/Right to its parent) of |left/right − 1|
     of the bones' median tracked length, %; NaN where none is measured."""
     topo, out = rec.topology, []
     for b in rec.bodies:
         for part in parts:
-            meds = []
-            for side in ("Left", "Right"):
-                name = part + side
-                if name not in topo.joints or topo.parents[topo.index(name)] < 0:
-                    break
-                j = topo.index(name)
-                pj = topo.parents[j]
-                ok = (
-                    b.present
-                    & (b.states[:, j] == State.TRACKED)
-                    & (b.states[:, pj] == State.TRACKED)
-                )
-                if ok.sum() < 10:
-                    break
-                meds.append(
-                    float(
-                        np.median(np.linalg.norm(b.positions[ok, j] - b.positions[ok, pj], axis=-1))
-                    )
-                )
-            if len(meds) == 2 and meds[1] > 0:
-                out.append(abs(meds[0] / meds[1] - 1) * 100)
+            names = (part + "Left", part + "Right")
+            if not all(n in topo.joints and topo.parents[topo.index(n)] >= 0 for n in names):
+                continue
+            left, right = (_median_length(b, j, topo.parents[j]) for j in map(topo.index, names))
+            if np.isfinite(left) and np.isfinite(right) and right > 0:
+                out.append(abs(left / right - 1) * 100)
+    return float(np.median(out)) if out else float("nan")
+
+
+_TRUNK_JOINTS = ("SpineMid", "SpineShoulder", "Neck")  # each bone ending at one: the trunk
+
+
+def _limb_proportion(rec: Recording) -> float:
+    """:attr:`CameraStats.limb_proportion` of ``rec`` (NaN unless Kinect v2)."""
+    from .performer import bone_ratios
+    from .skeleton import KINECT_V2
+
+    topo = rec.topology
+    if topo is not KINECT_V2:
+        return float("nan")
+    prior = bone_ratios()
+    trunk = [topo.index(n) for n in _TRUNK_JOINTS]
+    out = []
+    for b in rec.bodies:
+        span = sum(_median_length(b, j, topo.parents[j]) for j in trunk)
+        if not np.isfinite(span):
+            continue
+        for j in (topo.index(part + side) for part in _LIMBS for side in ("Left", "Right")):
+            bone = _median_length(b, j, topo.parents[j])
+            if np.isfinite(bone):
+                out.append((bone / span) / (prior[j] / prior[trunk].sum()))
     return float(np.median(out)) if out else float("nan")
 
 
@@ -179,6 +204,7 @@ def camera_stats(rec: Recording) -> CameraStats:
         accel_p99_mm=float(np.percentile(acc, 99)) if acc.size else float("nan"),
         inferred_exit_mm=exit_mm,
         inferred_length_ratio=length_ratio,
+        limb_proportion=_limb_proportion(rec),
     )
 
 
