@@ -95,18 +95,20 @@ def test_unity_avatar_shows_the_person_as_they_stand(
     left_av = av("LeftUpperLeg") - av("RightUpperLeg")
     report = []
     for side in ("Left", "Right"):
-        hand_rec = np.sum((pos[:, J(f"Hand{side}")] - pos[:, J("SpineBase")]) * left_rec, -1)
+        # The humanoid's hand bone is the Kinect's wrist (skelfix.mapping), not its hand joint.
+        hand_rec = np.sum((pos[:, J(f"Wrist{side}")] - pos[:, J("SpineBase")]) * left_rec, -1)
         hand_av = np.sum((av(f"{side}Hand") - av("Hips")) * left_av, -1)
         # "Clearly on one side": 0.15 hip widths (2.4 cm) from the midline. The avatar's own
-        # bone offsets (VMC sends rotations on fixed offsets) put its hand up to 1.8-2.1 cm off
-        # the sent one across the body on the real takes, so a hand 1.6 cm (0.10) out could
-        # show on the midline's other side with nothing wrong in what was sent.
+        # bone offsets (VMC sends rotations on fixed offsets) put its hand bone 1.3-1.4 cm from
+        # the sent wrist (median; 95th percentile 2.4-2.6 cm) on the real takes, so a wrist
+        # 1.6 cm (0.10) out showed on the midline's other side once in 127 frames of
+        # Ges01_wavehand.csv with nothing wrong in what was sent.
         ok, n = _agree(hand_rec / np.linalg.norm(left_rec, axis=-1),
                        hand_av / np.linalg.norm(left_av, axis=-1), 0.15)  # fmt: skip
         # With the avatar's own proportions (rotations only) a hand near the midline may cross.
         need = n if bone_positions else 0.99 * n
         assert ok >= need, f"{side} hand on the avatar's wrong side in {n - ok} of {n} frames"
-        up_rec = pos[:, J(f"Hand{side}"), 1] - pos[:, J(f"Shoulder{side}"), 1]
+        up_rec = pos[:, J(f"Wrist{side}"), 1] - pos[:, J(f"Shoulder{side}"), 1]
         up_av = av(f"{side}Hand")[:, 1] - av(f"{side}UpperArm")[:, 1]
         ok2, n2 = _agree(up_rec, up_av, 0.10)
         assert ok2 >= 0.98 * n2, f"{side} hand above/below the shoulder wrong in {n2 - ok2}/{n2}"
