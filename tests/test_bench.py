@@ -164,3 +164,27 @@ def test_tune_reports_each_value_on_the_tuning_takes(capsys: pytest.CaptureFixtu
     with pytest.raises(SystemExit):
         tune.main(["no_such_setting", "1"])
     assert "unknown setting 'no_such_setting'" in capsys.readouterr().err
+
+
+def test_tune_checks_the_values_on_the_real_files(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """``--real``: each value's leave-joint-out on the real files (read in place) and the
+    leave-one-take-out choice; the IK switched off misses hidden joints by more there too."""
+    from skelfix.bench import tune
+
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"shared recordings not present at {SHARED_DATA}")
+    assert tune.main(["use_ik", "false", "--seconds", "2", "--real", str(SHARED_DATA)]) == 0
+    out = capsys.readouterr().out
+    real = {w[0]: float(w[3]) for w in map(str.split, out.splitlines())
+            if w[1:3] == ["real", "leave-out"]}  # fmt: skip
+    assert set(real) == {"true", "false"}
+    assert real["false"] > real["true"]
+    (chosen,) = [line for line in out.splitlines() if line.startswith("real files, each take")]
+    picks = chosen.split(": ")[1].split(";")[0].split(", ")
+    assert len(picks) >= 3
+    assert set(picks) <= {"0", "1"}
+    with pytest.raises(SystemExit):
+        tune.main(["use_ik", "false", "--real", str(tmp_path)])
+    assert "no real Kinect v2 files under" in capsys.readouterr().err

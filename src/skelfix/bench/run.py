@@ -26,7 +26,7 @@ import importlib.util
 import json
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,8 +50,8 @@ from ..skeleton import KINECT_V2
 from .cases import SimCase, real_recordings, sim_cases
 
 __all__ = [
-    "DEFAULT_METHODS", "SCHEMA_VERSION", "hidden_joint_errors", "hide_runs", "nanmean",
-    "run_bench", "sim_metrics",
+    "DEFAULT_METHODS", "SCHEMA_VERSION", "cross_validated", "hidden_joint_errors", "hide_runs",
+    "loo_copies", "nanmean", "run_bench", "sim_metrics",
 ]  # fmt: skip
 
 SCHEMA_VERSION = 1
@@ -192,7 +192,7 @@ def hide_runs(
     return out
 
 
-def _loo_copies(real: list[tuple[str, Recording]]) -> list[tuple[str, Recording, int, slice]]:
+def loo_copies(real: list[tuple[str, Recording]]) -> list[tuple[str, Recording, int, slice]]:
     """The leave-joint-out copies of the real takes (seeded: the same every run)."""
     rng = np.random.default_rng(20261212)
     return [(name, *h) for name, rec in real for h in hide_runs(rec, rng, 8)]
@@ -249,16 +249,19 @@ LOTO_GRID: dict[str, tuple[float, ...]] = {
 }
 
 
-def _cross_validated(
-    loo: list[tuple[str, Recording, int, slice]], real: list[tuple[str, Recording]]
+def cross_validated(
+    loo: list[tuple[str, Recording, int, slice]],
+    real: list[tuple[str, Recording]],
+    grid: Mapping[str, tuple[float, ...]] | None = None,
 ) -> list[dict[str, Any]]:
-    """Leave one take out over the real files, per tuned setting: were it chosen on the other
-    takes (lowest mean leave-joint-out error), what would the held-out take's error be, against
-    the default's. No default was chosen this way: this says how far that would move them."""
+    """Leave one take out over the real files, per tuned setting of ``grid`` (default
+    :data:`LOTO_GRID`): were it chosen on the other takes (lowest mean leave-joint-out error),
+    what would the held-out take's error be, against the default's; and each value's mean over
+    the takes. No default was chosen this way: this says how far that would move them."""
     from ..methods.skelfix import SkelfixParams
 
     out = []
-    for name, values in LOTO_GRID.items():
+    for name, values in (LOTO_GRID if grid is None else grid).items():
         per = {}  # value -> take -> error
         for v in values:
             flag = isinstance(getattr(SkelfixParams(), name), bool)
@@ -278,7 +281,9 @@ def _cross_validated(
         base = [per[default][t] for t in takes] if default in per else [np.nan] * len(takes)
         out.append({"setting": name, "default": default, "values": list(values),
                     "default_mm": float(np.mean(base)), "cross_validated_mm": float(np.mean(cv)),
-                    "chosen": chosen, "takes": takes})  # fmt: skip
+                    "chosen": chosen, "takes": takes,
+                    "value_mm": [float(np.mean([per[v][t] for t in takes])) for v in values],
+                    })  # fmt: skip
     return out
 
 
@@ -332,7 +337,7 @@ def _evaluate(
             tables[ds] = Table(ds, descriptions[ds], len(mine))
     if real:
         tables["real-kinect2"] = Table("real-kinect2", descriptions["real-kinect2"], len(real))
-    loo = _loo_copies(real)
+    loo = loo_copies(real)
     per_case: dict[str, dict[str, list[dict[str, float]]]] = {}
     overshoot: dict[str, float] = {}
     for m in methods:
@@ -722,7 +727,7 @@ def run_bench(
         "seeds": "0" if quick else "0, 1, 2",
         "data": "shared recordings" if data else "none (built-in motions only)",
     }
-    cv = _cross_validated(_loo_copies(real), real) if real and "skelfix" in methods else []
+    cv = cross_validated(loo_copies(real), real) if real and "skelfix" in methods else []
     (out_dir / "report.md").write_text(_markdown(tables, calibration, settings, methods, cv))
     _plots(out_dir, tables, cases, real, methods)
     sample = cases[0].observation.bodies[0]

@@ -7,6 +7,12 @@ error on the joints the camera did not track, on those it did, median and worst 
 the real files' leave-joint-out protocol replayed on the tuning takes: a tracked limb joint
 hidden for 0.3-2 s, four runs per take, scored against the truth. A setting's default is
 chosen on these figures; the report then measures it on data it was never chosen on.
+
+``--real DIR`` (the shared data folder) then checks the values against outside data: the real
+Kinect v2 files' leave-joint-out (against the camera's own measurement, as the report scores
+it) per value, and which value each take would get were it chosen on the other takes (the
+report's cross-validation, over these values). The simulator draws its people from the length
+prior's own table, for one, so a value the tuning takes favour may not carry over.
 """
 
 from __future__ import annotations
@@ -14,13 +20,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
 from ..methods.skelfix import SkelfixParams
 from ..pipeline import clean_many
-from .cases import SimCase, tuning_cases
-from .run import hidden_joint_errors, hide_runs, nanmean, sim_metrics
+from ..recording import Recording
+from .cases import SimCase, real_recordings, tuning_cases
+from .run import cross_validated, hidden_joint_errors, hide_runs, loo_copies, nanmean, sim_metrics
 
 __all__ = ["leave_joint_out_mm", "main"]
 
@@ -38,12 +46,41 @@ def _spec(setting: str, value: str) -> str:
     return f"skelfix:{setting}={value}"
 
 
+def _number(value: str) -> float:
+    """A value as the cross-validation's grid takes it (``true``/``false``: 1/0)."""
+    flags = {"true": 1.0, "false": 0.0}
+    return flags[value.lower()] if value.lower() in flags else float(value)
+
+
+def _real_check(setting: str, values: list[str], real: list[tuple[str, Recording]]) -> None:
+    """Each value's leave-joint-out on the ``real`` files, and the cross-validation."""
+    grid = {setting: tuple(_number(v) for v in values)}
+    (r,) = cross_validated(loo_copies(real), real, grid)
+    for v, mm in zip(values, r["value_mm"], strict=True):
+        print(f"{v:>10} {'real leave-out':<18}{mm:8.2f}  (mm against the camera, "
+              f"{len(r['takes'])} real takes)")  # fmt: skip
+    chosen = ", ".join(f"{c:g}" for c in r["chosen"])
+    print(
+        f"real files, each take's value chosen on the others: {chosen}; cross-validated "
+        f"{r['cross_validated_mm']:.2f} mm against the default's {r['default_mm']:.2f}"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m skelfix.bench.tune", description=__doc__)
     ap.add_argument("setting", help="a SkelfixParams field, e.g. ik_hold_m")
     ap.add_argument("values", nargs="+", help="values to try (the default is added)")
     ap.add_argument("--seconds", type=float, default=20.0, help="length of each tuning take")
+    ap.add_argument(
+        "--real",
+        type=Path,
+        metavar="DIR",
+        help="the shared data folder: check the values on its real Kinect v2 files",
+    )
     args = ap.parse_args(argv)
+    real = real_recordings(args.real) if args.real is not None else []
+    if args.real is not None and not real:
+        ap.error(f"no real Kinect v2 files under {args.real} (the shared data folder)")
     fields = {f.name for f in dataclasses.fields(SkelfixParams)}
     if args.setting not in fields:
         ap.error(f"unknown setting {args.setting!r}; one of: {', '.join(sorted(fields))}")
@@ -69,6 +106,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"{m['lag_ms']:8.2f}")  # fmt: skip
         loo = leave_joint_out_mm(_spec(args.setting, v), plain)
         print(f"{v:>10} {'leave-joint-out':<18}{loo:8.2f}  (mm against the truth)", flush=True)
+    if real:
+        _real_check(args.setting, values, real)
     return 0
 
 
