@@ -37,6 +37,16 @@ def _copy(obs: Recording) -> Recording:
     return Recording(obs.times, obs.topology, [obs.bodies[0].take(slice(None))], obs.meta)
 
 
+def _pop_moves(obs: Recording, joint: str, specs: tuple[str, ...]) -> dict[str, npt.NDArray[Any]]:
+    """Per method, how far (m) each joint's output moves ``(T, J)`` when the camera puts
+    ``joint`` 8 cm off (along x) for two frames, 150 and 151: the camera's pop."""
+    popped = _copy(obs)
+    popped.bodies[0].positions[150:152, J(joint), 0] += 0.08
+    return {spec: np.linalg.norm(clean(popped, spec).bodies[0].positions
+                                 - clean(obs, spec).bodies[0].positions, axis=-1)
+            for spec in specs}  # fmt: skip
+
+
 def _lengths(pos: npt.NDArray[Any]) -> npt.NDArray[Any]:
     kids = [j for j, p in enumerate(KINECT_V2.parents) if p >= 0]
     par = [KINECT_V2.parents[j] for j in kids]
@@ -391,13 +401,8 @@ def test_a_pop_of_the_camera_is_weighed_down() -> None:
     # is still: an 8 cm jump of the head for two frames. A Gaussian update (the default)
     # follows it most of the way; Huber's rule (robust_sigmas, an option) caps each frame's pull.
     obs, _ = _take()
-    popped = _copy(obs)
-    popped.bodies[0].positions[150:152, J("Head"), 0] += 0.08
-    moved = {}
-    for spec in ("skelfix:robust_sigmas=2.5", "skelfix"):
-        a = clean(obs, spec).bodies[0].positions[:, J("Head")]
-        b = clean(popped, spec).bodies[0].positions[:, J("Head")]
-        moved[spec] = float(np.linalg.norm(b - a, axis=-1).max())
+    moves = _pop_moves(obs, "Head", ("skelfix:robust_sigmas=2.5", "skelfix"))
+    moved = {spec: float(m[:, J("Head")].max()) for spec, m in moves.items()}
     assert moved["skelfix:robust_sigmas=2.5"] < 0.035
     assert moved["skelfix"] > 0.045
 
@@ -453,13 +458,8 @@ def test_the_tree_fit_does_not_learn_a_pop() -> None:
     # An 8 cm jump of a wrist for two frames is beyond the fit's gate: the fit follows it no
     # more than the filters do.
     obs, _ = _placed_take()
-    popped = _copy(obs)
-    popped.bodies[0].positions[150:152, J("WristLeft"), 0] += 0.08
-    moved = {}
-    for spec in ("skelfix", "skelfix:tree_fit_sweeps=0"):
-        a = clean(obs, spec).bodies[0].positions
-        b = clean(popped, spec).bodies[0].positions
-        moved[spec] = np.linalg.norm(b - a, axis=-1).max(axis=1)
+    moves = _pop_moves(obs, "WristLeft", ("skelfix", "skelfix:tree_fit_sweeps=0"))
+    moved = {spec: m.max(axis=1) for spec, m in moves.items()}
     fit, plain = moved["skelfix"], moved["skelfix:tree_fit_sweeps=0"]
     after = slice(154, 170)  # (later the two runs part by the filters' own adaptation)
     print(

@@ -38,12 +38,18 @@ def _swap_groups(topology: Topology) -> list[npt.NDArray[np.intp]]:
     return [np.asarray(g, dtype=np.intp) for g in groups.values()]
 
 
-def _ik_children(topology: Topology) -> npt.NDArray[np.intp]:
-    """``(J, C)`` children of each joint for IK, the one with most descendants first; -1 pads."""
-    size = np.ones(topology.n_joints, dtype=int)
+def _subtree_sizes(topology: Topology) -> npt.NDArray[np.intp]:
+    """``(J,)`` how many joints each joint carries, itself included."""
+    size = np.ones(topology.n_joints, dtype=np.intp)
     for j in reversed(topology.order()):
         if topology.parents[j] >= 0:
             size[topology.parents[j]] += size[j]
+    return size
+
+
+def _ik_children(topology: Topology) -> npt.NDArray[np.intp]:
+    """``(J, C)`` children of each joint for IK, the one with most descendants first; -1 pads."""
+    size = _subtree_sizes(topology)
     kids = [sorted(topology.children(j), key=lambda c: -size[c]) for j in range(topology.n_joints)]
     width = max(1, *(len(k) for k in kids))
     out = np.full((topology.n_joints, width), -1, dtype=np.intp)
@@ -74,11 +80,7 @@ def _fit_turns(topology: Topology) -> npt.NDArray[np.bool_]:
     the arms and head above them would lean the trunk with every reach (and the floor fit and
     an avatar's posture read the trunk)."""
     parents = topology.parent_array()
-    size = np.ones(topology.n_joints, dtype=np.intp)
-    for j in reversed(topology.order()):
-        if parents[j] >= 0:
-            size[parents[j]] += size[j]
-    return np.asarray((parents >= 0) & (2 * size <= topology.n_joints))
+    return np.asarray((parents >= 0) & (2 * _subtree_sizes(topology) <= topology.n_joints))
 
 
 class SkelfixTracker(Stage):
