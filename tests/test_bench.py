@@ -188,3 +188,37 @@ def test_tune_checks_the_values_on_the_real_files(
     with pytest.raises(SystemExit):
         tune.main(["use_ik", "false", "--real", str(tmp_path)])
     assert "no real Kinect v2 files under" in capsys.readouterr().err
+
+
+def test_the_length_prior_measured_on_other_takes_still_steadies_the_real_bones() -> None:
+    """The ``skelfix`` length prior's shares come from the real files: measured on the other
+    takes only, each real take's limbs still measure short (every fold), and its bones vary
+    less than with the adult averages as the prior (bone CV, the report's mean of per-take
+    medians), at no cost in leave-joint-out error."""
+    import numpy as np
+
+    from skelfix.bench.cases import real_recordings
+    from skelfix.bench.run import _bone_cv, loo_copies, prior_cross_validated
+    from skelfix.methods.skelfix import SkelfixTracker
+    from skelfix.performer import bone_ratios
+    from skelfix.pipeline import clean_many
+
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"shared recordings not present at {SHARED_DATA}")
+    real = real_recordings(SHARED_DATA)
+    r = prior_cross_validated(loo_copies(real), real)
+    assert set(r["per_take"]) == {name for name, _ in real}
+    lo, hi = r["limb_shares"]
+    assert 0.7 < lo <= hi < 0.95
+
+    def averages(topo: skelfix.skeleton.Topology, n: int) -> SkelfixTracker:
+        return SkelfixTracker(topo, batch=n, prior=bone_ratios())
+
+    outs = clean_many([rec for _, rec in real], "skelfix", build=averages)
+    cv_averages = float(np.mean([_bone_cv(out)[0] for out in outs]))
+    cv = r["cross_validated"]
+    print(f"bone CV median: {cv['bone_cv_median_pct']:.2f} % (other takes' shares), "
+          f"{cv_averages:.2f} % (averages); leave-out {cv['loo_mm']:.2f} mm "
+          f"(shipped {r['shipped']['loo_mm']:.2f})")  # fmt: skip
+    assert cv["bone_cv_median_pct"] < 0.9 * cv_averages
+    assert cv["loo_mm"] < 1.01 * r["shipped"]["loo_mm"]

@@ -11,7 +11,7 @@ import pytest
 from skelfix.calibration import camera_stats
 from skelfix.metrics import error_jitter_mm, lag_ms, mpjpe_mm, step_overshoot_pct
 from skelfix.recording import Body, Recording, State
-from skelfix.skeleton import KINECT_V2
+from skelfix.skeleton import KINECT_V1, KINECT_V2
 
 FloatArr = npt.NDArray[Any]
 
@@ -118,3 +118,27 @@ def test_limb_proportion_by_hand() -> None:
     assert measured(truth.positions) == pytest.approx(1.0, abs=1e-6)
     assert measured(_limbs_scaled(truth.positions, 0.8)) == pytest.approx(0.8, abs=1e-6)
     assert measured(_limbs_scaled(truth.positions, 1.0, whole=1.3)) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_segment_shares_by_hand() -> None:
+    # Two bodies built segment by segment: the shares come back as built (the trunk's own
+    # three bones the reference, so they measure 1 while the trunk keeps its proportions), the
+    # median over bodies and their spread too; a body of another skeleton is refused.
+    from skelfix.calibration import segment_shares
+    from skelfix.performer import Proportions, perform
+
+    def rec(scale: dict[str, float]) -> Recording:
+        body = perform("arm-raise", seconds=1.0, seed=0,
+                       proportions=Proportions(1.7, scale)).bodies[0]  # fmt: skip
+        return Recording(np.arange(body.positions.shape[0]) / 30, KINECT_V2, [body])
+
+    shares = segment_shares([rec({"thigh": 0.8, "forearm": 1.1}), rec({"thigh": 0.9})])
+    assert shares["thigh"][0] == pytest.approx(0.85, abs=1e-6)
+    assert shares["thigh"][1] == pytest.approx(0.05, abs=1e-6)
+    assert shares["thigh"][2] == 2
+    assert shares["forearm"][0] == pytest.approx(1.05, abs=1e-6)
+    for segment in ("spine_low", "spine_high", "neck", "upper_arm", "shin", "head"):
+        assert shares[segment][0] == pytest.approx(1.0, abs=1e-6), segment
+    other = Recording(np.arange(3) / 30, KINECT_V1, [])
+    with pytest.raises(ValueError, match="Kinect v2"):
+        segment_shares([other])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from skelfix.metrics import bone_length_cv
-from skelfix.performer import MOTIONS, Proportions, perform
+from skelfix.performer import KINECT_V2_SHARES, MOTIONS, SEGMENT_BONES, Proportions, perform
 from skelfix.skeleton import KINECT_V2
 
 J = KINECT_V2.index
@@ -76,7 +76,9 @@ def test_tuning_motions_stay_out_of_the_benchmark() -> None:
 
 def test_a_person_has_their_own_proportions_left_and_right_alike() -> None:
     """The benchmark's and tuning takes' performers are people, not the averages that the
-    ``skelfix`` prior is built from: their bones differ from the prior by a few per cent."""
+    ``skelfix`` prior is built from: as a Kinect v2 measures people, their limbs are short
+    against their trunk (by the shares calibrated on the real files), each by a few per cent
+    of their own, and their trunk is the averages'."""
     from skelfix.bench.cases import tuning_cases
     from skelfix.performer import bone_ratios
 
@@ -84,8 +86,16 @@ def test_a_person_has_their_own_proportions_left_and_right_alike() -> None:
     p = body.bodies[0].positions[0]
     kids = [j for j, q in enumerate(KINECT_V2.parents) if q >= 0]
     lengths = np.linalg.norm(p[kids] - p[[KINECT_V2.parents[j] for j in kids]], axis=-1)
-    off = lengths / (bone_ratios()[kids] * 1.75) - 1
-    assert 0.01 < np.median(np.abs(off)) < 0.08
+    off = dict(zip(kids, lengths / (bone_ratios()[kids] * 1.75) - 1, strict=True))
+    # Each segment's bone (those whose length is the segment's alone) within three spreads of
+    # its share: the trunk's to within 1.5 %, the limbs short.
+    for segment in ("spine_low", "spine_high", "upper_arm", "forearm", "thigh", "shin"):
+        share, spread = KINECT_V2_SHARES[segment]
+        name = SEGMENT_BONES[segment][0]
+        assert abs((1 + off[J(name)]) / share - 1) <= 3 * spread + 1e-9, name
+        assert spread < 0.015 if segment.startswith("spine") else share < 0.95, segment
+    limbs = [off[J(n)] for n in ("ElbowLeft", "WristLeft", "KneeLeft", "AnkleLeft")]
+    assert np.std(limbs) > 0.01  # each segment its own
     for a, b in (("ElbowLeft", "ElbowRight"), ("KneeLeft", "KneeRight")):
         la = np.linalg.norm(p[J(a)] - p[KINECT_V2.parents[J(a)]])
         lb = np.linalg.norm(p[J(b)] - p[KINECT_V2.parents[J(b)]])

@@ -10,7 +10,7 @@ import pytest
 from skelfix.calibration import CameraStats, camera_stats
 from skelfix.errors import RecordingError
 from skelfix.frames import CAMERA
-from skelfix.performer import perform
+from skelfix.performer import Proportions, perform
 from skelfix.recording import State
 from skelfix.simulator import CAMERAS, Camera, SimParams, observe
 from skelfix.skeleton import KINECT_V2
@@ -137,7 +137,8 @@ def test_a_leg_out_of_the_picture_hangs_down_at_its_length() -> None:
 @functools.cache
 def _real_and_simulated_stats() -> tuple[list[CameraStats], list[CameraStats]]:
     """:func:`camera_stats` of the shared real Kinect v2 files (read in place; the test skips
-    where they are absent) and of simulated plain takes: three motions, every camera."""
+    where they are absent) and of simulated plain takes: three motions, every camera, each
+    motion by another of the benchmark's people (:meth:`Proportions.person`)."""
     from skelfix.bench.cases import real_recordings
 
     from .conftest import SHARED_DATA
@@ -147,7 +148,7 @@ def _real_and_simulated_stats() -> tuple[list[CameraStats], list[CameraStats]]:
     real = [camera_stats(r) for _, r in real_recordings(SHARED_DATA)]
     sims = []
     for k, motion in enumerate(("arm-raise", "squat", "shoulder-stretch")):
-        gt = perform(motion, seconds=10.0, seed=k)
+        gt = perform(motion, seconds=10.0, seed=k, proportions=Proportions.person(1.75, 7000 + k))
         for cam in CAMERAS.values():
             sims.append(camera_stats(observe(gt, camera=cam, seed=k)[0]))
     return real, sims
@@ -169,19 +170,38 @@ def test_noise_and_guesses_within_the_real_files_range() -> None:
         assert max(values) <= hi * 2, name
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="not calibrated yet: the simulated camera measures "
-    "limbs against the trunk as the adult averages have them (0.96-1.05), a "
-    "real Kinect v2 about a fifth shorter (median 0.81)",
-)
 def test_limb_proportions_within_the_real_files_quartiles() -> None:
     # A Kinect v2 measures its long limb bones short against its trunk, as a share of the adult
     # averages (the length prior's table): the real files put the median of the ten takes at
-    # 0.81. The simulator draws its people from those averages, which is why tuning takes favour
-    # a tight length prior that the real files do not. Strict: this passes once calibrated.
+    # 0.81. The simulator's people are calibrated to it (performer.KINECT_V2_SHARES); before,
+    # they were drawn around the averages themselves (0.96-1.05 here), so that tuning takes
+    # favoured a tight length prior which the real files did not.
     real, sims = _real_and_simulated_stats()
     lo, hi = np.percentile([s.limb_proportion for s in real], [25, 75])
     sim = float(np.median([s.limb_proportion for s in sims]))
     print(f"limb proportion: real quartiles {lo:.2f}-{hi:.2f}, simulated median {sim:.2f}")
     assert lo <= sim <= hi
+
+
+def test_the_kinect_v2_shares_are_the_real_files() -> None:
+    # The people of the benchmark and the skelfix length prior are KINECT_V2_SHARES: each share
+    # must be the shared real files' median (read in place) to its rounding, each spread at
+    # most theirs (their own camera scatter widens it) and not far under it.
+    from skelfix.bench.cases import real_recordings
+    from skelfix.calibration import segment_shares
+    from skelfix.performer import KINECT_V2_SHARES
+
+    from .conftest import SHARED_DATA
+
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"shared recordings not present at {SHARED_DATA}")
+    real = segment_shares([r for _, r in real_recordings(SHARED_DATA)])
+    assert set(KINECT_V2_SHARES) <= set(real)
+    for segment, (share, spread) in KINECT_V2_SHARES.items():
+        median, sd, bodies = real[segment]
+        print(
+            f"{segment}: real {median:.3f} (sd {sd:.3f}, {bodies} bodies), table {share}, {spread}"
+        )
+        assert bodies >= 10, segment
+        assert abs(share - median) <= 0.006, segment
+        assert 0.6 * sd <= spread <= sd * 1.01, segment

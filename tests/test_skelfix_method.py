@@ -400,10 +400,14 @@ def test_a_pop_of_the_camera_is_weighed_down() -> None:
     # Real Kinect v2 files jump now and then by centimetres for a frame or two while the joint
     # is still: an 8 cm jump of the head for two frames. A Gaussian update (the default)
     # follows it most of the way; Huber's rule (robust_sigmas, an option) caps each frame's pull.
+    # This body's head and neck are the adult averages', 3-4 % longer than the length prior's
+    # Kinect v2 shares: the noise each joint learns takes in the bones' small miss, and the cap
+    # (2.5 of its σ) is looser than on a body of the prior's own proportions (4.2 cm against
+    # 2.8 of the default's 6.8).
     obs, _ = _take()
     moves = _pop_moves(obs, "Head", ("skelfix:robust_sigmas=2.5", "skelfix"))
     moved = {spec: float(m[:, J("Head")].max()) for spec, m in moves.items()}
-    assert moved["skelfix:robust_sigmas=2.5"] < 0.035
+    assert moved["skelfix:robust_sigmas=2.5"] < 0.7 * moved["skelfix"]
     assert moved["skelfix"] > 0.045
 
 
@@ -472,3 +476,31 @@ def test_the_tree_fit_does_not_learn_a_pop() -> None:
     )
     assert fit.max() < plain.max() + 0.003
     assert fit[after].max() < plain[after].max() + 0.002  # nothing of it is kept
+
+
+def test_a_length_prior_set_in_code_is_the_one_the_tracker_starts_from() -> None:
+    # The default prior is people as a Kinect v2 measures them; a tracker given the adult
+    # averages' table instead (a clean_many stage built in code) starts this averages-built
+    # body's forearms at their true length, the default short (its prior is a fifth short, the
+    # first frame's sample pulls it most of the way); a prior of another shape is refused.
+    from skelfix.errors import MethodError
+    from skelfix.performer import bone_ratios
+    from skelfix.pipeline import clean_many
+
+    obs, truth = _take(seconds=2.0)
+    true = float(_bone(truth.bodies[0].positions, "WristLeft")[0])
+
+    def first_forearm(prior: npt.NDArray[Any] | None) -> float:
+        def build(topo: Any, n: int) -> SkelfixTracker:
+            return SkelfixTracker(topo, batch=n, prior=prior)
+
+        out = clean_many([obs], "skelfix", build=build)[0]
+        assert out.meta["method"] == "skelfix"
+        return float(_bone(out.bodies[0].positions, "WristLeft")[0])
+
+    averages, default = first_forearm(bone_ratios()), first_forearm(None)
+    assert abs(averages / true - 1) < 0.02
+    assert default / true < 0.96
+    assert default < averages - 0.01
+    with pytest.raises(MethodError, match="length prior"):
+        SkelfixTracker(KINECT_V2, prior=np.ones(20))

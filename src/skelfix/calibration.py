@@ -22,7 +22,7 @@ import numpy.typing as npt
 from .metrics import bone_length_cv
 from .recording import Body, Recording, State
 
-__all__ = ["CameraStats", "calibration_table", "camera_stats"]
+__all__ = ["CameraStats", "calibration_table", "camera_stats", "segment_shares"]
 
 SLOW_M_S = 0.15  # "slow motion": the joint's smoothed speed below this
 
@@ -100,26 +100,55 @@ def _asymmetry(rec: Recording, parts: Sequence[str]) -> float:
 _TRUNK_JOINTS = ("SpineMid", "SpineShoulder", "Neck")  # each bone ending at one: the trunk
 
 
-def _limb_proportion(rec: Recording) -> float:
-    """:attr:`CameraStats.limb_proportion` of ``rec`` (NaN unless Kinect v2)."""
+def _body_shares(b: Body) -> npt.NDArray[np.float64]:
+    """``(25,)`` each Kinect v2 bone's median tracked length against the trunk's (SpineBase to
+    Neck), as a share of the same in the adult averages; NaN where either is not measured."""
     from .performer import bone_ratios
     from .skeleton import KINECT_V2
 
-    topo = rec.topology
-    if topo is not KINECT_V2:
-        return float("nan")
-    prior = bone_ratios()
+    topo, prior = KINECT_V2, bone_ratios()
     trunk = [topo.index(n) for n in _TRUNK_JOINTS]
-    out = []
-    for b in rec.bodies:
-        span = sum(_median_length(b, j, topo.parents[j]) for j in trunk)
-        if not np.isfinite(span):
-            continue
-        for j in (topo.index(part + side) for part in _LIMBS for side in ("Left", "Right")):
-            bone = _median_length(b, j, topo.parents[j])
-            if np.isfinite(bone):
-                out.append((bone / span) / (prior[j] / prior[trunk].sum()))
-    return float(np.median(out)) if out else float("nan")
+    out = np.full(topo.n_joints, np.nan)
+    span = sum(_median_length(b, j, topo.parents[j]) for j in trunk)
+    if np.isfinite(span):
+        for j, pj in enumerate(topo.parents):
+            if pj >= 0:
+                out[j] = (_median_length(b, j, pj) / span) / (prior[j] / prior[trunk].sum())
+    return out
+
+
+def _limb_proportion(rec: Recording) -> float:
+    """:attr:`CameraStats.limb_proportion` of ``rec`` (NaN unless Kinect v2)."""
+    from .skeleton import KINECT_V2
+
+    if rec.topology is not KINECT_V2:
+        return float("nan")
+    limbs = [KINECT_V2.index(part + side) for part in _LIMBS for side in ("Left", "Right")]
+    shares = np.concatenate([_body_shares(b)[limbs] for b in rec.bodies] or [np.zeros(0)])
+    shares = shares[np.isfinite(shares)]
+    return float(np.median(shares)) if shares.size else float("nan")
+
+
+def segment_shares(recs: Sequence[Recording]) -> dict[str, tuple[float, float, int]]:
+    """Per segment of :data:`skelfix.performer.SEGMENT_BONES`, people as the camera of
+    ``recs`` (Kinect v2) measures them: (the median over bodies of the segment's share, as in
+    :attr:`CameraStats.limb_proportion` — its bones' mean in each body —, the standard deviation
+    of that share between bodies, the number of bodies that measured it). The figures behind
+    :data:`skelfix.performer.KINECT_V2_SHARES`."""
+    from .performer import SEGMENT_BONES
+    from .skeleton import KINECT_V2
+
+    per: dict[str, list[float]] = {k: [] for k in SEGMENT_BONES}
+    for rec in recs:
+        if rec.topology is not KINECT_V2:
+            raise ValueError(f"segment shares are of Kinect v2 bodies, not {rec.topology.name}")
+        for b in rec.bodies:
+            shares = _body_shares(b)
+            for segment, names in SEGMENT_BONES.items():
+                v = shares[[KINECT_V2.index(n) for n in names]]
+                if np.isfinite(v).any():
+                    per[segment].append(float(np.nanmean(v)))
+    return {k: (float(np.median(v)), float(np.std(v)), len(v)) for k, v in per.items() if v}
 
 
 def _runs(mask: npt.NDArray[Any]) -> list[int]:

@@ -22,7 +22,7 @@ methods' settings are tuned on them.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,12 +33,15 @@ from .recording import Body, Recording, State
 from .skeleton import KINECT_V2
 
 __all__ = [
+    "KINECT_V2_SHARES",
     "MOTIONS",
     "SCENARIO_MOTIONS",
+    "SEGMENT_BONES",
     "TUNING_MOTIONS",
     "Pose",
     "Proportions",
     "bone_ratios",
+    "kinect_v2_bone_ratios",
     "perform",
 ]
 
@@ -56,6 +59,32 @@ _RATIOS = {
 #: people's spread of a segment's share of the height around the average (a standard deviation,
 #: as a fraction): anthropometric tables put limb segments' share within a few per cent
 PERSON_SPREAD = 0.04
+#: People as a Kinect v2 measures them, calibrated on the shared real files
+#: (:func:`skelfix.calibration.segment_shares`: each tracked bone's median length against the
+#: trunk, SpineBase to Neck, as a share of the averages; 12 bodies in 10 takes): per segment, (the
+#: median share, rounded, and its spread between bodies, a standard deviation as a fraction,
+#: about nine tenths of the real files', which the camera's own scatter widens). The camera
+#: puts the limb joints short against its trunk and the hips and shoulders narrow, and its trunk
+#: joints in nearly fixed proportion (the trunk bones' shares spread 1 % or less between bodies,
+#: the limbs' 7-26 %). The benchmark's and tuning takes' people (:meth:`Proportions.person`,
+#: each share a segment's) and the ``skelfix`` method's length prior
+#: (:func:`kinect_v2_bone_ratios`, each share its bones') are both these; segments not listed
+#: are the averages', with :data:`PERSON_SPREAD`.
+KINECT_V2_SHARES = {
+    "spine_low": (1.02, 0.005), "spine_high": (0.98, 0.003), "neck": (0.97, 0.01),
+    "head": (0.96, 0.08), "shoulder_w": (0.90, 0.06), "upper_arm": (0.86, 0.07),
+    "forearm": (0.80, 0.11), "hand": (0.77, 0.22), "hand_tip": (0.98, 0.18),
+    "hip_w": (0.77, 0.10), "thigh": (0.79, 0.11), "shin": (0.85, 0.12), "foot": (0.78, 0.14),
+}  # fmt: skip
+#: the Kinect v2 bones (named by the joint they end at) whose length each segment sets
+SEGMENT_BONES = {
+    "spine_low": ("SpineMid",), "spine_high": ("SpineShoulder",), "neck": ("Neck",),
+    "head": ("Head",), "shoulder_w": ("ShoulderLeft", "ShoulderRight"),
+    "upper_arm": ("ElbowLeft", "ElbowRight"), "forearm": ("WristLeft", "WristRight"),
+    "hand": ("HandLeft", "HandRight"), "hand_tip": ("HandTipLeft", "HandTipRight"),
+    "hip_w": ("HipLeft", "HipRight"), "thigh": ("KneeLeft", "KneeRight"),
+    "shin": ("AnkleLeft", "AnkleRight"), "foot": ("FootLeft", "FootRight"),
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -70,16 +99,20 @@ class Proportions:
             raise ValueError(f"height_m must be a human height in metres, got {self.height_m}")
 
     @classmethod
-    def person(cls, height_m: float, seed: int, spread: float = PERSON_SPREAD) -> Proportions:
-        """One adult of ``height_m``: every segment's share of the height off the average by a
-        normal factor of standard deviation ``spread`` (left and right alike), drawn from
-        ``seed``. People differ from the averages (and from each other) segment by segment,
-        so a body built from the averages alone would hand any method that assumes them the
-        exact answer."""
+    def person(cls, height_m: float, seed: int) -> Proportions:
+        """One adult whose trunk is an average adult's of ``height_m``, as a Kinect v2 measures
+        people (:data:`KINECT_V2_SHARES`): every segment's share of the height its median share
+        of the averages times a normal factor of its spread between bodies (left and right
+        alike; clipped at three spreads), drawn from ``seed``. People differ from the averages
+        (and from each other) segment by segment, so a body built from one table alone would
+        hand any method that assumes it the exact answer."""
         rng = np.random.default_rng(seed)
-        names = sorted(_RATIOS)
-        factors = np.clip(rng.normal(1.0, spread, len(names)), 1 - 3 * spread, 1 + 3 * spread)
-        return cls(height_m, dict(zip(names, map(float, factors), strict=True)))
+        scale = {}
+        for name in sorted(_RATIOS):
+            share, spread = KINECT_V2_SHARES.get(name, (1.0, PERSON_SPREAD))
+            factor = np.clip(rng.normal(1.0, spread), 1 - 3 * spread, 1 + 3 * spread)
+            scale[name] = float(share * factor)
+        return cls(height_m, scale)
 
     def length(self, name: str) -> float:
         return _RATIOS[name] * self.height_m * self.scale.get(name, 1.0)
@@ -284,16 +317,24 @@ def _unit(v: FloatArray) -> FloatArray:
     return np.asarray(v / np.maximum(n, 1e-12))
 
 
-def bone_ratios() -> FloatArray:
+def bone_ratios(shares: Mapping[str, float] | None = None) -> FloatArray:
     """``(25,)`` each Kinect v2 bone's length (joint to parent) over body height, for the adult
-    averages of :class:`Proportions`; NaN for the root. The population prior of the
-    ``skelfix`` method's bone lengths."""
+    averages of :class:`Proportions`, each bone of a segment of ``shares`` (segment name ->
+    share, :data:`SEGMENT_BONES`) times its share; NaN for the root."""
     rest = _fk(Pose(1), Proportions(1.0))[0]
     parents = np.asarray(KINECT_V2.parents)
     out = np.full(KINECT_V2.n_joints, np.nan)
     kids = parents >= 0
     out[kids] = np.linalg.norm(rest[kids] - rest[parents[kids]], axis=-1)
+    for segment, share in (shares or {}).items():
+        out[[_J(n) for n in SEGMENT_BONES[segment]]] *= share
     return out
+
+
+def kinect_v2_bone_ratios() -> FloatArray:
+    """:func:`bone_ratios` of people as a Kinect v2 measures them (the median shares of
+    :data:`KINECT_V2_SHARES`): the population prior of the ``skelfix`` method's bone lengths."""
+    return bone_ratios({k: share for k, (share, _) in KINECT_V2_SHARES.items()})
 
 
 def _fk(pose: Pose, prop: Proportions) -> FloatArray:

@@ -292,10 +292,14 @@ def clean_many(
     rate_hz: float | None = None,
     drop_after_s: float = DROP_AFTER_S,
     progress: Callable[[int], Any] | None = None,
+    build: Callable[[Topology, int], Stage] | None = None,
 ) -> list[Recording]:
     """Clean several recordings of one topology in one batch (every body of every recording).
 
     ``progress(n)``: called now and then with the number of frames done since the last call.
+    ``build(topology, bodies)``: makes the live method's stage instead of ``method``'s defaults
+    (a stage set up in code, such as a ``skelfix`` tracker with its own length prior);
+    ``method`` still names it in the output's ``meta``.
     """
     if not recordings:
         return []
@@ -311,7 +315,8 @@ def clean_many(
             raise ValueError(f"method {spec.name} works at the recording's frames; drop --rate")
         return smooth_many(recordings, topo, kw, method)
     batch = _Batch.stack(recordings)
-    stage = make_method(method, topo, max(len(batch.slots), 1))
+    n = max(len(batch.slots), 1)
+    stage = make_method(method, topo, n) if build is None else build(topo, n)
     if rate_hz is None:
         rows = _at_frames(stage, batch, recordings, drop_after_s, progress)
         grids: list[FloatArray] | None = None

@@ -13,7 +13,7 @@ import numpy.typing as npt
 from skelfix.methods.base import FloatArray, Stage, finite_points
 from skelfix.methods.skelfix import SkelfixParams
 from skelfix.methods.skelfix.stage import _ik_children, _swap_groups
-from skelfix.performer import bone_ratios
+from skelfix.performer import kinect_v2_bone_ratios
 from skelfix.recording import Provenance, State
 from skelfix.skeleton import KINECT_V2, Topology
 
@@ -93,7 +93,7 @@ class ReferenceTracker(Stage):
         self.mirror = np.asarray(topology.mirror(), dtype=np.intp)
         # The length prior: the performer model's adult proportions, over height (Kinect v2).
         if topology is KINECT_V2:
-            self.prior = bone_ratios()
+            self.prior = kinect_v2_bone_ratios()
             names = ("SpineMid", "SpineShoulder", "Neck", "Head", "ShoulderLeft",
                      "ShoulderRight", "HipLeft", "HipRight")  # fmt: skip
             self.trunk = np.asarray([topology.index(n) for n in names], dtype=np.intp)

@@ -34,8 +34,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..calibration import calibration_table
+from ..calibration import calibration_table, segment_shares
 from ..methods import parse_method
+from ..methods.base import FloatArray, Stage
 from ..metrics import (
     bone_length_cv,
     error_jitter_mm,
@@ -46,12 +47,12 @@ from ..metrics import (
 )
 from ..pipeline import BodyFrame, LivePipeline, clean_many
 from ..recording import Body, Recording, State
-from ..skeleton import KINECT_V2
+from ..skeleton import KINECT_V2, Topology
 from .cases import SimCase, real_recordings, sim_cases
 
 __all__ = [
     "DEFAULT_METHODS", "SCHEMA_VERSION", "cross_validated", "hidden_joint_errors", "hide_runs",
-    "loo_copies", "nanmean", "run_bench", "sim_metrics",
+    "loo_copies", "nanmean", "prior_cross_validated", "run_bench", "sim_metrics",
 ]  # fmt: skip
 
 SCHEMA_VERSION = 1
@@ -199,12 +200,15 @@ def loo_copies(real: list[tuple[str, Recording]]) -> list[tuple[str, Recording, 
 
 
 def hidden_joint_errors(
-    m: str, runs: Sequence[tuple[Recording, int, slice, npt.NDArray[np.float64]]]
+    m: str,
+    runs: Sequence[tuple[Recording, int, slice, npt.NDArray[np.float64]]],
+    build: Callable[[Topology, int], Stage] | None = None,
 ) -> list[tuple[float, float]]:
     """Method ``m`` on copies with joint ``j`` hidden over frames ``seg`` (:func:`hide_runs`),
     each scored against ``reference`` ``(seg, 3)`` (the camera's own measurement, or the
-    truth): per run the mean error (mm; NaN where the output has none) and the coverage."""
-    outs = clean_many([h for h, _, _, _ in runs], m) if runs else []
+    truth): per run the mean error (mm; NaN where the output has none) and the coverage.
+    ``build``: as :func:`~skelfix.pipeline.clean_many`'s."""
+    outs = clean_many([h for h, _, _, _ in runs], m, build=build) if runs else []
     scores = []
     for (_, j, seg, reference), out in zip(runs, outs, strict=True):
         d = np.linalg.norm(out.bodies[0].positions[seg, j] - reference, axis=-1)
@@ -214,7 +218,10 @@ def hidden_joint_errors(
 
 
 def _leave_out(
-    m: str, loo: list[tuple[str, Recording, int, slice]], real: list[tuple[str, Recording]]
+    m: str,
+    loo: list[tuple[str, Recording, int, slice]],
+    real: list[tuple[str, Recording]],
+    build: Callable[[Topology, int], Stage] | None = None,
 ) -> tuple[list[float], list[float], dict[str, list[float]]]:
     """Method ``m`` on every leave-joint-out copy, against the camera's own measurement of
     the hidden joint: errors (mm), coverages, errors by take."""
@@ -222,7 +229,8 @@ def _leave_out(
     runs = [(h, j, seg, originals[name].bodies[0].positions[seg, j]) for name, h, j, seg in loo]
     errs, covers = [], []
     by_take: dict[str, list[float]] = {}
-    for (name, _, _, _), (err, cover) in zip(loo, hidden_joint_errors(m, runs), strict=True):
+    scores = hidden_joint_errors(m, runs, build)
+    for (name, _, _, _), (err, cover) in zip(loo, scores, strict=True):
         covers.append(cover)
         if np.isfinite(err):
             errs.append(err)
@@ -285,6 +293,54 @@ def cross_validated(
                     "value_mm": [float(np.mean([per[v][t] for t in takes])) for v in values],
                     })  # fmt: skip
     return out
+
+
+def prior_cross_validated(
+    loo: list[tuple[str, Recording, int, slice]], real: list[tuple[str, Recording]]
+) -> dict[str, Any]:
+    """The ``skelfix`` length prior's shares (:data:`~skelfix.performer.KINECT_V2_SHARES`,
+    measured on every real take) as if each take's had been measured on the other takes only
+    (:func:`~skelfix.calibration.segment_shares`): per held-out take, its leave-joint-out error
+    and bone CV (median and worst, %) with that prior, against the shipped prior's; means over
+    the takes, and each fold's range of limb shares."""
+    from ..methods.skelfix import SkelfixTracker
+    from ..performer import bone_ratios
+
+    shipped_errs = _leave_out("skelfix", loo, real)[2]
+    shipped_cv = [_bone_cv(out) for out in clean_many([r for _, r in real], "skelfix")]
+    folds, per_take = [], {}
+    for k, (held, rec) in enumerate(real):
+        shares = segment_shares([r for i, (_, r) in enumerate(real) if i != k])
+        prior = bone_ratios({seg: med for seg, (med, _, _) in shares.items()})
+
+        def build(topo: Topology, n: int, prior: FloatArray = prior) -> Stage:
+            return SkelfixTracker(topo, batch=n, prior=prior)
+
+        mine = [c for c in loo if c[0] == held]
+        errs = _leave_out("skelfix", mine, real, build)[2].get(held, [])
+        med, worst = _bone_cv(clean_many([rec], "skelfix", build=build)[0])
+        limbs = [shares[s][0] for s in ("upper_arm", "forearm", "thigh", "shin") if s in shares]
+        folds.append((min(limbs), max(limbs)))
+        per_take[held] = {
+            "loo_mm": float(np.mean(errs)) if errs else float("nan"),
+            "shipped_loo_mm": float(np.mean(shipped_errs[held])) if held in shipped_errs
+            else float("nan"),
+            "bone_cv_median_pct": med, "bone_cv_worst_pct": worst,
+            "shipped_bone_cv_median_pct": shipped_cv[k][0],
+            "shipped_bone_cv_worst_pct": shipped_cv[k][1],
+        }  # fmt: skip
+
+    def mean(key: str) -> float:
+        return nanmean([row[key] for row in per_take.values()])
+
+    return {
+        "shipped": {k: mean("shipped_" + k) for k in ("loo_mm", "bone_cv_median_pct",
+                                                        "bone_cv_worst_pct")},
+        "cross_validated": {k: mean(k) for k in ("loo_mm", "bone_cv_median_pct",
+                                                 "bone_cv_worst_pct")},
+        "limb_shares": [min(a for a, _ in folds), max(b for _, b in folds)] if folds else [],
+        "per_take": per_take,
+    }  # fmt: skip
 
 
 def _overshoot(method: str) -> float:
@@ -466,7 +522,10 @@ def _per_take(tables: list[Table]) -> list[str]:
         "of any method was tuned on these files (two rules of `skelfix`, the IK's residual "
         "`ik_residual_s` and the hold of a hidden joint's place `ik_hold_m`, were designed "
         "after looking at where it lost to `paper` here; their values were set on the tuning "
-        "takes, and their cross-validated effect is in the next table).",
+        "takes, and their cross-validated effect is in the next table). `skelfix`'s length "
+        "prior, people as a Kinect v2 measures them, was measured on these files, as the "
+        "simulator is calibrated on them: its effect measured on the other takes only is below "
+        "the next table.",
         "",
         "| take | " + " | ".join(f"`{m}`" for m in methods) + " | skelfix / paper |",
         "|---|" + "---:|" * (len(methods) + 1),
@@ -519,9 +578,26 @@ def _ablation(tables: list[Table]) -> list[str]:
     return out
 
 
-def _cv_section(cv: list[dict[str, Any]]) -> list[str]:
-    if not cv:
+def _prior_cv_lines(prior_cv: dict[str, Any] | None) -> list[str]:
+    if not prior_cv or not prior_cv["per_take"]:
         return []
+    a, b = prior_cv["shipped"], prior_cv["cross_validated"]
+    lo, hi = prior_cv["limb_shares"]
+    return [
+        "The length prior's shares (`skelfix.performer.KINECT_V2_SHARES`, measured on all "
+        "these takes), each take's measured on the other takes only instead (their long limb "
+        f"bones' shares {lo:.2f}–{hi:.2f} across the folds): leave-joint-out "
+        f"{b['loo_mm']:.2f} mm against {a['loo_mm']:.2f}; bone CV median "
+        f"{b['bone_cv_median_pct']:.2f} % against {a['bone_cv_median_pct']:.2f}, worst "
+        f"{b['bone_cv_worst_pct']:.2f} % against {a['bone_cv_worst_pct']:.2f} (means over the "
+        "takes).",
+        "",
+    ]
+
+
+def _cv_section(cv: list[dict[str, Any]], prior_cv: dict[str, Any] | None = None) -> list[str]:
+    if not cv:
+        return _prior_cv_lines(prior_cv)
     out = [
         "## Cross-validated over the real takes: leave one take out",
         "",
@@ -539,12 +615,12 @@ def _cv_section(cv: list[dict[str, Any]]) -> list[str]:
         values = ", ".join(f"{v:g}" for v in r["values"])
         out.append(f"| `{r['setting']}` | {r['default']:g} | {values} | {r['default_mm']:.1f} | "
                    f"{r['cross_validated_mm']:.1f} | {chosen} |")  # fmt: skip
-    return [*out, ""]
+    return [*out, "", *_prior_cv_lines(prior_cv)]
 
 
 def _markdown(
     tables: list[Table], calibration: str, settings: dict[str, Any], methods: Sequence[str],
-    cv: list[dict[str, Any]] | None = None,
+    cv: list[dict[str, Any]] | None = None, prior_cv: dict[str, Any] | None = None,
 ) -> str:  # fmt: skip
     lines = [
         "# skelfix bench",
@@ -577,7 +653,7 @@ def _markdown(
         lines.append("")
     lines += _targets(tables)
     lines += _per_take(tables)
-    lines += _cv_section(cv or [])
+    lines += _cv_section(cv or [], prior_cv)
     lines += _ablation(tables)
     lines += [
         "## Calibration: simulated camera against the real Kinect v2 files",
@@ -728,7 +804,12 @@ def run_bench(
         "data": "shared recordings" if data else "none (built-in motions only)",
     }
     cv = cross_validated(loo_copies(real), real) if real and "skelfix" in methods else []
-    (out_dir / "report.md").write_text(_markdown(tables, calibration, settings, methods, cv))
+    prior_cv = (
+        prior_cross_validated(loo_copies(real), real) if real and "skelfix" in methods else None
+    )
+    (out_dir / "report.md").write_text(
+        _markdown(tables, calibration, settings, methods, cv, prior_cv)
+    )
     _plots(out_dir, tables, cases, real, methods)
     sample = cases[0].observation.bodies[0]
     cost = {
@@ -760,6 +841,7 @@ def run_bench(
             for t in tables
         },
         "cross_validated_real": cv,
+        "prior_cross_validated_real": prior_cv,
         "machine": {
             "live_cost_us_per_body_frame": cost,
             "note": "measured on the machine that ran the bench; varies run to run",

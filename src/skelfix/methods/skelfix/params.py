@@ -70,12 +70,13 @@ class SkelfixParams:
     #: adults' spread of a bone's length around the prior, as a share of it (about 5 % once
     #: height is accounted for): a short bone's prior counts as more samples (a sample's noise,
     #: 2 noise_tracked², over this spread²), a long one's as ``length_prior``; 0: plain prior.
-    #: Not re-chosen on the tuning takes, which would take 0.01-0.02 (MPJPE -2 %, worst bone
-    #: CV -25 %): the simulator draws its people from the prior's own table, so a tighter prior
-    #: is closer to their answer by construction. The real files' leave-joint-out says the
-    #: opposite (0.02: 33.75 mm against 33.26; 0.01: 35.14) and their cross-validation never
-    #: picks 0.02 — a real Kinect v2's limbs measure 0.77-0.92 of the prior's share of a height
-    #: taken from the trunk, the simulated camera's 0.95-1.09
+    #: The prior is people as a Kinect v2 measures them (performer.KINECT_V2_SHARES, from the
+    #: real files), and so are the tuning takes' people, each segment with the real files'
+    #: spread between bodies. There 0.02 still wins by 1.4 % of MPJPE (plain; worst bone CV
+    #: -34 %), the real files' leave-joint-out the other way (33.71 mm against 33.13; their
+    #: cross-validation picks 0.05 or 0.1, never 0.02): not re-chosen. Before the people were
+    #: calibrated they were drawn around the averages that were then the prior, which a tight
+    #: prior matched by construction
     length_spread: float = 0.05
     #: the length gate is never narrower than this many σ of one sample (two joints' noise,
     #: √2·noise_tracked): on a short bone the share alone refuses honest samples, and those

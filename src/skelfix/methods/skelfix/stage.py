@@ -9,7 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
-from ...skeleton import Topology
+from ...skeleton import KINECT_V2, Topology
 from ..base import BONE_CV, FloatArray, Stage
 from .kernel import (
     body_lengths,
@@ -66,12 +66,11 @@ _TRUNK = ("SpineMid", "SpineShoulder", "Neck", "Head", "ShoulderLeft", "Shoulder
 def _prior(topology: Topology) -> tuple[FloatArray, npt.NDArray[np.intp]]:
     """The population prior (each bone over body height) and the trunk bones, for Kinect v2;
     none (NaN, empty) for other topologies."""
-    from ...performer import bone_ratios
-    from ...skeleton import KINECT_V2
+    from ...performer import kinect_v2_bone_ratios
 
     if topology is not KINECT_V2:
         return np.full(topology.n_joints, np.nan), np.zeros(0, dtype=np.intp)
-    return bone_ratios(), np.asarray([topology.index(n) for n in _TRUNK], dtype=np.intp)
+    return kinect_v2_bone_ratios(), np.asarray([topology.index(n) for n in _TRUNK], dtype=np.intp)
 
 
 def _fit_turns(topology: Topology) -> npt.NDArray[np.bool_]:
@@ -110,8 +109,15 @@ class SkelfixTracker(Stage):
     swap_run: FloatArray
 
     def __init__(
-        self, topology: Topology, params: SkelfixParams | None = None, batch: int = 1
+        self,
+        topology: Topology,
+        params: SkelfixParams | None = None,
+        batch: int = 1,
+        prior: FloatArray | None = None,
     ) -> None:
+        """``prior``: ``(J,)`` each bone's length over body height, the population prior
+        (NaN: none for that bone; default: people as a Kinect v2 measures them,
+        :func:`skelfix.performer.kinect_v2_bone_ratios`, on Kinect v2 only)."""
         if not topology.has_bones:
             raise MethodError(
                 f"method skelfix needs a skeleton with bones; {topology.name} has none"
@@ -137,6 +143,13 @@ class SkelfixTracker(Stage):
         self._sample_scratch = (np.empty(j), np.empty((j, 3)), np.empty((j, 3)), np.empty((j, 5)))
         self.order = np.asarray(topology.order(), dtype=np.intp)
         self.prior, self.trunk = _prior(topology)
+        if prior is not None:
+            if topology is not KINECT_V2 or np.shape(prior) != (topology.n_joints,):
+                raise MethodError(
+                    f"method skelfix: a length prior is {KINECT_V2.n_joints} Kinect v2 bones' "
+                    f"shares of a height; got shape {np.shape(prior)} for {topology.name}"
+                )
+            self.prior = np.array(prior, dtype=np.float64)
         self.fit_turns = _fit_turns(topology)
         #: after :meth:`step`, ``(B, J)``: each bone vector's (the root position's) variance, m²
         self.last_var = np.full((batch, topology.n_joints), np.nan)
