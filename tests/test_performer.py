@@ -7,6 +7,7 @@ import pytest
 
 from skelfix.metrics import bone_length_cv
 from skelfix.performer import KINECT_V2_SHARES, MOTIONS, SEGMENT_BONES, Proportions, perform
+from skelfix.recording import Recording
 from skelfix.skeleton import KINECT_V2
 
 J = KINECT_V2.index
@@ -109,3 +110,34 @@ def test_a_person_has_their_own_proportions_left_and_right_alike() -> None:
     t_len = np.linalg.norm(truth[kids] - truth[[KINECT_V2.parents[j] for j in kids]], axis=-1)
     ratio = t_len / bone_ratios()[kids]
     assert np.std(ratio / np.median(ratio)) > 0.01
+
+
+def test_mocap_bodies_take_the_proportions_a_kinect_measures() -> None:
+    """A body of other proportions (here the averages', as mocap mapped onto Kinect joints has
+    its own) re-proportioned: each segment's share of the trunk within three spreads of the
+    Kinect v2 shares, every bone pointing as it did, the height and the lowest ankle kept."""
+    from skelfix.calibration import segment_shares
+    from skelfix.performer import as_kinect_v2_measures
+
+    rec = perform("squat", seconds=2.0, seed=1)
+    out = as_kinect_v2_measures(rec, seed=4)
+    shares = segment_shares([out])
+    for segment, (share, spread) in KINECT_V2_SHARES.items():
+        assert abs(shares[segment][0] / share - 1) <= 3 * spread + 1e-9, segment
+    p, q = rec.bodies[0].positions, out.bodies[0].positions
+    kids = [j for j, par in enumerate(KINECT_V2.parents) if par >= 0]
+    par = [KINECT_V2.parents[j] for j in kids]
+    a, b = p[:, kids] - p[:, par], q[:, kids] - q[:, par]
+    cos = np.sum(a * b, -1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
+    assert cos.min() > 1 - 1e-9
+    ankles = [J("AnkleLeft"), J("AnkleRight")]
+    for x in (p, q):
+        assert x[:, ankles, 1].min() == pytest.approx(p[:, ankles, 1].min())
+    height = [np.median(x[:, J("Head"), 1] - x[:, ankles, 1].min(axis=1)) for x in (p, q)]
+    assert height[1] == pytest.approx(height[0], rel=1e-6)
+    assert not np.allclose(q, p)
+    other = rec.bodies[0].take(slice(None))
+    other.id = "other"
+    two = Recording(rec.times, KINECT_V2, [rec.bodies[0], other])
+    with pytest.raises(ValueError, match="one Kinect v2 body"):
+        as_kinect_v2_measures(two, seed=4)

@@ -40,8 +40,10 @@ __all__ = [
     "TUNING_MOTIONS",
     "Pose",
     "Proportions",
+    "as_kinect_v2_measures",
     "bone_ratios",
     "kinect_v2_bone_ratios",
+    "kinect_v2_scale",
     "perform",
 ]
 
@@ -101,21 +103,69 @@ class Proportions:
     @classmethod
     def person(cls, height_m: float, seed: int) -> Proportions:
         """One adult whose trunk is an average adult's of ``height_m``, as a Kinect v2 measures
-        people (:data:`KINECT_V2_SHARES`): every segment's share of the height its median share
-        of the averages times a normal factor of its spread between bodies (left and right
-        alike; clipped at three spreads), drawn from ``seed``. People differ from the averages
-        (and from each other) segment by segment, so a body built from one table alone would
-        hand any method that assumes it the exact answer."""
-        rng = np.random.default_rng(seed)
-        scale = {}
-        for name in sorted(_RATIOS):
-            share, spread = KINECT_V2_SHARES.get(name, (1.0, PERSON_SPREAD))
-            factor = np.clip(rng.normal(1.0, spread), 1 - 3 * spread, 1 + 3 * spread)
-            scale[name] = float(share * factor)
-        return cls(height_m, scale)
+        people (:func:`kinect_v2_scale` of ``seed``). People differ from the averages (and from
+        each other) segment by segment, so a body built from one table alone would hand any
+        method that assumes it the exact answer."""
+        return cls(height_m, kinect_v2_scale(seed))
 
     def length(self, name: str) -> float:
         return _RATIOS[name] * self.height_m * self.scale.get(name, 1.0)
+
+
+def kinect_v2_scale(seed: int) -> dict[str, float]:
+    """One body's segments as a Kinect v2 measures people (:data:`KINECT_V2_SHARES`), each
+    its share of the averages: its median share times a normal factor of its spread between
+    bodies (:data:`PERSON_SPREAD` for segments not listed; left and right alike; clipped at
+    three spreads), drawn from ``seed``."""
+    rng = np.random.default_rng(seed)
+    scale = {}
+    for name in sorted(_RATIOS):
+        share, spread = KINECT_V2_SHARES.get(name, (1.0, PERSON_SPREAD))
+        factor = np.clip(rng.normal(1.0, spread), 1 - 3 * spread, 1 + 3 * spread)
+        scale[name] = float(share * factor)
+    return scale
+
+
+def as_kinect_v2_measures(rec: Recording, seed: int) -> Recording:
+    """``rec``'s Kinect v2 body (one), every bone of a segment of :data:`SEGMENT_BONES` set to
+    the length that segment has in a body as a Kinect v2 measures people (:func:`kinect_v2_scale`
+    of ``seed``) against this body's own trunk (its SpineBase-to-Neck bones' median lengths),
+    then the whole body scaled back to its height (head over the lower ankle, the take's
+    median), every bone's direction kept, the root where it was and the lowest ankle of the
+    take at the height it had. Mocap put on Kinect v2 joints has the joint placement of its
+    own markers and mapping; a Kinect v2 watching the same person places them as it places
+    everyone."""
+    if rec.topology is not KINECT_V2 or len(rec.bodies) != 1:
+        raise ValueError("as_kinect_v2_measures takes one Kinect v2 body")
+    pos = rec.bodies[0].positions
+    parents = np.asarray(KINECT_V2.parents)
+    kids = np.flatnonzero(parents >= 0)
+    length = np.full(KINECT_V2.n_joints, np.nan)
+    length[kids] = np.nanmedian(np.linalg.norm(pos[:, kids] - pos[:, parents[kids]], axis=-1), 0)
+    averages = bone_ratios()
+    trunk = [_J(n) for n in ("SpineMid", "SpineShoulder", "Neck")]
+    per_trunk = np.sum(length[trunk]) / np.sum(averages[trunk])
+    k = np.ones(KINECT_V2.n_joints)
+    for segment, share in kinect_v2_scale(seed).items():
+        for j in map(_J, SEGMENT_BONES.get(segment, ())):
+            k[j] = share * averages[j] * per_trunk / length[j]
+    ankles = [_J("AnkleLeft"), _J("AnkleRight")]
+
+    def rebuilt(k: FloatArray) -> FloatArray:
+        out = pos.copy()
+        for j in KINECT_V2.order()[1:]:
+            out[:, j] = out[:, parents[j]] + (pos[:, j] - pos[:, parents[j]]) * k[j]
+        return out
+
+    def stature(p: FloatArray) -> float:
+        return float(np.nanmedian(p[:, _J("Head"), 1] - np.nanmin(p[:, ankles, 1], axis=1)))
+
+    out = rebuilt(k * stature(pos) / stature(rebuilt(k)))  # the person's height kept
+    out[..., 1] += np.nanmin(pos[:, ankles, 1]) - np.nanmin(out[:, ankles, 1])
+    body = rec.bodies[0]
+    return Recording(rec.times.copy(), KINECT_V2,
+                     [Body(body.id, out, body.states.copy(), body.present.copy())],
+                     dict(rec.meta))  # fmt: skip
 
 
 @dataclass

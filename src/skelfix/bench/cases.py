@@ -2,8 +2,11 @@
 
 - ``sim-builtin``: every built-in motion (:mod:`skelfix.performer`), several seeds, several
   camera placements, seen by the simulated Kinect (:mod:`skelfix.simulator`);
-- ``sim-cmu``: the CMU BVH files of the data folder, mapped onto Kinect v2 joints, put on the
-  floor facing the camera, seen the same way;
+- ``sim-cmu``: the CMU BVH files of the data folder, mapped onto Kinect v2 joints, each person
+  given the proportions a Kinect v2 measures people with
+  (:func:`~skelfix.performer.as_kinect_v2_measures`: the mapping's own joint placement puts
+  the legs 1.19 of the averages' share against the trunk, the real Kinect v2 files 0.79), put
+  on the floor facing the camera, seen the same way;
 - ``sim-upper``: legs out of view, as with a seated user or a camera close to the body (the
   simulated camera's field of view on, aimed at the chest from near), every built-in motion and
   ``seated``;
@@ -28,7 +31,14 @@ import numpy as np
 from ..formats import read
 from ..frames import WORLD
 from ..mapping import to_kinect_v2
-from ..performer import MOTIONS, SCENARIO_MOTIONS, TUNING_MOTIONS, Proportions, perform
+from ..performer import (
+    MOTIONS,
+    SCENARIO_MOTIONS,
+    TUNING_MOTIONS,
+    Proportions,
+    as_kinect_v2_measures,
+    perform,
+)
 from ..recording import Recording
 from ..simulator import CAMERAS, Camera, SimParams, observe
 from ..skeleton import KINECT_V2
@@ -183,8 +193,8 @@ def sim_cases(
     out += scenario_cases(seconds, seeds, quick)
     bvh_dir = data_dir / "cmu_mocap_bvh" if data_dir else None
     if bvh_dir and bvh_dir.is_dir():
-        for path in sorted(bvh_dir.glob("*.bvh")):
-            gt = cmu_ground_truth(path)
+        for i, path in enumerate(sorted(bvh_dir.glob("*.bvh"))):
+            gt = as_kinect_v2_measures(cmu_ground_truth(path), seed=9000 + i)
             for seed, cam in _takes(seeds, cams):
                 obs, truth = observe(gt, camera=CAMERAS[cam], seed=1000 + 17 * seed)
                 out.append(SimCase("sim-cmu", f"{path.stem}/{cam}/s{seed}", obs, truth))
