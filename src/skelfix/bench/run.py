@@ -243,7 +243,7 @@ LOTO_GRID: dict[str, tuple[float, ...]] = {
     "length_prior": (0.0, 2.0, 5.0),
     "length_spread": (0.0, 0.02, 0.05, 0.1),
     "inferred_decay_s": (0.0, 0.5, 2.0),
-    "swap_facing_deg": (30.0, 90.0),
+    "swap_facing_deg": (15.0, 30.0, 90.0),
     "noise_inferred": (0.03, 0.06, 0.12),
     "ik_slack": (0.02, 0.05),
     "ik_residual_s": (0.0, 0.3, 1.0),

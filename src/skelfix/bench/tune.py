@@ -11,8 +11,8 @@ chosen on these figures; the report then measures it on data it was never chosen
 ``--real DIR`` (the shared data folder) then checks the values against outside data: the real
 Kinect v2 files' leave-joint-out (against the camera's own measurement, as the report scores
 it) per value, and which value each take would get were it chosen on the other takes (the
-report's cross-validation, over these values). The simulator draws its people from the length
-prior's own table, for one, so a value the tuning takes favour may not carry over.
+report's cross-validation, over these values). A value the tuning takes favour may not carry
+over: their motions are not the report's, and the simulator is a model of the camera.
 """
 
 from __future__ import annotations

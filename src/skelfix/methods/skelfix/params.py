@@ -65,8 +65,12 @@ class SkelfixParams:
     #: the Unity avatar's hand crosses the midline in 2 frames of 126)
     whole_body_root: bool = False
     #: swap repair only while the body is turned more than this from facing the camera
-    #: (cameras swap left and right side-on); 90: always
-    swap_facing_deg: float = 30.0
+    #: (cameras swap left and right side-on); 90: always. 30 until the tuning takes' people
+    #: were calibrated on the real files; with them, 30 -> 15: MPJPE -6.1 % (plain), -8.2 %
+    #: (crossing), -6.1 % (side2), 0 (upper), jitter -5 to -8 %, leave-joint-out 34.56 ->
+    #: 33.77 mm; 10-20 alike, 90 all but side2's (-2.9 %), 45-75 worse (+9 to +77 % in side2).
+    #: The real files' leave-joint-out is the same at every value (33.27 mm)
+    swap_facing_deg: float = 15.0
     #: adults' spread of a bone's length around the prior, as a share of it (about 5 % once
     #: height is accounted for): a short bone's prior counts as more samples (a sample's noise,
     #: 2 noise_tracked², over this spread²), a long one's as ``length_prior``; 0: plain prior.
