@@ -80,11 +80,13 @@ def test_kernel_equals_reference(name: str, seed: int) -> None:
             "length_gate_sigma": 0.0,
             "tree_fit_gate_m": 0.01,
         },
+        {"fuse_inferred_root": False},
     ],
 )
 @pytest.mark.parametrize("seed", [0, 1])
 def test_skelfix_kernel_equals_reference(seed: int, spec: dict[str, bool | int | float]) -> None:
     times, pos, states = side_on_walk(seed)
+    states[20:45, KINECT_V2.root] = State.INFERRED  # a guessed root (fuse_inferred_root)
     assert (states == State.INFERRED).any()
     params = SkelfixParams(**spec)  # type: ignore[arg-type]
     a, b = SkelfixTracker(KINECT_V2, params), ReferenceTracker(KINECT_V2, params)

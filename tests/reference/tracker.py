@@ -425,8 +425,15 @@ class ReferenceTracker(Stage):
                 np.where(ok[..., None], guess, 0.0).sum(axis=1) / np.maximum(n_ok, 1)[:, None]
             )
             use = ~whole & ~np.isfinite(sig_r) & (n_ok > 0) & self.alive[:, r0]
-            zr = np.where(use[:, None], mean_guess, zr)
-            sig_r = np.where(use, 2 * p.noise_tracked, sig_r)
+            # An inferred root: its guess and the children's estimate, by inverse variance.
+            fuse = (~whole & p.fuse_inferred_root & inferred[:, r0] & ~tracked[:, r0]
+                    & (n_ok > 0) & self.alive[:, r0])  # fmt: skip
+            w_g = 1.0 / np.where(fuse, sig_r, 1.0) ** 2
+            w_k = 1.0 / (2 * p.noise_tracked) ** 2
+            blend = (np.nan_to_num(zr) * w_g[:, None] + mean_guess * w_k) / (w_g + w_k)[:, None]
+            zr = np.where(use[:, None], mean_guess, np.where(fuse[:, None], blend, zr))
+            sig_r = np.where(use, 2 * p.noise_tracked,
+                             np.where(fuse, np.sqrt(1.0 / (w_g + w_k)), sig_r))  # fmt: skip
         root_idx = np.array([r0])
         var = np.asarray(sig_r**2, dtype=np.float64)[:, None]
         self._kalman(root_idx, dt, zr[:, None], var, p.accel_psd_root)

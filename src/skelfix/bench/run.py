@@ -82,6 +82,7 @@ ABLATIONS = {
     "prior weighted by each bone's noise": "skelfix:length_spread=0",
     "stale inferred guesses trusted less": "skelfix:inferred_decay_s=0",
     "swap repair only side-on": "skelfix:swap_facing_deg=90",
+    "a guessed root placed by its tracked children too": "skelfix:fuse_inferred_root=false",
     "tree fit to the camera's joints": "skelfix:tree_fit_sweeps=0",
     "speed-adapted process noise (best fixed noise instead)": (
         "skelfix:speed_gain=0,accel_psd_bone=0.5,accel_psd_root=0.5"

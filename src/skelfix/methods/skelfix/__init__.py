@@ -73,10 +73,11 @@ Each frame, joints are taken parent before child:
    not jerk the skeleton. The fit is not fed back: the filters keep their own state.
 
 A root without a measurement is estimated from its tracked children (child minus its predicted
-bone vector); after ``max_root_coast_s`` with neither, the body's output is NaN until it is
-seen again. Output can be sampled at any render time after the last frame (prediction of every
-filter, then the tree put back together with the bone lengths and fitted as the last frame
-was).
+bone vector), and a root the camera only guesses (``inferred``, as out of its view) from that
+estimate and the guess blended by inverse variance (``fuse_inferred_root``); after
+``max_root_coast_s`` with neither, the body's output is NaN until it is seen again. Output can
+be sampled at any render time after the last frame (prediction of every filter, then the tree
+put back together with the bone lengths and fitted as the last frame was).
 
 Provenance: ``fitted`` (tracked, put on the bone length), ``estimated`` (inferred or unseen),
 ``swapped`` (a repaired left/right exchange), ``untracked`` (no output).

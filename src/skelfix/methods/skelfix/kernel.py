@@ -53,7 +53,7 @@ _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 1
 _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
 _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
 _I_SYM_TOL, _I_IK_HOLD, _I_LEARN, _I_ROBUST = 29, 30, 31, 32
-_I_FIT_SWEEPS, _I_FIT_TAU, _I_FIT_GATE = 33, 34, 35
+_I_FIT_SWEEPS, _I_FIT_TAU, _I_FIT_GATE, _I_FUSE_ROOT = 33, 34, 35, 36
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -303,9 +303,12 @@ def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2:
 def _root_measurement(z: Arr, tracked: Arr, inferred: Arr, root: int,
                       root_kids: Arr, b: Arr, v: Arr, bi: int, dt: float,
                       alive: Arr, noise: float, trunk: Arr, pred: Arr,
-                      whole: bool) -> tuple[float, float, float, float]:  # fmt: skip
+                      whole: bool, fuse: bool) -> tuple[float, float, float, float]:  # fmt: skip
     """The root's σ (NaN: none) and measurement: as the camera gave it, else the mean of its
-    tracked children minus their predicted bones. With ``whole``, every tracked ``trunk``
+    tracked children minus their predicted bones (σ 2·``noise``); with ``fuse``, an inferred
+    root's guess and that mean blended by inverse variance (a root the camera only guesses,
+    out of its view, is where its tracked children put it more than where the guess drifts).
+    With ``whole``, every tracked ``trunk``
     joint also places the root (its position minus its predicted offset from the root,
     ``pred`` the predicted tree): the body's translation from the whole trunk, not from one
     joint the camera may see poorly."""
@@ -327,7 +330,7 @@ def _root_measurement(z: Arr, tracked: Arr, inferred: Arr, root: int,
             az += w_one * (z[c, 2] - (pred[c, 2] - pred[root, 2]))
         if w_sum > 0:
             return math.sqrt(1.0 / w_sum), ax / w_sum, ay / w_sum, az / w_sum
-    if math.isnan(sig) and alive[bi, root]:
+    if not tracked[root] and (math.isnan(sig) or fuse) and alive[bi, root]:
         cnt = 0
         ax, ay, az = 0.0, 0.0, 0.0
         for q in range(root_kids.shape[0]):
@@ -338,7 +341,12 @@ def _root_measurement(z: Arr, tracked: Arr, inferred: Arr, root: int,
                 ay += z[c, 1] - (b[bi, c, 1] + v[bi, c, 1] * dt)
                 az += z[c, 2] - (b[bi, c, 2] + v[bi, c, 2] * dt)
         if cnt > 0:
-            return 2 * noise, ax / cnt, ay / cnt, az / cnt
+            if math.isnan(sig):
+                return 2 * noise, ax / cnt, ay / cnt, az / cnt
+            wg, wk = 1.0 / (sig * sig), 1.0 / (2 * noise) ** 2
+            w = wg + wk
+            return (math.sqrt(1.0 / w), (zx * wg + ax / cnt * wk) / w,
+                    (zy * wg + ay / cnt * wk) / w, (zz * wg + az / cnt * wk) / w)  # fmt: skip
     return sig, zx, zy, zz
 
 
@@ -669,7 +677,8 @@ def tracker_kernel(
         # The root: measured, or from tracked children minus their predicted bones.
         sig, zx, zy, zz = _root_measurement(z, tracked, inferred, root, root_kids, b_s, v_s, bi,
                                             dt, alive, prm[_I_NOISE_TRACKED], trunk, pred,
-                                            prm[_I_WHOLE_BODY] > 0)  # fmt: skip
+                                            prm[_I_WHOLE_BODY] > 0,
+                                            prm[_I_FUSE_ROOT] > 0)  # fmt: skip
         alive[bi, root], _ = _filter(
             b_s, v_s, cov, bi, root, zx, zy, zz, sig * sig, dt, prm[_I_ACCEL_ROOT], prm,
             alive[bi, root], False, 0.0, coast, 0.0, 0.0, 0.0, 0.0,

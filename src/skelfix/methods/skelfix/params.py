@@ -64,6 +64,14 @@ class SkelfixParams:
     #: their centres, but no gain on the real takes' leave-joint-out, and on a real take
     #: the Unity avatar's hand crosses the midline in 2 frames of 126)
     whole_body_root: bool = False
+    #: a root the camera only guesses (inferred: out of its view, as a seated user's pelvis
+    #: below a near camera) placed by its guess and its tracked children's estimate blended by
+    #: inverse variance (off: by the guess alone, the children only for a root not reported).
+    #: Tuning takes: only desk-swivel's root is guessed (67-100 % of its frames), its tracked
+    #: joints 18.66 -> 18.26 mm, tuning-upper's MPJPE +0.04 %, the other groups and the real
+    #: files' leave-joint-out unchanged. Made after the report's seated takes showed the trunk
+    #: twice raw's error there with the guess alone
+    fuse_inferred_root: bool = True
     #: swap repair only while the body is turned more than this from facing the camera
     #: (cameras swap left and right side-on); 90: always. 30 until the tuning takes' people
     #: were calibrated on the real files; with them, 30 -> 15: MPJPE -6.1 % (plain), -8.2 %
@@ -187,7 +195,7 @@ PARAM_ORDER = (
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
     "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
     "symmetric_tolerance", "ik_hold_m", "length_learn_s", "robust_sigmas", "tree_fit_sweeps",
-    "tree_fit_tau_s", "tree_fit_gate_m",
+    "tree_fit_tau_s", "tree_fit_gate_m", "fuse_inferred_root",
 )  # fmt: skip
 
 
