@@ -504,3 +504,31 @@ def test_a_length_prior_set_in_code_is_the_one_the_tracker_starts_from() -> None
     assert default < averages - 0.01
     with pytest.raises(MethodError, match="length prior"):
         SkelfixTracker(KINECT_V2, prior=np.ones(20))
+
+
+def test_a_filter_started_on_a_swapped_body_recovers_though_the_camera_swaps_now_and_then() -> None:
+    # Side-on, the camera swaps left and right for the first half second, so the filter starts
+    # on a mirrored body; after that it is right but for a short swap of its own every second,
+    # which interrupts the repairs of the wrong body. The repair must give way to the camera
+    # (it repairs nearly every frame: over 90 % of about the last 45), and the output must end
+    # the right way round.
+    from skelfix.bench.cases import placed
+
+    gt = placed(perform("arm-raise", seconds=12.0, seed=3), 90.0)
+    obs, truth = observe(gt, params=QUIET, seed=5)
+    body = obs.bodies[0]
+    mirror = list(KINECT_V2.mirror())
+    swapped = np.zeros(obs.n_frames, dtype=bool)
+    swapped[:15] = True
+    swapped[(np.arange(obs.n_frames) % 30) < 3] = True  # 3 frames of every 30
+    body.positions[swapped] = body.positions[swapped][:, mirror]
+    body.states[swapped] = body.states[swapped][:, mirror]
+    out = clean(obs, "skelfix").bodies[0].positions
+    t = truth.bodies[0].positions
+    hands = [J("WristLeft"), J("ElbowLeft"), J("KneeLeft"), J("AnkleLeft")]
+    right = [KINECT_V2.mirror()[j] for j in hands]
+    own = np.linalg.norm(out[:, hands] - t[:, hands], axis=-1).mean(axis=1)
+    other = np.linalg.norm(out[:, hands] - t[:, right], axis=-1).mean(axis=1)
+    late = obs.times - obs.times[0] > 6.0
+    assert (own[:15] > other[:15]).all()  # it did start mirrored
+    assert np.mean(own[late] < other[late]) > 0.95

@@ -269,10 +269,13 @@ class ReferenceTracker(Stage):
                 (n_ok > 0)
                 & ((swap < p.swap_ratio * keep) | (body & (swap < keep)))
                 & (keep > n_ok * 0.05**2)
-                & (self.swap_run[:, g] < p.swap_max_frames)
+                & (self.swap_run[:, g] < 0.9)  # not locked: under 90 % of recent frames
                 & side_on
             )
-            self.swap_run[:, g] = np.where(do, self.swap_run[:, g] + 1, 0)
+            # The share of recent frames exchanged, averaged over about swap_max_frames (none
+            # while the body faces the camera).
+            ema = self.swap_run[:, g] + (do - self.swap_run[:, g]) / p.swap_max_frames
+            self.swap_run[:, g] = np.where(side_on, ema, 0.0)
             if not do.any():
                 continue
             rows = np.flatnonzero(do)

@@ -27,8 +27,9 @@ Each frame, joints are taken parent before child:
 
 1. **swap repair** (``swap_repair``): the measured left/right limbs are compared with the
    filter's prediction; a limb pair that fits the prediction much better exchanged (ratio
-   ``swap_ratio``) is exchanged back, for at most ``swap_max_frames`` frames in a row (after
-   that the camera is believed, so a filter that locked on a swapped body recovers);
+   ``swap_ratio``) is exchanged back, unless it was in over 90 % of about the last
+   ``swap_max_frames`` frames (then the camera is believed, so that a filter that started on
+   a swapped body recovers though the camera's own swaps interrupt the repairs);
 2. the bone's measurement is the joint's measured position minus the parent's *output* of this
    frame: a ``Tracked`` joint with noise ``noise_tracked`` (scaled per joint by an online
    estimate of its innovation spread when ``adapt_noise``), an ``Inferred`` joint as a weak

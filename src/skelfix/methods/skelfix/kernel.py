@@ -67,6 +67,8 @@ _SQRT2 = math.sqrt(2.0)
 _ACROSS_SIGMAS = 12.0
 #: a limb group is exchanged only when it misses the prediction by more than this per pair (m)
 _SWAP_MIN_MISS = 0.05
+#: swap repair believes the camera while it exchanged over this share of its recent frames
+_SWAP_LOCKED = 0.9
 
 
 @jit_noalloc
@@ -155,10 +157,13 @@ def predicted_tree(b: Arr, v: Arr, bi: int, dt: float, lengths: Arr,
 @jit_noalloc
 def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
                   pair_r: Arr, pair_group: Arr, swap_run: Arr, bi: int,
-                  ratio: float, max_frames: float, swapped: Arr, sums: Arr) -> None:  # fmt: skip
+                  ratio: float, window: float, swapped: Arr, sums: Arr) -> None:  # fmt: skip
     """Exchange back, in ``z`` and ``st``, the left/right limb groups that fit the prediction
-    clearly better swapped (or a little better while the whole body does). ``sums``
-    ``(3, groups)``: scratch."""
+    clearly better swapped (or a little better while the whole body does), unless the group
+    was exchanged in over :data:`_SWAP_LOCKED` of its recent frames (``swap_run``: that share,
+    averaged over about ``window`` frames): a filter that started on a swapped body repairs
+    nearly every frame, interrupted only where the camera swaps too, and must then believe the
+    camera. ``sums`` ``(3, groups)``: scratch."""
     n_groups = swap_run.shape[1]
     sums[:, :] = 0.0
     keep, swap, n_ok = sums[0], sums[1], sums[2]
@@ -180,9 +185,9 @@ def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
             n_ok[g] > 0
             and (swap[g] < ratio * keep[g] or (body and swap[g] < keep[g]))
             and keep[g] > n_ok[g] * _SWAP_MIN_MISS**2
-            and swap_run[bi, g] < max_frames
+            and swap_run[bi, g] < _SWAP_LOCKED
         )
-        swap_run[bi, g] = swap_run[bi, g] + 1 if do else 0.0
+        swap_run[bi, g] += ((1.0 if do else 0.0) - swap_run[bi, g]) / window
         if not do:
             continue
         for q in range(pair_l.shape[0]):

@@ -45,6 +45,13 @@ class SkelfixParams:
     use_inferred: bool = True
     swap_repair: bool = True
     swap_ratio: float = 0.7
+    #: swap repair believes the camera while it exchanged over 90 % of about the last this
+    #: many frames (a share averaged over them): a filter that started on a swapped body (the
+    #: camera swapped in the first frames, side-on) repairs nearly every frame, and the camera's
+    #: own swaps interrupt those repairs. Before, it stopped after this many frames in a row:
+    #: that cut honest repairs of long swaps and missed the interrupted ones. Tuning takes:
+    #: MPJPE -1.1 % (plain), -4.1 % (crossing), -22.6 % (side2), -1.5 % (upper), jitter -1 to
+    #: -21 %, leave-joint-out 33.77 -> 33.37 mm; the real files' leave-joint-out unchanged
     swap_max_frames: int = 45
     adapt_noise: bool = True
     use_ik: bool = True
