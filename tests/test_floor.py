@@ -25,8 +25,7 @@ CASES = {c.name: c for c in floor_cases()}
 HEIGHT_MISSES = {
     "standing: quad-stretch, camera 3 m away, 2.2 m high",
     "sitting: seated, camera 2.5 m away, 1 m high",
-    "sitting: seated, camera 2.8 m away, 1.8 m high",
-}
+}  # the seated take 2.8 m away, 1.8 m high: 3.0 cm with the calibrated length prior, at the bar
 #: known misses of the 2° tilt target: the seated body's axis (shins and seat) is the weakest
 #: of the floor's clues. Over five other seeds the seated takes' tilt error is 4.6° on average
 #: (at most 7.6°) with or without the tree fit (4.7°); this seed's draw was 1.6° before it,

@@ -86,17 +86,15 @@ class SkelfixParams:
     #: 33.77 mm; 10-20 alike, 90 all but side2's (-2.9 %), 45-75 worse (+9 to +77 % in side2).
     #: The real files' leave-joint-out is the same at every value (33.27 mm)
     swap_facing_deg: float = 15.0
-    #: adults' spread of a bone's length around the prior, as a share of it (about 5 % once
-    #: height is accounted for): a short bone's prior counts as more samples (a sample's noise,
-    #: 2 noise_tracked², over this spread²), a long one's as ``length_prior``; 0: plain prior.
-    #: The prior is people as a Kinect v2 measures them (performer.KINECT_V2_SHARES, from the
-    #: real files), and so are the tuning takes' people, each segment with the real files'
-    #: spread between bodies. There 0.02 still wins by 1.4 % of MPJPE (plain; worst bone CV
-    #: -34 %), the real files' leave-joint-out the other way (33.71 mm against 33.13; their
-    #: cross-validation picks 0.05 or 0.1, never 0.02): not re-chosen. Before the people were
-    #: calibrated they were drawn around the averages that were then the prior, which a tight
-    #: prior matched by construction
-    length_spread: float = 0.05
+    #: the spread of a bone's length around the prior, as a share of it: a short bone's prior
+    #: counts as more samples (a sample's noise, 2 noise_tracked², over this spread²), a long
+    #: one's as ``length_prior``; 0: plain prior. 0.05 -> 0.02 once the tuning takes' people
+    #: were calibrated on the real files (before, they were drawn around the prior's own table,
+    #: which a tight prior matched by construction): MPJPE -0.9 % (plain), -1.3 % (crossing),
+    #: -2.3 % (side2), 0 (upper), worst bone CV -28 to -45 %, leave-joint-out 33.37 -> 33.04 mm;
+    #: 0.015 alike, 0.01 worse. The real files: bone CV median 1.07 -> 0.83 %, worst 5.27 ->
+    #: 3.67 %, but leave-joint-out 33.27 -> 33.87 mm (their cross-validation picks 0.05-0.1)
+    length_spread: float = 0.02
     #: the length gate is never narrower than this many σ of one sample (two joints' noise,
     #: √2·noise_tracked): on a short bone the share alone refuses honest samples, and those
     #: it keeps drag the estimate down (0: the share alone)
