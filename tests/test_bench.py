@@ -222,3 +222,20 @@ def test_the_length_prior_measured_on_other_takes_still_steadies_the_real_bones(
           f"(shipped {r['shipped']['loo_mm']:.2f})")  # fmt: skip
     assert cv["bone_cv_median_pct"] < 0.9 * cv_averages
     assert cv["loo_mm"] < 1.01 * r["shipped"]["loo_mm"]
+
+
+def test_report_json_is_strict_json_with_figures_missing() -> None:
+    """A figure with no data (NaN, as a take without leave-joint-out runs gives) is written as
+    null, so that strict JSON readers (JavaScript's JSON.parse, jq) take report.json."""
+    import math
+
+    import numpy as np
+
+    from skelfix.bench.run import _json_ready
+
+    raw = {"a": [1.5, float("nan")], "b": {"c": np.float64("inf"), "d": np.int64(3)},
+           "e": (np.float32(2.5), "text", None, True)}  # fmt: skip
+    text = json.dumps(_json_ready(raw), allow_nan=False)
+    back = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert back == {"a": [1.5, None], "b": {"c": None, "d": 3}, "e": [2.5, "text", None, True]}
+    assert not any(isinstance(v, float) and math.isnan(v) for v in back["a"])

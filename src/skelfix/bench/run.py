@@ -344,6 +344,20 @@ def prior_cross_validated(
     }  # fmt: skip
 
 
+def _json_ready(value: Any) -> Any:
+    """``value`` (dicts, lists and tuples of numbers and text) as strict JSON takes it: a
+    figure that is not finite (no data for it) becomes null, a numpy number a plain one."""
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, float | np.floating):
+        return float(value) if np.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
 def _overshoot(method: str) -> float:
     n = 60
     still = np.tile(np.linspace(0, 1, KINECT_V2.n_joints)[:, None] * [0.0, 1.0, 0.0], (n, 1, 1))
@@ -848,7 +862,8 @@ def run_bench(
             "note": "measured on the machine that ran the bench; varies run to run",
         },
     }
-    (out_dir / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    (out_dir / "report.json").write_text(json.dumps(_json_ready(report), indent=2,
+                                                    allow_nan=False) + "\n")  # fmt: skip
     echo(
         "live cost, µs per body-frame (this machine): "
         + ", ".join(f"{m} {c}" for m, c in cost.items())
