@@ -97,24 +97,17 @@ def _asymmetry(rec: Recording, parts: Sequence[str]) -> float:
     return float(np.median(out)) if out else float("nan")
 
 
-_TRUNK_JOINTS = ("SpineMid", "SpineShoulder", "Neck")  # each bone ending at one: the trunk
-
-
 def _body_shares(b: Body) -> npt.NDArray[np.float64]:
     """``(25,)`` each Kinect v2 bone's median tracked length against the trunk's (SpineBase to
     Neck), as a share of the same in the adult averages; NaN where either is not measured."""
-    from .performer import bone_ratios
+    from .performer import TRUNK_BONES, bone_ratios
     from .skeleton import KINECT_V2
 
-    topo, prior = KINECT_V2, bone_ratios()
-    trunk = [topo.index(n) for n in _TRUNK_JOINTS]
-    out = np.full(topo.n_joints, np.nan)
-    span = sum(_median_length(b, j, topo.parents[j]) for j in trunk)
-    if np.isfinite(span):
-        for j, pj in enumerate(topo.parents):
-            if pj >= 0:
-                out[j] = (_median_length(b, j, pj) / span) / (prior[j] / prior[trunk].sum())
-    return out
+    prior = bone_ratios()
+    trunk = [KINECT_V2.index(n) for n in TRUNK_BONES]
+    lengths = np.array([_median_length(b, j, pj) if pj >= 0 else np.nan
+                        for j, pj in enumerate(KINECT_V2.parents)])  # fmt: skip
+    return np.asarray((lengths / lengths[trunk].sum()) / (prior / prior[trunk].sum()))
 
 
 def _limb_proportion(rec: Recording) -> float:

@@ -37,6 +37,7 @@ __all__ = [
     "MOTIONS",
     "SCENARIO_MOTIONS",
     "SEGMENT_BONES",
+    "TRUNK_BONES",
     "TUNING_MOTIONS",
     "Pose",
     "Proportions",
@@ -78,6 +79,8 @@ KINECT_V2_SHARES = {
     "forearm": (0.80, 0.11), "hand": (0.77, 0.22), "hand_tip": (0.98, 0.18),
     "hip_w": (0.77, 0.10), "thigh": (0.79, 0.11), "shin": (0.85, 0.12), "foot": (0.78, 0.14),
 }  # fmt: skip
+#: the trunk the shares are measured against: the bones ending at these (SpineBase to Neck)
+TRUNK_BONES = ("SpineMid", "SpineShoulder", "Neck")
 #: the Kinect v2 bones (named by the joint they end at) whose length each segment sets
 SEGMENT_BONES = {
     "spine_low": ("SpineMid",), "spine_high": ("SpineShoulder",), "neck": ("Neck",),
@@ -143,7 +146,7 @@ def as_kinect_v2_measures(rec: Recording, seed: int) -> Recording:
     length = np.full(KINECT_V2.n_joints, np.nan)
     length[kids] = np.nanmedian(np.linalg.norm(pos[:, kids] - pos[:, parents[kids]], axis=-1), 0)
     averages = bone_ratios()
-    trunk = [_J(n) for n in ("SpineMid", "SpineShoulder", "Neck")]
+    trunk = [_J(n) for n in TRUNK_BONES]
     per_trunk = np.sum(length[trunk]) / np.sum(averages[trunk])
     k = np.ones(KINECT_V2.n_joints)
     for segment, share in kinect_v2_scale(seed).items():
