@@ -97,12 +97,13 @@ def test_left_right_swap_is_repaired() -> None:
 
 def test_a_swap_facing_the_camera_is_not_believed() -> None:
     # Facing the camera left and right are plain to see: a "swap" there is the prediction's
-    # mistake (e.g. after the arms left the view), and the measurement is kept.
+    # mistake (e.g. after the arms left the view), and the measurement is kept. (The feet are
+    # out of the judgement here, which would see the mirror: the next test.)
     obs, _ = _take("squat")
     body = obs.bodies[0]
     body.positions[120:132] = body.positions[120:132][:, list(KINECT_V2.mirror())]
-    kept = clean(obs, "skelfix").bodies[0].provenance
-    exchanged = clean(obs, "skelfix:swap_facing_deg=90").bodies[0].provenance
+    kept = clean(obs, "skelfix:swap_feet_m=0").bodies[0].provenance
+    exchanged = clean(obs, "skelfix:swap_feet_m=0,swap_facing_deg=90").bodies[0].provenance
     assert kept is not None
     assert exchanged is not None
     # The first frames of it are kept as measured (the gate); without the gate they are
@@ -110,6 +111,49 @@ def test_a_swap_facing_the_camera_is_not_believed() -> None:
     # body with its back to the camera: there the repair is allowed again.)
     assert not (kept[:123] == Provenance.SWAPPED).any()
     assert (exchanged[120:123] == Provenance.SWAPPED).any()
+
+
+def test_a_body_mirrored_facing_the_camera_is_exchanged_back_by_where_its_feet_point() -> None:
+    # Labels mirrored, the feet point the way the hips' line says is backwards: that is no
+    # body turned away (its feet would point away from the camera), but a mirror. It is
+    # exchanged back in every frame; without the feet the filter follows it and then
+    # "repairs" the honest frames after it for seconds.
+    obs, truth = _take("squat")
+    body = obs.bodies[0]
+    seg = slice(120, 132)
+    body.positions[seg] = body.positions[seg][:, list(KINECT_V2.mirror())]
+    wrist = J("WristLeft")
+    fixed = clean(obs, "skelfix")
+    blind = clean(obs, "skelfix:swap_feet_m=0")
+    prov = fixed.bodies[0].provenance
+    assert prov is not None
+    assert (prov[seg, wrist] == Provenance.SWAPPED).all()
+    assert not (prov[:120] == Provenance.SWAPPED).any()
+    assert not (prov[132:] == Provenance.SWAPPED).any()
+    assert _err(fixed, truth, slice(120, 200), wrist) < 0.02
+    assert _err(blind, truth, slice(120, 200), wrist) > 0.2
+
+
+def test_a_hip_line_turned_from_the_shoulders_alone_is_no_mirror() -> None:
+    # A real camera can put the hips' line far from the shoulders' (NTU's kicks: 50-100
+    # degrees): then the hips face away from the feet while the shoulders do not, and nothing
+    # is exchanged. (Both lines turned, it would be a mirror.)
+    from skelfix.bench.cases import placed
+
+    obs, _ = observe(placed(perform("squat", seconds=8.0, seed=3), 60.0), params=QUIET, seed=5)
+    body = obs.bodies[0]
+    seg = slice(120, 150)
+    hips = [J("HipLeft"), J("HipRight")]
+    body.positions[seg, hips] = body.positions[seg][:, hips[::-1]]  # the hips' line reversed
+    prov = clean(obs, "skelfix").bodies[0].provenance
+    assert prov is not None
+    assert not (prov == Provenance.SWAPPED).any()
+    # the same reversal with the shoulders' line too is taken for a mirror
+    shoulders = [J("ShoulderLeft"), J("ShoulderRight")]
+    body.positions[seg, shoulders] = body.positions[seg][:, shoulders[::-1]]
+    prov = clean(obs, "skelfix").bodies[0].provenance
+    assert prov is not None
+    assert (prov[seg] == Provenance.SWAPPED).any(axis=1).all()
 
 
 def test_hidden_elbow_is_placed_by_ik_from_the_tracked_wrist() -> None:
@@ -229,11 +273,12 @@ def _check_moved(rot: np.ndarray[Any, Any], shift: Any, method: str) -> None:
 def test_a_rigid_motion_of_the_input_moves_the_output_the_same_way(
     angle: float, ax: float, ay: float, shift: tuple[float, float, float]
 ) -> None:
-    """With swap repair at any heading, every rule uses distances and angles only."""
+    """With swap repair at any heading and the feet out of its judgement (both read the
+    ground, +Y up), every rule uses distances and angles only."""
     axis = np.array([ax, ay, 1.0]) / np.linalg.norm([ax, ay, 1.0])
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     rot = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
-    _check_moved(rot, shift, "skelfix:swap_facing_deg=90")
+    _check_moved(rot, shift, "skelfix:swap_facing_deg=90,swap_feet_m=0")
 
 
 @settings(max_examples=6, deadline=None)
@@ -508,12 +553,9 @@ def test_a_length_prior_set_in_code_is_the_one_the_tracker_starts_from() -> None
         SkelfixTracker(KINECT_V2, prior=np.ones(20))
 
 
-def test_a_filter_started_on_a_swapped_body_recovers_though_the_camera_swaps_now_and_then() -> None:
-    # Side-on, the camera swaps left and right for the first half second, so the filter starts
-    # on a mirrored body; after that it is right but for a short swap of its own every second,
-    # which interrupts the repairs of the wrong body. The repair must give way to the camera
-    # (it repairs nearly every frame: over 90 % of about the last 45), and the output must end
-    # the right way round.
+def _started_mirrored() -> tuple[Recording, Recording]:
+    """Side-on, the camera swaps left and right for the first half second, and after that for
+    3 frames of every 30."""
     from skelfix.bench.cases import placed
 
     gt = placed(perform("arm-raise", seconds=12.0, seed=3), 90.0)
@@ -525,12 +567,32 @@ def test_a_filter_started_on_a_swapped_body_recovers_though_the_camera_swaps_now
     swapped[(np.arange(obs.n_frames) % 30) < 3] = True  # 3 frames of every 30
     body.positions[swapped] = body.positions[swapped][:, mirror]
     body.states[swapped] = body.states[swapped][:, mirror]
-    out = clean(obs, "skelfix").bodies[0].positions
-    t = truth.bodies[0].positions
-    hands = [J("WristLeft"), J("ElbowLeft"), J("KneeLeft"), J("AnkleLeft")]
-    right = [KINECT_V2.mirror()[j] for j in hands]
-    own = np.linalg.norm(out[:, hands] - t[:, hands], axis=-1).mean(axis=1)
-    other = np.linalg.norm(out[:, hands] - t[:, right], axis=-1).mean(axis=1)
+    return obs, truth
+
+
+def _mirrored_frames(out: Recording, truth: Recording) -> npt.NDArray[np.bool_]:
+    """Per frame: the output's left limbs nearer the truth's right ones than its left."""
+    o, t = out.bodies[0].positions, truth.bodies[0].positions
+    limbs = [J("WristLeft"), J("ElbowLeft"), J("KneeLeft"), J("AnkleLeft")]
+    right = [KINECT_V2.mirror()[j] for j in limbs]
+    own = np.linalg.norm(o[:, limbs] - t[:, limbs], axis=-1).mean(axis=1)
+    other = np.linalg.norm(o[:, limbs] - t[:, right], axis=-1).mean(axis=1)
+    return np.asarray(own > other)
+
+
+def test_a_filter_started_on_a_swapped_body_recovers_though_the_camera_swaps_now_and_then() -> None:
+    # Without the feet to judge by, the filter starts on the mirrored body; the camera's own
+    # short swaps interrupt the repairs of the wrong body. The repair must give way to the
+    # camera (it repairs nearly every frame: over 90 % of about the last 45), and the output
+    # must end the right way round.
+    obs, truth = _started_mirrored()
+    mirrored = _mirrored_frames(clean(obs, "skelfix:swap_feet_m=0"), truth)
     late = obs.times - obs.times[0] > 6.0
-    assert (own[:15] > other[:15]).all()  # it did start mirrored
-    assert np.mean(own[late] < other[late]) > 0.95
+    assert mirrored[:15].all()  # it did start mirrored
+    assert np.mean(mirrored[late]) < 0.05
+
+
+def test_a_body_the_camera_starts_mirrored_is_never_mirrored_where_the_feet_are_seen() -> None:
+    # The same take: by where the feet point the filter starts the right way round, and stays.
+    obs, truth = _started_mirrored()
+    assert not _mirrored_frames(clean(obs, "skelfix"), truth).any()

@@ -97,7 +97,10 @@ class ReferenceTracker(Stage):
             names = ("SpineMid", "SpineShoulder", "Neck", "Head", "ShoulderLeft",
                      "ShoulderRight", "HipLeft", "HipRight")  # fmt: skip
             self.trunk = np.asarray([topology.index(n) for n in names], dtype=np.intp)
+            feet = ("FootLeft", "AnkleLeft", "FootRight", "AnkleRight")
+            self.feet = np.asarray([topology.index(n) for n in feet], dtype=np.intp)
         else:
+            self.feet = np.zeros(0, dtype=np.intp)
             self.prior = np.full(topology.n_joints, np.nan)
             self.trunk = np.zeros(0, dtype=np.intp)
         self.groups = _swap_groups(topology) if self.params.swap_repair else []
@@ -260,18 +263,24 @@ class ReferenceTracker(Stage):
         # A limb is exchanged back when it fits the prediction clearly better swapped, or a
         # little better while the whole body does (the camera tends to swap every limb at once).
         side_on = self._side_on(pred)
+        # Where the tracked feet point says which way each group's own line (hips, shoulders)
+        # should face: mirrored when every group's faces away, believed when it faces along.
+        reach = self._feet_reach(z, states)
+        with np.errstate(invalid="ignore"):
+            mirrored = np.all(reach < -p.swap_feet_m, axis=1) & np.isfinite(reach).all(axis=1)
+            upright = reach > p.swap_feet_m
         keep_all = sum(c[0] for c in costs)
         swap_all = sum(c[1] for c in costs)
         body = swap_all < p.swap_ratio * keep_all
         for g, (pairs, (keep, swap, n_ok)) in enumerate(zip(self.groups, costs, strict=True)):
             lft, rgt = pairs[:, 0], pairs[:, 1]
-            do = (
+            by_prediction = (
                 (n_ok > 0)
                 & ((swap < p.swap_ratio * keep) | (body & (swap < keep)))
                 & (keep > n_ok * 0.05**2)
                 & (self.swap_run[:, g] < 0.9)  # not locked: under 90 % of recent frames
-                & side_on
             )
+            do = mirrored | (side_on & ~upright[:, g] & by_prediction)
             # The share of recent frames exchanged, averaged over about swap_max_frames (none
             # while the body faces the camera).
             ema = self.swap_run[:, g] + (do - self.swap_run[:, g]) / p.swap_max_frames
@@ -285,6 +294,25 @@ class ReferenceTracker(Stage):
             states[np.ix_(rows, both)] = states[np.ix_(rows, other)]
             swapped[np.ix_(rows, both)] = True
         return swapped
+
+    def _feet_reach(self, z: FloatArray, states: npt.NDArray[np.int8]) -> FloatArray:
+        """``(B, groups)``: how far the tracked feet's mean ankle-to-foot step goes the way
+        each group's first pair's left-right line faces; NaN where no foot is tracked."""
+        n = z.shape[0]
+        if self.feet.size == 0 or self.params.swap_feet_m <= 0 or not self.groups:
+            return np.full((n, len(self.groups)), np.nan)
+        foot, ankle = self.feet[0::2], self.feet[1::2]
+        ok = finite_points(z[:, foot]) & finite_points(z[:, ankle])
+        ok &= (states[:, foot] == State.TRACKED) & (states[:, ankle] == State.TRACKED)
+        step = np.where(ok[..., None], z[:, foot] - z[:, ankle], 0.0)[..., [0, 2]].sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            step = step / ok.sum(axis=1)[:, None]
+            out = np.full((n, len(self.groups)), np.nan)
+            for g, pairs in enumerate(self.groups):
+                lat = z[:, pairs[0, 0]] - z[:, pairs[0, 1]]
+                face = np.stack([-lat[:, 2], lat[:, 0]], axis=-1)
+                out[:, g] = (step * face).sum(-1) / np.sqrt((face**2).sum(-1))
+        return out
 
     def _side_on(self, pred: FloatArray) -> npt.NDArray[np.bool_]:
         """``(B,)``: the predicted body turned beyond ``swap_facing_deg`` from the camera (by

@@ -259,6 +259,7 @@ LOTO_GRID: dict[str, tuple[float, ...]] = {
     "length_spread": (0.0, 0.02, 0.05, 0.1),
     "inferred_decay_s": (0.0, 0.5, 2.0),
     "swap_facing_deg": (15.0, 30.0, 90.0),
+    "swap_feet_m": (0.0, 0.04),
     "noise_inferred": (0.03, 0.06, 0.12),
     "ik_slack": (0.02, 0.05),
     "ik_residual_s": (0.0, 0.3, 1.0),

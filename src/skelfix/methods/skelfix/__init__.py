@@ -29,7 +29,11 @@ Each frame, joints are taken parent before child:
    filter's prediction; a limb pair that fits the prediction much better exchanged (ratio
    ``swap_ratio``) is exchanged back, unless it was in over 90 % of about the last
    ``swap_max_frames`` frames (then the camera is believed, so that a filter that started on
-   a swapped body recovers though the camera's own swaps interrupt the repairs);
+   a swapped body recovers though the camera's own swaps interrupt the repairs). The tracked
+   feet judge it too (``swap_feet_m``): ankle to foot points forward whichever foot is called
+   left, so a limb group whose hips' or shoulders' line faces that way is kept as measured,
+   and a body whose every line faces the other way is mirrored and exchanged back, whatever
+   the prediction says and however it faces the camera;
 2. the bone's measurement is the joint's measured position minus the parent's *output* of this
    frame: a ``Tracked`` joint with noise ``noise_tracked`` (scaled per joint by an online
    estimate of its innovation spread when ``adapt_noise``), an ``Inferred`` joint as a weak

@@ -53,7 +53,7 @@ _I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 1
 _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
 _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
 _I_SYM_TOL, _I_IK_HOLD, _I_LEARN, _I_ROBUST = 29, 30, 31, 32
-_I_FIT_SWEEPS, _I_FIT_TAU, _I_FIT_GATE, _I_FUSE_ROOT = 33, 34, 35, 36
+_I_FIT_SWEEPS, _I_FIT_TAU, _I_FIT_GATE, _I_FUSE_ROOT, _I_SWAP_FEET = 33, 34, 35, 36, 37
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -155,16 +155,70 @@ def predicted_tree(b: Arr, v: Arr, bi: int, dt: float, lengths: Arr,
 
 
 @jit_noalloc
+def _feet_forward(z: Arr, st: Arr, feet: Arr) -> tuple[float, float, bool]:
+    """The tracked feet's mean ankle-to-foot step on the ground (x, z) — the same whichever
+    foot is called left —, and whether any foot gave one (``feet``: foot, ankle, foot, ankle;
+    an inferred one is often far off)."""
+    fx, fz, n = 0.0, 0.0, 0
+    for q in range(0, feet.shape[0] - 1, 2):
+        f, a = feet[q], feet[q + 1]
+        if st[f] == S_TRACKED and st[a] == S_TRACKED and _seen(z, f) and _seen(z, a):
+            fx += z[f, 0] - z[a, 0]
+            fz += z[f, 2] - z[a, 2]
+            n += 1
+    if n == 0:
+        return 0.0, 0.0, False
+    return fx / n, fz / n, True
+
+
+@jit_noalloc
+def _facing_reach(z: Arr, a: int, c: int, fx: float, fz: float) -> float:
+    """How far (m) the step ``fx, fz`` goes the way the left-right line from ``c`` to ``a``
+    faces (that line × up; +Y up); NaN where the line is not seen."""
+    if not (_seen(z, a) and _seen(z, c)):
+        return math.nan
+    lx, lz = z[a, 0] - z[c, 0], z[a, 2] - z[c, 2]
+    norm = math.sqrt(lx * lx + lz * lz)
+    if not norm > 0:
+        return math.nan
+    return float((fx * -lz + fz * lx) / norm)
+
+
+@jit_noalloc
+def _group_reach(z: Arr, g: int, pair_l: Arr, pair_r: Arr, pair_group: Arr,
+                 fx: float, fz: float) -> float:  # fmt: skip
+    """:func:`_facing_reach` of limb group ``g``'s own left-right line (its first pair)."""
+    for q in range(pair_l.shape[0]):
+        if pair_group[q] == g:
+            return _facing_reach(z, pair_l[q], pair_r[q], fx, fz)
+    return math.nan
+
+
+@jit_noalloc
 def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
                   pair_r: Arr, pair_group: Arr, swap_run: Arr, bi: int,
-                  ratio: float, window: float, swapped: Arr, sums: Arr) -> None:  # fmt: skip
-    """Exchange back, in ``z`` and ``st``, the left/right limb groups that fit the prediction
-    clearly better swapped (or a little better while the whole body does), unless the group
-    was exchanged in over :data:`_SWAP_LOCKED` of its recent frames (``swap_run``: that share,
-    averaged over about ``window`` frames): a filter that started on a swapped body repairs
-    nearly every frame, interrupted only where the camera swaps too, and must then believe the
-    camera. ``sums`` ``(3, groups)``: scratch."""
+                  ratio: float, window: float, feet: Arr, feet_m: float, side_on: bool,
+                  swapped: Arr, sums: Arr) -> None:  # fmt: skip
+    """Exchange back, in ``z`` and ``st``, while the prediction is ``side_on`` (:func:`_side_on`),
+    the left/right limb groups that fit the prediction clearly better swapped (or a little
+    better while the whole body does), unless the group was exchanged in over
+    :data:`_SWAP_LOCKED` of its recent frames (``swap_run``: that share, averaged over about
+    ``window`` frames): a filter that started on a swapped body repairs nearly every frame,
+    interrupted only where the camera swaps too, and must then believe the camera; never a group
+    whose own left-right line (its first pair) faces where the tracked feet point, by over
+    ``feet_m``. When every group's line faces away from the feet by that much, the camera has
+    the body mirrored, whatever the prediction says and however the body is turned, and every
+    group is exchanged back (a filter that started on a swapped body predicts the swap; a
+    mirrored body facing the camera looks turned away, and its prediction turns with it).
+    ``sums`` ``(3, groups)``: scratch."""
     n_groups = swap_run.shape[1]
+    fx, fz, judged = _feet_forward(z, st, feet)
+    judged = judged and feet_m > 0
+    # Mirrored: every group's line faces away from the feet (one alone may be the hips' line
+    # turned far from the shoulders', as real cameras place them in a kick).
+    mirrored = judged
+    for g in range(n_groups):
+        mirrored = mirrored and _group_reach(z, g, pair_l, pair_r, pair_group, fx, fz) < -feet_m
     sums[:, :] = 0.0
     keep, swap, n_ok = sums[0], sums[1], sums[2]
     for q in range(pair_l.shape[0]):
@@ -181,13 +235,18 @@ def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
         swap_all += swap[g]
     body = swap_all < ratio * keep_all
     for g in range(n_groups):
-        do = (
-            n_ok[g] > 0
+        upright = judged and _group_reach(z, g, pair_l, pair_r, pair_group, fx, fz) > feet_m
+        do = mirrored or (
+            side_on
+            and not upright
+            and n_ok[g] > 0
             and (swap[g] < ratio * keep[g] or (body and swap[g] < keep[g]))
             and keep[g] > n_ok[g] * _SWAP_MIN_MISS**2
             and swap_run[bi, g] < _SWAP_LOCKED
         )
-        swap_run[bi, g] += ((1.0 if do else 0.0) - swap_run[bi, g]) / window
+        # The share of recent frames exchanged (none while the body faces the camera).
+        run = swap_run[bi, g]
+        swap_run[bi, g] = run + ((1.0 if do else 0.0) - run) / window if side_on else 0.0
         if not do:
             continue
         for q in range(pair_l.shape[0]):
@@ -621,7 +680,7 @@ def tracker_kernel(
     t: Arr, positions: Arr, states: Arr, active: Arr, out: Arr, prov: Arr, prm: Arr,
     order: Arr, parents: Arr, mirror: Arr, ik_child: Arr,
     pair_l: Arr, pair_r: Arr, pair_group: Arr, root_kids: Arr, prior: Arr, trunk: Arr,
-    fit_turns: Arr, b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
+    feet: Arr, fit_turns: Arr, b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
     t_root: Arr, t_seen: Arr, len_sum: Arr, len_n: Arr, t_learn: Arr, r_var: Arr,
     swap_run: Arr, pole: Arr, ik_res: Arr, fit_res: Arr, fit_w: Arr, fixed: Arr,
     has_fixed: bool, last_var: Arr, last_swapped: Arr,
@@ -659,12 +718,11 @@ def tracker_kernel(
                      prm[_I_PRIOR_W], trunk, 2 * prm[_I_NOISE_TRACKED] ** 2, prm[_I_SPREAD],
                      prm[_I_SYM_TOL], lengths)  # fmt: skip
         predicted_tree(b_s, v_s, bi, dt, lengths, order, parents, constrain, pred_b, pred)
-        if swap_run.shape[1] > 0 and _side_on(pred, trunk, root, prm[_I_SWAP_FACING]):
+        if swap_run.shape[1] > 0:
+            side_on = _side_on(pred, trunk, root, prm[_I_SWAP_FACING])
             _repair_swaps(z, st, pred, pair_l, pair_r, pair_group, swap_run, bi,
-                          prm[_I_SWAP_RATIO], prm[_I_SWAP_MAX], swapped, sums)  # fmt: skip
-        else:
-            for g in range(swap_run.shape[1]):
-                swap_run[bi, g] = 0.0
+                          prm[_I_SWAP_RATIO], prm[_I_SWAP_MAX], feet, prm[_I_SWAP_FEET],
+                          side_on, swapped, sums)  # fmt: skip
         for j in range(n_joints):
             seen = _seen(z, j)
             tracked[j] = seen and st[j] == S_TRACKED

@@ -86,6 +86,17 @@ class SkelfixParams:
     #: 33.77 mm; 10-20 alike, 90 all but side2's (-2.9 %), 45-75 worse (+9 to +77 % in side2).
     #: The real files' leave-joint-out is the same at every value (33.27 mm)
     swap_facing_deg: float = 15.0
+    #: left and right judged by where the tracked feet point (ankle to foot, the same whichever
+    #: foot is called left), against the way each limb group's own left-right line (hips,
+    #: shoulders) faces: a group whose line faces along the feet by more than this (m) is never
+    #: exchanged; when every group's faces away by more, the body is mirrored and exchanged
+    #: back whatever the prediction says (a filter that started on a swapped body predicts the
+    #: swap, and before this repaired the camera's honest frames for seconds); 0: off.
+    #: Tuning takes, 0 -> 0.04: MPJPE -2.6 % (plain: 23.13 -> 22.52 mm), crossing, side2 and
+    #: upper unchanged, jitter -1 %; 0.02 and 0.08 alike. The real files' leave-joint-out is
+    #: the same (33.47 mm); with one group's line enough to exchange the body it was 34.51,
+    #: a real kick's hips turned 50-100 degrees from its shoulders (NTU A050)
+    swap_feet_m: float = 0.04
     #: the spread of a bone's length around the prior, as a share of it: a short bone's prior
     #: counts as more samples (a sample's noise, 2 noise_tracked², over this spread²), a long
     #: one's as ``length_prior``; 0: plain prior. 0.05 -> 0.02 once the tuning takes' people
@@ -171,7 +182,7 @@ class SkelfixParams:
                      "length_prior", "inferred_decay_s", "length_spread", "length_gate_sigma",
                      "ik_residual_s", "symmetric_tolerance", "ik_hold_m",
                      "length_learn_s", "robust_sigmas", "tree_fit_sweeps", "tree_fit_tau_s",
-                     "tree_fit_gate_m"):  # fmt: skip
+                     "tree_fit_gate_m", "swap_feet_m"):  # fmt: skip
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise MethodError(f"{name} must be >= 0, got {v}")
@@ -205,7 +216,7 @@ PARAM_ORDER = (
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
     "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
     "symmetric_tolerance", "ik_hold_m", "length_learn_s", "robust_sigmas", "tree_fit_sweeps",
-    "tree_fit_tau_s", "tree_fit_gate_m", "fuse_inferred_root",
+    "tree_fit_tau_s", "tree_fit_gate_m", "fuse_inferred_root", "swap_feet_m",
 )  # fmt: skip
 
 

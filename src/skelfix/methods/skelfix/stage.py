@@ -25,7 +25,8 @@ __all__ = ["SkelfixTracker"]
 
 
 def _swap_groups(topology: Topology) -> list[npt.NDArray[np.intp]]:
-    """Mirror pairs grouped by limb: ``(n_pairs, 2)`` (left, right) index arrays per group."""
+    """Mirror pairs grouped by limb: ``(n_pairs, 2)`` (left, right) index arrays per group, the
+    limb's head first (shoulders, hips: the line the kernel reads the group's facing from)."""
     mirror = topology.mirror()
     paired = {j for j in range(topology.n_joints) if mirror[j] != j}
     groups: dict[int, list[tuple[int, int]]] = {}
@@ -35,7 +36,8 @@ def _swap_groups(topology: Topology) -> list[npt.NDArray[np.intp]]:
         while topology.parents[head] >= 0 and topology.parents[head] in paired:
             head = topology.parents[head]
         groups.setdefault(head, []).append((a, b))
-    return [np.asarray(g, dtype=np.intp) for g in groups.values()]
+    return [np.asarray(sorted(g, key=lambda p: p[0] != h), dtype=np.intp)
+            for h, g in groups.items()]  # fmt: skip
 
 
 def _subtree_sizes(topology: Topology) -> npt.NDArray[np.intp]:
@@ -61,6 +63,10 @@ def _ik_children(topology: Topology) -> npt.NDArray[np.intp]:
 #: bones whose samples set a body's height for the prior (often tracked, little occluded)
 _TRUNK = ("SpineMid", "SpineShoulder", "Neck", "Head", "ShoulderLeft", "ShoulderRight",
           "HipLeft", "HipRight")  # fmt: skip
+
+
+#: the joints whose step says where the feet point: foot, ankle, foot, ankle
+_FEET = ("FootLeft", "AnkleLeft", "FootRight", "AnkleRight")
 
 
 def _prior(topology: Topology) -> tuple[FloatArray, npt.NDArray[np.intp]]:
@@ -143,6 +149,8 @@ class SkelfixTracker(Stage):
         self._sample_scratch = (np.empty(j), np.empty((j, 3)), np.empty((j, 3)), np.empty((j, 5)))
         self.order = np.asarray(topology.order(), dtype=np.intp)
         self.prior, self.trunk = _prior(topology)
+        names = _FEET if topology is KINECT_V2 else ()
+        self.feet = np.asarray([topology.index(n) for n in names], dtype=np.intp)
         if prior is not None:
             if topology is not KINECT_V2 or np.shape(prior) != (topology.n_joints,):
                 raise MethodError(
@@ -223,7 +231,8 @@ class SkelfixTracker(Stage):
         those before ``last_var``, ``last_swapped`` and the scratch."""
         return (
             self._prm, self.order, self.parents, self.mirror, self.ik_child, *self._pairs,
-            self.children_of_root, self.prior, self.trunk, self.fit_turns, self.b, self.v,
+            self.children_of_root, self.prior, self.trunk, self.feet, self.fit_turns, self.b,
+            self.v,
             self.cov, self.alive, self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n,
             self.t_learn,
             self.r_var, self.swap_run, self.pole, self.ik_res, self.fit_res, self.fit_w,
