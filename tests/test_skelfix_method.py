@@ -156,6 +156,28 @@ def test_a_hip_line_turned_from_the_shoulders_alone_is_no_mirror() -> None:
     assert (prov[seg] == Provenance.SWAPPED).any(axis=1).all()
 
 
+def test_one_foot_turned_back_does_not_stop_a_swap_repair() -> None:
+    # A foot can point backwards (a pivot, in CMU 131_03): alone it would say the camera's
+    # swap is the right way round. With the other foot not tracked the feet do not judge,
+    # and the prediction repairs the swap as before.
+    from skelfix.bench.cases import placed
+
+    obs, truth = observe(placed(perform("squat", seconds=8.0, seed=3), 60.0), params=QUIET,
+                         seed=5)  # fmt: skip
+    body = obs.bodies[0]
+    foot, ankle = J("FootRight"), J("AnkleRight")
+    turned = slice(100, 150)
+    body.positions[turned, foot] = 2 * body.positions[turned, ankle] - body.positions[turned, foot]
+    body.states[turned, J("AnkleLeft")] = State.INFERRED
+    seg = slice(120, 132)
+    mirror = list(KINECT_V2.mirror())
+    body.positions[seg] = body.positions[seg][:, mirror]
+    body.states[seg] = body.states[seg][:, mirror]
+    wrist = J("WristLeft")
+    assert _err(obs, truth, seg, wrist) > 0.15
+    assert _err(clean(obs, "skelfix"), truth, seg, wrist) < 0.03
+
+
 def test_hidden_elbow_is_placed_by_ik_from_the_tracked_wrist() -> None:
     obs, truth = _take("arm-raise")
     body = obs.bodies[0]
@@ -553,12 +575,12 @@ def test_a_length_prior_set_in_code_is_the_one_the_tracker_starts_from() -> None
         SkelfixTracker(KINECT_V2, prior=np.ones(20))
 
 
-def _started_mirrored() -> tuple[Recording, Recording]:
-    """Side-on, the camera swaps left and right for the first half second, and after that for
-    3 frames of every 30."""
+def _started_mirrored(yaw_deg: float = 90.0) -> tuple[Recording, Recording]:
+    """Turned ``yaw_deg`` from the camera, which swaps left and right for the first half
+    second, and after that for 3 frames of every 30."""
     from skelfix.bench.cases import placed
 
-    gt = placed(perform("arm-raise", seconds=12.0, seed=3), 90.0)
+    gt = placed(perform("arm-raise", seconds=12.0, seed=3), yaw_deg)
     obs, truth = observe(gt, params=QUIET, seed=5)
     body = obs.bodies[0]
     mirror = list(KINECT_V2.mirror())
@@ -593,6 +615,8 @@ def test_a_filter_started_on_a_swapped_body_recovers_though_the_camera_swaps_now
 
 
 def test_a_body_the_camera_starts_mirrored_is_never_mirrored_where_the_feet_are_seen() -> None:
-    # The same take: by where the feet point the filter starts the right way round, and stays.
-    obs, truth = _started_mirrored()
+    # The same take turned 60 degrees, where both feet are tracked: by where they point the
+    # filter starts the right way round, and stays. (90 degrees, the far ankle is inferred
+    # and the feet do not judge.)
+    obs, truth = _started_mirrored(60.0)
     assert not _mirrored_frames(clean(obs, "skelfix"), truth).any()

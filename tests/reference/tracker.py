@@ -263,12 +263,14 @@ class ReferenceTracker(Stage):
         # A limb is exchanged back when it fits the prediction clearly better swapped, or a
         # little better while the whole body does (the camera tends to swap every limb at once).
         side_on = self._side_on(pred)
-        # Where the tracked feet point says which way each group's own line (hips, shoulders)
-        # should face: mirrored when every group's faces away, believed when it faces along.
-        reach = self._feet_reach(z, states)
+        # Where each tracked foot points says which way each group's own line (hips,
+        # shoulders) should face: mirrored when every group's faces away from both feet,
+        # believed when it faces along both.
+        lo, hi = self._feet_reach(z, states)
+        on = p.swap_feet_m > 0
         with np.errstate(invalid="ignore"):
-            mirrored = np.all(reach < -p.swap_feet_m, axis=1) & np.isfinite(reach).all(axis=1)
-            upright = reach > p.swap_feet_m
+            mirrored = on & np.all(hi < -p.swap_feet_m, axis=1) & (hi.shape[1] > 0)
+            upright = on & (lo > p.swap_feet_m)
         keep_all = sum(c[0] for c in costs)
         swap_all = sum(c[1] for c in costs)
         body = swap_all < p.swap_ratio * keep_all
@@ -296,22 +298,24 @@ class ReferenceTracker(Stage):
         return swapped
 
     def _feet_reach(self, z: FloatArray, states: npt.NDArray[np.int8]) -> FloatArray:
-        """``(B, groups)``: how far the tracked feet's mean ankle-to-foot step goes the way
-        each group's first pair's left-right line faces; NaN where no foot is tracked."""
+        """``(2, B, groups)``: the least and the most that a tracked foot's ankle-to-foot step
+        goes the way each group's first pair's left-right line faces; NaN unless both feet
+        are tracked."""
         n = z.shape[0]
-        if self.feet.size == 0 or self.params.swap_feet_m <= 0 or not self.groups:
-            return np.full((n, len(self.groups)), np.nan)
+        if self.feet.size == 0 or not self.groups:
+            return np.full((2, n, len(self.groups)), np.nan)
         foot, ankle = self.feet[0::2], self.feet[1::2]
         ok = finite_points(z[:, foot]) & finite_points(z[:, ankle])
         ok &= (states[:, foot] == State.TRACKED) & (states[:, ankle] == State.TRACKED)
-        step = np.where(ok[..., None], z[:, foot] - z[:, ankle], 0.0)[..., [0, 2]].sum(axis=1)
+        step = np.where(ok.all(axis=1)[:, None, None], z[:, foot] - z[:, ankle], np.nan)
+        out = np.full((2, n, len(self.groups)), np.nan)
         with np.errstate(invalid="ignore", divide="ignore"):
-            step = step / ok.sum(axis=1)[:, None]
-            out = np.full((n, len(self.groups)), np.nan)
             for g, pairs in enumerate(self.groups):
                 lat = z[:, pairs[0, 0]] - z[:, pairs[0, 1]]
                 face = np.stack([-lat[:, 2], lat[:, 0]], axis=-1)
-                out[:, g] = (step * face).sum(-1) / np.sqrt((face**2).sum(-1))
+                face = face / np.sqrt((face**2).sum(-1))[:, None]
+                per_foot = (step[..., [0, 2]] * face[:, None]).sum(-1)  # (B, feet)
+                out[0, :, g], out[1, :, g] = per_foot.min(axis=1), per_foot.max(axis=1)
         return out
 
     def _side_on(self, pred: FloatArray) -> npt.NDArray[np.bool_]:

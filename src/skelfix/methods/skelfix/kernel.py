@@ -155,23 +155,6 @@ def predicted_tree(b: Arr, v: Arr, bi: int, dt: float, lengths: Arr,
 
 
 @jit_noalloc
-def _feet_forward(z: Arr, st: Arr, feet: Arr) -> tuple[float, float, bool]:
-    """The tracked feet's mean ankle-to-foot step on the ground (x, z) — the same whichever
-    foot is called left —, and whether any foot gave one (``feet``: foot, ankle, foot, ankle;
-    an inferred one is often far off)."""
-    fx, fz, n = 0.0, 0.0, 0
-    for q in range(0, feet.shape[0] - 1, 2):
-        f, a = feet[q], feet[q + 1]
-        if st[f] == S_TRACKED and st[a] == S_TRACKED and _seen(z, f) and _seen(z, a):
-            fx += z[f, 0] - z[a, 0]
-            fz += z[f, 2] - z[a, 2]
-            n += 1
-    if n == 0:
-        return 0.0, 0.0, False
-    return fx / n, fz / n, True
-
-
-@jit_noalloc
 def _facing_reach(z: Arr, a: int, c: int, fx: float, fz: float) -> float:
     """How far (m) the step ``fx, fz`` goes the way the left-right line from ``c`` to ``a``
     faces (that line × up; +Y up); NaN where the line is not seen."""
@@ -185,13 +168,27 @@ def _facing_reach(z: Arr, a: int, c: int, fx: float, fz: float) -> float:
 
 
 @jit_noalloc
-def _group_reach(z: Arr, g: int, pair_l: Arr, pair_r: Arr, pair_group: Arr,
-                 fx: float, fz: float) -> float:  # fmt: skip
-    """:func:`_facing_reach` of limb group ``g``'s own left-right line (its first pair)."""
-    for q in range(pair_l.shape[0]):
-        if pair_group[q] == g:
-            return _facing_reach(z, pair_l[q], pair_r[q], fx, fz)
-    return math.nan
+def _feet_reach(z: Arr, st: Arr, feet: Arr, g: int, pair_l: Arr, pair_r: Arr,
+                pair_group: Arr) -> tuple[float, float]:  # fmt: skip
+    """The least and the most that a tracked foot's step (ankle to foot: the same whichever
+    foot is called left) goes the way limb group ``g``'s own left-right line (its first pair)
+    faces, over the feet ``feet`` (foot, ankle, foot, ankle); NaN unless every one is tracked
+    (an inferred foot is often far off) and the line is seen."""
+    q = 0
+    while q < pair_l.shape[0] and pair_group[q] != g:
+        q += 1
+    if q == pair_l.shape[0] or feet.shape[0] < 2:
+        return math.nan, math.nan
+    lo, hi = math.inf, -math.inf
+    for k in range(0, feet.shape[0] - 1, 2):
+        f, a = feet[k], feet[k + 1]
+        if not (st[f] == S_TRACKED and st[a] == S_TRACKED and _seen(z, f) and _seen(z, a)):
+            return math.nan, math.nan
+        r = _facing_reach(z, pair_l[q], pair_r[q], z[f, 0] - z[a, 0], z[f, 2] - z[a, 2])
+        if math.isnan(r):
+            return math.nan, math.nan
+        lo, hi = min(lo, r), max(hi, r)
+    return lo, hi
 
 
 @jit_noalloc
@@ -205,20 +202,20 @@ def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
     :data:`_SWAP_LOCKED` of its recent frames (``swap_run``: that share, averaged over about
     ``window`` frames): a filter that started on a swapped body repairs nearly every frame,
     interrupted only where the camera swaps too, and must then believe the camera; never a group
-    whose own left-right line (its first pair) faces where the tracked feet point, by over
-    ``feet_m``. When every group's line faces away from the feet by that much, the camera has
+    whose own left-right line (its first pair) faces where each tracked foot points, by over
+    ``feet_m`` (:func:`_feet_reach`). When every group's line faces away from each foot by that
+    much, the camera has
     the body mirrored, whatever the prediction says and however the body is turned, and every
     group is exchanged back (a filter that started on a swapped body predicts the swap; a
     mirrored body facing the camera looks turned away, and its prediction turns with it).
     ``sums`` ``(3, groups)``: scratch."""
     n_groups = swap_run.shape[1]
-    fx, fz, judged = _feet_forward(z, st, feet)
-    judged = judged and feet_m > 0
-    # Mirrored: every group's line faces away from the feet (one alone may be the hips' line
-    # turned far from the shoulders', as real cameras place them in a kick).
-    mirrored = judged
+    # Mirrored: every group's line faces away from each foot (one line alone may be the hips'
+    # turned far from the shoulders', as real cameras place them in a kick; one foot alone may
+    # be turned out, or pivoting).
+    mirrored = feet_m > 0 and n_groups > 0
     for g in range(n_groups):
-        mirrored = mirrored and _group_reach(z, g, pair_l, pair_r, pair_group, fx, fz) < -feet_m
+        mirrored = mirrored and _feet_reach(z, st, feet, g, pair_l, pair_r, pair_group)[1] < -feet_m
     sums[:, :] = 0.0
     keep, swap, n_ok = sums[0], sums[1], sums[2]
     for q in range(pair_l.shape[0]):
@@ -235,7 +232,7 @@ def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
         swap_all += swap[g]
     body = swap_all < ratio * keep_all
     for g in range(n_groups):
-        upright = judged and _group_reach(z, g, pair_l, pair_r, pair_group, fx, fz) > feet_m
+        upright = feet_m > 0 and _feet_reach(z, st, feet, g, pair_l, pair_r, pair_group)[0] > feet_m
         do = mirrored or (
             side_on
             and not upright

@@ -86,16 +86,19 @@ class SkelfixParams:
     #: 33.77 mm; 10-20 alike, 90 all but side2's (-2.9 %), 45-75 worse (+9 to +77 % in side2).
     #: The real files' leave-joint-out is the same at every value (33.27 mm)
     swap_facing_deg: float = 15.0
-    #: left and right judged by where the tracked feet point (ankle to foot, the same whichever
-    #: foot is called left), against the way each limb group's own left-right line (hips,
-    #: shoulders) faces: a group whose line faces along the feet by more than this (m) is never
-    #: exchanged; when every group's faces away by more, the body is mirrored and exchanged
-    #: back whatever the prediction says (a filter that started on a swapped body predicts the
-    #: swap, and before this repaired the camera's honest frames for seconds); 0: off.
-    #: Tuning takes, 0 -> 0.04: MPJPE -2.6 % (plain: 23.13 -> 22.52 mm), crossing, side2 and
-    #: upper unchanged, jitter -1 %; 0.02 and 0.08 alike. The real files' leave-joint-out is
-    #: the same (33.47 mm); with one group's line enough to exchange the body it was 34.51,
-    #: a real kick's hips turned 50-100 degrees from its shoulders (NTU A050)
+    #: left and right judged by where both feet point while both are tracked (ankle to foot,
+    #: the same whichever foot is called left), against the way each limb group's own
+    #: left-right line (hips, shoulders) faces: a group whose line faces along each foot by
+    #: more than this (m) is never exchanged; when every group's faces away from each foot by
+    #: more, the body is mirrored and exchanged back whatever the prediction says (a filter
+    #: that started on a swapped body predicts the swap, and before this repaired the camera's
+    #: honest frames for seconds); 0: off. Tuning takes, 0 -> 0.04: MPJPE -0.3 % (plain:
+    #: 23.13 -> 23.06 mm), crossing, side2 and upper unchanged; 0.02 and 0.06 alike, 0.08 as
+    #: off. The real files' leave-joint-out is the same (33.47 mm). Both guards came from data
+    #: the tuning takes lack: with one group's line enough the real files' leave-out was 34.51
+    #: (a kick in NTU A050 turns the hips 50-100 degrees from the shoulders); with one tracked
+    #: foot enough (the tuning takes' MPJPE then -2.6 %), a CMU take pivoting on one foot
+    #: (131_03) lost 1-8 mm: the built-in performer never turns a foot from its hips
     swap_feet_m: float = 0.04
     #: the spread of a bone's length around the prior, as a share of it: a short bone's prior
     #: counts as more samples (a sample's noise, 2 noise_tracked², over this spread²), a long
