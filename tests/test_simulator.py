@@ -5,13 +5,14 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 from skelfix.calibration import CameraStats, camera_stats
 from skelfix.errors import RecordingError
 from skelfix.frames import CAMERA
 from skelfix.performer import Proportions, perform
-from skelfix.recording import State
+from skelfix.recording import Recording, State
 from skelfix.simulator import CAMERAS, Camera, SimParams, observe
 from skelfix.skeleton import KINECT_V2
 
@@ -75,7 +76,12 @@ def test_swaps_happen_only_side_on(walk: tuple) -> None:  # type: ignore[type-ar
 def test_noise_grows_with_distance() -> None:
     gt = perform("arm-raise", seconds=10.0, seed=1)
     quiet = SimParams(
-        flicker_rate=0.0, swap_rate=0.0, bias_m=0.0, corr_noise_m=0.0, placement_m=0.0
+        flicker_rate=0.0,
+        swap_rate=0.0,
+        bias_m=0.0,
+        corr_noise_m=0.0,
+        placement_m=0.0,
+        foot_far_share=0.0,
     )
     errs = []
     for cam in (Camera(1.6, 1.0), Camera(3.6, 1.0)):
@@ -220,7 +226,7 @@ def test_the_slow_error_is_what_the_camera_adds_when_nothing_else_goes_wrong() -
     )
     # The placement part stays all take; shoulders and hips are placed furthest off.
     assert np.linalg.norm(slow, axis=-1).mean() > 0.005
-    none = SimParams(bias_m=0.0, placement_m=0.0)
+    none = SimParams(bias_m=0.0, placement_m=0.0, foot_far_share=0.0)
     assert not observe(gt, params=none, seed=5)[0].bodies[0].extras["slow_error"].any()
 
 
@@ -233,3 +239,50 @@ def test_the_placement_is_largest_at_the_shoulders_and_hips() -> None:
     wide = [J(n) for n in ("ShoulderLeft", "ShoulderRight", "HipLeft", "HipRight")]
     assert size[wide].min() > 2 * size[J("Head")]
     assert 0.012 < size[wide].mean() < 0.03  # placement_m 5 mm × 4
+
+
+def _foot_turns(rec: Recording) -> list[float]:
+    """Per foot of the take's first body: the median angle (degrees) of its ankle-to-foot step
+    on the ground from the way the hips' left-right line faces, where both are tracked (none
+    where never)."""
+    body = rec.bodies[0]
+    pos, states = body.positions, body.states
+    lat = pos[:, J("HipLeft")] - pos[:, J("HipRight")]
+    face = np.stack([-lat[:, 2], lat[:, 0]], axis=-1)
+    side = np.stack([lat[:, 0], lat[:, 2]], axis=-1)
+    out = []
+    for name in ("Left", "Right"):
+        foot, ankle = J("Foot" + name), J("Ankle" + name)
+        step = (pos[:, foot] - pos[:, ankle])[:, [0, 2]]
+        ok = (states[:, foot] == State.TRACKED) & (states[:, ankle] == State.TRACKED)
+        angle = np.degrees(np.arctan2((step * side).sum(-1), (step * face).sum(-1)))
+        if ok.any():
+            out.append(float(np.median(np.abs(angle[ok]))))
+    return out
+
+
+def _squat_feet(seeds: range, params: SimParams | None = None) -> npt.NDArray[np.float64]:
+    """:func:`_foot_turns` of simulated squats, one take per seed."""
+    turns = []
+    for seed in seeds:
+        obs, _ = observe(perform("squat", seconds=2.0, seed=seed), params=params, seed=seed)
+        turns += _foot_turns(obs)
+    return np.asarray(turns)
+
+
+def test_the_camera_turns_about_one_foot_in_five_far_as_the_real_files_show() -> None:
+    # The real files, per foot and take: 16 of 20 feet within 20 degrees of straight, four
+    # turned 48-100 degrees. The built-in performer's feet point straight from its hips.
+    far = float(np.mean(_squat_feet(range(40)) > 40))
+    assert 0.1 <= far <= 0.3
+    assert _squat_feet(range(10), SimParams(foot_far_share=0.0)).max() < 30
+    from .conftest import SHARED_DATA
+
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"shared recordings not present at {SHARED_DATA} (the simulated share of "
+                    "far-turned feet was checked)")  # fmt: skip
+    from skelfix.bench.cases import real_recordings
+
+    real = np.asarray([a for _, r in real_recordings(SHARED_DATA) for a in _foot_turns(r)])
+    assert len(real) >= 10
+    assert abs(far - float(np.mean(real > 40))) <= 0.1

@@ -21,7 +21,7 @@ J = KINECT_V2.index
 QUIET = SimParams(
     noise_m=0.002, corr_noise_m=0.0, bias_m=0.0, flicker_rate=0.0, swap_rate=0.0, drop_rate=0.0,
     not_tracked_share=0.0, occlusion_margin_m=-10.0, time_jitter_s=0.0, placement_m=0.0,
-    pop_rate=0.0,
+    pop_rate=0.0, foot_far_share=0.0,
 )  # fmt: skip
 
 

@@ -16,6 +16,10 @@ adds, each seeded and set by :class:`SimParams`:
   the joint's centre, and not the same on the left as on the right (the shared real files'
   limb bones differ left from right by 1.6–8 %, shoulder and hip bones by 2–40 %), most at
   the shoulders and hips, then elbows, wrists and knees (``placement_factor``);
+- **foot placement**: the camera turns some feet's ankle-to-foot step about the vertical, for
+  the whole take, and shortens it (the shared real files, per foot and take: 16 of 20 feet
+  within 20 degrees of straight, four turned 48–100 degrees, their steps 35–138 mm against
+  the body's ~100) — a slow error too;
 - **proportion drift**: a slow Ornstein–Uhlenbeck bias per joint, so bone lengths wander;
 - **occlusion** (by its own body and by other people in the room): each joint's line of sight
   from the camera is tested against capsules around the torso, head and limb segments not
@@ -124,6 +128,13 @@ class SimParams:
     #: ``placement_factor`` scales it per joint (shoulders and hips, which the real files show
     #: most unlike left from right, most)
     placement_m: float = 0.005
+    #: the share of feet, per foot and take, that the camera turns about the vertical, and how
+    #: far (degrees, inwards; the step then kept to this share of its length, at random). The
+    #: others keep their step: the placement and noise of ankle and foot already spread a
+    #: straight foot's angle by a median 10 degrees (the real files' 16 plain feet: 6)
+    foot_far_share: float = 0.2
+    foot_far_deg: tuple[float, float] = (50.0, 100.0)
+    foot_far_keep: tuple[float, float] = (0.4, 1.0)
     occlusion_margin_m: float = 0.03
     not_tracked_share: float = 0.02  # of occlusion runs (the shared real files have none)
     flicker_rate: float = 0.01  # per frame, start of a flicker run on a hand/tip/thumb
@@ -160,6 +171,8 @@ class SimParams:
                      "flicker_rate"):  # fmt: skip
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0")
+        if not 0 <= self.foot_far_share <= 1:
+            raise ValueError(f"foot_far_share must be in [0, 1], got {self.foot_far_share}")
 
 
 # Capsules (parent joint, child joint, radius m): the body's volumes for occlusion.
@@ -439,6 +452,28 @@ def observe(
     return _recordings(gt, seen, src_idx, times, truths, seed, cam_p, rot, cpos, p)
 
 
+def _foot_turns(
+    rng: np.random.Generator, truth: FloatArray, p: SimParams, down: FloatArray
+) -> FloatArray:
+    """``(F, J, 3)``: the change of the feet where the camera turns a foot's step from its
+    ankle about the vertical (``down``: the world's down in camera space), for the whole take,
+    and shortens it (:class:`SimParams`' ``foot_far_*``)."""
+    out = np.zeros_like(truth)
+    up = -down / np.linalg.norm(down)
+    for side, inward in (("Left", -1.0), ("Right", 1.0)):
+        if not rng.random() < p.foot_far_share:
+            continue
+        angle = inward * rng.uniform(*p.foot_far_deg)
+        keep = rng.uniform(*p.foot_far_keep)
+        foot, ankle = _J("Foot" + side), _J("Ankle" + side)
+        step = truth[:, foot] - truth[:, ankle]
+        c, s = np.cos(np.radians(angle)), np.sin(np.radians(angle))
+        along = (step @ up)[:, None] * up  # Rodrigues' turn about ``up``
+        turned = along + c * (step - along) + s * np.cross(up, step)
+        out[:, foot] = along + keep * (turned - along) - step
+    return out
+
+
 def _see(
     rng: np.random.Generator,
     truth: FloatArray,
@@ -469,6 +504,7 @@ def _see(
             place[_J(part + side)] *= f
     # The same all take long; from a stream of its own, so the other faults stay as they were.
     bias += rng.spawn(1)[0].normal(size=(_N, 3)) * place[:, None]
+    bias += _foot_turns(rng.spawn(1)[0], truth, p, down)
     obs = truth + noise * scale[..., None] + bias
     states = np.full((n, _N), State.TRACKED, dtype=np.int8)
     # Occlusion (by its own body and by the others): inferred (or lost) runs, with wrong but
