@@ -29,6 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .frames import WORLD
+from .metrics import bone_lengths
 from .recording import Body, Recording, State
 from .skeleton import KINECT_V2
 
@@ -50,6 +51,8 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 _J = KINECT_V2.index
+#: the joint each of :attr:`~skelfix.skeleton.Topology.bones` ends at (Kinect v2)
+_BONE_ENDS = np.asarray(KINECT_V2.bones, dtype=np.intp)[:, 1]
 
 
 #: each segment's length over the standing height, adult averages
@@ -142,9 +145,8 @@ def as_kinect_v2_measures(rec: Recording, seed: int) -> Recording:
         raise ValueError("as_kinect_v2_measures takes one Kinect v2 body")
     pos = rec.bodies[0].positions
     parents = np.asarray(KINECT_V2.parents)
-    kids = np.flatnonzero(parents >= 0)
-    length = np.full(KINECT_V2.n_joints, np.nan)
-    length[kids] = np.nanmedian(np.linalg.norm(pos[:, kids] - pos[:, parents[kids]], axis=-1), 0)
+    length = np.full(KINECT_V2.n_joints, np.nan)  # per joint: its bone's median
+    length[_BONE_ENDS] = np.nanmedian(bone_lengths(pos, KINECT_V2), axis=0)
     averages = bone_ratios()
     trunk = [_J(n) for n in TRUNK_BONES]
     per_trunk = np.sum(length[trunk]) / np.sum(averages[trunk])
@@ -407,10 +409,8 @@ def bone_ratios(shares: Mapping[str, float] | None = None) -> FloatArray:
     averages of :class:`Proportions`, each bone of a segment of ``shares`` (segment name ->
     share, :data:`SEGMENT_BONES`) times its share; NaN for the root."""
     rest = _fk(Pose(1), Proportions(1.0))[0]
-    parents = np.asarray(KINECT_V2.parents)
     out = np.full(KINECT_V2.n_joints, np.nan)
-    kids = parents >= 0
-    out[kids] = np.linalg.norm(rest[kids] - rest[parents[kids]], axis=-1)
+    out[_BONE_ENDS] = bone_lengths(rest[None], KINECT_V2)[0]
     for segment, share in (shares or {}).items():
         out[[_J(n) for n in SEGMENT_BONES[segment]]] *= share
     return out
