@@ -8,7 +8,7 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from skelfix.calibration import camera_stats
+from skelfix.calibration import camera_stats, foot_turns
 from skelfix.metrics import error_jitter_mm, lag_ms, mpjpe_mm, step_overshoot_pct
 from skelfix.recording import Body, Recording, State
 from skelfix.skeleton import KINECT_V1, KINECT_V2
@@ -64,6 +64,26 @@ def test_camera_stats_runs_and_shares() -> None:
     assert s.inferred_pct == pytest.approx(100 * 4 / (n * KINECT_V2.n_joints))
     assert s.inferred_run_mean_frames == 2.0
     assert s.inferred_run_max_frames == 3
+
+
+def test_foot_turns_by_hand() -> None:
+    # Hips along x (left at +x), so the body faces +z: the left foot steps straight that way,
+    # the right one 60 degrees off it, inwards; the right ankle is inferred in half the frames.
+    n = 10
+    j = KINECT_V2.index
+    pos = np.random.default_rng(1).normal(size=(n, KINECT_V2.n_joints, 3))  # the rest anywhere
+    pos[:, j("HipLeft")], pos[:, j("HipRight")] = [0.1, 1.0, 2.0], [-0.1, 1.0, 2.0]
+    pos[:, j("AnkleLeft")], pos[:, j("AnkleRight")] = [0.1, 0.1, 2.0], [-0.1, 0.1, 2.0]
+    pos[:, j("FootLeft")] = [0.1, 0.05, 2.1]
+    c, s = np.cos(np.radians(60)), np.sin(np.radians(60))
+    pos[:, j("FootRight")] = [-0.1 + 0.1 * s, 0.05, 2.0 + 0.1 * c]
+    st = np.full((n, KINECT_V2.n_joints), State.TRACKED, dtype=np.int8)
+    st[::2, j("AnkleRight")] = State.INFERRED
+    pos[::2, j("FootRight")] = [-0.1, 0.05, 1.9]  # backwards, but not tracked: not counted
+    rec = Recording(np.arange(n) / 30, KINECT_V2, [Body("b", pos, st, np.ones(n, dtype=bool))])
+    assert foot_turns(rec) == pytest.approx([0.0, 60.0])
+    assert camera_stats(rec).feet_turned_far_pct == pytest.approx(50.0)
+    assert foot_turns(Recording(rec.times, KINECT_V1, [])) == []
 
 
 def test_camera_stats_noise_shape_and_inferred_exit_by_hand() -> None:

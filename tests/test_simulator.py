@@ -8,11 +8,11 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from skelfix.calibration import CameraStats, camera_stats
+from skelfix.calibration import FOOT_FAR_DEG, CameraStats, camera_stats, foot_turns
 from skelfix.errors import RecordingError
 from skelfix.frames import CAMERA
 from skelfix.performer import Proportions, perform
-from skelfix.recording import Recording, State
+from skelfix.recording import State
 from skelfix.simulator import CAMERAS, Camera, SimParams, observe
 from skelfix.skeleton import KINECT_V2
 
@@ -241,41 +241,21 @@ def test_the_placement_is_largest_at_the_shoulders_and_hips() -> None:
     assert 0.012 < size[wide].mean() < 0.03  # placement_m 5 mm × 4
 
 
-def _foot_turns(rec: Recording) -> list[float]:
-    """Per foot of the take's first body: the median angle (degrees) of its ankle-to-foot step
-    on the ground from the way the hips' left-right line faces, where both are tracked (none
-    where never)."""
-    body = rec.bodies[0]
-    pos, states = body.positions, body.states
-    lat = pos[:, J("HipLeft")] - pos[:, J("HipRight")]
-    face = np.stack([-lat[:, 2], lat[:, 0]], axis=-1)
-    side = np.stack([lat[:, 0], lat[:, 2]], axis=-1)
-    out = []
-    for name in ("Left", "Right"):
-        foot, ankle = J("Foot" + name), J("Ankle" + name)
-        step = (pos[:, foot] - pos[:, ankle])[:, [0, 2]]
-        ok = (states[:, foot] == State.TRACKED) & (states[:, ankle] == State.TRACKED)
-        angle = np.degrees(np.arctan2((step * side).sum(-1), (step * face).sum(-1)))
-        if ok.any():
-            out.append(float(np.median(np.abs(angle[ok]))))
-    return out
-
-
 def _squat_feet(seeds: range, params: SimParams | None = None) -> npt.NDArray[np.float64]:
-    """:func:`_foot_turns` of simulated squats, one take per seed."""
+    """:func:`~skelfix.calibration.foot_turns` of simulated squats, one take per seed."""
     turns = []
     for seed in seeds:
         obs, _ = observe(perform("squat", seconds=2.0, seed=seed), params=params, seed=seed)
-        turns += _foot_turns(obs)
+        turns += foot_turns(obs)
     return np.asarray(turns)
 
 
 def test_the_camera_turns_about_one_foot_in_five_far_as_the_real_files_show() -> None:
-    # The real files, per foot and take: 16 of 20 feet within 20 degrees of straight, four
-    # turned 48-100 degrees. The built-in performer's feet point straight from its hips.
-    far = float(np.mean(_squat_feet(range(40)) > 40))
+    # The real files, per foot and take: 17 of 24 feet within 20 degrees of straight, four
+    # turned 74-100 degrees. The built-in performer's feet point straight from its hips.
+    far = float(np.mean(_squat_feet(range(40)) > FOOT_FAR_DEG))
     assert 0.1 <= far <= 0.3
-    assert _squat_feet(range(10), SimParams(foot_far_share=0.0)).max() < 30
+    assert _squat_feet(range(10), SimParams(foot_far_share=0.0)).max() < FOOT_FAR_DEG
     from .conftest import SHARED_DATA
 
     if not SHARED_DATA.is_dir():
@@ -283,6 +263,6 @@ def test_the_camera_turns_about_one_foot_in_five_far_as_the_real_files_show() ->
                     "far-turned feet was checked)")  # fmt: skip
     from skelfix.bench.cases import real_recordings
 
-    real = np.asarray([a for _, r in real_recordings(SHARED_DATA) for a in _foot_turns(r)])
+    real = np.asarray([a for _, r in real_recordings(SHARED_DATA) for a in foot_turns(r)])
     assert len(real) >= 10
-    assert abs(far - float(np.mean(real > 40))) <= 0.1
+    assert abs(far - float(np.mean(real > FOOT_FAR_DEG))) <= 0.1

@@ -21,10 +21,20 @@ import numpy.typing as npt
 
 from .metrics import bone_length_cv
 from .recording import Body, Recording, State
+from .skeleton import KINECT_V2
 
-__all__ = ["CameraStats", "calibration_table", "camera_stats", "segment_shares"]
+__all__ = [
+    "FOOT_FAR_DEG",
+    "CameraStats",
+    "calibration_table",
+    "camera_stats",
+    "foot_turns",
+    "segment_shares",
+]
 
 SLOW_M_S = 0.15  # "slow motion": the joint's smoothed speed below this
+#: a foot whose step turns more than this (degrees) from the way the hips face is turned far
+FOOT_FAR_DEG = 40.0
 
 
 @dataclass(frozen=True)
@@ -60,6 +70,9 @@ class CameraStats:
     #: averages (:func:`~skelfix.performer.bone_ratios`); median over bodies and bones; 1: the
     #: averages' proportions. Kinect v2 only (NaN for other skeletons)
     limb_proportion: float
+    #: the share of feet (each body's two) that the camera turns far: more than
+    #: :data:`FOOT_FAR_DEG` (:func:`foot_turns`); NaN where no foot is tracked
+    feet_turned_far_pct: float
 
 
 _PARTS = {
@@ -175,6 +188,32 @@ def _inferred_shape(rec: Recording) -> tuple[float, float]:
     )
 
 
+def foot_turns(rec: Recording) -> list[float]:
+    """Per body and foot (Kinect v2 only): the median angle (degrees, unsigned) between the
+    foot's ankle-to-foot step on the ground and the way the body's hips' left-right line faces
+    (+Y up), over the frames where foot, ankle and hips are all tracked; a foot never tracked
+    has none."""
+    if rec.topology is not KINECT_V2:
+        return []
+    j = KINECT_V2.index
+    out = []
+    for b in rec.bodies:
+        pos, st = b.positions, b.states
+        hips = (st[:, j("HipLeft")] == State.TRACKED) & (st[:, j("HipRight")] == State.TRACKED)
+        lat = pos[:, j("HipLeft")] - pos[:, j("HipRight")]
+        face = np.stack([-lat[:, 2], lat[:, 0]], axis=-1)
+        side = lat[:, [0, 2]]
+        for name in ("Left", "Right"):
+            foot, ankle = j("Foot" + name), j("Ankle" + name)
+            ok = hips & b.present & (st[:, foot] == State.TRACKED) & (st[:, ankle] == State.TRACKED)
+            step = (pos[:, foot] - pos[:, ankle])[:, [0, 2]]
+            angle = np.degrees(np.arctan2((step * side).sum(-1), (step * face).sum(-1)))
+            ok &= np.isfinite(angle)
+            if ok.any():
+                out.append(float(np.median(np.abs(angle[ok]))))
+    return out
+
+
 def camera_stats(rec: Recording) -> CameraStats:
     cvs = [c.cv for c in bone_length_cv(rec)]
     sq, count = 0.0, 0
@@ -210,6 +249,7 @@ def camera_stats(rec: Recording) -> CameraStats:
         accel.append(np.sqrt(d2_sq[tracked & np.isfinite(d2_sq)]) * 1000)
     acc = np.concatenate(accel) if accel else np.zeros(0)
     exit_mm, length_ratio = _inferred_shape(rec)
+    turns = np.asarray(foot_turns(rec))
     return CameraStats(
         bone_cv_median_pct=float(np.median(cvs)) * 100 if cvs else float("nan"),
         bone_cv_worst_pct=float(np.max(cvs)) * 100 if cvs else float("nan"),
@@ -227,7 +267,9 @@ def camera_stats(rec: Recording) -> CameraStats:
         inferred_exit_mm=exit_mm,
         inferred_length_ratio=length_ratio,
         limb_proportion=_limb_proportion(rec),
-    )
+        feet_turned_far_pct=100.0 * float(np.mean(turns > FOOT_FAR_DEG)) if turns.size
+        else float("nan"),
+    )  # fmt: skip
 
 
 def calibration_table(

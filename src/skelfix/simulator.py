@@ -17,9 +17,9 @@ adds, each seeded and set by :class:`SimParams`:
   limb bones differ left from right by 1.6–8 %, shoulder and hip bones by 2–40 %), most at
   the shoulders and hips, then elbows, wrists and knees (``placement_factor``);
 - **foot placement**: the camera turns some feet's ankle-to-foot step about the vertical, for
-  the whole take, and shortens it (the shared real files, per foot and take: 16 of 20 feet
-  within 20 degrees of straight, four turned 48–100 degrees, their steps 35–138 mm against
-  the body's ~100) — a slow error too;
+  the whole take, and shortens it (the shared real files, per foot and take,
+  :func:`~skelfix.calibration.foot_turns`: 17 of 24 feet within 20 degrees of straight, four
+  turned 74–100 degrees, steps 35–138 mm against the body's ~100) — a slow error too;
 - **proportion drift**: a slow Ornstein–Uhlenbeck bias per joint, so bone lengths wander;
 - **occlusion** (by its own body and by other people in the room): each joint's line of sight
   from the camera is tested against capsules around the torso, head and limb segments not
@@ -131,7 +131,7 @@ class SimParams:
     #: the share of feet, per foot and take, that the camera turns about the vertical, and how
     #: far (degrees, inwards; the step then kept to this share of its length, at random). The
     #: others keep their step: the placement and noise of ankle and foot already spread a
-    #: straight foot's angle by a median 10 degrees (the real files' 16 plain feet: 6)
+    #: straight foot's angle by a median 6 degrees (the real files' 20 plain feet: 7.5)
     foot_far_share: float = 0.2
     foot_far_deg: tuple[float, float] = (50.0, 100.0)
     foot_far_keep: tuple[float, float] = (0.4, 1.0)
