@@ -204,11 +204,11 @@ def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
     interrupted only where the camera swaps too, and must then believe the camera; never a group
     whose own left-right line (its first pair) faces where each tracked foot points, by over
     ``feet_m`` (:func:`_feet_reach`). When every group's line faces away from each foot by that
-    much, the camera has
-    the body mirrored, whatever the prediction says and however the body is turned, and every
-    group is exchanged back (a filter that started on a swapped body predicts the swap; a
-    mirrored body facing the camera looks turned away, and its prediction turns with it).
-    ``sums`` ``(3, groups)``: scratch."""
+    much, the camera has the body mirrored, whatever the prediction says and however the body
+    is turned, and every group is exchanged back (a filter that started on a swapped body
+    predicts the swap; a mirrored body facing the camera looks turned away, and its prediction
+    turns with it). A group exchanged changes no other group's line, nor the feet's steps as a
+    pair. ``sums`` ``(3, groups)``: scratch."""
     n_groups = swap_run.shape[1]
     # Mirrored: every group's line faces away from each foot (one line alone may be the hips'
     # turned far from the shoulders', as real cameras place them in a kick; one foot alone may
