@@ -86,6 +86,17 @@ def test_foot_turns_by_hand() -> None:
     assert foot_turns(Recording(rec.times, KINECT_V1, [])) == []
 
 
+def test_camera_stats_of_a_body_with_every_joint_at_one_point() -> None:
+    # A degenerate body (a broken exporter's zeros): no proportions, no warning, no crash.
+    n = 12
+    pos = np.zeros((n, KINECT_V2.n_joints, 3))
+    st = np.full((n, KINECT_V2.n_joints), State.TRACKED, dtype=np.int8)
+    rec = Recording(np.arange(n) / 30, KINECT_V2, [Body("b", pos, st, np.ones(n, dtype=bool))])
+    s = camera_stats(rec)
+    assert np.isnan(s.limb_proportion)
+    assert s.inferred_pct == 0.0
+
+
 def test_camera_stats_noise_shape_and_inferred_exit_by_hand() -> None:
     n, nj = 12, KINECT_V2.n_joints
     pos = np.zeros((n, nj, 3))

@@ -114,19 +114,19 @@ def _body_shares(b: Body) -> npt.NDArray[np.float64]:
     """``(25,)`` each Kinect v2 bone's median tracked length against the trunk's (SpineBase to
     Neck), as a share of the same in the adult averages; NaN where either is not measured."""
     from .performer import TRUNK_BONES, bone_ratios
-    from .skeleton import KINECT_V2
 
     prior = bone_ratios()
     trunk = [KINECT_V2.index(n) for n in TRUNK_BONES]
     lengths = np.array([_median_length(b, j, pj) if pj >= 0 else np.nan
                         for j, pj in enumerate(KINECT_V2.parents)])  # fmt: skip
-    return np.asarray((lengths / lengths[trunk].sum()) / (prior / prior[trunk].sum()))
+    total = lengths[trunk].sum()
+    if not total > 0:  # no trunk measured, or one of no length (every joint at one point)
+        return np.full(KINECT_V2.n_joints, np.nan)
+    return np.asarray((lengths / total) / (prior / prior[trunk].sum()))
 
 
 def _limb_proportion(rec: Recording) -> float:
     """:attr:`CameraStats.limb_proportion` of ``rec`` (NaN unless Kinect v2)."""
-    from .skeleton import KINECT_V2
-
     if rec.topology is not KINECT_V2:
         return float("nan")
     limbs = [KINECT_V2.index(part + side) for part in _LIMBS for side in ("Left", "Right")]
@@ -142,7 +142,6 @@ def segment_shares(recs: Sequence[Recording]) -> dict[str, tuple[float, float, i
     of that share between bodies, the number of bodies that measured it). The figures behind
     :data:`skelfix.performer.KINECT_V2_SHARES`."""
     from .performer import SEGMENT_BONES
-    from .skeleton import KINECT_V2
 
     per: dict[str, list[float]] = {k: [] for k in SEGMENT_BONES}
     for rec in recs:
