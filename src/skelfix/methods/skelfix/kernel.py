@@ -208,16 +208,17 @@ def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
     is turned, and every group is exchanged back (a filter that started on a swapped body
     predicts the swap; a mirrored body facing the camera looks turned away, and its prediction
     turns with it). A group exchanged changes no other group's line, nor the feet's steps as a
-    pair. ``sums`` ``(3, groups)``: scratch."""
+    pair. ``sums`` ``(4, groups)``: scratch."""
     n_groups = swap_run.shape[1]
+    sums[:, :] = 0.0
+    keep, swap, n_ok, least = sums[0], sums[1], sums[2], sums[3]
     # Mirrored: every group's line faces away from each foot (one line alone may be the hips'
     # turned far from the shoulders', as real cameras place them in a kick; one foot alone may
     # be turned out, or pivoting).
     mirrored = feet_m > 0 and n_groups > 0
     for g in range(n_groups):
-        mirrored = mirrored and _feet_reach(z, st, feet, g, pair_l, pair_r, pair_group)[1] < -feet_m
-    sums[:, :] = 0.0
-    keep, swap, n_ok = sums[0], sums[1], sums[2]
+        least[g], most = _feet_reach(z, st, feet, g, pair_l, pair_r, pair_group)
+        mirrored = mirrored and most < -feet_m
     for q in range(pair_l.shape[0]):
         a, c, g = pair_l[q], pair_r[q], pair_group[q]
         if not (_seen(z, a) and _seen(z, c) and _seen(pred, a) and _seen(pred, c)):
@@ -232,7 +233,7 @@ def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
         swap_all += swap[g]
     body = swap_all < ratio * keep_all
     for g in range(n_groups):
-        upright = feet_m > 0 and _feet_reach(z, st, feet, g, pair_l, pair_r, pair_group)[0] > feet_m
+        upright = feet_m > 0 and least[g] > feet_m
         do = mirrored or (
             side_on
             and not upright
@@ -270,13 +271,12 @@ def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
         a, c = trunk[4], trunk[5]
         if not (_seen(pred, a) and _seen(pred, c)):
             return True
-    lx, lz = pred[a, 0] - pred[c, 0], pred[a, 2] - pred[c, 2]
-    fx, fz = -lz, lx  # the left-right line × up: the way the body faces
-    cx, cz = -pred[root, 0], -pred[root, 2]
-    den = math.sqrt((fx * fx + fz * fz) * (cx * cx + cz * cz))
-    if not den > 0:
+    cx, cz = -pred[root, 0], -pred[root, 2]  # towards the camera
+    to_camera = math.sqrt(cx * cx + cz * cz)
+    reach = _facing_reach(pred, a, c, cx, cz)
+    if not (to_camera > 0 and not math.isnan(reach)):
         return True
-    return bool((fx * cx + fz * cz) / den < math.cos(math.radians(limit_deg)))
+    return bool(reach / to_camera < math.cos(math.radians(limit_deg)))
 
 
 @jit_noalloc
@@ -687,7 +687,7 @@ def tracker_kernel(
     ``(B, J)``; for the bodies where ``active`` ``(B,)`` (the others are left as they are) the
     state arrays are updated in place, ``out``/``prov`` written, and per joint the filter
     variance ``last_var`` and whether its measurement was exchanged. ``pts``
-    ``(3, J, 3)``, ``st``, ``lengths``, ``flags`` ``(3, J)``, ``sums`` ``(3, groups)`` and
+    ``(3, J, 3)``, ``st``, ``lengths``, ``flags`` ``(3, J)``, ``sums`` ``(4, groups)`` and
     ``acc`` ``(J, 5)`` are the caller's scratch: compiled without reference counting, the kernel
     makes no array.
 
