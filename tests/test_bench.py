@@ -133,6 +133,21 @@ def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
     row = next(r for r in floor.splitlines() if r.startswith("| sim-builtin |"))
     best = min(sim[m]["mpjpe_mm"] for m in ("raw", "one-euro", "paper"))
     assert f"| {slow:.2f} | {slow / best:.2f} | {mpjpe_ratio:.2f} |" in row
+    # The quiet camera: raw output on the takes' quiet twins, scored here from the simulator's
+    # own twins (not the bench's), and its bar.
+    from skelfix.metrics import mpjpe_mm
+
+    twins = [c for c in sim_cases(None, quick=True, quiet=True) if c.dataset == "sim-builtin"]
+    quiet_raw = np.mean([mpjpe_mm(c.quiet.bodies[0].positions, c.truth.bodies[0].positions)[0]
+                         for c in twins if c.quiet is not None])  # fmt: skip
+    assert len(twins) == len(builtin)
+    got = report["datasets"]["sim-builtin"]["quiet_camera"]
+    assert got["raw"]["mpjpe_mm"] == pytest.approx(quiet_raw, abs=1e-3)
+    assert got["raw"]["mpjpe_mm"] < sim["raw"]["mpjpe_mm"]  # the fast faults are a share of it
+    quiet = text.split("## What a filter can reach: the same camera")[1].split("\n## ")[0]
+    row = next(r for r in quiet.splitlines() if r.startswith("| sim-builtin |"))
+    assert row.startswith(f"| sim-builtin | {0.6 * best:.2f} | {quiet_raw:.2f} | ")
+    assert f"| {got['skelfix']['mpjpe_mm']:.2f} | {sim['skelfix']['mpjpe_mm']:.2f} |" in row
     ablation = text.split("## Ablation")[1].split("\n## ")[0]
     for spec in ABLATIONS.values():
         assert f"`{spec}`" in ablation

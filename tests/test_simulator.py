@@ -230,6 +230,39 @@ def test_the_slow_error_is_what_the_camera_adds_when_nothing_else_goes_wrong() -
     assert not observe(gt, params=none, seed=5)[0].bodies[0].extras["slow_error"].any()
 
 
+def test_without_its_fast_faults_the_camera_keeps_its_slow_error_and_loses_the_rest() -> None:
+    from skelfix.bench.cases import placed
+
+    gt = placed(perform("squat", seconds=8.0, seed=3), 90.0)  # side-on: the camera swaps sides
+    full, truth = observe(gt, seed=7)
+    calm, calm_truth = observe(gt, seed=7, params=SimParams().without_fast_faults())
+    a, b = full.bodies[0], calm.bodies[0]
+    np.testing.assert_array_equal(a.extras["source_frame"], b.extras["source_frame"])
+    np.testing.assert_array_equal(truth.bodies[0].positions, calm_truth.bodies[0].positions)
+    np.testing.assert_array_equal(a.extras["slow_error"], b.extras["slow_error"])
+    assert a.extras["swapped"].any()
+    assert not b.extras["swapped"].any()
+    # What is left of the error on tracked joints changes slowly: its second difference is
+    # a small part of the full camera's (white noise and pops gone: pops back, 0.22).
+    both = (a.states == State.TRACKED) & (b.states == State.TRACKED)
+    both = both[2:] & both[1:-1] & both[:-2]
+
+    def accel(body_positions: npt.NDArray[np.float64]) -> float:
+        e = body_positions - truth.bodies[0].positions
+        d2 = np.linalg.norm(e[2:] - 2 * e[1:-1] + e[:-2], axis=-1)
+        return float(np.sqrt(np.mean(d2[both] ** 2)))
+
+    assert accel(b.positions) < 0.08 * accel(a.positions)  # 0.07; the white noise back: 0.09
+    # Flicker gone: facing the camera, its hands are never hidden.
+    front = perform("arm-raise", seconds=8.0, seed=3)
+    hands = [J(n + s) for n in ("Hand", "HandTip", "Thumb") for s in ("Left", "Right")]
+    flicker = observe(front, seed=7)[0].bodies[0].states[:, hands]
+    calm_hands = observe(front, seed=7, params=SimParams().without_fast_faults())[0]
+    assert (flicker != State.TRACKED).any()
+    assert (calm_hands.bodies[0].states[:, hands] == State.TRACKED).all()
+    assert SimParams(noise_m=0.001).without_fast_faults().corr_noise_m == SimParams().corr_noise_m
+
+
 def test_the_placement_is_largest_at_the_shoulders_and_hips() -> None:
     gt = perform("arm-raise", seconds=2.0, seed=2)
     still = SimParams(bias_m=0.0)

@@ -44,7 +44,7 @@ The calibration of these defaults against the shared real Kinect v2 recordings i
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -173,6 +173,15 @@ class SimParams:
                 raise ValueError(f"{name} must be >= 0")
         if not 0 <= self.foot_far_share <= 1:
             raise ValueError(f"foot_far_share must be in [0, 1], got {self.foot_far_share}")
+
+    def without_fast_faults(self) -> SimParams:
+        """This camera with its fast faults off — white noise, pops, flicker and left/right
+        swaps — and the rest kept: placement, drift, correlated noise, occlusion and its guesses.
+        Every fault's random draws are made all the same, so a take seen by both cameras with
+        one seed has the same slow error (the guesses for hidden joints are drawn anew: which
+        joints are hidden changes with the flicker). What raw output scores on it is what a
+        filter that took out every fast fault and nothing else would score."""
+        return replace(self, noise_m=0.0, pop_rate=0.0, flicker_rate=0.0, swap_rate=0.0)
 
 
 # Capsules (parent joint, child joint, radius m): the body's volumes for occlusion.

@@ -23,6 +23,7 @@ tuning takes (:func:`tuning_cases`) use other motions and body heights as well.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -64,6 +65,19 @@ class SimCase:
     name: str
     observation: Recording
     truth: Recording
+    #: the same take seen by the camera without its fast faults
+    #: (:meth:`~skelfix.simulator.SimParams.without_fast_faults`), where asked for
+    quiet: Recording | None = None
+
+
+def _case(dataset: str, name: str, gt: Recording, camera: Camera, params: SimParams | None,
+          seed: int, others: Sequence[Recording] = (), quiet: bool = False) -> SimCase:  # fmt: skip
+    """``gt`` seen by ``camera``, and with ``quiet`` by the same camera without its fast
+    faults too."""
+    obs, truth = observe(gt, camera=camera, params=params, seed=seed, others=others)
+    calm = (params or SimParams()).without_fast_faults()
+    twin = observe(gt, camera=camera, params=calm, seed=seed, others=others)[0] if quiet else None
+    return SimCase(dataset, name, obs, truth, twin)
 
 
 def cmu_ground_truth(path: Path) -> Recording:
@@ -139,11 +153,17 @@ SCENARIOS: dict[str, dict[str, tuple[Camera, SimParams]]] = {
 
 
 def scenario_cases(
-    seconds: float, seeds: tuple[int, ...], quick: bool, *, tuning: bool = False
+    seconds: float,
+    seeds: tuple[int, ...],
+    quick: bool,
+    *,
+    tuning: bool = False,
+    quiet: bool = False,
 ) -> list[SimCase]:
     """The :data:`SCENARIOS` takes: every built-in motion (and ``seated`` with the legs out of
     view), at the report's seeds; ``tuning``: the tuning motions instead (data set names
-    prefixed ``tuning-``), the people around them doing built-in motions."""
+    prefixed ``tuning-``), the people around them doing built-in motions; ``quiet``: each
+    with its quiet twin."""
     out: list[SimCase] = []
     names = list(MOTIONS)
     for ds, cameras in SCENARIOS.items():
@@ -171,16 +191,21 @@ def scenario_cases(
                                      proportions=_person(1.80, seed + 80))  # fmt: skip
                     others = [_crossing(walker, 1.0, 1.6, 7.0)]
                 for cam, (camera, params) in list(cameras.items())[: 1 if quick else None]:
-                    obs, truth = observe(gt, camera=camera, params=params, others=others,
-                                         seed=1000 + 17 * seed)  # fmt: skip
                     label = f"tuning-{ds[4:]}" if tuning else ds
-                    out.append(SimCase(label, f"{motion}/{cam}/s{seed}", obs, truth))
+                    out.append(_case(label, f"{motion}/{cam}/s{seed}", gt, camera, params,
+                                     1000 + 17 * seed, others, quiet))  # fmt: skip
     return out
 
 
 def sim_cases(
-    data_dir: Path | None, *, quick: bool, seeds: tuple[int, ...] = BENCH_SEEDS
+    data_dir: Path | None,
+    *,
+    quick: bool,
+    seeds: tuple[int, ...] = BENCH_SEEDS,
+    quiet: bool = False,
 ) -> list[SimCase]:
+    """The report's simulated takes; with ``quiet`` each one's quiet twin too
+    (:attr:`SimCase.quiet`)."""
     cams = ["front"] if quick else list(CAMERAS)
     seeds = seeds[:1] if quick else seeds
     seconds = 8.0 if quick else 20.0
@@ -188,16 +213,16 @@ def sim_cases(
     for motion in MOTIONS:
         for seed, cam in _takes(seeds, cams):
             gt = perform(motion, seconds=seconds, seed=seed, proportions=_person(1.75, seed))
-            obs, truth = observe(gt, camera=CAMERAS[cam], seed=1000 + 17 * seed)
-            out.append(SimCase("sim-builtin", f"{motion}/{cam}/s{seed}", obs, truth))
-    out += scenario_cases(seconds, seeds, quick)
+            out.append(_case("sim-builtin", f"{motion}/{cam}/s{seed}", gt, CAMERAS[cam], None,
+                             1000 + 17 * seed, quiet=quiet))  # fmt: skip
+    out += scenario_cases(seconds, seeds, quick, quiet=quiet)
     bvh_dir = data_dir / "cmu_mocap_bvh" if data_dir else None
     if bvh_dir and bvh_dir.is_dir():
         for i, path in enumerate(sorted(bvh_dir.glob("*.bvh"))):
             gt = as_kinect_v2_measures(cmu_ground_truth(path), seed=9000 + i)
             for seed, cam in _takes(seeds, cams):
-                obs, truth = observe(gt, camera=CAMERAS[cam], seed=1000 + 17 * seed)
-                out.append(SimCase("sim-cmu", f"{path.stem}/{cam}/s{seed}", obs, truth))
+                out.append(_case("sim-cmu", f"{path.stem}/{cam}/s{seed}", gt, CAMERAS[cam],
+                                 None, 1000 + 17 * seed, quiet=quiet))  # fmt: skip
     return out
 
 
@@ -211,8 +236,8 @@ def tuning_cases(seconds: float = 20.0, *, scenarios: bool = False) -> list[SimC
             height = 1.55 + 0.35 * k / max(len(TUNING_SEEDS) - 1, 1)
             gt = perform(motion, seconds=seconds, seed=seed, proportions=_person(height, seed))
             for cam in CAMERAS:
-                obs, truth = observe(gt, camera=CAMERAS[cam], seed=1000 + 17 * seed)
-                out.append(SimCase("tuning", f"{motion}/{cam}/s{seed}", obs, truth))
+                out.append(_case("tuning", f"{motion}/{cam}/s{seed}", gt, CAMERAS[cam], None,
+                                 1000 + 17 * seed))  # fmt: skip
     if scenarios:
         out += scenario_cases(seconds, TUNING_SEEDS, False, tuning=True)
     return out

@@ -66,6 +66,8 @@ REFERENCE_FILTERS = (
     "kinect-holt", "kinect-holt:some-latency", "kinect-holt:very-smooth", "kinect-holt:v2-port",
     "one-euro", "lerp",
 )  # fmt: skip
+#: the methods also run on the takes seen by the camera without its fast faults
+QUIET_METHODS = ("raw", "skelfix")
 #: ``skelfix`` with one component switched off at a time (the ablation table)
 ABLATIONS = {
     "swap repair": "skelfix:swap_repair=false",
@@ -136,6 +138,9 @@ class Table:
     per_take: dict[str, dict[str, float]] = field(default_factory=dict)
     #: simulated data: the mean size of the camera's slow error (mm), see :func:`slow_error_mm`
     slow_error_mm: float = float("nan")
+    #: simulated data: per method (raw, skelfix), its metrics on the takes' quiet twins (the
+    #: camera without its fast faults), scored on the full camera's joints, see :func:`_quiet`
+    quiet: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 def nanmean(values: Sequence[float]) -> float:
@@ -359,6 +364,11 @@ def prior_cross_validated(
     }  # fmt: skip
 
 
+def _rounded(row: dict[str, float]) -> dict[str, float | None]:
+    """A row of metrics for ``report.json``: four decimals, None where not finite."""
+    return {k: (None if not np.isfinite(v) else round(v, 4)) for k, v in row.items()}
+
+
 def _json_ready(value: Any) -> Any:
     """``value`` (dicts, lists and tuples of numbers and text) as strict JSON takes it: a
     figure that is not finite (no data for it) becomes null, a numpy number a plain one."""
@@ -456,6 +466,14 @@ def _evaluate(
         for m, rows in by_method.items():
             tables[ds].rows[m] = {k: nanmean([r[k] for r in rows]) for k in rows[0]}
             tables[ds].rows[m]["overshoot_pct"] = overshoot[m]
+    calm = [c for c in cases if c.quiet is not None]
+    for m in (m for m in QUIET_METHODS if m in methods and calm):
+        outs = clean_many([c.quiet for c in calm if c.quiet is not None], m)
+        by_ds: dict[str, list[dict[str, float]]] = {}
+        for case, out in zip(calm, outs, strict=True):
+            by_ds.setdefault(case.dataset, []).append(sim_metrics(out, case))
+        for ds, rows in by_ds.items():
+            tables[ds].quiet[m] = {k: nanmean([r[k] for r in rows]) for k in rows[0]}
     # Jitter as a ratio to raw's, per data set.
     for t in tables.values():
         raw_j = t.rows.get("raw", {}).get("jitter_mm", np.nan)
@@ -567,6 +585,43 @@ def _floor(tables: list[Table]) -> list[str]:
         removed = _ratio(best - me, best - t.slow_error_mm)
         out.append(f"| {t.name} | {t.slow_error_mm:.2f} | {_ratio(t.slow_error_mm, best):.2f} | "
                    f"{_ratio(me, best):.2f} | {100 * removed:.0f} % |")  # fmt: skip
+    return [*out, ""]
+
+
+def _quiet(tables: list[Table]) -> list[str]:
+    """Each simulated data set's bars against what raw output and ``skelfix`` score on the same
+    takes seen by the camera without its fast faults."""
+    rows = [t for t in tables if "raw" in t.quiet and "raw" in t.rows]
+    if not rows:
+        return []
+    out = [
+        "## What a filter can reach: the same camera without its fast faults",
+        "",
+        "Every take seen again by the same simulated camera with its fast faults off (white "
+        "noise, pops, flicker, left/right swaps) and the rest kept (placement, drift, "
+        "correlated noise, occlusion and its guesses; the same slow error, drawn with the same "
+        "seed). Raw output there scores what a filter that took out every fast fault and "
+        "nothing else would score; `skelfix` there, what its model of the body adds to that. "
+        "Both are scored on the full camera's tracked and untracked joints. A bar below raw's "
+        "quiet figure is met only by taking out error that changes more slowly than the lag "
+        "allows a filter to see.",
+        "",
+        "| data set | MPJPE bar (0.6 × best) | raw, quiet | skelfix, quiet | skelfix | "
+        "untracked bar (0.5 × paper) | raw, quiet | skelfix, quiet | jitter / raw: raw, quiet "
+        "| skelfix, quiet |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for t in rows:
+        raw, me = t.rows["raw"], t.rows.get("skelfix", {})
+        q_raw, q_me = t.quiet["raw"], t.quiet.get("skelfix", {})
+        bar = 0.6 * t.rows[_best_baseline(t)]["mpjpe_mm"]
+        un_bar = 0.5 * t.rows["paper"]["mpjpe_untracked_mm"] if "paper" in t.rows else np.nan
+        cells = [bar, q_raw["mpjpe_mm"], q_me.get("mpjpe_mm", np.nan), me.get("mpjpe_mm", np.nan),
+                 un_bar, q_raw["mpjpe_untracked_mm"], q_me.get("mpjpe_untracked_mm", np.nan),
+                 _ratio(q_raw["jitter_mm"], raw["jitter_mm"]),
+                 _ratio(q_me.get("jitter_mm", np.nan), raw["jitter_mm"])]  # fmt: skip
+        text = ["n/a" if not np.isfinite(v) else f"{v:.2f}" for v in cells]
+        out.append(f"| {t.name} | " + " | ".join(text) + " |")
     return [*out, ""]
 
 
@@ -715,6 +770,7 @@ def _markdown(
         lines.append("")
     lines += _targets(tables)
     lines += _floor(tables)
+    lines += _quiet(tables)
     lines += _per_take(tables)
     lines += _cv_section(cv or [], prior_cv)
     lines += _ablation(tables)
@@ -850,7 +906,7 @@ def run_bench(
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     data = data_dir if data_dir and data_dir.is_dir() else None
-    cases = sim_cases(data, quick=quick)
+    cases = sim_cases(data, quick=quick, quiet=True)
     real = real_recordings(data)
     echo(
         f"bench: {len(cases)} simulated takes, {len(real)} real recordings, "
@@ -891,10 +947,12 @@ def run_bench(
                     if np.isfinite(t.slow_error_mm)
                     else {}
                 ),
-                "methods": {
-                    m: {k: (None if not np.isfinite(v) else round(v, 4)) for k, v in row.items()}
-                    for m, row in t.rows.items()
-                },
+                **(
+                    {"quiet_camera": {m: _rounded(row) for m, row in t.quiet.items()}}
+                    if t.quiet
+                    else {}
+                ),
+                "methods": {m: _rounded(row) for m, row in t.rows.items()},
                 **(
                     {
                         "per_take_loo_error_mm": {
