@@ -461,7 +461,7 @@ def observe(
     return _recordings(gt, seen, src_idx, times, truths, seed, cam_p, rot, cpos, p)
 
 
-def _foot_turns(
+def _turned_feet(
     rng: np.random.Generator, truth: FloatArray, p: SimParams, down: FloatArray
 ) -> FloatArray:
     """``(F, J, 3)``: the change of the feet where the camera turns a foot's step from its
@@ -513,7 +513,7 @@ def _see(
             place[_J(part + side)] *= f
     # The same all take long; from a stream of its own, so the other faults stay as they were.
     bias += rng.spawn(1)[0].normal(size=(_N, 3)) * place[:, None]
-    bias += _foot_turns(rng.spawn(1)[0], truth, p, down)
+    bias += _turned_feet(rng.spawn(1)[0], truth, p, down)
     obs = truth + noise * scale[..., None] + bias
     states = np.full((n, _N), State.TRACKED, dtype=np.int8)
     # Occlusion (by its own body and by the others): inferred (or lost) runs, with wrong but
