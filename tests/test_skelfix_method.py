@@ -620,3 +620,36 @@ def test_a_body_the_camera_starts_mirrored_is_never_mirrored_where_the_feet_are_
     # and the feet do not judge.)
     obs, truth = _started_mirrored(60.0)
     assert not _mirrored_frames(clean(obs, "skelfix"), truth).any()
+
+
+def _crossed(motion: str, seed: int) -> tuple[Recording, Recording]:
+    """``motion`` seen from the front while someone walks to and fro between the camera and
+    the performer, 1 m nearer, 1.6 m either side (the performer's joints hidden and found
+    again each time the walker passes)."""
+    from skelfix.bench.cases import placed
+    from skelfix.simulator import Camera
+
+    gt = perform(motion, seconds=8.0, seed=seed)
+    walker = placed(perform("walk-circle", seconds=8.0, seed=seed + 1), 0.0, dz=-1.0)
+    walker.bodies[0].positions[..., 0] += 1.6 * np.sin(2 * np.pi * walker.times / 7.0)[:, None]
+    return observe(gt, camera=Camera(2.8, 1.0), params=SimParams(fov_deg=(70.6, 60.0)),
+                   seed=seed, others=[walker])  # fmt: skip
+
+
+def test_a_joint_found_again_is_reached_over_two_frames_not_in_one_jump() -> None:
+    # Where someone crosses in front, most of the output's jitter comes within a few frames of
+    # a joint changing state; the first frame a joint is tracked again counts four times its
+    # variance (found_again_var). Measured here: jitter -2.9, -0.7, -0.8 % on these three
+    # takes (without the rule, exactly as without: 1.00), MPJPE +0.25, +0.08, +0.06 %.
+    from skelfix.metrics import error_jitter_mm, mpjpe_mm
+
+    jitter, mpjpe = [], []
+    for motion, seed in (("squat", 11), ("arm-raise", 12), ("shoulder-stretch", 13)):
+        obs, truth = _crossed(motion, seed)
+        t, frames = truth.bodies[0].positions, obs.bodies[0].extras["source_frame"]
+        outs = [clean(obs, spec).bodies[0].positions
+                for spec in ("skelfix:found_again_var=1", "skelfix")]  # fmt: skip
+        jitter.append(error_jitter_mm(outs[1], t, frames) / error_jitter_mm(outs[0], t, frames))
+        mpjpe.append(mpjpe_mm(outs[1], t)[0] / mpjpe_mm(outs[0], t)[0])
+    assert np.mean(jitter) < 0.99
+    assert max(mpjpe) < 1.005

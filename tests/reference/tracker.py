@@ -509,6 +509,9 @@ class ReferenceTracker(Stage):
             grow = 1 + (np.where(np.isfinite(unseen), unseen, 0.0) / p.inferred_decay_s
                         if p.inferred_decay_s > 0 else 0.0)  # fmt: skip
             r_inf = np.where(first, p.noise_inferred**2, (p.noise_inferred * grow) ** 2)
+            # A joint tracked again after a gap counts found_again_var times its variance.
+            again = tr & (unseen > 1.5 * dt[:, None])
+            r_tr = np.where(again, r_tr * p.found_again_var, r_tr)
             r = np.where(tr, r_tr, np.where(inf, r_inf, np.nan))
             # Huber's rule only where the joint was tracked the frame before too.
             steady = tr & (unseen <= 1.5 * dt[:, None])

@@ -86,6 +86,7 @@ ABLATIONS = {
     "swap repair only side-on": "skelfix:swap_facing_deg=90",
     "a guessed root placed by its tracked children too": "skelfix:fuse_inferred_root=false",
     "tree fit to the camera's joints": "skelfix:tree_fit_sweeps=0",
+    "a joint found again measured softly its first frame": "skelfix:found_again_var=1",
     "speed-adapted process noise (best fixed noise instead)": (
         "skelfix:speed_gain=0,accel_psd_bone=0.5,accel_psd_root=0.5"
     ),
@@ -275,6 +276,7 @@ LOTO_GRID: dict[str, tuple[float, ...]] = {
     "symmetric_tolerance": (0.0, 0.03),
     "coast_tau_s": (0.15, 0.3, 0.6),
     "tree_fit_tau_s": (0.05, 0.1, 0.2),
+    "found_again_var": (1.0, 4.0, 9.0),
 }
 
 

@@ -54,6 +54,7 @@ _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
 _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
 _I_SYM_TOL, _I_IK_HOLD, _I_LEARN, _I_ROBUST = 29, 30, 31, 32
 _I_FIT_SWEEPS, _I_FIT_TAU, _I_FIT_GATE, _I_FUSE_ROOT, _I_SWAP_FEET = 33, 34, 35, 36, 37
+_I_FOUND_AGAIN = 38
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -431,6 +432,8 @@ def _bone_measurement(j: int, z: Arr, ax: float, ay: float, az: float, tracked: 
             inf = False
     if tracked[j]:
         var = r_var[bi, j] if prm[_I_ADAPT] > 0 else prm[_I_NOISE_TRACKED] ** 2
+        if unseen_s > 1.5 * dt:  # found again after a gap (NaN, never seen before: not)
+            var *= prm[_I_FOUND_AGAIN]
         return float(var), mx, my, mz
     grow = 1.0
     if prm[_I_INFERRED_DECAY] > 0 and not math.isnan(unseen_s):

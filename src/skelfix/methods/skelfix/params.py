@@ -100,6 +100,16 @@ class SkelfixParams:
     #: foot enough (the tuning takes' MPJPE then -2.6 %), a CMU take pivoting on one foot
     #: (131_03) lost 1-8 mm: the built-in performer never turns a foot from its hips
     swap_feet_m: float = 0.04
+    #: a joint the camera tracks again after a gap (hidden, or seen only as a guess) is
+    #: measured, that first frame, with this many times its variance (1: as any other): the
+    #: output then reaches the camera's place over two frames, not in one jump. Most of the
+    #: jitter where people cross is within 3 frames of a joint changing state (63 % of the
+    #: squared jitter on tuning-crossing, in 15 % of its frames). Tuning takes, 1 -> 4: jitter
+    #: -2.8 % (plain), -5.5 % (crossing), -2.9 % (side2), -3.3 % (upper), MPJPE +0.0, +0.1,
+    #: +0.2, +0.0 %, leave-joint-out 34.12 -> 34.11 mm; 9: jitter -3 to -7 % at MPJPE +0.3 %
+    #: (crossing, side2); 25 worse than 9. The real files' leave-joint-out 33.47 -> 33.46 mm
+    #: (9: 33.44)
+    found_again_var: float = 4.0
     #: the spread of a bone's length around the prior, as a share of it: a short bone's prior
     #: counts as more samples (a sample's noise, 2 noise_tracked², over this spread²), a long
     #: one's as ``length_prior``; 0: plain prior. 0.05 -> 0.02 once the tuning takes' people
@@ -175,6 +185,8 @@ class SkelfixParams:
     tree_fit_gate_m: float = 0.05
 
     def __post_init__(self) -> None:
+        if not self.found_again_var >= 1:
+            raise MethodError(f"found_again_var must be at least 1, got {self.found_again_var}")
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
                     "noise_ik", "init_speed_m_s")  # fmt: skip
         for name in positive:
@@ -219,7 +231,7 @@ PARAM_ORDER = (
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
     "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
     "symmetric_tolerance", "ik_hold_m", "length_learn_s", "robust_sigmas", "tree_fit_sweeps",
-    "tree_fit_tau_s", "tree_fit_gate_m", "fuse_inferred_root", "swap_feet_m",
+    "tree_fit_tau_s", "tree_fit_gate_m", "fuse_inferred_root", "swap_feet_m", "found_again_var",
 )  # fmt: skip
 
 
