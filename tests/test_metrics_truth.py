@@ -173,3 +173,39 @@ def test_segment_shares_by_hand() -> None:
     other = Recording(np.arange(3) / 30, KINECT_V1, [])
     with pytest.raises(ValueError, match="Kinect v2"):
         segment_shares([other])
+
+
+def test_bone_cv_by_part_by_hand() -> None:
+    # A still body whose left hip bone alternates 9 and 11 cm (CV 10 %) and whose right elbow
+    # bone alternates 27 and 33 cm (CV 10 %); every other bone keeps its length.
+    from skelfix.performer import perform
+
+    still = perform("shoulder-stretch", seconds=1.0, seed=1).bodies[0].positions[:1]
+    pos = np.repeat(still, 40, axis=0)
+    j = KINECT_V2.index
+
+    def stretch(joint: str, lengths: FloatArr) -> None:
+        parent = KINECT_V2.parents[j(joint)]
+        bone = pos[:, j(joint)] - pos[:, parent]
+        moved = pos[:, parent] + bone / np.linalg.norm(bone, axis=-1)[:, None] * lengths[:, None]
+        shift = moved - pos[:, j(joint)]
+        for k in range(KINECT_V2.n_joints):  # the joint and everything below it move together
+            a = k
+            while a >= 0 and a != j(joint):
+                a = KINECT_V2.parents[a]
+            if a == j(joint):
+                pos[:, k] += shift
+
+    stretch("HipLeft", np.tile([0.09, 0.11], 20))
+    stretch("ElbowRight", np.tile([0.27, 0.33], 20))
+    body = Body("b", pos, np.full(pos.shape[:2], State.TRACKED, dtype=np.int8), np.ones(40, bool))
+    s = camera_stats(Recording(np.arange(40) / 30, KINECT_V2, [body]))
+    # Girdles: four bones (shoulders, hips), one at 10 %: median of 0, 0, 0, 10.
+    assert s.bone_cv_girdles_pct == pytest.approx(0.0, abs=1e-6)
+    # Limbs: eight bones, one at 10 %: the median is still 0.
+    assert s.bone_cv_limbs_pct == pytest.approx(0.0, abs=1e-6)
+    stretch("HipRight", np.tile([0.09, 0.11], 20))
+    stretch("ShoulderLeft", np.tile([0.18, 0.22], 20))
+    body.positions = pos
+    s = camera_stats(Recording(np.arange(40) / 30, KINECT_V2, [body]))
+    assert s.bone_cv_girdles_pct == pytest.approx(10.0, abs=1e-6)  # 0, 10, 10, 10

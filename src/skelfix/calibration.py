@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .metrics import bone_length_cv
+from .metrics import BoneCV, bone_length_cv
 from .recording import Body, Recording, State
 from .skeleton import KINECT_V2
 
@@ -56,6 +56,11 @@ class CameraStats:
     asymmetry_pct: float
     asymmetry_girdles_pct: float
     asymmetry_limbs_pct: float
+    #: the tracked length's CV, median over bodies and the shoulder and hip bones (each from
+    #: its trunk joint), and over the limb bones (elbow, wrist, knee, ankle), %: how much a
+    #: camera lets a bone change length, part by part
+    bone_cv_girdles_pct: float
+    bone_cv_limbs_pct: float
     #: the shape of the noise: median and 99th percentile of a tracked joint's |second
     #: difference| (mm per frame²) — real Kinect v2 files are tiny most frames, with rare jumps
     accel_p50_mm: float
@@ -93,6 +98,14 @@ def _median_length(b: Body, j: int, pj: int) -> float:
     if ok.sum() < 10:
         return float("nan")
     return float(np.median(np.linalg.norm(b.positions[ok, j] - b.positions[ok, pj], axis=-1)))
+
+
+def _part_cv(cvs: Sequence[BoneCV], parts: Sequence[str]) -> float:
+    """Median over bodies and bones (ending at joint ``part`` Left/Right) of the tracked
+    length's CV, %; NaN where none is measured."""
+    names = {p + side for p in parts for side in ("Left", "Right")}
+    out = [c.cv * 100 for c in cvs if c.bone.split("-")[-1] in names]
+    return float(np.median(out)) if out else float("nan")
 
 
 def _asymmetry(rec: Recording, parts: Sequence[str]) -> float:
@@ -214,7 +227,8 @@ def foot_turns(rec: Recording) -> list[float]:
 
 
 def camera_stats(rec: Recording) -> CameraStats:
-    cvs = [c.cv for c in bone_length_cv(rec)]
+    bone_cvs = bone_length_cv(rec)
+    cvs = [c.cv for c in bone_cvs]
     sq, count = 0.0, 0
     accel: list[npt.NDArray[np.float64]] = []
     inferred = not_tracked = total = 0
@@ -261,6 +275,8 @@ def camera_stats(rec: Recording) -> CameraStats:
         asymmetry_pct=_asymmetry(rec, _GIRDLES + _LIMBS),
         asymmetry_girdles_pct=_asymmetry(rec, _GIRDLES),
         asymmetry_limbs_pct=_asymmetry(rec, _LIMBS),
+        bone_cv_girdles_pct=_part_cv(bone_cvs, _GIRDLES),
+        bone_cv_limbs_pct=_part_cv(bone_cvs, _LIMBS),
         accel_p50_mm=float(np.percentile(acc, 50)) if acc.size else float("nan"),
         accel_p99_mm=float(np.percentile(acc, 99)) if acc.size else float("nan"),
         inferred_exit_mm=exit_mm,
