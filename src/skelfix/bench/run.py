@@ -402,15 +402,21 @@ def _overshoot(method: str) -> float:
     return step_overshoot_pct(out[20:, :, 0].mean(axis=1), 0.10)
 
 
-def _live_cost_us(method: str, b: Body, frames: int = 300) -> float:
+def _live_cost_us(method: str, b: Body, frames: int = 300, repeats: int = 5) -> float:
+    """µs per frame of a live pipeline on ``b`` after 30 frames' warm-up: the best of
+    ``repeats`` runs (one run of a few milliseconds catches any hiccup of a shared machine)."""
     frames = min(frames, b.positions.shape[0])
-    live = LivePipeline(method, KINECT_V2)
-    for f in range(min(30, frames)):
-        live.process(f / 30, {"x": BodyFrame(b.positions[f], b.states[f])})
-    t0 = time.perf_counter()
-    for f in range(30, frames):
-        live.process(f / 30, {"x": BodyFrame(b.positions[f], b.states[f])})
-    return (time.perf_counter() - t0) / (frames - 30) * 1e6
+
+    def once() -> float:
+        live = LivePipeline(method, KINECT_V2)
+        for f in range(min(30, frames)):
+            live.process(f / 30, {"x": BodyFrame(b.positions[f], b.states[f])})
+        t0 = time.perf_counter()
+        for f in range(30, frames):
+            live.process(f / 30, {"x": BodyFrame(b.positions[f], b.states[f])})
+        return (time.perf_counter() - t0) / (frames - 30) * 1e6
+
+    return min(once() for _ in range(repeats))
 
 
 def _evaluate(
