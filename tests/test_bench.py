@@ -125,7 +125,7 @@ def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
     # The floor: the camera's slow error, as the simulator made it, against the same baseline.
     from skelfix.bench.cases import sim_cases
 
-    builtin = [c for c in sim_cases(None, quick=True) if c.dataset == "sim-builtin"]
+    builtin = [c for c in sim_cases(None, quick=True, quiet=True) if c.dataset == "sim-builtin"]
     slow = np.mean([np.linalg.norm(c.observation.bodies[0].extras["slow_error"], axis=-1).mean()
                     for c in builtin]) * 1000  # fmt: skip
     assert report["datasets"]["sim-builtin"]["slow_error_mm"] == pytest.approx(slow, abs=1e-3)
@@ -137,10 +137,9 @@ def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
     # own twins (not the bench's), and its bar.
     from skelfix.metrics import mpjpe_mm
 
-    twins = [c for c in sim_cases(None, quick=True, quiet=True) if c.dataset == "sim-builtin"]
     quiet_raw = np.mean([mpjpe_mm(c.quiet.bodies[0].positions, c.truth.bodies[0].positions)[0]
-                         for c in twins if c.quiet is not None])  # fmt: skip
-    assert len(twins) == len(builtin)
+                         for c in builtin if c.quiet is not None])  # fmt: skip
+    assert all(c.quiet is not None for c in builtin)
     got = report["datasets"]["sim-builtin"]["quiet_camera"]
     assert got["raw"]["mpjpe_mm"] == pytest.approx(quiet_raw, abs=1e-3)
     assert got["raw"]["mpjpe_mm"] < sim["raw"]["mpjpe_mm"]  # the fast faults are a share of it

@@ -75,8 +75,10 @@ def _case(dataset: str, name: str, gt: Recording, camera: Camera, params: SimPar
     """``gt`` seen by ``camera``, and with ``quiet`` by the same camera without its fast
     faults too."""
     obs, truth = observe(gt, camera=camera, params=params, seed=seed, others=others)
+    if not quiet:
+        return SimCase(dataset, name, obs, truth)
     calm = (params or SimParams()).without_fast_faults()
-    twin = observe(gt, camera=camera, params=calm, seed=seed, others=others)[0] if quiet else None
+    twin = observe(gt, camera=camera, params=calm, seed=seed, others=others)[0]
     return SimCase(dataset, name, obs, truth, twin)
 
 

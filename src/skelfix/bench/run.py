@@ -474,11 +474,11 @@ def _evaluate(
         for m, rows in by_method.items():
             tables[ds].rows[m] = {k: nanmean([r[k] for r in rows]) for k in rows[0]}
             tables[ds].rows[m]["overshoot_pct"] = overshoot[m]
-    calm = [c for c in cases if c.quiet is not None]
-    for m in (m for m in QUIET_METHODS if m in methods and calm):
-        outs = clean_many([c.quiet for c in calm if c.quiet is not None], m)
+    calm = [(c, c.quiet) for c in cases if c.quiet is not None]
+    for m in [m for m in QUIET_METHODS if m in methods] if calm else []:
+        outs = clean_many([q for _, q in calm], m)
         by_ds: dict[str, list[dict[str, float]]] = {}
-        for case, out in zip(calm, outs, strict=True):
+        for (case, _), out in zip(calm, outs, strict=True):
             by_ds.setdefault(case.dataset, []).append(sim_metrics(out, case))
         for ds, rows in by_ds.items():
             tables[ds].quiet[m] = {k: nanmean([r[k] for r in rows]) for k in rows[0]}

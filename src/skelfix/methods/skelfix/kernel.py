@@ -55,6 +55,9 @@ _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25
 _I_SYM_TOL, _I_IK_HOLD, _I_LEARN, _I_ROBUST = 29, 30, 31, 32
 _I_FIT_SWEEPS, _I_FIT_TAU, _I_FIT_GATE, _I_FUSE_ROOT, _I_SWAP_FEET = 33, 34, 35, 36, 37
 _I_FOUND_AGAIN = 38
+#: a joint last tracked more than this many frames ago comes back after a gap (else it was
+#: tracked the frame before: a dropped frame or two of time jitter is no gap)
+_GAP_FRAMES = 1.5
 #: a body's height (m) before any of its trunk bones was measured (the prior's scale)
 DEFAULT_HEIGHT_M = 1.70
 #: σ (m) of a root the camera only inferred
@@ -421,7 +424,8 @@ def _bone_measurement(j: int, z: Arr, ax: float, ay: float, az: float, tracked: 
     the anchor ``a*``): tracked as measured; inferred as a direction at the bone's length,
     refused beyond ``inferred_gate_deg`` (its cosine ``cos_gate``) of the predicted bone, its
     σ growing by one ``noise_inferred`` every ``inferred_decay_s`` since the joint was last tracked
-    (``unseen_s``; a camera's guess grows stale); first seen inferred, as is."""
+    (``unseen_s``; a camera's guess grows stale); first seen inferred, as is. A tracked joint
+    found again after a gap counts ``found_again_var`` times its variance."""
     mx, my, mz = z[j, 0] - ax, z[j, 1] - ay, z[j, 2] - az
     inf = inferred[j] and not math.isnan(length)
     if inf and prm[_I_INFERRED_GATE] < 180:
@@ -432,7 +436,7 @@ def _bone_measurement(j: int, z: Arr, ax: float, ay: float, az: float, tracked: 
             inf = False
     if tracked[j]:
         var = r_var[bi, j] if prm[_I_ADAPT] > 0 else prm[_I_NOISE_TRACKED] ** 2
-        if unseen_s > 1.5 * dt:  # found again after a gap (NaN, never seen before: not)
+        if unseen_s > _GAP_FRAMES * dt:  # found again (NaN, never tracked before: not)
             var *= prm[_I_FOUND_AGAIN]
         return float(var), mx, my, mz
     grow = 1.0
@@ -759,12 +763,13 @@ def tracker_kernel(
             pj = parents[j]
             length = lengths[j]
             ax, ay, az = out[bi, pj, 0], out[bi, pj, 1], out[bi, pj, 2]  # the anchor
+            unseen = t[bi] - t_seen[bi, j]
             r, zx, zy, zz = _bone_measurement(j, z, ax, ay, az, tracked, inferred, length, b_s,
-                                              v_s, bi, dt, r_var, prm,
-                                              t[bi] - t_seen[bi, j], cos_gate)  # fmt: skip
+                                              v_s, bi, dt, r_var, prm, unseen,
+                                              cos_gate)  # fmt: skip
             # Huber's rule only on a joint tracked the frame before too: one the camera finds
             # again is far from the prediction by the prediction's fault, not the camera's.
-            steady = tracked[j] and t[bi] - t_seen[bi, j] <= 1.5 * dt
+            steady = tracked[j] and unseen <= _GAP_FRAMES * dt
             robust = prm[_I_ROBUST] if steady else 0.0
             if tracked[j]:
                 t_seen[bi, j] = t[bi]
