@@ -154,7 +154,8 @@ def test_azure_skeleton_in_sdk_layout() -> None:
     pos, states = bodies["7"]
 
     def kinect(j: int) -> np.ndarray[Any, Any]:
-        return np.array([-mm[j, 0], -mm[j, 1], mm[j, 2]]) / 1000.0
+        metres: np.ndarray[Any, Any] = np.array([-mm[j, 0], -mm[j, 1], mm[j, 2]]) / 1000.0
+        return metres
 
     # K4ABT_JOINT_PELVIS 0 → SpineBase, SHOULDER_LEFT 5, KNEE_RIGHT 23, HEAD 26 (the SDK's enum).
     for name, k in (("SpineBase", 0), ("ShoulderLeft", 5), ("KneeRight", 23), ("Head", 26)):

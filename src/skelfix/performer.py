@@ -201,8 +201,9 @@ class Pose:
 
 
 def _smooth_step(u: FloatArray) -> FloatArray:
-    u = np.clip(u, 0.0, 1.0)
-    return u * u * (3 - 2 * u)
+    c: FloatArray = np.clip(u, 0.0, 1.0)
+    step: FloatArray = c * c * (3 - 2 * c)
+    return step
 
 
 def _hold_cycle(t: FloatArray, period: float) -> tuple[FloatArray, FloatArray]:

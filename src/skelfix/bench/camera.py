@@ -59,7 +59,7 @@ def photo_video(
         raise OSError(f"OpenCV cannot write {path}")
     k = np.arange(frames) / max(frames - 1, 1)
     scale = scales[0] + (scales[1] - scales[0]) * k
-    left = np.round(shift_px[0] + (shift_px[1] - shift_px[0]) * k)
+    left = np.asarray(np.round(shift_px[0] + (shift_px[1] - shift_px[0]) * k), dtype=np.float64)
     for s, x0 in zip(scale, left.astype(int), strict=True):
         img = cv2.resize(bgr, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
         canvas = np.full((h, w, 3), 90, np.uint8)
