@@ -177,10 +177,15 @@ def _sniff(text: str) -> str | None:
     return None
 
 
+def _by_extension(path: Path) -> list[str]:
+    """The formats whose extensions include ``path``'s."""
+    ext = suffix(path)
+    return [f.name for f in FORMATS.values() if ext in f.extensions]
+
+
 def detect_format(path: Path, text: str) -> str:
     """Format name for a file: by unique extension, else by content; raises when unknown."""
-    ext = suffix(path)
-    by_ext = [f.name for f in FORMATS.values() if ext in f.extensions]
+    by_ext = _by_extension(path)
     if len(by_ext) == 1:
         return by_ext[0]
     sniffed = _sniff(text)
@@ -212,13 +217,13 @@ def read(
         options: reader settings.
     """
     p = Path(path)
-    binary = FORMATS.get(fmt or "") or next(
-        (f for f in FORMATS.values() if f.bytes_reader and suffix(p) in f.extensions), None
-    )
+    by_ext = _by_extension(p)
+    named = fmt or (by_ext[0] if len(by_ext) == 1 else None)  # known before reading, or not
+    binary = FORMATS.get(named or "")
     if binary is not None and binary.bytes_reader is not None:
         return binary.bytes_reader(p)
     text = read_text(p)
-    name = fmt or detect_format(p, text)
+    name = named or detect_format(p, text)
     spec = FORMATS.get(name)
     if spec is None:
         raise UnknownFormatError(f"unknown format {name!r}; known: {', '.join(sorted(FORMATS))}")
