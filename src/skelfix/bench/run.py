@@ -319,17 +319,22 @@ def cross_validated(
 
 
 def prior_cross_validated(
-    loo: list[tuple[str, Recording, int, slice]], real: list[tuple[str, Recording]]
+    loo: list[tuple[str, Recording, int, slice]],
+    real: list[tuple[str, Recording]],
+    shipped_loo_mm: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
     """The ``skelfix`` length prior's shares (:data:`~skelfix.performer.KINECT_V2_SHARES`,
     measured on every real take) as if each take's had been measured on the other takes only
     (:func:`~skelfix.calibration.segment_shares`): per held-out take, its leave-joint-out error
     and bone CV (median and worst, %) with that prior, against the shipped prior's; means over
-    the takes, and each fold's range of limb shares."""
+    the takes, and each fold's range of limb shares. ``shipped_loo_mm``: the shipped prior's
+    mean leave-joint-out error per take where the caller has it already (else it is run)."""
     from ..methods.skelfix import SkelfixTracker
     from ..performer import bone_ratios
 
-    shipped_errs = _leave_out("skelfix", loo, real)[2]
+    if shipped_loo_mm is None:
+        by_take = _leave_out("skelfix", loo, real)[2]
+        shipped_loo_mm = {name: float(np.mean(e)) for name, e in by_take.items()}
     shipped_cv = [_bone_cv(out) for out in clean_many([r for _, r in real], "skelfix")]
     folds, per_take = [], {}
     for k, (held, rec) in enumerate(real):
@@ -346,8 +351,7 @@ def prior_cross_validated(
         folds.append((min(limbs), max(limbs)))
         per_take[held] = {
             "loo_mm": float(np.mean(errs)) if errs else float("nan"),
-            "shipped_loo_mm": float(np.mean(shipped_errs[held])) if held in shipped_errs
-            else float("nan"),
+            "shipped_loo_mm": shipped_loo_mm.get(held, float("nan")),
             "bone_cv_median_pct": med, "bone_cv_worst_pct": worst,
             "shipped_bone_cv_median_pct": shipped_cv[k][0],
             "shipped_bone_cv_worst_pct": shipped_cv[k][1],
@@ -931,8 +935,13 @@ def run_bench(
         "data": "shared recordings" if data else "none (built-in motions only)",
     }
     cv = cross_validated(loo_copies(real), real) if real and "skelfix" in methods else []
+    # The shipped prior's own runs are the table's: not run again.
+    shipped = {take: row["skelfix"] for t in tables for take, row in t.per_take.items()
+               if "skelfix" in row}  # fmt: skip
     prior_cv = (
-        prior_cross_validated(loo_copies(real), real) if real and "skelfix" in methods else None
+        prior_cross_validated(loo_copies(real), real, shipped)
+        if real and "skelfix" in methods
+        else None
     )
     (out_dir / "report.md").write_text(
         _markdown(tables, calibration, settings, methods, cv, prior_cv)
