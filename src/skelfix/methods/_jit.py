@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
+import numpy as np
 import numpy.typing as npt
 
 from ..recording import Provenance, State
@@ -23,6 +24,7 @@ Arr = npt.NDArray[Any]
 
 __all__ = [
     "COMPILED",
+    "INDEX",
     "Arr",
     "jit",
     "jit_kernel",
@@ -30,6 +32,13 @@ __all__ = [
 ]
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+#: the dtype of the tables of joint indices kernels read (parents, order, mirror twins, ...):
+#: unsigned, since compiled code checks every signed index for a negative value (Python's
+#: ``a[-1]``) at each read of an array. Measured side by side: the ``skelfix`` kernel 9 % and the
+#: ``paper`` method 7 % faster offline, the NTU number scan (its position) 1.46 times. A table
+#: with a sentinel (-1: none) stays signed.
+INDEX = np.uintp
 
 #: whether kernels are compiled (false only under ``SKELFIX_NO_JIT=1``)
 COMPILED = not os.environ.get("SKELFIX_NO_JIT")

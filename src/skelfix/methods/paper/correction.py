@@ -49,7 +49,16 @@ import numpy.typing as npt
 
 from ...errors import MethodError
 from ...skeleton import Topology
-from .._jit import P_ESTIMATED, P_FITTED, P_TRACKED, P_UNTRACKED, S_TRACKED, Arr, jit_noalloc
+from .._jit import (
+    INDEX,
+    P_ESTIMATED,
+    P_FITTED,
+    P_TRACKED,
+    P_UNTRACKED,
+    S_TRACKED,
+    Arr,
+    jit_noalloc,
+)
 from ..base import FloatArray, Stage
 
 __all__ = [
@@ -256,8 +265,9 @@ class BoneCorrection(Stage):
         self.topology = topology
         self.params = params or CorrectionParams()
         self.limb = limb_joints(topology)
-        self.parents = np.maximum(topology.parent_array(), 0)  # the root points at itself
-        self.order = np.asarray(topology.order(), dtype=np.intp)
+        # Unsigned, as kernels read index tables (INDEX); the root points at itself.
+        self.parents = np.maximum(topology.parent_array(), 0).astype(INDEX)
+        self.order = np.asarray(topology.order(), dtype=INDEX)
         super().__init__(topology.n_joints, batch)
         self.on_estimate = np.zeros((batch, topology.n_joints), dtype=bool)
 

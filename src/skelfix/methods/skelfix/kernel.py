@@ -155,7 +155,7 @@ def predicted_tree(b: Arr, v: Arr, bi: int, dt: float, lengths: Arr,
             )
         pj = parents[j]
         for k in range(3):
-            pred[j, k] = pred_b[j, k] if pj < 0 else pred[pj, k] + pred_b[j, k]
+            pred[j, k] = pred_b[j, k] if pj == j else pred[pj, k] + pred_b[j, k]
 
 
 @jit_noalloc
@@ -298,7 +298,7 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
     added = False
     for j in range(z.shape[0]):
         pj = parents[j]
-        if pj < 0 or not (tracked[j] and tracked[pj]):
+        if pj == j or not (tracked[j] and tracked[pj]):
             continue
         n = len_n[bi, j]
         if (prm[_I_LEN_SAMPLES] > 0 and not n < prm[_I_LEN_SAMPLES]) or (

@@ -10,6 +10,7 @@ import numpy.typing as npt
 
 from ...errors import MethodError
 from ...skeleton import KINECT_V2, Topology
+from .._jit import INDEX
 from ..base import BONE_CV, FloatArray, Stage
 from .kernel import (
     body_lengths,
@@ -69,14 +70,14 @@ _TRUNK = ("SpineMid", "SpineShoulder", "Neck", "Head", "ShoulderLeft", "Shoulder
 _FEET = ("FootLeft", "AnkleLeft", "FootRight", "AnkleRight")
 
 
-def _prior(topology: Topology) -> tuple[FloatArray, npt.NDArray[np.intp]]:
+def _prior(topology: Topology) -> tuple[FloatArray, npt.NDArray[np.uintp]]:
     """The population prior (each bone over body height) and the trunk bones, for Kinect v2;
     none (NaN, empty) for other topologies."""
     from ...performer import kinect_v2_bone_ratios
 
     if topology is not KINECT_V2:
-        return np.full(topology.n_joints, np.nan), np.zeros(0, dtype=np.intp)
-    return kinect_v2_bone_ratios(), np.asarray([topology.index(n) for n in _TRUNK], dtype=np.intp)
+        return np.full(topology.n_joints, np.nan), np.zeros(0, dtype=INDEX)
+    return kinect_v2_bone_ratios(), np.asarray([topology.index(n) for n in _TRUNK], dtype=INDEX)
 
 
 def _fit_turns(topology: Topology) -> npt.NDArray[np.bool_]:
@@ -130,14 +131,16 @@ class SkelfixTracker(Stage):
             )
         self.topology = topology
         self.params = params or SkelfixParams()
-        self.parents = topology.parent_array()
-        self.mirror = np.asarray(topology.mirror(), dtype=np.intp)
+        # Index tables unsigned (:data:`~skelfix.methods._jit.INDEX`); the root is its own parent.
+        self.parents = np.where(topology.parent_array() < 0, np.arange(topology.n_joints),
+                                topology.parent_array()).astype(INDEX)  # fmt: skip
+        self.mirror = np.asarray(topology.mirror(), dtype=INDEX)
         self.groups = _swap_groups(topology) if self.params.swap_repair else []
-        self.children_of_root = np.asarray(topology.children(topology.root), dtype=np.intp)
+        self.children_of_root = np.asarray(topology.children(topology.root), dtype=INDEX)
         self.ik_child = _ik_children(topology)
         self.fixed: FloatArray | None = None
         pairs = [(int(a), int(c), g) for g, grp in enumerate(self.groups) for a, c in grp]
-        left, right, group = np.asarray(pairs, dtype=np.intp).reshape(-1, 3).T
+        left, right, group = np.asarray(pairs, dtype=INDEX).reshape(-1, 3).T
         self._pairs = (left.copy(), right.copy(), group.copy())  # contiguous, for the kernel
         self._no_fixed = np.empty((batch, topology.n_joints))
         self._prm = pack(self.params)
@@ -147,10 +150,10 @@ class SkelfixTracker(Stage):
                          np.empty((j, 5)))  # fmt: skip
         # :meth:`sample`'s scratch (lengths, two (J, 3) and the fit's sums), made once too
         self._sample_scratch = (np.empty(j), np.empty((j, 3)), np.empty((j, 3)), np.empty((j, 5)))
-        self.order = np.asarray(topology.order(), dtype=np.intp)
+        self.order = np.asarray(topology.order(), dtype=INDEX)
         self.prior, self.trunk = _prior(topology)
         names = _FEET if topology is KINECT_V2 else ()
-        self.feet = np.asarray([topology.index(n) for n in names], dtype=np.intp)
+        self.feet = np.asarray([topology.index(n) for n in names], dtype=INDEX)
         if prior is not None:
             if topology is not KINECT_V2 or np.shape(prior) != (topology.n_joints,):
                 raise MethodError(
@@ -201,8 +204,8 @@ class SkelfixTracker(Stage):
 
     def _length_args(
         self,
-    ) -> tuple[FloatArray | npt.NDArray[np.intp], bool, FloatArray, bool, FloatArray, float,
-               npt.NDArray[np.intp], float, float, float]:  # fmt: skip
+    ) -> tuple[npt.NDArray[np.uintp], bool, FloatArray, bool, FloatArray, float,
+               npt.NDArray[np.uintp], float, float, float]:  # fmt: skip
         """:func:`body_lengths`'s arguments after the body's index: its tables and settings."""
         prm = self.params
         return (self.mirror, prm.symmetric_lengths, *self._fixed_lengths(), self.prior,
