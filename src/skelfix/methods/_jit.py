@@ -35,9 +35,10 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 #: the dtype of the tables of joint indices kernels read (parents, order, mirror twins, ...):
 #: unsigned, since compiled code checks every signed index for a negative value (Python's
-#: ``a[-1]``) at each read of an array. Measured side by side: the ``skelfix`` kernel 9 % and the
-#: ``paper`` method 7 % faster offline, the NTU number scan (its position) 1.46 times. A table
-#: with a sentinel (-1: none) stays signed.
+#: ``a[-1]``) at each read of an array. Measured side by side in one run (the same kernels
+#: given signed and unsigned tables, best of 11): ``skelfix`` and ``paper`` each 7 % faster
+#: offline; the NTU number scan, whose position is unsigned, 1.46 times. A table with a
+#: sentinel (-1: none) stays signed.
 INDEX = np.uintp
 
 #: whether kernels are compiled (false only under ``SKELFIX_NO_JIT=1``)
