@@ -286,3 +286,31 @@ def test_info_names_dropped_frames(capsys: pytest.CaptureFixture[str], tmp_path:
     assert code == 0
     assert main(["info", str(p)]) == 0
     assert "3 dropped frames (gaps up to 100 ms)" in capsys.readouterr().out
+
+
+def test_a_marker_set_is_refused_by_skelfix_with_the_methods_that_take_it(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """A recording without bones (the UI-PRMD Vicon markers) cannot be cleaned by ``skelfix``:
+    the one line says so and names per-point methods, and the first of them does clean it."""
+    from skelfix.skeleton import VICON_PLUGIN_GAIT_39
+
+    markers = VICON_PLUGIN_GAIT_39
+
+    rng = np.random.default_rng(3)
+    n, j = 60, markers.n_joints
+    pos = rng.normal(size=(1, j, 3)) * 0.3 + [0, 1, 2.5] + rng.normal(size=(n, j, 3)) * 0.002
+    states = np.full((n, j), 2, dtype=np.int8)
+    rec = Recording(np.arange(n) / 100.0, markers, [Body("0", pos, states, np.ones(n, bool))])
+    src = tmp_path / "markers.csv"
+    skelfix.write(rec, src)
+    argv = ["clean", str(src), "-o", str(tmp_path / "out.csv"), "--topology", markers.name]
+    code, line = _one_line(capsys, argv)
+    assert code == 2
+    assert "needs a skeleton with bones" in line
+    assert "--method paper-kalman" in line
+    code, _ = _one_line(capsys, [*argv, "--method", "paper-kalman"])
+    assert code == 0
+    out = skelfix.read(tmp_path / "out.csv")
+    assert out.n_frames == n
+    assert np.isfinite(out.bodies[0].positions).all()

@@ -127,7 +127,8 @@ class SkelfixTracker(Stage):
         :func:`skelfix.performer.kinect_v2_bone_ratios`, on Kinect v2 only)."""
         if not topology.has_bones:
             raise MethodError(
-                f"method skelfix needs a skeleton with bones; {topology.name} has none"
+                f"method skelfix needs a skeleton with bones; {topology.name} has none (a "
+                "marker set: --method paper-kalman or one-euro filter each point on its own)"
             )
         self.topology = topology
         self.params = params or SkelfixParams()
