@@ -299,3 +299,18 @@ def test_the_camera_turns_about_one_foot_in_five_far_as_the_real_files_show() ->
     real = np.asarray([a for _, r in real_recordings(SHARED_DATA) for a in foot_turns(r)])
     assert len(real) >= 10
     assert abs(far - float(np.mean(real > FOOT_FAR_DEG))) <= 0.1
+
+
+def test_the_slow_drift_is_as_large_in_the_first_frames_as_later() -> None:
+    """The camera's drift and correlated noise (:func:`_smooth_ou`) have their stationary spread
+    from the first frame, as a camera that has been running: a take's first second, where a
+    body's bone lengths are learnt, is seen no worse than the rest. Started at its OU's value,
+    the spread began at 1.41 of it and took ~3 τ to settle."""
+    from skelfix.simulator import _smooth_ou
+
+    for tau in (0.25, 1.5):
+        x = _smooth_ou(np.random.default_rng(0), 200, (20_000,), 1.0, tau, 1 / 30)
+        spread = x.std(axis=1)
+        assert 0.95 < spread[0] < 1.05, tau
+        assert np.all(spread[:60] < 1.1), tau
+        assert 0.95 < spread[150:].mean() < 1.05, tau

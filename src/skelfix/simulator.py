@@ -261,11 +261,17 @@ def _smooth_ou(
     """:func:`_ou` through a first-order low-pass of the same time constant, scaled back to
     std ``sigma``: a slow error that changes smoothly from frame to frame (a plain OU's steps
     are a random walk's, ~0.5 σ per frame at τ = 0.25 s: ten times the real files' typical
-    frame-to-frame change)."""
+    frame-to-frame change).
+
+    The low-pass starts at the OU's first value shrunk to the low-passed spread,
+    √(1 + a²)/(1 + a) of it: a camera that has been running, within 7 % of ``sigma`` from the
+    first frame. Started at the OU's value itself, the error began at 1.41 ``sigma`` and took
+    about 3 τ to settle, so that every take's first seconds, where a body's lengths are
+    learnt, were seen worse than the rest (no extra draw: the other faults stay as they were)."""
     x = _ou(rng, n, shape, sigma, tau, dt)
     a = np.exp(-dt / tau) if tau > 0 else 0.0
     out = np.empty_like(x)
-    out[0] = x[0]
+    out[0] = x[0] * (np.sqrt(1 + a * a) / (1 + a))
     for k in range(1, n):
         out[k] = a * out[k - 1] + (1 - a) * x[k]
     return np.asarray(out * ((1 + a) / np.sqrt(1 + a * a)))
