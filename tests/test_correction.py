@@ -11,7 +11,9 @@ import pytest
 
 from skelfix.methods.paper import BoneCorrection, CorrectionParams, limb_joints
 from skelfix.recording import Provenance, State
-from skelfix.skeleton import KINECT_V2, Topology
+from skelfix.skeleton import KINECT_V2, VICON_PLUGIN_GAIT_39, Topology
+
+from .reference.bones import ReferenceBones
 
 # root -> a -> b -> c is a chain; root -> d is a branch.
 CHAIN = Topology("chain", ("root", "a", "b", "c", "d"), (-1, 0, 1, 2, 0))
@@ -134,3 +136,48 @@ def test_bad_parameters_are_refused() -> None:
         CorrectionParams(warmup=0)
     with pytest.raises(ValueError, match="outside"):
         CorrectionParams(outside="ignore")  # type: ignore[arg-type]
+
+
+# Two trees and a loose marker: root0 -> a, root1 -> b, m alone.
+FOREST = Topology("forest", ("root0", "a", "root1", "b", "m"), (-1, 0, -1, 2, -1))
+
+
+def test_a_joint_without_a_parent_has_no_bone_to_joint_0() -> None:
+    """Every parentless joint is a root: nothing measures or fits its distance from joint 0 (a
+    marker set's markers move freely), and a second tree's bone hangs from its own root. This
+    fails where parentless joints were taken as children of joint 0 (their distance to it
+    clamped into the band)."""
+    bc = BoneCorrection(FOREST, CorrectionParams(warmup=1))
+    states = np.full((1, 5), T, dtype=np.int8)
+    rest = [(0, 0, 0), (0, 1, 0), (2, 0, 0), (2, 1, 0), (5, 0, 0)]
+    bc.step(np.zeros(1), _frame(rest), states)
+    moved = [(0, 0, 0), (0, 1.02, 0), (3, 0, 0), (3, 1.02, 0), (9, 0, 0)]
+    out, prov = bc.step(np.zeros(1), _frame(moved), states)
+    np.testing.assert_allclose(out[0, [0, 2, 4]], np.asarray(moved)[[0, 2, 4]], atol=0)
+    np.testing.assert_allclose(out[0, 3], [3, 1.0, 0], atol=1e-12)  # fitted from root1
+    assert list(prov[0]) == [Provenance.TRACKED, Provenance.FITTED, Provenance.TRACKED,
+                             Provenance.FITTED, Provenance.TRACKED]  # fmt: skip
+    np.testing.assert_allclose(bc.mean_length[0, [1, 3]], [1.01, 1.01], atol=1e-12)
+    inferred = states.copy()
+    inferred[0, 4] = INF
+    _, prov = bc.step(np.zeros(1), _frame(moved), inferred)
+    assert prov[0, 4] == Provenance.UNTRACKED  # the camera's guess passes through as one
+
+
+def test_marker_set_markers_pass_stage_1_as_the_numpy_reference_has_them() -> None:
+    """The Vicon marker set (39 markers, no bones) through the kernel and through the numpy
+    reference (an independent definition): the same output, every marker as measured (a lost
+    one stays lost: stage 2 predicts it)."""
+    vicon = VICON_PLUGIN_GAIT_39
+    rng = np.random.default_rng(2)
+    kernel, ref = BoneCorrection(vicon), ReferenceBones(vicon)
+    base = rng.normal(0, 0.3, (vicon.n_joints, 3))
+    for f in range(30):
+        x = (base + rng.normal(0, 0.05, base.shape))[None]
+        states = np.where(rng.random((1, vicon.n_joints)) < 0.2, INF, T).astype(np.int8)
+        x[0, rng.integers(1, vicon.n_joints)] = np.nan  # (marker 0, the first root, is held)
+        out, prov = kernel.step(np.full(1, f / 30), x, states)
+        r_out, r_prov = ref.step(np.full(1, f / 30), x, states)
+        np.testing.assert_array_equal(out, x)
+        np.testing.assert_array_equal(out, r_out)
+        np.testing.assert_array_equal(prov, r_prov)

@@ -16,6 +16,8 @@ Per body and frame, joints are visited parent before child (level by level from 
   corrected parent along a chosen direction (provenance ``estimated``): a *limb* joint takes its
   parent's corrected bone direction (straightening the chain, the paper's "rest position"); a
   *fixed* joint takes the last output direction of its own bone.
+- a joint without a parent other than the first root (every marker of a marker set, which has
+  no bones) has nothing to be fitted to: it passes through as the camera gave it.
 - a joint that cannot be estimated yet (no ``L̄`` after the warm-up, or no direction ever seen)
   passes through as the camera gave it — its inferred guess or NaN — with provenance ``untracked``.
 
@@ -197,6 +199,14 @@ def correction_kernel(
         for k in range(1, n_joints):
             j = order[k]
             p = parents[j]
+            if p == j:  # another root (a marker set's markers): no bone, as the camera gave it
+                for a in range(3):
+                    out[b, j, a] = positions[b, j, a]
+                has_j = not math.isnan(positions[b, j, 0])
+                meas = (has_j and states[b, j] == S_TRACKED) if reestimate else has_j
+                prov[b, j] = P_TRACKED if meas else P_UNTRACKED
+                on_est[b, j] = False
+                continue
             has_j = not math.isnan(positions[b, j, 0])
             has_p = not math.isnan(positions[b, p, 0])
             tr_j = has_j and states[b, j] == S_TRACKED
@@ -265,8 +275,9 @@ class BoneCorrection(Stage):
         self.topology = topology
         self.params = params or CorrectionParams()
         self.limb = limb_joints(topology)
-        # Unsigned, as kernels read index tables (INDEX); the root points at itself.
-        self.parents = np.maximum(topology.parent_array(), 0).astype(INDEX)
+        # Unsigned, as kernels read index tables (INDEX); a root points at itself.
+        parents = topology.parent_array()
+        self.parents = np.where(parents < 0, np.arange(len(parents)), parents).astype(INDEX)
         self.order = np.asarray(topology.order(), dtype=INDEX)
         super().__init__(topology.n_joints, batch)
         self.on_estimate = np.zeros((batch, topology.n_joints), dtype=bool)
