@@ -653,3 +653,27 @@ def test_a_joint_found_again_is_reached_over_two_frames_not_in_one_jump() -> Non
         mpjpe.append(mpjpe_mm(outs[1], t)[0] / mpjpe_mm(outs[0], t)[0])
     assert np.mean(jitter) < 0.99
     assert max(mpjpe) < 1.005
+
+
+def test_a_skeleton_of_several_trees_is_refused_not_cleaned_to_nan() -> None:
+    """A topology made in code with two trees and a loose marker (a body and a prop): the
+    kernel places one tree from its root, and left every joint of the others NaN. ``skelfix``
+    refuses it, naming the joints without a parent and the methods that take it, and ``paper``
+    cleans it with every joint kept."""
+    from skelfix.errors import MethodError
+    from skelfix.skeleton import Topology
+
+    forest = Topology("forest", ("root0", "a", "root1", "b", "m"), (-1, 0, -1, 2, -1))
+    rng = np.random.default_rng(4)
+    n = 60
+    rest = np.array([[0, 1, 2], [0, 1.3, 2], [0.5, 1, 2], [0.5, 1.3, 2], [1, 1, 2]])
+    pos = rest + rng.normal(size=(n, 5, 3)) * 0.003
+    states = np.full((n, 5), State.TRACKED, dtype=np.int8)
+    rec = Recording(np.arange(n) / 30.0, forest, [Body("0", pos, states, np.ones(n, bool))])
+    with pytest.raises(MethodError, match=r"needs one tree.*\(root0, root1, m\).*--method paper"):
+        clean(rec, "skelfix")
+    with pytest.raises(MethodError, match="needs one tree"):
+        LivePipeline("skelfix", forest)
+    out = clean(rec, "paper").bodies[0].positions
+    assert np.isfinite(out).all()
+    assert np.abs(out - pos).max() < 0.02

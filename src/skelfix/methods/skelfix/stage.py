@@ -130,6 +130,13 @@ class SkelfixTracker(Stage):
                 f"method skelfix needs a skeleton with bones; {topology.name} has none (a "
                 "marker set: --method paper-kalman or one-euro filter each point on its own)"
             )
+        roots = [topology.joints[j] for j, p in enumerate(topology.parents) if p < 0]
+        if len(roots) > 1:  # the kernel places one tree from its root: the rest would be NaN
+            named = ", ".join(roots[:4]) + (", ..." if len(roots) > 4 else "")
+            raise MethodError(
+                f"method skelfix needs one tree; {topology.name} has {len(roots)} joints without "
+                f"a parent ({named}): --method paper or paper-kalman take it"
+            )
         self.topology = topology
         self.params = params or SkelfixParams()
         # Index tables unsigned (:data:`~skelfix.methods._jit.INDEX`); the root is its own parent.
