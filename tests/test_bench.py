@@ -268,3 +268,37 @@ def test_report_json_is_strict_json_with_figures_missing() -> None:
     back = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
     assert back == {"a": [1.5, None], "b": {"c": None, "d": 3}, "e": [2.5, "text", None, True]}
     assert not any(isinstance(v, float) and math.isnan(v) for v in back["a"])
+
+
+def test_no_two_simulated_takes_share_the_cameras_draws() -> None:
+    """Every take has its own camera draws: the slow error (most of each take's error floor)
+    of two motions, or of one motion through two cameras, at one seed is uncorrelated, as two
+    seeds' are (by chance up to about 0.4, the OU error having few independent stretches in
+    20 s), while a take's quiet twin keeps its own take's. Until this, every take of a seed
+    had one simulator seed, and these pairs' slow errors correlated at 1.000."""
+    from skelfix.bench.cases import camera_seed, sim_cases
+
+    cases = {c.name: c for c in sim_cases(None, quick=False, seeds=(0, 1), quiet=True)
+             if c.dataset == "sim-builtin"}  # fmt: skip
+
+    def corr(a: str, b: str) -> float:
+        x = cases[a].observation.bodies[0].extras["slow_error"]
+        y = cases[b].observation.bodies[0].extras["slow_error"]
+        n = min(len(x), len(y))
+        x, y = x[:n].ravel(), y[:n].ravel()
+        ok = np.isfinite(x) & np.isfinite(y)
+        return float(np.corrcoef(x[ok], y[ok])[0, 1])
+
+    motions = sorted({n.split("/")[0] for n in cases})
+    a, b = motions[0], motions[1]
+    for other in (f"{b}/front/s0", f"{a}/near-low/s0", f"{a}/front/s1"):
+        assert abs(corr(f"{a}/front/s0", other)) < 0.8, other  # chance: 0.1-0.4
+    take = cases[f"{a}/front/s0"]
+    assert take.quiet is not None
+    np.testing.assert_array_equal(take.quiet.bodies[0].extras["slow_error"],
+                                  take.observation.bodies[0].extras["slow_error"])  # fmt: skip
+    assert (
+        camera_seed("sim-builtin", f"{a}/front/s0", 0)
+        == camera_seed("sim-builtin", f"{a}/front/s0", 0)
+        != camera_seed("sim-upper", f"{a}/front/s0", 0)
+    )

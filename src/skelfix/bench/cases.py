@@ -16,9 +16,11 @@
 - ``real-kinect2``: the real Kinect v2 recordings (Microsoft CSV and NTU files): no ground
   truth, so the metrics that need none plus leave-joint-out.
 
-Seeds: take ``k`` of a source uses performer seed ``k`` and simulator seed ``1000 + 17·k``;
-the report's seeds (``BENCH_SEEDS``) are disjoint from the seeds 500+ kept for tuning, and the
-tuning takes (:func:`tuning_cases`) use other motions and body heights as well.
+Seeds: take ``k`` of a source uses performer seed ``k`` and a simulator seed of its own
+(:func:`camera_seed`: from ``k``, its group, motion and camera, so that no two takes share the
+camera's draws); the report's seeds (``BENCH_SEEDS``) are disjoint from the seeds 500+ kept
+for tuning, and the tuning takes (:func:`tuning_cases`) use other motions and body heights as
+well.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from zlib import crc32
 
 import numpy as np
 
@@ -49,6 +52,7 @@ __all__ = [
     "SCENARIOS",
     "TUNING_SEEDS",
     "SimCase",
+    "camera_seed",
     "cmu_ground_truth",
     "real_recordings",
     "sim_cases",
@@ -70,15 +74,27 @@ class SimCase:
     quiet: Recording | None = None
 
 
+def camera_seed(dataset: str, name: str, seed: int) -> int:
+    """The simulator's seed for the take ``name`` of ``dataset`` with performer ``seed``: its
+    own, so that no two takes share the camera's draws (noise, pops, the slow error). Until
+    this, every take of a seed had simulator seed ``1000 + 17·seed``: all 18 tuning takes of a
+    seed, and all of a report seed, had one and the same slow error (correlation 1.000), so
+    that three draws stood behind each group's figures. ``crc32``, not ``hash``: the same in
+    every process."""
+    entropy = [1000 + 17 * seed, crc32(f"{dataset}/{name}".encode())]
+    return int(np.random.SeedSequence(entropy).generate_state(1)[0])
+
+
 def _case(dataset: str, name: str, gt: Recording, camera: Camera, params: SimParams | None,
           seed: int, others: Sequence[Recording] = (), quiet: bool = False) -> SimCase:  # fmt: skip
-    """``gt`` seen by ``camera``, and with ``quiet`` by the same camera without its fast
-    faults too."""
-    obs, truth = observe(gt, camera=camera, params=params, seed=seed, others=others)
+    """``gt`` (performer ``seed``) seen by ``camera``, and with ``quiet`` by the same camera
+    without its fast faults too (the same draws)."""
+    cam_seed = camera_seed(dataset, name, seed)
+    obs, truth = observe(gt, camera=camera, params=params, seed=cam_seed, others=others)
     if not quiet:
         return SimCase(dataset, name, obs, truth)
     calm = (params or SimParams()).without_fast_faults()
-    twin = observe(gt, camera=camera, params=calm, seed=seed, others=others)[0]
+    twin = observe(gt, camera=camera, params=calm, seed=cam_seed, others=others)[0]
     return SimCase(dataset, name, obs, truth, twin)
 
 
@@ -195,7 +211,7 @@ def scenario_cases(
                 for cam, (camera, params) in list(cameras.items())[: 1 if quick else None]:
                     label = f"tuning-{ds[4:]}" if tuning else ds
                     out.append(_case(label, f"{motion}/{cam}/s{seed}", gt, camera, params,
-                                     1000 + 17 * seed, others, quiet))  # fmt: skip
+                                     seed, others, quiet))  # fmt: skip
     return out
 
 
@@ -216,7 +232,7 @@ def sim_cases(
         for seed, cam in _takes(seeds, cams):
             gt = perform(motion, seconds=seconds, seed=seed, proportions=_person(1.75, seed))
             out.append(_case("sim-builtin", f"{motion}/{cam}/s{seed}", gt, CAMERAS[cam], None,
-                             1000 + 17 * seed, quiet=quiet))  # fmt: skip
+                             seed, quiet=quiet))  # fmt: skip
     out += scenario_cases(seconds, seeds, quick, quiet=quiet)
     bvh_dir = data_dir / "cmu_mocap_bvh" if data_dir else None
     if bvh_dir and bvh_dir.is_dir():
@@ -224,7 +240,7 @@ def sim_cases(
             gt = as_kinect_v2_measures(cmu_ground_truth(path), seed=9000 + i)
             for seed, cam in _takes(seeds, cams):
                 out.append(_case("sim-cmu", f"{path.stem}/{cam}/s{seed}", gt, CAMERAS[cam],
-                                 None, 1000 + 17 * seed, quiet=quiet))  # fmt: skip
+                                 None, seed, quiet=quiet))  # fmt: skip
     return out
 
 
@@ -239,7 +255,7 @@ def tuning_cases(seconds: float = 20.0, *, scenarios: bool = False) -> list[SimC
             gt = perform(motion, seconds=seconds, seed=seed, proportions=_person(height, seed))
             for cam in CAMERAS:
                 out.append(_case("tuning", f"{motion}/{cam}/s{seed}", gt, CAMERAS[cam], None,
-                                 1000 + 17 * seed))  # fmt: skip
+                                 seed))  # fmt: skip
     if scenarios:
         out += scenario_cases(seconds, TUNING_SEEDS, False, tuning=True)
     return out
