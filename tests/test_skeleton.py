@@ -73,3 +73,16 @@ def test_bad_topologies_are_refused() -> None:
         topology_by_name("kinect_v9")
     with pytest.raises(KeyError, match="no joint"):
         KINECT_V2.index("Tail")
+
+
+def test_roots_and_the_kernels_parent_table() -> None:
+    """A skeleton has one root; a marker set's every marker is one; the kernels' table has each
+    root as its own parent and every other joint's parent as the topology says."""
+    from skelfix.skeleton import KINECT_V2, VICON_PLUGIN_GAIT_39, Topology
+
+    assert KINECT_V2.roots == (KINECT_V2.root,) == (KINECT_V2.index("SpineBase"),)
+    assert VICON_PLUGIN_GAIT_39.roots == tuple(range(VICON_PLUGIN_GAIT_39.n_joints))
+    forest = Topology("forest", ("r0", "a", "r1", "b", "m"), (-1, 0, -1, 2, -1))
+    assert forest.roots == (0, 2, 4)
+    assert forest.own_parents().tolist() == [0, 0, 2, 2, 4]
+    assert KINECT_V2.own_parents()[KINECT_V2.index("ElbowLeft")] == KINECT_V2.index("ShoulderLeft")

@@ -132,6 +132,17 @@ class Topology:
     def parent_array(self) -> npt.NDArray[np.intp]:
         return np.asarray(self.parents, dtype=np.intp)
 
+    @property
+    def roots(self) -> tuple[int, ...]:
+        """Every joint without a parent (one for a skeleton; each marker of a marker set)."""
+        return tuple(j for j, p in enumerate(self.parents) if p < 0)
+
+    def own_parents(self) -> npt.NDArray[np.intp]:
+        """``(J,)`` each joint's parent, a root its own (the kernels' tables: no -1 to test, and
+        a root's "bone" from itself has length 0)."""
+        parents = self.parent_array()
+        return np.where(parents < 0, np.arange(self.n_joints), parents)
+
 
 def _tree(
     name: str,

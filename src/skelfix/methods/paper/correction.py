@@ -276,8 +276,7 @@ class BoneCorrection(Stage):
         self.params = params or CorrectionParams()
         self.limb = limb_joints(topology)
         # Unsigned, as kernels read index tables (INDEX); a root points at itself.
-        parents = topology.parent_array()
-        self.parents = np.where(parents < 0, np.arange(len(parents)), parents).astype(INDEX)
+        self.parents = topology.own_parents().astype(INDEX)
         self.order = np.asarray(topology.order(), dtype=INDEX)
         super().__init__(topology.n_joints, batch)
         self.on_estimate = np.zeros((batch, topology.n_joints), dtype=bool)

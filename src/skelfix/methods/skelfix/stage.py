@@ -130,7 +130,7 @@ class SkelfixTracker(Stage):
                 f"method skelfix needs a skeleton with bones; {topology.name} has none (a "
                 "marker set: --method paper-kalman or one-euro filter each point on its own)"
             )
-        roots = [topology.joints[j] for j, p in enumerate(topology.parents) if p < 0]
+        roots = [topology.joints[j] for j in topology.roots]
         if len(roots) > 1:  # the kernel places one tree from its root: the rest would be NaN
             named = ", ".join(roots[:4]) + (", ..." if len(roots) > 4 else "")
             raise MethodError(
@@ -140,8 +140,7 @@ class SkelfixTracker(Stage):
         self.topology = topology
         self.params = params or SkelfixParams()
         # Index tables unsigned (:data:`~skelfix.methods._jit.INDEX`); the root is its own parent.
-        self.parents = np.where(topology.parent_array() < 0, np.arange(topology.n_joints),
-                                topology.parent_array()).astype(INDEX)  # fmt: skip
+        self.parents = topology.own_parents().astype(INDEX)
         self.mirror = np.asarray(topology.mirror(), dtype=INDEX)
         self.groups = _swap_groups(topology) if self.params.swap_repair else []
         self.children_of_root = np.asarray(topology.children(topology.root), dtype=INDEX)
