@@ -68,7 +68,12 @@ def test_viewer_receives_frames_and_draws_skeletons(tmp_path: Path) -> None:
     assert white.sum() > 40
 
 
-async def _record_rendered(url: str, seconds: float) -> tuple[list[dict[str, object]], list[str]]:
+async def _record_rendered(
+    url: str, seconds: float, at_least: int = 12
+) -> tuple[list[dict[str, object]], list[str]]:
+    """The frames the page draws over ``seconds``, or until it has drawn ``at_least`` if that
+    takes longer (WebGL renders in software here: a loaded machine draws a few frames a
+    second, and a fixed window then judges too few)."""
     errors: list[str] = []
     async with playwright_api.async_playwright() as p:
         browser = await p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
@@ -79,6 +84,8 @@ async def _record_rendered(url: str, seconds: float) -> tuple[list[dict[str, obj
                                      timeout=60_000)  # fmt: skip
         await page.evaluate("window.skelfixRecord = []")
         await page.wait_for_timeout(seconds * 1000)
+        await page.wait_for_function(f"window.skelfixRecord.length >= {at_least}",
+                                     timeout=90_000)  # fmt: skip
         frames = await page.evaluate("window.skelfixRecord.splice(0)")
         await browser.close()
     return frames, errors
