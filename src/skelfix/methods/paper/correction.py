@@ -115,13 +115,15 @@ def limb_joints(topology: Topology) -> npt.NDArray[np.bool_]:
 
 @jit_noalloc
 def _correct_root(b: int, root: int, positions: Arr, states: Arr,
-                  last_root: Arr, reestimate: bool, out: Arr, prov: Arr,
+                  last_root: Arr, reestimate: bool, hold: bool, out: Arr, prov: Arr,
                   on_est: Arr) -> None:  # fmt: skip
-    """The root as measured, else where it was last (provenance ``estimated``)."""
+    """A root as measured; where it is missing, with ``hold`` (the first root) where it was
+    last (provenance ``estimated``, ``last_root`` ``(B, 3)``), else as the camera gave it."""
     has_r = not math.isnan(positions[b, root, 0])
     for a in range(3):
-        out[b, root, a] = positions[b, root, a] if has_r else last_root[b, a]
-        last_root[b, a] = out[b, root, a]
+        out[b, root, a] = positions[b, root, a] if has_r or not hold else last_root[b, a]
+        if hold:
+            last_root[b, a] = out[b, root, a]
     meas_r = has_r and (not reestimate or states[b, root] == S_TRACKED)
     if math.isnan(out[b, root, 0]):
         prov[b, root] = P_UNTRACKED
@@ -195,17 +197,14 @@ def correction_kernel(
     for b in range(n_bodies):
         if not active[b]:
             continue
-        _correct_root(b, order[0], positions, states, last_root, reestimate, out, prov, on_est)
+        _correct_root(b, order[0], positions, states, last_root, reestimate, True, out, prov,
+                      on_est)  # fmt: skip
         for k in range(1, n_joints):
             j = order[k]
             p = parents[j]
             if p == j:  # another root (a marker set's markers): no bone, as the camera gave it
-                for a in range(3):
-                    out[b, j, a] = positions[b, j, a]
-                has_j = not math.isnan(positions[b, j, 0])
-                meas = (has_j and states[b, j] == S_TRACKED) if reestimate else has_j
-                prov[b, j] = P_TRACKED if meas else P_UNTRACKED
-                on_est[b, j] = False
+                _correct_root(b, j, positions, states, last_root, reestimate, False, out, prov,
+                              on_est)  # fmt: skip
                 continue
             has_j = not math.isnan(positions[b, j, 0])
             has_p = not math.isnan(positions[b, p, 0])
