@@ -59,7 +59,7 @@ _BONE_ENDS = np.asarray(KINECT_V2.bones, dtype=np.intp)[:, 1]
 _RATIOS = {
     "spine_low": 0.155, "spine_high": 0.12, "neck": 0.04, "head": 0.075,
     "shoulder_w": 0.10, "upper_arm": 0.155, "forearm": 0.145, "hand": 0.045,
-    "hand_tip": 0.035, "hip_w": 0.05, "thigh": 0.24, "shin": 0.23, "foot": 0.075,
+    "hand_tip": 0.035, "thumb": 0.035, "hip_w": 0.05, "thigh": 0.24, "shin": 0.23, "foot": 0.075,
     "ankle_h": 0.04,
 }  # fmt: skip
 #: people's spread of a segment's share of the height around the average (a standard deviation,
@@ -79,7 +79,7 @@ PERSON_SPREAD = 0.04
 KINECT_V2_SHARES = {
     "spine_low": (1.02, 0.005), "spine_high": (0.98, 0.003), "neck": (0.97, 0.01),
     "head": (0.96, 0.08), "shoulder_w": (0.90, 0.06), "upper_arm": (0.86, 0.07),
-    "forearm": (0.80, 0.11), "hand": (0.77, 0.22), "hand_tip": (0.98, 0.18),
+    "forearm": (0.80, 0.11), "hand": (0.77, 0.22), "hand_tip": (0.98, 0.18), "thumb": (1.25, 0.28),
     "hip_w": (0.77, 0.10), "thigh": (0.79, 0.11), "shin": (0.85, 0.12), "foot": (0.78, 0.14),
 }  # fmt: skip
 #: the trunk the shares are measured against: the bones ending at these (SpineBase to Neck)
@@ -90,6 +90,7 @@ SEGMENT_BONES = {
     "head": ("Head",), "shoulder_w": ("ShoulderLeft", "ShoulderRight"),
     "upper_arm": ("ElbowLeft", "ElbowRight"), "forearm": ("WristLeft", "WristRight"),
     "hand": ("HandLeft", "HandRight"), "hand_tip": ("HandTipLeft", "HandTipRight"),
+    "thumb": ("ThumbLeft", "ThumbRight"),
     "hip_w": ("HipLeft", "HipRight"), "thigh": ("KneeLeft", "KneeRight"),
     "shin": ("AnkleLeft", "AnkleRight"), "foot": ("FootLeft", "FootRight"),
 }  # fmt: skip
@@ -464,9 +465,7 @@ def _fk(pose: Pose, prop: Proportions) -> FloatArray:
         out[:, _J(f"Hand{side}")] = hand
         out[:, _J(f"HandTip{side}")] = hand + fd * length("hand_tip")
         inward = _unit(np.cross(fd, ref) * (-sx))
-        out[:, _J(f"Thumb{side}")] = (
-            wrist + fd * 0.6 * length("hand") + inward * 0.5 * length("hand")
-        )
+        out[:, _J(f"Thumb{side}")] = wrist + _unit(0.6 * fd + 0.5 * inward) * length("thumb")
         # Legs.
         hip = lateral * length("hip_w") - up * 0.02 * prop.height_m
         out[:, _J(f"Hip{side}")] = hip
