@@ -304,3 +304,30 @@ def test_no_two_simulated_takes_share_the_cameras_draws() -> None:
         == camera_seed("sim-builtin", f"{a}/front/s0", 0)
         != camera_seed("sim-upper", f"{a}/front/s0", 0)
     )
+
+
+def test_a_targets_interval_draws_motions_again_not_only_takes() -> None:
+    """The targets' intervals resample motions, then takes: two motions whose ten takes each
+    sit exactly at 0.4 and at 0.8 of raw leave the ratio anywhere from 0.4 to 0.8 (whichever
+    motions are drawn), where resampling the twenty takes alone would keep it near 0.6; every
+    take at 0.5 leaves no doubt at all."""
+    from skelfix.bench.run import Table, interval
+
+    rng = np.random.default_rng(1)
+    raw = [{"mpjpe_mm": float(v)} for v in rng.uniform(20, 40, size=20)]
+    t = Table("sim-x", "two motions", 20, motions=["a"] * 10 + ["b"] * 10)
+    t.takes = {
+        "raw": raw,
+        "skelfix": [{"mpjpe_mm": r["mpjpe_mm"] * (0.4 if k < 10 else 0.8)}
+                    for k, r in enumerate(raw)],
+    }  # fmt: skip
+    lo, hi = interval(t, "mpjpe_mm", "raw")
+    assert lo < 0.45, (lo, hi)
+    assert hi > 0.75, (lo, hi)
+    same = Table("sim-y", "one ratio", 20, motions=t.motions)
+    same.takes = {"raw": raw, "skelfix": [{"mpjpe_mm": 0.5 * r["mpjpe_mm"]} for r in raw]}
+    assert interval(same, "mpjpe_mm", "raw") == pytest.approx((0.5, 0.5))
+    # Without a ratio: the mean itself; a method whose takes are not kept has none.
+    lo, hi = interval(same, "mpjpe_mm")
+    assert min(r["mpjpe_mm"] for r in raw) / 2 < lo < hi < max(r["mpjpe_mm"] for r in raw) / 2
+    assert np.isnan(interval(same, "mpjpe_mm", "paper")[0])

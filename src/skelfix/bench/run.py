@@ -142,6 +142,10 @@ class Table:
     #: simulated data: per method (raw, skelfix), its metrics on the takes' quiet twins (the
     #: camera without its fast faults), scored on the full camera's joints, see :func:`_quiet`
     quiet: dict[str, dict[str, float]] = field(default_factory=dict)
+    #: simulated data: per method, each take's metrics (one take order for every method), and
+    #: each take's motion, the unit :func:`interval` draws again
+    takes: dict[str, list[dict[str, float]]] = field(default_factory=dict)
+    motions: list[str] = field(default_factory=list)
 
 
 def nanmean(values: Sequence[float]) -> float:
@@ -475,6 +479,8 @@ def _evaluate(
         overshoot[m] = _overshoot(m)
         progress.step(m)
     for ds, by_method in per_case.items():
+        tables[ds].takes = by_method
+        tables[ds].motions = [c.name.split("/")[0] for c in cases if c.dataset == ds]
         for m, rows in by_method.items():
             tables[ds].rows[m] = {k: nanmean([r[k] for r in rows]) for k in rows[0]}
             tables[ds].rows[m]["overshoot_pct"] = overshoot[m]
@@ -517,9 +523,41 @@ def _ratio(a: float, b: float) -> float:
     return a / b if np.isfinite(a) and np.isfinite(b) and b else float("nan")
 
 
+#: how many times :func:`interval` draws the takes again (seeded: the report reproduces)
+RESAMPLES = 2000
+
+
+def interval(t: Table, key: str, over: str | None = None, share: float = 0.9,
+             method: str = "skelfix") -> tuple[float, float]:  # fmt: skip
+    """The central ``share`` of ``method``'s mean ``key`` over the takes (over ``over``'s mean
+    ``key``, a ratio, where given) when the data set is drawn again: its motions with
+    replacement, then each drawn motion's takes with replacement (two levels: a motion's takes
+    share its movement, so takes alone would understate the spread), :data:`RESAMPLES` times,
+    seeded. NaN where the takes are not kept."""
+    if method not in t.takes or (over is not None and over not in t.takes):
+        return float("nan"), float("nan")
+    num = np.array([r[key] for r in t.takes[method]])
+    den = np.array([r[key] for r in t.takes[over]]) if over is not None else np.ones_like(num)
+    groups: dict[str, list[int]] = {}
+    for i, motion in enumerate(t.motions):
+        groups.setdefault(motion, []).append(i)
+    members = [np.asarray(g) for g in groups.values()]
+    rng = np.random.default_rng(0)
+    stats = np.empty(RESAMPLES)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for k in range(RESAMPLES):
+            drawn = rng.integers(len(members), size=len(members))
+            idx = np.concatenate([rng.choice(members[g], size=members[g].size) for g in drawn])
+            stats[k] = np.nanmean(num[idx]) / (np.nanmean(den[idx]) if over is not None else 1)
+    lo, hi = np.nanpercentile(stats, [50 * (1 - share), 50 * (1 + share)])
+    return float(lo), float(hi)
+
+
 def _targets(tables: list[Table]) -> list[str]:
-    """The issue's targets for ``skelfix``, each as a ratio or figure against its bar."""
-    rows: list[tuple[str, str, float, str, bool]] = []
+    """The issue's targets for ``skelfix``, each as a ratio or figure against its bar, with its
+    :func:`interval` on simulated data."""
+    rows: list[tuple[str, str, float, tuple[float, float], str, bool]] = []
+    none = (float("nan"), float("nan"))
     for t in tables:
         me = t.rows.get("skelfix")
         if me is None:
@@ -527,44 +565,57 @@ def _targets(tables: list[Table]) -> list[str]:
         if t.name.startswith("sim"):
             best = _best_baseline(t)
             r = _ratio(me["mpjpe_mm"], t.rows[best]["mpjpe_mm"])
-            rows.append((t.name, f"MPJPE / best baseline ({best})", r, "≤ 0.60", r <= 0.6))
+            rows.append((t.name, f"MPJPE / best baseline ({best})", r,
+                         interval(t, "mpjpe_mm", best), "≤ 0.60", r <= 0.6))  # fmt: skip
             if "paper" in t.rows:
                 r = _ratio(me["mpjpe_untracked_mm"], t.rows["paper"]["mpjpe_untracked_mm"])
-                rows.append((t.name, "untracked error / paper", r, "≤ 0.50", r <= 0.5))
+                rows.append((t.name, "untracked error / paper", r,
+                             interval(t, "mpjpe_untracked_mm", "paper"), "≤ 0.50",
+                             r <= 0.5))  # fmt: skip
             if "raw" in t.rows:
                 r = _ratio(me["mpjpe_tracked_mm"], t.rows["raw"]["mpjpe_tracked_mm"])
-                rows.append((t.name, "tracked-joint error / raw's", r, "≤ 1.00", r <= 1.0))
+                rows.append((t.name, "tracked-joint error / raw's", r,
+                             interval(t, "mpjpe_tracked_mm", "raw"), "≤ 1.00",
+                             r <= 1.0))  # fmt: skip
             v = me["bone_cv_median_pct"]
-            rows.append((t.name, "bone CV, median bone %", v, "≤ 0.50", v <= 0.5))
+            rows.append((t.name, "bone CV, median bone %", v,
+                         interval(t, "bone_cv_median_pct"), "≤ 0.50", v <= 0.5))  # fmt: skip
             v = me["bone_cv_worst_pct"]
-            rows.append((t.name, "bone CV, worst bone %", v, "≤ 2.00", v <= 2.0))
+            rows.append((t.name, "bone CV, worst bone %", v,
+                         interval(t, "bone_cv_worst_pct"), "≤ 2.00", v <= 2.0))  # fmt: skip
             v = me["jitter_ratio"]
-            rows.append((t.name, "jitter / raw", v, "≤ 0.30", v <= 0.3))
+            rows.append((t.name, "jitter / raw", v, interval(t, "jitter_mm", "raw"), "≤ 0.30",
+                         v <= 0.3))  # fmt: skip
             v = me["lag_ms"]
-            rows.append((t.name, "lag ms", v, "≤ 10", abs(v) <= 10))
+            rows.append((t.name, "lag ms", v, interval(t, "lag_ms"), "≤ 10", abs(v) <= 10))
         elif "paper" in t.rows:
             r = _ratio(me["loo_error_mm"], t.rows["paper"]["loo_error_mm"])
-            rows.append((t.name, "leave-joint-out error / paper", r, "≤ 0.70", r <= 0.7))
+            rows.append((t.name, "leave-joint-out error / paper", r, none, "≤ 0.70", r <= 0.7))
             worst = max(t.per_take.items(), key=lambda kv: kv[1].get("skelfix", np.nan) /
                         kv[1].get("paper", np.nan), default=None)  # fmt: skip
             if worst is not None:
                 r = _ratio(worst[1].get("skelfix", np.nan), worst[1].get("paper", np.nan))
-                rows.append((t.name, f"worst take / paper ({worst[0]})", r, "≤ 1.00", r <= 1.0))
+                rows.append((t.name, f"worst take / paper ({worst[0]})", r, none, "≤ 1.00",
+                             r <= 1.0))  # fmt: skip
             v = me["bone_cv_median_pct"]
-            rows.append((t.name, "bone CV, median bone %", v, "≤ 0.50", v <= 0.5))
+            rows.append((t.name, "bone CV, median bone %", v, none, "≤ 0.50", v <= 0.5))
     if not rows:
         return []
     out = [
         "## Targets for `skelfix` (live, causal)",
         "",
         "Ratios are to the named method in this same run. Live cost (≤ 2 × `paper`) depends on "
-        "the machine: `skelfix bench` prints it and writes it to `report.json`.",
+        "the machine: `skelfix bench` prints it and writes it to `report.json`. The interval "
+        "is where 90 % of the figures fall when a data set's takes are drawn again (its motions, "
+        f"then each motion's takes, with replacement, {RESAMPLES} times): a bar inside it is "
+        "met or missed by the luck of the takes, not settled by them.",
         "",
-        "| data set | target | skelfix | bar | met |",
-        "|---|---|---:|---:|---|",
+        "| data set | target | skelfix | 90 % interval | bar | met |",
+        "|---|---|---:|---:|---:|---|",
     ]
-    for ds, what, v, bar, ok in rows:
-        out.append(f"| {ds} | {what} | {v:.2f} | {bar} | {'yes' if ok else '**no**'} |")
+    for ds, what, v, (lo, hi), bar, ok in rows:
+        span = f"{lo:.2f}–{hi:.2f}" if np.isfinite(lo) else "—"
+        out.append(f"| {ds} | {what} | {v:.2f} | {span} | {bar} | {'yes' if ok else '**no**'} |")
     return [*out, ""]
 
 
