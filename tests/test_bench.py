@@ -122,6 +122,14 @@ def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
         sim[m]["mpjpe_mm"] for m in ("raw", "one-euro", "paper")
     )
     assert f"| {mpjpe_ratio:.2f} |" in rows[0]
+    # The same targets in the JSON, each simulated one with its interval as the table gives it.
+    first = report["targets"][0]
+    assert first["dataset"] == "sim-builtin"
+    assert first["skelfix"] == pytest.approx(mpjpe_ratio, abs=1e-4)
+    lo, hi = first["interval_90"]
+    assert f"| {lo:.2f}–{hi:.2f} |" in rows[0]
+    assert lo < hi
+    assert len([t for t in report["targets"] if t["dataset"] == "sim-builtin"]) == 7
     # The floor: the camera's slow error, as the simulator made it, against the same baseline.
     from skelfix.bench.cases import sim_cases
 

@@ -553,10 +553,14 @@ def interval(t: Table, key: str, over: str | None = None, share: float = 0.9,
     return float(lo), float(hi)
 
 
-def _targets(tables: list[Table]) -> list[str]:
+#: one target: data set, what, ``skelfix``'s figure, its :func:`interval`, the bar, met
+Target = tuple[str, str, float, tuple[float, float], str, bool]
+
+
+def target_rows(tables: list[Table]) -> list[Target]:
     """The issue's targets for ``skelfix``, each as a ratio or figure against its bar, with its
-    :func:`interval` on simulated data."""
-    rows: list[tuple[str, str, float, tuple[float, float], str, bool]] = []
+    :func:`interval` on simulated data (NaN on the real takes)."""
+    rows: list[Target] = []
     none = (float("nan"), float("nan"))
     for t in tables:
         me = t.rows.get("skelfix")
@@ -599,6 +603,10 @@ def _targets(tables: list[Table]) -> list[str]:
                              r <= 1.0))  # fmt: skip
             v = me["bone_cv_median_pct"]
             rows.append((t.name, "bone CV, median bone %", v, none, "≤ 0.50", v <= 0.5))
+    return rows
+
+
+def _targets(rows: list[Target]) -> list[str]:
     if not rows:
         return []
     out = [
@@ -801,6 +809,7 @@ def _cv_section(cv: list[dict[str, Any]], prior_cv: dict[str, Any] | None = None
 def _markdown(
     tables: list[Table], calibration: str, settings: dict[str, Any], methods: Sequence[str],
     cv: list[dict[str, Any]] | None = None, prior_cv: dict[str, Any] | None = None,
+    targets: list[Target] | None = None,
 ) -> str:  # fmt: skip
     lines = [
         "# skelfix bench",
@@ -831,7 +840,7 @@ def _markdown(
                 cells.append(f"**{text}**" if best[k] is not None and v == best[k] else text)
             lines.append(f"| {m} | " + " | ".join(cells) + " |")
         lines.append("")
-    lines += _targets(tables)
+    lines += _targets(target_rows(tables) if targets is None else targets)
     lines += _floor(tables)
     lines += _quiet(tables)
     lines += _per_take(tables)
@@ -994,8 +1003,9 @@ def run_bench(
         if real and "skelfix" in methods
         else None
     )
+    targets = target_rows(tables)
     (out_dir / "report.md").write_text(
-        _markdown(tables, calibration, settings, methods, cv, prior_cv)
+        _markdown(tables, calibration, settings, methods, cv, prior_cv, targets)
     )
     _plots(out_dir, tables, cases, real, methods)
     sample = cases[0].observation.bodies[0]
@@ -1034,6 +1044,17 @@ def run_bench(
             }
             for t in tables
         },
+        "targets": [
+            {
+                "dataset": ds,
+                "target": what,
+                "skelfix": round(v, 4),
+                "interval_90": [round(lo, 4), round(hi, 4)] if np.isfinite(lo) else None,
+                "bar": bar,
+                "met": ok,
+            }
+            for ds, what, v, (lo, hi), bar, ok in targets
+        ],
         "cross_validated_real": cv,
         "prior_cross_validated_real": prior_cv,
         "machine": {
