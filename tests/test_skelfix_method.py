@@ -677,3 +677,30 @@ def test_a_skeleton_of_several_trees_is_refused_not_cleaned_to_nan() -> None:
     out = clean(rec, "paper").bodies[0].positions
     assert np.isfinite(out).all()
     assert np.abs(out - pos).max() < 0.02
+
+
+def test_a_leg_only_ever_guessed_follows_its_guesses_slowly_and_a_seen_one_as_before() -> None:
+    """A leg the camera has only ever guessed (out of its view from the first frame: every
+    guess a few centimetres off, a new offset every 5 frames) is followed with never_tracked_q
+    of the process noise: its output jitters less than with the full noise. An arm inferred
+    only after it was tracked is not such a joint: its output is the same either way."""
+    obs, _ = _take("arm-raise", 6.0)
+    rec = _copy(obs)
+    b = rec.bodies[0]
+    rng = np.random.default_rng(2)
+    leg = [J(n) for n in ("KneeLeft", "AnkleLeft", "FootLeft")]
+    offsets = np.repeat(rng.normal(0, 0.03, size=(rec.n_frames // 5 + 1, 1, 3)), 5, axis=0)
+    b.positions[:, leg] += offsets[: rec.n_frames]
+    b.states[:, leg] = State.INFERRED
+    arm = J("WristRight")
+    b.states[90:, arm] = State.INFERRED
+    outs = {q: clean(rec, f"skelfix:never_tracked_q={q}").bodies[0].positions for q in (0.1, 1)}
+
+    def jitter(p: npt.NDArray[np.float64]) -> float:
+        return float(np.nanmean(np.linalg.norm(np.diff(p[30:], 2, axis=0), axis=-1)))
+
+    slow, full = jitter(outs[0.1][:, leg]), jitter(outs[1][:, leg])
+    assert slow < 0.8 * full, (slow, full)
+    np.testing.assert_allclose(outs[0.1][:, arm], outs[1][:, arm], atol=1e-9)
+    upper = [j for j in range(KINECT_V2.n_joints) if j not in leg]
+    np.testing.assert_allclose(outs[0.1][:, upper], outs[1][:, upper], atol=1e-9)

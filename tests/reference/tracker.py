@@ -349,8 +349,10 @@ class ReferenceTracker(Stage):
         adapt: npt.NDArray[np.bool_] | None = None,
         robust: float | FloatArray = 0.0,
         offset: FloatArray | None = None,
+        q_share: float | FloatArray = 1.0,
     ) -> None:
-        """Predict joints ``idx`` by ``dt`` and update with ``z`` ``(B, k, 3)`` of variance ``r``.
+        """Predict joints ``idx`` by ``dt`` and update with ``z`` ``(B, k, 3)`` of variance ``r``;
+        the process noise (base and speed-driven) times ``q_share``.
 
         ``r`` NaN = no measurement: then the velocity decays (``coast_tau_s``). Where ``adapt``
         is true the innovation updates the joint's measurement-noise estimate.
@@ -362,7 +364,7 @@ class ReferenceTracker(Stage):
         alive = self.alive[:, idx]
         decay = np.where(has, 1.0, np.exp(-d / self.params.coast_tau_s))
         # Process noise grows with speed: still joints are smoothed hard, moving ones followed.
-        q = q + self.params.speed_gain * np.sum(v * v, axis=-1)
+        q = (q + self.params.speed_gain * np.sum(v * v, axis=-1)) * q_share
         b = b + v * d[..., None]
         v = v * decay[..., None]
         p00 = p00 + d * (2 * p01 + d * p11) + q * d**3 / 3
@@ -532,8 +534,10 @@ class ReferenceTracker(Stage):
                 r = np.where(use, 1.0 / total, r)
             both = (tr & tracked[:, par])[..., None]
             offset = np.where(both, anchor - z[:, par], 0.0)
+            # Never tracked since the body appeared: its process noise cut to never_tracked_q.
+            share = np.where(np.isnan(self.t_seen[:, idx]), p.never_tracked_q, 1.0)
             self._kalman(idx, dt, zb, r, p.accel_psd_bone, tr if p.adapt_noise else None,
-                         np.where(steady, p.robust_sigmas, 0.0), offset)  # fmt: skip
+                         np.where(steady, p.robust_sigmas, 0.0), offset, share)  # fmt: skip
             alive = self.alive[:, idx] & np.isfinite(anchor[..., 0])
             if p.constrain:
                 known = np.isfinite(length) & alive

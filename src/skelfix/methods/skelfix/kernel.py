@@ -54,7 +54,7 @@ _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
 _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
 _I_SYM_TOL, _I_IK_HOLD, _I_LEARN, _I_ROBUST = 29, 30, 31, 32
 _I_FIT_SWEEPS, _I_FIT_TAU, _I_FIT_GATE, _I_FUSE_ROOT, _I_SWAP_FEET = 33, 34, 35, 36, 37
-_I_FOUND_AGAIN = 38
+_I_FOUND_AGAIN, _I_NEVER_Q = 38, 39
 #: a joint last tracked more than this many frames ago comes back after a gap (else it was
 #: tracked the frame before: a dropped frame or two of time jitter is no gap)
 _GAP_FRAMES = 1.5
@@ -329,10 +329,11 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
 
 @jit_noalloc
 def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2: float,
-            r: float, dt: float, q0: float, prm: Arr, alive: bool, adapt: bool,
-            r_var: float, coast: float, robust: float, o0: float, o1: float,
+            r: float, dt: float, q0: float, q_share: float, prm: Arr, alive: bool,
+            adapt: bool, r_var: float, coast: float, robust: float, o0: float, o1: float,
             o2: float) -> tuple[bool, float]:  # fmt: skip
-    """Point ``j``'s filter, its process noise grown with speed and, unmeasured (``r`` NaN),
+    """Point ``j``'s filter, its process noise grown with speed (all of it times ``q_share``)
+    and, unmeasured (``r`` NaN),
     its velocity decaying by ``coast`` (e^(−dt/coast_tau_s)); where ``adapt``, the innovation
     updates the noise estimate ``r_var``; with ``robust`` > 0, Huber's rule at that many σ on
     the innovation plus ``o*`` (a bone's: its anchor's miss of the parent's measurement, so
@@ -341,7 +342,7 @@ def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2:
     has = not math.isnan(r) and not _nan3(z0, z1, z2)
     decay = 1.0 if has else coast
     vx, vy, vz = v[bi, j, 0], v[bi, j, 1], v[bi, j, 2]
-    q = q0 + prm[_I_SPEED_GAIN] * (vx * vx + vy * vy + vz * vz)
+    q = (q0 + prm[_I_SPEED_GAIN] * (vx * vx + vy * vy + vz * vz)) * q_share
     cv_predict(b, v, cov, bi, j, dt, q, decay)
     if has and alive:
         if adapt:
@@ -747,7 +748,7 @@ def tracker_kernel(
                                             prm[_I_WHOLE_BODY] > 0,
                                             prm[_I_FUSE_ROOT] > 0)  # fmt: skip
         alive[bi, root], _ = _filter(
-            b_s, v_s, cov, bi, root, zx, zy, zz, sig * sig, dt, prm[_I_ACCEL_ROOT], prm,
+            b_s, v_s, cov, bi, root, zx, zy, zz, sig * sig, dt, prm[_I_ACCEL_ROOT], 1.0, prm,
             alive[bi, root], False, 0.0, coast, 0.0, 0.0, 0.0, 0.0,
         )  # fmt: skip
         t_root[bi] = t[bi] if not math.isnan(sig) else t_root[bi]
@@ -786,8 +787,10 @@ def tracker_kernel(
             o0 = ax - z[pj, 0] if both else 0.0
             o1 = ay - z[pj, 1] if both else 0.0
             o2 = az - z[pj, 2] if both else 0.0
+            # A joint never tracked since the body appeared: its guesses alone, followed slowly.
+            q_share = prm[_I_NEVER_Q] if math.isnan(t_seen[bi, j]) else 1.0
             alive[bi, j], r_var[bi, j] = _filter(
-                b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], prm,
+                b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], q_share, prm,
                 alive[bi, j], adapt and tracked[j], r_var[bi, j], coast, robust, o0, o1, o2,
             )  # fmt: skip
             if alive[bi, j] and not math.isnan(ax):

@@ -110,6 +110,14 @@ class SkelfixParams:
     #: (crossing, side2); 25 worse than 9. The real files' leave-joint-out 33.47 -> 33.46 mm
     #: (9: 33.44)
     found_again_var: float = 4.0
+    #: a joint the camera has not tracked since the body appeared (legs out of its view, an
+    #: arm always behind the body) is known from guesses alone: its process noise, the base and
+    #: the speed-driven share, is this share of a seen joint's, so that its output moves as the
+    #: guesses agree over time and not with each one's jump (1: like any joint). Tuning takes,
+    #: 1 -> 0.1: jitter -4.9 % (upper), -6.6 % (side2), plain and crossing unchanged; MPJPE
+    #: +0.1 % (upper, side2), unchanged elsewhere; 0.01: jitter -6.7 % and -8.7 % at MPJPE
+    #: +0.2 %. The real files: leave-joint-out 33.48 mm either way, jitter -0.4 %
+    never_tracked_q: float = 0.1
     #: the spread of a bone's length around the prior, as a share of it: a short bone's prior
     #: counts as more samples (a sample's noise, 2 noise_tracked², over this spread²), a long
     #: one's as ``length_prior``; 0: plain prior. 0.05 -> 0.02 once the tuning takes' people
@@ -217,6 +225,8 @@ class SkelfixParams:
             raise MethodError(f"swap_ratio must be in (0, 1], got {self.swap_ratio}")
         if not self.length_gate > 0:
             raise MethodError(f"length_gate must be positive, got {self.length_gate}")
+        if not 0 < self.never_tracked_q <= 1:
+            raise MethodError(f"never_tracked_q must be in (0, 1], got {self.never_tracked_q}")
         if not 0 < self.adapt_rate < 1:
             raise MethodError(f"adapt_rate must be in (0, 1), got {self.adapt_rate}")
 
@@ -232,6 +242,7 @@ PARAM_ORDER = (
     "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
     "symmetric_tolerance", "ik_hold_m", "length_learn_s", "robust_sigmas", "tree_fit_sweeps",
     "tree_fit_tau_s", "tree_fit_gate_m", "fuse_inferred_root", "swap_feet_m", "found_again_var",
+    "never_tracked_q",
 )  # fmt: skip
 
 
