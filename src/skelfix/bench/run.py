@@ -87,6 +87,7 @@ ABLATIONS = {
     "a guessed root placed by its tracked children too": "skelfix:fuse_inferred_root=false",
     "tree fit to the camera's joints": "skelfix:tree_fit_sweeps=0",
     "a joint found again measured softly its first frame": "skelfix:found_again_var=1",
+    "a joint only ever guessed followed slowly": "skelfix:never_tracked_q=1",
     "speed-adapted process noise (best fixed noise instead)": (
         "skelfix:speed_gain=0,accel_psd_bone=0.5,accel_psd_root=0.5"
     ),
@@ -281,6 +282,7 @@ LOTO_GRID: dict[str, tuple[float, ...]] = {
     "coast_tau_s": (0.15, 0.3, 0.6),
     "tree_fit_tau_s": (0.05, 0.1, 0.2),
     "found_again_var": (1.0, 4.0, 9.0),
+    "never_tracked_q": (0.01, 0.1, 1.0),
 }
 
 
