@@ -683,7 +683,8 @@ def test_a_leg_only_ever_guessed_follows_its_guesses_slowly_and_a_seen_one_as_be
     """A leg the camera has only ever guessed (out of its view from the first frame: every
     guess a few centimetres off, a new offset every 5 frames) is followed with never_tracked_q
     of the process noise: its output jitters less than with the full noise. An arm inferred
-    only after it was tracked is not such a joint: its output is the same either way."""
+    only after it was tracked is not such a joint, nor is an elbow only ever guessed whose wrist
+    the camera tracks (the elbow carries it): their output is the same either way."""
     obs, _ = _take("arm-raise", 6.0)
     rec = _copy(obs)
     b = rec.bodies[0]
@@ -694,6 +695,8 @@ def test_a_leg_only_ever_guessed_follows_its_guesses_slowly_and_a_seen_one_as_be
     b.states[:, leg] = State.INFERRED
     arm = J("WristRight")
     b.states[90:, arm] = State.INFERRED
+    b.positions[:, J("ElbowLeft")] += offsets[: rec.n_frames, 0]
+    b.states[:, J("ElbowLeft")] = State.INFERRED  # its wrist stays tracked
     outs = {q: clean(rec, f"skelfix:never_tracked_q={q}").bodies[0].positions for q in (0.1, 1)}
 
     def jitter(p: npt.NDArray[np.float64]) -> float:

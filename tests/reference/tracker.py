@@ -426,6 +426,10 @@ class ReferenceTracker(Stage):
         seen = finite_points(z)
         tracked = seen & (st == _TRACKED)
         inferred = seen & (st == _INFERRED) & p.use_inferred
+        # Known from guesses alone: it and every joint below it never tracked since the body
+        # appeared (never_tracked_q).
+        never = np.isnan(self.t_seen) & ~tracked
+        guessed = np.stack([never[:, s].all(axis=1) for s in self.subtree], axis=1)
         if self.fixed is None:
             self._sample_lengths(z, tracked, b_pred, dt)
         lengths = self.lengths()
@@ -534,8 +538,8 @@ class ReferenceTracker(Stage):
                 r = np.where(use, 1.0 / total, r)
             both = (tr & tracked[:, par])[..., None]
             offset = np.where(both, anchor - z[:, par], 0.0)
-            # Never tracked since the body appeared: its process noise cut to never_tracked_q.
-            share = np.where(np.isnan(self.t_seen[:, idx]), p.never_tracked_q, 1.0)
+            # Known from guesses alone: its process noise cut to never_tracked_q.
+            share = np.where(guessed[:, idx], p.never_tracked_q, 1.0)
             self._kalman(idx, dt, zb, r, p.accel_psd_bone, tr if p.adapt_noise else None,
                          np.where(steady, p.robust_sigmas, 0.0), offset, share)  # fmt: skip
             alive = self.alive[:, idx] & np.isfinite(anchor[..., 0])

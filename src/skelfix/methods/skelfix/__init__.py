@@ -9,7 +9,8 @@ filter (``design/method.md`` §5). Per body it holds
   one isotropic 2×2 covariance, its process noise adapted to speed
   (``accel_psd + speed_gain·|v|²``: a still joint is smoothed hard, a moving one followed),
   and only ``never_tracked_q`` of it for a joint the camera has not tracked since the body
-  appeared (known from guesses alone: its output keeps to what they agree on over time);
+  appeared, nor any joint below it (known from guesses alone: its output keeps to what they
+  agree on over time);
 - a robust **length** per bone: the mean of samples taken when both ends are ``Tracked``, each
   sample the measured bone projected on the filter's predicted bone direction (so measurement
   noise across the bone does not inflate it, as ``|x_j − x_p|`` would) unless the measured bone

@@ -695,7 +695,7 @@ def tracker_kernel(
     ``(B, J)``; for the bodies where ``active`` ``(B,)`` (the others are left as they are) the
     state arrays are updated in place, ``out``/``prov`` written, and per joint the filter
     variance ``last_var`` and whether its measurement was exchanged. ``pts``
-    ``(3, J, 3)``, ``st``, ``lengths``, ``flags`` ``(3, J)``, ``sums`` ``(4, groups)`` and
+    ``(3, J, 3)``, ``st``, ``lengths``, ``flags`` ``(4, J)``, ``sums`` ``(4, groups)`` and
     ``acc`` ``(J, 5)`` are the caller's scratch: compiled without reference counting, the kernel
     makes no array.
 
@@ -708,7 +708,7 @@ def tracker_kernel(
     symmetric, constrain = prm[_I_SYMMETRIC] > 0, prm[_I_CONSTRAIN] > 0
     use_inf, use_ik, adapt = prm[_I_USE_INFERRED] > 0, prm[_I_USE_IK] > 0, prm[_I_ADAPT] > 0
     z, pred_b, pred = pts[0], pts[1], pts[2]
-    swapped, tracked, inferred = flags[0], flags[1], flags[2]
+    swapped, tracked, inferred, guessed = flags[0], flags[1], flags[2], flags[3]
     cos_gate = math.cos(math.radians(prm[_I_INFERRED_GATE]))
     for bi in range(n_bodies):
         if not active[bi]:
@@ -732,6 +732,13 @@ def tracker_kernel(
             seen = _seen(z, j)
             tracked[j] = seen and st[j] == S_TRACKED
             inferred[j] = seen and st[j] == S_INFERRED and use_inf
+        # Known from guesses alone: never tracked since the body appeared, nor any joint below
+        # (a joint that carries a tracked one is placed by it, and its lag would be theirs).
+        for j in range(n_joints):
+            guessed[j] = math.isnan(t_seen[bi, j]) and not tracked[j]
+        for idx in range(n_joints - 1, 0, -1):
+            if not guessed[order[idx]]:
+                guessed[parents[order[idx]]] = False
         # New samples change the lengths; none (most frames, once learnt) leave them as they are.
         if not has_fixed and _sample_lengths(
             z, tracked, b_s, v_s, bi, dt, alive, parents, len_sum, len_n, t_learn, prm
@@ -787,8 +794,7 @@ def tracker_kernel(
             o0 = ax - z[pj, 0] if both else 0.0
             o1 = ay - z[pj, 1] if both else 0.0
             o2 = az - z[pj, 2] if both else 0.0
-            # A joint never tracked since the body appeared: its guesses alone, followed slowly.
-            q_share = prm[_I_NEVER_Q] if math.isnan(t_seen[bi, j]) else 1.0
+            q_share = prm[_I_NEVER_Q] if guessed[j] else 1.0  # its guesses, followed slowly
             alive[bi, j], r_var[bi, j] = _filter(
                 b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], q_share, prm,
                 alive[bi, j], adapt and tracked[j], r_var[bi, j], coast, robust, o0, o1, o2,

@@ -110,13 +110,16 @@ class SkelfixParams:
     #: (crossing, side2); 25 worse than 9. The real files' leave-joint-out 33.47 -> 33.46 mm
     #: (9: 33.44)
     found_again_var: float = 4.0
-    #: a joint the camera has not tracked since the body appeared (legs out of its view, an
-    #: arm always behind the body) is known from guesses alone: its process noise, the base and
-    #: the speed-driven share, is this share of a seen joint's, so that its output moves as the
-    #: guesses agree over time and not with each one's jump (1: like any joint). Tuning takes,
-    #: 1 -> 0.1: jitter -4.9 % (upper), -6.6 % (side2), plain and crossing unchanged; MPJPE
-    #: +0.1 % (upper, side2), unchanged elsewhere; 0.01: jitter -6.7 % and -8.7 % at MPJPE
-    #: +0.2 %. The real files: leave-joint-out 33.48 mm either way, jitter -0.4 %
+    #: a joint the camera has not tracked since the body appeared, nor any joint below it
+    #: (legs out of its view, an arm always behind the body), is known from guesses alone: its
+    #: process noise, the base and the speed-driven share, is this share of a seen joint's, so
+    #: that its output moves as the guesses agree over time and not with each one's jump (1:
+    #: like any joint; a joint that carries a tracked one is not slowed: its lag would be the
+    #: tracked joints'). Tuning takes, 1 -> 0.1: jitter -4.9 % (upper), -4.8 % (side2), plain
+    #: and crossing unchanged; MPJPE +0.1 % (upper), -0.1 % (side2), unchanged elsewhere;
+    #: 0.01 (measured without the rule on joints below): jitter -6.7 % upper at MPJPE +0.2 %.
+    #: The real files: leave-joint-out 33.48 mm either way, jitter -0.4 %. Its cost: the
+    #: report's upper-body takes lag more (their never-seen hands and legs move)
     never_tracked_q: float = 0.1
     #: the spread of a bone's length around the prior, as a share of it: a short bone's prior
     #: counts as more samples (a sample's noise, 2 noise_tracked², over this spread²), a long
