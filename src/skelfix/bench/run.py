@@ -550,7 +550,7 @@ def interval(t: Table, key: str, over: str | None = None, share: float = 0.9,
         for k in range(RESAMPLES):
             drawn = rng.integers(len(members), size=len(members))
             idx = np.concatenate([rng.choice(members[g], size=members[g].size) for g in drawn])
-            stats[k] = np.nanmean(num[idx]) / (np.nanmean(den[idx]) if over is not None else 1)
+            stats[k] = np.nanmean(num[idx]) / np.nanmean(den[idx])
     lo, hi = np.nanpercentile(stats, [50 * (1 - share), 50 * (1 + share)])
     return float(lo), float(hi)
 
@@ -810,8 +810,8 @@ def _cv_section(cv: list[dict[str, Any]], prior_cv: dict[str, Any] | None = None
 
 def _markdown(
     tables: list[Table], calibration: str, settings: dict[str, Any], methods: Sequence[str],
-    cv: list[dict[str, Any]] | None = None, prior_cv: dict[str, Any] | None = None,
-    targets: list[Target] | None = None,
+    targets: list[Target], cv: list[dict[str, Any]] | None = None,
+    prior_cv: dict[str, Any] | None = None,
 ) -> str:  # fmt: skip
     lines = [
         "# skelfix bench",
@@ -842,7 +842,7 @@ def _markdown(
                 cells.append(f"**{text}**" if best[k] is not None and v == best[k] else text)
             lines.append(f"| {m} | " + " | ".join(cells) + " |")
         lines.append("")
-    lines += _targets(target_rows(tables) if targets is None else targets)
+    lines += _targets(targets)
     lines += _floor(tables)
     lines += _quiet(tables)
     lines += _per_take(tables)
@@ -1007,7 +1007,7 @@ def run_bench(
     )
     targets = target_rows(tables)
     (out_dir / "report.md").write_text(
-        _markdown(tables, calibration, settings, methods, cv, prior_cv, targets)
+        _markdown(tables, calibration, settings, methods, targets, cv, prior_cv)
     )
     _plots(out_dir, tables, cases, real, methods)
     sample = cases[0].observation.bodies[0]

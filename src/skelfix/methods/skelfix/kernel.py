@@ -333,11 +333,11 @@ def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2:
             adapt: bool, r_var: float, coast: float, robust: float, o0: float, o1: float,
             o2: float) -> tuple[bool, float]:  # fmt: skip
     """Point ``j``'s filter, its process noise grown with speed (all of it times ``q_share``)
-    and, unmeasured (``r`` NaN),
-    its velocity decaying by ``coast`` (e^(−dt/coast_tau_s)); where ``adapt``, the innovation
-    updates the noise estimate ``r_var``; with ``robust`` > 0, Huber's rule at that many σ on
-    the innovation plus ``o*`` (a bone's: its anchor's miss of the parent's measurement, so
-    that a body that moves at once, its root's filter behind, is not taken for a jump).
+    and, unmeasured (``r`` NaN), its velocity decaying by ``coast`` (e^(−dt/coast_tau_s)); where
+    ``adapt``, the innovation updates the noise estimate ``r_var``; with ``robust`` > 0, Huber's
+    rule at that many σ on the innovation plus ``o*`` (a bone's: its anchor's miss of the
+    parent's measurement, so that a body that moves at once, its root's filter behind, is not
+    taken for a jump).
     Returns whether the point is alive after, and ``r_var``."""
     has = not math.isnan(r) and not _nan3(z0, z1, z2)
     decay = 1.0 if has else coast
