@@ -41,6 +41,12 @@ class SkelfixParams:
     length_gate: float = 0.2
     length_samples: int = 30  # stop refining a length after this many samples (0: never)
     symmetric_lengths: bool = True
+    #: every bone put on its length after its filter. Tried and not kept: leaving the trunk's
+    #: bones (SpineMid, SpineShoulder, Neck, Head) off it, where the camera's joints are its
+    #: best (on the report's built-in takes the constrained trunk is 1.02-1.17 x raw's
+    #: tracked-joint error): tuning takes' MPJPE -1.2 to +0.3 %, but worst bone CV 1.6 ->
+    #: 13.9 % (plain), 2.5 -> 18.5 % (crossing). The trunk's excess is mostly the tree fit's,
+    #: which turns the spine to fit the arms' and head's misses as well
     constrain: bool = True
     use_inferred: bool = True
     swap_repair: bool = True
@@ -166,7 +172,16 @@ class SkelfixParams:
     #: CV 8-16 % and the worst 20-23 %, with leave-joint-out unchanged (34.14 against 34.17 mm);
     #: 0.5 costs up to 3.4 % MPJPE. The real files: leave-joint-out 33.87 -> 33.47 mm with
     #: the shipped prior (their cross-validation picks 0.75 in 9 of 10 folds), 34.09 -> 34.17
-    #: with the prior measured on the other takes, whose bone CV median falls 0.95 -> 0.80 %
+    #: with the prior measured on the other takes, whose bone CV median falls 0.95 -> 0.80 %.
+    #: All of the output's bone CV comes from this window: after it (and ``length_warmup``)
+    #: the lengths hold, and each take's CV over the frames after 1 s is 0 (the real files
+    #: and sim-cmu, measured). Shorter trades error for CV, on the tuning takes: 0.5 gives CV
+    #: median / worst 0.35 / 1.16 % (plain), 0.84 / 2.21 (crossing), 0.57 / 2.14 (side2)
+    #: against 0.46 / 1.57, 0.96 / 2.54, 0.65 / 2.26, at MPJPE +0.6, +1.2, +0.6 %; 0.25
+    #: halves the CV at MPJPE +1.6, +2.7, +1.0 % and leave-joint-out +2.5 %. Below 0.33 s the
+    #: warm-up's 10 samples decide (0.1 is 0.25). The real files: CV median 0.75 -> 0.64 %
+    #: (0.5), 0.55 % (0.25) at leave-joint-out 33.48 -> 33.89, 34.97 mm, and their
+    #: cross-validation picks 0.75 in every fold
     length_learn_s: float = 0.75
     #: a bone measurement further than this many σ from the prediction (its innovation
     #: against the prediction's and the measurement's spread, the bone as the camera measured
@@ -184,6 +199,10 @@ class SkelfixParams:
     #: 0 -> 2: MPJPE -9.6 % (plain), -8.9 % (crossing), -4.6 % (side2), -1.3 % (upper), on
     #: tracked joints -9.9 % (plain), leave-joint-out -6.3 %, jitter +0.6 to +1.4 %, lag 2.0 ->
     #: 0.7 ms (plain); 1 pass gets four fifths of it, 3 another 0.7 %
+    #: Tried and not kept: each joint's pull weighed by the camera's learnt precision of it
+    #: (``noise_tracked``² over its adaptive noise, to the power 0.5 or 1, at most 4), so that
+    #: the well-measured trunk is not turned by the arms: on the report's built-in takes the
+    #: trunk nears raw's error (SpineMid 1.15 -> 1.10 x) but MPJPE 23.09 -> 23.47 / 24.57 mm
     tree_fit_sweeps: int = 2
     #: the fit's targets: each tracked joint's output plus the camera's miss of it, averaged
     #: over about this many seconds (the camera's own placement of the joint, without its
