@@ -314,3 +314,15 @@ def test_the_slow_drift_is_as_large_in_the_first_frames_as_later() -> None:
         assert 0.95 < spread[0] < 1.05, tau
         assert np.all(spread[:60] < 1.1), tau
         assert 0.95 < spread[150:].mean() < 1.05, tau
+
+
+def test_the_girdles_keep_their_length_as_in_the_real_files() -> None:
+    # A Kinect fits a shoulder or hip with the trunk joint it hangs from: the shared real
+    # files' shoulder and hip bones vary by a median 3.8 % (the limb bones' 4.1). The plain
+    # simulated takes must be within a quarter of that median; with each joint's error its
+    # own (girdle_share 0) they vary by 7.0 %, which fails here.
+    real, sims = _real_and_simulated_stats()
+    want = float(np.median([s.bone_cv_girdles_pct for s in real]))
+    got = float(np.median([s.bone_cv_girdles_pct for s in sims]))
+    print(f"shoulder and hip bone CV: real median {want:.2f} %, simulated {got:.2f} %")
+    assert 0.75 * want <= got <= 1.25 * want

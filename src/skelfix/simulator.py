@@ -11,7 +11,9 @@ adds, each seeded and set by :class:`SimParams`:
   a tracked joint's frame-to-frame second difference: median 0.9–8.7 mm, 99th percentile
   61–235 mm): a little white noise, a slow error that changes smoothly, and rare "pops" — a
   joint put off by a centimetre or two for a couple of frames; all growing with depth, larger
-  for hands and feet and larger still for hand tips and thumbs;
+  for hands and feet and larger still for hand tips and thumbs; a shoulder's or hip's shared
+  in part with the trunk joint it hangs from (``girdle_share``: the real files' shoulder and
+  hip bones keep their length as independent errors would not let them);
 - **placement**: a constant offset per joint and take — where the camera puts a joint is not
   the joint's centre, and not the same on the left as on the right (the shared real files'
   limb bones differ left from right by 1.6–8 %, shoulder and hip bones by 2–40 %), most at
@@ -160,6 +162,14 @@ class SimParams:
     extremity_factor: dict[str, float] = field(default_factory=lambda: {
         "Hand": 2.4, "Wrist": 1.5, "Foot": 1.8, "Ankle": 1.4, "HandTip": 3.8, "Thumb": 3.8,
     })  # fmt: skip
+    #: how much of a shoulder's or hip's frame-to-frame error (white, correlated and pops) it
+    #: shares with its trunk joint (SpineShoulder, SpineBase; a correlation): the camera fits a
+    #: girdle with the trunk it hangs from, so the two move together and the short bone
+    #: between them keeps its length better than two independent errors would let it.
+    #: Calibrated on the shared real files' shoulder and hip bone CV, median 3.81 %: the
+    #: plain takes' 7.00 with independent errors, 5.34 / 4.35 / 3.83 / 3.21 at 0.5 / 0.7 /
+    #: 0.8 / 0.9; their limb bones' 3.64 -> 3.67 against the real files' 4.14
+    girdle_share: float = 0.8
     placement_factor: dict[str, float] = field(default_factory=lambda: {
         "Shoulder": 4.0, "Hip": 4.0, "Elbow": 2.0, "Wrist": 2.0, "Knee": 2.0,
     })  # fmt: skip
@@ -171,6 +181,8 @@ class SimParams:
                      "flicker_rate"):  # fmt: skip
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0")
+        if not 0 <= self.girdle_share < 1:
+            raise ValueError(f"girdle_share must be in [0, 1), got {self.girdle_share}")
         if not 0 <= self.foot_far_share <= 1:
             raise ValueError(f"foot_far_share must be in [0, 1], got {self.foot_far_share}")
 
@@ -192,6 +204,9 @@ _CAPSULES = [
     ("HipLeft", "KneeLeft", 0.08), ("KneeLeft", "AnkleLeft", 0.06),
     ("HipRight", "KneeRight", 0.08), ("KneeRight", "AnkleRight", 0.06),
 ]  # fmt: skip
+#: (girdle joint, the trunk joint it hangs from): their fast errors share SimParams.girdle_share
+_GIRDLES = [(_J(g + side), _J(t)) for g, t in (("Shoulder", "SpineShoulder"), ("Hip", "SpineBase"))
+            for side in ("Left", "Right")]  # fmt: skip
 #: joints the real Kinect keeps reporting Tracked when something hides them
 _TRUNK = [_J(n) for n in ("SpineBase", "SpineMid", "SpineShoulder", "Neck", "HipLeft", "HipRight")]
 _FLICKER = [
@@ -512,6 +527,9 @@ def _see(
     noise = rng.normal(size=truth.shape) * p.noise_m
     noise += _smooth_ou(rng, n, (_N, 3), p.corr_noise_m, p.corr_tau_s, dt)
     noise += _pops(rng, n, p)
+    keep = np.sqrt(1.0 - p.girdle_share**2)  # the mix keeps each joint's own spread
+    for girdle, trunk in _GIRDLES:
+        noise[:, girdle] = p.girdle_share * noise[:, trunk] + keep * noise[:, girdle]
     bias = _smooth_ou(rng, n, (_N, 3), p.bias_m, p.bias_tau_s, dt)
     place = np.full(_N, p.placement_m)
     for part, f in p.placement_factor.items():
