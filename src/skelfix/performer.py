@@ -14,8 +14,11 @@ Motions (:data:`MOTIONS`; the paper's exercises first): ``shoulder-stretch`` (sh
 posterior stretch: one arm drawn across the chest by the other, sides alternating),
 ``quad-stretch`` (quadriceps stretch: standing on one leg, the other heel pulled to the
 buttock, sides alternating), ``arm-raise`` (both arms raised sideways overhead and lowered),
-``squat``, ``walk-circle``. Each is deterministic in time; ``seed`` varies tempo and amplitude
-by a few percent so that several seeds are several takes. :data:`TUNING_MOTIONS`
+``squat``, ``walk-circle``, then ``sit-to-stand`` and ``side-lunge`` (two more
+rehabilitation exercises, UI-PRMD's m05 and m04) and ``jab`` (shadow boxing: fast straight
+punches, the wrists at up to 2.9 m/s as in the real files' fastest takes). Each is
+deterministic in time; ``seed`` varies tempo and amplitude by a few percent so that several
+seeds are several takes. :data:`TUNING_MOTIONS`
 (``turn-in-place``, ``march``, ``reach-across``, ``lunge-wave``, ``desk-swivel``, ``pace-turn``)
 are never in the benchmark: the methods' settings are tuned on them.
 """
@@ -274,6 +277,58 @@ def _walk_circle(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
         pose.elbow[side] += np.radians(15)
 
 
+def _sit_to_stand(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    """Stands up from a chair and sits down again (a rehabilitation exercise: UI-PRMD's m05):
+    seated with thighs level, leaning forward most as the weight leaves the seat, the arms
+    reaching forward for balance while seated."""
+    standing, _ = _hold_cycle(t, 5.0 / tempo)
+    seated = 1.0 - standing
+    for side in ("Left", "Right"):
+        pose.hip_flex[side] += seated * np.radians(90) * amp
+        pose.knee[side] += seated * np.radians(90) * amp
+        pose.hip_abd[side] += np.radians(6)
+        pose.arm_flex[side] += seated * np.radians(55) + np.radians(10)
+        pose.elbow[side] += np.radians(15)
+    pose.lean += np.radians(8) * seated + np.radians(30) * amp * np.sin(np.pi * standing)
+
+
+def _side_lunge(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    """Steps out to one side into a lunge on that leg, the other straight, and back; sides in
+    turn (UI-PRMD's m04), the arms held forward."""
+    amount, side = _hold_cycle(t, 5.0 / tempo)
+    for s, (leg, other) in enumerate((("Left", "Right"), ("Right", "Left"))):
+        on = amount * (side == s)
+        pose.hip_abd[leg] += on * np.radians(30) * amp
+        pose.hip_flex[leg] += on * np.radians(55) * amp
+        pose.knee[leg] += on * np.radians(80) * amp
+        pose.hip_abd[other] += on * np.radians(22) * amp
+        pose.x += on * 0.25 * amp * (-1.0 if leg == "Left" else 1.0)
+    for arm in ("Left", "Right"):
+        pose.arm_flex[arm] += amount * np.radians(70)
+        pose.elbow[arm] += np.radians(20)
+    pose.lean += amount * np.radians(20) * amp
+
+
+def _jab(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    """Shadow boxing: a guard (fists before the chin), and a fast straight punch from one side,
+    then the other, every 0.8 s; out in a fifth of a second and back in a third (the shared real
+    files' fastest takes, NTU's punching, move the wrists at up to 2-3 m/s)."""
+    period = 0.8 / tempo
+    phase = (t % period) / period
+    side = (t // period) % 2
+    out = np.where(phase < 0.25, _ease(phase / 0.25), 1.0 - _ease((phase - 0.25) / 0.4))
+    for s, arm in enumerate(("Left", "Right")):
+        on = out * (side == s)
+        pose.arm_flex[arm] += np.radians(55) + on * np.radians(35) * amp
+        pose.arm_cross[arm] += np.radians(20) - on * np.radians(10)
+        pose.elbow[arm] += np.radians(115) - on * np.radians(110) * amp
+        pose.yaw += on * np.radians(12) * (1 if s else -1)
+    for leg in ("Left", "Right"):
+        pose.knee[leg] += np.radians(15)
+        pose.hip_flex[leg] += np.radians(8)
+    pose.lean += np.radians(10)
+
+
 def _turn_in_place(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
     # Turns slowly to side-on one way, back, then the other way; the arms keep moving.
     pose.yaw[:] = np.radians(100) * amp * np.sin(2 * np.pi * t * tempo / 9.0)
@@ -388,6 +443,9 @@ MOTIONS: dict[str, Callable[[FloatArray, Pose, float, float], None]] = {
     "arm-raise": _arm_raise,
     "squat": _squat,
     "walk-circle": _walk_circle,
+    "sit-to-stand": _sit_to_stand,
+    "side-lunge": _side_lunge,
+    "jab": _jab,
 }
 #: motions kept out of the benchmark: the methods' settings are tuned on these (with other
 #: seeds and body heights), so that the report's motions are never seen while tuning
