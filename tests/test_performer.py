@@ -13,7 +13,7 @@ from skelfix.skeleton import KINECT_V2
 J = KINECT_V2.index
 
 
-@pytest.mark.parametrize("motion", [*MOTIONS, "pace-turn"])
+@pytest.mark.parametrize("motion", [*MOTIONS, "pace-turn", "throw"])
 def test_motion_is_a_rigid_body_on_the_floor(motion: str) -> None:
     rec = perform(motion, seconds=8.0, rate_hz=30.0, seed=3)
     p = rec.bodies[0].positions

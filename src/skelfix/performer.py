@@ -19,8 +19,8 @@ rehabilitation exercises, UI-PRMD's m05 and m04) and ``jab`` (shadow boxing: fas
 punches, the wrists at up to 2.9 m/s as in the real files' fastest takes). Each is
 deterministic in time; ``seed`` varies tempo and amplitude by a few percent so that several
 seeds are several takes. :data:`TUNING_MOTIONS`
-(``turn-in-place``, ``march``, ``reach-across``, ``lunge-wave``, ``desk-swivel``, ``pace-turn``)
-are never in the benchmark: the methods' settings are tuned on them.
+(``turn-in-place``, ``march``, ``reach-across``, ``lunge-wave``, ``desk-swivel``, ``pace-turn``,
+``throw``) are never in the benchmark: the methods' settings are tuned on them.
 """
 
 from __future__ import annotations
@@ -405,6 +405,29 @@ def _pace_turn(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
         pose.elbow[side] += np.radians(20)
 
 
+def _throw(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
+    """Overarm throws, one arm then the other every 1.5 s: the arm drawn back and up, the body
+    turning with it, then whipped forward and down in a fifth of a second and brought back
+    slowly; the opposite leg steps forward. The tuning motions' fast one (the wrists at up to
+    about 3 m/s, as the real files' fastest takes), so that settings are not chosen on
+    slow movement alone."""
+    period = 1.5 / tempo
+    phase = (t % period) / period
+    side = (t // period) % 2
+    cock = _ease(phase / 0.45) * (1.0 - _ease((phase - 0.45) / 0.13))  # back, then released
+    follow = _ease((phase - 0.45) / 0.13) * (1.0 - _ease((phase - 0.62) / 0.38))
+    for s, (arm, leg) in enumerate((("Right", "Left"), ("Left", "Right"))):
+        on_c, on_f = cock * (side == s), follow * (side == s)
+        pose.arm_abd[arm] += on_c * np.radians(80) * amp + on_f * np.radians(20)
+        pose.arm_flex[arm] += on_f * np.radians(70) * amp - on_c * np.radians(25)
+        pose.elbow[arm] += on_c * np.radians(95) + on_f * np.radians(15)
+        pose.hip_flex[leg] += (on_c + on_f) * np.radians(20) * amp
+        pose.knee[leg] += (on_c + on_f) * np.radians(15)
+        turn = np.radians(30) * amp * (on_c - 0.6 * on_f)
+        pose.yaw += turn if arm == "Right" else -turn
+    pose.lean += np.radians(12) * follow
+
+
 def _seated(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
     """Sitting on a chair (thighs level, shins upright), reaching forward and raising the arms
     in turn, leaning a little."""
@@ -456,6 +479,7 @@ TUNING_MOTIONS: dict[str, Callable[[FloatArray, Pose, float, float], None]] = {
     "lunge-wave": _lunge_wave,
     "desk-swivel": _desk_swivel,
     "pace-turn": _pace_turn,
+    "throw": _throw,
 }
 
 

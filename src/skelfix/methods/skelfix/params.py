@@ -64,6 +64,12 @@ class SkelfixParams:
     noise_ik: float = 0.03
     ik_slack: float = 0.02
     adapt_rate: float = 0.02
+    #: process noise grows with the point's speed² times this. Once the tuning takes had a
+    #: fast motion (``throw``: the wrists at up to 2.7 m/s, the real files' fastest 2-3),
+    #: measured again: 10 / 20 against 5 lower MPJPE by 0.9 / 1.3 % (plain), 0.8 / 1.4 %
+    #: (crossing), 1.7 / 2.7 % (side2) and lag 1.9 -> 1.2 / 0.7 ms, but raise jitter by 8 /
+    #: 18 %; the real files' leave-joint-out 33.48 -> 33.40 / 33.45 mm, their cross-validation
+    #: 33.84 against the default's 33.48. Kept at 5: the report's jitter bars are the tighter
     speed_gain: float = 5.0
     #: an inferred guess is refused beyond this angle from the predicted bone (180: never)
     inferred_gate_deg: float = 90.0
