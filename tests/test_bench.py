@@ -339,3 +339,36 @@ def test_a_targets_interval_draws_motions_again_not_only_takes() -> None:
     lo, hi = interval(same, "mpjpe_mm")
     assert min(r["mpjpe_mm"] for r in raw) / 2 < lo < hi < max(r["mpjpe_mm"] for r in raw) / 2
     assert np.isnan(interval(same, "mpjpe_mm", "paper")[0])
+
+
+def test_the_report_shows_each_motion_on_its_own() -> None:
+    """A data set's figure is a mean over its takes, and one motion can carry it. Two motions
+    at 0.3 and 1.1 of raw's MPJPE: the per-motion rows must give each, as the ratio of the
+    means over the motion's takes (as for a data set; the mean of the takes' ratios would be
+    0.275), with its tracked-joint and jitter ratios and its lag, and flag the one worse than
+    the baseline."""
+    from skelfix.bench.run import Table, _per_motion, per_motion
+
+    def take(mpjpe: float, jitter: float, lag: float) -> dict[str, float]:
+        return {"mpjpe_mm": mpjpe, "mpjpe_tracked_mm": mpjpe / 2, "jitter_mm": jitter,
+                "lag_ms": lag}  # fmt: skip
+
+    t = Table("sim-x", "two motions", 4, motions=["wave", "wave", "jab", "jab"])
+    t.takes = {
+        "raw": [take(20, 10, 0), take(40, 30, 0), take(30, 20, 0), take(30, 20, 0)],
+        "skelfix": [take(4, 2, 1), take(14, 6, 3), take(33, 16, 10), take(33, 16, 14)],
+    }
+    t.rows = {m: {"mpjpe_mm": float(np.mean([r["mpjpe_mm"] for r in t.takes[m]]))}
+              for m in t.takes}  # fmt: skip
+    got = {motion: (n, row) for motion, n, row in per_motion(t)}
+    assert list(got) == ["wave", "jab"]
+    assert got["wave"][0] == 2
+    assert got["wave"][1]["mpjpe"] == pytest.approx(0.3)
+    assert got["wave"][1]["tracked"] == pytest.approx(0.3)
+    assert got["wave"][1]["jitter"] == pytest.approx(0.2)
+    assert got["wave"][1]["lag_ms"] == pytest.approx(2.0)
+    assert got["jab"][1]["mpjpe"] == pytest.approx(1.1)
+    assert got["jab"][1]["lag_ms"] == pytest.approx(12.0)
+    text = "\n".join(_per_motion([t]))
+    assert "| sim-x | jab | 2 | **1.10** | **1.10** | 0.80 | 12.0 |" in text
+    assert "| sim-x | wave | 2 | 0.30 | 0.30 | 0.20 | 2.0 |" in text

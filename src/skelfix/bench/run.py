@@ -698,6 +698,57 @@ def _quiet(tables: list[Table]) -> list[str]:
     return [*out, ""]
 
 
+def per_motion(t: Table, method: str = "skelfix") -> list[tuple[str, int, dict[str, float]]]:
+    """``method`` on each motion of a simulated data set, against the data set's best baseline
+    (the targets' one): per motion (in the takes' order), its number of takes and the ratios
+    of the means over them (MPJPE to the baseline's, tracked-joint error and jitter to raw's)
+    and the mean lag (ms). Empty where the takes are not kept."""
+    if method not in t.takes or "raw" not in t.takes or not t.motions:
+        return []
+    best = _best_baseline(t)
+    pairs = (("mpjpe", "mpjpe_mm", best), ("tracked", "mpjpe_tracked_mm", "raw"),
+             ("jitter", "jitter_mm", "raw"))  # fmt: skip
+    out = []
+    for motion in dict.fromkeys(t.motions):
+        idx = [i for i, m in enumerate(t.motions) if m == motion]
+
+        def mean(m: str, key: str, idx: list[int] = idx) -> float:
+            return nanmean([t.takes[m][i][key] for i in idx])
+
+        row = {name: _ratio(mean(method, key), mean(base, key)) for name, key, base in pairs}
+        row["lag_ms"] = mean(method, "lag_ms")
+        out.append((motion, len(idx), row))
+    return out
+
+
+def _per_motion(tables: list[Table]) -> list[str]:
+    """Each simulated data set motion by motion, so that the one motion carrying a data set's
+    figure, or losing it, shows."""
+    rows = [(t, per_motion(t)) for t in tables if t.name.startswith("sim")]
+    rows = [(t, r) for t, r in rows if r]
+    if not rows:
+        return []
+    out = [
+        "## Simulated takes motion by motion",
+        "",
+        "`skelfix` on each motion's takes: MPJPE against the data set's best baseline (the "
+        "targets' one), tracked-joint error and jitter against raw's, and its lag. A data set's "
+        "figure is the mean over its takes, and one motion the camera gets badly wrong (a walk "
+        "that turns side-on, where it swaps left and right) can carry it. In bold: worse than "
+        "the baseline.",
+        "",
+        "| data set | motion | takes | MPJPE / best | tracked / raw's | jitter / raw | lag ms |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for t, motions in rows:
+        for motion, n, r in motions:
+            cells = [f"**{r[k]:.2f}**" if r[k] > 1 else f"{r[k]:.2f}"
+                     for k in ("mpjpe", "tracked", "jitter")]  # fmt: skip
+            out.append(f"| {t.name} | {motion} | {n} | " + " | ".join(cells)
+                       + f" | {r['lag_ms']:.1f} |")  # fmt: skip
+    return [*out, ""]
+
+
 def _per_take(tables: list[Table]) -> list[str]:
     """The real takes' leave-joint-out error one by one, so that a regression on one shows."""
     t = next((t for t in tables if t.per_take), None)
@@ -845,6 +896,7 @@ def _markdown(
     lines += _targets(targets)
     lines += _floor(tables)
     lines += _quiet(tables)
+    lines += _per_motion(tables)
     lines += _per_take(tables)
     lines += _cv_section(cv or [], prior_cv)
     lines += _ablation(tables)
@@ -1033,6 +1085,16 @@ def run_bench(
                     else {}
                 ),
                 "methods": {m: _rounded(row) for m, row in t.rows.items()},
+                **(
+                    {
+                        "skelfix_per_motion": {
+                            motion: {"takes": n, **_rounded(row)}
+                            for motion, n, row in per_motion(t)
+                        }
+                    }
+                    if per_motion(t)
+                    else {}
+                ),
                 **(
                     {
                         "per_take_loo_error_mm": {
