@@ -210,11 +210,15 @@ def _smooth_step(u: FloatArray) -> FloatArray:
     return step
 
 
+def _cycle(t: FloatArray, period: float) -> tuple[FloatArray, FloatArray]:
+    """(phase 0..1 within a cycle of ``period`` s, side 0/1 alternating per cycle)."""
+    return (t % period) / period, (t // period) % 2
+
+
 def _hold_cycle(t: FloatArray, period: float) -> tuple[FloatArray, FloatArray]:
     """(amount 0..1 of a move-hold-release cycle, side 0/1 alternating per cycle)."""
-    phase = (t % period) / period
+    phase, side = _cycle(t, period)
     amount = _smooth_step(phase / 0.2) * (1 - _smooth_step((phase - 0.75) / 0.2))
-    side = (t // period) % 2
     return amount, side
 
 
@@ -313,9 +317,7 @@ def _jab(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
     """Shadow boxing: a guard (fists before the chin), and a fast straight punch from one side,
     then the other, every 0.8 s; out in a fifth of a second and back in a third (the shared real
     files' fastest takes, NTU's punching, move the wrists at up to 2-3 m/s)."""
-    period = 0.8 / tempo
-    phase = (t % period) / period
-    side = (t // period) % 2
+    phase, side = _cycle(t, 0.8 / tempo)
     out = np.where(phase < 0.25, _ease(phase / 0.25), 1.0 - _ease((phase - 0.25) / 0.4))
     for s, arm in enumerate(("Left", "Right")):
         on = out * (side == s)
@@ -411,9 +413,7 @@ def _throw(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
     slowly; the opposite leg steps forward. The tuning motions' fast one (the wrists at up to
     about 3 m/s, as the real files' fastest takes), so that settings are not chosen on
     slow movement alone."""
-    period = 1.5 / tempo
-    phase = (t % period) / period
-    side = (t // period) % 2
+    phase, side = _cycle(t, 1.5 / tempo)
     cock = _ease(phase / 0.45) * (1.0 - _ease((phase - 0.45) / 0.13))  # back, then released
     follow = _ease((phase - 0.45) / 0.13) * (1.0 - _ease((phase - 0.62) / 0.38))
     for s, (arm, leg) in enumerate((("Right", "Left"), ("Left", "Right"))):

@@ -205,8 +205,9 @@ _CAPSULES = [
     ("HipRight", "KneeRight", 0.08), ("KneeRight", "AnkleRight", 0.06),
 ]  # fmt: skip
 #: (girdle joint, the trunk joint it hangs from): their fast errors share SimParams.girdle_share
-_GIRDLES = [(_J(g + side), _J(t)) for g, t in (("Shoulder", "SpineShoulder"), ("Hip", "SpineBase"))
-            for side in ("Left", "Right")]  # fmt: skip
+_GIRDLE_TRUNKS = [(_J(g + side), _J(t))
+                  for g, t in (("Shoulder", "SpineShoulder"), ("Hip", "SpineBase"))
+                  for side in ("Left", "Right")]  # fmt: skip
 #: joints the real Kinect keeps reporting Tracked when something hides them
 _TRUNK = [_J(n) for n in ("SpineBase", "SpineMid", "SpineShoulder", "Neck", "HipLeft", "HipRight")]
 _FLICKER = [
@@ -528,7 +529,7 @@ def _see(
     noise += _smooth_ou(rng, n, (_N, 3), p.corr_noise_m, p.corr_tau_s, dt)
     noise += _pops(rng, n, p)
     keep = np.sqrt(1.0 - p.girdle_share**2)  # the mix keeps each joint's own spread
-    for girdle, trunk in _GIRDLES:
+    for girdle, trunk in _GIRDLE_TRUNKS:
         noise[:, girdle] = p.girdle_share * noise[:, trunk] + keep * noise[:, girdle]
     bias = _smooth_ou(rng, n, (_N, 3), p.bias_m, p.bias_tau_s, dt)
     place = np.full(_N, p.placement_m)

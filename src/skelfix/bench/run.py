@@ -525,6 +525,14 @@ def _ratio(a: float, b: float) -> float:
     return a / b if np.isfinite(a) and np.isfinite(b) and b else float("nan")
 
 
+def _motion_takes(t: Table) -> dict[str, list[int]]:
+    """Each motion of a simulated data set (in the takes' order) and the indices of its takes."""
+    groups: dict[str, list[int]] = {}
+    for i, motion in enumerate(t.motions):
+        groups.setdefault(motion, []).append(i)
+    return groups
+
+
 #: how many times :func:`interval` draws the takes again (seeded: the report reproduces)
 RESAMPLES = 2000
 
@@ -540,10 +548,7 @@ def interval(t: Table, key: str, over: str | None = None, share: float = 0.9,
         return float("nan"), float("nan")
     num = np.array([r[key] for r in t.takes[method]])
     den = np.array([r[key] for r in t.takes[over]]) if over is not None else np.ones_like(num)
-    groups: dict[str, list[int]] = {}
-    for i, motion in enumerate(t.motions):
-        groups.setdefault(motion, []).append(i)
-    members = [np.asarray(g) for g in groups.values()]
+    members = [np.asarray(g) for g in _motion_takes(t).values()]
     rng = np.random.default_rng(0)
     stats = np.empty(RESAMPLES)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -709,8 +714,7 @@ def per_motion(t: Table, method: str = "skelfix") -> list[tuple[str, int, dict[s
     pairs = (("mpjpe", "mpjpe_mm", best), ("tracked", "mpjpe_tracked_mm", "raw"),
              ("jitter", "jitter_mm", "raw"))  # fmt: skip
     out = []
-    for motion in dict.fromkeys(t.motions):
-        idx = [i for i, m in enumerate(t.motions) if m == motion]
+    for motion, idx in _motion_takes(t).items():
 
         def mean(m: str, key: str, idx: list[int] = idx) -> float:
             return nanmean([t.takes[m][i][key] for i in idx])
@@ -1066,6 +1070,7 @@ def run_bench(
     cost = {
         m: round(_live_cost_us(m, sample), 1) for m in methods if not parse_method(m)[0].offline
     }
+    by_motion = {t.name: per_motion(t) for t in tables}
     report = {
         "schema_version": SCHEMA_VERSION,
         "generated_by": "skelfix bench",
@@ -1089,10 +1094,10 @@ def run_bench(
                     {
                         "skelfix_per_motion": {
                             motion: {"takes": n, **_rounded(row)}
-                            for motion, n, row in per_motion(t)
+                            for motion, n, row in by_motion[t.name]
                         }
                     }
-                    if per_motion(t)
+                    if by_motion[t.name]
                     else {}
                 ),
                 **(
