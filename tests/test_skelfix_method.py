@@ -472,12 +472,15 @@ def test_a_pop_of_the_camera_is_weighed_down() -> None:
     # This body's head and neck are the adult averages', 3-4 % longer than the length prior's
     # Kinect v2 shares: the noise each joint learns takes in the bones' small miss, and the cap
     # (2.5 of its σ) is looser than on a body of the prior's own proportions (4.2 cm against
-    # 2.8 of the default's 6.8).
+    # 2.8 of the default's 6.8). Both without the manoeuvre rule: a jump held two frames is,
+    # on its second, what the start of a fast move is (two innovations far out the same way),
+    # and the rule widens the filter's spread, the cap's σ with it (5.1 cm against 6.9).
     obs, _ = _take()
-    moves = _pop_moves(obs, "Head", ("skelfix:robust_sigmas=2.5", "skelfix"))
+    off = "maneuver_sigmas=0"
+    moves = _pop_moves(obs, "Head", (f"skelfix:robust_sigmas=2.5,{off}", f"skelfix:{off}"))
     moved = {spec: float(m[:, J("Head")].max()) for spec, m in moves.items()}
-    assert moved["skelfix:robust_sigmas=2.5"] < 0.7 * moved["skelfix"]
-    assert moved["skelfix"] > 0.045
+    assert moved[f"skelfix:robust_sigmas=2.5,{off}"] < 0.7 * moved[f"skelfix:{off}"]
+    assert moved[f"skelfix:{off}"] > 0.045
 
 
 def test_a_whole_body_move_is_not_taken_for_a_jump() -> None:
@@ -707,3 +710,36 @@ def test_a_leg_only_ever_guessed_follows_its_guesses_slowly_and_a_seen_one_as_be
     np.testing.assert_allclose(outs[0.1][:, arm], outs[1][:, arm], atol=1e-9)
     upper = [j for j in range(KINECT_V2.n_joints) if j not in leg]
     np.testing.assert_allclose(outs[0.1][:, upper], outs[1][:, upper], atol=1e-9)
+
+
+def test_fast_punches_are_caught_up_with_and_a_one_frame_pop_is_not_chased() -> None:
+    """Two innovations beyond maneuver_sigmas the same way are a manoeuvre: on shadow boxing
+    (the wrists at up to 2.9 m/s) the hands' filters catch up, and their error and its jitter
+    are lower than without the rule (measured: 17.5-20.2 mm against 19.9-22.0, jitter 11.4-13.5
+    against 17.1-19.6; raw 17.1-19.7 and 16.8-20.7). A pop (one frame off, then back) is no
+    manoeuvre: the output moves by it exactly as without the rule."""
+    from skelfix.metrics import error_jitter_mm
+
+    hands = [J(n) for n in ("WristLeft", "WristRight", "HandLeft", "HandRight")]
+    for seed in (3, 4):
+        obs, truth = observe(perform("jab", seconds=8.0, seed=seed), seed=seed + 10)
+        t, frames = truth.bodies[0].positions[:, hands], obs.bodies[0].extras["source_frame"]
+        err, jit = {}, {}
+        for spec in ("skelfix", "skelfix:maneuver_sigmas=0", "raw"):
+            o = clean(obs, spec).bodies[0].positions[:, hands]
+            err[spec] = float(np.nanmean(np.linalg.norm(o - t, axis=-1)))
+            jit[spec] = error_jitter_mm(o, t, frames)
+        assert err["skelfix"] < 0.95 * err["skelfix:maneuver_sigmas=0"], err
+        assert jit["skelfix"] < 0.8 * jit["skelfix:maneuver_sigmas=0"], jit
+        assert jit["skelfix"] < jit["raw"], jit
+    obs, _ = _take("arm-raise", 6.0)
+    wrist = J("WristRight")
+    popped = _copy(obs)
+    popped.bodies[0].positions[150, wrist, 0] += 0.08
+    moves = {
+        spec: np.linalg.norm(clean(popped, spec).bodies[0].positions
+                             - clean(obs, spec).bodies[0].positions, axis=-1)
+        for spec in ("skelfix", "skelfix:maneuver_sigmas=0")
+    }  # fmt: skip
+    assert moves["skelfix"][150:, wrist].max() > 0.005  # the pop did reach the output
+    np.testing.assert_allclose(moves["skelfix"], moves["skelfix:maneuver_sigmas=0"], atol=1e-9)

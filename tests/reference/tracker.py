@@ -53,7 +53,7 @@ class ReferenceTracker(Stage):
 
     STATE = (
         "b", "v", "p00", "p01", "p11", "alive", "t_last", "t_root", "t_seen", "len_sum", "len_n",
-        "t_learn", "r_var", "swap_run", "pole", "ik_res",
+        "t_learn", "r_var", "innov", "swap_run", "pole", "ik_res",
     )  # fmt: skip
     predicts = True
     b: FloatArray
@@ -69,6 +69,7 @@ class ReferenceTracker(Stage):
     len_n: FloatArray
     t_learn: FloatArray
     r_var: FloatArray
+    innov: FloatArray
     pole: FloatArray
     ik_res: FloatArray
     fit_res: FloatArray
@@ -140,6 +141,7 @@ class ReferenceTracker(Stage):
             "pole": np.full((batch, j, 3), np.nan),
             "ik_res": np.full((batch, j, 5), np.nan),
             "r_var": np.full((batch, j), self.params.noise_tracked**2),
+            "innov": np.full((batch, j, 3), np.nan),
             "swap_run": np.zeros((batch, len(self.groups))),
             "fit_res": np.zeros((batch, j, 3)),
             "fit_w": np.zeros((batch, j)),
@@ -372,17 +374,7 @@ class ReferenceTracker(Stage):
         p11 = (p11 + q * d) * decay**2
         rr = np.where(has, r, 1.0)
         upd = has & alive
-        s = p00 + rr
         innov = np.where(upd[..., None], z - b, 0.0)
-        k = np.broadcast_to(robust, has.shape)
-        if np.any(k > 0):  # Huber: an innovation beyond k σ pulls as one of k σ
-            # A bone's innovation as measured (its anchor's miss of the parent's measurement
-            # added back): a body moving at once, its root behind, is not a jump.
-            off = innov + (0.0 if offset is None else offset)
-            dist = np.sqrt(np.sum(off * off, axis=-1) / (3 * s))
-            s = np.where(upd & (k > 0) & (dist > k), s * dist / np.where(k > 0, k, 1.0), s)
-        k0 = np.where(upd, p00 / s, 0.0)
-        k1 = np.where(upd, p01 / s, 0.0)
         if adapt is not None:
             # Innovation spread per axis minus the prediction's share: the joint's noise.
             est = np.sum(innov * innov, axis=-1) / 3 - p00
@@ -392,6 +384,27 @@ class ReferenceTracker(Stage):
             use = upd & adapt & (est < ceil)
             rv = np.where(use, rv + self.params.adapt_rate * (np.clip(est, floor, ceil) - rv), rv)
             self.r_var[:, idx] = rv
+        sig = self.params.maneuver_sigmas
+        if sig > 0:  # accelerating: two innovations beyond sig σ, the same way
+            last = self.innov[:, idx]
+            now, before = np.sum(innov * innov, axis=-1), np.sum(last * last, axis=-1)
+            far = sig * sig * 3 * (p00 + rr)
+            with np.errstate(invalid="ignore"):
+                same = np.sum(innov * last, axis=-1) > 0.5 * np.sqrt(now * before)
+                fire = upd & (now > far) & (before > far) & same
+            g = np.where(fire, self.params.maneuver_gain, 1.0)
+            p00, p01, p11 = p00 * g, p01 * g, p11 * g
+        self.innov[:, idx] = np.where(upd[..., None], innov, np.nan)
+        s = p00 + rr
+        k = np.broadcast_to(robust, has.shape)
+        if np.any(k > 0):  # Huber: an innovation beyond k σ pulls as one of k σ
+            # A bone's innovation as measured (its anchor's miss of the parent's measurement
+            # added back): a body moving at once, its root behind, is not a jump.
+            off = innov + (0.0 if offset is None else offset)
+            dist = np.sqrt(np.sum(off * off, axis=-1) / (3 * s))
+            s = np.where(upd & (k > 0) & (dist > k), s * dist / np.where(k > 0, k, 1.0), s)
+        k0 = np.where(upd, p00 / s, 0.0)
+        k1 = np.where(upd, p01 / s, 0.0)
         b = b + k0[..., None] * innov
         v = v + k1[..., None] * innov
         p11 = p11 - k1 * p01

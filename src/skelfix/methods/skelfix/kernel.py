@@ -54,7 +54,9 @@ _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
 _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
 _I_SYM_TOL, _I_IK_HOLD, _I_LEARN, _I_ROBUST = 29, 30, 31, 32
 _I_FIT_SWEEPS, _I_FIT_TAU, _I_FIT_GATE, _I_FUSE_ROOT, _I_SWAP_FEET = 33, 34, 35, 36, 37
-_I_FOUND_AGAIN, _I_NEVER_Q = 38, 39
+_I_FOUND_AGAIN, _I_NEVER_Q, _I_MANEUVER, _I_MANEUVER_GAIN = 38, 39, 40, 41
+#: a manoeuvre's two innovations point the same way: within 60 degrees (cosine 0.5)
+_MANEUVER_COS = 0.5
 #: a joint last tracked more than this many frames ago comes back after a gap (else it was
 #: tracked the frame before: a dropped frame or two of time jitter is no gap)
 _GAP_FRAMES = 1.5
@@ -331,10 +333,12 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
 def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2: float,
             r: float, dt: float, q0: float, q_share: float, prm: Arr, alive: bool,
             adapt: bool, r_var: float, coast: float, robust: float, o0: float, o1: float,
-            o2: float) -> tuple[bool, float]:  # fmt: skip
+            o2: float, innov: Arr) -> tuple[bool, float]:  # fmt: skip
     """Point ``j``'s filter, its process noise grown with speed (all of it times ``q_share``)
     and, unmeasured (``r`` NaN), its velocity decaying by ``coast`` (e^(−dt/coast_tau_s)); where
-    ``adapt``, the innovation updates the noise estimate ``r_var``; with ``robust`` > 0, Huber's
+    ``adapt``, the innovation updates the noise estimate ``r_var``; on a manoeuvre (this
+    innovation and the last, kept in ``innov``, both beyond ``maneuver_sigmas`` the same way)
+    the covariance grows by ``maneuver_gain`` before the update; with ``robust`` > 0, Huber's
     rule at that many σ on the innovation plus ``o*`` (a bone's: its anchor's miss of the
     parent's measurement, so that a body that moves at once, its root's filter behind, is not
     taken for a jump).
@@ -345,13 +349,18 @@ def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2:
     q = (q0 + prm[_I_SPEED_GAIN] * (vx * vx + vy * vy + vz * vz)) * q_share
     cv_predict(b, v, cov, bi, j, dt, q, decay)
     if has and alive:
+        i0, i1, i2 = z0 - b[bi, j, 0], z1 - b[bi, j, 1], z2 - b[bi, j, 2]
         if adapt:
             # Innovation spread per axis minus the prediction's share: the joint's noise.
-            i0, i1, i2 = z0 - b[bi, j, 0], z1 - b[bi, j, 1], z2 - b[bi, j, 2]
             est = (i0 * i0 + i1 * i1 + i2 * i2) / 3 - cov[bi, j, 0]
             floor, ceil = (0.5 * prm[_I_NOISE_TRACKED]) ** 2, (8 * prm[_I_NOISE_TRACKED]) ** 2
             if est < ceil:
                 r_var = r_var + prm[_I_ADAPT_RATE] * (min(max(est, floor), ceil) - r_var)
+        if prm[_I_MANEUVER] > 0 and _maneuver(innov, bi, j, i0, i1, i2, cov[bi, j, 0] + r,
+                                               prm[_I_MANEUVER]):  # fmt: skip
+            for k in range(3):
+                cov[bi, j, k] *= prm[_I_MANEUVER_GAIN]
+        innov[bi, j, 0], innov[bi, j, 1], innov[bi, j, 2] = i0, i1, i2
         if robust > 0:  # Huber: beyond that many σ, the measurement's pull is capped there
             i0, i1, i2 = z0 - b[bi, j, 0] + o0, z1 - b[bi, j, 1] + o1, z2 - b[bi, j, 2] + o2
             s = cov[bi, j, 0] + r
@@ -359,10 +368,27 @@ def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2:
             if d > robust:
                 r = s * d / robust - cov[bi, j, 0]
         cv_update(b, v, cov, bi, j, z0, z1, z2, r)
-    elif has:
-        cv_start(b, v, cov, bi, j, z0, z1, z2, r, prm[_I_INIT_SPEED] ** 2)
-        alive = True
+    else:
+        innov[bi, j, 0] = math.nan  # no innovation this frame: the next one has none before it
+        if has:
+            cv_start(b, v, cov, bi, j, z0, z1, z2, r, prm[_I_INIT_SPEED] ** 2)
+            alive = True
     return alive, r_var
+
+
+@jit_noalloc
+def _maneuver(innov: Arr, bi: int, j: int, i0: float, i1: float, i2: float, s: float,
+              sigmas: float) -> bool:  # fmt: skip
+    """Whether innovation ``i*`` (of variance ``s`` per axis) and the last one kept in
+    ``innov`` both lie beyond ``sigmas`` σ and point the same way (within
+    :data:`_MANEUVER_COS`): the joint accelerating, which one noisy frame or a pop is not."""
+    p0, p1, p2 = innov[bi, j, 0], innov[bi, j, 1], innov[bi, j, 2]
+    if math.isnan(p0):
+        return False
+    now, before = i0 * i0 + i1 * i1 + i2 * i2, p0 * p0 + p1 * p1 + p2 * p2
+    far = sigmas * sigmas * 3 * s
+    along = i0 * p0 + i1 * p1 + i2 * p2
+    return now > far and before > far and along > _MANEUVER_COS * math.sqrt(now * before)
 
 
 @jit_noalloc
@@ -687,7 +713,7 @@ def tracker_kernel(
     pair_l: Arr, pair_r: Arr, pair_group: Arr, root_kids: Arr, prior: Arr, trunk: Arr,
     feet: Arr, fit_turns: Arr, b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
     t_root: Arr, t_seen: Arr, len_sum: Arr, len_n: Arr, t_learn: Arr, r_var: Arr,
-    swap_run: Arr, pole: Arr, ik_res: Arr, fit_res: Arr, fit_w: Arr, fixed: Arr,
+    innov: Arr, swap_run: Arr, pole: Arr, ik_res: Arr, fit_res: Arr, fit_w: Arr, fixed: Arr,
     has_fixed: bool, last_var: Arr, last_swapped: Arr,
     pts: Arr, st: Arr, lengths: Arr, flags: Arr, sums: Arr, acc: Arr,
 ) -> None:  # fmt: skip
@@ -756,7 +782,7 @@ def tracker_kernel(
                                             prm[_I_FUSE_ROOT] > 0)  # fmt: skip
         alive[bi, root], _ = _filter(
             b_s, v_s, cov, bi, root, zx, zy, zz, sig * sig, dt, prm[_I_ACCEL_ROOT], 1.0, prm,
-            alive[bi, root], False, 0.0, coast, 0.0, 0.0, 0.0, 0.0,
+            alive[bi, root], False, 0.0, coast, 0.0, 0.0, 0.0, 0.0, innov,
         )  # fmt: skip
         t_root[bi] = t[bi] if not math.isnan(sig) else t_root[bi]
         if not (t[bi] - t_root[bi] <= prm[_I_ROOT_COAST]):
@@ -798,6 +824,7 @@ def tracker_kernel(
             alive[bi, j], r_var[bi, j] = _filter(
                 b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], q_share, prm,
                 alive[bi, j], adapt and tracked[j], r_var[bi, j], coast, robust, o0, o1, o2,
+                innov,
             )  # fmt: skip
             if alive[bi, j] and not math.isnan(ax):
                 if constrain and not math.isnan(length):

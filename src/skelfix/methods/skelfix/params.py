@@ -64,6 +64,23 @@ class SkelfixParams:
     noise_ik: float = 0.03
     ik_slack: float = 0.02
     adapt_rate: float = 0.02
+    #: a manoeuvre: a joint whose innovation lay beyond this many σ (its prediction's and its
+    #: measurement's spread) this frame and the frame before, both the same way (within 60
+    #: degrees), is accelerating, not noisy: its covariance is multiplied by ``maneuver_gain``
+    #: before the update, so that it catches up in a few frames (0: off). The camera's pops
+    #: are one frame and its slow errors within its noise, so neither fires it. Made after the
+    #: report's jab (wrists at 2.9 m/s) showed skelfix worse than raw on fast punches; chosen
+    #: on the tuning takes, whose ``throw`` and ``march`` are their fast motions; (σ, gain) =
+    #: (2, 2) against off: MPJPE -0.5 % (plain), -0.8 % (crossing), -0.4 % (side2), 0 (upper),
+    #: jitter +0.1 / -2.5 / +1.2 / +0.3 %, lag 1.92 -> 1.65 ms (plain), leave-joint-out 32.01
+    #: -> 31.88 mm, the real files' leave-joint-out the same (33.48 mm). Against (2, 2):
+    #: (1.73, 2) MPJPE -0.1 % more, jitter +0.3 to +0.6 %; (2.45, 3) worse in every group;
+    #: (2, 4) motion by motion MPJPE -0.1 to -0.8 %, jitter +2 to +4 % on the slow motions;
+    #: (1.41, 4) jitter +10 % on the slow ones. The product of the two innovations against a
+    #: threshold instead (no size asked of each): MPJPE -1 %, jitter +4 to +12 % (the
+    #: simulated camera's correlated noise fires it)
+    maneuver_sigmas: float = 2.0
+    maneuver_gain: float = 2.0
     #: process noise grows with the point's speed² times this. Once the tuning takes had a
     #: fast motion (``throw``: the wrists at up to 2.7 m/s, the real files' fastest 2-3),
     #: measured again: 10 / 20 against 5 lower MPJPE by 0.9 / 1.3 % (plain), 0.8 / 1.4 %
@@ -231,7 +248,7 @@ class SkelfixParams:
                 raise MethodError(f"{name} must be a positive number, got {v}")
         for name in ("ik_slack", "max_root_coast_s", "length_warmup", "length_samples",
                      "length_prior", "inferred_decay_s", "length_spread", "length_gate_sigma",
-                     "ik_residual_s", "symmetric_tolerance", "ik_hold_m",
+                     "ik_residual_s", "symmetric_tolerance", "ik_hold_m", "maneuver_sigmas",
                      "length_learn_s", "robust_sigmas", "tree_fit_sweeps", "tree_fit_tau_s",
                      "tree_fit_gate_m", "swap_feet_m"):  # fmt: skip
             v = getattr(self, name)
@@ -255,6 +272,8 @@ class SkelfixParams:
             raise MethodError(f"length_gate must be positive, got {self.length_gate}")
         if not 0 < self.never_tracked_q <= 1:
             raise MethodError(f"never_tracked_q must be in (0, 1], got {self.never_tracked_q}")
+        if not (np.isfinite(self.maneuver_gain) and self.maneuver_gain >= 1):
+            raise MethodError(f"maneuver_gain must be at least 1, got {self.maneuver_gain}")
         if not 0 < self.adapt_rate < 1:
             raise MethodError(f"adapt_rate must be in (0, 1), got {self.adapt_rate}")
 
@@ -270,7 +289,7 @@ PARAM_ORDER = (
     "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
     "symmetric_tolerance", "ik_hold_m", "length_learn_s", "robust_sigmas", "tree_fit_sweeps",
     "tree_fit_tau_s", "tree_fit_gate_m", "fuse_inferred_root", "swap_feet_m", "found_again_var",
-    "never_tracked_q",
+    "never_tracked_q", "maneuver_sigmas", "maneuver_gain",
 )  # fmt: skip
 
 

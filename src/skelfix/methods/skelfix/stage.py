@@ -94,7 +94,7 @@ class SkelfixTracker(Stage):
 
     STATE = (
         "b", "v", "cov", "alive", "t_last", "t_root", "t_seen", "len_sum", "len_n", "t_learn",
-        "r_var", "swap_run", "pole", "ik_res", "fit_res", "fit_w",
+        "r_var", "innov", "swap_run", "pole", "ik_res", "fit_res", "fit_w",
     )  # fmt: skip
     predicts = True
     has_frames = True
@@ -109,6 +109,7 @@ class SkelfixTracker(Stage):
     len_n: FloatArray
     t_learn: FloatArray
     r_var: FloatArray
+    innov: FloatArray
     pole: FloatArray
     ik_res: FloatArray
     fit_res: FloatArray
@@ -192,6 +193,8 @@ class SkelfixTracker(Stage):
             # while seen: the IK's miss (along the line, away from it), the reach, the place
             "ik_res": np.full((batch, j, 5), np.nan),
             "r_var": np.full((batch, j), self.params.noise_tracked**2),
+            # each joint's last innovation (NaN: none the frame before), for the manoeuvre rule
+            "innov": np.full((batch, j, 3), np.nan),
             # the tree fit's averaged miss of each tracked joint, and its weights last frame
             "fit_res": np.zeros((batch, j, 3)),
             "fit_w": np.zeros((batch, j)),
@@ -245,7 +248,7 @@ class SkelfixTracker(Stage):
             self.v,
             self.cov, self.alive, self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n,
             self.t_learn,
-            self.r_var, self.swap_run, self.pole, self.ik_res, self.fit_res, self.fit_w,
+            self.r_var, self.innov, self.swap_run, self.pole, self.ik_res, self.fit_res, self.fit_w,
             *self._fixed_lengths(),
         )  # fmt: skip
 
