@@ -715,9 +715,12 @@ def test_a_leg_only_ever_guessed_follows_its_guesses_slowly_and_a_seen_one_as_be
 def test_fast_punches_are_caught_up_with_and_a_one_frame_pop_is_not_chased() -> None:
     """Two innovations beyond maneuver_sigmas the same way are a manoeuvre: on shadow boxing
     (the wrists at up to 2.9 m/s) the hands' filters catch up, and their error and its jitter
-    are lower than without the rule (measured: 17.5-20.2 mm against 19.9-22.0, jitter 11.4-13.5
-    against 17.1-19.6; raw 17.1-19.7 and 16.8-20.7). A pop (one frame off, then back) is no
-    manoeuvre: the output moves by it exactly as without the rule."""
+    are lower than without the rule (measured: 18.3 and 20.7 mm against 19.9 and 22.0, jitter
+    11.8 and 12.1 against 17.1 and 17.3; raw 17.1 and 19.7 mm, jitter 17.9 and 20.7). A pop
+    (one frame off, then back) is no manoeuvre: the output moves by it exactly as without the
+    rule. A 10 cm step overshoots less than without it (5.7 % against 19.8: the rule grows the
+    variances, not their covariance, so the velocity is not pulled harder than the position)."""
+    from skelfix.bench.run import _overshoot
     from skelfix.metrics import error_jitter_mm
 
     hands = [J(n) for n in ("WristLeft", "WristRight", "HandLeft", "HandRight")]
@@ -743,3 +746,4 @@ def test_fast_punches_are_caught_up_with_and_a_one_frame_pop_is_not_chased() -> 
     }  # fmt: skip
     assert moves["skelfix"][150:, wrist].max() > 0.005  # the pop did reach the output
     np.testing.assert_allclose(moves["skelfix"], moves["skelfix:maneuver_sigmas=0"], atol=1e-9)
+    assert _overshoot("skelfix") < 0.5 * _overshoot("skelfix:maneuver_sigmas=0")

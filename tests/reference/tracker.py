@@ -393,7 +393,7 @@ class ReferenceTracker(Stage):
                 same = np.sum(innov * last, axis=-1) > 0.5 * np.sqrt(now * before)
                 fire = upd & (now > far) & (before > far) & same
             g = np.where(fire, self.params.maneuver_gain, 1.0)
-            p00, p01, p11 = p00 * g, p01 * g, p11 * g
+            p00, p11 = p00 * g, p11 * g  # the variances; the covariance p01 as it was
         self.innov[:, idx] = np.where(upd[..., None], innov, np.nan)
         s = p00 + rr
         k = np.broadcast_to(robust, has.shape)

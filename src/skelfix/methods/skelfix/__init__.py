@@ -63,8 +63,9 @@ Each frame, joints are taken parent before child:
    a frame behind, is not taken for a jump, and only on a joint tracked the frame before;
    before it, a **manoeuvre** (``maneuver_sigmas``): a joint whose innovation lay beyond that
    many σ this frame and the last, both the same way, is accelerating (a punch), not noisy
-   (a pop is one frame, the camera's slow error within its noise), and its filter's covariance
-   grows ``maneuver_gain`` times, so that it catches up in a frame or two, not five;
+   (a pop is one frame, the camera's slow error within its noise), and its filter's position
+   and velocity variances grow ``maneuver_gain`` times, so that it catches up in a frame or
+   two, not five;
 5. with no measurement the bone vector is predicted with its velocity decaying (time constant
    ``coast_tau_s``): an occluded limb keeps its last pose relative to its parent and moves with
    the body instead of falling back to a rest direction or drifting away;

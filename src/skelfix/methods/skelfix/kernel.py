@@ -338,10 +338,10 @@ def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2:
     and, unmeasured (``r`` NaN), its velocity decaying by ``coast`` (e^(−dt/coast_tau_s)); where
     ``adapt``, the innovation updates the noise estimate ``r_var``; on a manoeuvre (this
     innovation and the last, kept in ``innov``, both beyond ``maneuver_sigmas`` the same way)
-    the covariance grows by ``maneuver_gain`` before the update; with ``robust`` > 0, Huber's
-    rule at that many σ on the innovation plus ``o*`` (a bone's: its anchor's miss of the
-    parent's measurement, so that a body that moves at once, its root's filter behind, is not
-    taken for a jump).
+    the position's and velocity's variances grow by ``maneuver_gain`` before the update; with
+    ``robust`` > 0, Huber's rule at that many σ on the innovation plus ``o*`` (a bone's: its
+    anchor's miss of the parent's measurement, so that a body that moves at once, its root's
+    filter behind, is not taken for a jump).
     Returns whether the point is alive after, and ``r_var``."""
     has = not math.isnan(r) and not _nan3(z0, z1, z2)
     decay = 1.0 if has else coast
@@ -358,8 +358,10 @@ def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2:
                 r_var = r_var + prm[_I_ADAPT_RATE] * (min(max(est, floor), ceil) - r_var)
         if prm[_I_MANEUVER] > 0 and _maneuver(innov, bi, j, i0, i1, i2, cov[bi, j, 0] + r,
                                                prm[_I_MANEUVER]):  # fmt: skip
-            for k in range(3):
-                cov[bi, j, k] *= prm[_I_MANEUVER_GAIN]
+            # The variances only (p00, p11; p01 as it was): the matrix stays a covariance, and
+            # the velocity is not pulled harder than the position (a step then overshoots less).
+            cov[bi, j, 0] *= prm[_I_MANEUVER_GAIN]
+            cov[bi, j, 2] *= prm[_I_MANEUVER_GAIN]
         innov[bi, j, 0], innov[bi, j, 1], innov[bi, j, 2] = i0, i1, i2
         if robust > 0:  # Huber: beyond that many σ, the measurement's pull is capped there
             i0, i1, i2 = z0 - b[bi, j, 0] + o0, z1 - b[bi, j, 1] + o1, z2 - b[bi, j, 2] + o2

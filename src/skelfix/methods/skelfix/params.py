@@ -66,19 +66,24 @@ class SkelfixParams:
     adapt_rate: float = 0.02
     #: a manoeuvre: a joint whose innovation lay beyond this many σ (its prediction's and its
     #: measurement's spread) this frame and the frame before, both the same way (within 60
-    #: degrees), is accelerating, not noisy: its covariance is multiplied by ``maneuver_gain``
-    #: before the update, so that it catches up in a few frames (0: off). The camera's pops
-    #: are one frame and its slow errors within its noise, so neither fires it. Made after the
-    #: report's jab (wrists at 2.9 m/s) showed skelfix worse than raw on fast punches; chosen
-    #: on the tuning takes, whose ``throw`` and ``march`` are their fast motions; (σ, gain) =
-    #: (2, 2) against off: MPJPE -0.5 % (plain), -0.8 % (crossing), -0.4 % (side2), 0 (upper),
-    #: jitter +0.1 / -2.5 / +1.2 / +0.3 %, lag 1.92 -> 1.65 ms (plain), leave-joint-out 32.01
-    #: -> 31.88 mm, the real files' leave-joint-out the same (33.48 mm). Against (2, 2):
-    #: (1.73, 2) MPJPE -0.1 % more, jitter +0.3 to +0.6 %; (2.45, 3) worse in every group;
-    #: (2, 4) motion by motion MPJPE -0.1 to -0.8 %, jitter +2 to +4 % on the slow motions;
-    #: (1.41, 4) jitter +10 % on the slow ones. The product of the two innovations against a
-    #: threshold instead (no size asked of each): MPJPE -1 %, jitter +4 to +12 % (the
-    #: simulated camera's correlated noise fires it)
+    #: degrees), is accelerating, not noisy: its position's and velocity's variances are
+    #: multiplied by ``maneuver_gain`` before the update (their covariance left: the matrix
+    #: stays one), so that it catches up in a few frames (0: off). The camera's pops are one
+    #: frame and its slow errors within its noise, so neither fires it. Made after the report's
+    #: jab (wrists at 2.9 m/s) showed skelfix worse than raw on fast punches; chosen on the
+    #: tuning takes, whose ``throw`` and ``march`` are their fast motions; (σ, gain) = (2, 2)
+    #: against off: MPJPE -0.4 % (plain), -0.8 % (crossing), -0.3 % (side2), +0.1 % (upper),
+    #: jitter -0.1 / -2.8 / +1.1 / +2.2 %, lag 1.92 -> 1.71 ms (plain), leave-joint-out 32.01
+    #: -> 31.93 mm; the real files' leave-joint-out 33.48 -> 33.46 mm. Growing the whole
+    #: matrix instead (p01 too) did as well on the tuning takes, but a 10 cm step overshot by
+    #: 25 % (off: 20 %, the variances alone: 5.7 %); only p00: the tuning takes' gain halved.
+    #: Gain 4: MPJPE -0.1 to -0.2 % more, jitter +1.8 to +2.7 % (plain, crossing, side2); the
+    #: real files' leave-joint-out 33.33 mm, and their cross-validation picks 4 in every fold
+    #: (33.33 against 33.46): kept at 2 for the tuning takes' jitter. With
+    #: the whole matrix grown, against (2, 2): (1.73, 2) MPJPE -0.1 % more, jitter +0.3 to
+    #: +0.6 %; (2.45, 3) worse in every group; (1.41, 4) jitter +10 % on the slow motions. The
+    #: product of the two innovations against a threshold instead (no size asked of each):
+    #: MPJPE -1 %, jitter +4 to +12 % (the simulated camera's correlated noise fires it)
     maneuver_sigmas: float = 2.0
     maneuver_gain: float = 2.0
     #: process noise grows with the point's speed² times this. Once the tuning takes had a
