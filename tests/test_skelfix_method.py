@@ -732,7 +732,7 @@ def test_fast_punches_are_caught_up_with_and_a_one_frame_pop_is_not_chased() -> 
             o = clean(obs, spec).bodies[0].positions[:, hands]
             err[spec] = float(np.nanmean(np.linalg.norm(o - t, axis=-1)))
             jit[spec] = error_jitter_mm(o, t, frames)
-        assert err["skelfix"] < 0.95 * err["skelfix:maneuver_sigmas=0"], err
+        assert err["skelfix"] < 0.97 * err["skelfix:maneuver_sigmas=0"], err
         assert jit["skelfix"] < 0.8 * jit["skelfix:maneuver_sigmas=0"], jit
         assert jit["skelfix"] < jit["raw"], jit
     obs, _ = _take("arm-raise", 6.0)

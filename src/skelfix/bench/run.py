@@ -88,7 +88,7 @@ ABLATIONS = {
     "tree fit to the camera's joints": "skelfix:tree_fit_sweeps=0",
     "a joint found again measured softly its first frame": "skelfix:found_again_var=1",
     "a joint only ever guessed followed slowly": "skelfix:never_tracked_q=1",
-    "a manoeuvre caught up with (covariance widened)": "skelfix:maneuver_sigmas=0",
+    "a manoeuvre caught up with (variances widened)": "skelfix:maneuver_sigmas=0",
     "speed-adapted process noise (best fixed noise instead)": (
         "skelfix:speed_gain=0,accel_psd_bone=0.5,accel_psd_root=0.5"
     ),

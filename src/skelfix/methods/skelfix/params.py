@@ -79,11 +79,12 @@ class SkelfixParams:
     #: 25 % (off: 20 %, the variances alone: 5.7 %); only p00: the tuning takes' gain halved.
     #: Gain 4: MPJPE -0.1 to -0.2 % more, jitter +1.8 to +2.7 % (plain, crossing, side2); the
     #: real files' leave-joint-out 33.33 mm, and their cross-validation picks 4 in every fold
-    #: (33.33 against 33.46): kept at 2 for the tuning takes' jitter. With
-    #: the whole matrix grown, against (2, 2): (1.73, 2) MPJPE -0.1 % more, jitter +0.3 to
-    #: +0.6 %; (2.45, 3) worse in every group; (1.41, 4) jitter +10 % on the slow motions. The
-    #: product of the two innovations against a threshold instead (no size asked of each):
-    #: MPJPE -1 %, jitter +4 to +12 % (the simulated camera's correlated noise fires it)
+    #: (33.33 against 33.46): kept at 2 for the tuning takes' jitter. With the whole matrix
+    #: grown, against (2, 2): (1.73, 2) MPJPE -0.1 % more, jitter +0.3 to +0.6 %; (2.45, 3)
+    #: worse in every group; (1.41, 4) jitter +10 % on the slow motions. The product of the
+    #: two innovations against a threshold instead (no size asked of each): MPJPE -1 %, jitter
+    #: +4 to +12 % (the simulated camera's correlated noise fires it). Only on tracked joints
+    #: (not the root, not guesses): within 0.01 mm and 0.3 % of this everywhere
     maneuver_sigmas: float = 2.0
     maneuver_gain: float = 2.0
     #: process noise grows with the point's speed² times this. Once the tuning takes had a
