@@ -284,6 +284,8 @@ LOTO_GRID: dict[str, tuple[float, ...]] = {
     "tree_fit_tau_s": (0.05, 0.1, 0.2),
     "found_again_var": (1.0, 4.0, 9.0),
     "never_tracked_q": (0.01, 0.1, 1.0),
+    "maneuver_sigmas": (0.0, 2.0, 3.0),
+    "maneuver_gain": (1.5, 2.0, 4.0),
 }
 
 
