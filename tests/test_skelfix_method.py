@@ -37,11 +37,13 @@ def _copy(obs: Recording) -> Recording:
     return Recording(obs.times, obs.topology, [obs.bodies[0].take(slice(None))], obs.meta)
 
 
-def _pop_moves(obs: Recording, joint: str, specs: tuple[str, ...]) -> dict[str, npt.NDArray[Any]]:
+def _pop_moves(
+    obs: Recording, joint: str, specs: tuple[str, ...], frames: int = 2
+) -> dict[str, npt.NDArray[Any]]:
     """Per method, how far (m) each joint's output moves ``(T, J)`` when the camera puts
-    ``joint`` 8 cm off (along x) for two frames, 150 and 151: the camera's pop."""
+    ``joint`` 8 cm off (along x) for ``frames`` frames from frame 150: the camera's pop."""
     popped = _copy(obs)
-    popped.bodies[0].positions[150:152, J(joint), 0] += 0.08
+    popped.bodies[0].positions[150 : 150 + frames, J(joint), 0] += 0.08
     return {spec: np.linalg.norm(clean(popped, spec).bodies[0].positions
                                  - clean(obs, spec).bodies[0].positions, axis=-1)
             for spec in specs}  # fmt: skip
@@ -737,13 +739,7 @@ def test_fast_punches_are_caught_up_with_and_a_one_frame_pop_is_not_chased() -> 
         assert jit["skelfix"] < jit["raw"], jit
     obs, _ = _take("arm-raise", 6.0)
     wrist = J("WristRight")
-    popped = _copy(obs)
-    popped.bodies[0].positions[150, wrist, 0] += 0.08
-    moves = {
-        spec: np.linalg.norm(clean(popped, spec).bodies[0].positions
-                             - clean(obs, spec).bodies[0].positions, axis=-1)
-        for spec in ("skelfix", "skelfix:maneuver_sigmas=0")
-    }  # fmt: skip
+    moves = _pop_moves(obs, "WristRight", ("skelfix", "skelfix:maneuver_sigmas=0"), frames=1)
     assert moves["skelfix"][150:, wrist].max() > 0.005  # the pop did reach the output
     np.testing.assert_allclose(moves["skelfix"], moves["skelfix:maneuver_sigmas=0"], atol=1e-9)
     assert _overshoot("skelfix") < 0.5 * _overshoot("skelfix:maneuver_sigmas=0")
