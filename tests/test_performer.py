@@ -25,6 +25,31 @@ def test_motion_is_a_rigid_body_on_the_floor(motion: str) -> None:
     assert np.all(p[..., 1] > -1e-9)  # nothing under the floor
 
 
+def _every_motion() -> list[str]:
+    from skelfix.performer import SCENARIO_MOTIONS, TUNING_MOTIONS
+
+    return [*MOTIONS, *SCENARIO_MOTIONS, *TUNING_MOTIONS]
+
+
+@pytest.mark.parametrize("motion", _every_motion())
+def test_no_bone_of_the_truth_turns_further_in_a_frame_than_a_body_can(motion: str) -> None:
+    """A ground truth that teleports is no truth: at 30 Hz no bone may turn 45° in a frame
+    (1350°/s; the fastest motion here, the throw, reaches 29°). The old bend rule turned
+    the thumbs over by 78-82° whenever an elbow passed 90° (jab, throw, shoulder stretch)."""
+    for seed in (0, 1):
+        p = perform(motion, seconds=20.0, rate_hz=30.0, seed=seed).bodies[0].positions
+        parents = KINECT_V2.own_parents()
+        bones = np.flatnonzero(parents != np.arange(KINECT_V2.n_joints))
+        u = p[:, bones] - p[:, parents[bones]]
+        u /= np.linalg.norm(u, axis=-1, keepdims=True)
+        turn = np.degrees(np.arccos(np.clip(np.sum(u[1:] * u[:-1], axis=-1), -1.0, 1.0)))
+        worst = np.unravel_index(np.argmax(turn), turn.shape)
+        assert turn.max() < 45.0, (
+            f"{motion} seed {seed}: {KINECT_V2.joints[bones[worst[1]]]} turned "
+            f"{turn.max():.0f} deg between frames {worst[0]} and {worst[0] + 1}"
+        )
+
+
 def test_the_performer_faces_the_camera_with_left_at_minus_x() -> None:
     p = perform("arm-raise", seconds=1.0, rate_hz=30.0).bodies[0].positions
     assert np.all(p[:, J("ShoulderLeft"), 0] < p[:, J("ShoulderRight"), 0])

@@ -243,7 +243,7 @@ def test_without_its_fast_faults_the_camera_keeps_its_slow_error_and_loses_the_r
     assert a.extras["swapped"].any()
     assert not b.extras["swapped"].any()
     # What is left of the error on tracked joints changes slowly: its second difference is
-    # a small part of the full camera's (white noise and pops gone: pops back, 0.22).
+    # a small part of the full camera's (white noise and pops gone: pops back, 0.31).
     both = (a.states == State.TRACKED) & (b.states == State.TRACKED)
     both = both[2:] & both[1:-1] & both[:-2]
 
@@ -252,7 +252,7 @@ def test_without_its_fast_faults_the_camera_keeps_its_slow_error_and_loses_the_r
         d2 = np.linalg.norm(e[2:] - 2 * e[1:-1] + e[:-2], axis=-1)
         return float(np.sqrt(np.mean(d2[both] ** 2)))
 
-    assert accel(b.positions) < 0.08 * accel(a.positions)  # 0.07; the white noise back: 0.09
+    assert accel(b.positions) < 0.10 * accel(a.positions)  # 0.09; the white noise back: 0.12
     # Flicker gone: facing the camera, its hands are never hidden.
     front = perform("arm-raise", seconds=8.0, seed=3)
     hands = [J(n + s) for n in ("Hand", "HandTip", "Thumb") for s in ("Left", "Right")]

@@ -488,6 +488,27 @@ def _unit(v: FloatArray) -> FloatArray:
     return np.asarray(v / np.maximum(n, 1e-12))
 
 
+def _bend_direction(d: FloatArray, fwd: FloatArray, up: FloatArray) -> FloatArray:
+    """``(T, 3)`` unit direction, across the upper arm ``d`` ``(T, 3)``, that the forearm bends
+    towards: forwards with the arm hanging, up with it pointing forwards, turning smoothly with
+    the arm everywhere it can point. It is the forward-and-up direction of an arm pointing
+    forward-down, carried along with the arm by the least rotation that takes that arm to ``d``;
+    a direction field on the sphere must break somewhere, and this one breaks only with the arm
+    pointing backward-up, where no arm goes.
+
+    Before, the bend went towards the front as seen across the arm, and up where the arm
+    pointed within 12° of the front: the ground truth's thumbs jumped 4-8 cm in a frame
+    whenever a jab, a throw or a shoulder stretch took an arm through the front, and a
+    turning arm's wrist 3.5 cm (the camera never does; a real thumb cannot)."""
+    base = _unit(fwd - up)  # the arm pointing forward-down
+    across = _unit(fwd + up)  # its bend
+    c = np.sum(base * d, -1, keepdims=True)
+    axis = np.cross(base, d)  # sin(angle) times the rotation's axis
+    k_across = np.cross(axis, across)
+    turned = across + k_across + np.cross(axis, k_across) / np.maximum(1.0 + c, 1e-9)
+    return _unit(turned - np.sum(turned * d, -1, keepdims=True) * d)
+
+
 def bone_ratios(shares: Mapping[str, float] | None = None) -> FloatArray:
     """``(25,)`` each Kinect v2 bone's length (joint to parent) over body height, for the adult
     averages of :class:`Proportions`, each bone of a segment of ``shares`` (segment name ->
@@ -535,10 +556,7 @@ def _fk(pose: Pose, prop: Proportions) -> FloatArray:
         d = _unit(d - np.sin(cross)[:, None] * lateral * (np.sin(flex) + 0.2)[:, None])
         elbow = sh + d * length("upper_arm")
         out[:, _J(f"Elbow{side}")] = elbow
-        # Forearm bends towards the front (or up when the arm points forward).
-        ref = trunk_fwd - np.sum(trunk_fwd * d, -1, keepdims=True) * d
-        ref = np.where(np.linalg.norm(ref, axis=-1, keepdims=True) < 0.2, trunk_up, ref)
-        ref = _unit(ref - np.sum(ref * d, -1, keepdims=True) * d)
+        ref = _bend_direction(d, trunk_fwd, trunk_up)
         e = pose.elbow[side][:, None]
         fd = _unit(np.cos(e) * d + np.sin(e) * ref)
         wrist = elbow + fd * length("forearm")
@@ -546,7 +564,9 @@ def _fk(pose: Pose, prop: Proportions) -> FloatArray:
         out[:, _J(f"Wrist{side}")] = wrist
         out[:, _J(f"Hand{side}")] = hand
         out[:, _J(f"HandTip{side}")] = hand + fd * length("hand_tip")
-        inward = _unit(np.cross(fd, ref) * (-sx))
+        # The thumb keeps to its side of the arm's bend plane however far the elbow bends
+        # (across the forearm, not ``fd × ref``, which turns over at 90° and flipped it).
+        inward = np.cross(d, ref) * (-sx)
         out[:, _J(f"Thumb{side}")] = wrist + _unit(0.6 * fd + 0.5 * inward) * length("thumb")
         # Legs.
         hip = lateral * length("hip_w") - up * 0.02 * prop.height_m
