@@ -177,3 +177,26 @@ def test_mocap_bodies_take_the_proportions_a_kinect_measures() -> None:
     two = Recording(rec.times, KINECT_V2, [rec.bodies[0], other])
     with pytest.raises(ValueError, match="one Kinect v2 body"):
         as_kinect_v2_measures(two, seed=4)
+
+
+def test_the_bend_direction_is_across_the_segment_and_turns_smoothly_with_it() -> None:
+    from skelfix.rotations import bend_direction
+
+    fwd, up = np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0])
+    np.testing.assert_allclose(bend_direction(-up, fwd, up), fwd, atol=1e-12)  # hanging
+    np.testing.assert_allclose(bend_direction(fwd, fwd, up), up, atol=1e-12)  # pointing ahead
+    # Every direction at least 20° from backward-up, and one 0.5° away from each: the bend is
+    # across the segment and moves by less than 10° (the old rule jumped by up to 180°).
+    rng = np.random.default_rng(4)
+    d = rng.normal(size=(20000, 3))
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    bad = -(fwd - up) / np.sqrt(2)
+    d = d[d @ bad < np.cos(np.radians(20))]
+    step = rng.normal(size=d.shape)
+    step -= np.sum(step * d, -1, keepdims=True) * d
+    step /= np.linalg.norm(step, axis=-1, keepdims=True)
+    near = np.cos(np.radians(0.5)) * d + np.sin(np.radians(0.5)) * step
+    a, b = bend_direction(d, fwd, up), bend_direction(near, fwd, up)
+    np.testing.assert_allclose(np.linalg.norm(a, axis=-1), 1.0, atol=1e-12)
+    assert np.abs(np.sum(a * d, -1)).max() < 1e-12
+    assert np.degrees(np.arccos(np.clip(np.sum(a * b, -1), -1, 1))).max() < 10.0

@@ -34,6 +34,7 @@ import numpy.typing as npt
 from .frames import WORLD
 from .metrics import bone_lengths
 from .recording import Body, Recording, State
+from .rotations import bend_direction
 from .skeleton import KINECT_V2
 
 __all__ = [
@@ -488,27 +489,6 @@ def _unit(v: FloatArray) -> FloatArray:
     return np.asarray(v / np.maximum(n, 1e-12))
 
 
-def _bend_direction(d: FloatArray, fwd: FloatArray, up: FloatArray) -> FloatArray:
-    """``(T, 3)`` unit direction, across the upper arm ``d`` ``(T, 3)``, that the forearm bends
-    towards: forwards with the arm hanging, up with it pointing forwards, turning smoothly with
-    the arm everywhere it can point. It is the forward-and-up direction of an arm pointing
-    forward-down, carried along with the arm by the least rotation that takes that arm to ``d``;
-    a direction field on the sphere must break somewhere, and this one breaks only with the arm
-    pointing backward-up, where no arm goes.
-
-    Before, the bend went towards the front as seen across the arm, and up where the arm
-    pointed within 12° of the front: the ground truth's thumbs jumped 4-8 cm in a frame
-    whenever a jab, a throw or a shoulder stretch took an arm through the front, and a
-    turning arm's wrist 3.5 cm (the camera never does; a real thumb cannot)."""
-    base = _unit(fwd - up)  # the arm pointing forward-down
-    across = _unit(fwd + up)  # its bend
-    c = np.sum(base * d, -1, keepdims=True)
-    axis = np.cross(base, d)  # sin(angle) times the rotation's axis
-    k_across = np.cross(axis, across)
-    turned = across + k_across + np.cross(axis, k_across) / np.maximum(1.0 + c, 1e-9)
-    return _unit(turned - np.sum(turned * d, -1, keepdims=True) * d)
-
-
 def bone_ratios(shares: Mapping[str, float] | None = None) -> FloatArray:
     """``(25,)`` each Kinect v2 bone's length (joint to parent) over body height, for the adult
     averages of :class:`Proportions`, each bone of a segment of ``shares`` (segment name ->
@@ -556,7 +536,9 @@ def _fk(pose: Pose, prop: Proportions) -> FloatArray:
         d = _unit(d - np.sin(cross)[:, None] * lateral * (np.sin(flex) + 0.2)[:, None])
         elbow = sh + d * length("upper_arm")
         out[:, _J(f"Elbow{side}")] = elbow
-        ref = _bend_direction(d, trunk_fwd, trunk_up)
+        # Where the forearm bends to. It was the front as seen across the arm, switched to up
+        # within 12° of the front: a wrist turning with the arm jumped 3.5 cm in a frame.
+        ref = bend_direction(d, trunk_fwd, trunk_up)
         e = pose.elbow[side][:, None]
         fd = _unit(np.cos(e) * d + np.sin(e) * ref)
         wrist = elbow + fd * length("forearm")

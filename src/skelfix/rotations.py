@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["axis_rotation", "euler_matrix"]
+__all__ = ["axis_rotation", "bend_direction", "euler_matrix"]
 
 
 def axis_rotation(axis: str, angle_rad: npt.ArrayLike) -> npt.NDArray[np.float64]:
@@ -35,3 +35,33 @@ def euler_matrix(angles_deg: npt.ArrayLike, order: str) -> npt.NDArray[np.float6
     for ax in order.upper():
         r = r @ axis_rotation(ax, a[..., "XYZ".index(ax)])
     return r
+
+
+def _unit(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    return np.asarray(v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12))
+
+
+def bend_direction(
+    d: npt.ArrayLike, fwd: npt.ArrayLike, up: npt.ArrayLike
+) -> npt.NDArray[np.float64]:
+    """``(..., 3)`` unit direction across a limb segment ``d`` (unit, ``(..., 3)``) in a body
+    whose front and up are ``fwd`` and ``up`` (unit, orthogonal, broadcast against ``d``):
+    forwards with the segment hanging, up with it pointing forwards, turning smoothly with the
+    segment wherever it points. It is the forward-and-up direction of a segment pointing
+    forward-down, carried to ``d`` by the least rotation that takes that segment there. A
+    direction field on the sphere must break somewhere: this one breaks only with the segment
+    pointing backward-up, where no arm goes.
+
+    Used where a pose has to say which way an elbow bends or a thumb sits. Taking the front as
+    seen across the segment instead breaks with the segment pointing forwards *and* backwards,
+    and any switch to another rule near there makes the result jump between frames."""
+    d = np.asarray(d, dtype=np.float64)
+    fwd, up = np.asarray(fwd, dtype=np.float64), np.asarray(up, dtype=np.float64)
+    base = _unit(fwd - up)  # the segment pointing forward-down
+    across = _unit(fwd + up)  # the direction across it
+    c = np.sum(base * d, -1, keepdims=True)
+    axis = np.cross(base, d)  # the rotation's axis times sin(angle)
+    k_across = np.cross(axis, across)
+    # Rodrigues' formula with 1 - cos = sin² / (1 + cos): no angle needed
+    turned = across + k_across + np.cross(axis, k_across) / np.maximum(1.0 + c, 1e-9)
+    return _unit(turned - np.sum(turned * d, -1, keepdims=True) * d)
