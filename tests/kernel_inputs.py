@@ -8,7 +8,16 @@ import numpy as np
 import numpy.typing as npt
 
 from skelfix.recording import State
+from skelfix.simulator import SimParams
 from skelfix.synthetic import waving
+
+#: a camera with only a little white noise and its occlusion: no pops, swaps, flicker, drops,
+#: bias or placement error (tests put in the fault they are about by hand)
+QUIET = SimParams(
+    noise_m=0.002, corr_noise_m=0.0, bias_m=0.0, flicker_rate=0.0, swap_rate=0.0, drop_rate=0.0,
+    not_tracked_share=0.0, occlusion_margin_m=-10.0, time_jitter_s=0.0, placement_m=0.0,
+    pop_rate=0.0, foot_far_share=0.0,
+)  # fmt: skip
 
 
 def noisy_waving(
@@ -45,3 +54,26 @@ def side_on_walk(
     states = b.states.copy()
     states[lost] = State.NOT_TRACKED
     return obs.times, pos, states
+
+
+def side_on_swap_hips_turned() -> tuple[Any, Any, slice]:
+    """A squat seen side-on (70°) by a quiet camera whose hips turn 60° towards it for three
+    seconds (its worst joints side-on), with a left/right swap put in for 2.7 s in the middle of
+    that: the observation, the truth, and the swap's frames."""
+    from skelfix.bench.cases import placed
+    from skelfix.performer import perform
+    from skelfix.simulator import observe
+    from skelfix.skeleton import KINECT_V2
+
+    obs, truth = observe(placed(perform("squat", seconds=10.0, seed=3), 70.0), params=QUIET,
+                         seed=5)  # fmt: skip
+    p = obs.bodies[0].positions
+    hips = [KINECT_V2.index("HipLeft"), KINECT_V2.index("HipRight")]
+    turn, base = np.radians(-60.0), p[90:180, KINECT_V2.root]
+    rel = p[90:180][:, hips] - base[:, None]
+    c, s = np.cos(turn), np.sin(turn)
+    rel[..., 0], rel[..., 2] = c * rel[..., 0] + s * rel[..., 2], -s * rel[..., 0] + c * rel[..., 2]
+    p[90:180, hips] = base[:, None] + rel
+    seg = slice(100, 180)
+    p[seg] = p[seg][:, list(KINECT_V2.mirror())]
+    return obs, truth, seg

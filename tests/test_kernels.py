@@ -23,7 +23,7 @@ from skelfix.methods.skelfix import SkelfixParams, SkelfixTracker
 from skelfix.recording import Provenance, State
 from skelfix.skeleton import KINECT_V2
 
-from .kernel_inputs import noisy_waving, side_on_walk
+from .kernel_inputs import noisy_waving, side_on_swap_hips_turned, side_on_walk
 from .reference.filters import ReferenceHolt, ReferenceLerp, ReferenceOneEuro
 from .reference.kalman import ReferenceKalman, ReferencePaper
 from .reference.tracker import ReferenceTracker
@@ -104,6 +104,23 @@ def test_skelfix_kernel_equals_reference(seed: int, spec: dict[str, bool | int |
     t = np.array([times[-1] + 0.01])
     np.testing.assert_allclose(a.sample(t), b.sample(t), atol=1e-9, equal_nan=True)
     np.testing.assert_allclose(a.lengths(), b.lengths(), atol=1e-12, equal_nan=True)
+
+
+def test_skelfix_kernel_equals_reference_where_hips_and_shoulders_disagree() -> None:
+    """Side-on, the camera's hips turned towards it and a swap in the middle: the facing check
+    reads both lines, and the kernel and the reference must agree frame by frame."""
+    obs, _, _ = side_on_swap_hips_turned()
+    b = obs.bodies[0]
+    a, r = SkelfixTracker(KINECT_V2), ReferenceTracker(KINECT_V2)
+    swaps = 0
+    for f in range(len(obs.times)):
+        args = (obs.times[f : f + 1], b.positions[f : f + 1], b.states[f : f + 1])
+        ra, pa = a.step(*args)
+        rb, pb = r.step(*args)
+        np.testing.assert_allclose(ra, rb, atol=1e-9, rtol=0, equal_nan=True, err_msg=str(f))
+        np.testing.assert_array_equal(pa, pb, err_msg=str(f))
+        swaps += int((pa == Provenance.SWAPPED).any())
+    assert swaps > 60  # repaired through the swap's 80 frames
 
 
 def test_numba_caches_go_when_any_source_changes(tmp_path: Path) -> None:

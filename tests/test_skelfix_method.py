@@ -17,12 +17,9 @@ from skelfix.recording import Body, Provenance, Recording, State
 from skelfix.simulator import SimParams, observe
 from skelfix.skeleton import KINECT_V2
 
+from .kernel_inputs import QUIET
+
 J = KINECT_V2.index
-QUIET = SimParams(
-    noise_m=0.002, corr_noise_m=0.0, bias_m=0.0, flicker_rate=0.0, swap_rate=0.0, drop_rate=0.0,
-    not_tracked_share=0.0, occlusion_margin_m=-10.0, time_jitter_s=0.0, placement_m=0.0,
-    pop_rate=0.0, foot_far_share=0.0,
-)  # fmt: skip
 
 
 def _take(motion: str = "arm-raise", seconds: float = 8.0) -> tuple[Recording, Recording]:
@@ -95,6 +92,21 @@ def test_left_right_swap_is_repaired() -> None:
     assert prov is not None
     assert (prov[seg, wrist] == Provenance.SWAPPED).all()
     assert not (prov[:120] == Provenance.SWAPPED).any()
+
+
+def test_a_swap_side_on_is_repaired_even_where_the_hips_alone_look_turned_to_the_camera() -> None:
+    # Side-on, the camera's hips are its worst joints (their line lies along its depth): here
+    # they turn 60° towards it for three seconds while the body stays at 70°, and the camera
+    # swaps left and right for 2.7 s in the middle of that. Judged by the hips alone the body
+    # faced the camera and the repair stopped (wrists 0.47 m off); judged by hips and
+    # shoulders it is side-on.
+    from .kernel_inputs import side_on_swap_hips_turned
+
+    obs, truth, seg = side_on_swap_hips_turned()
+    wrists = [J("WristLeft"), J("WristRight")]
+    fixed = clean(obs, "skelfix")
+    assert min(_err(obs, truth, seg, w) for w in wrists) > 0.15  # the camera's swap
+    assert max(_err(fixed, truth, seg, w) for w in wrists) < 0.03
 
 
 def test_a_swap_facing_the_camera_is_not_believed() -> None:

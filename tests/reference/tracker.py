@@ -7,6 +7,8 @@ kernels against an independent formulation and to make the golden files
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import numpy.typing as npt
 
@@ -321,24 +323,26 @@ class ReferenceTracker(Stage):
         return out
 
     def _side_on(self, pred: FloatArray) -> npt.NDArray[np.bool_]:
-        """``(B,)``: the predicted body turned beyond ``swap_facing_deg`` from the camera (by
-        its hips, else its shoulders); true where that cannot be told."""
+        """``(B,)``: the predicted body turned beyond ``swap_facing_deg`` from the camera (the
+        cosines of its hips' and its shoulders' facing to the camera, averaged; one where only
+        one line is predicted); true where that cannot be told."""
         n = pred.shape[0]
         limit = self.params.swap_facing_deg
         if self.trunk.size < 8 or limit >= 90:
             return np.ones(n, dtype=bool)
-        hips, shoulders = self.trunk[[6, 7]], self.trunk[[4, 5]]
-        use_hips = finite_points(pred[:, hips]).all(axis=1)
-        use_sh = ~use_hips & finite_points(pred[:, shoulders]).all(axis=1)
-        pair = np.where(use_hips[:, None], hips, shoulders)
-        rows = np.arange(n)
-        lat = pred[rows, pair[:, 0]] - pred[rows, pair[:, 1]]
-        face = np.stack([-lat[:, 2], lat[:, 0]], axis=-1)  # (x, z) of left-right × up
         cam = -pred[:, self.root][:, [0, 2]]
-        den = np.sqrt((face**2).sum(-1) * (cam**2).sum(-1))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cos = (face * cam).sum(-1) / den
-        known = (use_hips | use_sh) & (den > 0)
+        cosines = []
+        for a, c in (self.trunk[[6, 7]], self.trunk[[4, 5]]):  # hips, shoulders
+            lat = pred[:, a] - pred[:, c]
+            face = np.stack([-lat[:, 2], lat[:, 0]], axis=-1)  # (x, z) of left-right × up
+            den = np.sqrt((face**2).sum(-1) * (cam**2).sum(-1))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                cos = (face * cam).sum(-1) / den
+            cosines.append(np.where(den > 0, cos, np.nan))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # neither line: NaN, "unknown"
+            cos = np.nanmean(np.stack(cosines), axis=0)
+        known = np.isfinite(cos)
         return np.asarray(~known | (cos < np.cos(np.radians(limit))), dtype=bool)
 
     def _kalman(

@@ -267,19 +267,26 @@ def _repair_swaps(z: Arr, st: Arr, pred: Arr, pair_l: Arr,
 @jit_noalloc
 def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
     """Whether the predicted body is turned more than ``limit_deg`` from facing the camera
-    (its hips' left–right line, else its shoulders', against the line of sight; +Y up). A
-    camera swaps left and right side-on and with the back to it (then most of all); facing
-    it, a swap is not believed. Unknown (another skeleton, nothing predicted): true."""
+    (the way its hips' and its shoulders' left–right lines face, the two averaged, against
+    the line of sight; +Y up; one line alone where the other is not predicted). A camera
+    swaps left and right side-on and with the back to it (then most of all); facing it, a
+    swap is not believed. Unknown (another skeleton, nothing predicted): true.
+
+    The hips' line alone (before) is short, and side-on it lies along the line of sight,
+    where the camera's depth is worst: on a tuning take seen side-on it turned from 53° to
+    12° in a second while the body stayed at 70° (the shoulders' line: 71-74°); the repair
+    then stopped in the middle of a camera's swap and took the swapped body for the right
+    one."""
     if trunk.shape[0] < 8 or limit_deg >= 90:
         return True
-    a, c = trunk[6], trunk[7]
-    if not (_seen(pred, a) and _seen(pred, c)):
-        a, c = trunk[4], trunk[5]
-        if not (_seen(pred, a) and _seen(pred, c)):
-            return True
     cx, cz = -pred[root, 0], -pred[root, 2]  # towards the camera
     to_camera = math.sqrt(cx * cx + cz * cz)
-    reach = _facing_reach(pred, a, c, cx, cz)
+    hips = _facing_reach(pred, trunk[6], trunk[7], cx, cz)
+    shoulders = _facing_reach(pred, trunk[4], trunk[5], cx, cz)
+    if math.isnan(hips) or math.isnan(shoulders):
+        reach = shoulders if math.isnan(hips) else hips
+    else:
+        reach = 0.5 * (hips + shoulders)
     if not (to_camera > 0 and not math.isnan(reach)):
         return True
     return bool(reach / to_camera < math.cos(math.radians(limit_deg)))

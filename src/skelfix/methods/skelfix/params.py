@@ -119,7 +119,13 @@ class SkelfixParams:
     #: were calibrated on the real files; with them, 30 -> 15: MPJPE -6.1 % (plain), -8.2 %
     #: (crossing), -6.1 % (side2), 0 (upper), jitter -5 to -8 %, leave-joint-out 34.56 ->
     #: 33.77 mm; 10-20 alike, 90 all but side2's (-2.9 %), 45-75 worse (+9 to +77 % in side2).
-    #: The real files' leave-joint-out is the same at every value (33.27 mm)
+    #: The real files' leave-joint-out is the same at every value (33.27 mm). Since the facing
+    #: is read from the hips' and the shoulders' lines together (it was the hips' alone, which
+    #: side-on turned towards the camera and stopped repairs in the middle of its swaps): 15,
+    #: 30 and 90 alike on the tuning takes, and against the hips alone at 15 MPJPE -2.8 %
+    #: (side2), -0.2 % (crossing), jitter -2.1 / -2.7 %, plain and upper unchanged; the real
+    #: files 33.46 mm either way. Kept for a body facing the camera whose prediction is wrong
+    #: (test_a_swap_facing_the_camera_is_not_believed)
     swap_facing_deg: float = 15.0
     #: left and right judged by where both feet point while both are tracked (ankle to foot,
     #: the same whichever foot is called left), against the way each limb group's own
