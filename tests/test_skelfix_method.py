@@ -653,11 +653,11 @@ def _crossed(motion: str, seed: int) -> tuple[Recording, Recording]:
                    seed=seed, others=[walker])  # fmt: skip
 
 
-def test_a_joint_found_again_is_reached_over_two_frames_not_in_one_jump() -> None:
+def test_a_joint_found_again_glides_to_the_camera_where_people_cross() -> None:
     # Where someone crosses in front, most of the output's jitter comes within a few frames of
-    # a joint changing state; the first frame a joint is tracked again counts four times its
-    # variance (found_again_var). Measured here: jitter -2.9, -0.7, -0.8 % on these three
-    # takes (without the rule, exactly as without: 1.00), MPJPE +0.25, +0.08, +0.06 %.
+    # a joint changing state; the first frame a joint is tracked again it moves at most
+    # found_again_pull of the way. Measured here, against found_again_pull=1: jitter -5.2,
+    # -1.2, -0.5 % on these three takes, MPJPE +0.09, +0.00, -0.01 %.
     from skelfix.metrics import error_jitter_mm, mpjpe_mm
 
     jitter, mpjpe = [], []
@@ -665,11 +665,36 @@ def test_a_joint_found_again_is_reached_over_two_frames_not_in_one_jump() -> Non
         obs, truth = _crossed(motion, seed)
         t, frames = truth.bodies[0].positions, obs.bodies[0].extras["source_frame"]
         outs = [clean(obs, spec).bodies[0].positions
-                for spec in ("skelfix:found_again_var=1", "skelfix")]  # fmt: skip
+                for spec in ("skelfix:found_again_pull=1", "skelfix")]  # fmt: skip
         jitter.append(error_jitter_mm(outs[1], t, frames) / error_jitter_mm(outs[0], t, frames))
         mpjpe.append(mpjpe_mm(outs[1], t)[0] / mpjpe_mm(outs[0], t)[0])
     assert np.mean(jitter) < 0.99
     assert max(mpjpe) < 1.005
+
+
+def test_a_foot_stepping_back_into_view_glides_to_the_camera_not_jumps() -> None:
+    # A still body whose left ankle and foot the camera only guesses for a second, 20 cm
+    # ahead of where they are (as a near camera guesses feet out of its view), then tracks
+    # again where they are: the first frame goes at most found_again_pull of the way, the next
+    # few the rest; with the rule off (1) it jumps all the way at once.
+    obs, _ = _take("squat", seconds=4.0)
+    body = obs.bodies[0]
+    still = body.positions[:1].copy()
+    body.positions[:] = still + np.random.default_rng(8).normal(0, 0.002, body.positions.shape)
+    feet = [J("AnkleLeft"), J("FootLeft")]
+    body.positions[30:60, feet, 2] -= 0.20
+    body.states[30:60, feet] = State.INFERRED
+    ankle = J("AnkleLeft")
+    for pull in (0.6, 1.0):
+        out = clean(obs, f"skelfix:found_again_pull={pull}").bodies[0].positions[:, ankle]
+        gap = np.linalg.norm(body.positions[60, ankle] - out[59])
+        first = np.linalg.norm(out[60] - out[59])
+        assert gap > 0.08  # the guesses had pulled the output well away
+        if pull < 1:
+            assert 0.3 * gap < first < (pull + 0.05) * gap
+            assert np.linalg.norm(out[66] - still[0, ankle]) < 0.02  # there within 0.2 s
+        else:
+            assert first > 0.9 * gap
 
 
 def test_a_skeleton_of_several_trees_is_refused_not_cleaned_to_nan() -> None:

@@ -356,9 +356,11 @@ class ReferenceTracker(Stage):
         robust: float | FloatArray = 0.0,
         offset: FloatArray | None = None,
         q_share: float | FloatArray = 1.0,
+        pull: float | FloatArray = 1.0,
     ) -> None:
         """Predict joints ``idx`` by ``dt`` and update with ``z`` ``(B, k, 3)`` of variance ``r``;
-        the process noise (base and speed-driven) times ``q_share``.
+        the process noise (base and speed-driven) times ``q_share``; where ``pull`` < 1 the
+        measurement's variance is at least the prediction's times (1 - pull) / pull.
 
         ``r`` NaN = no measurement: then the velocity decays (``coast_tau_s``). Where ``adapt``
         is true the innovation updates the joint's measurement-noise estimate.
@@ -378,6 +380,9 @@ class ReferenceTracker(Stage):
         p11 = (p11 + q * d) * decay**2
         rr = np.where(has, r, 1.0)
         upd = has & alive
+        pl = np.broadcast_to(pull, has.shape)
+        # Found again: the update goes at most `pull` of the way from prediction to measurement.
+        rr = np.where(upd & (pl < 1), np.maximum(rr, p00 * (1 - pl) / pl), rr)
         innov = np.where(upd[..., None], z - b, 0.0)
         if adapt is not None:
             # Innovation spread per axis minus the prediction's share: the joint's noise.
@@ -532,9 +537,8 @@ class ReferenceTracker(Stage):
             grow = 1 + (np.where(np.isfinite(unseen), unseen, 0.0) / p.inferred_decay_s
                         if p.inferred_decay_s > 0 else 0.0)  # fmt: skip
             r_inf = np.where(first, p.noise_inferred**2, (p.noise_inferred * grow) ** 2)
-            # A joint tracked again after a gap counts found_again_var times its variance.
+            # A joint tracked again after a gap: at most found_again_pull of the way (_kalman).
             again = tr & (unseen > 1.5 * dt[:, None])
-            r_tr = np.where(again, r_tr * p.found_again_var, r_tr)
             r = np.where(tr, r_tr, np.where(inf, r_inf, np.nan))
             # Huber's rule only where the joint was tracked the frame before too.
             steady = tr & (unseen <= 1.5 * dt[:, None])
@@ -558,7 +562,8 @@ class ReferenceTracker(Stage):
             # Known from guesses alone: its process noise cut to never_tracked_q.
             share = np.where(guessed[:, idx], p.never_tracked_q, 1.0)
             self._kalman(idx, dt, zb, r, p.accel_psd_bone, tr if p.adapt_noise else None,
-                         np.where(steady, p.robust_sigmas, 0.0), offset, share)  # fmt: skip
+                         np.where(steady, p.robust_sigmas, 0.0), offset, share,
+                         np.where(again, p.found_again_pull, 1.0))  # fmt: skip
             alive = self.alive[:, idx] & np.isfinite(anchor[..., 0])
             if p.constrain:
                 known = np.isfinite(length) & alive

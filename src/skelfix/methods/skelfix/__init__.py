@@ -29,10 +29,12 @@ filter (``design/method.md`` §5). Per body it holds
 Each frame, joints are taken parent before child:
 
 1. **swap repair** (``swap_repair``): the measured left/right limbs are compared with the
-   filter's prediction; a limb pair that fits the prediction much better exchanged (ratio
-   ``swap_ratio``) is exchanged back, unless it was in over 90 % of about the last
-   ``swap_max_frames`` frames (then the camera is believed, so that a filter that started on
-   a swapped body recovers though the camera's own swaps interrupt the repairs). The tracked
+   filter's prediction; while the predicted body is turned more than ``swap_facing_deg`` from
+   facing the camera (its hips' and shoulders' lines, averaged), a limb pair that fits the
+   prediction much better exchanged (ratio ``swap_ratio``) is exchanged back, unless it was
+   in over 90 % of about the last ``swap_max_frames`` frames (then the camera is believed, so
+   that a filter that started on a swapped body recovers though the camera's own swaps
+   interrupt the repairs). The tracked
    feet judge it too (``swap_feet_m``): ankle to foot points forward whichever foot is called
    left, so a limb group whose hips' or shoulders' line faces that way is kept as measured,
    and a body whose every line faces the other way is mirrored and exchanged back, whatever
@@ -43,7 +45,9 @@ Each frame, joints are taken parent before child:
    measurement of *direction only* — the camera's guess rescaled to the bone's length, noise
    ``noise_inferred`` (``use_inferred``), refused when it points more than
    ``inferred_gate_deg`` away from the predicted bone (the camera's guesses are often frozen
-   or on the wrong side);
+   or on the wrong side); a joint tracked again after a gap goes at most
+   ``found_again_pull`` of the way to the camera's place that first frame (a foot stepping
+   into view glides there over a few frames instead of jumping);
 3. a joint that is not ``Tracked`` but has a tracked child (``use_ik``) is also measured by
    two-bone IK: on the circle where its bone's sphere about the parent meets the child bone's
    sphere about the child, at the side the chain bent to when last seen (the pole), moved by

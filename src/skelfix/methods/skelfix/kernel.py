@@ -54,7 +54,7 @@ _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
 _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
 _I_SYM_TOL, _I_IK_HOLD, _I_LEARN, _I_ROBUST = 29, 30, 31, 32
 _I_FIT_SWEEPS, _I_FIT_TAU, _I_FIT_GATE, _I_FUSE_ROOT, _I_SWAP_FEET = 33, 34, 35, 36, 37
-_I_FOUND_AGAIN, _I_NEVER_Q, _I_MANEUVER, _I_MANEUVER_GAIN = 38, 39, 40, 41
+_I_FOUND_PULL, _I_NEVER_Q, _I_MANEUVER, _I_MANEUVER_GAIN = 38, 39, 40, 41
 #: a manoeuvre's two innovations point the same way: within 60 degrees (cosine 0.5)
 _MANEUVER_COS = 0.5
 #: a joint last tracked more than this many frames ago comes back after a gap (else it was
@@ -340,7 +340,7 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
 def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2: float,
             r: float, dt: float, q0: float, q_share: float, prm: Arr, alive: bool,
             adapt: bool, r_var: float, coast: float, robust: float, o0: float, o1: float,
-            o2: float, innov: Arr) -> tuple[bool, float]:  # fmt: skip
+            o2: float, innov: Arr, pull: float) -> tuple[bool, float]:  # fmt: skip
     """Point ``j``'s filter, its process noise grown with speed (all of it times ``q_share``)
     and, unmeasured (``r`` NaN), its velocity decaying by ``coast`` (e^(−dt/coast_tau_s)); where
     ``adapt``, the innovation updates the noise estimate ``r_var``; on a manoeuvre (this
@@ -348,7 +348,9 @@ def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2:
     the position's and velocity's variances grow by ``maneuver_gain`` before the update; with
     ``robust`` > 0, Huber's rule at that many σ on the innovation plus ``o*`` (a bone's: its
     anchor's miss of the parent's measurement, so that a body that moves at once, its root's
-    filter behind, is not taken for a jump).
+    filter behind, is not taken for a jump). With ``pull`` < 1 (a joint found again) the
+    measurement's variance is at least the prediction's times (1 − pull) / pull, so that the
+    update goes at most ``pull`` of the way to it.
     Returns whether the point is alive after, and ``r_var``."""
     has = not math.isnan(r) and not _nan3(z0, z1, z2)
     decay = 1.0 if has else coast
@@ -356,6 +358,8 @@ def _filter(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2:
     q = (q0 + prm[_I_SPEED_GAIN] * (vx * vx + vy * vy + vz * vz)) * q_share
     cv_predict(b, v, cov, bi, j, dt, q, decay)
     if has and alive:
+        if pull < 1:
+            r = max(r, cov[bi, j, 0] * (1 - pull) / pull)
         i0, i1, i2 = z0 - b[bi, j, 0], z1 - b[bi, j, 1], z2 - b[bi, j, 2]
         if adapt:
             # Innovation spread per axis minus the prediction's share: the joint's noise.
@@ -460,8 +464,7 @@ def _bone_measurement(j: int, z: Arr, ax: float, ay: float, az: float, tracked: 
     the anchor ``a*``): tracked as measured; inferred as a direction at the bone's length,
     refused beyond ``inferred_gate_deg`` (its cosine ``cos_gate``) of the predicted bone, its
     σ growing by one ``noise_inferred`` every ``inferred_decay_s`` since the joint was last tracked
-    (``unseen_s``; a camera's guess grows stale); first seen inferred, as is. A tracked joint
-    found again after a gap counts ``found_again_var`` times its variance."""
+    (``unseen_s``; a camera's guess grows stale); first seen inferred, as is."""
     mx, my, mz = z[j, 0] - ax, z[j, 1] - ay, z[j, 2] - az
     inf = inferred[j] and not math.isnan(length)
     if inf and prm[_I_INFERRED_GATE] < 180:
@@ -472,8 +475,6 @@ def _bone_measurement(j: int, z: Arr, ax: float, ay: float, az: float, tracked: 
             inf = False
     if tracked[j]:
         var = r_var[bi, j] if prm[_I_ADAPT] > 0 else prm[_I_NOISE_TRACKED] ** 2
-        if unseen_s > _GAP_FRAMES * dt:  # found again (NaN, never tracked before: not)
-            var *= prm[_I_FOUND_AGAIN]
         return float(var), mx, my, mz
     grow = 1.0
     if prm[_I_INFERRED_DECAY] > 0 and not math.isnan(unseen_s):
@@ -791,7 +792,7 @@ def tracker_kernel(
                                             prm[_I_FUSE_ROOT] > 0)  # fmt: skip
         alive[bi, root], _ = _filter(
             b_s, v_s, cov, bi, root, zx, zy, zz, sig * sig, dt, prm[_I_ACCEL_ROOT], 1.0, prm,
-            alive[bi, root], False, 0.0, coast, 0.0, 0.0, 0.0, 0.0, innov,
+            alive[bi, root], False, 0.0, coast, 0.0, 0.0, 0.0, 0.0, innov, 1.0,
         )  # fmt: skip
         t_root[bi] = t[bi] if not math.isnan(sig) else t_root[bi]
         if not (t[bi] - t_root[bi] <= prm[_I_ROOT_COAST]):
@@ -830,10 +831,12 @@ def tracker_kernel(
             o1 = ay - z[pj, 1] if both else 0.0
             o2 = az - z[pj, 2] if both else 0.0
             q_share = prm[_I_NEVER_Q] if guessed[j] else 1.0  # its guesses, followed slowly
+            # Tracked again after a gap (NaN, never tracked before: not): glides, not jumps.
+            pull = prm[_I_FOUND_PULL] if tracked[j] and unseen > _GAP_FRAMES * dt else 1.0
             alive[bi, j], r_var[bi, j] = _filter(
                 b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], q_share, prm,
                 alive[bi, j], adapt and tracked[j], r_var[bi, j], coast, robust, o0, o1, o2,
-                innov,
+                innov, pull,
             )  # fmt: skip
             if alive[bi, j] and not math.isnan(ax):
                 if constrain and not math.isnan(length):

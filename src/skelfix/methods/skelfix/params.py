@@ -141,16 +141,23 @@ class SkelfixParams:
     #: foot enough (the tuning takes' MPJPE then -2.6 %), a CMU take pivoting on one foot
     #: (131_03) lost 1-8 mm: the built-in performer never turns a foot from its hips
     swap_feet_m: float = 0.04
-    #: a joint the camera tracks again after a gap (hidden, or seen only as a guess) is
-    #: measured, that first frame, with this many times its variance (1: as any other): the
-    #: output then reaches the camera's place over two frames, not in one jump. Most of the
+    #: a joint the camera tracks again after a gap (hidden, or seen only as a guess) moves, on
+    #: that first frame, at most this share of the way from its prediction to the camera's
+    #: place (its measurement's variance raised to the prediction's times (1 - pull) / pull;
+    #: 1: as any other), and reaches it over the next frames, not in one jump. Most of the
     #: jitter where people cross is within 3 frames of a joint changing state (63 % of the
-    #: squared jitter on tuning-crossing, in 15 % of its frames). Tuning takes, 1 -> 4: jitter
-    #: -2.8 % (plain), -5.5 % (crossing), -2.9 % (side2), -3.3 % (upper), MPJPE +0.0, +0.1,
-    #: +0.2, +0.0 %, leave-joint-out 34.12 -> 34.11 mm; 9: jitter -3 to -7 % at MPJPE +0.3 %
-    #: (crossing, side2); 25 worse than 9. The real files' leave-joint-out 33.47 -> 33.46 mm
-    #: (9: 33.44)
-    found_again_var: float = 4.0
+    #: squared jitter on tuning-crossing, in 15 % of its frames), and a foot stepping into a
+    #: near camera's view snapped 25 cm in a frame. It replaces found_again_var, that first
+    #: frame's variance times 4, which slowed a joint found close to its prediction and not
+    #: one found far from it (after a long gap the prediction's spread is many times the
+    #: camera's). Tuning takes (with the swap repair's facing from hips and shoulders), 0.6
+    #: against found_again_var = 4: jitter -1.5 % (plain), -1.9 % (crossing), -1.8 % (side2),
+    #: -6.3 % (upper), MPJPE +0.0, -0.0, +0.1, +0.0 %, leave-joint-out 32.28 -> 32.26 mm;
+    #: against 1 (off): jitter -4.1 / -7.3 / -3.3 / -9.6 %, MPJPE +0.04 to +0.27 %. 0.5:
+    #: jitter a further -0.4 to -1.7 % for MPJPE +0.05 %; 0.4 no better than 0.5; 0.75 half
+    #: the gain. The real files' leave-joint-out 33.47 mm (found_again_var = 4: 33.46; 0.75
+    #: picked in 9 folds of 10 over 0.4-1, cross-validated 33.46)
+    found_again_pull: float = 0.6
     #: a joint the camera has not tracked since the body appeared, nor any joint below it
     #: (legs out of its view, an arm always behind the body), is known from guesses alone: its
     #: process noise, the base and the speed-driven share, is this share of a seen joint's, so
@@ -250,8 +257,8 @@ class SkelfixParams:
     tree_fit_gate_m: float = 0.05
 
     def __post_init__(self) -> None:
-        if not self.found_again_var >= 1:
-            raise MethodError(f"found_again_var must be at least 1, got {self.found_again_var}")
+        if not 0 < self.found_again_pull <= 1:
+            raise MethodError(f"found_again_pull must be in (0, 1], got {self.found_again_pull}")
         positive = ("accel_psd_root", "accel_psd_bone", "noise_tracked", "noise_inferred",
                     "noise_ik", "init_speed_m_s")  # fmt: skip
         for name in positive:
@@ -300,7 +307,7 @@ PARAM_ORDER = (
     "inferred_gate_deg", "length_prior", "inferred_decay_s", "whole_body_root",
     "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
     "symmetric_tolerance", "ik_hold_m", "length_learn_s", "robust_sigmas", "tree_fit_sweeps",
-    "tree_fit_tau_s", "tree_fit_gate_m", "fuse_inferred_root", "swap_feet_m", "found_again_var",
+    "tree_fit_tau_s", "tree_fit_gate_m", "fuse_inferred_root", "swap_feet_m", "found_again_pull",
     "never_tracked_q", "maneuver_sigmas", "maneuver_gain",
 )  # fmt: skip
 
