@@ -35,6 +35,7 @@ from .frames import WORLD
 from .metrics import bone_lengths
 from .recording import Body, Recording, State
 from .rotations import bend_direction
+from .rotations import unit_rows as _unit
 from .skeleton import KINECT_V2
 
 __all__ = [
@@ -482,11 +483,6 @@ TUNING_MOTIONS: dict[str, Callable[[FloatArray, Pose, float, float], None]] = {
     "pace-turn": _pace_turn,
     "throw": _throw,
 }
-
-
-def _unit(v: FloatArray) -> FloatArray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.asarray(v / np.maximum(n, 1e-12))
 
 
 def bone_ratios(shares: Mapping[str, float] | None = None) -> FloatArray:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["axis_rotation", "bend_direction", "euler_matrix"]
+__all__ = ["axis_rotation", "bend_direction", "euler_matrix", "unit_rows"]
 
 
 def axis_rotation(axis: str, angle_rad: npt.ArrayLike) -> npt.NDArray[np.float64]:
@@ -37,7 +37,8 @@ def euler_matrix(angles_deg: npt.ArrayLike, order: str) -> npt.NDArray[np.float6
     return r
 
 
-def _unit(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+def unit_rows(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """``(..., 3)`` each vector of ``v`` over its length (a zero vector stays zero)."""
     return np.asarray(v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12))
 
 
@@ -57,11 +58,11 @@ def bend_direction(
     and any switch to another rule near there makes the result jump between frames."""
     d = np.asarray(d, dtype=np.float64)
     fwd, up = np.asarray(fwd, dtype=np.float64), np.asarray(up, dtype=np.float64)
-    base = _unit(fwd - up)  # the segment pointing forward-down
-    across = _unit(fwd + up)  # the direction across it
+    base = unit_rows(fwd - up)  # the segment pointing forward-down
+    across = unit_rows(fwd + up)  # the direction across it
     c = np.sum(base * d, -1, keepdims=True)
     axis = np.cross(base, d)  # the rotation's axis times sin(angle)
     k_across = np.cross(axis, across)
     # Rodrigues' formula with 1 - cos = sin² / (1 + cos): no angle needed
     turned = across + k_across + np.cross(axis, k_across) / np.maximum(1.0 + c, 1e-9)
-    return _unit(turned - np.sum(turned * d, -1, keepdims=True) * d)
+    return unit_rows(turned - np.sum(turned * d, -1, keepdims=True) * d)
