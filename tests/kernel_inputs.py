@@ -8,6 +8,7 @@ import numpy as np
 import numpy.typing as npt
 
 from skelfix.recording import State
+from skelfix.rotations import axis_rotation
 from skelfix.simulator import SimParams
 from skelfix.synthetic import waving
 
@@ -71,9 +72,7 @@ def side_on_swap_hips_turned() -> tuple[Any, Any, slice]:
     hips = [KINECT_V2.index("HipLeft"), KINECT_V2.index("HipRight")]
     turn, base = np.radians(-60.0), p[90:180, KINECT_V2.root]
     rel = p[90:180][:, hips] - base[:, None]
-    c, s = np.cos(turn), np.sin(turn)
-    rel[..., 0], rel[..., 2] = c * rel[..., 0] + s * rel[..., 2], -s * rel[..., 0] + c * rel[..., 2]
-    p[90:180, hips] = base[:, None] + rel
+    p[90:180, hips] = base[:, None] + rel @ axis_rotation("Y", turn).T
     seg = slice(100, 180)
     p[seg] = p[seg][:, list(KINECT_V2.mirror())]
     return obs, truth, seg
