@@ -280,7 +280,7 @@ LOTO_GRID: dict[str, tuple[float, ...]] = {
     "whole_body_root": (0.0, 1.0),
     "symmetric_lengths": (0.0, 1.0),
     "symmetric_tolerance": (0.0, 0.03),
-    "coast_tau_s": (0.15, 0.3, 0.6),
+    "coast_tau_s": (0.05, 0.15, 0.3),
     "tree_fit_tau_s": (0.05, 0.1, 0.2),
     "found_again_pull": (0.5, 0.6, 1.0),
     "never_tracked_q": (0.01, 0.1, 1.0),

@@ -34,7 +34,17 @@ class SkelfixParams:
     #: leave-joint-out −0.2 %; jitter −4 to −5 % crossing and side2, +37 % upper (the unseen
     #: legs follow the camera's hanging guess, which wobbles)
     noise_inferred: float = 0.03
-    coast_tau_s: float = 0.3
+    #: the time constant (s) with which an unmeasured bone's velocity dies out. 0.3 until it
+    #: was weighed again on the tuning takes (``python -m skelfix.bench.tune coast_tau_s``):
+    #: 0.15 against 0.3 lowers jitter by 0.2 % (plain, side2), 0.5 % (crossing), 1.2 % (upper),
+    #: MPJPE by up to 0.3 % and error on untracked joints by 0.4-0.9 %, leave-joint-out 32.26
+    #: -> 32.25 mm. Shorter goes on lowering jitter and MPJPE (0.05: jitter -0.6 to -2.4 %
+    #: against 0.3) but a knee seen in flashes is then predicted from further back, and its
+    #: length samples, projected on that prediction, come out short (the thigh 11.5 mm short
+    #: at 0.05, 7.9 at 0.15, 9.0 at 0.3); leave-joint-out 32.29 (0.05), 32.39 mm (0.01). The
+    #: real files: leave-joint-out 33.47 -> 33.34 mm (0.05: 33.19; their cross-validation
+    #: picks the smallest value offered in every fold)
+    coast_tau_s: float = 0.15
     max_root_coast_s: float = 1.0
     init_speed_m_s: float = 1.0
     length_warmup: int = 10
