@@ -31,6 +31,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ..frames import engine_positions, engine_rotations
+from ..methods._jit import Arr, jit_noalloc
+from ..methods._vec3 import norm
 from ..skeleton import KINECT_V2
 
 __all__ = [
@@ -113,114 +115,170 @@ def t_pose(height_m: float = 1.75) -> FloatArray:
     return p
 
 
-def _unit(v: FloatArray) -> FloatArray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.asarray(v / np.maximum(n, 1e-12))
+#: how a bone's twist reference is found, as the compiled frame builder reads it
+_K_NONE, _K_LINE, _K_BEND, _K_THUMB, _K_HEAD = 0, 1, 2, 3, 4
 
 
-def _frame(
-    axis: FloatArray, ref: FloatArray, fallback: FloatArray, reliability: FloatArray
-) -> FloatArray:
-    """``(T, 3, 3)`` columns (x, y, z): y along ``axis``, x towards ``ref`` projected off it.
-
-    Where ``reliability`` (0–1: the sine of the angle that makes ``ref`` meaningful) is small,
-    ``ref`` blends into ``fallback``, so the frame turns smoothly instead of flipping.
-    """
-    y = _unit(axis)
-
-    def perp(v: FloatArray) -> FloatArray:
-        return _unit(v - np.sum(v * y, -1, keepdims=True) * y)
-
-    w = np.clip(reliability / 0.3, 0.0, 1.0)[..., None]
-    x = _unit(w * perp(ref) + (1 - w) * perp(fallback))
-    z = np.cross(x, y)
-    out: FloatArray = np.stack([x, y, z], axis=-1)
+def _bone_table() -> npt.NDArray[np.intp]:
+    """Per bone: its joint, its tip, its parent bone (-1: none), how its twist reference is
+    found and the joints that reference reads (see :func:`_frames`)."""
+    out = np.zeros((len(BONES), 7), dtype=np.intp)
+    for k, b in enumerate(BONES):
+        ref = [0, 0, 0]
+        if b.name == "Head":  # Kinect gives no head orientation: it follows the neck
+            kind, ref[0] = _K_HEAD, _INDEX["Neck"]
+        elif b.twist in ("shoulders", "hips"):  # the line from left to right
+            kind = _K_LINE
+            ref[:2] = [_J(f"{b.twist[:-1].title()}{s}") for s in ("Left", "Right")]
+        elif b.twist.startswith("bend:"):  # the bending plane at the middle joint
+            mid = b.twist.split(":")[1]
+            side = "Left" if mid.endswith("Left") else "Right"
+            nxt = ("Wrist" if mid.startswith("Elbow") else "Ankle") + side
+            kind, ref = _K_BEND, [_J(mid), KINECT_V2.parents[_J(mid)], _J(nxt)]
+        elif b.twist.startswith("thumb:"):  # from the wrist to the thumb
+            side = b.twist.split(":")[1]
+            kind, ref[:2] = _K_THUMB, [_J(f"Wrist{side}"), _J(f"Thumb{side}")]
+        else:
+            kind = _K_NONE
+        parent = _INDEX[b.parent] if b.parent else -1
+        out[k] = [_J(b.joint), _J(b.tip), parent, kind, *ref]
     return out
 
 
-def _sine(a: FloatArray, b: FloatArray) -> FloatArray:
-    c = np.linalg.norm(np.cross(a, b), axis=-1)
-    norms = np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1)
-    return np.asarray(c / np.maximum(norms, 1e-12))
+_TABLE = _bone_table()
 
 
-def _refs(pos: FloatArray, b: Bone) -> tuple[FloatArray, FloatArray]:
-    """The bone's twist reference and how reliable it is, ``(T, 3)`` and ``(T,)``."""
-    axis = pos[:, _J(b.tip)] - pos[:, _J(b.joint)]
-    if b.twist in ("shoulders", "hips"):
-        left, right = (
-            ("ShoulderLeft", "ShoulderRight") if b.twist == "shoulders" else ("HipLeft", "HipRight")
-        )
-        ref = pos[:, _J(right)] - pos[:, _J(left)]
-        return ref, _sine(ref, axis)
-    if b.twist.startswith("bend:"):
-        mid = b.twist.split(":")[1]
-        side = "Left" if mid.endswith("Left") else "Right"
-        nxt = ("Wrist" if mid.startswith("Elbow") else "Ankle") + side
-        a = pos[:, _J(mid)] - pos[:, KINECT_V2.parents[_J(mid)]]
-        c = pos[:, _J(nxt)] - pos[:, _J(mid)]
-        return np.cross(a, c), _sine(a, c)
-    if b.twist.startswith("thumb:"):
-        side = b.twist.split(":")[1]
-        ref = pos[:, _J(f"Thumb{side}")] - pos[:, _J(f"Wrist{side}")]
-        return ref, _sine(ref, axis)
-    return np.zeros_like(axis), np.zeros(axis.shape[0])
+@jit_noalloc
+def _unit3(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """``v / max(|v|, 1e-12)``: a unit vector, or a (near) zero one scaled as it is."""
+    d = max(norm(x, y, z), 1e-12)
+    return x / d, y / d, z / d
 
 
-def _rest_refs() -> dict[str, FloatArray]:
-    """Each bone's twist reference in the rest pose (bending planes: the natural bend)."""
-    rest = t_pose()[None]
-    out = {}
+@jit_noalloc
+def _cross(ax: float, ay: float, az: float, bx: float, by: float,
+           bz: float) -> tuple[float, float, float]:  # fmt: skip
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@jit_noalloc
+def _sine(ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> float:
+    """The sine of the angle between two vectors (0 where either is zero)."""
+    cx, cy, cz = _cross(ax, ay, az, bx, by, bz)
+    return norm(cx, cy, cz) / max(norm(ax, ay, az) * norm(bx, by, bz), 1e-12)
+
+
+@jit_noalloc
+def _perp(vx: float, vy: float, vz: float, yx: float, yy: float,
+          yz: float) -> tuple[float, float, float]:  # fmt: skip
+    """``v`` with its part along the unit ``y`` taken off, made a unit vector."""
+    d = vx * yx + vy * yy + vz * yz
+    return _unit3(vx - d * yx, vy - d * yy, vz - d * yz)
+
+
+@jit_noalloc
+def _frames_kernel(pos: Arr, table: Arr, rest_ref: Arr, rest: Arr, has_rest: bool,
+                   frames: Arr, glob: Arr) -> None:  # fmt: skip
+    """:func:`_frames` into ``frames`` and ``glob`` ``(T, B, 3, 3)`` (each frame times its rest
+    frame's transpose; the frame itself without ``has_rest``)."""
+    for t in range(pos.shape[0]):
+        for k in range(table.shape[0]):
+            joint, tip, parent, kind = table[k, 0], table[k, 1], table[k, 2], table[k, 3]
+            if kind == _K_HEAD:
+                for r in range(3):
+                    for c in range(3):
+                        frames[t, k, r, c] = frames[t, table[k, 4], r, c]
+                        glob[t, k, r, c] = glob[t, table[k, 4], r, c]
+                continue
+            ax = pos[t, tip, 0] - pos[t, joint, 0]
+            ay = pos[t, tip, 1] - pos[t, joint, 1]
+            az = pos[t, tip, 2] - pos[t, joint, 2]
+            # The fallback reference: the rest pose's, turned with the parent bone.
+            fx, fy, fz = rest_ref[k, 0], rest_ref[k, 1], rest_ref[k, 2]
+            if has_rest and parent >= 0:
+                g = parent
+                fx, fy, fz = (
+                    glob[t, g, 0, 0] * fx + glob[t, g, 0, 1] * fy + glob[t, g, 0, 2] * fz,
+                    glob[t, g, 1, 0] * fx + glob[t, g, 1, 1] * fy + glob[t, g, 1, 2] * fz,
+                    glob[t, g, 2, 0] * fx + glob[t, g, 2, 1] * fy + glob[t, g, 2, 2] * fz,
+                )
+            # The twist reference and how reliable it is (the sine of the angle it makes).
+            rx, ry, rz, rel = 0.0, 0.0, 0.0, 0.0
+            a, b, c = table[k, 4], table[k, 5], table[k, 6]
+            if kind == _K_BEND:
+                ux = pos[t, a, 0] - pos[t, b, 0]
+                uy = pos[t, a, 1] - pos[t, b, 1]
+                uz = pos[t, a, 2] - pos[t, b, 2]
+                vx = pos[t, c, 0] - pos[t, a, 0]
+                vy = pos[t, c, 1] - pos[t, a, 1]
+                vz = pos[t, c, 2] - pos[t, a, 2]
+                rx, ry, rz = _cross(ux, uy, uz, vx, vy, vz)
+                rel = _sine(ux, uy, uz, vx, vy, vz)
+            elif kind in (_K_LINE, _K_THUMB):
+                rx = pos[t, b, 0] - pos[t, a, 0]
+                ry = pos[t, b, 1] - pos[t, a, 1]
+                rz = pos[t, b, 2] - pos[t, a, 2]
+                rel = _sine(rx, ry, rz, ax, ay, az)
+            # y along the axis, x towards the reference (blended into the fallback where it is
+            # unreliable, so that the frame turns smoothly instead of flipping), z = x × y.
+            yx, yy, yz = _unit3(ax, ay, az)
+            px, py, pz = _perp(rx, ry, rz, yx, yy, yz)
+            qx, qy, qz = _perp(fx, fy, fz, yx, yy, yz)
+            w = min(max(rel / 0.3, 0.0), 1.0)
+            xx, xy, xz = _unit3(w * px + (1 - w) * qx, w * py + (1 - w) * qy,
+                                w * pz + (1 - w) * qz)  # fmt: skip
+            zx, zy, zz = _cross(xx, xy, xz, yx, yy, yz)
+            for r, (cx, cy, cz) in enumerate(((xx, yx, zx), (xy, yy, zy), (xz, yz, zz))):
+                frames[t, k, r, 0], frames[t, k, r, 1], frames[t, k, r, 2] = cx, cy, cz
+                for col in range(3):
+                    glob[t, k, r, col] = (
+                        cx * rest[k, col, 0] + cy * rest[k, col, 1] + cz * rest[k, col, 2]
+                        if has_rest else frames[t, k, r, col]
+                    )  # fmt: skip
+
+
+def _rest_refs() -> FloatArray:
+    """Each bone's twist reference in the rest pose ``(B, 3)`` (bending planes: the natural
+    bend)."""
+    rest = t_pose()
+    out = np.zeros((len(BONES), 3))
     fwd = np.array([0.0, 0.0, -1.0])
-    for b in BONES:
-        axis = rest[0, _J(b.tip)] - rest[0, _J(b.joint)]
-        if b.twist.startswith("bend:"):
+    for k, b in enumerate(BONES):
+        axis = rest[_J(b.tip)] - rest[_J(b.joint)]
+        _, _, _, kind, r0, r1, _ = _TABLE[k]
+        if kind == _K_BEND:
             # Elbows bend the forearm forward, knees the shin backward.
-            bend = fwd if "Elbow" in b.twist else -fwd
-            base = (
-                rest[0, _J(b.twist.split(":")[1])]
-                - rest[0, KINECT_V2.parents[_J(b.twist.split(":")[1])]]
-            )
-            out[b.name] = np.cross(base, bend)
-        elif b.twist == "parent" or b.name == "Head":
-            out[b.name] = (
-                np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-            )
-        else:
-            out[b.name] = _refs(rest, b)[0][0]
+            out[k] = np.cross(rest[r0] - rest[r1], fwd if "Elbow" in b.twist else -fwd)
+        elif kind in (_K_NONE, _K_HEAD):
+            out[k] = [0.0, 0.0, 1.0] if abs(axis[2]) < 0.9 else [1.0, 0.0, 0.0]
+        else:  # the line or the thumb, as the rest pose has it
+            out[k] = rest[r1] - rest[r0]
     return out
 
 
 _REST_REF = _rest_refs()
 
 
-def _frames(pos: FloatArray, rest: FloatArray | None) -> FloatArray:
-    """Global frames ``(T, B, 3, 3)`` of :data:`BONES` from joints ``(T, 25, 3)``.
+def _frames(pos: FloatArray, rest: FloatArray | None) -> tuple[FloatArray, FloatArray]:
+    """Frames ``(T, B, 3, 3)`` of :data:`BONES` from joints ``(T, 25, 3)``: columns (x, y, z),
+    y along the bone's axis, x towards its twist reference projected off the axis (where the
+    axis is nearly parallel to the reference, by its sine under 0.3, the reference blends into
+    the rest pose's turned with the parent bone, so the twist never flips), and the global
+    rotations ``frame · rest_frameᵀ``.
 
-    ``rest`` = the rest frames (``None`` while computing them: parents then count as unturned).
+    ``rest`` = the rest frames (``None`` while computing them: parents then count as unturned,
+    and the "rotations" are the frames).
     """
-    n = pos.shape[0]
-    frames = np.zeros((n, len(BONES), 3, 3))
-    glob = np.zeros((n, len(BONES), 3, 3))
-    for k, b in enumerate(BONES):
-        if b.name == "Head":  # Kinect gives no head orientation: it follows the neck
-            frames[:, k] = frames[:, _INDEX["Neck"]]
-            glob[:, k] = glob[:, _INDEX["Neck"]]
-            continue
-        axis = pos[:, _J(b.tip)] - pos[:, _J(b.joint)]
-        parent_rot = (
-            glob[:, _INDEX[b.parent]] if b.parent else np.broadcast_to(np.eye(3), (n, 3, 3))
-        )
-        if rest is None:
-            parent_rot = np.broadcast_to(np.eye(3), (n, 3, 3))
-        fallback = parent_rot @ _REST_REF[b.name]
-        ref, rel = _refs(pos, b)
-        frames[:, k] = _frame(axis, ref, fallback, rel)
-        glob[:, k] = frames[:, k] @ (rest[k].T if rest is not None else np.eye(3))
-    return frames
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    frames = np.zeros((pos.shape[0], len(BONES), 3, 3))
+    glob = np.zeros_like(frames)
+    rest_frames = np.zeros((len(BONES), 3, 3)) if rest is None else rest
+    _frames_kernel(pos, _TABLE, _REST_REF, rest_frames, rest is not None, frames, glob)
+    return frames, glob
 
 
-_REST = _frames(t_pose()[None], None)[0]
+_REST = _frames(t_pose()[None], None)[0][0]
+_PARENT = _TABLE[:, 2]
 
 
 def bone_rotations(pos: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -229,12 +287,10 @@ def bone_rotations(pos: FloatArray) -> tuple[FloatArray, FloatArray]:
     Global: from the rest pose's orientation to the observed one, in skelfix's frame. Local: in
     the parent bone's frame (the root's local is its global).
     """
-    frames = _frames(np.asarray(pos, dtype=np.float64), _REST)
-    glob = frames @ np.swapaxes(_REST, -1, -2)[None]
+    _, glob = _frames(pos, _REST)
     local = glob.copy()
-    for k, b in enumerate(BONES):
-        if b.parent:
-            local[:, k] = np.swapaxes(glob[:, _INDEX[b.parent]], -1, -2) @ glob[:, k]
+    kids = _PARENT >= 0
+    local[:, kids] = np.swapaxes(glob[:, _PARENT[kids]], -1, -2) @ glob[:, kids]
     return glob, local
 
 
