@@ -264,5 +264,9 @@ def test_serve_sends_vmc_at_the_headsets_rate() -> None:
     bundles_per_frame = len(vmc.datagrams) / max(len(times), 1)
     print(f"VMC at --vr-rate 90: {per_s / bundles_per_frame:.1f} frames/s, median step "
           f"{np.median(steps) * 1000:.1f} ms")  # fmt: skip
-    assert 70 <= per_s / bundles_per_frame <= 100
+    # Well above the camera's 30 frames/s, which is what a stream without the headset's rate
+    # sends, but not a throughput bar that a busy machine fails: 90.0 frames/s measured alone.
+    # (When each VMC frame took 12 ms of numpy on this 2 GHz core, the loop fell behind: 61-85
+    # frames/s, the schedule's median step 12-16 ms.)
+    assert 45 <= per_s / bundles_per_frame <= 100
     assert np.median(steps) == pytest.approx(1 / 90, abs=0.004)

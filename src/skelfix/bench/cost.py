@@ -7,6 +7,9 @@
   version (one ``filterpy.kalman.KalmanFilter`` per joint, constant velocity, as people write it;
   filterpy is a development dependency, skipped with a note when absent) — and the ratio;
 - **offline**: body-frames per second of :func:`clean_many` over many recordings at once;
+- **VR outputs**: ms per frame each VR sender (VMC, VRChat OSC, VMT) takes to turn one body into
+  its OSC datagrams and send them (to a loopback socket nobody reads), against the 11.1 ms of a
+  90 Hz headset;
 - **memory**: traced Python memory of a live pipeline over a simulated hour (one body, 30 Hz).
 
 It pins BLAS to one thread (``OPENBLAS_NUM_THREADS=1`` and friends, set before numpy loads) so
@@ -21,10 +24,12 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import socket  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
 import tracemalloc  # noqa: E402
 from collections.abc import Callable  # noqa: E402
+from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -117,6 +122,30 @@ def offline_rate(method: str, recs: list[Recording], repeats: int) -> float:
     return frames / _best_of(repeats, once)
 
 
+def vr_send_ms(rec: Recording, repeats: int) -> dict[str, float]:
+    """ms per frame of each VR sender's :meth:`send`, best of ``repeats`` passes over ``rec``."""
+    from ..sinks.vr import VmcSender, VmtSender, VrchatSender
+
+    pos = rec.bodies[0].positions
+    out = {}
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # bound, never read: the kernel
+    sink.bind(("127.0.0.1", 0))  # queues what fits and drops the rest
+    port = int(sink.getsockname()[1])
+    for name, cls in (("VMC", VmcSender), ("VRChat OSC", VrchatSender), ("VMT", VmtSender)):
+        sender = cls(("127.0.0.1", port))
+
+        def once(sender: Any = sender) -> float:
+            t0 = time.perf_counter()
+            for f in range(rec.n_frames):
+                sender.send(f / 90, pos[f])
+            return (time.perf_counter() - t0) / rec.n_frames * 1000
+
+        out[name] = _best_of(repeats, once)
+        sender.close()
+    sink.close()
+    return out
+
+
 def memory_over_hour(method: str, hours: float, report_every_min: float) -> list[tuple[float, int]]:
     clip = waving(seconds=20.0, seed=11)
     b = clip.bodies[0]
@@ -179,6 +208,9 @@ def main(argv: list[str] | None = None) -> int:
             f"(median of {repeats} interleaved rounds; range {min(ratios):.1f}-"
             f"{max(ratios):.1f})"
         )
+    print("\nVR outputs, one body (ms per frame sent; a 90 Hz headset allows 11.1)")
+    for name, ms in vr_send_ms(rec, repeats).items():
+        print(f"{name:<22}{ms:>10.2f}")
     n_recs = 40 if args.quick else 200
     recs = [waving(seconds=seconds, seed=100 + k) for k in range(n_recs)]
     print(f"\noffline throughput, clean_many over {n_recs} recordings at once (body-frames/s)")

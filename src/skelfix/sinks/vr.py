@@ -2,8 +2,9 @@
 
 All three take a cleaned body in the room frame (metres, floor at y = 0, see
 :mod:`skelfix.room`) and send Unity-frame poses (:func:`skelfix.sinks.avatar.to_unity`).
-OSC encoding is python-osc's; datagrams stay under :data:`MAX_DATAGRAM` bytes (bundles are
-split).
+Messages are encoded by python-osc; bundles are framed here as OSC 1.0 states them (a
+python-osc bundle re-parses every message it is given: 1.3 of a VMC frame's 4 ms on a 2 GHz
+core). Datagrams stay under :data:`MAX_DATAGRAM` bytes (bundles are split).
 
 - **VMC** (:class:`VmcSender`, a VMC *Performer*; default port 39539): per frame
   ``/VMC/Ext/OK 1``, ``/VMC/Ext/T time``, ``/VMC/Ext/Root/Pos "root" px py pz qx qy qz qw``
@@ -95,45 +96,45 @@ def resolvable(host: str) -> None:
         raise OSError(f"cannot resolve host {host!r}") from None
 
 
-def _osc() -> tuple[Any, Any]:
+def _osc() -> Any:
     try:
-        from pythonosc import osc_bundle_builder, osc_message_builder
+        from pythonosc import osc_message_builder
     except ImportError:
         raise RuntimeError("VR outputs need python-osc: pip install 'skelfix[vr]'") from None
-    return osc_bundle_builder, osc_message_builder
+    return osc_message_builder
 
 
 def _message(address: str, *args: object) -> bytes:
-    _, mb = _osc()
+    mb = _osc()
     m = mb.OscMessageBuilder(address=address)
     for a in args:
         m.add_arg(a)
     return bytes(m.build().dgram)
 
 
+#: an OSC 1.0 bundle's head: the string "#bundle" padded to 8 bytes, then the time tag 1
+#: ("immediately")
+_BUNDLE_HEAD = b"#bundle\x00" + (1).to_bytes(8, "big")
+
+
 def bundles(messages: Sequence[bytes], limit: int = MAX_DATAGRAM) -> list[bytes]:
     """Pack OSC messages into as few bundles as fit ``limit`` bytes each (in order)."""
-    bb, _ = _osc()
     out: list[bytes] = []
-    size, current = 16, list[bytes]()
+    size, current = len(_BUNDLE_HEAD), list[bytes]()
     for m in messages:
         if current and size + 4 + len(m) > limit:
-            out.append(_bundle(bb, current))
-            size, current = 16, list[bytes]()
+            out.append(_bundle(current))
+            size, current = len(_BUNDLE_HEAD), list[bytes]()
         current.append(m)
         size += 4 + len(m)
     if current:
-        out.append(_bundle(bb, current))
+        out.append(_bundle(current))
     return out
 
 
-def _bundle(bb: Any, messages: list[bytes]) -> bytes:
-    from pythonosc.osc_message import OscMessage
-
-    b = bb.OscBundleBuilder(bb.IMMEDIATELY)
-    for m in messages:
-        b.add_content(OscMessage(m))
-    return bytes(b.build().dgram)
+def _bundle(messages: list[bytes]) -> bytes:
+    """OSC 1.0: the head, then each element as its size (int32, big-endian) and its bytes."""
+    return _BUNDLE_HEAD + b"".join(len(m).to_bytes(4, "big") + m for m in messages)
 
 
 @dataclass
@@ -179,6 +180,10 @@ def _rest_offsets() -> FloatArray:
 
 
 _REST_OFFSETS = _rest_offsets()
+#: the bones with a parent, their joints and their parents' joints
+_CHILD = np.array([k for k, b in enumerate(BONES) if b.parent])
+_CHILD_JOINT = np.array([_J(BONES[k].joint) for k in _CHILD])
+_PARENT_JOINT = np.array([_J(BONES[_BONE[str(BONES[k].parent)]].joint) for k in _CHILD])
 
 
 def _complete(pos: FloatArray) -> bool:
@@ -198,9 +203,7 @@ class VmcSender:
         glob, local = bone_rotations(pos[None])
         # Rest offsets scaled to this person: running mean of each bone's measured offset.
         off = np.zeros((len(BONES), 3))
-        for k, b in enumerate(BONES):
-            if b.parent:
-                off[k] = pos[_J(b.joint)] - pos[_J(BONES[_BONE[b.parent]].joint)]
+        off[_CHILD] = pos[_CHILD_JOINT] - pos[_PARENT_JOINT]
         meas = np.linalg.norm(off, axis=-1)
         self.count += 1
         self.lengths += (meas - self.lengths) / self.count
