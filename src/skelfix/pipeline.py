@@ -426,8 +426,9 @@ def _as_recording(
 
 def warm_up(methods: Sequence[str] = ("skelfix", "paper")) -> None:
     """Compile (or load from numba's cache) what cleaning with ``methods`` runs, live and
-    offline and at a display rate, on a 1 s synthetic take: ``scripts/setup`` does it so that
-    the first live session does not wait ~20 s for the compiler."""
+    offline and at a display rate, on a 1 s synthetic take, and the avatar's bone frames:
+    ``scripts/setup`` does it so that the first live session does not wait ~20 s for the
+    compiler."""
     from .synthetic import waving
 
     rec = waving(seconds=1.0, seed=0)
@@ -439,3 +440,6 @@ def warm_up(methods: Sequence[str] = ("skelfix", "paper")) -> None:
         for f in range(3):
             live.process(float(rec.times[f]), {"w": BodyFrame(body.positions[f], body.states[f])})
         live.sample(float(rec.times[2]) + 0.01)
+    from .sinks.avatar import bone_rotations  # the VR outputs' and BVH files' bone frames
+
+    bone_rotations(body.positions[:1])
