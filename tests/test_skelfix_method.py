@@ -17,7 +17,7 @@ from skelfix.recording import Body, Provenance, Recording, State
 from skelfix.simulator import SimParams, observe
 from skelfix.skeleton import KINECT_V2
 
-from .kernel_inputs import QUIET
+from .kernel_inputs import QUIET, side_on_swap_hips_turned
 
 J = KINECT_V2.index
 
@@ -100,8 +100,6 @@ def test_a_swap_side_on_is_repaired_even_where_the_hips_alone_look_turned_to_the
     # swaps left and right for 2.7 s in the middle of that. Judged by the hips alone the body
     # faced the camera and the repair stopped (wrists 0.47 m off); judged by hips and
     # shoulders it is side-on.
-    from .kernel_inputs import side_on_swap_hips_turned
-
     obs, truth, seg = side_on_swap_hips_turned()
     wrists = [J("WristLeft"), J("WristRight")]
     fixed = clean(obs, "skelfix")

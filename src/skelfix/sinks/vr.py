@@ -169,21 +169,23 @@ class _Udp:
         self.sock.close()
 
 
-def _rest_offsets() -> FloatArray:
-    """Each bone's offset from its parent bone's origin in the T-pose, ``(B, 3)`` skelfix frame."""
-    rest = t_pose()
-    out = np.zeros((len(BONES), 3))
-    for k, b in enumerate(BONES):
-        if b.parent:
-            out[k] = rest[_J(b.joint)] - rest[_J(BONES[_BONE[b.parent]].joint)]
-    return out
-
-
-_REST_OFFSETS = _rest_offsets()
 #: the bones with a parent, their joints and their parents' joints
 _CHILD = np.array([k for k, b in enumerate(BONES) if b.parent])
 _CHILD_JOINT = np.array([_J(BONES[k].joint) for k in _CHILD])
 _PARENT_JOINT = np.array([_J(BONES[_BONE[str(BONES[k].parent)]].joint) for k in _CHILD])
+
+
+def _bone_offsets(pos: FloatArray) -> FloatArray:
+    """Each bone's offset from its parent bone's origin ``(B, 3)`` (the root's: zero) in the
+    pose ``pos`` ``(25, 3)``."""
+    out = np.zeros((len(BONES), 3))
+    out[_CHILD] = pos[_CHILD_JOINT] - pos[_PARENT_JOINT]
+    return out
+
+
+#: the T-pose's offsets (skelfix frame) and their lengths
+_REST_OFFSETS = _bone_offsets(t_pose())
+_REST_LENGTHS = np.linalg.norm(_REST_OFFSETS, axis=-1)
 
 
 def _complete(pos: FloatArray) -> bool:
@@ -202,13 +204,11 @@ class VmcSender:
         """The OSC messages of one frame (``pos``: ``(25, 3)`` room frame, all finite)."""
         glob, local = bone_rotations(pos[None])
         # Rest offsets scaled to this person: running mean of each bone's measured offset.
-        off = np.zeros((len(BONES), 3))
-        off[_CHILD] = pos[_CHILD_JOINT] - pos[_PARENT_JOINT]
-        meas = np.linalg.norm(off, axis=-1)
+        meas = np.linalg.norm(_bone_offsets(pos), axis=-1)
         self.count += 1
         self.lengths += (meas - self.lengths) / self.count
-        rest_len = np.linalg.norm(_REST_OFFSETS, axis=-1)
-        scale = np.divide(self.lengths, rest_len, out=np.zeros_like(rest_len), where=rest_len > 0)
+        scale = np.divide(self.lengths, _REST_LENGTHS, out=np.zeros_like(_REST_LENGTHS),
+                          where=_REST_LENGTHS > 0)  # fmt: skip
         local_pos = _REST_OFFSETS * scale[:, None]
         # The model's root: on the floor under the hips, turned with the body (yaw only); the
         # hips relative to it, so that a receiver composing root · hips applies the turn once.
