@@ -473,8 +473,11 @@ def test_a_knee_seen_in_flashes_at_the_frame_edge_gets_its_thigh_length() -> Non
     thigh = float(_bone(truth.bodies[0].positions, "KneeLeft")[0])
     out = float(_bone(clean(obs, "skelfix").bodies[0].positions, "KneeLeft")[-1])
     # Projected on the guess: 18 mm short. This person's thigh is 7.6 % over the length
-    # prior's, whose pull is 4 of the 7 mm left (3.2 mm with no prior).
-    assert abs(out - thigh) < 0.009
+    # prior's. Each flash is a knee found again, gliding to the camera (found_again_s), its
+    # prediction behind it: its samples are projected only when nearer it then, else taken
+    # as measured (7.9 mm short at the first frame's limit alone; 10.5 with the glide and the
+    # projection's usual guard). Now 5.2 mm, all but 0.6 of it the prior's pull.
+    assert abs(out - thigh) < 0.007
 
 
 def test_a_pop_of_the_camera_is_weighed_down() -> None:
@@ -654,8 +657,10 @@ def _crossed(motion: str, seed: int) -> tuple[Recording, Recording]:
 def test_a_joint_found_again_glides_to_the_camera_where_people_cross() -> None:
     # Where someone crosses in front, most of the output's jitter comes within a few frames of
     # a joint changing state; the first frame a joint is tracked again it moves at most
-    # found_again_pull of the way. Measured here, against found_again_pull=1: jitter -5.2,
-    # -1.2, -0.5 % on these three takes, MPJPE +0.09, +0.00, -0.01 %.
+    # found_again_pull of the way, and the limit rises to none over found_again_s. Measured
+    # here, against found_again_pull=1: jitter -11.0, -2.0, -2.1 % on these three takes,
+    # MPJPE +0.65, -0.02, +0.02 % (with the first frame's limit alone, at 0.6: jitter -5.3,
+    # -1.2, -0.5 %, MPJPE +0.09, 0.00, -0.01 %).
     from skelfix.metrics import error_jitter_mm, mpjpe_mm
 
     jitter, mpjpe = [], []
@@ -666,15 +671,16 @@ def test_a_joint_found_again_glides_to_the_camera_where_people_cross() -> None:
                 for spec in ("skelfix:found_again_pull=1", "skelfix")]  # fmt: skip
         jitter.append(error_jitter_mm(outs[1], t, frames) / error_jitter_mm(outs[0], t, frames))
         mpjpe.append(mpjpe_mm(outs[1], t)[0] / mpjpe_mm(outs[0], t)[0])
-    assert np.mean(jitter) < 0.99
-    assert max(mpjpe) < 1.005
+    print("jitter / without:", np.round(jitter, 4), "MPJPE / without:", np.round(mpjpe, 4))
+    assert np.mean(jitter) < 0.97
+    assert max(mpjpe) < 1.01
 
 
-def test_a_foot_stepping_back_into_view_glides_to_the_camera_not_jumps() -> None:
-    # A still body whose left ankle and foot the camera only guesses for a second, 20 cm
-    # ahead of where they are (as a near camera guesses feet out of its view), then tracks
-    # again where they are: the first frame goes at most found_again_pull of the way, the next
-    # few the rest; with the rule off (1) it jumps all the way at once.
+def _foot_found_again(spec: str) -> tuple[npt.NDArray[np.float64], float, npt.NDArray[Any]]:
+    """A still body whose left ankle and foot the camera only guesses for a second, 20 cm
+    ahead of where they are (as a near camera guesses feet out of its view), then tracks again
+    from frame 60 where they are: the ankle's output under ``spec``, how far the camera's
+    ankle is from the output's frame 59, and the still pose."""
     obs, _ = _take("squat", seconds=4.0)
     body = obs.bodies[0]
     still = body.positions[:1].copy()
@@ -683,16 +689,36 @@ def test_a_foot_stepping_back_into_view_glides_to_the_camera_not_jumps() -> None
     body.positions[30:60, feet, 2] -= 0.20
     body.states[30:60, feet] = State.INFERRED
     ankle = J("AnkleLeft")
-    for pull in (0.6, 1.0):
-        out = clean(obs, f"skelfix:found_again_pull={pull}").bodies[0].positions[:, ankle]
-        gap = np.linalg.norm(body.positions[60, ankle] - out[59])
+    out = clean(obs, spec).bodies[0].positions[:, ankle]
+    return out, float(np.linalg.norm(body.positions[60, ankle] - out[59])), still[0, ankle]
+
+
+def test_a_foot_stepping_back_into_view_glides_to_the_camera_not_jumps() -> None:
+    # The first frame goes at most found_again_pull of the way, the next few the rest; with
+    # the rule off (1) it jumps all the way at once.
+    for pull in (0.4, 0.6, 1.0):
+        out, gap, still = _foot_found_again(f"skelfix:found_again_pull={pull}")
         first = np.linalg.norm(out[60] - out[59])
         assert gap > 0.08  # the guesses had pulled the output well away
         if pull < 1:
-            assert 0.3 * gap < first < (pull + 0.05) * gap
-            assert np.linalg.norm(out[66] - still[0, ankle]) < 0.02  # there within 0.2 s
+            assert (pull - 0.15) * gap < first < (pull + 0.05) * gap
+            assert np.linalg.norm(out[66] - still) < 0.02  # there within 0.2 s
         else:
             assert first > 0.9 * gap
+
+
+def test_a_foot_found_again_glides_over_several_frames_not_one_and_a_step() -> None:
+    # With the limit on the first frame alone, the second frame took the rest in one step; the
+    # limit rising evenly over found_again_s spreads it, so the ankle's path bends less
+    # (its second differences over the frames around frame 60) and arrives all the same.
+    bends = []
+    for glide in (0.0, 0.2):
+        out, gap, still = _foot_found_again(f"skelfix:found_again_s={glide}")
+        d2 = out[59:68] - 2 * out[58:67] + out[57:66]
+        bends.append(float(np.sum(d2 * d2)) / gap**2)
+        assert np.linalg.norm(out[70] - still) < 0.02  # there within 1/3 s either way
+    print(f"ankle's squared bend / gap²: first frame only {bends[0]:.3f}, glide {bends[1]:.3f}")
+    assert bends[1] < 0.7 * bends[0]
 
 
 def test_a_skeleton_of_several_trees_is_refused_not_cleaned_to_nan() -> None:

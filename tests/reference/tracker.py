@@ -54,8 +54,8 @@ class ReferenceTracker(Stage):
     """The ``skelfix`` method for ``batch`` bodies of ``topology`` (see the module docstring)."""
 
     STATE = (
-        "b", "v", "p00", "p01", "p11", "alive", "t_last", "t_root", "t_seen", "len_sum", "len_n",
-        "t_learn", "r_var", "innov", "swap_run", "pole", "ik_res",
+        "b", "v", "p00", "p01", "p11", "alive", "t_last", "t_root", "t_seen", "t_found",
+        "len_sum", "len_n", "t_learn", "r_var", "innov", "swap_run", "pole", "ik_res",
     )  # fmt: skip
     predicts = True
     b: FloatArray
@@ -67,6 +67,7 @@ class ReferenceTracker(Stage):
     t_last: FloatArray
     t_root: FloatArray
     t_seen: FloatArray
+    t_found: FloatArray
     len_sum: FloatArray
     len_n: FloatArray
     t_learn: FloatArray
@@ -137,6 +138,7 @@ class ReferenceTracker(Stage):
             "t_last": np.full(batch, np.nan),
             "t_root": np.full(batch, np.nan),  # last time the root had a measurement
             "t_seen": np.full((batch, j), np.nan),  # last time each joint was tracked
+            "t_found": np.full((batch, j), np.nan),  # last time one was tracked after a gap
             "len_sum": np.zeros((batch, j)),
             "len_n": np.zeros((batch, j)),
             "t_learn": np.zeros(batch),
@@ -197,8 +199,20 @@ class ReferenceTracker(Stage):
                             np.where(n > 0, s / np.maximum(n, 1e-12), np.nan))  # fmt: skip
         return np.where(n > 0, s / np.maximum(n, 1e-12), np.nan)
 
+    def _gliding(self, t: FloatArray, dt: FloatArray) -> npt.NDArray[np.bool_]:
+        """``(B, J)``: found again this frame (last tracked over 1.5 frames ago) or within
+        ``found_again_s`` of it; NaN times (never tracked, never found again) are not."""
+        since_seen = t[:, None] - self.t_seen
+        since_found = t[:, None] - self.t_found
+        return (since_seen > 1.5 * dt[:, None]) | (since_found <= self.params.found_again_s)
+
     def _sample_lengths(
-        self, z: FloatArray, tracked: npt.NDArray[np.bool_], b_pred: FloatArray, dt: FloatArray
+        self,
+        z: FloatArray,
+        tracked: npt.NDArray[np.bool_],
+        b_pred: FloatArray,
+        t: FloatArray,
+        dt: FloatArray,
     ) -> None:
         """Add this frame's bone-length samples (both ends tracked) to the estimates; after
         ``length_learn_s`` of learning only to bones short of the warm-up."""
@@ -215,10 +229,15 @@ class ReferenceTracker(Stage):
         u_pred, _ = _unit(b_pred[:, kids])
         alive = self.alive[:, kids]
         along, full = np.sum(raw * u_pred, axis=-1), np.linalg.norm(raw, axis=-1)
-        # Projected only while the measured bone lies near the predicted direction.
-        across_max = 12.0 * np.sqrt(2) * p.noise_tracked
+        # Projected only while the measured bone lies near the predicted direction: 12 σ, 6 σ
+        # where an end glides after being found again (its prediction lags).
+        glide = self._gliding(t, dt)
+        glide = glide[:, kids] | glide[:, par]
+        across_max = np.where(glide, 6.0, 12.0) * np.sqrt(2) * p.noise_tracked
         near = full**2 - along**2 <= across_max**2
-        sample = np.where(alive & near, along, full)
+        # Not near and gliding: as measured, less the lengthening by its noise across the bone.
+        measured = np.sqrt(np.maximum(full**2 - 4 * p.noise_tracked**2, 0.25 * full**2))
+        sample = np.where(alive & near, along, np.where(glide, measured, full))
         n = self.len_n[:, kids]
         w = p.length_warmup
         mean = self.len_sum[:, kids] / np.maximum(n, 1)
@@ -453,7 +472,7 @@ class ReferenceTracker(Stage):
         never = np.isnan(self.t_seen) & ~tracked
         guessed = np.stack([never[:, s].all(axis=1) for s in self.subtree], axis=1)
         if self.fixed is None:
-            self._sample_lengths(z, tracked, b_pred, dt)
+            self._sample_lengths(z, tracked, b_pred, t, dt)
         lengths = self.lengths()
         out = np.full_like(z, np.nan)
         prov = np.full(st.shape, int(Provenance.UNTRACKED), dtype=np.uint8)
@@ -537,8 +556,14 @@ class ReferenceTracker(Stage):
             grow = 1 + (np.where(np.isfinite(unseen), unseen, 0.0) / p.inferred_decay_s
                         if p.inferred_decay_s > 0 else 0.0)  # fmt: skip
             r_inf = np.where(first, p.noise_inferred**2, (p.noise_inferred * grow) ** 2)
-            # A joint tracked again after a gap: at most found_again_pull of the way (_kalman).
+            # A joint tracked again after a gap: at most found_again_pull of the way (_kalman)
+            # that frame, the limit rising evenly to none over found_again_s.
             again = tr & (unseen > 1.5 * dt[:, None])
+            self.t_found[:, idx] = np.where(again, t[:, None], self.t_found[:, idx])
+            since = t[:, None] - self.t_found[:, idx]
+            gliding = tr & (since <= p.found_again_s)
+            rise = since / p.found_again_s if p.found_again_s > 0 else 0.0
+            pull = np.where(gliding, p.found_again_pull + (1 - p.found_again_pull) * rise, 1.0)
             r = np.where(tr, r_tr, np.where(inf, r_inf, np.nan))
             # Huber's rule only where the joint was tracked the frame before too.
             steady = tr & (unseen <= 1.5 * dt[:, None])
@@ -563,7 +588,7 @@ class ReferenceTracker(Stage):
             share = np.where(guessed[:, idx], p.never_tracked_q, 1.0)
             self._kalman(idx, dt, zb, r, p.accel_psd_bone, tr if p.adapt_noise else None,
                          np.where(steady, p.robust_sigmas, 0.0), offset, share,
-                         np.where(again, p.found_again_pull, 1.0))  # fmt: skip
+                         pull)  # fmt: skip
             alive = self.alive[:, idx] & np.isfinite(anchor[..., 0])
             if p.constrain:
                 known = np.isfinite(length) & alive

@@ -87,6 +87,7 @@ ABLATIONS = {
     "a guessed root placed by its tracked children too": "skelfix:fuse_inferred_root=false",
     "tree fit to the camera's joints": "skelfix:tree_fit_sweeps=0",
     "a joint found again glides to the camera's place": "skelfix:found_again_pull=1",
+    "that glide lasting 0.2 s, not the first frame alone": "skelfix:found_again_s=0",
     "a joint only ever guessed followed slowly": "skelfix:never_tracked_q=1",
     "a manoeuvre caught up with (variances widened)": "skelfix:maneuver_sigmas=0",
     "speed-adapted process noise (best fixed noise instead)": (
@@ -282,7 +283,8 @@ LOTO_GRID: dict[str, tuple[float, ...]] = {
     "symmetric_tolerance": (0.0, 0.03),
     "coast_tau_s": (0.05, 0.15, 0.3),
     "tree_fit_tau_s": (0.05, 0.1, 0.2),
-    "found_again_pull": (0.5, 0.6, 1.0),
+    "found_again_pull": (0.4, 0.6, 1.0),
+    "found_again_s": (0.0, 0.2, 0.33),
     "never_tracked_q": (0.01, 0.1, 1.0),
     "maneuver_sigmas": (0.0, 2.0, 3.0),
     "maneuver_gain": (1.5, 2.0, 4.0),

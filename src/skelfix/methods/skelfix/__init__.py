@@ -46,8 +46,9 @@ Each frame, joints are taken parent before child:
    ``noise_inferred`` (``use_inferred``), refused when it points more than
    ``inferred_gate_deg`` away from the predicted bone (the camera's guesses are often frozen
    or on the wrong side); a joint tracked again after a gap goes at most
-   ``found_again_pull`` of the way to the camera's place that first frame (a foot stepping
-   into view glides there over a few frames instead of jumping);
+   ``found_again_pull`` of the way to the camera's place that first frame, the limit rising
+   evenly to none over ``found_again_s`` (a foot stepping into view glides there over a few
+   frames instead of jumping);
 3. a joint that is not ``Tracked`` but has a tracked child (``use_ik``) is also measured by
    two-bone IK: on the circle where its bone's sphere about the parent meets the child bone's
    sphere about the child, at the side the chain bent to when last seen (the pole), moved by

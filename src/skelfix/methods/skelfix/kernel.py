@@ -54,7 +54,7 @@ _I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
 _I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
 _I_SYM_TOL, _I_IK_HOLD, _I_LEARN, _I_ROBUST = 29, 30, 31, 32
 _I_FIT_SWEEPS, _I_FIT_TAU, _I_FIT_GATE, _I_FUSE_ROOT, _I_SWAP_FEET = 33, 34, 35, 36, 37
-_I_FOUND_PULL, _I_NEVER_Q, _I_MANEUVER, _I_MANEUVER_GAIN = 38, 39, 40, 41
+_I_FOUND_PULL, _I_NEVER_Q, _I_MANEUVER, _I_MANEUVER_GAIN, _I_FOUND_S = 38, 39, 40, 41, 42
 #: a manoeuvre's two innovations point the same way: within 60 degrees (cosine 0.5)
 _MANEUVER_COS = 0.5
 #: a joint last tracked more than this many frames ago comes back after a gap (else it was
@@ -71,6 +71,12 @@ _SQRT2 = math.sqrt(2.0)
 #: down, seen bent forward; the projection would be the cosine of the miss short). 12 σ: on
 #: the tuning takes 3 and 6 σ raised the plain group's MPJPE 0.5 and 0.2 %, 12 σ left it
 _ACROSS_SIGMAS = 12.0
+#: the same for a bone with an end found again and gliding (found_again_s), whose prediction
+#: lags the camera on purpose; beyond it, the length as measured less its noise's lengthening.
+#: A knee seen 3 frames in 20 came out 10.5 mm short at 12 σ, 5.2 at 6, 4.8 at 3; the tuning
+#: takes alike (MPJPE within 0.1 %), the real files' bone CV median 0.75 % at 12, 0.78 at 6,
+#: 0.81 at 3 (as measured throughout the glide: 0.82)
+_ACROSS_SIGMAS_GLIDING = 6.0
 #: a limb group is exchanged only when it misses the prediction by more than this per pair (m)
 _SWAP_MIN_MISS = 0.05
 #: swap repair believes the camera while it exchanged over this share of its recent frames
@@ -293,16 +299,27 @@ def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
 
 
 @jit_noalloc
-def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
-                    alive: Arr, parents: Arr, len_sum: Arr,
+def _gliding(t: float, dt: float, t_seen: Arr, t_found: Arr, bi: int, j: int,
+             prm: Arr) -> bool:  # fmt: skip
+    """Whether tracked joint ``j`` is found again this frame (last tracked more than a frame
+    ago, before this frame's ``t_seen``) or still gliding since (``found_again_s``): its
+    filter then lags the camera on purpose."""
+    return bool(t - t_seen[bi, j] > _GAP_FRAMES * dt or t - t_found[bi, j] <= prm[_I_FOUND_S])
+
+
+@jit_noalloc
+def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, t: float, dt: float,
+                    alive: Arr, parents: Arr, t_seen: Arr, t_found: Arr, len_sum: Arr,
                     len_n: Arr, t_learn: Arr, prm: Arr) -> bool:  # fmt: skip
     """Add this frame's length samples (both ends tracked), each the measured bone projected on
-    the predicted direction; gated after the warm-up (beyond ``length_gate`` of the mean, and at
-    least ``length_gate_sigma`` σ of a sample), none after ``length_samples``, and once the
-    body has been learning for ``length_learn_s`` (``t_learn``) only for bones short of the
+    the predicted direction where it lies near it (else as measured; where either end glides,
+    :func:`_gliding`, its prediction lagging, nearer, and its noise's lengthening taken off);
+    gated after the warm-up (beyond ``length_gate`` of the mean, and at least
+    ``length_gate_sigma`` σ of a sample), none after ``length_samples``, and once the body
+    has been learning for ``length_learn_s`` (``t_learn``) only for bones short of the
     warm-up. Returns whether any was added (else the lengths stand as they were)."""
     late = prm[_I_LEARN] > 0 and t_learn[bi] >= prm[_I_LEARN]
-    across_max = _ACROSS_SIGMAS * _SQRT2 * prm[_I_NOISE_TRACKED]
+    sigma = _SQRT2 * prm[_I_NOISE_TRACKED]  # one sample's, two joints' noise
     t_learn[bi] += dt
     added = False
     for j in range(z.shape[0]):
@@ -316,16 +333,27 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, dt: float,
             continue
         rx, ry, rz = z[j, 0] - z[pj, 0], z[j, 1] - z[pj, 1], z[j, 2] - z[pj, 2]
         sample = norm(rx, ry, rz)
+        glide = _gliding(t, dt, t_seen, t_found, bi, j, prm) or _gliding(
+            t, dt, t_seen, t_found, bi, pj, prm
+        )
+        limit = (_ACROSS_SIGMAS_GLIDING if glide else _ACROSS_SIGMAS) * sigma
+        projected = False
         if alive[bi, j]:
             ux, uy, uz, _ = unit(b[bi, j, 0] + v[bi, j, 0] * dt, b[bi, j, 1] + v[bi, j, 1] * dt,
                                  b[bi, j, 2] + v[bi, j, 2] * dt)  # fmt: skip
             along = rx * ux + ry * uy + rz * uz
             # On the predicted direction only while the measured bone lies near it
-            # (_ACROSS_SIGMAS): a bone predicted without seeing it can point elsewhere.
-            if sample * sample - along * along <= across_max * across_max:
+            # (_ACROSS_SIGMAS*): a bone predicted without seeing it can point elsewhere.
+            if sample * sample - along * along <= limit * limit:
                 sample = along
+                projected = True
+        if glide and not projected:
+            # As measured, less the lengthening of its noise across the bone (two axes, each of
+            # two joints' noise): a norm of a noisy bone is long by about that over the length.
+            across = 4 * prm[_I_NOISE_TRACKED] ** 2
+            sample = math.sqrt(max(sample * sample - across, 0.25 * sample * sample))
         mean = len_sum[bi, j] / max(n, 1.0)
-        gate = max(prm[_I_LEN_GATE] * mean, prm[_I_GATE_SIGMA] * _SQRT2 * prm[_I_NOISE_TRACKED])
+        gate = max(prm[_I_LEN_GATE] * mean, prm[_I_GATE_SIGMA] * sigma)
         if n >= prm[_I_LEN_WARMUP] and abs(sample - mean) > gate:
             continue
         if not sample > 0:
@@ -601,6 +629,17 @@ def _ik_fuse(j: int, z: Arr, ax: float, ay: float, az: float, tracked: Arr,
 
 
 @jit_noalloc
+def _found_pull(since: float, prm: Arr) -> float:
+    """How far (a share) a tracked joint's update may go towards the camera ``since`` s after
+    it was found again: ``found_again_pull`` that first frame, rising evenly to 1 (no limit)
+    over ``found_again_s``; 1 after that, or where it was never found again (NaN)."""
+    glide, pull = float(prm[_I_FOUND_S]), float(prm[_I_FOUND_PULL])
+    if not since <= glide:
+        return 1.0
+    return pull + (1.0 - pull) * since / glide if glide > 0 else pull
+
+
+@jit_noalloc
 def _project(b: Arr, v: Arr, bi: int, j: int, length: float) -> None:
     """Estimate projection: the bone vector onto its length, its velocity across the bone."""
     ux, uy, uz, _ = unit(b[bi, j, 0], b[bi, j, 1], b[bi, j, 2])
@@ -722,9 +761,9 @@ def tracker_kernel(
     order: Arr, parents: Arr, mirror: Arr, ik_child: Arr,
     pair_l: Arr, pair_r: Arr, pair_group: Arr, root_kids: Arr, prior: Arr, trunk: Arr,
     feet: Arr, fit_turns: Arr, b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
-    t_root: Arr, t_seen: Arr, len_sum: Arr, len_n: Arr, t_learn: Arr, r_var: Arr,
-    innov: Arr, swap_run: Arr, pole: Arr, ik_res: Arr, fit_res: Arr, fit_w: Arr, fixed: Arr,
-    has_fixed: bool, last_var: Arr, last_swapped: Arr,
+    t_root: Arr, t_seen: Arr, t_found: Arr, len_sum: Arr, len_n: Arr, t_learn: Arr,
+    r_var: Arr, innov: Arr, swap_run: Arr, pole: Arr, ik_res: Arr, fit_res: Arr, fit_w: Arr,
+    fixed: Arr, has_fixed: bool, last_var: Arr, last_swapped: Arr,
     pts: Arr, st: Arr, lengths: Arr, flags: Arr, sums: Arr, acc: Arr,
 ) -> None:  # fmt: skip
     """One frame for ``B`` bodies: ``t`` ``(B,)`` s, ``positions`` ``(B, J, 3)`` m, ``states``
@@ -776,9 +815,11 @@ def tracker_kernel(
             if not guessed[order[idx]]:
                 guessed[parents[order[idx]]] = False
         # New samples change the lengths; none (most frames, once learnt) leave them as they are.
-        if not has_fixed and _sample_lengths(
-            z, tracked, b_s, v_s, bi, dt, alive, parents, len_sum, len_n, t_learn, prm
-        ):
+        learnt = not has_fixed and _sample_lengths(
+            z, tracked, b_s, v_s, bi, t[bi], dt, alive, parents, t_seen, t_found, len_sum,
+            len_n, t_learn, prm,
+        )  # fmt: skip
+        if learnt:
             body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, False, prior,
                          prm[_I_PRIOR_W], trunk, 2 * prm[_I_NOISE_TRACKED] ** 2,
                          prm[_I_SPREAD], prm[_I_SYM_TOL], lengths)  # fmt: skip
@@ -815,6 +856,8 @@ def tracker_kernel(
             # again is far from the prediction by the prediction's fault, not the camera's.
             steady = tracked[j] and unseen <= _GAP_FRAMES * dt
             robust = prm[_I_ROBUST] if steady else 0.0
+            if tracked[j] and unseen > _GAP_FRAMES * dt:
+                t_found[bi, j] = t[bi]  # found again after a gap: its glide starts
             if tracked[j]:
                 t_seen[bi, j] = t[bi]
             if use_ik:
@@ -832,7 +875,7 @@ def tracker_kernel(
             o2 = az - z[pj, 2] if both else 0.0
             q_share = prm[_I_NEVER_Q] if guessed[j] else 1.0  # its guesses, followed slowly
             # Tracked again after a gap (NaN, never tracked before: not): glides, not jumps.
-            pull = prm[_I_FOUND_PULL] if tracked[j] and unseen > _GAP_FRAMES * dt else 1.0
+            pull = _found_pull(t[bi] - t_found[bi, j], prm) if tracked[j] else 1.0
             alive[bi, j], r_var[bi, j] = _filter(
                 b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], q_share, prm,
                 alive[bi, j], adapt and tracked[j], r_var[bi, j], coast, robust, o0, o1, o2,

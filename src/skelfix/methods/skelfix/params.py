@@ -166,8 +166,27 @@ class SkelfixParams:
     #: against 1 (off): jitter -4.1 / -7.3 / -3.3 / -9.6 %, MPJPE +0.04 to +0.27 %. 0.5:
     #: jitter a further -0.4 to -1.7 % for MPJPE +0.05 %; 0.4 no better than 0.5; 0.75 half
     #: the gain. The real files' leave-joint-out 33.47 mm (found_again_var = 4: 33.46; 0.75
-    #: picked in 9 folds of 10 over 0.4-1, cross-validated 33.46)
-    found_again_pull: float = 0.6
+    #: picked in 9 folds of 10 over 0.4-1, cross-validated 33.46). 0.6 until the glide lasted
+    #: beyond that first frame (``found_again_s``), with which 0.4 is chosen (see there)
+    found_again_pull: float = 0.4
+    #: the glide of a joint found again: its update's limit rises evenly from
+    #: ``found_again_pull`` on the first frame to none after this many seconds (0: the first
+    #: frame only); while it glides, its bones' length samples are projected on the predicted
+    #: direction only when nearer it (a prediction that lags on purpose; see the kernel's
+    #: ``_ACROSS_SIGMAS_GLIDING``). With the first frame alone, the next frame's update took
+    #: the rest at once: on tuning-crossing the frames centred just before and on a joint's
+    #: first tracked frame carried 17 % of the squared jitter (in 2 % of the entries), and
+    #: below 0.4 the first frame's pull made jitter worse, not better (the rest still came in
+    #: one step). Tuning takes, (0.4, 0.2 s) against (0.6, 0): jitter -2.5 % (plain), -5.3 %
+    #: (crossing), -4.4 % (side2), -5.4 % (upper), MPJPE +0.1, +0.4, +0.3, +0.1 %, lag +0.01
+    #: to +0.15 ms, leave-joint-out 32.25 -> 32.30 mm; 0.33 s alike (the shorter kept: less
+    #: lag); a first pull of 0.3 jitter -6.8 % (crossing) at MPJPE +0.6 %. A limit held at 0.4
+    #: for 0.1 s and then let go did worse on the tuning takes (crossing jitter -4.3 % at MPJPE
+    #: +0.5 %), and on the report's sim-cmu (seen before the even rise was made) raised jitter
+    #: 2.4 %: a glide that ends in a step jerks the joint again. The real files' leave-joint-out
+    #: 33.34 -> 33.25 mm (their cross-validation over 0 / 0.2 / 0.33 s picks 0.33 in every
+    #: fold: 33.18 mm)
+    found_again_s: float = 0.2
     #: a joint the camera has not tracked since the body appeared, nor any joint below it
     #: (legs out of its view, an arm always behind the body), is known from guesses alone: its
     #: process noise, the base and the speed-driven share, is this share of a seen joint's, so
@@ -279,7 +298,7 @@ class SkelfixParams:
                      "length_prior", "inferred_decay_s", "length_spread", "length_gate_sigma",
                      "ik_residual_s", "symmetric_tolerance", "ik_hold_m", "maneuver_sigmas",
                      "length_learn_s", "robust_sigmas", "tree_fit_sweeps", "tree_fit_tau_s",
-                     "tree_fit_gate_m", "swap_feet_m"):  # fmt: skip
+                     "tree_fit_gate_m", "swap_feet_m", "found_again_s"):  # fmt: skip
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise MethodError(f"{name} must be >= 0, got {v}")
@@ -318,7 +337,7 @@ PARAM_ORDER = (
     "swap_facing_deg", "length_spread", "length_gate_sigma", "ik_residual_s",
     "symmetric_tolerance", "ik_hold_m", "length_learn_s", "robust_sigmas", "tree_fit_sweeps",
     "tree_fit_tau_s", "tree_fit_gate_m", "fuse_inferred_root", "swap_feet_m", "found_again_pull",
-    "never_tracked_q", "maneuver_sigmas", "maneuver_gain",
+    "never_tracked_q", "maneuver_sigmas", "maneuver_gain", "found_again_s",
 )  # fmt: skip
 
 

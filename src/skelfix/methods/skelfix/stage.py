@@ -93,8 +93,8 @@ class SkelfixTracker(Stage):
     """The ``skelfix`` method for ``batch`` bodies of ``topology`` (rules: the package doc)."""
 
     STATE = (
-        "b", "v", "cov", "alive", "t_last", "t_root", "t_seen", "len_sum", "len_n", "t_learn",
-        "r_var", "innov", "swap_run", "pole", "ik_res", "fit_res", "fit_w",
+        "b", "v", "cov", "alive", "t_last", "t_root", "t_seen", "t_found", "len_sum", "len_n",
+        "t_learn", "r_var", "innov", "swap_run", "pole", "ik_res", "fit_res", "fit_w",
     )  # fmt: skip
     predicts = True
     has_frames = True
@@ -105,6 +105,7 @@ class SkelfixTracker(Stage):
     t_last: FloatArray
     t_root: FloatArray
     t_seen: FloatArray
+    t_found: FloatArray
     len_sum: FloatArray
     len_n: FloatArray
     t_learn: FloatArray
@@ -186,6 +187,8 @@ class SkelfixTracker(Stage):
             "t_last": np.full(batch, np.nan),
             "t_root": np.full(batch, np.nan),  # last time the root had a measurement
             "t_seen": np.full((batch, j), np.nan),  # last time each joint was tracked
+            # when each joint was last tracked again after a gap (its glide's start)
+            "t_found": np.full((batch, j), np.nan),
             "len_sum": np.zeros((batch, j)),
             "len_n": np.zeros((batch, j)),
             "t_learn": np.zeros(batch),  # seconds the body has been learning its lengths
@@ -246,8 +249,8 @@ class SkelfixTracker(Stage):
             self._prm, self.order, self.parents, self.mirror, self.ik_child, *self._pairs,
             self.children_of_root, self.prior, self.trunk, self.feet, self.fit_turns, self.b,
             self.v,
-            self.cov, self.alive, self.t_last, self.t_root, self.t_seen, self.len_sum, self.len_n,
-            self.t_learn,
+            self.cov, self.alive, self.t_last, self.t_root, self.t_seen, self.t_found,
+            self.len_sum, self.len_n, self.t_learn,
             self.r_var, self.innov, self.swap_run, self.pole, self.ik_res, self.fit_res, self.fit_w,
             *self._fixed_lengths(),
         )  # fmt: skip
