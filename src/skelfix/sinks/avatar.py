@@ -37,7 +37,9 @@ from ..skeleton import KINECT_V2
 
 __all__ = [
     "BONES",
+    "BONE_INDEX",
     "Bone",
+    "bone_offsets",
     "bone_rotations",
     "heading",
     "matrix_to_quat",
@@ -86,7 +88,8 @@ for _s in ("Left", "Right"):
         Bone(f"{_s}Foot", f"{_s}LowerLeg", f"Ankle{_s}", f"Foot{_s}", "hips"),
     ]
 BONES: tuple[Bone, ...] = tuple(_BONES)
-_INDEX = {b.name: k for k, b in enumerate(BONES)}
+#: each bone's index in :data:`BONES` by name
+BONE_INDEX = {b.name: k for k, b in enumerate(BONES)}
 
 
 def t_pose(height_m: float = 1.75) -> FloatArray:
@@ -126,7 +129,7 @@ def _bone_table() -> npt.NDArray[np.intp]:
     for k, b in enumerate(BONES):
         ref = [0, 0, 0]
         if b.name == "Head":  # Kinect gives no head orientation: it follows the neck
-            kind, ref[0] = _K_HEAD, _INDEX["Neck"]
+            kind, ref[0] = _K_HEAD, BONE_INDEX["Neck"]
         elif b.twist in ("shoulders", "hips"):  # the line from left to right
             kind = _K_LINE
             ref[:2] = [_J(f"{b.twist[:-1].title()}{s}") for s in ("Left", "Right")]
@@ -140,7 +143,7 @@ def _bone_table() -> npt.NDArray[np.intp]:
             kind, ref[:2] = _K_THUMB, [_J(f"Wrist{side}"), _J(f"Thumb{side}")]
         else:
             kind = _K_NONE
-        parent = _INDEX[b.parent] if b.parent else -1
+        parent = BONE_INDEX[b.parent] if b.parent else -1
         out[k] = [_J(b.joint), _J(b.tip), parent, kind, *ref]
     return out
 
@@ -279,6 +282,15 @@ def _frames(pos: FloatArray, rest: FloatArray | None) -> tuple[FloatArray, Float
 
 _REST = _frames(t_pose()[None], None)[0][0]
 _PARENT = _TABLE[:, 2]
+_HAS_PARENT = _PARENT >= 0
+
+
+def bone_offsets(pos: FloatArray) -> FloatArray:
+    """Each bone's offset from its parent bone's origin ``(B, 3)`` (a root bone's: zero) in the
+    pose ``pos`` ``(25, 3)``."""
+    out = np.zeros((len(BONES), 3))
+    out[_HAS_PARENT] = pos[_TABLE[_HAS_PARENT, 0]] - pos[_TABLE[_PARENT[_HAS_PARENT], 0]]
+    return out
 
 
 def bone_rotations(pos: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -289,7 +301,7 @@ def bone_rotations(pos: FloatArray) -> tuple[FloatArray, FloatArray]:
     """
     _, glob = _frames(pos, _REST)
     local = glob.copy()
-    kids = _PARENT >= 0
+    kids = _HAS_PARENT
     local[:, kids] = np.swapaxes(glob[:, _PARENT[kids]], -1, -2) @ glob[:, kids]
     return glob, local
 

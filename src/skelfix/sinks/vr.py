@@ -39,7 +39,9 @@ import numpy.typing as npt
 
 from ..skeleton import KINECT_V2
 from .avatar import (
+    BONE_INDEX,
     BONES,
+    bone_offsets,
     bone_rotations,
     heading,
     matrix_to_quat,
@@ -62,7 +64,6 @@ MAX_DATAGRAM = 1400
 log = logging.getLogger(__name__)
 FloatArray = npt.NDArray[np.float64]
 _J = KINECT_V2.index
-_BONE = {b.name: k for k, b in enumerate(BONES)}
 # Trackers: name → (joint whose position it takes, bone whose rotation it takes).
 TRACKERS: dict[str, tuple[str, str]] = {
     "hip": ("SpineBase", "Hips"), "chest": ("SpineShoulder", "Chest"),
@@ -169,22 +170,8 @@ class _Udp:
         self.sock.close()
 
 
-#: the bones with a parent, their joints and their parents' joints
-_CHILD = np.array([k for k, b in enumerate(BONES) if b.parent])
-_CHILD_JOINT = np.array([_J(BONES[k].joint) for k in _CHILD])
-_PARENT_JOINT = np.array([_J(BONES[_BONE[str(BONES[k].parent)]].joint) for k in _CHILD])
-
-
-def _bone_offsets(pos: FloatArray) -> FloatArray:
-    """Each bone's offset from its parent bone's origin ``(B, 3)`` (the root's: zero) in the
-    pose ``pos`` ``(25, 3)``."""
-    out = np.zeros((len(BONES), 3))
-    out[_CHILD] = pos[_CHILD_JOINT] - pos[_PARENT_JOINT]
-    return out
-
-
 #: the T-pose's offsets (skelfix frame) and their lengths
-_REST_OFFSETS = _bone_offsets(t_pose())
+_REST_OFFSETS = bone_offsets(t_pose())
 _REST_LENGTHS = np.linalg.norm(_REST_OFFSETS, axis=-1)
 
 
@@ -204,7 +191,7 @@ class VmcSender:
         """The OSC messages of one frame (``pos``: ``(25, 3)`` room frame, all finite)."""
         glob, local = bone_rotations(pos[None])
         # Rest offsets scaled to this person: running mean of each bone's measured offset.
-        meas = np.linalg.norm(_bone_offsets(pos), axis=-1)
+        meas = np.linalg.norm(bone_offsets(pos), axis=-1)
         self.count += 1
         self.lengths += (meas - self.lengths) / self.count
         scale = np.divide(self.lengths, _REST_LENGTHS, out=np.zeros_like(_REST_LENGTHS),
@@ -274,12 +261,12 @@ class VrchatSender:
         msgs = []
         for n, name in enumerate(self.trackers, start=1):
             joint, bone = TRACKERS[name]
-            p, r = to_unity(pos[_J(joint)] * scale, glob[0, _BONE[bone]])
+            p, r = to_unity(pos[_J(joint)] * scale, glob[0, BONE_INDEX[bone]])
             msgs.append(_message(f"/tracking/trackers/{n}/position", *map(float, p)))
             msgs.append(
                 _message(f"/tracking/trackers/{n}/rotation", *map(float, unity_euler_deg(r)))
             )
-        hp, hr = to_unity(head * scale, glob[0, _BONE["Head"]])
+        hp, hr = to_unity(head * scale, glob[0, BONE_INDEX["Head"]])
         msgs.append(_message("/tracking/trackers/head/position", *map(float, hp)))
         msgs.append(_message("/tracking/trackers/head/rotation", *map(float, unity_euler_deg(hr))))
         return msgs
@@ -304,7 +291,7 @@ class VmtSender:
         msgs = []
         for index, name in enumerate(self.trackers):
             joint, bone = TRACKERS[name]
-            p, r = to_unity(pos[_J(joint)], glob[0, _BONE[bone]])
+            p, r = to_unity(pos[_J(joint)], glob[0, BONE_INDEX[bone]])
             q = matrix_to_quat(r)
             msgs.append(_message("/VMT/Room/Unity", index, 1, 0.0, *map(float, p), *map(float, q)))
         return msgs

@@ -299,21 +299,13 @@ def _side_on(pred: Arr, trunk: Arr, root: int, limit_deg: float) -> bool:
 
 
 @jit_noalloc
-def _gliding(t: float, dt: float, t_seen: Arr, t_found: Arr, bi: int, j: int,
-             prm: Arr) -> bool:  # fmt: skip
-    """Whether tracked joint ``j`` is found again this frame (last tracked more than a frame
-    ago, before this frame's ``t_seen``) or still gliding since (``found_again_s``): its
-    filter then lags the camera on purpose."""
-    return bool(t - t_seen[bi, j] > _GAP_FRAMES * dt or t - t_found[bi, j] <= prm[_I_FOUND_S])
-
-
-@jit_noalloc
-def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, t: float, dt: float,
-                    alive: Arr, parents: Arr, t_seen: Arr, t_found: Arr, len_sum: Arr,
+def _sample_lengths(z: Arr, tracked: Arr, gliding: Arr, b: Arr, v: Arr, bi: int, dt: float,
+                    alive: Arr, parents: Arr, len_sum: Arr,
                     len_n: Arr, t_learn: Arr, prm: Arr) -> bool:  # fmt: skip
     """Add this frame's length samples (both ends tracked), each the measured bone projected on
     the predicted direction where it lies near it (else as measured; where either end glides,
-    :func:`_gliding`, its prediction lagging, nearer, and its noise's lengthening taken off);
+    ``gliding``, found again and its prediction lagging on purpose, nearer, and its noise's
+    lengthening taken off);
     gated after the warm-up (beyond ``length_gate`` of the mean, and at least
     ``length_gate_sigma`` σ of a sample), none after ``length_samples``, and once the body
     has been learning for ``length_learn_s`` (``t_learn``) only for bones short of the
@@ -333,9 +325,7 @@ def _sample_lengths(z: Arr, tracked: Arr, b: Arr, v: Arr, bi: int, t: float, dt:
             continue
         rx, ry, rz = z[j, 0] - z[pj, 0], z[j, 1] - z[pj, 1], z[j, 2] - z[pj, 2]
         sample = norm(rx, ry, rz)
-        glide = _gliding(t, dt, t_seen, t_found, bi, j, prm) or _gliding(
-            t, dt, t_seen, t_found, bi, pj, prm
-        )
+        glide = gliding[j] or gliding[pj]
         limit = (_ACROSS_SIGMAS_GLIDING if glide else _ACROSS_SIGMAS) * sigma
         projected = False
         if alive[bi, j]:
@@ -770,7 +760,7 @@ def tracker_kernel(
     ``(B, J)``; for the bodies where ``active`` ``(B,)`` (the others are left as they are) the
     state arrays are updated in place, ``out``/``prov`` written, and per joint the filter
     variance ``last_var`` and whether its measurement was exchanged. ``pts``
-    ``(3, J, 3)``, ``st``, ``lengths``, ``flags`` ``(4, J)``, ``sums`` ``(4, groups)`` and
+    ``(3, J, 3)``, ``st``, ``lengths``, ``flags`` ``(5, J)``, ``sums`` ``(4, groups)`` and
     ``acc`` ``(J, 5)`` are the caller's scratch: compiled without reference counting, the kernel
     makes no array.
 
@@ -783,7 +773,7 @@ def tracker_kernel(
     symmetric, constrain = prm[_I_SYMMETRIC] > 0, prm[_I_CONSTRAIN] > 0
     use_inf, use_ik, adapt = prm[_I_USE_INFERRED] > 0, prm[_I_USE_IK] > 0, prm[_I_ADAPT] > 0
     z, pred_b, pred = pts[0], pts[1], pts[2]
-    swapped, tracked, inferred, guessed = flags[0], flags[1], flags[2], flags[3]
+    swapped, tracked, inferred, guessed, gliding = flags[0], flags[1], flags[2], flags[3], flags[4]
     cos_gate = math.cos(math.radians(prm[_I_INFERRED_GATE]))
     for bi in range(n_bodies):
         if not active[bi]:
@@ -807,6 +797,11 @@ def tracker_kernel(
             seen = _seen(z, j)
             tracked[j] = seen and st[j] == S_TRACKED
             inferred[j] = seen and st[j] == S_INFERRED and use_inf
+            # Found again (tracked, last tracked before the gap) starts a glide to the camera
+            # (found_again_s); while it lasts the joint's filter lags the camera on purpose.
+            if tracked[j] and t[bi] - t_seen[bi, j] > _GAP_FRAMES * dt:
+                t_found[bi, j] = t[bi]
+            gliding[j] = tracked[j] and t[bi] - t_found[bi, j] <= prm[_I_FOUND_S]
         # Known from guesses alone: never tracked since the body appeared, nor any joint below
         # (a joint that carries a tracked one is placed by it, and its lag would be theirs).
         for j in range(n_joints):
@@ -816,8 +811,7 @@ def tracker_kernel(
                 guessed[parents[order[idx]]] = False
         # New samples change the lengths; none (most frames, once learnt) leave them as they are.
         learnt = not has_fixed and _sample_lengths(
-            z, tracked, b_s, v_s, bi, t[bi], dt, alive, parents, t_seen, t_found, len_sum,
-            len_n, t_learn, prm,
+            z, tracked, gliding, b_s, v_s, bi, dt, alive, parents, len_sum, len_n, t_learn, prm
         )  # fmt: skip
         if learnt:
             body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, False, prior,
@@ -856,8 +850,6 @@ def tracker_kernel(
             # again is far from the prediction by the prediction's fault, not the camera's.
             steady = tracked[j] and unseen <= _GAP_FRAMES * dt
             robust = prm[_I_ROBUST] if steady else 0.0
-            if tracked[j] and unseen > _GAP_FRAMES * dt:
-                t_found[bi, j] = t[bi]  # found again after a gap: its glide starts
             if tracked[j]:
                 t_seen[bi, j] = t[bi]
             if use_ik:
@@ -875,7 +867,7 @@ def tracker_kernel(
             o2 = az - z[pj, 2] if both else 0.0
             q_share = prm[_I_NEVER_Q] if guessed[j] else 1.0  # its guesses, followed slowly
             # Tracked again after a gap (NaN, never tracked before: not): glides, not jumps.
-            pull = _found_pull(t[bi] - t_found[bi, j], prm) if tracked[j] else 1.0
+            pull = _found_pull(t[bi] - t_found[bi, j], prm) if gliding[j] else 1.0
             alive[bi, j], r_var[bi, j] = _filter(
                 b_s, v_s, cov, bi, j, zx, zy, zz, r, dt, prm[_I_ACCEL_BONE], q_share, prm,
                 alive[bi, j], adapt and tracked[j], r_var[bi, j], coast, robust, o0, o1, o2,

@@ -155,7 +155,7 @@ class SkelfixTracker(Stage):
         self._prm = pack(self.params)
         j = topology.n_joints  # the kernel's scratch, made once
         self._scratch = (np.empty((3, j, 3)), np.empty(j, dtype=np.int8), np.empty(j),
-                         np.zeros((4, j), dtype=bool), np.empty((4, len(self.groups))),
+                         np.zeros((5, j), dtype=bool), np.empty((4, len(self.groups))),
                          np.empty((j, 5)))  # fmt: skip
         # :meth:`sample`'s scratch (lengths, two (J, 3) and the fit's sums), made once too
         self._sample_scratch = (np.empty(j), np.empty((j, 3)), np.empty((j, 3)), np.empty((j, 5)))
