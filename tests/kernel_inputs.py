@@ -7,10 +7,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from skelfix.recording import State
-from skelfix.rotations import axis_rotation
-from skelfix.simulator import SimParams
-from skelfix.synthetic import waving
+from skelfix.model.recording import State
+from skelfix.model.rotations import axis_rotation
+from skelfix.synth.simulator import SimParams
+from skelfix.synth.waving import waving
 
 #: a camera with only a little white noise and its occlusion: no pops, swaps, flicker, drops,
 #: bias or placement error (tests put in the fault they are about by hand)
@@ -42,8 +42,8 @@ def side_on_walk(
     seed: int, seconds: float = 6.0
 ) -> tuple[npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[Any]]:
     """A walk seen side-on: occlusion, inferred guesses, left/right swaps, dropped frames."""
-    from skelfix.performer import perform
-    from skelfix.simulator import SimParams, observe
+    from skelfix.synth.performer import perform
+    from skelfix.synth.simulator import SimParams, observe
 
     params = SimParams(swap_rate=0.2, not_tracked_share=0.3)
     obs, _ = observe(perform("walk-circle", seconds=seconds, seed=seed), params=params, seed=seed)
@@ -62,9 +62,9 @@ def side_on_swap_hips_turned() -> tuple[Any, Any, slice]:
     seconds (its worst joints side-on), with a left/right swap put in for 2.7 s in the middle of
     that: the observation, the truth, and the swap's frames."""
     from skelfix.bench.cases import placed
-    from skelfix.performer import perform
-    from skelfix.simulator import observe
-    from skelfix.skeleton import KINECT_V2
+    from skelfix.model.skeleton import KINECT_V2
+    from skelfix.synth.performer import perform
+    from skelfix.synth.simulator import observe
 
     obs, truth = observe(placed(perform("squat", seconds=10.0, seed=3), 70.0), params=QUIET,
                          seed=5)  # fmt: skip

@@ -10,7 +10,7 @@ import numpy as np
 from skelfix.formats.kinect_csv import write_kinect_csv
 from skelfix.formats.ntu import write_ntu
 from skelfix.formats.table import write_table
-from skelfix.synthetic import waving
+from skelfix.synth.waving import waving
 
 TINY_BVH = """HIERARCHY
 ROOT Hips

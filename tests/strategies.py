@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import strategies as st
 
-from skelfix.recording import Body, Provenance, Recording, State
-from skelfix.skeleton import KINECT_V2, Topology
+from skelfix.model.recording import Body, Provenance, Recording, State
+from skelfix.model.skeleton import KINECT_V2, Topology
 
 
 @st.composite

@@ -9,11 +9,11 @@ import pytest
 
 import skelfix
 
-MODULES = ["skelfix", "skelfix.skeleton", "skelfix.recording", "skelfix.errors",
-           "skelfix.formats", "skelfix.metrics", "skelfix.mapping", "skelfix.frames",
-           "skelfix.rotations", "skelfix.methods", "skelfix.pipeline", "skelfix.sources",
-           "skelfix.methods.skelfix", "skelfix.methods.paper",
-           "skelfix.methods.baselines"]  # fmt: skip
+MODULES = ["skelfix", "skelfix.model.skeleton", "skelfix.model.recording", "skelfix.errors",
+           "skelfix.formats", "skelfix.model.metrics", "skelfix.model.mapping",
+           "skelfix.model.frames", "skelfix.model.rotations", "skelfix.methods",
+           "skelfix.pipeline", "skelfix.sources", "skelfix.methods.skelfix",
+           "skelfix.methods.paper", "skelfix.methods.baselines"]  # fmt: skip
 
 
 @pytest.mark.parametrize("name", MODULES)
@@ -37,7 +37,7 @@ def test_top_level_api_is_exactly_this() -> None:
 
 def test_clean_an_array_and_a_recording_alike() -> None:
     """``skelfix.clean`` of one body's array gives that body of ``clean`` of the recording."""
-    from skelfix.synthetic import waving
+    from skelfix.synth.waving import waving
 
     rec = waving(seconds=2.0, seed=3)
     body = rec.bodies[0]
@@ -55,7 +55,7 @@ def test_clean_an_array_and_a_recording_alike() -> None:
 
 def test_live_pipeline_push_and_sample() -> None:
     """``push`` takes bare positions (tracked where finite); ``sample`` keeps bone lengths."""
-    from skelfix.synthetic import waving
+    from skelfix.synth.waving import waving
 
     rec = waving(seconds=2.0, seed=4)
     b = rec.bodies[0]

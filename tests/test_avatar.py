@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from skelfix.performer import MOTIONS, perform
-from skelfix.rotations import euler_matrix
-from skelfix.sinks.avatar import (
+from skelfix.model.rotations import euler_matrix
+from skelfix.model.skeleton import KINECT_V2
+from skelfix.scene.avatar import (
     BONES,
     bone_rotations,
     matrix_to_quat,
@@ -19,7 +19,7 @@ from skelfix.sinks.avatar import (
     unity_positions,
     unity_rotations,
 )
-from skelfix.skeleton import KINECT_V2
+from skelfix.synth.performer import MOTIONS, perform
 
 
 def test_t_pose_gives_identities() -> None:

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import skelfix
-from skelfix.batch import MANIFEST, plan, run_tasks
 from skelfix.cli import main
-from skelfix.performer import perform
-from skelfix.simulator import observe
+from skelfix.dataset.batch import MANIFEST, plan, run_tasks
+from skelfix.synth.performer import perform
+from skelfix.synth.simulator import observe
 
 
 def _tree(root: Path, n: int = 6) -> list[Path]:

@@ -10,7 +10,8 @@ import pytest
 
 import skelfix
 from skelfix.cli import main
-from skelfix.performer import MOTIONS
+from skelfix.model.skeleton import Topology
+from skelfix.synth.performer import MOTIONS
 
 from .conftest import SHARED_DATA
 
@@ -143,7 +144,7 @@ def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
     assert f"| {slow:.2f} | {slow / best:.2f} | {mpjpe_ratio:.2f} |" in row
     # The quiet camera: raw output on the takes' quiet twins, scored here from the simulator's
     # own twins (not the bench's), and its bar.
-    from skelfix.metrics import mpjpe_mm
+    from skelfix.model.metrics import mpjpe_mm
 
     quiet_raw = np.mean([mpjpe_mm(c.quiet.bodies[0].positions, c.truth.bodies[0].positions)[0]
                          for c in builtin if c.quiet is not None])  # fmt: skip
@@ -238,8 +239,8 @@ def test_the_length_prior_measured_on_other_takes_still_steadies_the_real_bones(
     from skelfix.bench.cases import real_recordings
     from skelfix.bench.run import _bone_cv, _leave_out, loo_copies, prior_cross_validated
     from skelfix.methods.skelfix import SkelfixTracker
-    from skelfix.performer import bone_ratios
     from skelfix.pipeline import clean_many
+    from skelfix.synth.performer import bone_ratios
 
     if not SHARED_DATA.is_dir():
         pytest.skip(f"shared recordings not present at {SHARED_DATA}")
@@ -249,7 +250,7 @@ def test_the_length_prior_measured_on_other_takes_still_steadies_the_real_bones(
     lo, hi = r["limb_shares"]
     assert 0.7 < lo <= hi < 0.95
 
-    def averages(topo: skelfix.skeleton.Topology, n: int) -> SkelfixTracker:
+    def averages(topo: Topology, n: int) -> SkelfixTracker:
         return SkelfixTracker(topo, batch=n, prior=bone_ratios())
 
     outs = clean_many([rec for _, rec in real], "skelfix", build=averages)

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 import skelfix
-from skelfix.recording import State
-from skelfix.server.send import ingest_message
-from skelfix.server.wire import parse_ingest
-from skelfix.skeleton import KINECT_V2
-from skelfix.sources import azure, kinect2
+from skelfix.model.recording import State
+from skelfix.model.skeleton import KINECT_V2
+from skelfix.server.feed import parse_ingest
+from skelfix.sources.bridges import azure, kinect2
+from skelfix.sources.bridges.send import ingest_message
 
 J = KINECT_V2.index
 
@@ -187,7 +187,7 @@ def test_azure_gravity_is_the_cameras_up() -> None:
 def test_the_bridge_loop_sends_each_frame_with_a_body_and_releases_the_camera() -> None:
     import socket
 
-    from skelfix.server.send import bridge
+    from skelfix.sources.bridges.send import bridge
 
     released: list[bool] = []
     pos = np.zeros((25, 3)) + [0.0, 0.0, 2.0]

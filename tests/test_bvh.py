@@ -10,8 +10,8 @@ import pytest
 import skelfix
 from skelfix.errors import FormatError
 from skelfix.formats.bvh import CMU_UNIT_M
-from skelfix.mapping import bvh_family
-from skelfix.skeleton import KINECT_V2
+from skelfix.model.mapping import bvh_family
+from skelfix.model.skeleton import KINECT_V2
 
 from .conftest import as_params, path_id, shared_files
 from .samples import TINY_BVH

@@ -20,10 +20,10 @@ import pytest
 
 import skelfix
 from skelfix.cli import main
-from skelfix.performer import perform
-from skelfix.room import room_frame
-from skelfix.simulator import observe
-from skelfix.skeleton import KINECT_V2
+from skelfix.model.skeleton import KINECT_V2
+from skelfix.scene.room import room_frame
+from skelfix.synth.performer import perform
+from skelfix.synth.simulator import observe
 
 from .conftest import as_params, path_id, shared_files
 

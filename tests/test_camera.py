@@ -21,8 +21,8 @@ pytest.importorskip("skimage", reason="the test photograph comes from scikit-ima
 
 import skelfix
 from skelfix.bench.camera import astronaut, photo_video
-from skelfix.recording import State
-from skelfix.skeleton import KINECT_V2
+from skelfix.model.recording import State
+from skelfix.model.skeleton import KINECT_V2
 from skelfix.sources.mediapipe_pose import (
     TO_KINECT,
     Intrinsics,

@@ -12,9 +12,9 @@ import pytest
 import skelfix
 from skelfix.cli import main
 from skelfix.methods import METHODS
-from skelfix.recording import Provenance
-from skelfix.skeleton import KINECT_V2
-from skelfix.synthetic import waving
+from skelfix.model.recording import Provenance
+from skelfix.model.skeleton import KINECT_V2
+from skelfix.synth.waving import waving
 
 
 @pytest.fixture

@@ -20,8 +20,8 @@ import pytest
 
 import skelfix
 from skelfix.cli import main
-from skelfix.recording import Body, Recording
-from skelfix.synthetic import waving
+from skelfix.model.recording import Body, Recording
+from skelfix.synth.waving import waving
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap_bvh" / "02_01.bvh"
 
@@ -293,7 +293,7 @@ def test_a_marker_set_is_refused_by_skelfix_with_the_methods_that_take_it(
 ) -> None:
     """A recording without bones (the UI-PRMD Vicon markers) cannot be cleaned by ``skelfix``:
     the one line says so and names per-point methods, and the first of them does clean it."""
-    from skelfix.skeleton import VICON_PLUGIN_GAIT_39
+    from skelfix.model.skeleton import VICON_PLUGIN_GAIT_39
 
     markers = VICON_PLUGIN_GAIT_39
 

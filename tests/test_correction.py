@@ -10,8 +10,8 @@ import numpy.typing as npt
 import pytest
 
 from skelfix.methods.paper import BoneCorrection, CorrectionParams, limb_joints
-from skelfix.recording import Provenance, State
-from skelfix.skeleton import KINECT_V2, VICON_PLUGIN_GAIT_39, Topology
+from skelfix.model.recording import Provenance, State
+from skelfix.model.skeleton import KINECT_V2, VICON_PLUGIN_GAIT_39, Topology
 
 from .reference.bones import ReferenceBones
 

@@ -7,8 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from skelfix.methods.paper import BoneCorrection, CorrectionParams
-from skelfix.skeleton import KINECT_V2
-from skelfix.synthetic import waving
+from skelfix.model.skeleton import KINECT_V2
+from skelfix.synth.waving import waving
 
 from .reference.correction_oracle import ReferenceCorrection
 

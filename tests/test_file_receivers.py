@@ -12,8 +12,8 @@ import numpy.typing as npt
 import pytest
 
 import skelfix
-from skelfix.performer import perform
-from skelfix.simulator import observe
+from skelfix.synth.performer import perform
+from skelfix.synth.simulator import observe
 
 
 def _microsoft_seconds(path: Path) -> npt.NDArray[Any]:
@@ -75,7 +75,7 @@ def test_skelfix_csv_as_the_standard_csv_module_reads_it(tmp_path: Path) -> None
     a frame with no body, every coordinate the recording's exact double (empty where NaN)."""
     import csv
 
-    from skelfix.recording import STATE_WORDS, Body
+    from skelfix.model.recording import STATE_WORDS, Body
 
     rec = skelfix.clean(_take(), "skelfix")
     first = rec.bodies[0]

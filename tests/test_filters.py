@@ -17,7 +17,7 @@ from skelfix.methods.baselines import (
     OneEuroParams,
 )
 from skelfix.methods.paper import KalmanParams, KalmanStage
-from skelfix.recording import Provenance, State
+from skelfix.model.recording import Provenance, State
 
 
 def _run(f: Stage, xs: list[float], dt: float = 1 / 30, state: int = State.TRACKED) -> list[float]:

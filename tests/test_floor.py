@@ -1,4 +1,4 @@
-"""The floor and gravity fit (``skelfix.room``): known camera poses, real takes, bad input."""
+"""The floor and gravity fit (``skelfix.scene.room``): known camera poses, real takes, bad input."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import pytest
 
 import skelfix
 from skelfix.bench.floor import errors, fit_floor, floor_cases
-from skelfix.room import FOOT_JOINT_HEIGHT_M, FloorEstimator
-from skelfix.skeleton import KINECT_V2
+from skelfix.model.skeleton import KINECT_V2
+from skelfix.scene.room import FOOT_JOINT_HEIGHT_M, FloorEstimator
 
 from .conftest import as_params, path_id, shared_files
 

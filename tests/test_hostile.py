@@ -172,7 +172,7 @@ def test_crafted_files_cannot_claim_memory(tmp_path: Path) -> None:
 
 
 def _ntu_take(tmp_path: Path) -> Path:
-    from skelfix.synthetic import waving
+    from skelfix.synth.waving import waving
 
     p = tmp_path / "take.skeleton"
     skelfix.write(waving(seconds=2.0, seed=1), p)

@@ -20,8 +20,8 @@ from skelfix.methods.base import Stage
 from skelfix.methods.baselines import HOLT_PRESETS, HoltFilter, LerpFilter, OneEuroFilter
 from skelfix.methods.paper import KalmanStage, PaperMethod
 from skelfix.methods.skelfix import SkelfixParams, SkelfixTracker
-from skelfix.recording import Provenance, State
-from skelfix.skeleton import KINECT_V2
+from skelfix.model.recording import Provenance, State
+from skelfix.model.skeleton import KINECT_V2
 
 from .kernel_inputs import noisy_waving, side_on_swap_hips_turned, side_on_walk
 from .reference.filters import ReferenceHolt, ReferenceLerp, ReferenceOneEuro
@@ -126,7 +126,7 @@ def test_skelfix_kernel_equals_reference_where_hips_and_shoulders_disagree() -> 
 def test_numba_caches_go_when_any_source_changes(tmp_path: Path) -> None:
     """numba would keep a caller's cache after an edit to a helper in another file; the
     package drops every cache when any source differs from the one they were made from."""
-    from skelfix.methods._jit import drop_stale_caches
+    from skelfix.model.jit import drop_stale_caches
 
     (tmp_path / "methods" / "__pycache__").mkdir(parents=True)
     (tmp_path / "methods" / "cv.py").write_text("x = 1\n")

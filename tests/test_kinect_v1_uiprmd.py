@@ -11,8 +11,8 @@ import skelfix
 from skelfix.errors import FormatError
 from skelfix.formats.kinect_v1 import MSR_ORDER
 from skelfix.formats.uiprmd import uiprmd_forward_kinematics
-from skelfix.recording import State
-from skelfix.skeleton import KINECT_V1, UIPRMD_KINECT
+from skelfix.model.recording import State
+from skelfix.model.skeleton import KINECT_V1, UIPRMD_KINECT
 
 from .conftest import as_params, path_id, shared_files
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import skelfix
-from skelfix.mapping import to_kinect_v2
-from skelfix.recording import Body, Recording, State
-from skelfix.sinks.avatar import bone_rotations
-from skelfix.skeleton import AZURE_KINECT, BLAZEPOSE, KINECT_V1, KINECT_V2, Topology
+from skelfix.model.mapping import to_kinect_v2
+from skelfix.model.recording import Body, Recording, State
+from skelfix.model.skeleton import AZURE_KINECT, BLAZEPOSE, KINECT_V1, KINECT_V2, Topology
+from skelfix.scene.avatar import bone_rotations
 
 from .conftest import as_params, path_id, shared_files
 

@@ -8,10 +8,10 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from skelfix.calibration import camera_stats, foot_turns
-from skelfix.metrics import error_jitter_mm, lag_ms, mpjpe_mm, step_overshoot_pct
-from skelfix.recording import Body, Recording, State
-from skelfix.skeleton import KINECT_V1, KINECT_V2
+from skelfix.model.metrics import error_jitter_mm, lag_ms, mpjpe_mm, step_overshoot_pct
+from skelfix.model.recording import Body, Recording, State
+from skelfix.model.skeleton import KINECT_V1, KINECT_V2
+from skelfix.synth.calibration import camera_stats, foot_turns
 
 FloatArr = npt.NDArray[Any]
 
@@ -136,7 +136,7 @@ def _limbs_scaled(pos: FloatArr, factor: float, whole: float = 1.0) -> FloatArr:
 def test_limb_proportion_by_hand() -> None:
     # A body with the adult averages' proportions measures 1; its long limb bones a fifth short,
     # 0.8; the whole body larger, still 1 (a share, not a size).
-    from skelfix.performer import perform
+    from skelfix.synth.performer import perform
 
     truth = perform("arm-raise", seconds=1.0, seed=0).bodies[0]
     n = truth.positions.shape[0]
@@ -155,8 +155,8 @@ def test_segment_shares_by_hand() -> None:
     # Two bodies built segment by segment: the shares come back as built (the trunk's own
     # three bones the reference, so they measure 1 while the trunk keeps its proportions), the
     # median over bodies and their spread too; a body of another skeleton is refused.
-    from skelfix.calibration import segment_shares
-    from skelfix.performer import Proportions, perform
+    from skelfix.synth.calibration import segment_shares
+    from skelfix.synth.performer import Proportions, perform
 
     def rec(scale: dict[str, float]) -> Recording:
         body = perform("arm-raise", seconds=1.0, seed=0,
@@ -178,7 +178,7 @@ def test_segment_shares_by_hand() -> None:
 def test_bone_cv_by_part_by_hand() -> None:
     # A still body whose left hip bone alternates 9 and 11 cm (CV 10 %) and whose right elbow
     # bone alternates 27 and 33 cm (CV 10 %); every other bone keeps its length.
-    from skelfix.performer import perform
+    from skelfix.synth.performer import perform
 
     still = perform("shoulder-stretch", seconds=1.0, seed=1).bodies[0].positions[:1]
     pos = np.repeat(still, 40, axis=0)

@@ -13,10 +13,10 @@ import pytest
 import skelfix
 from skelfix.cli import main
 from skelfix.errors import FormatError
-from skelfix.performer import perform
-from skelfix.recording import Provenance, State
-from skelfix.simulator import observe
-from skelfix.skeleton import KINECT_V2
+from skelfix.model.recording import Provenance, State
+from skelfix.model.skeleton import KINECT_V2
+from skelfix.synth.performer import perform
+from skelfix.synth.simulator import observe
 
 
 @pytest.fixture(scope="module")

@@ -13,8 +13,8 @@ from skelfix.errors import FormatError
 from skelfix.formats._scan import scan_numbers
 from skelfix.formats.ntu import _read_careful, _read_fast
 from skelfix.methods import COMPILED
-from skelfix.performer import perform
-from skelfix.simulator import observe
+from skelfix.synth.performer import perform
+from skelfix.synth.simulator import observe
 
 from .conftest import as_params, shared_files
 

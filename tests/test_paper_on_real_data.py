@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import skelfix
-from skelfix.metrics import bone_length_cv, jitter_mm
+from skelfix.model.metrics import bone_length_cv, jitter_mm
 from skelfix.pipeline import clean
 
 from .conftest import as_params, path_id, shared_files

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skelfix.metrics import bone_length_cv
-from skelfix.performer import KINECT_V2_SHARES, MOTIONS, SEGMENT_BONES, Proportions, perform
-from skelfix.recording import Recording
-from skelfix.skeleton import KINECT_V2
+from skelfix.model.metrics import bone_length_cv
+from skelfix.model.recording import Recording
+from skelfix.model.skeleton import KINECT_V2
+from skelfix.synth.performer import KINECT_V2_SHARES, MOTIONS, SEGMENT_BONES, Proportions, perform
 
 J = KINECT_V2.index
 
@@ -26,7 +26,7 @@ def test_motion_is_a_rigid_body_on_the_floor(motion: str) -> None:
 
 
 def _every_motion() -> list[str]:
-    from skelfix.performer import SCENARIO_MOTIONS, TUNING_MOTIONS
+    from skelfix.synth.performer import SCENARIO_MOTIONS, TUNING_MOTIONS
 
     return [*MOTIONS, *SCENARIO_MOTIONS, *TUNING_MOTIONS]
 
@@ -96,7 +96,7 @@ def test_pace_turn_shows_the_camera_its_back_half_the_time() -> None:
 
 def test_tuning_motions_stay_out_of_the_benchmark() -> None:
     from skelfix.bench.cases import BENCH_SEEDS, TUNING_SEEDS, sim_cases, tuning_cases
-    from skelfix.performer import SCENARIO_MOTIONS, TUNING_MOTIONS
+    from skelfix.synth.performer import SCENARIO_MOTIONS, TUNING_MOTIONS
 
     assert not set(TUNING_MOTIONS) & set(MOTIONS)
     assert not set(TUNING_SEEDS) & set(BENCH_SEEDS)
@@ -117,7 +117,7 @@ def test_a_person_has_their_own_proportions_left_and_right_alike() -> None:
     against their trunk (by the shares calibrated on the real files), each by a few per cent
     of their own, and their trunk is the averages'."""
     from skelfix.bench.cases import tuning_cases
-    from skelfix.performer import bone_ratios
+    from skelfix.synth.performer import bone_ratios
 
     body = perform("arm-raise", seconds=1.0, seed=3, proportions=Proportions.person(1.75, 11))
     p = body.bodies[0].positions[0]
@@ -152,8 +152,8 @@ def test_mocap_bodies_take_the_proportions_a_kinect_measures() -> None:
     """A body of other proportions (here the averages', as mocap mapped onto Kinect joints has
     its own) re-proportioned: each segment's share of the trunk within three spreads of the
     Kinect v2 shares, every bone pointing as it did, the height and the lowest ankle kept."""
-    from skelfix.calibration import segment_shares
-    from skelfix.performer import as_kinect_v2_measures
+    from skelfix.synth.calibration import segment_shares
+    from skelfix.synth.performer import as_kinect_v2_measures
 
     rec = perform("squat", seconds=2.0, seed=1)
     out = as_kinect_v2_measures(rec, seed=4)
@@ -180,7 +180,7 @@ def test_mocap_bodies_take_the_proportions_a_kinect_measures() -> None:
 
 
 def test_the_bend_direction_is_across_the_segment_and_turns_smoothly_with_it() -> None:
-    from skelfix.rotations import bend_direction
+    from skelfix.model.rotations import bend_direction
 
     fwd, up = np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0])
     np.testing.assert_allclose(bend_direction(-up, fwd, up), fwd, atol=1e-12)  # hanging

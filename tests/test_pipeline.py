@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from skelfix.methods import METHODS, make_method, parse_method
+from skelfix.model.recording import Body, Provenance, Recording
+from skelfix.model.skeleton import KINECT_V2
 from skelfix.pipeline import BodyFrame, LivePipeline, clean, clean_many
-from skelfix.recording import Body, Provenance, Recording
-from skelfix.skeleton import KINECT_V2
-from skelfix.synthetic import waving
+from skelfix.synth.waving import waving
 
 SPECS = [
     *(m for m, s in METHODS.items() if not s.offline),

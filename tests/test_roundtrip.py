@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import skelfix
-from skelfix.recording import Recording
-from skelfix.skeleton import AZURE_KINECT, BLAZEPOSE, KINECT_V1, KINECT_V2
+from skelfix.model.recording import Recording
+from skelfix.model.skeleton import AZURE_KINECT, BLAZEPOSE, KINECT_V1, KINECT_V2
 
 from .conftest import as_params, path_id, shared_files
 from .strategies import recordings

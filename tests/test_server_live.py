@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 import skelfix
-from skelfix.metrics import bone_lengths
-from skelfix.server.send import ingest_messages
-from skelfix.skeleton import KINECT_V2
-from skelfix.synthetic import waving
+from skelfix.model.metrics import bone_lengths
+from skelfix.model.skeleton import KINECT_V2
+from skelfix.sources.bridges.send import ingest_messages
+from skelfix.synth.waving import waving
 
 from .server_helpers import free_port, get_json, running_server, wait_for
 

@@ -8,13 +8,13 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from skelfix.calibration import FOOT_FAR_DEG, CameraStats, camera_stats, foot_turns
 from skelfix.errors import RecordingError
-from skelfix.frames import CAMERA
-from skelfix.performer import Proportions, perform
-from skelfix.recording import State
-from skelfix.simulator import CAMERAS, Camera, SimParams, observe
-from skelfix.skeleton import KINECT_V2
+from skelfix.model.frames import CAMERA
+from skelfix.model.recording import State
+from skelfix.model.skeleton import KINECT_V2
+from skelfix.synth.calibration import FOOT_FAR_DEG, CameraStats, camera_stats, foot_turns
+from skelfix.synth.performer import Proportions, perform
+from skelfix.synth.simulator import CAMERAS, Camera, SimParams, observe
 
 J = KINECT_V2.index
 
@@ -194,8 +194,8 @@ def test_the_kinect_v2_shares_are_the_real_files() -> None:
     # must be the shared real files' median (read in place) to its rounding, each spread at
     # most theirs (their own camera scatter widens it) and not far under it.
     from skelfix.bench.cases import real_recordings
-    from skelfix.calibration import segment_shares
-    from skelfix.performer import KINECT_V2_SHARES
+    from skelfix.synth.calibration import segment_shares
+    from skelfix.synth.performer import KINECT_V2_SHARES
 
     from .conftest import SHARED_DATA
 
@@ -275,7 +275,7 @@ def test_the_placement_is_largest_at_the_shoulders_and_hips() -> None:
 
 
 def _squat_feet(seeds: range, params: SimParams | None = None) -> npt.NDArray[np.float64]:
-    """:func:`~skelfix.calibration.foot_turns` of simulated squats, one take per seed."""
+    """:func:`~skelfix.synth.calibration.foot_turns` of simulated squats, one take per seed."""
     turns = []
     for seed in seeds:
         obs, _ = observe(perform("squat", seconds=2.0, seed=seed), params=params, seed=seed)
@@ -306,7 +306,7 @@ def test_the_slow_drift_is_as_large_in_the_first_frames_as_later() -> None:
     from the first frame, as a camera that has been running: a take's first second, where a
     body's bone lengths are learnt, is seen no worse than the rest. Started at its OU's value,
     the spread began at 1.41 of it and took ~3 τ to settle."""
-    from skelfix.simulator import _smooth_ou
+    from skelfix.synth.simulator import _smooth_ou
 
     for tau in (0.25, 1.5):
         x = _smooth_ou(np.random.default_rng(0), 200, (20_000,), 1.0, tau, 1 / 30)

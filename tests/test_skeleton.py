@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skelfix.skeleton import (
+from skelfix.model.skeleton import (
     AZURE_KINECT,
     BLAZEPOSE,
     KINECT_V1,
@@ -78,7 +78,7 @@ def test_bad_topologies_are_refused() -> None:
 def test_roots_and_the_kernels_parent_table() -> None:
     """A skeleton has one root; a marker set's every marker is one; the kernels' table has each
     root as its own parent and every other joint's parent as the topology says."""
-    from skelfix.skeleton import KINECT_V2, VICON_PLUGIN_GAIT_39, Topology
+    from skelfix.model.skeleton import KINECT_V2, VICON_PLUGIN_GAIT_39, Topology
 
     assert KINECT_V2.roots == (KINECT_V2.root,) == (KINECT_V2.index("SpineBase"),)
     assert VICON_PLUGIN_GAIT_39.roots == tuple(range(VICON_PLUGIN_GAIT_39.n_joints))

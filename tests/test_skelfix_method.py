@@ -11,11 +11,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from skelfix.methods.skelfix import SkelfixParams, SkelfixTracker
-from skelfix.performer import Proportions, perform
+from skelfix.model.recording import Body, Provenance, Recording, State
+from skelfix.model.skeleton import KINECT_V2
 from skelfix.pipeline import LivePipeline, clean
-from skelfix.recording import Body, Provenance, Recording, State
-from skelfix.simulator import SimParams, observe
-from skelfix.skeleton import KINECT_V2
+from skelfix.synth.performer import Proportions, perform
+from skelfix.synth.simulator import SimParams, observe
 
 from .kernel_inputs import QUIET, side_on_swap_hips_turned
 
@@ -571,8 +571,8 @@ def test_a_length_prior_set_in_code_is_the_one_the_tracker_starts_from() -> None
     # body's forearms at their true length, the default short (its prior is a fifth short, the
     # first frame's sample pulls it most of the way); a prior of another shape is refused.
     from skelfix.errors import MethodError
-    from skelfix.performer import bone_ratios
     from skelfix.pipeline import clean_many
+    from skelfix.synth.performer import bone_ratios
 
     obs, truth = _take(seconds=2.0)
     true = float(_bone(truth.bodies[0].positions, "WristLeft")[0])
@@ -645,7 +645,7 @@ def _crossed(motion: str, seed: int) -> tuple[Recording, Recording]:
     the performer, 1 m nearer, 1.6 m either side (the performer's joints hidden and found
     again each time the walker passes)."""
     from skelfix.bench.cases import placed
-    from skelfix.simulator import Camera
+    from skelfix.synth.simulator import Camera
 
     gt = perform(motion, seconds=8.0, seed=seed)
     walker = placed(perform("walk-circle", seconds=8.0, seed=seed + 1), 0.0, dz=-1.0)
@@ -661,7 +661,7 @@ def test_a_joint_found_again_glides_to_the_camera_where_people_cross() -> None:
     # here, against found_again_pull=1: jitter -11.0, -2.0, -2.1 % on these three takes,
     # MPJPE +0.65, -0.02, +0.02 % (with the first frame's limit alone, at 0.6: jitter -5.3,
     # -1.2, -0.5 %, MPJPE +0.09, 0.00, -0.01 %).
-    from skelfix.metrics import error_jitter_mm, mpjpe_mm
+    from skelfix.model.metrics import error_jitter_mm, mpjpe_mm
 
     jitter, mpjpe = [], []
     for motion, seed in (("squat", 11), ("arm-raise", 12), ("shoulder-stretch", 13)):
@@ -727,7 +727,7 @@ def test_a_skeleton_of_several_trees_is_refused_not_cleaned_to_nan() -> None:
     refuses it, naming the joints without a parent and the methods that take it, and ``paper``
     cleans it with every joint kept."""
     from skelfix.errors import MethodError
-    from skelfix.skeleton import Topology
+    from skelfix.model.skeleton import Topology
 
     forest = Topology("forest", ("root0", "a", "root1", "b", "m"), (-1, 0, -1, 2, -1))
     rng = np.random.default_rng(4)
@@ -784,7 +784,7 @@ def test_fast_punches_are_caught_up_with_and_a_one_frame_pop_is_not_chased() -> 
     rule. A 10 cm step overshoots less than without it (5.7 % against 19.8: the rule grows the
     variances, not their covariance, so the velocity is not pulled harder than the position)."""
     from skelfix.bench.run import _overshoot
-    from skelfix.metrics import error_jitter_mm
+    from skelfix.model.metrics import error_jitter_mm
 
     hands = [J(n) for n in ("WristLeft", "WristRight", "HandLeft", "HandRight")]
     for seed in (3, 4):

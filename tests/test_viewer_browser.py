@@ -94,7 +94,7 @@ async def _record_rendered(
 def test_rendered_frames_keep_bone_lengths_between_camera_frames() -> None:
     """Every animation frame the viewer draws is the method's own prediction: between camera
     frames the joints move, and every bone keeps its length (read back from the page)."""
-    from skelfix.skeleton import KINECT_V2
+    from skelfix.model.skeleton import KINECT_V2
 
     with running_server("--simulate", "arm-raise") as (base, _):
         frames, errors = asyncio.run(_record_rendered(base + "/", 2.0))

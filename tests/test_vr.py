@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 import skelfix
-from skelfix.performer import perform
+from skelfix.model.skeleton import KINECT_V2
 from skelfix.pipeline import clean
-from skelfix.room import room_frame
-from skelfix.simulator import observe
-from skelfix.sinks.avatar import BONES
+from skelfix.scene.avatar import BONES
+from skelfix.scene.room import room_frame
 from skelfix.sinks.vr import MAX_DATAGRAM, TRACKERS, VmcSender, VmtSender, VrchatSender
-from skelfix.skeleton import KINECT_V2
+from skelfix.synth.performer import perform
+from skelfix.synth.simulator import observe
 
 from .conftest import as_params, path_id, shared_files
 from .unity_receiver import PARENT, apply_vmc, split_frames

@@ -19,10 +19,10 @@ import numpy.typing as npt
 import pytest
 
 import skelfix
-from skelfix.performer import perform
-from skelfix.room import room_frame
-from skelfix.simulator import observe
-from skelfix.skeleton import KINECT_V2
+from skelfix.model.skeleton import KINECT_V2
+from skelfix.scene.room import room_frame
+from skelfix.synth.performer import perform
+from skelfix.synth.simulator import observe
 
 from .conftest import as_params, path_id, shared_files
 from .unity_receiver import apply_vmc, split_frames, vrchat_yaw_deg
@@ -95,7 +95,8 @@ def test_unity_avatar_shows_the_person_as_they_stand(
     left_av = av("LeftUpperLeg") - av("RightUpperLeg")
     report = []
     for side in ("Left", "Right"):
-        # The humanoid's hand bone is the Kinect's wrist (skelfix.mapping), not its hand joint.
+        # The humanoid's hand bone is the Kinect's wrist (skelfix.model.mapping), not its hand
+        # joint.
         hand_rec = np.sum((pos[:, J(f"Wrist{side}")] - pos[:, J("SpineBase")]) * left_rec, -1)
         hand_av = np.sum((av(f"{side}Hand") - av("Hips")) * left_av, -1)
         # "Clearly on one side": 0.15 hip widths (2.4 cm) from the midline. The avatar's own

@@ -25,12 +25,12 @@ from .errors import (
     UnknownFormatError,
 )
 from .formats import FORMATS, ReadOptions, read, write
-from .mapping import to_kinect_v2
 from .methods import METHODS
-from .metrics import bone_length_cv, state_shares
+from .model.mapping import to_kinect_v2
+from .model.metrics import bone_length_cv, state_shares
+from .model.recording import Body, Provenance, Recording, State
+from .model.skeleton import TOPOLOGIES, Topology, topology_by_name
 from .pipeline import BodyFrame, LivePipeline, clean
-from .recording import Body, Provenance, Recording, State
-from .skeleton import TOPOLOGIES, Topology, topology_by_name
 
 __version__ = "0.1.0"
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from skelfix.methods import COMPILED, make_method
-from skelfix.skeleton import KINECT_V2
+from skelfix.model.skeleton import KINECT_V2
 
 from .make import GOLDEN, HERE, run
 

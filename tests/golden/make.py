@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from skelfix.methods.base import Stage
 from skelfix.methods.baselines import HOLT_PRESETS
-from skelfix.skeleton import KINECT_V2
+from skelfix.model.skeleton import KINECT_V2
 
 from ..kernel_inputs import side_on_walk
 from ..reference.bones import ReferenceBones

@@ -12,8 +12,8 @@ import numpy.typing as npt
 
 from skelfix.methods.base import Stage
 from skelfix.methods.paper import CorrectionParams, limb_joints
-from skelfix.recording import Provenance, State
-from skelfix.skeleton import Topology
+from skelfix.model.recording import Provenance, State
+from skelfix.model.skeleton import Topology
 
 __all__ = ["ReferenceBones"]
 

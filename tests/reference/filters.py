@@ -12,7 +12,7 @@ import numpy.typing as npt
 
 from skelfix.methods.base import FloatArray, finite_points
 from skelfix.methods.baselines import HoltFilter, LerpFilter, OneEuroFilter
-from skelfix.recording import Provenance, State
+from skelfix.model.recording import Provenance, State
 
 __all__ = ["ReferenceHolt", "ReferenceLerp", "ReferenceOneEuro"]
 

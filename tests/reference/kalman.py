@@ -12,8 +12,8 @@ import numpy.typing as npt
 
 from skelfix.methods.base import FloatArray, Stage, finite_points
 from skelfix.methods.paper import KalmanParams
-from skelfix.recording import Provenance, State
-from skelfix.skeleton import Topology
+from skelfix.model.recording import Provenance, State
+from skelfix.model.skeleton import Topology
 
 from .bones import ReferenceBones
 

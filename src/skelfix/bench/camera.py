@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..recording import State
-from ..skeleton import KINECT_V2
+from ..model.recording import State
+from ..model.skeleton import KINECT_V2
 
 __all__ = ["astronaut", "photo_video", "shoulder_ratio"]
 
@@ -85,7 +85,7 @@ def shoulder_ratio(data_dir: Path | None) -> tuple[float, str]:
             height = pos[j("Head"), 1] + 0.10  # the head joint is ~10 cm below the crown
             ratios.append(width / height)
         return float(np.median(ratios)), f"median of {len(bvh)} CMU mocap takes"
-    from ..performer import Proportions, perform
+    from ..synth.performer import Proportions, perform
 
     pos = perform("arm-raise", seconds=1.0, proportions=Proportions(1.70)).bodies[0].positions[0]
     width = np.linalg.norm(pos[j("ShoulderLeft")] - pos[j("ShoulderRight")])

@@ -1,10 +1,10 @@
 """The inputs of ``skelfix bench``: simulated takes with ground truth, and real recordings.
 
-- ``sim-builtin``: every built-in motion (:mod:`skelfix.performer`), several seeds, several
-  camera placements, seen by the simulated Kinect (:mod:`skelfix.simulator`);
+- ``sim-builtin``: every built-in motion (:mod:`skelfix.synth.performer`), several seeds, several
+  camera placements, seen by the simulated Kinect (:mod:`skelfix.synth.simulator`);
 - ``sim-cmu``: the CMU BVH files of the data folder, mapped onto Kinect v2 joints, each person
   given the proportions a Kinect v2 measures people with
-  (:func:`~skelfix.performer.as_kinect_v2_measures`: the mapping's own joint placement puts
+  (:func:`~skelfix.synth.performer.as_kinect_v2_measures`: the mapping's own joint placement puts
   the legs 1.19 of the averages' share against the trunk, the real Kinect v2 files 0.79), put
   on the floor facing the camera, seen the same way;
 - ``sim-upper``: legs out of view, as with a seated user or a camera close to the body (the
@@ -33,9 +33,11 @@ from zlib import crc32
 import numpy as np
 
 from ..formats import read
-from ..frames import WORLD
-from ..mapping import to_kinect_v2
-from ..performer import (
+from ..model.frames import WORLD
+from ..model.mapping import to_kinect_v2
+from ..model.recording import Recording
+from ..model.skeleton import KINECT_V2
+from ..synth.performer import (
     MOTIONS,
     SCENARIO_MOTIONS,
     TUNING_MOTIONS,
@@ -43,9 +45,7 @@ from ..performer import (
     as_kinect_v2_measures,
     perform,
 )
-from ..recording import Recording
-from ..simulator import CAMERAS, Camera, SimParams, observe
-from ..skeleton import KINECT_V2
+from ..synth.simulator import CAMERAS, Camera, SimParams, observe
 
 __all__ = [
     "BENCH_SEEDS",
@@ -70,7 +70,7 @@ class SimCase:
     observation: Recording
     truth: Recording
     #: the same take seen by the camera without its fast faults
-    #: (:meth:`~skelfix.simulator.SimParams.without_fast_faults`), where asked for
+    #: (:meth:`~skelfix.synth.simulator.SimParams.without_fast_faults`), where asked for
     quiet: Recording | None = None
 
 
@@ -245,7 +245,7 @@ def sim_cases(
 
 
 def tuning_cases(seconds: float = 20.0, *, scenarios: bool = False) -> list[SimCase]:
-    """The takes settings are tuned on: :data:`~skelfix.performer.TUNING_MOTIONS` (never in
+    """The takes settings are tuned on: :data:`~skelfix.synth.performer.TUNING_MOTIONS` (never in
     the report) at :data:`TUNING_SEEDS`, every camera, body heights 1.55–1.90 m; with
     ``scenarios`` also those motions in the :data:`SCENARIOS`."""
     out: list[SimCase] = []

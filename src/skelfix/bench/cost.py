@@ -34,10 +34,10 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..methods import METHODS, parse_method  # noqa: E402
+from ..model.recording import Recording  # noqa: E402
+from ..model.skeleton import KINECT_V2  # noqa: E402
 from ..pipeline import BodyFrame, LivePipeline, clean_many  # noqa: E402
-from ..recording import Recording  # noqa: E402
-from ..skeleton import KINECT_V2  # noqa: E402
-from ..synthetic import waving  # noqa: E402
+from ..synth.waving import waving  # noqa: E402
 
 __all__ = ["main"]
 

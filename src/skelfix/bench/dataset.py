@@ -21,12 +21,12 @@ from typing import Any
 
 import numpy as np
 
-from ..batch import CHUNK, plan, run_tasks, summary
+from ..dataset.batch import CHUNK, plan, run_tasks, summary
 from ..formats import read, write
-from ..performer import MOTIONS, perform
+from ..model.recording import Recording
 from ..pipeline import clean_many
-from ..recording import Recording
-from ..simulator import observe
+from ..synth.performer import MOTIONS, perform
+from ..synth.simulator import observe
 
 __all__ = ["main", "make_tree"]
 
@@ -72,7 +72,7 @@ def make_tree(root: Path, n_files: int, seed: int = 0) -> int:
 def _warm(method: str) -> None:
     """Load ``method``'s compiled kernels in a worker (from numba's cache), as the first
     seconds of a long run would, so that the timed run measures cleaning."""
-    from ..synthetic import waving
+    from ..synth.waving import waving
 
     clean_many([waving(seconds=0.5, seed=0)], method)
 

@@ -8,8 +8,8 @@ far, by
   last two frames, for at most 0.1 s;
 - (b) **the method's motion model** (the chosen path): the last frame's positions and the
   method's own velocities as the wire carries them (mm, 4 cm/s steps), predicted by the
-  client's equations (:func:`skelfix.server.wire.predict`, the lengths kept as the viewer
-  keeps them, :func:`~skelfix.server.wire.track_lengths`) — also without quantisation, as
+  client's equations (:func:`skelfix.server.feed.predict`, the lengths kept as the viewer
+  keeps them, :func:`~skelfix.server.feed.track_lengths`) — also without quantisation, as
   :meth:`skelfix.pipeline.LivePipeline.sample` gives it;
 - (c) the **offline** ``skelfix clean --rate 90`` result (whole take, never live): the floor.
 
@@ -26,11 +26,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..methods.base import FloatArray
-from ..metrics import lag_ms
-from ..performer import perform
+from ..model.metrics import lag_ms
+from ..model.recording import Recording
+from ..model.skeleton import KINECT_V2
 from ..pipeline import BodyFrame, LivePipeline, clean
-from ..recording import Recording
-from ..server.wire import (
+from ..server.feed import (
     POSITION_UNIT_M,
     VELOCITY_UNIT_M_S,
     ViewBody,
@@ -38,8 +38,8 @@ from ..server.wire import (
     predict,
     track_lengths,
 )
-from ..simulator import observe
-from ..skeleton import KINECT_V2
+from ..synth.performer import perform
+from ..synth.simulator import observe
 
 __all__ = ["main", "render_paths"]
 

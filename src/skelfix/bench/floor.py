@@ -2,7 +2,7 @@
 
 Simulated takes where the camera's pose is known (tilts 0–25°, heights 0.6–2.2 m; a person
 standing, sitting on a chair, with the legs out of the field of view, walking about), cleaned
-with ``skelfix`` and fed to :class:`skelfix.room.FloorEstimator` as the live service feeds it.
+with ``skelfix`` and fed to :class:`skelfix.scene.room.FloorEstimator` as the live service feeds it.
 For each: the fitted tilt's error (the angle between the fitted and the true up, degrees), the
 height's error (cm), the fit's source and confidence. The real recordings have no floor truth;
 ``tests/test_floor.py`` checks them against the body's own axis.
@@ -16,11 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..methods.base import FloatArray
-from ..performer import perform
+from ..model.recording import Recording
 from ..pipeline import clean
-from ..recording import Recording
-from ..room import FloorEstimator
-from ..simulator import Camera, SimParams, observe
+from ..scene.room import FloorEstimator
+from ..synth.performer import perform
+from ..synth.simulator import Camera, SimParams, observe
 
 __all__ = ["FloorCase", "fit_floor", "floor_cases", "main"]
 

@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from ..server.send import ingest_messages
+from ..sources.bridges.send import ingest_messages
 from ..sources.replay import apaced
-from ..synthetic import waving
+from ..synth.waving import waving
 
 __all__ = ["main"]
 

@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> None:
         _read_one(*args.child)
         return
     from ..formats import write
-    from ..synthetic import waving
+    from ..synth.waving import waving
 
     rec = waving(seconds=60.0 * args.minutes, seed=3)
     idle = subprocess.run(

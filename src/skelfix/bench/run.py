@@ -6,7 +6,7 @@ Everything in the report is seeded and reproduces exactly on a rerun; the live c
 depends on the machine, is printed on the console and stored in ``report.json`` under
 ``machine`` only.
 
-Metric definitions: ``design/method.md`` §6 and :mod:`skelfix.metrics`. Choices made here:
+Metric definitions: ``design/method.md`` §6 and :mod:`skelfix.model.metrics`. Choices made here:
 
 - MPJPE averages the joints a method gave a position for; ``coverage`` is the share it gave.
   "tracked" / "untracked" split joints by the *camera's* state in that frame.
@@ -34,10 +34,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..calibration import calibration_table, segment_shares
 from ..methods import parse_method
 from ..methods.base import FloatArray, Stage
-from ..metrics import (
+from ..model.metrics import (
     bone_length_cv,
     error_jitter_mm,
     jitter_mm,
@@ -45,9 +44,10 @@ from ..metrics import (
     mpjpe_mm,
     step_overshoot_pct,
 )
+from ..model.recording import Body, Recording, State
+from ..model.skeleton import KINECT_V2, Topology
 from ..pipeline import BodyFrame, LivePipeline, clean_many
-from ..recording import Body, Recording, State
-from ..skeleton import KINECT_V2, Topology
+from ..synth.calibration import calibration_table, segment_shares
 from .cases import SimCase, real_recordings, sim_cases
 
 __all__ = [
@@ -334,14 +334,14 @@ def prior_cross_validated(
     real: list[tuple[str, Recording]],
     shipped_loo_mm: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
-    """The ``skelfix`` length prior's shares (:data:`~skelfix.performer.KINECT_V2_SHARES`,
+    """The ``skelfix`` length prior's shares (:data:`~skelfix.synth.performer.KINECT_V2_SHARES`,
     measured on every real take) as if each take's had been measured on the other takes only
-    (:func:`~skelfix.calibration.segment_shares`): per held-out take, its leave-joint-out error
-    and bone CV (median and worst, %) with that prior, against the shipped prior's; means over
+    (:func:`~skelfix.synth.calibration.segment_shares`): per held-out take, its leave-joint-out
+    error and bone CV (median and worst, %) with that prior, against the shipped prior's; means over
     the takes, and each fold's range of limb shares. ``shipped_loo_mm``: the shipped prior's
     mean leave-joint-out error per take where the caller has it already (else it is run)."""
     from ..methods.skelfix import SkelfixTracker
-    from ..performer import bone_ratios
+    from ..synth.performer import bone_ratios
 
     if shipped_loo_mm is None:
         by_take = _leave_out("skelfix", loo, real)[2]
@@ -834,7 +834,7 @@ def _prior_cv_lines(prior_cv: dict[str, Any] | None) -> list[str]:
     a, b = prior_cv["shipped"], prior_cv["cross_validated"]
     lo, hi = prior_cv["limb_shares"]
     return [
-        "The length prior's shares (`skelfix.performer.KINECT_V2_SHARES`, measured on all "
+        "The length prior's shares (`skelfix.synth.performer.KINECT_V2_SHARES`, measured on all "
         "these takes), each take's measured on the other takes only instead (their long limb "
         f"bones' shares {lo:.2f}–{hi:.2f} across the folds): leave-joint-out "
         f"{b['loo_mm']:.2f} mm against {a['loo_mm']:.2f}; bone CV median "

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from ..methods.skelfix import SkelfixParams
+from ..model.recording import Recording
 from ..pipeline import clean_many
-from ..recording import Recording
 from .cases import SimCase, real_recordings, tuning_cases
 from .run import cross_validated, hidden_joint_errors, hide_runs, loo_copies, nanmean, sim_metrics
 

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..formats import ReadOptions
-from ..skeleton import topology_by_name
+from ..model.skeleton import topology_by_name
 
 if TYPE_CHECKING:
     Subparsers = argparse._SubParsersAction[argparse.ArgumentParser]
@@ -73,7 +73,7 @@ def add_floor_args(p: argparse.ArgumentParser) -> None:
 
 
 def floor_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The floor options as :class:`skelfix.room.FloorEstimator` keywords (checked there)."""
+    """The floor options as :class:`skelfix.scene.room.FloorEstimator` keywords (checked there)."""
     out: dict[str, Any] = {}
     if args.floor is not None:
         try:
@@ -86,7 +86,7 @@ def floor_options(args: argparse.Namespace) -> dict[str, Any]:
     if args.tilt is not None:
         out["tilt_deg"] = args.tilt
     if out:  # checked now, so that a bad value is one line before anything starts
-        from ..room import FloorEstimator
+        from ..scene.room import FloorEstimator
 
         FloorEstimator(**out)
     return out

@@ -16,10 +16,10 @@ from ..formats import FORMATS, detect_format, for_output, read, write
 from ..formats._text import read_text
 from ..formats.kinect_v1 import read_utkinect_labels
 from ..methods import METHODS, parse_method
-from ..metrics import bone_length_cv, state_shares
+from ..model.metrics import bone_length_cv, state_shares
+from ..model.recording import Recording
 from ..pipeline import clean, clean_many
-from ..recording import Recording
-from ..synthetic import waving
+from ..synth.waving import waving
 from ._common import Subparsers, add_read_args, need, rate_hz, read_options, seconds
 
 __all__ = ["COMMANDS", "info_dict"]
@@ -253,7 +253,7 @@ def _clean_many_files(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from ..batch import plan, run_tasks, summary
+    from ..dataset.batch import plan, run_tasks, summary
 
     if args.jobs < 1:
         raise ValueError(f"--jobs takes a number of processes >= 1, got {args.jobs}")
@@ -350,7 +350,7 @@ def add_figure(sub: Subparsers) -> None:
 
 def _cmd_figure(args: argparse.Namespace) -> int:
     need("matplotlib", "figures", "skelfix figure")
-    from ..figures import correction_figure, overlap_figure
+    from ..bench.figures import correction_figure, overlap_figure
 
     if args.joint and not args.overlap:
         raise ValueError("--joint draws a joint's path in figure 3: give --overlap K too")

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ..methods import parse_method
-from ..performer import MOTIONS
+from ..synth.performer import MOTIONS
 from ._common import (
     Subparsers,
     add_floor_args,
@@ -260,12 +260,12 @@ def add_send(sub: Subparsers) -> None:
 
 
 def _cmd_send(args: argparse.Namespace) -> int:
-    from ..server.send import send
+    from ..sources.bridges.send import send
 
     if args.bridge is not None:
         if args.file is not None:
             raise ValueError("give a recording or --from, not both")
-        from ..sources import azure, kinect2
+        from ..sources.bridges import azure, kinect2
 
         bridge = kinect2.run_bridge if args.bridge == "kinect2" else azure.run_bridge
         n = bridge(args.to, seconds=args.seconds)
@@ -302,7 +302,7 @@ def _cmd_stream(args: argparse.Namespace) -> int:
     sinks = _vr_sinks(args)
     if not sinks:
         raise ValueError("stream needs at least one of --vmc, --vrchat, --vmt")
-    from ..room import FloorEstimator
+    from ..scene.room import FloorEstimator
 
     n = stream(
         Path(args.file),

@@ -8,8 +8,8 @@ from pathlib import Path
 from ..bench.cases import cmu_ground_truth
 from ..formats import write
 from ..methods import parse_method
-from ..performer import MOTIONS, TUNING_MOTIONS, Proportions, perform
-from ..simulator import CAMERAS, Camera, observe
+from ..synth.performer import MOTIONS, TUNING_MOTIONS, Proportions, perform
+from ..synth.simulator import CAMERAS, Camera, observe
 from ._common import DEFAULT_DATA, Subparsers, person_height, seconds
 
 __all__ = ["COMMANDS"]
@@ -128,7 +128,7 @@ def add_calibrate(sub: Subparsers) -> None:
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from ..bench.cases import real_recordings, sim_cases
-    from ..calibration import calibration_table
+    from ..synth.calibration import calibration_table
 
     real = real_recordings(_data_dir(args.data))
     sims = [(c.name, c.observation) for c in sim_cases(None, quick=False) if c.name.endswith("/s0")]

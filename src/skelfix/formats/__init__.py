@@ -33,8 +33,8 @@ from pathlib import Path
 from typing import IO, TextIO
 
 from ..errors import FormatError, TruncatedFileError, UnknownFormatError
-from ..recording import Recording
-from ..skeleton import KINECT_V2, TOPOLOGIES, Topology
+from ..model.recording import Recording
+from ..model.skeleton import KINECT_V2, TOPOLOGIES, Topology
 from ._text import read_text, suffix
 from .bvh import read_bvh
 from .bvh_write import write_bvh
@@ -308,7 +308,7 @@ def for_output(rec: Recording, output: str, to: str | None, body: str | None,
     if rec.topology is not KINECT_V2 and (
         kinect_v2 or fmt in ("kinect-csv", "ntu", "bvh") or (fmt == "skelfix-csv" and unknown)
     ):
-        from ..mapping import to_kinect_v2
+        from ..model.mapping import to_kinect_v2
 
         rec = to_kinect_v2(rec)
         note = ", mapped onto Kinect v2 joints"

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..methods._jit import Arr, jit
+from ..model.jit import Arr, jit
 
 __all__ = ["scan_numbers"]
 

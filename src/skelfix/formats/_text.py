@@ -15,8 +15,8 @@ import orjson
 from ..errors import FormatError
 
 if TYPE_CHECKING:
-    from ..recording import Recording
-    from ..skeleton import Topology
+    from ..model.recording import Recording
+    from ..model.skeleton import Topology
 
 __all__ = [
     "cut_short",

@@ -29,10 +29,10 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import FormatError, TruncatedFileError
-from ..frames import WORLD
-from ..recording import Body, Recording, State
-from ..rotations import axis_rotation
-from ..skeleton import KINECT_V2, Topology
+from ..model.frames import WORLD
+from ..model.recording import Body, Recording, State
+from ..model.rotations import axis_rotation
+from ..model.skeleton import KINECT_V2, Topology
 from ._text import cut_short, parse_float, parse_floats, parse_int, recording_meta
 
 __all__ = ["CMU_UNIT_M", "BvhJoint", "parse_bvh_hierarchy", "read_bvh"]

@@ -6,10 +6,10 @@ As CMU's and MotionBuilder's files: **position channels on the root only**
 take's median bone lengths — which ``skelfix`` holds constant, so a reader that adds, subtracts
 or ignores non-root position channels (three.js's ``BVHLoader``, Blender, many others) gets
 the joints back. Units: metres (Blender's import at scale 1.0 gives real size); the **room
-frame** (:data:`skelfix.frames.ROOM`: floor at y = 0, +Y up, the person facing the camera
-along −Z), fitted by :func:`skelfix.room.room_frame` for a camera-space recording.
+frame** (:data:`skelfix.model.frames.ROOM`: floor at y = 0, +Y up, the person facing the camera
+along −Z), fitted by :func:`skelfix.scene.room.room_frame` for a camera-space recording.
 
-Rotations: a joint with an avatar bone (:mod:`skelfix.sinks.avatar`) takes that bone's
+Rotations: a joint with an avatar bone (:mod:`skelfix.scene.avatar`) takes that bone's
 rotation, which puts its main child exactly on the measured bone; a joint without one takes
 its parent's turned by the least rotation that does the same. A joint with several children
 (SpineBase, SpineShoulder, the wrists) reaches its other children through a zero-length link
@@ -31,10 +31,10 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import FormatError
-from ..recording import Recording
-from ..room import room_frame
-from ..sinks.avatar import BONES, bone_rotations, t_pose
-from ..skeleton import KINECT_V2
+from ..model.recording import Recording
+from ..model.skeleton import KINECT_V2
+from ..scene.avatar import BONES, bone_rotations, t_pose
+from ..scene.room import room_frame
 from ._text import require_topology
 
 __all__ = ["LINK_SUFFIX", "write_bvh"]

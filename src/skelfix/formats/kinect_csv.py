@@ -19,9 +19,9 @@ from typing import TextIO
 import numpy as np
 
 from ..errors import FormatError, TruncatedFileError
-from ..frames import CAMERA
-from ..recording import Body, Recording, State
-from ..skeleton import KINECT_V2
+from ..model.frames import CAMERA
+from ..model.recording import Body, Recording, State
+from ..model.skeleton import KINECT_V2
 from ._text import cut_short, fmt_points, parse_floats, parse_int, recording_meta, require_topology
 
 __all__ = ["TICKS_PER_SECOND", "read_kinect_csv", "write_kinect_csv"]

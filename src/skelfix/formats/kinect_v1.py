@@ -32,9 +32,9 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import FormatError, TruncatedFileError
-from ..frames import CAMERA
-from ..recording import Body, Recording, State
-from ..skeleton import KINECT_V1
+from ..model.frames import CAMERA
+from ..model.recording import Body, Recording, State
+from ..model.skeleton import KINECT_V1
 from ._text import cut_short, parse_float, parse_floats, parse_int, read_text, recording_meta
 
 __all__ = ["MSR_ORDER", "read_msr_action3d", "read_utkinect", "read_utkinect_labels"]

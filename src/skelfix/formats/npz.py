@@ -30,8 +30,8 @@ from typing import IO, Any
 import numpy as np
 
 from ..errors import FormatError, RecordingError
-from ..recording import Body, Provenance, Recording, State
-from ..skeleton import TOPOLOGIES, Topology
+from ..model.recording import Body, Provenance, Recording, State
+from ..model.skeleton import TOPOLOGIES, Topology
 
 __all__ = ["read_npz", "write_npz"]
 

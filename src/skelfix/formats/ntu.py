@@ -24,10 +24,10 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import FormatError, TruncatedFileError
-from ..frames import CAMERA
-from ..methods._jit import COMPILED, Arr, jit
-from ..recording import Body, Recording, State
-from ..skeleton import KINECT_V2
+from ..model.frames import CAMERA
+from ..model.jit import COMPILED, Arr, jit
+from ..model.recording import Body, Recording, State
+from ..model.skeleton import KINECT_V2
 from ._scan import NOT_INT, scan_numbers
 from ._text import (
     cut_short,

@@ -31,9 +31,9 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import FormatError, TruncatedFileError
-from ..frames import CAMERA
-from ..recording import PROVENANCE_WORDS, STATE_WORDS, Body, FloatArray, Provenance, Recording
-from ..skeleton import KINECT_V2, TOPOLOGIES, Topology
+from ..model.frames import CAMERA
+from ..model.recording import PROVENANCE_WORDS, STATE_WORDS, Body, FloatArray, Provenance, Recording
+from ..model.skeleton import KINECT_V2, TOPOLOGIES, Topology
 from ._text import (
     cut_short,
     fmt_float,

@@ -4,7 +4,8 @@ Each recording is a *pair* of comma-separated files with no header, one frame pe
 ``mMM_sSS_eEE_positions[_inc].txt`` and ``..._angles[_inc].txt``. Either file of a pair can be
 given; the other is found beside it.
 
-**Kinect** (66 columns = 22 joints × 3, order of :data:`skelfix.skeleton.UIPRMD_KINECT`, 30 Hz):
+**Kinect** (66 columns = 22 joints × 3, order of
+:data:`skelfix.model.skeleton.UIPRMD_KINECT`, 30 Hz):
 in ``positions`` the first triplet is the Waist's absolute position in centimetres and every
 other triplet the joint's offset from its parent *in the parent's rotated frame*; ``angles``
 holds each joint's Euler angles in degrees relative to its parent, columns (x, y, z), composed as
@@ -31,10 +32,10 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import FormatError, TruncatedFileError
-from ..frames import CAMERA, WORLD, uiprmd_kinect_to_camera, z_up_to_y_up
-from ..recording import Body, Recording, State
-from ..rotations import euler_matrix
-from ..skeleton import UIPRMD_KINECT, VICON_PLUGIN_GAIT_39, Topology
+from ..model.frames import CAMERA, WORLD, uiprmd_kinect_to_camera, z_up_to_y_up
+from ..model.recording import Body, Recording, State
+from ..model.rotations import euler_matrix
+from ..model.skeleton import UIPRMD_KINECT, VICON_PLUGIN_GAIT_39, Topology
 from ._text import cut_short, parse_floats, read_text, recording_meta
 
 __all__ = ["read_uiprmd_kinect", "read_uiprmd_vicon", "uiprmd_pair"]

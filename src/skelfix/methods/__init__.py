@@ -33,8 +33,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import MethodError
-from ..skeleton import Topology
-from ._jit import COMPILED
+from ..model.jit import COMPILED
+from ..model.skeleton import Topology
 from .base import Stage
 from .baselines import (
     HOLT_PRESETS,

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ._jit import Arr
+from ..model.jit import Arr
 
 __all__ = ["BONE_CV", "HOLD", "JOINT_CV", "FloatArray", "Stage", "finite_points"]
 

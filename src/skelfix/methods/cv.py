@@ -21,7 +21,7 @@ array view (a reference count taken and given back) per point per frame, most of
 
 from __future__ import annotations
 
-from ._jit import Arr, jit_noalloc
+from ..model.jit import Arr, jit_noalloc
 
 __all__ = ["cv_predict", "cv_start", "cv_update"]
 

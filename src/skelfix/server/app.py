@@ -27,8 +27,8 @@ from urllib.parse import urlparse
 from aiohttp import WSMsgType, web
 
 from ..formats import read
-from ..mapping import to_kinect_v2
-from ..recording import Recording
+from ..model.mapping import to_kinect_v2
+from ..model.recording import Recording
 from ..sources import apaced, frames, simulated
 from ..sources.ingest import UdpIngest, ingest_websocket, kernel_drops
 from .hub import Client, Hub

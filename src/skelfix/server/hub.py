@@ -22,11 +22,11 @@ import numpy.typing as npt
 
 from ..formats.table import TableWriter
 from ..methods import live_method_names, parse_method
-from ..metrics import p50_p99, percentile, rate_hz
+from ..model.metrics import p50_p99, percentile, rate_hz
+from ..model.skeleton import KINECT_V2
 from ..pipeline import BodyFrame, LivePipeline
-from ..room import FloorEstimator
-from ..skeleton import KINECT_V2
-from .wire import DETAIL_EVERY, DROP_REASONS, ViewBody, encode_frame, frame_json, schema
+from ..scene.room import FloorEstimator
+from .feed import DETAIL_EVERY, DROP_REASONS, ViewBody, encode_frame, frame_json, schema
 
 __all__ = ["Client", "Hub", "Recorder"]
 

@@ -29,11 +29,11 @@ from typing import Any
 
 from aiohttp import web
 
-from ..metrics import p50_p99
+from ..model.metrics import p50_p99
 from .app import HUB, OPTS, STATIC, ServeOptions, _favicon, _guard, _index, viewer_session
+from .feed import DROP_REASONS
 from .hub import Client
 from .nats_link import check_room, connect, jetstream_missing, no_jetstream, stream_name, subject
-from .wire import DROP_REASONS
 
 __all__ = ["Relay", "RelayRoom", "Replay", "make_relay_app", "relay"]
 
@@ -200,7 +200,7 @@ class Relay:
             except Exception as e:  # no publisher yet
                 log.info("room %s: no config from its publisher (%s)", room.name, e)
         if room.config is None:
-            from .wire import schema
+            from .feed import schema
 
             return {"type": "config", "version": 1, "wire": schema(), "room": None,
                     "method": None, "methods": []}  # fmt: skip

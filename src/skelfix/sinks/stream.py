@@ -10,9 +10,9 @@ import numpy as np
 import numpy.typing as npt
 
 from ..formats import read
-from ..mapping import to_kinect_v2
+from ..model.mapping import to_kinect_v2
 from ..pipeline import clean
-from ..room import FloorEstimator, room_frame
+from ..scene.room import FloorEstimator, room_frame
 from ..sources.replay import paced
 
 __all__ = ["Sink", "stream"]

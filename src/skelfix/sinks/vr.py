@@ -1,7 +1,7 @@
 """Into VR engines over OSC/UDP: VMC protocol, VRChat OSC trackers, SteamVR through VMT.
 
 All three take a cleaned body in the room frame (metres, floor at y = 0, see
-:mod:`skelfix.room`) and send Unity-frame poses (:func:`skelfix.sinks.avatar.to_unity`).
+:mod:`skelfix.scene.room`) and send Unity-frame poses (:func:`skelfix.scene.avatar.to_unity`).
 Messages are encoded by python-osc; bundles are framed here as OSC 1.0 states them (a
 python-osc bundle re-parses every message it is given: 1.3 of a VMC frame's 4 ms on a 2 GHz
 core). Datagrams stay under :data:`MAX_DATAGRAM` bytes (bundles are split).
@@ -37,8 +37,8 @@ from urllib.parse import urlparse
 import numpy as np
 import numpy.typing as npt
 
-from ..skeleton import KINECT_V2
-from .avatar import (
+from ..model.skeleton import KINECT_V2
+from ..scene.avatar import (
     BONE_INDEX,
     BONES,
     bone_offsets,

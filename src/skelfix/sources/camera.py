@@ -28,9 +28,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..metrics import p50_p99, rate_hz
-from ..recording import Body, Recording, State
-from ..skeleton import KINECT_V2
+from ..model.metrics import p50_p99, rate_hz
+from ..model.recording import Body, Recording, State
+from ..model.skeleton import KINECT_V2
 from .mediapipe_pose import CameraError, PoseBody, PoseEstimator, PoseSettings
 
 __all__ = [

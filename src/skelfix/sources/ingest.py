@@ -1,7 +1,7 @@
 """Network ingest: frames from capture bridges on other machines (UDP datagrams to
 ``--listen udp://HOST:PORT`` and text messages to the ``/ingest`` WebSocket).
 
-Message format: :mod:`skelfix.server.wire`. A message that does not parse, or whose time does
+Message format: :mod:`skelfix.server.feed`. A message that does not parse, or whose time does
 not move forward, is dropped and counted by reason (the hub's ``drops``); nothing raises.
 """
 
@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from ..server.wire import IngestError, parse_ingest
+from ..server.feed import IngestError, parse_ingest
 
 if TYPE_CHECKING:
     from aiohttp import web

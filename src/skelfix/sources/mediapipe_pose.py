@@ -9,7 +9,7 @@ camera's intrinsics (:class:`Intrinsics`; by default from the frame size and a h
 of view), by weighted linear least squares — for each landmark
 ``fx·(X + tx) − (u − cx)·(Z + tz) = 0`` and the same in y. The body is then turned into Kinect
 camera space (+X to the sensor's left, +Y up: ``(−x, −y, z)``) and mapped onto Kinect v2 joints
-(:mod:`skelfix.mapping`).
+(:mod:`skelfix.model.mapping`).
 
 Tracking states (:func:`landmark_states`), per landmark, thresholds in :class:`PoseSettings`:
 ``visibility ≥ tracked_visibility`` and inside the image → ``Tracked``;
@@ -33,9 +33,9 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import SkelfixError
-from ..mapping import to_kinect_v2
-from ..recording import Body, Recording, State
-from ..skeleton import BLAZEPOSE, blazepose_with_synthetic
+from ..model.mapping import to_kinect_v2
+from ..model.recording import Body, Recording, State
+from ..model.skeleton import BLAZEPOSE, blazepose_with_synthetic
 
 __all__ = [
     "CameraError",

@@ -16,7 +16,7 @@ from collections.abc import AsyncIterator, Iterator, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from ..recording import Recording
+from ..model.recording import Recording
 
 __all__ = ["apaced", "frames", "paced", "schedule"]
 

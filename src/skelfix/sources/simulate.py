@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from ..performer import perform
-from ..recording import Recording
-from ..simulator import observe
+from ..model.recording import Recording
+from ..synth.performer import perform
+from ..synth.simulator import observe
 
 __all__ = ["simulated"]
 

@@ -27,8 +27,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
-from .._jit import P_TRACKED, P_UNTRACKED, S_INFERRED, Arr, jit
-from .._vec3 import finite3
+from ...model.jit import P_TRACKED, P_UNTRACKED, S_INFERRED, Arr, jit
+from ...model.vec3 import finite3
 from ..base import FloatArray, Stage
 
 __all__ = ["HOLT_PRESETS", "HoltFilter", "HoltParams", "holt_kernel"]

@@ -13,8 +13,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
-from .._jit import P_TRACKED, P_UNTRACKED, Arr, jit_noalloc
-from .._vec3 import finite3
+from ...model.jit import P_TRACKED, P_UNTRACKED, Arr, jit_noalloc
+from ...model.vec3 import finite3
 from ..base import FloatArray, Stage
 
 __all__ = ["LerpFilter", "LerpParams", "lerp_kernel"]

@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ...skeleton import Topology
-from .._jit import P_PREDICTED, P_UNTRACKED, Arr, jit_kernel, jit_noalloc
+from ...model.jit import P_PREDICTED, P_UNTRACKED, Arr, jit_kernel, jit_noalloc
+from ...model.skeleton import Topology
 from ..base import FloatArray, Stage
 from .correction import BoneCorrection, CorrectionParams, correction_kernel, limb_joints
 from .kalman import KalmanParams, KalmanStage, Noise, kalman_kernel

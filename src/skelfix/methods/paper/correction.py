@@ -50,8 +50,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
-from ...skeleton import Topology
-from .._jit import (
+from ...model.jit import (
     INDEX,
     P_ESTIMATED,
     P_FITTED,
@@ -61,6 +60,7 @@ from .._jit import (
     Arr,
     jit_noalloc,
 )
+from ...model.skeleton import Topology
 from ..base import FloatArray, Stage
 
 __all__ = [

@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
-from .._jit import (
+from ...model.jit import (
     P_ESTIMATED,
     P_FITTED,
     P_PREDICTED,

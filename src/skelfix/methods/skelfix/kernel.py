@@ -11,7 +11,7 @@ in the order of :data:`~skelfix.methods.skelfix.params.PARAM_ORDER`; the ``_I*``
 each position.
 
 Inside the per-joint loop points are read by index and vectors pass as three numbers (see
-:mod:`skelfix.methods._vec3`): no array view is made per joint.
+:mod:`skelfix.model.vec3`): no array view is made per joint.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .._jit import (
+from ...model.jit import (
     P_ESTIMATED,
     P_FITTED,
     P_SWAPPED,
@@ -31,7 +31,7 @@ from .._jit import (
     jit_kernel,
     jit_noalloc,
 )
-from .._vec3 import finite3, norm, unit
+from ...model.vec3 import finite3, norm, unit
 from ..cv import cv_predict, cv_start, cv_update
 
 __all__ = [

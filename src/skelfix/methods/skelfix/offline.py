@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ...recording import Body, Recording
-from ...skeleton import Topology
-from .._jit import Arr, jit_noalloc
+from ...model.jit import Arr, jit_noalloc
+from ...model.recording import Body, Recording
+from ...model.skeleton import Topology
 from ..base import FloatArray
 from .params import SkelfixParams
 from .stage import SkelfixTracker

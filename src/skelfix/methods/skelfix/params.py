@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import MethodError
-from .._jit import Arr
+from ...model.jit import Arr
 
 __all__ = ["PARAM_ORDER", "SkelfixParams", "pack"]
 
@@ -18,8 +18,8 @@ class SkelfixParams:
     """Settings of :class:`SkelfixTracker` (metres, seconds; ``accel_psd`` m²/s³).
 
     Defaults were tuned on :func:`skelfix.bench.cases.tuning_cases`: simulated takes of the
-    tuning-only motions (:data:`skelfix.performer.TUNING_MOTIONS`) at the tuning seeds and other
-    body heights — never on the benchmark's motions or seeds, its CMU takes or the real
+    tuning-only motions (:data:`skelfix.synth.performer.TUNING_MOTIONS`) at the tuning seeds and
+    other body heights — never on the benchmark's motions or seeds, its CMU takes or the real
     recordings.
     """
 

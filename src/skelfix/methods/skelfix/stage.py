@@ -9,8 +9,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
-from ...skeleton import KINECT_V2, Topology
-from .._jit import INDEX
+from ...model.jit import INDEX
+from ...model.skeleton import KINECT_V2, Topology
 from ..base import BONE_CV, FloatArray, Stage
 from .kernel import (
     body_lengths,
@@ -73,7 +73,7 @@ _FEET = ("FootLeft", "AnkleLeft", "FootRight", "AnkleRight")
 def _prior(topology: Topology) -> tuple[FloatArray, npt.NDArray[np.uintp]]:
     """The population prior (each bone over body height) and the trunk bones, for Kinect v2;
     none (NaN, empty) for other topologies."""
-    from ...performer import kinect_v2_bone_ratios
+    from ...synth.performer import kinect_v2_bone_ratios
 
     if topology is not KINECT_V2:
         return np.full(topology.n_joints, np.nan), np.zeros(0, dtype=INDEX)
@@ -126,7 +126,7 @@ class SkelfixTracker(Stage):
     ) -> None:
         """``prior``: ``(J,)`` each bone's length over body height, the population prior
         (NaN: none for that bone; default: people as a Kinect v2 measures them,
-        :func:`skelfix.performer.kinect_v2_bone_ratios`, on Kinect v2 only)."""
+        :func:`skelfix.synth.performer.kinect_v2_bone_ratios`, on Kinect v2 only)."""
         if not topology.has_bones:
             raise MethodError(
                 f"method skelfix needs a skeleton with bones; {topology.name} has none (a "
@@ -141,7 +141,7 @@ class SkelfixTracker(Stage):
             )
         self.topology = topology
         self.params = params or SkelfixParams()
-        # Index tables unsigned (:data:`~skelfix.methods._jit.INDEX`); the root is its own parent.
+        # Index tables unsigned (:data:`~skelfix.model.jit.INDEX`); the root is its own parent.
         self.parents = topology.own_parents().astype(INDEX)
         self.mirror = np.asarray(topology.mirror(), dtype=INDEX)
         self.groups = _swap_groups(topology) if self.params.swap_repair else []

@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .frames import CAMERA
-from .recording import Body, Recording, State
-from .skeleton import KINECT_V2
+from ..model.frames import CAMERA
+from ..model.recording import Body, Recording, State
+from ..model.skeleton import KINECT_V2
 
 __all__ = ["REST_OFFSETS_M", "waving"]
 

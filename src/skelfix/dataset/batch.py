@@ -26,10 +26,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import SkelfixError
-from .formats import FORMATS, for_output, read, write
-from .pipeline import clean, clean_many
-from .recording import Recording
+from ..errors import SkelfixError
+from ..formats import FORMATS, for_output, read, write
+from ..model.recording import Recording
+from ..pipeline import clean, clean_many
 
 __all__ = [
     "CHUNK",

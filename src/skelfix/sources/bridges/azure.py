@@ -8,7 +8,7 @@ sends its bodies to ``skelfix serve --listen udp://HOST:PORT`` on any machine.
 as OpenCV) and a ``confidence_level`` (NONE 0, LOW 1: occluded and predicted, MEDIUM 2: the
 highest the SDK gives, HIGH 3: reserved). :func:`from_skeletons` turns them into Kinect v2
 joints in Kinect camera space (metres, ``(−x, −y, z)``; the 32 joints mapped as in
-:mod:`skelfix.mapping`); confidence NONE → NotTracked, LOW → Inferred, MEDIUM and HIGH →
+:mod:`skelfix.model.mapping`); confidence NONE → NotTracked, LOW → Inferred, MEDIUM and HIGH →
 Tracked. The sensor's gravity: its accelerometer sample (m/s², specific force, so pointing up at
 rest), turned into the depth camera's frame by the calibration's accel→depth extrinsic rotation
 (:func:`up_from_accelerometer`), is sent as ``up``; the floor's height is fitted from the feet.
@@ -27,13 +27,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from ..mapping import to_kinect_v2
-from ..recording import Body, Recording, State
-from ..skeleton import AZURE_KINECT
-from .mediapipe_pose import TO_KINECT, CameraError
+from ...model.mapping import to_kinect_v2
+from ...model.recording import Body, Recording, State
+from ...model.skeleton import AZURE_KINECT
+from ..mediapipe_pose import TO_KINECT, CameraError
 
 if TYPE_CHECKING:
-    from ..server.send import BridgeFrame
+    from .send import BridgeFrame
 
 __all__ = ["CONFIDENCE_STATES", "from_skeletons", "run_bridge", "up_from_accelerometer"]
 
@@ -94,7 +94,7 @@ def up_from_accelerometer(
 def run_bridge(to: str, *, seconds: float | None = None) -> int:
     """Send every body frame of the local Azure Kinect (or Orbbec Femto) to ``to``
     (``udp://HOST:PORT``) until Ctrl-C (or ``seconds``); returns the messages sent."""
-    from ..server.send import bridge
+    from .send import bridge
 
     try:
         import pykinect_azure as pykinect

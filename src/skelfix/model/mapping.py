@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from .errors import RecordingError
+from ..errors import RecordingError
 from .recording import Body, Recording, State
 from .skeleton import KINECT_V2
 

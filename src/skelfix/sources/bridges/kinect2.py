@@ -24,12 +24,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from ..recording import State
-from ..skeleton import KINECT_V2
-from .mediapipe_pose import CameraError
+from ...model.recording import State
+from ...model.skeleton import KINECT_V2
+from ..mediapipe_pose import CameraError
 
 if TYPE_CHECKING:
-    from ..server.send import BridgeFrame
+    from .send import BridgeFrame
 
 __all__ = ["JOINT_TYPES", "from_body_frame", "run_bridge"]
 
@@ -84,7 +84,7 @@ def from_body_frame(
 def run_bridge(to: str, *, seconds: float | None = None) -> int:
     """Send every new body frame of the local Kinect v2 to ``to`` (``udp://HOST:PORT``) until
     Ctrl-C (or ``seconds``); returns the number of messages sent."""
-    from ..server.send import bridge
+    from .send import bridge
 
     try:
         from pykinect2 import PyKinectRuntime, PyKinectV2

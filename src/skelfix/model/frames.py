@@ -9,7 +9,7 @@ named by ``Recording.meta["frame"]``:
   in this frame; UI-PRMD Kinect data are brought into it here.
 - ``WORLD`` (``"world_y_up"``): a motion-capture room frame with +Y up (BVH files; Vicon data
   rotated here from its Z-up frame). It has no camera; the simulator places one.
-- ``ROOM`` (``"room_y_up"``): the live room frame (:mod:`skelfix.room`): the floor at y = 0,
+- ``ROOM`` (``"room_y_up"``): the live room frame (:mod:`skelfix.scene.room`): the floor at y = 0,
   +Y up (against gravity), the camera at ``(0, height, 0)`` looking along +Z with its tilt
   removed. A person facing the camera faces −Z and has their left at −X.
 

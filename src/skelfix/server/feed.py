@@ -74,8 +74,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ..methods.base import finite_points
-from ..recording import PROVENANCE_WORDS, STATE_WORDS, State
-from ..skeleton import KINECT_V2
+from ..model.recording import PROVENANCE_WORDS, STATE_WORDS, State
+from ..model.skeleton import KINECT_V2
 
 __all__ = [
     "DROP_REASONS",

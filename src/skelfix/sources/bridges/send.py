@@ -20,11 +20,11 @@ from urllib.parse import urlparse
 import numpy as np
 import numpy.typing as npt
 
-from ..formats import read
-from ..mapping import to_kinect_v2
-from ..recording import Recording
-from ..sinks.vr import resolvable
-from ..sources.replay import apaced, paced
+from ...formats import read
+from ...model.mapping import to_kinect_v2
+from ...model.recording import Recording
+from ...sinks.vr import resolvable
+from ..replay import apaced, paced
 
 log = logging.getLogger("skelfix.send")
 

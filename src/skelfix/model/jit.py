@@ -17,7 +17,7 @@ from typing import Any, TypeVar, cast
 import numpy as np
 import numpy.typing as npt
 
-from ..recording import Provenance, State
+from .recording import Provenance, State
 
 #: a numpy array of any dtype and shape, in kernel signatures (shapes in the docstrings)
 Arr = npt.NDArray[Any]

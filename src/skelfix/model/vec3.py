@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from ._jit import Arr, jit_noalloc
+from .jit import Arr, jit_noalloc
 
 __all__ = ["finite3", "norm", "unit"]
 

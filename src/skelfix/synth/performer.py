@@ -31,12 +31,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from .frames import WORLD
-from .metrics import bone_lengths
-from .recording import Body, Recording, State
-from .rotations import bend_direction
-from .rotations import unit_rows as _unit
-from .skeleton import KINECT_V2
+from ..model.frames import WORLD
+from ..model.metrics import bone_lengths
+from ..model.recording import Body, Recording, State
+from ..model.rotations import bend_direction
+from ..model.rotations import unit_rows as _unit
+from ..model.skeleton import KINECT_V2
 
 __all__ = [
     "KINECT_V2_SHARES",
@@ -56,7 +56,7 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 _J = KINECT_V2.index
-#: the joint each of :attr:`~skelfix.skeleton.Topology.bones` ends at (Kinect v2)
+#: the joint each of :attr:`~skelfix.model.skeleton.Topology.bones` ends at (Kinect v2)
 _BONE_ENDS = np.asarray(KINECT_V2.bones, dtype=np.intp)[:, 1]
 
 
@@ -71,7 +71,7 @@ _RATIOS = {
 #: as a fraction): anthropometric tables put limb segments' share within a few per cent
 PERSON_SPREAD = 0.04
 #: People as a Kinect v2 measures them, calibrated on the shared real files
-#: (:func:`skelfix.calibration.segment_shares`: each tracked bone's median length against the
+#: (:func:`skelfix.synth.calibration.segment_shares`: each tracked bone's median length against the
 #: trunk, SpineBase to Neck, as a share of the averages; 12 bodies in 10 takes): per segment, (the
 #: median share, rounded, and its spread between bodies, a standard deviation as a fraction,
 #: about nine tenths of the real files', which the camera's own scatter widens). The camera

@@ -3,7 +3,7 @@
 Kinect camera space has no floor. :class:`FloorEstimator` collects what the cleaned bodies say
 about it and fits the floor as a plane in camera space, ``n·p + h = height of p above the
 floor`` (``n`` the unit up vector, ``h`` the camera's height). From it :meth:`to_room` maps
-camera space into the room frame (:data:`skelfix.frames.ROOM`: floor at y = 0, +Y up, the
+camera space into the room frame (:data:`skelfix.model.frames.ROOM`: floor at y = 0, +Y up, the
 camera at ``(0, h, 0)`` looking along +Z with its tilt removed).
 
 Where each part comes from, best first:
@@ -34,9 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from .frames import CAMERA, ROOM
-from .recording import Recording, State
-from .skeleton import KINECT_V2
+from ..model.frames import CAMERA, ROOM
+from ..model.recording import Recording, State
+from ..model.skeleton import KINECT_V2
 
 __all__ = [
     "ANKLE_JOINT_HEIGHT_M",
@@ -358,7 +358,7 @@ class FloorEstimator:
 
 
 def room_frame(rec: Recording, floor: FloorEstimator | None = None) -> Recording:
-    """The recording in the room frame (:data:`skelfix.frames.ROOM`), every body, the floor
+    """The recording in the room frame (:data:`skelfix.model.frames.ROOM`), every body, the floor
     fitted over all its frames: into ``floor`` when given (parts set by hand stay as set),
     from the recording's own ``meta["floor_plane"]`` when it has one. A recording already in
     the room frame is returned as it is; one in another frame is refused."""

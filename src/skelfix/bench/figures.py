@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .errors import SkelfixError
-from .pipeline import clean
-from .recording import Body, Provenance, Recording, State
+from ..errors import SkelfixError
+from ..model.recording import Body, Provenance, Recording, State
+from ..pipeline import clean
 
 __all__ = ["correction_figure", "overlap_figure"]
 

@@ -14,12 +14,12 @@ Mapped bones (:data:`BONES`): Hips, Spine, Chest, Neck, Head, and per side Shoul
 LowerArm, Hand, UpperLeg, LowerLeg, Foot. Bones the camera has no joints for — UpperChest, Toes,
 fingers, eyes, jaw — are not produced: receivers keep them at their rest pose, and Chest carries
 the whole upper-spine turn. Other topologies reach these bones through
-:func:`skelfix.mapping.to_kinect_v2` (Kinect v1, Azure Kinect, BlazePose, CMU BVH).
+:func:`skelfix.model.mapping.to_kinect_v2` (Kinect v1, Azure Kinect, BlazePose, CMU BVH).
 
-Frames here are skelfix's room frame (:data:`skelfix.frames.ROOM`): right-handed, +Y up,
+Frames here are skelfix's room frame (:data:`skelfix.model.frames.ROOM`): right-handed, +Y up,
 metres, the rest pose facing −Z with its left at −X (as a person facing the camera).
 :func:`to_unity` converts positions and rotations into Unity's frame through
-:data:`skelfix.frames.ENGINE_FRAMES` (the one statement of it): the rest pose then faces +Z
+:data:`skelfix.model.frames.ENGINE_FRAMES` (the one statement of it): the rest pose then faces +Z
 with its left at −X, as every Unity humanoid does.
 """
 
@@ -30,10 +30,10 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ..frames import engine_positions, engine_rotations
-from ..methods._jit import Arr, jit_noalloc
-from ..methods._vec3 import norm
-from ..skeleton import KINECT_V2
+from ..model.frames import engine_positions, engine_rotations
+from ..model.jit import Arr, jit_noalloc
+from ..model.skeleton import KINECT_V2
+from ..model.vec3 import norm
 
 __all__ = [
     "BONES",

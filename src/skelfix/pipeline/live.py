@@ -22,13 +22,13 @@ from typing import Any, overload
 import numpy as np
 import numpy.typing as npt
 
-from .errors import RecordingError
-from .frames import CAMERA
-from .methods import make_method, parse_method
-from .methods.base import FloatArray, Stage
-from .methods.skelfix import smooth_many
-from .recording import Body, Provenance, Recording, State
-from .skeleton import KINECT_V2, TOPOLOGIES, Topology, topology_by_name
+from ..errors import RecordingError
+from ..methods import make_method, parse_method
+from ..methods.base import FloatArray, Stage
+from ..methods.skelfix import smooth_many
+from ..model.frames import CAMERA
+from ..model.recording import Body, Provenance, Recording, State
+from ..model.skeleton import KINECT_V2, TOPOLOGIES, Topology, topology_by_name
 
 __all__ = ["BodyFrame", "LivePipeline", "clean", "clean_many", "warm_up"]
 
@@ -74,8 +74,8 @@ class LivePipeline:
     """A method applied live, per body id: :meth:`push` once per camera frame, :meth:`sample`
     at any render time after it (the display's rate, between camera frames).
 
-    ``topology`` is a :class:`~skelfix.skeleton.Topology` or its name (``"kinect_v2"``); a body
-    not seen for ``drop_after_s`` seconds is forgotten and starts afresh when it comes back.
+    ``topology`` is a :class:`~skelfix.model.skeleton.Topology` or its name (``"kinect_v2"``);
+    a body not seen for ``drop_after_s`` seconds is forgotten and starts afresh when it comes back.
     """
 
     method: str = "skelfix"
@@ -384,7 +384,7 @@ def clean(
 ) -> Recording | FloatArray:
     """Clean a recording, or one body's positions, with ``method`` (names: ``skelfix methods``).
 
-    ``data`` is a :class:`~skelfix.recording.Recording` (returned cleaned, every body), or an
+    ``data`` is a :class:`~skelfix.model.recording.Recording` (returned cleaned, every body), or an
     array ``(T, J, 3)`` of metres (NaN: missing) for one body of ``topology`` (a topology or
     its name; by default the one with ``J`` joints), at ``times`` ``(T,)`` s (default 30 Hz)
     with Kinect ``states`` ``(T, J)`` (default: tracked where finite) — returned as an array
@@ -429,7 +429,7 @@ def warm_up(methods: Sequence[str] = ("skelfix", "paper")) -> None:
     offline and at a display rate, on a 1 s synthetic take, and the avatar's bone frames:
     ``scripts/setup`` does it so that the first live session does not wait ~20 s for the
     compiler."""
-    from .synthetic import waving
+    from ..synth.waving import waving
 
     rec = waving(seconds=1.0, seed=0)
     body = rec.bodies[0]
@@ -440,6 +440,6 @@ def warm_up(methods: Sequence[str] = ("skelfix", "paper")) -> None:
         for f in range(3):
             live.process(float(rec.times[f]), {"w": BodyFrame(body.positions[f], body.states[f])})
         live.sample(float(rec.times[2]) + 0.01)
-    from .sinks.avatar import bone_rotations  # the VR outputs' and BVH files' bone frames
+    from ..scene.avatar import bone_rotations  # the VR outputs' and BVH files' bone frames
 
     bone_rotations(body.positions[:1])

@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .metrics import BoneCV, bone_length_cv
-from .recording import Body, Recording, State
-from .skeleton import KINECT_V2
+from ..model.metrics import BoneCV, bone_length_cv
+from ..model.recording import Body, Recording, State
+from ..model.skeleton import KINECT_V2
 
 __all__ = [
     "FOOT_FAR_DEG",
@@ -72,7 +72,7 @@ class CameraStats:
     inferred_length_ratio: float
     #: the long limb bones (upper and lower arms and legs) against the trunk (SpineBase to Neck),
     #: each bone's median tracked length over the trunk's, as a share of the same in the adult
-    #: averages (:func:`~skelfix.performer.bone_ratios`); median over bodies and bones; 1: the
+    #: averages (:func:`~skelfix.synth.performer.bone_ratios`); median over bodies and bones; 1: the
     #: averages' proportions. Kinect v2 only (NaN for other skeletons)
     limb_proportion: float
     #: the share of feet (each body's two) that the camera turns far: more than
@@ -149,11 +149,11 @@ def _limb_proportion(rec: Recording) -> float:
 
 
 def segment_shares(recs: Sequence[Recording]) -> dict[str, tuple[float, float, int]]:
-    """Per segment of :data:`skelfix.performer.SEGMENT_BONES`, people as the camera of
+    """Per segment of :data:`skelfix.synth.performer.SEGMENT_BONES`, people as the camera of
     ``recs`` (Kinect v2) measures them: (the median over bodies of the segment's share, as in
     :attr:`CameraStats.limb_proportion` — its bones' mean in each body —, the standard deviation
     of that share between bodies, the number of bodies that measured it). The figures behind
-    :data:`skelfix.performer.KINECT_V2_SHARES`."""
+    :data:`skelfix.synth.performer.KINECT_V2_SHARES`."""
     from .performer import SEGMENT_BONES
 
     per: dict[str, list[float]] = {k: [] for k in SEGMENT_BONES}

@@ -7,7 +7,7 @@ adds, each seeded and set by :class:`SimParams`:
 
 - **camera placement** (:class:`Camera`): height, distance and lateral offset from the
   performer's start, aimed at the pelvis (so tilted down);
-- **noise**: shaped as the shared real Kinect v2 files show it (:mod:`skelfix.calibration`,
+- **noise**: shaped as the shared real Kinect v2 files show it (:mod:`skelfix.synth.calibration`,
   a tracked joint's frame-to-frame second difference: median 0.9–8.7 mm, 99th percentile
   61–235 mm): a little white noise, a slow error that changes smoothly, and rare "pops" — a
   joint put off by a centimetre or two for a couple of frames; all growing with depth, larger
@@ -20,7 +20,7 @@ adds, each seeded and set by :class:`SimParams`:
   the shoulders and hips, then elbows, wrists and knees (``placement_factor``);
 - **foot placement**: the camera turns some feet's ankle-to-foot step about the vertical, for
   the whole take, and shortens it (the shared real files, per foot and take,
-  :func:`~skelfix.calibration.foot_turns`: 17 of 24 feet within 20 degrees of straight, four
+  :func:`~skelfix.synth.calibration.foot_turns`: 17 of 24 feet within 20 degrees of straight, four
   turned 74–100 degrees, steps 35–138 mm against the body's ~100) — a slow error too;
 - **proportion drift**: a slow Ornstein–Uhlenbeck bias per joint, so bone lengths wander;
 - **occlusion** (by its own body and by other people in the room): each joint's line of sight
@@ -40,7 +40,7 @@ adds, each seeded and set by :class:`SimParams`:
 - **dropped frames** and **timestamp jitter**.
 
 The calibration of these defaults against the shared real Kinect v2 recordings is in
-:mod:`skelfix.calibration`.
+:mod:`skelfix.synth.calibration`.
 """
 
 from __future__ import annotations
@@ -51,10 +51,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import numpy.typing as npt
 
-from .errors import RecordingError
-from .frames import CAMERA, WORLD
-from .recording import Body, Recording, State
-from .skeleton import KINECT_V2
+from ..errors import RecordingError
+from ..model.frames import CAMERA, WORLD
+from ..model.recording import Body, Recording, State
+from ..model.skeleton import KINECT_V2
 
 __all__ = ["CAMERAS", "Camera", "SimParams", "observe"]
 

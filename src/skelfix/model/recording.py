@@ -4,7 +4,8 @@ Shape rule, stated once: **the first dimension of every array is time**, the las
 array is xyz. For a recording of ``T`` frames and a topology of ``J`` joints, each body holds
 
 - ``positions``: ``(T, J, 3)`` float64, metres, in the recording's frame
-  (see :mod:`skelfix.frames`); ``NaN`` wherever the joint has no position (never ``(0, 0, 0)``);
+  (see :mod:`skelfix.model.frames`);
+  ``NaN`` wherever the joint has no position (never ``(0, 0, 0)``);
 - ``states``: ``(T, J)`` int8, the Kinect tracking state (:class:`State`); ``NOT_TRACKED`` where
   the body is absent;
 - ``present``: ``(T,)`` bool, the frames in which the body exists;
@@ -26,7 +27,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .errors import RecordingError
+from ..errors import RecordingError
 from .skeleton import Topology
 
 __all__ = [
@@ -128,7 +129,7 @@ class Recording:
     """Bodies of one topology over common timestamps, plus metadata.
 
     ``meta`` keys used by skelfix: ``format`` (reader name), ``source`` (path), ``frame``
-    (coordinate frame, see :mod:`skelfix.frames`), ``units`` (always ``"m"`` inside),
+    (coordinate frame, see :mod:`skelfix.model.frames`), ``units`` (always ``"m"`` inside),
     ``frame_rate_hz`` (nominal rate when the format states one), ``has_states`` (whether the
     source gave tracking states; when false every present joint is marked tracked).
     """

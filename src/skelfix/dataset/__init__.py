@@ -1,0 +1,1 @@
+"""Whole folders of recordings: cleaning with jobs or Dask, resume and reports."""

@@ -1,0 +1,1 @@
+"""Where the body is: the room's floor, the avatar's bone frames."""
