@@ -15,9 +15,9 @@ import pytest
 import skelfix
 from skelfix.model.recording import State
 from skelfix.model.skeleton import KINECT_V2
-from skelfix.server.feed import parse_ingest
 from skelfix.sources.bridges import azure, kinect2
 from skelfix.sources.bridges.send import ingest_message
+from skelfix.sources.ingest_schema import parse_ingest
 
 J = KINECT_V2.index
 

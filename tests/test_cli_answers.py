@@ -111,9 +111,9 @@ CASES = [
     (["calibrate", "--data", "/nonexistent"], 2, r"--data /nonexistent: no such folder"),
     (["figure", "{take}", "-o", "{png}", "--joint", "HandRight"], 2,
      r"--joint draws a joint's path in figure 3: give --overlap K too"),
-    (["convert", "{two}", "{bvh}"], 2, r"bvh holds one body .* choose one with --body \(ids: "),
+    (["convert", "{two}", "{bvh}"], 2, r"bvh holds one body .* choose one \(ids: .*\) \(--body\)"),
     (["convert", "{two}", "{bvh}", "--body", "7"], 0, r"wrote .*\(bvh, \d+ frames, 1 body\)"),
-    (["info", "{noext}"], 2, r"give it with --from \(info: --format\)"),
+    (["info", "{noext}"], 2, r"name it, one of .* \(--from; info: --format\)"),
     (["send", "{take}", "--to", "udp://127.0.0.1:{closed}", "--speed", "0"], 0,
      r"sent \d+ frames .*UDP cannot confirm that anything received them"),
 ]  # fmt: skip
@@ -308,7 +308,8 @@ def test_a_marker_set_is_refused_by_skelfix_with_the_methods_that_take_it(
     code, line = _one_line(capsys, argv)
     assert code == 2
     assert "needs a skeleton with bones" in line
-    assert "--method paper-kalman" in line
+    assert "the paper-kalman or one-euro method" in line
+    assert line.endswith("(--method)")
     code, _ = _one_line(capsys, [*argv, "--method", "paper-kalman"])
     assert code == 0
     out = skelfix.read(tmp_path / "out.csv")

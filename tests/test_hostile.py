@@ -131,7 +131,7 @@ def test_ids_made_up_without_end_are_forgotten() -> None:
 
 
 def test_recorded_ids_and_times_read_back(tmp_path: Path) -> None:
-    from skelfix.server.hub import Recorder
+    from skelfix.sinks.recorder import Recorder
 
     rec = Recorder(tmp_path / "take")
     from skelfix.pipeline import BodyFrame

@@ -7,14 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from skelfix.server.feed import (
-    MAX_INGEST_BYTES,
-    IngestError,
-    ViewBody,
-    decode_frame,
-    encode_frame,
-    parse_ingest,
-)
+from skelfix.server.feed import ViewBody, decode_frame, encode_frame
+from skelfix.sources.ingest_schema import MAX_INGEST_BYTES, IngestError, parse_ingest
 
 
 def _body(rng: np.random.Generator) -> ViewBody:
@@ -105,7 +99,7 @@ def test_good_ingest() -> None:
 def test_fast_joint_parsing_agrees_with_the_checked_path() -> None:
     """The array fast path of ``parse_ingest`` gives what the joint-by-joint path gives, and
     leaves every doubtful message (NaN, booleans, strings, partial nulls) to it."""
-    from skelfix.server.feed import _joints_checked, _joints_fast
+    from skelfix.sources.ingest_schema import _joints_checked, _joints_fast
 
     rng = np.random.default_rng(8)
     for _ in range(300):

@@ -244,7 +244,7 @@ def test_offline_smoother_refuses_the_live_path() -> None:
     with pytest.raises(ValueError, match="cannot run live"):
         LivePipeline("skelfix-offline", KINECT_V2)
     obs, _ = _take(seconds=2.0)
-    with pytest.raises(ValueError, match="drop --rate"):
+    with pytest.raises(ValueError, match="give no rate"):
         clean(obs, "skelfix-offline", rate=90.0)
 
 
@@ -736,7 +736,9 @@ def test_a_skeleton_of_several_trees_is_refused_not_cleaned_to_nan() -> None:
     pos = rest + rng.normal(size=(n, 5, 3)) * 0.003
     states = np.full((n, 5), State.TRACKED, dtype=np.int8)
     rec = Recording(np.arange(n) / 30.0, forest, [Body("0", pos, states, np.ones(n, bool))])
-    with pytest.raises(MethodError, match=r"needs one tree.*\(root0, root1, m\).*--method paper"):
+    with pytest.raises(
+        MethodError, match=r"needs one tree.*\(root0, root1, m\).*paper or paper-kalman"
+    ):
         clean(rec, "skelfix")
     with pytest.raises(MethodError, match="needs one tree"):
         LivePipeline("skelfix", forest)

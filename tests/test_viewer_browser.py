@@ -115,3 +115,51 @@ def test_rendered_frames_keep_bone_lengths_between_camera_frames() -> None:
           f"{max(spreads) * 1000:.2f} mm")  # fmt: skip
     assert predicted > 0
     assert max(spreads) < 0.001
+
+
+async def _golden_in_page(url: str, golden: dict[str, object]) -> list[dict[str, object]]:
+    async with playwright_api.async_playwright() as p:
+        browser = await p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = await browser.new_page(viewport={"width": 320, "height": 200})
+        await page.goto(url)
+        await page.wait_for_function("window.skelfixStats && window.skelfixStats.framesIn > 0",
+                                     timeout=60_000)  # fmt: skip
+        out: list[dict[str, object]] = await page.evaluate(
+            """([hex, dt]) => {
+                const bytes = new Uint8Array(hex.match(/../g).map((h) => parseInt(h, 16)));
+                const frame = window.skelfixWire.decode(bytes.buffer);
+                return frame.bodies.map((body) => {
+                    const cur = { ...body };
+                    if (body.model === 2) window.skelfixWire.trackLengths({}, cur);
+                    const out = new Float32Array(body.J * 3);
+                    window.skelfixWire.predict(cur, dt, out);
+                    return { number: body.number, model: body.model,
+                             ok: Array.from(body.cleanOk), positions: Array.from(out),
+                             t: frame.t, seq: frame.seq };
+                });
+            }""",
+            [golden["frame_hex"], golden["dt"]],
+        )
+        await browser.close()
+    return out
+
+
+def test_the_viewers_prediction_matches_the_golden_wire_vector() -> None:
+    """The page's own decoder and prediction (viewer.js, in Chromium) on the golden frame give
+    the golden joints (float32 there), as pytest's check of the Python side does."""
+    import json
+
+    golden = json.loads((Path(__file__).parent / "golden" / "wire.json").read_text())
+    with running_server("--simulate", "arm-raise") as (base, _):
+        bodies = asyncio.run(_golden_in_page(base + "/", golden))
+    assert len(bodies) == len(golden["bodies"])
+    for got, want in zip(bodies, golden["bodies"], strict=True):
+        assert (got["number"], got["model"]) == (want["number"], want["model"])
+        assert (got["t"], got["seq"]) == (golden["t"], golden["seq"])
+        pos = np.asarray(got["positions"], dtype=float).reshape(-1, 3)
+        for j, expected in enumerate(want["predicted"]):
+            if expected is None:
+                assert got["ok"][j] != 0, f"joint {j} has no position and must not be drawn"
+            else:
+                assert got["ok"][j] == 0
+                np.testing.assert_allclose(pos[j], expected, atol=2e-5)

@@ -7,9 +7,17 @@ Hierarchy::
     │   └── TruncatedFileError   the file ends early; ``partial`` holds what was read
     ├── UnknownFormatError       no reader or writer for the file / name given
     ├── RecordingError           a recording breaks the data model's rules
-    └── MethodError              an unknown method, preset or setting, or a bad value for one
+    ├── MethodError              an unknown method, preset or setting, or a bad value for one
+    ├── ConfigError              an option or argument out of its range, or malformed
+    │   └── UnknownNameError     no joint, topology, motion ... of that name (also a KeyError)
+    ├── MissingExtraError        an optional dependency is not installed; names the extra
+    ├── CameraError              a camera or video that cannot be opened or read
+    └── IngestError              a message from a capture bridge refused; ``reason`` says why
 
-The command line turns any :class:`SkelfixError` into exit code 2 and a one-line message.
+Those that are also a :class:`ValueError` (or :class:`KeyError`, :class:`ModuleNotFoundError`)
+are so for callers that catch the builtin. The command line turns any :class:`SkelfixError`, and
+an :class:`OSError`, into exit code 2 and a one-line message; anything else is a bug and shows
+its traceback.
 """
 
 from __future__ import annotations
@@ -20,17 +28,27 @@ if TYPE_CHECKING:
     from .model.recording import Recording
 
 __all__ = [
+    "CameraError",
+    "ConfigError",
     "FormatError",
+    "IngestError",
     "MethodError",
+    "MissingExtraError",
     "RecordingError",
     "SkelfixError",
     "TruncatedFileError",
     "UnknownFormatError",
+    "UnknownNameError",
 ]
 
 
 class SkelfixError(Exception):
-    """Base class of the errors skelfix raises on purpose."""
+    """Base class of the errors skelfix raises on purpose. ``parameter``: the argument or
+    setting at fault, when one is (a front end names its own option for it)."""
+
+    def __init__(self, *args: object, parameter: str | None = None) -> None:
+        super().__init__(*args)
+        self.parameter = parameter
 
 
 class RecordingError(SkelfixError, ValueError):
@@ -39,6 +57,36 @@ class RecordingError(SkelfixError, ValueError):
 
 class MethodError(SkelfixError, ValueError):
     """A method spec names no method, preset or setting, or gives a setting a bad value."""
+
+
+class ConfigError(SkelfixError, ValueError):
+    """An option, setting or argument is malformed or out of its range; the message names the
+    parameter (not a command-line flag) and what it accepts."""
+
+
+class UnknownNameError(ConfigError, KeyError):
+    """No joint, topology, motion or other named thing of that name; the message lists the
+    known ones."""
+
+    def __str__(self) -> str:  # KeyError's own quotes the message
+        return str(self.args[0]) if self.args else ""
+
+
+class MissingExtraError(SkelfixError, ModuleNotFoundError):
+    """An optional dependency is not installed; the message names the extra that brings it."""
+
+
+class CameraError(SkelfixError):
+    """A camera or video that cannot be opened or read, or a missing camera extra."""
+
+
+class IngestError(SkelfixError, ValueError):
+    """A message from a capture bridge was refused; ``reason`` is one of the ingest schema's
+    drop reasons (:data:`skelfix.sources.ingest_schema.DROP_REASONS`)."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        self.reason = reason
+        super().__init__(f"{reason}: {detail}")
 
 
 class UnknownFormatError(SkelfixError, ValueError):
@@ -61,6 +109,7 @@ class FormatError(SkelfixError, ValueError):
         frame: int | None = None,
         expected: str | None = None,
         found: str | None = None,
+        parameter: str | None = None,
     ) -> None:
         self.path = path
         self.line = line
@@ -68,7 +117,7 @@ class FormatError(SkelfixError, ValueError):
         self.expected = expected
         self.found = found
         self.reason = message
-        super().__init__(self._compose())
+        super().__init__(self._compose(), parameter=parameter)
 
     def _compose(self) -> str:
         where = self.path

@@ -66,6 +66,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: the command line's option for each library parameter an error can name
+FLAGS = {
+    "body": "--body",
+    "fmt": "--from; info: --format",
+    "method": "--method",
+    "rate": "--rate",
+    "tilt_deg": "--tilt",
+}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -76,10 +86,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         code: int = args.func(args)
         return code
-    except (SkelfixError, OSError, KeyError, ValueError, ImportError) as e:
-        text = str(e).strip("'\"") if isinstance(e, KeyError) else str(e)  # KeyError quotes
+    except (SkelfixError, OSError) as e:  # anything else is a bug: its traceback shows
+        text = str(e)
         msg = text.splitlines()[0] if text else type(e).__name__
-        print(f"skelfix: error: {msg}", file=sys.stderr)
+        flag = FLAGS.get(getattr(e, "parameter", None) or "")
+        print(f"skelfix: error: {msg}" + (f" ({flag})" if flag else ""), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

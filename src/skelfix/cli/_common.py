@@ -9,6 +9,7 @@ from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..errors import ConfigError, MissingExtraError
 from ..formats import ReadOptions
 from ..model.skeleton import topology_by_name
 
@@ -79,7 +80,7 @@ def floor_options(args: argparse.Namespace) -> dict[str, Any]:
         try:
             a, b, c, d = (float(v) for v in args.floor.split(","))
         except ValueError:
-            raise ValueError(f"--floor takes A,B,C,D (four numbers), got {args.floor!r}") from None
+            raise ConfigError(f"--floor takes A,B,C,D (four numbers), got {args.floor!r}") from None
         out["plane"] = (a, b, c, d)
     if args.camera_height is not None:
         out["height_m"] = args.camera_height
@@ -175,7 +176,7 @@ def need(module: str, extra: str, what: str) -> None:
     import importlib.util
 
     if importlib.util.find_spec(module) is None:
-        raise ModuleNotFoundError(
+        raise MissingExtraError(
             f"{what} needs {module}: pip install 'skelfix[{extra}]' (or 'skelfix[all]')"
         )
 

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+from ..errors import ConfigError
 from ._common import Subparsers, add_pose_args, need, pose_settings, seconds
 
 __all__ = ["COMMANDS"]
@@ -39,17 +40,17 @@ def _cmd_capture(args: argparse.Namespace) -> int:
     settings = pose_settings(args)
     if args.kind == "video":
         if args.file is None:
-            raise ValueError("capture video needs the video FILE")
+            raise ConfigError("capture video needs the video FILE")
         spec = parse_camera(f"video:{args.file}")
         assert spec.path is not None
         frames = video_frames(spec.path)
     else:
         if args.file is not None:
-            raise ValueError("capture webcam takes no file (the device is --device N)")
+            raise ConfigError("capture webcam takes no file (the device is --device N)")
         spec = parse_camera(f"webcam:{args.device}")
         frames = webcam_frames(args.device, args.seconds)
     if args.output and not Path(args.output).parent.is_dir():
-        raise ValueError(f"cannot write {args.output}: no such folder {Path(args.output).parent}")
+        raise ConfigError(f"cannot write {args.output}: no such folder {Path(args.output).parent}")
     t0 = time.monotonic()
     last = [t0]
 

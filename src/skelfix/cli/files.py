@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..formats import FORMATS, detect_format, for_output, read, write
 from ..formats._text import read_text
 from ..formats.kinect_v1 import read_utkinect_labels
@@ -238,7 +239,7 @@ def _cmd_clean(args: argparse.Namespace) -> int:
     if Path(args.input).is_dir() or any(c in args.input for c in "*?["):
         return _clean_many_files(args)
     if args.jobs != 1 or args.dask or args.report:
-        raise ValueError("--jobs, --dask and --report are for a folder or a glob of files")
+        raise ConfigError("--jobs, --dask and --report are for a folder or a glob of files")
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
     out = _clean_with_progress(rec, args, offline)
     out, note = for_output(out, args.output, args.to, None, False)
@@ -256,12 +257,12 @@ def _clean_many_files(args: argparse.Namespace) -> int:
     from ..dataset.batch import plan, run_tasks, summary
 
     if args.jobs < 1:
-        raise ValueError(f"--jobs takes a number of processes >= 1, got {args.jobs}")
+        raise ConfigError(f"--jobs takes a number of processes >= 1, got {args.jobs}")
     if args.dask:
         need("distributed", "scale", "--dask")
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
-        raise ValueError(f"{outdir} is a file: many recordings go to a folder")
+        raise ConfigError(f"{outdir} is a file: many recordings go to a folder")
     tasks = plan(args.input, outdir, args.method, rate=args.rate, drop_after_s=args.drop_after,
                  to=args.to)  # fmt: skip
     t0 = time.perf_counter()
@@ -353,14 +354,14 @@ def _cmd_figure(args: argparse.Namespace) -> int:
     from ..bench.figures import correction_figure, overlap_figure
 
     if args.joint and not args.overlap:
-        raise ValueError("--joint draws a joint's path in figure 3: give --overlap K too")
+        raise ConfigError("--joint draws a joint's path in figure 3: give --overlap K too")
     if args.overlap < 0:
-        raise ValueError(f"--overlap takes a number of frames >= 1, got {args.overlap}")
+        raise ConfigError(f"--overlap takes a number of frames >= 1, got {args.overlap}")
     rec = read(args.input, args.from_, options=read_options(args))
     if args.frame is None:
         args.frame = max(rec.n_frames // 2 - max(args.overlap, 0) // 2, 0)
     if not 0 <= args.frame < rec.n_frames:
-        raise ValueError(
+        raise ConfigError(
             f"--frame takes 0 to {rec.n_frames - 1} for {args.input}, got {args.frame}"
         )
     out = Path(args.output)

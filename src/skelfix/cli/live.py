@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..errors import ConfigError
 from ..methods import parse_method
 from ..synth.performer import MOTIONS
 from ._common import (
@@ -119,7 +120,7 @@ def _udp_address(text: str | None) -> tuple[str, int] | None:
 
     u = urlparse(text)
     if u.scheme != "udp" or not u.hostname or not u.port:
-        raise ValueError(f"--listen takes udp://HOST:PORT, got {text!r}")
+        raise ConfigError(f"--listen takes udp://HOST:PORT, got {text!r}")
     return u.hostname, u.port
 
 
@@ -154,10 +155,10 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         else (None if args.replay or args.camera or args.no_source else simulate_default)
     )
     if source is not None and source not in MOTIONS:
-        raise ValueError(f"--simulate takes one of {', '.join(MOTIONS)}, got {source!r}")
+        raise ConfigError(f"--simulate takes one of {', '.join(MOTIONS)}, got {source!r}")
     need("aiohttp", "server", "skelfix serve")
     if sum(bool(x) for x in (args.simulate, args.replay, args.camera)) > 1:
-        raise ValueError("--simulate, --replay and --camera are each a source: give one")
+        raise ConfigError("--simulate, --replay and --camera are each a source: give one")
     camera = None
     if args.camera:
         from ..sources.camera import parse_camera
@@ -171,14 +172,14 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
     if args.nats:
         need("nats", "scale", "--nats")
         if not args.nats.startswith(("nats://", "tls://")):
-            raise ValueError(f"--nats takes nats://HOST:PORT, got {args.nats!r}")
+            raise ConfigError(f"--nats takes nats://HOST:PORT, got {args.nats!r}")
     elif args.nats_record:
-        raise ValueError("--nats-record records the room published with --nats URL: give it")
+        raise ConfigError("--nats-record records the room published with --nats URL: give it")
     for path in (args.replay, args.room):
         if path is not None and not Path(path).is_file():
-            raise ValueError(f"no such file: {path}")
+            raise ConfigError(f"no such file: {path}")
     if args.room and Path(args.room).suffix.lower() not in (".glb", ".gltf", ".ply"):
-        raise ValueError(f"--room takes a .glb, .gltf or .ply model, got {args.room}")
+        raise ConfigError(f"--room takes a .glb, .gltf or .ply model, got {args.room}")
     return ServeOptions(
         host=args.host, port=args.port, simulate=source,
         replay=Path(args.replay) if args.replay else None, loop=args.loop,
@@ -264,7 +265,7 @@ def _cmd_send(args: argparse.Namespace) -> int:
 
     if args.bridge is not None:
         if args.file is not None:
-            raise ValueError("give a recording or --from, not both")
+            raise ConfigError("give a recording or --from, not both")
         from ..sources.bridges import azure, kinect2
 
         bridge = kinect2.run_bridge if args.bridge == "kinect2" else azure.run_bridge
@@ -272,7 +273,7 @@ def _cmd_send(args: argparse.Namespace) -> int:
         print(f"sent {n} frames from the {args.bridge} camera to {args.to}")
         return 0
     if args.file is None:
-        raise ValueError("send needs a recording FILE, or --from kinect2|azure")
+        raise ConfigError("send needs a recording FILE, or --from kinect2|azure")
     if not args.to.startswith("udp://"):
         need("aiohttp", "server", "skelfix send over a WebSocket")
     n = send(Path(args.file), args.to, speed=args.speed, loop=args.loop)
@@ -301,7 +302,7 @@ def _cmd_stream(args: argparse.Namespace) -> int:
 
     sinks = _vr_sinks(args)
     if not sinks:
-        raise ValueError("stream needs at least one of --vmc, --vrchat, --vmt")
+        raise ConfigError("stream needs at least one of --vmc, --vrchat, --vmt")
     from ..scene.room import FloorEstimator
 
     n = stream(
@@ -349,13 +350,13 @@ def _cmd_relay(args: argparse.Namespace) -> int:
     from ..server.relay import Replay, relay
 
     if args.rooms is not None and args.rooms != "*":
-        raise ValueError(f"--rooms takes '*' (every room), got {args.rooms!r}; one: --room NAME")
+        raise ConfigError(f"--rooms takes '*' (every room), got {args.rooms!r}; one: --room NAME")
     if not args.nats.startswith(("nats://", "tls://")):
-        raise ValueError(f"--nats takes nats://HOST:PORT, got {args.nats!r}")
+        raise ConfigError(f"--nats takes nats://HOST:PORT, got {args.nats!r}")
     rooms = check_room(args.rooms or args.room or "default")
     replay = None if args.replay is False else Replay(args.replay)
     if replay is not None and rooms == "*":
-        raise ValueError("--replay plays one room's recording: give --room NAME")
+        raise ConfigError("--replay plays one room's recording: give --room NAME")
     opts = ServeOptions(host=args.host, port=args.port, simulate=None, method="raw",
                         allow_origins=args.allow_origin, max_connections=args.max_connections,
                         header_timeout_s=args.header_timeout)  # fmt: skip

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from ..bench.cases import cmu_ground_truth
+from ..errors import ConfigError
 from ..formats import write
 from ..methods import parse_method
 from ..synth.performer import MOTIONS, TUNING_MOTIONS, Proportions, perform
@@ -23,7 +24,7 @@ def _camera(text: str) -> Camera:
     except ValueError:
         parts = []
     if not 2 <= len(parts) <= 4:
-        raise ValueError(
+        raise ConfigError(
             f"--camera takes a name ({', '.join(CAMERAS)}) or DISTANCE,HEIGHT[,OFFSET[,YAW_DEG]]"
             f" in metres, got {text!r}"
         )
@@ -58,7 +59,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             print(name)
         return 0
     if not args.source or not args.output:
-        raise ValueError("simulate needs a MOTION (or BVH file) and -o OUT; --list shows motions")
+        raise ConfigError("simulate needs a MOTION (or BVH file) and -o OUT; --list shows motions")
     if args.source in MOTIONS or args.source in TUNING_MOTIONS:
         gt = perform(
             args.source,
@@ -69,7 +70,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     elif Path(args.source).is_file():
         gt = cmu_ground_truth(Path(args.source))
     else:
-        raise ValueError(f"{args.source}: neither a motion ({', '.join(MOTIONS)}) nor a BVH file")
+        raise ConfigError(f"{args.source}: neither a motion ({', '.join(MOTIONS)}) nor a BVH file")
     obs, truth = observe(gt, camera=_camera(args.camera), seed=args.seed)
     out = Path(args.output)
     truth_path = out.with_name(f"{out.stem}.truth{out.suffix}")

@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import SkelfixError
+from ..errors import ConfigError, MissingExtraError, SkelfixError
 from ..formats import FORMATS, for_output, read, write
 from ..model.recording import Recording
 from ..pipeline import clean, clean_many
@@ -162,10 +162,10 @@ def plan(
     else:
         root = Path(source)
         if not root.is_dir():
-            raise ValueError(f"no such folder: {source}")
+            raise ConfigError(f"no such folder: {source}")
         files = sorted(p for p in root.rglob("*") if p.is_file() and _readable(p))
     if not files:
-        raise ValueError(f"no recordings in {source}")
+        raise ConfigError(f"no recordings in {source}")
     ext = FORMATS[to].extensions[0] if to else ".csv"
     tasks = []
     for f in files:
@@ -300,7 +300,7 @@ def _on_dask(chunks: list[list[CleanTask]], dask: str | Any) -> Iterator[FileRes
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise ModuleNotFoundError(
+        raise MissingExtraError(
             "--dask needs dask.distributed: pip install 'skelfix[scale]'"
         ) from None
     client = Client(dask) if isinstance(dask, str) else dask  # type: ignore[no-untyped-call]

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, TextIO
 
-from ..errors import FormatError, TruncatedFileError, UnknownFormatError
+from ..errors import FormatError, RecordingError, TruncatedFileError, UnknownFormatError
 from ..model.recording import Recording
 from ..model.skeleton import KINECT_V2, TOPOLOGIES, Topology
 from ._text import read_text, suffix
@@ -195,8 +195,8 @@ def detect_format(path: Path, text: str) -> str:
         raise FormatError("empty file", path=str(path), expected="a skeleton recording")
     known = ", ".join(sorted(FORMATS))
     raise UnknownFormatError(
-        f"{path}: cannot tell the format from the name or the content; give it with --from "
-        f"(info: --format), one of {known}"
+        f"{path}: cannot tell the format from the name or the content; name it, one of {known}",
+        parameter="fmt",
     )
 
 
@@ -301,8 +301,9 @@ def for_output(rec: Recording, output: str, to: str | None, body: str | None,
     fmt = to or next((n for n, f in FORMATS.items() if suffix in f.extensions and f.writable), "")
     if fmt in ("bvh", "kinect-csv") and len(rec.bodies) > 1:
         ids = ", ".join(b.id for b in rec.bodies)
-        raise ValueError(f"{fmt} holds one body and {Path(output).name} would lose "
-                         f"{len(rec.bodies) - 1}: choose one with --body (ids: {ids})")  # fmt: skip
+        raise RecordingError(f"{fmt} holds one body and {Path(output).name} would lose "
+                             f"{len(rec.bodies) - 1}: choose one (ids: {ids})",
+                             parameter="body")  # fmt: skip
     note = ""
     unknown = rec.topology.name not in TOPOLOGIES
     if rec.topology is not KINECT_V2 and (

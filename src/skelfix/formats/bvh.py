@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import FormatError, TruncatedFileError
+from ..errors import ConfigError, FormatError, TruncatedFileError
 from ..model.frames import WORLD
 from ..model.recording import Body, Recording, State
 from ..model.rotations import axis_rotation
@@ -265,7 +265,7 @@ def read_bvh(path: Path, text: str, unit_m: float | None = None) -> Recording:
         unit_m = 1.0  # a Kinect v2 skeleton, as skelfix writes it: metres
     scale = CMU_UNIT_M if unit_m is None else float(unit_m)
     if not np.isfinite(scale) or scale <= 0:
-        raise ValueError(f"unit_m must be a positive number of metres, got {unit_m}")
+        raise ConfigError(f"unit_m must be a positive number of metres, got {unit_m}")
     lines = tk.lines
     count_text, ln = _motion_header(lines, tk.motion_line + 1, "Frames:", where)
     n_frames = parse_int(count_text, path=where, line=ln, what="frame count")

@@ -116,7 +116,8 @@ def write_kinect_csv(rec: Recording, out: TextIO) -> None:
     if len(rec.bodies) != 1:
         raise FormatError(
             "Kinect v2 CSV holds exactly one body",
-            expected="1 body (choose one with --body)",
+            expected="1 body (choose one)",
+            parameter="body",
             found=f"{len(rec.bodies)} bodies",
         )
     body = rec.bodies[0]

@@ -238,5 +238,6 @@ def make_method(spec: str, topology: Topology, batch: int = 1) -> Stage:
     except (TypeError, MethodError) as e:
         text = str(e)
         raise MethodError(
-            text if text.startswith("method ") else f"method {m.name}: {text}"
+            text if text.startswith("method ") else f"method {m.name}: {text}",
+            parameter=getattr(e, "parameter", None),
         ) from None

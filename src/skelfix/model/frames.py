@@ -31,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import ConfigError
+
 __all__ = [
     "CAMERA",
     "ENGINE_FRAMES",
@@ -57,7 +59,7 @@ def _engine(name: str) -> npt.NDArray[np.float64]:
     try:
         return ENGINE_FRAMES[name]
     except KeyError:
-        raise ValueError(
+        raise ConfigError(
             f"unknown engine frame {name!r}; known: {', '.join(ENGINE_FRAMES)}"
         ) from None
 

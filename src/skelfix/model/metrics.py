@@ -5,7 +5,6 @@ All functions are pure; positions are ``(T, J, 3)`` metres, states ``(T, J)`` Ki
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,9 +19,6 @@ __all__ = [
     "BoneCV",
     "bone_length_cv",
     "bone_lengths",
-    "p50_p99",
-    "percentile",
-    "rate_hz",
     "state_shares",
 ]
 
@@ -182,26 +178,3 @@ def step_overshoot_pct(out_x: FloatArray, step_m: float) -> float:
     """Peak overshoot of a step response, % of the step (0 when it never passes the target)."""
     peak = float(np.nanmax(out_x))
     return max(0.0, (peak - step_m) / step_m * 100)
-
-
-def percentile(values: Iterable[float], q: float, digits: int | None = None) -> float | None:
-    """The ``q``-th percentile of live figures (latencies, ms), ``None`` when there are none."""
-    v = np.fromiter(values, dtype=np.float64)
-    if v.size == 0:
-        return None
-    out = float(np.percentile(v, q))
-    return round(out, digits) if digits is not None else out
-
-
-def p50_p99(values: Iterable[float], digits: int | None = None) -> dict[str, float | None]:
-    """``{"p50", "p99"}`` of live figures, as ``/metrics`` shows them."""
-    v = list(values)
-    return {"p50": percentile(v, 50, digits), "p99": percentile(v, 99, digits)}
-
-
-def rate_hz(times: Sequence[float]) -> float:
-    """Events per second over a window of their (monotonic) times; 0 with fewer than two."""
-    if len(times) < 2:
-        return 0.0
-    span = times[-1] - times[0]
-    return (len(times) - 1) / span if span > 0 else 0.0

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import ConfigError
+
 __all__ = ["axis_rotation", "bend_direction", "euler_matrix", "unit_rows"]
 
 
@@ -21,7 +23,7 @@ def axis_rotation(axis: str, angle_rad: npt.ArrayLike) -> npt.NDArray[np.float64
     elif ax == "Z":
         m = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
     else:
-        raise ValueError(f"axis must be X, Y or Z, got {axis!r}")
+        raise ConfigError(f"axis must be X, Y or Z, got {axis!r}")
     return np.moveaxis(np.asarray(m, dtype=np.float64), (0, 1), (-2, -1))
 
 

@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import ConfigError, RecordingError, UnknownNameError
+
 __all__ = [
     "AZURE_KINECT",
     "BLAZEPOSE",
@@ -57,19 +59,19 @@ class Topology:
 
     def __post_init__(self) -> None:
         if len(self.joints) != len(self.parents):
-            raise ValueError(
+            raise ConfigError(
                 f"topology {self.name}: {len(self.joints)} joints but {len(self.parents)} parents"
             )
         if len(set(self.joints)) != len(self.joints):
-            raise ValueError(f"topology {self.name}: joint names are not unique")
+            raise ConfigError(f"topology {self.name}: joint names are not unique")
         index = {name: i for i, name in enumerate(self.joints)}
         object.__setattr__(self, "_index", index)
         for i, p in enumerate(self.parents):
             if p < -1 or p >= len(self.joints) or p == i:
-                raise ValueError(f"topology {self.name}: joint {self.joints[i]} has parent {p}")
+                raise ConfigError(f"topology {self.name}: joint {self.joints[i]} has parent {p}")
         for left, right in self.mirror_pairs:
             if left not in index or right not in index:
-                raise ValueError(f"topology {self.name}: mirror pair {left}/{right} unknown")
+                raise ConfigError(f"topology {self.name}: mirror pair {left}/{right} unknown")
         # Every joint must reach a root without a cycle.
         for i in range(len(self.joints)):
             seen = 0
@@ -78,7 +80,7 @@ class Topology:
                 j = self.parents[j]
                 seen += 1
                 if seen > len(self.joints):
-                    raise ValueError(f"topology {self.name}: cycle through {self.joints[i]}")
+                    raise ConfigError(f"topology {self.name}: cycle through {self.joints[i]}")
 
     @property
     def n_joints(self) -> int:
@@ -107,7 +109,7 @@ class Topology:
         try:
             return self._index[joint]
         except KeyError:
-            raise KeyError(f"topology {self.name} has no joint {joint!r}") from None
+            raise UnknownNameError(f"topology {self.name} has no joint {joint!r}") from None
 
     def children(self, joint: int) -> tuple[int, ...]:
         return tuple(j for j, p in enumerate(self.parents) if p == joint)
@@ -382,7 +384,7 @@ def topology_by_name(name: str) -> Topology:
         return TOPOLOGIES[name]
     except KeyError:
         known = ", ".join(sorted(TOPOLOGIES))
-        raise KeyError(f"unknown topology {name!r}; known: {known}") from None
+        raise UnknownNameError(f"unknown topology {name!r}; known: {known}") from None
 
 
 def blazepose_with_synthetic(landmarks: npt.ArrayLike) -> npt.NDArray[np.float64]:
@@ -396,7 +398,7 @@ def blazepose_with_synthetic(landmarks: npt.ArrayLike) -> npt.NDArray[np.float64
     """
     x = np.asarray(landmarks, dtype=np.float64)
     if x.shape[-2:] != (33, 3):
-        raise ValueError(f"expected (..., 33, 3) landmarks, got shape {x.shape}")
+        raise RecordingError(f"expected (..., 33, 3) landmarks, got shape {x.shape}")
     li, ri = BLAZEPOSE.index("left_hip"), BLAZEPOSE.index("right_hip")
     ls, rs = BLAZEPOSE.index("left_shoulder"), BLAZEPOSE.index("right_shoulder")
     mid_hip = 0.5 * (x[..., li, :] + x[..., ri, :])

@@ -22,7 +22,7 @@ from typing import Any, overload
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import RecordingError
+from ..errors import ConfigError, RecordingError
 from ..methods import make_method, parse_method
 from ..methods.base import FloatArray, Stage
 from ..methods.skelfix import smooth_many
@@ -90,7 +90,7 @@ class LivePipeline:
         self._topology: Topology = self.topology
         make_method(self.method, self._topology)  # fail now on a bad spec
         if not self.drop_after_s > 0:
-            raise ValueError(f"drop_after_s must be positive, got {self.drop_after_s}")
+            raise ConfigError(f"drop_after_s must be positive, got {self.drop_after_s}")
 
     def push(self, t: float, bodies: Mapping[str, BodyInput]) -> dict[str, BodyFrame]:
         """One camera frame at ``t`` s (non-decreasing): per body id its positions ``(J, 3)`` m
@@ -101,7 +101,7 @@ class LivePipeline:
     def process(self, t: float, frame: Mapping[str, BodyFrame]) -> dict[str, BodyFrame]:
         """Clean one frame of every body present (``t`` seconds, non-decreasing)."""
         if self.last_t is not None and t < self.last_t:
-            raise ValueError(f"time went backwards: {t} after {self.last_t}")
+            raise RecordingError(f"time went backwards: {t} after {self.last_t}")
         self.last_t = t
         for bid in [b for b, s in self.bodies.items() if t - s.last_seen > self.drop_after_s]:
             del self.bodies[bid]
@@ -110,7 +110,7 @@ class LivePipeline:
         for bid, bf in frame.items():
             # Checked before any state changes: compiled stages index without bounds checks.
             if np.shape(bf.positions) != (j, 3) or np.shape(bf.states) != (j,):
-                raise ValueError(
+                raise RecordingError(
                     f"body {bid}: expected positions ({j}, 3) and states ({j},) for "
                     f"{topo.name}, got {np.shape(bf.positions)} and {np.shape(bf.states)}"
                 )
@@ -142,7 +142,7 @@ class LivePipeline:
 
 def _grid(times: FloatArray, rate_hz: float) -> FloatArray:
     if not rate_hz > 0:
-        raise ValueError(f"rate must be a positive frequency in Hz, got {rate_hz}")
+        raise ConfigError(f"rate must be a positive frequency in Hz, got {rate_hz}")
     n = max(int(np.floor((times[-1] - times[0]) * rate_hz + 1e-9)) + 1, 1)
     grid: FloatArray = times[0] + np.arange(n) / rate_hz
     return grid
@@ -312,7 +312,10 @@ def clean_many(
     spec, kw = parse_method(method)
     if spec.offline:
         if rate_hz is not None:
-            raise ValueError(f"method {spec.name} works at the recording's frames; drop --rate")
+            raise ConfigError(
+                f"method {spec.name} works at the recording's frames; give no rate",
+                parameter="rate",
+            )
         return smooth_many(recordings, topo, kw, method)
     batch = _Batch.stack(recordings)
     n = max(len(batch.slots), 1)

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import ConfigError
 from ..model.frames import CAMERA, ROOM
 from ..model.recording import Recording, State
 from ..model.skeleton import KINECT_V2
@@ -186,16 +187,18 @@ class FloorEstimator:
             n = np.array([a, b, c])
             norm = float(np.linalg.norm(n))
             if not (np.isfinite(norm) and norm > 0 and np.isfinite(d)):
-                raise ValueError(f"a floor plane needs a non-zero normal, got {plane}")
+                raise ConfigError(f"a floor plane needs a non-zero normal, got {plane}")
             self.fixed_normal = n / norm
             if self.fixed_height is None:
                 self.fixed_height = d / norm
         elif tilt_deg is not None:
             if not (np.isfinite(tilt_deg) and abs(tilt_deg) < 90):
-                raise ValueError(f"--tilt must be in (-90, 90) degrees, got {tilt_deg}")
+                raise ConfigError(
+                    f"tilt_deg must be in (-90, 90) degrees, got {tilt_deg}", parameter="tilt_deg"
+                )
             self.fixed_normal = plane_from_tilt(tilt_deg)
         if self.fixed_height is not None and not (0 < self.fixed_height < MAX_RANGE_M):
-            raise ValueError(f"the camera height must be in (0, {MAX_RANGE_M:g}) m, got "
+            raise ConfigError(f"the camera height must be in (0, {MAX_RANGE_M:g}) m, got "
                              f"{self.fixed_height}")  # fmt: skip
         self.floor = FloorFit(np.array([0.0, 1.0, 0.0]), 1.0, "default", 0.0)
         self.rotation = np.eye(3)
@@ -263,7 +266,7 @@ class FloorEstimator:
         n = np.asarray(up, dtype=np.float64)
         norm = float(np.linalg.norm(n))
         if not (np.isfinite(norm) and norm > 0):
-            raise ValueError(f"an up direction needs a non-zero vector, got {up}")
+            raise ConfigError(f"an up direction needs a non-zero vector, got {up}")
         old = self.fixed_normal if self.fixed_source == source else None
         if old is not None and float(np.dot(old, n / norm)) > np.cos(np.radians(0.5)):
             return  # the same within half a degree: no refit
@@ -366,7 +369,7 @@ def room_frame(rec: Recording, floor: FloorEstimator | None = None) -> Recording
     if frame == ROOM:
         return rec
     if frame != CAMERA:
-        raise ValueError(f"the room frame is fitted in camera space; this recording is in {frame}")
+        raise ConfigError(f"the room frame is fitted in camera space; this recording is in {frame}")
     if floor is None:
         plane = rec.meta.get("floor_plane")
         floor = FloorEstimator(capacity=1 << 20, plane=plane, plane_source="the camera's own")

@@ -43,21 +43,7 @@ frame as JSON text instead: ``{"type": "frame", "t", "seq", "bodies": [{"id", "c
 "state", "provenance", "model", "velocity"}]}`` (metres, m/s, ``null`` for none), for
 debugging.
 
-**From capture bridges** (UDP datagrams to ``--listen udp://HOST:PORT``, or text messages to the
-``/ingest`` WebSocket), version 1, UTF-8 JSON, one frame per message, at most
-:data:`MAX_INGEST_BYTES`::
-
-    {"v": 1, "t": 12.345, "topology": "kinect_v2",
-     "bodies": [{"id": "72057594037927936", "joints": [[x, y, z, state], ... 25 ...]}]}
-
-``t``: capture time in seconds on the sender's clock, increasing per body; ``topology``
-optional (only ``kinect_v2``); ``floor`` optional, the camera's own floor plane
-``[A, B, C, D]`` (Kinect's FloorClipPlane: unit up normal in camera space, camera height);
-``up`` optional, ``[x, y, z]``: the camera's up direction from its gravity sensor (camera space;
-the height is then fitted from the feet);
-``joints``: Kinect v2 camera space in metres, ``state`` 0/1/2;
-a not-tracked joint may give ``null`` coordinates. Anything else is dropped and counted by
-reason (:data:`DROP_REASONS`).
+Messages from capture bridges: :mod:`skelfix.sources.ingest_schema`.
 """
 
 from __future__ import annotations
@@ -73,50 +59,69 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import FormatError
 from ..methods.base import finite_points
-from ..model.recording import PROVENANCE_WORDS, STATE_WORDS, State
-from ..model.skeleton import KINECT_V2
+from ..model.recording import PROVENANCE_WORDS, STATE_WORDS
 
 __all__ = [
-    "DROP_REASONS",
-    "MAX_BODIES",
-    "MAX_INGEST_BYTES",
-    "IngestError",
-    "IngestFrame",
     "decode_frame",
     "encode_frame",
     "frame_json",
-    "parse_ingest",
     "predict",
     "schema",
     "track_lengths",
 ]
 
 WIRE_VERSION = 2
-INGEST_VERSION = 1
-MAX_INGEST_BYTES = 65_000
-MAX_BODIES = 6
 MAGIC = 0x53
 KIND_FRAME = 1
-_HEADER = struct.Struct("<BBBBdI")
-_BODY = struct.Struct("<IBBBB")
+#: The one statement of the binary layout (the table in the module docstring): each block's
+#: fields in order with their struct codes, from which the structs and the schema's offsets
+#: are built; the flag and packed-byte bits the same way.
+HEADER_FIELDS = (("magic", "B"), ("version", "B"), ("kind", "B"), ("bodies", "B"), ("t", "d"),
+                 ("seq", "I"))  # fmt: skip
+BODY_FIELDS = (("number", "I"), ("joints", "B"), ("flags", "B"), ("model", "B"),
+               ("reserved", "B"))  # fmt: skip
+#: a body block's flags: which optional parts follow its positions
+FLAG_BITS = {"detail": 1, "motion": 2}
+#: the per-joint byte of the detail: field -> (first bit, width)
+PACKED_BITS = {"state": (0, 2), "provenance": (2, 3), "raw_missing": (5, 1),
+               "raw_saturated": (6, 1)}  # fmt: skip
+MOTION_MODELS = {"hold": 0, "joint_cv": 1, "bone_cv": 2}
+
+
+def _struct(fields: tuple[tuple[str, str], ...]) -> struct.Struct:
+    return struct.Struct("<" + "".join(code for _, code in fields))
+
+
+def _offsets(fields: tuple[tuple[str, str], ...]) -> dict[str, int]:
+    return {name: struct.calcsize("<" + "".join(c for _, c in fields[:k]))
+            for k, (name, _) in enumerate(fields)}  # fmt: skip
+
+
+def _pack_bits(**values: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
+    """The per-joint detail byte from its fields (:data:`PACKED_BITS`), each masked to width."""
+    out = np.zeros_like(next(iter(values.values())), dtype=np.uint8)
+    for name, v in values.items():
+        first, width = PACKED_BITS[name]
+        out |= ((v.astype(np.uint8) & ((1 << width) - 1)) << first).astype(np.uint8)
+    return out
+
+
+def _bits(packed: npt.NDArray[np.uint8], name: str) -> npt.NDArray[np.uint8]:
+    first, width = PACKED_BITS[name]
+    return np.asarray((packed >> first) & ((1 << width) - 1), dtype=np.uint8)
+
+
+_HEADER = _struct(HEADER_FIELDS)
+_BODY = _struct(BODY_FIELDS)
 #: cleaned positions: int16 millimetres; raw positions: int8 offsets in 4 mm units
 POSITION_UNIT_M = 0.001
 RAW_OFFSET_UNIT_M = 0.004
 NO_POSITION, NO_OFFSET = -32768, -128
 VELOCITY_UNIT_M_S = 0.04
-_NOT_TRACKED = int(State.NOT_TRACKED)
 #: a body's detail (raw overlay, states, provenance) goes with every this-many-th frame
 DETAIL_EVERY = 3
-DROP_REASONS = (
-    "too_large", "not_json", "bad_version", "bad_schema", "wrong_joint_count", "not_finite",
-    "bad_state", "too_many_bodies", "time_backwards", "time_jump", "implausible", "bad_id",
-    "too_many_sources", "foreign_origin", "foreign_host",
-)  # fmt: skip
-#: a coordinate further than this from the camera (m) is not a room's
-MAX_COORDINATE_M = 20.0
-#: body ids: at most this many characters, printable, no commas or line breaks
-MAX_ID_CHARS = 64
 
 
 @dataclass
@@ -139,15 +144,21 @@ def schema() -> dict[str, Any]:
     viewer decodes frames from this, never from a copy of the layout."""
     return {
         "version": WIRE_VERSION, "magic": MAGIC, "kind_frame": KIND_FRAME,
-        "header": {"size": _HEADER.size, "kind": 2, "bodies": 3, "t": 4, "seq": 12},
-        "body": {"size": _BODY.size, "number": 0, "joints": 4, "flags": 5, "model": 6,
-                 "flag_detail": 1, "flag_motion": 2},
-        "models": {"hold": 0, "joint_cv": 1, "bone_cv": 2},
+        "header": {"size": _HEADER.size,
+                   **{k: v for k, v in _offsets(HEADER_FIELDS).items()
+                      if k in ("kind", "bodies", "t", "seq")}},
+        "body": {"size": _BODY.size,
+                 **{k: v for k, v in _offsets(BODY_FIELDS).items()
+                    if k in ("number", "joints", "flags", "model")},
+                 **{f"flag_{k}": v for k, v in FLAG_BITS.items()}},
+        "models": dict(MOTION_MODELS),
         "position_unit_m": POSITION_UNIT_M, "no_position": NO_POSITION,
         "velocity_unit_m_s": VELOCITY_UNIT_M_S,
         "raw_offset_unit_m": RAW_OFFSET_UNIT_M, "no_offset": NO_OFFSET,
-        "packed": {"state_bits": [0, 2], "provenance_bits": [2, 3], "raw_missing_bit": 5,
-                   "raw_saturated_bit": 6},
+        "packed": {"state_bits": list(PACKED_BITS["state"]),
+                   "provenance_bits": list(PACKED_BITS["provenance"]),
+                   "raw_missing_bit": PACKED_BITS["raw_missing"][0],
+                   "raw_saturated_bit": PACKED_BITS["raw_saturated"][0]},
         "provenance": {(w or "none"): int(c) for c, w in PROVENANCE_WORDS.items()},
         "state": {w: int(c) for c, w in STATE_WORDS.items()},
     }  # fmt: skip
@@ -180,11 +191,11 @@ def encode_frame(t: float, seq: int, bodies: list[ViewBody]) -> bytes:
     di = di.astype(np.int8)
     states = np.stack([b.states for b in bodies]).astype(np.uint8)
     prov = np.stack([b.provenance for b in bodies]).astype(np.uint8)
-    packed = ((states & 3) | ((prov & 7) << 2) | ((~ok).astype(np.uint8) << 5)
-              | (sat.astype(np.uint8) << 6))  # fmt: skip
+    packed = _pack_bits(state=states, provenance=prov, raw_missing=(~ok).astype(np.uint8),
+                        raw_saturated=sat.astype(np.uint8))  # fmt: skip
     for k, b in enumerate(bodies):
         motion = b.velocity is not None
-        flags = (1 if b.detail else 0) | (2 if motion else 0)
+        flags = (FLAG_BITS["detail"] if b.detail else 0) | (FLAG_BITS["motion"] if motion else 0)
         parts.append(_BODY.pack(b.number, j, flags, b.model if motion else 0, 0))
         parts.append(ci[k].tobytes())
         if motion:
@@ -200,7 +211,12 @@ def decode_frame(data: bytes) -> dict[str, Any]:
     ``raw``/``state``/``provenance`` are None in a frame without the body's detail."""
     magic, version, kind, n, t, seq = _HEADER.unpack_from(data, 0)
     if magic != MAGIC or version != WIRE_VERSION or kind != KIND_FRAME:
-        raise ValueError(f"not a skelfix frame (magic {magic}, version {version}, kind {kind})")
+        raise FormatError(
+            "not a skelfix frame",
+            path="<frame>",
+            expected=f"magic {MAGIC}, version {WIRE_VERSION}, kind {KIND_FRAME}",
+            found=f"magic {magic}, version {version}, kind {kind}",
+        )
     off = _HEADER.size
     bodies = []
     for _ in range(n):
@@ -212,20 +228,20 @@ def decode_frame(data: bytes) -> dict[str, Any]:
         body: dict[str, Any] = {"number": number, "cleaned": cleaned, "model": model,
                                 "velocity": None, "raw": None, "state": None,
                                 "provenance": None, "raw_saturated": None}  # fmt: skip
-        if flags & 2:
+        if flags & FLAG_BITS["motion"]:
             v = np.frombuffer(data, np.int8, 3 * j, off).reshape(j, 3).astype(np.float64)
             body["velocity"] = v * VELOCITY_UNIT_M_S
             off += 3 * j
-        if flags & 1:
+        if flags & FLAG_BITS["detail"]:
             di = np.frombuffer(data, np.int8, 3 * j, off).reshape(j, 3).astype(np.float64)
             off += 3 * j
             packed = np.frombuffer(data, np.uint8, j, off)
             off += j
-            raw_missing = (packed >> 5) & 1 == 1
+            raw_missing = _bits(packed, "raw_missing") == 1
             body["raw"] = np.where(raw_missing[:, None] | (di == NO_OFFSET), np.nan,
                                    cleaned + di * RAW_OFFSET_UNIT_M)  # fmt: skip
-            body.update(state=packed & 3, provenance=(packed >> 2) & 7,
-                        raw_saturated=(packed >> 6) & 1 == 1)  # fmt: skip
+            body.update(state=_bits(packed, "state"), provenance=_bits(packed, "provenance"),
+                        raw_saturated=_bits(packed, "raw_saturated") == 1)  # fmt: skip
         bodies.append(body)
     return {"t": t, "seq": seq, "bodies": bodies}
 
@@ -308,162 +324,3 @@ def frame_json(t: float, seq: int, bodies: list[ViewBody]) -> str:
                     "provenance": b.provenance.tolist(), "model": b.model,
                     "velocity": _listify(b.velocity)} for b in bodies],
     })  # fmt: skip
-
-
-class IngestError(ValueError):
-    """An ingest message was refused; ``reason`` is one of :data:`DROP_REASONS`."""
-
-    def __init__(self, reason: str, detail: str) -> None:
-        self.reason = reason
-        super().__init__(f"{reason}: {detail}")
-
-
-@dataclass
-class IngestFrame:
-    t: float
-    bodies: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]]
-    #: the camera's own floor plane (Kinect FloorClipPlane A, B, C, D), when the bridge sends one
-    floor: tuple[float, float, float, float] | None = None
-    #: the camera's up direction from its gravity sensor (Azure Kinect IMU), camera space
-    up: tuple[float, float, float] | None = None
-
-
-def parse_ingest(data: bytes | str) -> IngestFrame:
-    """Validate one ingest message (see the module docstring); :class:`IngestError` if bad."""
-    raw = data.encode() if isinstance(data, str) else data
-    if len(raw) > MAX_INGEST_BYTES:
-        raise IngestError("too_large", f"{len(raw)} bytes > {MAX_INGEST_BYTES}")
-    try:
-        msg = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
-        raise IngestError("not_json", str(e)[:80]) from None
-    if not isinstance(msg, dict):
-        raise IngestError("bad_schema", "the message must be a JSON object")
-    if msg.get("v") != INGEST_VERSION:
-        raise IngestError("bad_version", f"v must be {INGEST_VERSION}, got {msg.get('v')!r}")
-    if msg.get("topology", "kinect_v2") != "kinect_v2":
-        raise IngestError("bad_schema", "only topology kinect_v2 is accepted")
-    t = msg.get("t")
-    if not isinstance(t, int | float) or isinstance(t, bool) or not math.isfinite(t):
-        raise IngestError("not_finite" if isinstance(t, float) else "bad_schema", "t")
-    bodies = msg.get("bodies")
-    if not isinstance(bodies, list):
-        raise IngestError("bad_schema", "bodies must be a list")
-    if len(bodies) > MAX_BODIES:
-        raise IngestError("too_many_bodies", f"{len(bodies)} > {MAX_BODIES}")
-    out: dict[str, tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]] = {}
-    n_joints = KINECT_V2.n_joints
-    for b in bodies:
-        if not isinstance(b, dict) or not isinstance(b.get("id"), str | int):
-            raise IngestError("bad_schema", "each body needs an id (string or integer)")
-        bid = str(b["id"])
-        if not 0 < len(bid) <= MAX_ID_CHARS or not bid.isprintable() or "," in bid:
-            raise IngestError("bad_id", f"body ids are 1-{MAX_ID_CHARS} printable characters "
-                              f"without commas, got {bid[:80]!r}")  # fmt: skip
-        joints = b.get("joints")
-        if not isinstance(joints, list):
-            raise IngestError("bad_schema", "joints must be a list")
-        if len(joints) != n_joints:
-            raise IngestError("wrong_joint_count", f"{len(joints)} joints, expected {n_joints}")
-        parsed = _joints_fast(joints)
-        pos, states = parsed if parsed is not None else _joints_checked(joints)
-        if np.nanmax(np.abs(pos), initial=0.0) > MAX_COORDINATE_M:
-            raise IngestError(
-                "implausible", f"body {bid}: a joint over {MAX_COORDINATE_M:g} m away"
-            )
-        if bid in out:
-            raise IngestError("bad_schema", f"body {bid} twice in one frame")
-        out[bid] = (pos, states)
-    return IngestFrame(float(t), out, _floor(msg.get("floor")), _up(msg.get("up")))
-
-
-_NUMBER_OR_NONE = (int, float, type(None))
-
-
-def _joints_fast(
-    joints: list[Any],
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]] | None:
-    """The common well-formed case in a few array operations; None: let the checked path
-    decide (and name what is wrong)."""
-    if not all(type(jt) is list and len(jt) == 4 for jt in joints):
-        return None
-    flat = [v for jt in joints for v in jt]
-    if not all(type(v) in _NUMBER_OR_NONE for v in flat):
-        return None
-    try:
-        arr = np.array(joints, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError):
-        return None
-    states = arr[:, 3]
-    if not np.isin(states, (0.0, 1.0, 2.0)).all():
-        return None
-    xyz = arr[:, :3]
-    missing = ~np.isfinite(xyz)
-    # Only a not-tracked joint may leave its coordinates out, all three (null, not NaN).
-    if (
-        missing.sum() != flat.count(None)
-        or not (
-            (missing.all(axis=1) | ~missing.any(axis=1)) & (~missing.any(axis=1) | (states == 0))
-        ).all()
-    ):
-        return None
-    pos = np.where((states != 0)[:, None], xyz, np.nan)
-    return pos, np.where(states != 0, states, 0).astype(np.int8)
-
-
-def _joints_checked(joints: list[Any]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]:
-    """Joint by joint, with the reason for the first one that is wrong."""
-    n_joints = len(joints)
-    pos = np.full((n_joints, 3), np.nan)
-    states = np.zeros(n_joints, dtype=np.int8)
-    for k, jt in enumerate(joints):
-        if not isinstance(jt, list) or len(jt) != 4:
-            raise IngestError("bad_schema", f"joint {k} must be [x, y, z, state]")
-        state = jt[3]
-        if state not in (0, 1, 2) or isinstance(state, bool):
-            raise IngestError("bad_state", f"joint {k} state {state!r}")
-        xyz = jt[:3]
-        if state == _NOT_TRACKED and all(v is None for v in xyz):
-            continue
-        if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in xyz):
-            raise IngestError("bad_schema", f"joint {k} coordinates must be numbers")
-        try:
-            finite = all(math.isfinite(v) for v in xyz)
-        except OverflowError:  # an integer too large for a float
-            finite = False
-        if not finite:
-            raise IngestError("not_finite", f"joint {k}")
-        if state != _NOT_TRACKED:
-            pos[k] = xyz
-            states[k] = state
-    return pos, states
-
-
-def _up(value: Any) -> tuple[float, float, float] | None:
-    """The optional ``up`` field: three finite numbers, not all zero."""
-    if value is None:
-        return None
-    if not isinstance(value, list) or len(value) != 3:
-        raise IngestError("bad_schema", "up must be [x, y, z] (the camera's up direction)")
-    try:
-        x, y, z = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise IngestError("bad_schema", "up must be three numbers") from None
-    if not all(math.isfinite(v) for v in (x, y, z)) or x * x + y * y + z * z < 1e-6:
-        raise IngestError("bad_schema", "up must be finite and not zero")
-    return (x, y, z)
-
-
-def _floor(value: Any) -> tuple[float, float, float, float] | None:
-    """The optional ``floor`` field: four finite numbers with a non-zero normal, else dropped."""
-    if value is None:
-        return None
-    if not (isinstance(value, list) and len(value) == 4):
-        raise IngestError("bad_schema", "floor must be [A, B, C, D] (Kinect FloorClipPlane)")
-    try:
-        a, b, c, d = (float(v) for v in value)
-    except (TypeError, ValueError, OverflowError):
-        raise IngestError("bad_schema", "floor must be four numbers") from None
-    if not all(math.isfinite(v) for v in (a, b, c, d)) or a * a + b * b + c * c < 0.25:
-        raise IngestError("bad_schema", "floor must be finite with a unit normal (A, B, C)")
-    return a, b, c, d

@@ -34,6 +34,8 @@ from collections.abc import Callable
 from typing import Any
 from urllib.parse import urlparse
 
+from ..errors import ConfigError, MissingExtraError
+
 __all__ = ["NatsPublisher", "check_room", "ensure_recording", "stream_name", "subject"]
 
 log = logging.getLogger("skelfix.nats")
@@ -47,7 +49,7 @@ META_EVERY_S = 30.0
 def check_room(name: str, option: str = "--room") -> str:
     """A room name that is one NATS subject token; ``ValueError`` otherwise."""
     if name != "*" and not _ROOM.match(name):
-        raise ValueError(f"{option} takes letters, digits, '-' and '_' (1-64), got {name!r}")
+        raise ConfigError(f"{option} takes letters, digits, '-' and '_' (1-64), got {name!r}")
     return name
 
 
@@ -105,7 +107,7 @@ async def connect(url: str, name: str) -> Any:
     try:
         import nats
     except ImportError:
-        raise ModuleNotFoundError("--nats needs nats-py: pip install 'skelfix[scale]'") from None
+        raise MissingExtraError("--nats needs nats-py: pip install 'skelfix[scale]'") from None
 
     conn: list[Any] = []
 

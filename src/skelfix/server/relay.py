@@ -29,11 +29,12 @@ from typing import Any
 
 from aiohttp import web
 
-from ..model.metrics import p50_p99
+from ..errors import ConfigError
+from ..sources.ingest_schema import DROP_REASONS
 from .app import HUB, OPTS, STATIC, ServeOptions, _favicon, _guard, _index, viewer_session
-from .feed import DROP_REASONS
 from .hub import Client
 from .nats_link import check_room, connect, jetstream_missing, no_jetstream, stream_name, subject
+from .stats import p50_p99
 
 __all__ = ["Relay", "RelayRoom", "Replay", "make_relay_app", "relay"]
 
@@ -101,7 +102,7 @@ class Relay:
     def __init__(self, url: str, rooms: str, replay: Replay | None = None) -> None:
         self.url, self.pattern = url, check_room(rooms)
         if replay is not None and rooms == "*":
-            raise ValueError("a replay is of one room, not '*'")
+            raise ConfigError("a replay is of one room, not '*'")
         self.replay = replay
         self.rooms: dict[str, RelayRoom] = {}
         if rooms != "*":
@@ -259,7 +260,7 @@ async def _viewer_ws(request: web.Request) -> web.WebSocketResponse:
         raise web.HTTPNotFound(text="no such room on this relay (yet)")
 
     def command(_: str) -> None:
-        raise ValueError("a relay only relays: switch the method where the camera is")
+        raise ConfigError("a relay only relays: switch the method where the camera is")
 
     config = await relay.config(room)
     return await viewer_session(request, room, room.clients, config, command)

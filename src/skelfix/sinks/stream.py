@@ -9,6 +9,7 @@ from typing import Protocol
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import RecordingError
 from ..formats import read
 from ..model.mapping import to_kinect_v2
 from ..pipeline import clean
@@ -37,7 +38,7 @@ def stream(
     """Clean ``path`` and send its first body to every sink; returns the frames sent."""
     rec = to_kinect_v2(read(path))
     if not rec.bodies:
-        raise ValueError(f"{path}: no body to stream")
+        raise RecordingError(f"{path}: no body to stream")
     cleaned = room_frame(clean(rec, method, rate=rate_hz), floor)
     body = cleaned.bodies[0]
     sent = 0

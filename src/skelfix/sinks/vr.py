@@ -37,6 +37,7 @@ from urllib.parse import urlparse
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import ConfigError
 from ..model.skeleton import KINECT_V2
 from ..scene.avatar import (
     BONE_INDEX,
@@ -79,11 +80,11 @@ def udp_target(text: str, default_port: int) -> tuple[str, int]:
     try:
         port = u.port or default_port
     except ValueError:
-        raise ValueError(
+        raise ConfigError(
             f"expected udp://HOST[:PORT] with a port from 1 to 65535, got {text!r}"
         ) from None
     if u.scheme != "udp" or not u.hostname:
-        raise ValueError(f"expected udp://HOST[:PORT], got {text!r}")
+        raise ConfigError(f"expected udp://HOST[:PORT], got {text!r}")
     resolvable(u.hostname)
     return u.hostname, port
 
@@ -154,7 +155,7 @@ class _Udp:
     def send(self, datagrams: Sequence[bytes]) -> None:
         for d in datagrams:
             if len(d) > MAX_DATAGRAM:
-                raise ValueError(f"an OSC datagram of {len(d)} bytes exceeds {MAX_DATAGRAM}")
+                raise ConfigError(f"an OSC datagram of {len(d)} bytes exceeds {MAX_DATAGRAM}")
             try:
                 self.sock.sendto(d, self.target)
             except OSError as e:  # nobody listening (ICMP unreachable) must not stop the sender
@@ -239,9 +240,9 @@ class VrchatSender:
     ) -> None:
         unknown = set(trackers) - set(TRACKERS)
         if unknown:
-            raise ValueError(f"unknown trackers {sorted(unknown)}; known: {', '.join(TRACKERS)}")
+            raise ConfigError(f"unknown trackers {sorted(unknown)}; known: {', '.join(TRACKERS)}")
         if not 1 <= len(trackers) <= 8:
-            raise ValueError("VRChat takes 1 to 8 trackers")
+            raise ConfigError("VRChat takes 1 to 8 trackers")
         self.udp = _Udp(target)
         self.trackers = list(trackers)
         self.user_height_m = user_height_m

@@ -28,10 +28,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..model.metrics import p50_p99, rate_hz
+from ..errors import CameraError, ConfigError
 from ..model.recording import Body, Recording, State
 from ..model.skeleton import KINECT_V2
-from .mediapipe_pose import CameraError, PoseBody, PoseEstimator, PoseSettings
+from ..server.stats import p50_p99, rate_hz
+from .mediapipe_pose import PoseBody, PoseEstimator, PoseSettings
 
 __all__ = [
     "CameraFrame",
@@ -67,14 +68,14 @@ def parse_camera(text: str) -> CameraSpec:
     kind, _, rest = text.partition(":")
     if kind == "webcam":
         if rest and not rest.isdigit():
-            raise ValueError(f"--camera webcam:N takes a device number, got {text!r}")
+            raise ConfigError(f"--camera webcam:N takes a device number, got {text!r}")
         return CameraSpec("webcam", int(rest or 0))
     if kind == "video" and rest:
         path = Path(rest)
         if not path.is_file():
-            raise ValueError(f"no such video file: {path}")
+            raise ConfigError(f"no such video file: {path}")
         return CameraSpec("video", path=path)
-    raise ValueError(f"--camera takes webcam, webcam:N or video:FILE, got {text!r}")
+    raise ConfigError(f"--camera takes webcam, webcam:N or video:FILE, got {text!r}")
 
 
 def _cv2() -> Any:

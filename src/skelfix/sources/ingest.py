@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from ..server.feed import IngestError, parse_ingest
+from .ingest_schema import IngestError, parse_ingest
 
 if TYPE_CHECKING:
     from aiohttp import web

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import SkelfixError
+from ..errors import CameraError, ConfigError
 from ..model.mapping import to_kinect_v2
 from ..model.recording import Body, Recording, State
 from ..model.skeleton import BLAZEPOSE, blazepose_with_synthetic
@@ -54,10 +54,6 @@ N_LANDMARKS = 33
 TO_KINECT = np.array([-1.0, -1.0, 1.0])
 
 
-class CameraError(SkelfixError):
-    """A camera or video that cannot be opened or read, or a missing camera extra."""
-
-
 @dataclass(frozen=True)
 class PoseSettings:
     """How images become a body: the camera model and the visibility → state thresholds."""
@@ -73,14 +69,14 @@ class PoseSettings:
 
     def __post_init__(self) -> None:
         if not 20.0 <= self.fov_deg <= 150.0:
-            raise ValueError(f"--fov takes degrees from 20 to 150, got {self.fov_deg}")
+            raise ConfigError(f"--fov takes degrees from 20 to 150, got {self.fov_deg}")
         if not 0.0 <= self.inferred_visibility <= self.tracked_visibility <= 1.0:
-            raise ValueError(
+            raise ConfigError(
                 "visibility thresholds need 0 <= inferred <= tracked <= 1, got "
                 f"{self.inferred_visibility} and {self.tracked_visibility}"
             )
         if self.model_complexity not in (0, 1):
-            raise ValueError(f"model_complexity is 0 or 1, got {self.model_complexity}")
+            raise ConfigError(f"model_complexity is 0 or 1, got {self.model_complexity}")
 
 
 @dataclass(frozen=True)
@@ -175,7 +171,7 @@ def to_kinect_body(
     ``(33,)`` visibility) as Kinect v2 joints in Kinect camera space; ``None`` when the body's
     place cannot be recovered."""
     if world.shape != (N_LANDMARKS, 3) or image.shape != (N_LANDMARKS, 2):
-        raise ValueError(f"expected 33 landmarks, got {world.shape} and {image.shape}")
+        raise ConfigError(f"expected 33 landmarks, got {world.shape} and {image.shape}")
     states = landmark_states(visibility, image, s)
     weights = np.where(states == State.TRACKED, visibility, 0.0)
     t = camera_translation(world, image, weights, k)
@@ -231,7 +227,7 @@ class PoseEstimator:
     def process(self, rgb: npt.NDArray[np.uint8]) -> PoseBody | None:
         """The body in one ``(H, W, 3)`` uint8 RGB image, or ``None`` when there is none."""
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise ValueError(f"expected an (H, W, 3) uint8 RGB image, got {rgb.shape} {rgb.dtype}")
+            raise ConfigError(f"expected an (H, W, 3) uint8 RGB image, got {rgb.shape} {rgb.dtype}")
         result = self._pose.process(rgb)
         if result.pose_landmarks is None or result.pose_world_landmarks is None:
             return None

@@ -16,6 +16,7 @@ from collections.abc import AsyncIterator, Iterator, Sequence
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import ConfigError
 from ..model.recording import Recording
 
 __all__ = ["apaced", "frames", "paced", "schedule"]
@@ -34,7 +35,7 @@ def schedule(
     """``(frame index, output time from 0 s, due seconds after the start)`` for every frame,
     pass after pass when ``loop``."""
     if not speed >= 0:
-        raise ValueError(f"speed must be >= 0 (0: as fast as possible), got {speed}")
+        raise ConfigError(f"speed must be >= 0 (0: as fast as possible), got {speed}")
     ts = np.asarray(times, dtype=np.float64)
     if ts.size == 0:
         return

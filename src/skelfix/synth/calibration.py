@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import RecordingError
 from ..model.metrics import BoneCV, bone_length_cv
 from ..model.recording import Body, Recording, State
 from ..model.skeleton import KINECT_V2
@@ -159,7 +160,7 @@ def segment_shares(recs: Sequence[Recording]) -> dict[str, tuple[float, float, i
     per: dict[str, list[float]] = {k: [] for k in SEGMENT_BONES}
     for rec in recs:
         if rec.topology is not KINECT_V2:
-            raise ValueError(f"segment shares are of Kinect v2 bodies, not {rec.topology.name}")
+            raise RecordingError(f"segment shares are of Kinect v2 bodies, not {rec.topology.name}")
         for b in rec.bodies:
             shares = _body_shares(b)
             for segment, names in SEGMENT_BONES.items():

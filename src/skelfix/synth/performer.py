@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import ConfigError, RecordingError
 from ..model.frames import WORLD
 from ..model.metrics import bone_lengths
 from ..model.recording import Body, Recording, State
@@ -110,7 +111,7 @@ class Proportions:
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.height_m <= 2.3:
-            raise ValueError(f"height_m must be a human height in metres, got {self.height_m}")
+            raise ConfigError(f"height_m must be a human height in metres, got {self.height_m}")
 
     @classmethod
     def person(cls, height_m: float, seed: int) -> Proportions:
@@ -148,7 +149,7 @@ def as_kinect_v2_measures(rec: Recording, seed: int) -> Recording:
     own markers and mapping; a Kinect v2 watching the same person places them as it places
     everyone."""
     if rec.topology is not KINECT_V2 or len(rec.bodies) != 1:
-        raise ValueError("as_kinect_v2_measures takes one Kinect v2 body")
+        raise RecordingError("as_kinect_v2_measures takes one Kinect v2 body")
     pos = rec.bodies[0].positions
     parents = np.asarray(KINECT_V2.parents)
     length = np.full(KINECT_V2.n_joints, np.nan)  # per joint: its bone's median
@@ -579,13 +580,13 @@ def perform(
     """Ground truth of a built-in motion: Kinect v2 joints in the ``WORLD`` frame, all tracked."""
     moves = MOTIONS.get(motion) or TUNING_MOTIONS.get(motion) or SCENARIO_MOTIONS.get(motion)
     if moves is None:
-        raise ValueError(
+        raise ConfigError(
             f"unknown motion {motion!r}; built-in: {', '.join(MOTIONS)} "
             f"(for tuning only: {', '.join(TUNING_MOTIONS)}; scenarios: "
             f"{', '.join(SCENARIO_MOTIONS)})"
         )
     if not seconds > 0 or not rate_hz > 0:
-        raise ValueError("seconds and rate_hz must be positive")
+        raise ConfigError("seconds and rate_hz must be positive")
     prop = proportions or Proportions()
     rng = np.random.default_rng(seed)
     tempo, amp = float(rng.uniform(0.92, 1.08)), float(rng.uniform(0.92, 1.05))

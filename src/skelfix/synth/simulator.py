@@ -51,7 +51,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import RecordingError
+from ..errors import ConfigError, RecordingError
 from ..model.frames import CAMERA, WORLD
 from ..model.recording import Body, Recording, State
 from ..model.skeleton import KINECT_V2
@@ -80,9 +80,9 @@ class Camera:
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.distance_m <= 6.0:
-            raise ValueError(f"camera distance must be 0.5-6 m, got {self.distance_m}")
+            raise ConfigError(f"camera distance must be 0.5-6 m, got {self.distance_m}")
         if not 0.1 <= self.height_m <= 3.0:
-            raise ValueError(f"camera height must be 0.1-3 m, got {self.height_m}")
+            raise ConfigError(f"camera height must be 0.1-3 m, got {self.height_m}")
 
     def pose(self, target: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(rotation ``(3, 3)`` world→camera, camera position ``(3,)``) aimed at ``target``."""
@@ -176,15 +176,15 @@ class SimParams:
 
     def __post_init__(self) -> None:
         if not self.rate_hz > 0:
-            raise ValueError(f"rate_hz must be positive, got {self.rate_hz}")
+            raise ConfigError(f"rate_hz must be positive, got {self.rate_hz}")
         for name in ("noise_m", "corr_noise_m", "bias_m", "placement_m", "drop_rate",
                      "flicker_rate"):  # fmt: skip
             if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0")
+                raise ConfigError(f"{name} must be >= 0")
         if not 0 <= self.girdle_share < 1:
-            raise ValueError(f"girdle_share must be in [0, 1), got {self.girdle_share}")
+            raise ConfigError(f"girdle_share must be in [0, 1), got {self.girdle_share}")
         if not 0 <= self.foot_far_share <= 1:
-            raise ValueError(f"foot_far_share must be in [0, 1], got {self.foot_far_share}")
+            raise ConfigError(f"foot_far_share must be in [0, 1], got {self.foot_far_share}")
 
     def without_fast_faults(self) -> SimParams:
         """This camera with its fast faults off — white noise, pops, flicker and left/right

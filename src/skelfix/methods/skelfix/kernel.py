@@ -8,7 +8,7 @@ the length sums ``len_sum``/``len_n`` and the seconds spent learning them ``t_le
 adaptive noise ``r_var``, the swap run per limb group
 and the last bend direction ``pole`` of every IK joint. Settings arrive packed in a float array
 in the order of :data:`~skelfix.methods.skelfix.params.PARAM_ORDER`; the ``_I*`` constants name
-each position.
+each position, looked up in :data:`~skelfix.methods.skelfix.params.INDEX_OF`.
 
 Inside the per-joint loop points are read by index and vectors pass as three numbers (see
 :mod:`skelfix.model.vec3`): no array view is made per joint.
@@ -33,6 +33,7 @@ from ...model.jit import (
 )
 from ...model.vec3 import finite3, norm, unit
 from ..cv import cv_predict, cv_start, cv_update
+from .params import INDEX_OF
 
 __all__ = [
     "DEFAULT_HEIGHT_M",
@@ -45,16 +46,50 @@ __all__ = [
     "trees",
 ]
 
-# Positions in the packed settings (PARAM_ORDER).
-_I_ACCEL_ROOT, _I_ACCEL_BONE, _I_NOISE_TRACKED, _I_NOISE_INFERRED, _I_COAST_TAU = 0, 1, 2, 3, 4
-_I_ROOT_COAST, _I_INIT_SPEED, _I_LEN_WARMUP, _I_LEN_GATE, _I_LEN_SAMPLES = 5, 6, 7, 8, 9
-_I_SYMMETRIC, _I_CONSTRAIN, _I_USE_INFERRED, _I_SWAP_RATIO, _I_SWAP_MAX = 10, 11, 12, 13, 14
-_I_ADAPT, _I_USE_IK, _I_NOISE_IK, _I_IK_SLACK, _I_ADAPT_RATE = 15, 16, 17, 18, 19
-_I_SPEED_GAIN, _I_INFERRED_GATE, _I_PRIOR_W, _I_INFERRED_DECAY = 20, 21, 22, 23
-_I_WHOLE_BODY, _I_SWAP_FACING, _I_SPREAD, _I_GATE_SIGMA, _I_IK_RESIDUAL = 24, 25, 26, 27, 28
-_I_SYM_TOL, _I_IK_HOLD, _I_LEARN, _I_ROBUST = 29, 30, 31, 32
-_I_FIT_SWEEPS, _I_FIT_TAU, _I_FIT_GATE, _I_FUSE_ROOT, _I_SWAP_FEET = 33, 34, 35, 36, 37
-_I_FOUND_PULL, _I_NEVER_Q, _I_MANEUVER, _I_MANEUVER_GAIN, _I_FOUND_S = 38, 39, 40, 41, 42
+# Positions in the packed settings, derived from the settings' one table (numba freezes them).
+_I_ACCEL_ROOT = INDEX_OF["accel_psd_root"]
+_I_ACCEL_BONE = INDEX_OF["accel_psd_bone"]
+_I_NOISE_TRACKED = INDEX_OF["noise_tracked"]
+_I_NOISE_INFERRED = INDEX_OF["noise_inferred"]
+_I_COAST_TAU = INDEX_OF["coast_tau_s"]
+_I_ROOT_COAST = INDEX_OF["max_root_coast_s"]
+_I_INIT_SPEED = INDEX_OF["init_speed_m_s"]
+_I_LEN_WARMUP = INDEX_OF["length_warmup"]
+_I_LEN_GATE = INDEX_OF["length_gate"]
+_I_LEN_SAMPLES = INDEX_OF["length_samples"]
+_I_SYMMETRIC = INDEX_OF["symmetric_lengths"]
+_I_CONSTRAIN = INDEX_OF["constrain"]
+_I_USE_INFERRED = INDEX_OF["use_inferred"]
+_I_SWAP_RATIO = INDEX_OF["swap_ratio"]
+_I_SWAP_MAX = INDEX_OF["swap_max_frames"]
+_I_ADAPT = INDEX_OF["adapt_noise"]
+_I_USE_IK = INDEX_OF["use_ik"]
+_I_NOISE_IK = INDEX_OF["noise_ik"]
+_I_IK_SLACK = INDEX_OF["ik_slack"]
+_I_ADAPT_RATE = INDEX_OF["adapt_rate"]
+_I_SPEED_GAIN = INDEX_OF["speed_gain"]
+_I_INFERRED_GATE = INDEX_OF["inferred_gate_deg"]
+_I_PRIOR_W = INDEX_OF["length_prior"]
+_I_INFERRED_DECAY = INDEX_OF["inferred_decay_s"]
+_I_WHOLE_BODY = INDEX_OF["whole_body_root"]
+_I_SWAP_FACING = INDEX_OF["swap_facing_deg"]
+_I_SPREAD = INDEX_OF["length_spread"]
+_I_GATE_SIGMA = INDEX_OF["length_gate_sigma"]
+_I_IK_RESIDUAL = INDEX_OF["ik_residual_s"]
+_I_SYM_TOL = INDEX_OF["symmetric_tolerance"]
+_I_IK_HOLD = INDEX_OF["ik_hold_m"]
+_I_LEARN = INDEX_OF["length_learn_s"]
+_I_ROBUST = INDEX_OF["robust_sigmas"]
+_I_FIT_SWEEPS = INDEX_OF["tree_fit_sweeps"]
+_I_FIT_TAU = INDEX_OF["tree_fit_tau_s"]
+_I_FIT_GATE = INDEX_OF["tree_fit_gate_m"]
+_I_FUSE_ROOT = INDEX_OF["fuse_inferred_root"]
+_I_SWAP_FEET = INDEX_OF["swap_feet_m"]
+_I_FOUND_PULL = INDEX_OF["found_again_pull"]
+_I_NEVER_Q = INDEX_OF["never_tracked_q"]
+_I_MANEUVER = INDEX_OF["maneuver_sigmas"]
+_I_MANEUVER_GAIN = INDEX_OF["maneuver_gain"]
+_I_FOUND_S = INDEX_OF["found_again_s"]
 #: a manoeuvre's two innovations point the same way: within 60 degrees (cosine 0.5)
 _MANEUVER_COS = 0.5
 #: a joint last tracked more than this many frames ago comes back after a gap (else it was

@@ -130,14 +130,16 @@ class SkelfixTracker(Stage):
         if not topology.has_bones:
             raise MethodError(
                 f"method skelfix needs a skeleton with bones; {topology.name} has none (a "
-                "marker set: --method paper-kalman or one-euro filter each point on its own)"
+                "marker set: the paper-kalman or one-euro method filters each point on its own)",
+                parameter="method",
             )
         roots = [topology.joints[j] for j in topology.roots]
         if len(roots) > 1:  # the kernel places one tree from its root: the rest would be NaN
             named = ", ".join(roots[:4]) + (", ..." if len(roots) > 4 else "")
             raise MethodError(
                 f"method skelfix needs one tree; {topology.name} has {len(roots)} joints without "
-                f"a parent ({named}): --method paper or paper-kalman take it"
+                f"a parent ({named}): the paper or paper-kalman method takes it",
+                parameter="method",
             )
         self.topology = topology
         self.params = params or SkelfixParams()

@@ -253,6 +253,9 @@ function predict(cur, dt, out) {
   }
 }
 
+// Decoding and prediction as the page runs them, for the golden-vector test (tests/golden).
+window.skelfixWire = { decode, predict, trackLengths };
+
 let layout = 'overlay';
 document.getElementById('layout').addEventListener('change', (e) => { layout = e.target.value; });
 

@@ -27,10 +27,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from ...errors import CameraError, ConfigError
 from ...model.mapping import to_kinect_v2
 from ...model.recording import Body, Recording, State
 from ...model.skeleton import AZURE_KINECT
-from ..mediapipe_pose import TO_KINECT, CameraError
+from ..mediapipe_pose import TO_KINECT
 
 if TYPE_CHECKING:
     from .send import BridgeFrame
@@ -50,7 +51,7 @@ def from_skeletons(
     skeletons (``k4abt_skeleton_t`` or the same layout: ``joints[j].position.xyz.x`` mm,
     ``joints[j].confidence_level``)."""
     if len(skeletons) != len(ids):
-        raise ValueError(f"{len(skeletons)} skeletons but {len(ids)} ids")
+        raise ConfigError(f"{len(skeletons)} skeletons but {len(ids)} ids")
     if not skeletons:
         return {}
     n = len(skeletons)
@@ -61,7 +62,7 @@ def from_skeletons(
             joint = sk.joints[j]
             level = int(joint.confidence_level)
             if level not in CONFIDENCE_STATES:
-                raise ValueError(f"joint {AZURE_KINECT.joints[j]}: unknown confidence {level}")
+                raise ConfigError(f"joint {AZURE_KINECT.joints[j]}: unknown confidence {level}")
             states[b, j] = CONFIDENCE_STATES[level]
             if states[b, j] != State.NOT_TRACKED:
                 xyz = joint.position.xyz

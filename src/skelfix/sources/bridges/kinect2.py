@@ -24,9 +24,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from ...errors import CameraError, RecordingError
 from ...model.recording import State
 from ...model.skeleton import KINECT_V2
-from ..mediapipe_pose import CameraError
 
 if TYPE_CHECKING:
     from .send import BridgeFrame
@@ -66,7 +66,7 @@ def from_body_frame(
             joint = body.joints[k]
             state = int(joint.TrackingState)
             if state not in (State.NOT_TRACKED, State.INFERRED, State.TRACKED):
-                raise ValueError(f"joint {JOINT_TYPES[k]}: unknown TrackingState {state}")
+                raise RecordingError(f"joint {JOINT_TYPES[k]}: unknown TrackingState {state}")
             states[j] = state
             if state != State.NOT_TRACKED:
                 p = joint.Position

@@ -20,6 +20,7 @@ from urllib.parse import urlparse
 import numpy as np
 import numpy.typing as npt
 
+from ...errors import ConfigError
 from ...formats import read
 from ...model.mapping import to_kinect_v2
 from ...model.recording import Recording
@@ -86,7 +87,7 @@ def bridge(to: str, frames: Generator[BridgeFrame, None, None], name: str) -> in
     messages sent."""
     scheme, host, port, _ = _target(to)
     if scheme != "udp":
-        raise ValueError(f"a camera bridge sends over UDP: --to udp://HOST:PORT, got {to!r}")
+        raise ConfigError(f"a camera bridge sends over UDP: --to udp://HOST:PORT, got {to!r}")
     resolvable(host)
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     sent = 0
@@ -108,9 +109,9 @@ def _target(to: str) -> tuple[str, str, int, str]:
     try:
         _ = u.port
     except ValueError:
-        raise ValueError(f"--to takes a port from 1 to 65535, got {to!r}") from None
+        raise ConfigError(f"--to takes a port from 1 to 65535, got {to!r}") from None
     if u.scheme not in ("udp", "ws", "wss") or not u.hostname or not u.port:
-        raise ValueError(f"--to must be udp://HOST:PORT or ws://HOST:PORT/ingest, got {to!r}")
+        raise ConfigError(f"--to must be udp://HOST:PORT or ws://HOST:PORT/ingest, got {to!r}")
     return u.scheme, u.hostname, u.port, u.path or "/ingest"
 
 
