@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -117,14 +118,14 @@ def test_rendered_frames_keep_bone_lengths_between_camera_frames() -> None:
     assert max(spreads) < 0.001
 
 
-async def _golden_in_page(url: str, golden: dict[str, object]) -> list[dict[str, object]]:
+async def _golden_in_page(url: str, golden: dict[str, Any]) -> list[dict[str, Any]]:
     async with playwright_api.async_playwright() as p:
         browser = await p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         page = await browser.new_page(viewport={"width": 320, "height": 200})
         await page.goto(url)
         await page.wait_for_function("window.skelfixStats && window.skelfixStats.framesIn > 0",
                                      timeout=60_000)  # fmt: skip
-        out: list[dict[str, object]] = await page.evaluate(
+        out: list[dict[str, Any]] = await page.evaluate(
             """([hex, dt]) => {
                 const bytes = new Uint8Array(hex.match(/../g).map((h) => parseInt(h, 16)));
                 const frame = window.skelfixWire.decode(bytes.buffer);

@@ -14,6 +14,7 @@ import json
 import math
 import struct
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -26,7 +27,7 @@ PARENTS = [int(p) for p in KINECT_V2.parent_array()]
 MISSING = -32768
 
 
-def _bodies() -> list[dict[str, object]]:
+def _bodies() -> list[dict[str, Any]]:
     """Three bodies, one per motion model, on whole millimetres and 4 cm/s velocity units."""
     rng = np.random.default_rng(11)
     out = []
@@ -37,13 +38,14 @@ def _bodies() -> list[dict[str, object]]:
             pos_mm[5] = MISSING
         else:  # a leaf without a position (HandTipLeft): nothing below it to place
             pos_mm[KINECT_V2.index("HandTipLeft")] = MISSING
-        out.append({"number": number, "model": model, "pos_mm": pos_mm, "vel": vel,
-                    "raw": rng.integers(-100, 101, size=(J, 3)),
-                    "state": rng.integers(0, 3, size=J), "prov": rng.integers(0, 7, size=J)})  # fmt: skip
+        raw = rng.integers(-100, 101, size=(J, 3))
+        state, prov = rng.integers(0, 3, size=J), rng.integers(0, 7, size=J)
+        out.append({"number": number, "model": model, "pos_mm": pos_mm, "vel": vel, "raw": raw,
+                    "state": state, "prov": prov})  # fmt: skip
     return out
 
 
-def _pack(t: float, seq: int, bodies: list[dict[str, object]]) -> bytes:
+def _pack(t: float, seq: int, bodies: list[dict[str, Any]]) -> bytes:
     data = struct.pack("<BBBBdI", 0x53, 2, 1, len(bodies), t, seq)
     for b in bodies:
         motion = b["model"] != 0
@@ -55,19 +57,23 @@ def _pack(t: float, seq: int, bodies: list[dict[str, object]]) -> bytes:
         missing = np.asarray(b["pos_mm"])[:, 0] == MISSING
         raw = np.where(missing[:, None], -128, np.asarray(b["raw"]))
         data += raw.astype(np.int8).tobytes()
-        packed = [int(s) | (int(p) << 2) | (int(m) << 5)
-                  for s, p, m in zip(b["state"], b["prov"], missing, strict=True)]
+        packed = [
+            int(s) | (int(p) << 2) | (int(m) << 5)
+            for s, p, m in zip(b["state"], b["prov"], missing, strict=True)
+        ]
         data += bytes(packed)
     return data
 
 
-def _predicted(b: dict[str, object]) -> list[list[float] | None]:
+def _predicted(b: dict[str, Any]) -> list[list[float] | None]:
     """The docstring's models, joint by joint: 0 hold, 1 ``p + v·dt``, 2 the root at
     ``p + v·dt`` and each bone ``p_joint − p_parent`` moved by ``v·dt`` put back on its length,
     from the predicted parent."""
-    pos = [[c / 1000 for c in row] if row[0] != MISSING else None for row in b["pos_mm"].tolist()]
+    pos: list[Any] = [
+        [c / 1000 for c in row] if row[0] != MISSING else None for row in b["pos_mm"].tolist()
+    ]
     vel = [[c * 0.04 for c in row] for row in b["vel"].tolist()]
-    out: list[list[float] | None] = [None] * J
+    out: list[Any] = [None] * J
     if b["model"] in (0, 1):
         for j in range(J):
             p = pos[j]
@@ -102,8 +108,9 @@ def main() -> None:
         "seq": 42,
         "dt": DT,
         "parents": PARENTS,
-        "bodies": [{"number": b["number"], "model": b["model"], "predicted": _predicted(b)}
-                   for b in bodies],  # fmt: skip
+        "bodies": [
+            {"number": b["number"], "model": b["model"], "predicted": _predicted(b)} for b in bodies
+        ],
     }
     (HERE / "wire.json").write_text(json.dumps(golden, indent=1) + "\n")
 
