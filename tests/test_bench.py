@@ -239,8 +239,8 @@ def test_the_length_prior_measured_on_other_takes_still_steadies_the_real_bones(
     from skelfix.bench.cases import real_recordings
     from skelfix.bench.run import _bone_cv, _leave_out, loo_copies, prior_cross_validated
     from skelfix.methods.skelfix import SkelfixTracker
+    from skelfix.model.anthropometry import bone_ratios
     from skelfix.pipeline import clean_many
-    from skelfix.synth.performer import bone_ratios
 
     if not SHARED_DATA.is_dir():
         pytest.skip(f"shared recordings not present at {SHARED_DATA}")

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from skelfix.model.anthropometry import KINECT_V2_SHARES, SEGMENT_BONES, bone_ratios
 from skelfix.model.metrics import bone_length_cv
 from skelfix.model.recording import Recording
 from skelfix.model.skeleton import KINECT_V2
-from skelfix.synth.performer import KINECT_V2_SHARES, MOTIONS, SEGMENT_BONES, Proportions, perform
+from skelfix.synth.performer import MOTIONS, Proportions, perform
 
 J = KINECT_V2.index
 
@@ -117,7 +118,6 @@ def test_a_person_has_their_own_proportions_left_and_right_alike() -> None:
     against their trunk (by the shares calibrated on the real files), each by a few per cent
     of their own, and their trunk is the averages'."""
     from skelfix.bench.cases import tuning_cases
-    from skelfix.synth.performer import bone_ratios
 
     body = perform("arm-raise", seconds=1.0, seed=3, proportions=Proportions.person(1.75, 11))
     p = body.bodies[0].positions[0]

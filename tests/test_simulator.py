@@ -179,7 +179,7 @@ def test_noise_and_guesses_within_the_real_files_range() -> None:
 def test_limb_proportions_within_the_real_files_quartiles() -> None:
     # A Kinect v2 measures its long limb bones short against its trunk, as a share of the adult
     # averages (the length prior's table): the real files put the median of the ten takes at
-    # 0.81. The simulator's people are calibrated to it (performer.KINECT_V2_SHARES); before,
+    # 0.81. The simulator's people are calibrated to it (anthropometry.KINECT_V2_SHARES); before,
     # they were drawn around the averages themselves (0.96-1.05 here), so that tuning takes
     # favoured a tight length prior which the real files did not.
     real, sims = _real_and_simulated_stats()
@@ -194,8 +194,8 @@ def test_the_kinect_v2_shares_are_the_real_files() -> None:
     # must be the shared real files' median (read in place) to its rounding, each spread at
     # most theirs (their own camera scatter widens it) and not far under it.
     from skelfix.bench.cases import real_recordings
+    from skelfix.model.anthropometry import KINECT_V2_SHARES
     from skelfix.synth.calibration import segment_shares
-    from skelfix.synth.performer import KINECT_V2_SHARES
 
     from .conftest import SHARED_DATA
 

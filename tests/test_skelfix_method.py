@@ -571,8 +571,8 @@ def test_a_length_prior_set_in_code_is_the_one_the_tracker_starts_from() -> None
     # body's forearms at their true length, the default short (its prior is a fifth short, the
     # first frame's sample pulls it most of the way); a prior of another shape is refused.
     from skelfix.errors import MethodError
+    from skelfix.model.anthropometry import bone_ratios
     from skelfix.pipeline import clean_many
-    from skelfix.synth.performer import bone_ratios
 
     obs, truth = _take(seconds=2.0)
     true = float(_bone(truth.bodies[0].positions, "WristLeft")[0])

@@ -15,9 +15,9 @@ import numpy.typing as npt
 from skelfix.methods.base import FloatArray, Stage, finite_points
 from skelfix.methods.skelfix import SkelfixParams
 from skelfix.methods.skelfix.stage import _ik_children, _swap_groups
+from skelfix.model.anthropometry import kinect_v2_bone_ratios
 from skelfix.model.recording import Provenance, State
 from skelfix.model.skeleton import KINECT_V2, Topology
-from skelfix.synth.performer import kinect_v2_bone_ratios
 
 __all__ = ["ReferenceTracker"]
 

@@ -36,6 +36,7 @@ import numpy.typing as npt
 
 from ..methods import parse_method
 from ..methods.base import FloatArray, Stage
+from ..model.anthropometry import bone_ratios
 from ..model.metrics import (
     bone_length_cv,
     error_jitter_mm,
@@ -334,14 +335,13 @@ def prior_cross_validated(
     real: list[tuple[str, Recording]],
     shipped_loo_mm: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
-    """The ``skelfix`` length prior's shares (:data:`~skelfix.synth.performer.KINECT_V2_SHARES`,
+    """The ``skelfix`` length prior's shares (:data:`~skelfix.model.anthropometry.KINECT_V2_SHARES`,
     measured on every real take) as if each take's had been measured on the other takes only
     (:func:`~skelfix.synth.calibration.segment_shares`): per held-out take, its leave-joint-out
     error and bone CV (median and worst, %) with that prior, against the shipped prior's; means over
     the takes, and each fold's range of limb shares. ``shipped_loo_mm``: the shipped prior's
     mean leave-joint-out error per take where the caller has it already (else it is run)."""
     from ..methods.skelfix import SkelfixTracker
-    from ..synth.performer import bone_ratios
 
     if shipped_loo_mm is None:
         by_take = _leave_out("skelfix", loo, real)[2]
@@ -834,8 +834,8 @@ def _prior_cv_lines(prior_cv: dict[str, Any] | None) -> list[str]:
     a, b = prior_cv["shipped"], prior_cv["cross_validated"]
     lo, hi = prior_cv["limb_shares"]
     return [
-        "The length prior's shares (`skelfix.synth.performer.KINECT_V2_SHARES`, measured on all "
-        "these takes), each take's measured on the other takes only instead (their long limb "
+        "The length prior's shares (`skelfix.model.anthropometry.KINECT_V2_SHARES`, measured on "
+        "all these takes), each take's measured on the other takes only instead (their long limb "
         f"bones' shares {lo:.2f}–{hi:.2f} across the folds): leave-joint-out "
         f"{b['loo_mm']:.2f} mm against {a['loo_mm']:.2f}; bone CV median "
         f"{b['bone_cv_median_pct']:.2f} % against {a['bone_cv_median_pct']:.2f}, worst "

@@ -70,9 +70,14 @@ def build_parser() -> argparse.ArgumentParser:
 FLAGS = {
     "body": "--body",
     "fmt": "--from; info: --format",
+    "listen": "--listen",
     "method": "--method",
     "rate": "--rate",
     "tilt_deg": "--tilt",
+    "to": "--to",
+    "vmc": "--vmc",
+    "vmt": "--vmt",
+    "vrchat": "--vrchat",
 }
 
 

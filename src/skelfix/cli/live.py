@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..address import parse_address
 from ..errors import ConfigError
 from ..methods import parse_method
 from ..synth.performer import MOTIONS
@@ -116,12 +117,8 @@ def _add_vr_args(p: argparse.ArgumentParser) -> None:
 def _udp_address(text: str | None) -> tuple[str, int] | None:
     if text is None:
         return None
-    from urllib.parse import urlparse
-
-    u = urlparse(text)
-    if u.scheme != "udp" or not u.hostname or not u.port:
-        raise ConfigError(f"--listen takes udp://HOST:PORT, got {text!r}")
-    return u.hostname, u.port
+    a = parse_address(text, ("udp",), parameter="listen")
+    return a.host, a.port
 
 
 def _vr_sinks(args: argparse.Namespace) -> list[Any]:
@@ -131,18 +128,18 @@ def _vr_sinks(args: argparse.Namespace) -> list[Any]:
 
     sinks: list[Any] = []
     if args.vmc:
-        sinks.append(VmcSender(udp_target(args.vmc, 39539)))
+        sinks.append(VmcSender(udp_target(args.vmc, 39539, "vmc")))
     if args.vrchat:
         trackers = args.trackers.split(",") if args.trackers else list(TRACKERS)
         sinks.append(
             VrchatSender(
-                udp_target(args.vrchat, 9000),
+                udp_target(args.vrchat, 9000, "vrchat"),
                 trackers,
                 user_height_m=args.user_height,
             )
         )
     if args.vmt:
-        sinks.append(VmtSender(udp_target(args.vmt, 39570)))
+        sinks.append(VmtSender(udp_target(args.vmt, 39570, "vmt")))
     return sinks
 
 
@@ -274,10 +271,11 @@ def _cmd_send(args: argparse.Namespace) -> int:
         return 0
     if args.file is None:
         raise ConfigError("send needs a recording FILE, or --from kinect2|azure")
-    if not args.to.startswith("udp://"):
+    udp = parse_address(args.to, ("udp", "ws", "wss"), parameter="to").scheme == "udp"
+    if not udp:
         need("aiohttp", "server", "skelfix send over a WebSocket")
     n = send(Path(args.file), args.to, speed=args.speed, loop=args.loop)
-    if args.to.startswith("udp://"):
+    if udp:
         print(f"sent {n} frames to {args.to} (UDP cannot confirm that anything received them)")
     else:
         print(f"sent {n} frames to {args.to}")

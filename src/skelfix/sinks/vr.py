@@ -32,11 +32,11 @@ import socket
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
-from urllib.parse import urlparse
 
 import numpy as np
 import numpy.typing as npt
 
+from ..address import parse_address, resolvable
 from ..errors import ConfigError
 from ..model.skeleton import KINECT_V2
 from ..scene.avatar import (
@@ -57,7 +57,6 @@ __all__ = [
     "VmcSender",
     "VmtSender",
     "VrchatSender",
-    "resolvable",
     "udp_target",
 ]
 
@@ -74,28 +73,12 @@ TRACKERS: dict[str, tuple[str, str]] = {
 }  # fmt: skip
 
 
-def udp_target(text: str, default_port: int) -> tuple[str, int]:
-    """``udp://HOST[:PORT]`` → (host, port); ``ValueError`` naming the form otherwise."""
-    u = urlparse(text if "://" in text else f"udp://{text}")
-    try:
-        port = u.port or default_port
-    except ValueError:
-        raise ConfigError(
-            f"expected udp://HOST[:PORT] with a port from 1 to 65535, got {text!r}"
-        ) from None
-    if u.scheme != "udp" or not u.hostname:
-        raise ConfigError(f"expected udp://HOST[:PORT], got {text!r}")
-    resolvable(u.hostname)
-    return u.hostname, port
-
-
-def resolvable(host: str) -> None:
-    """``OSError`` in one line when ``host`` does not resolve (UDP would drop every datagram
-    without a word)."""
-    try:
-        socket.getaddrinfo(host, None, type=socket.SOCK_DGRAM)
-    except OSError:
-        raise OSError(f"cannot resolve host {host!r}") from None
+def udp_target(text: str, default_port: int, parameter: str = "target") -> tuple[str, int]:
+    """``udp://HOST[:PORT]`` (or ``HOST[:PORT]``) → (host, port), the host resolved
+    (:func:`skelfix.address.parse_address`)."""
+    a = parse_address(text, ("udp",), default_port=default_port, bare=True, parameter=parameter)
+    resolvable(a.host)
+    return a.host, a.port
 
 
 def _osc() -> Any:

@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import RecordingError
+from ..model.anthropometry import SEGMENT_BONES, TRUNK_BONES, bone_ratios
 from ..model.metrics import BoneCV, bone_length_cv
 from ..model.recording import Body, Recording, State
 from ..model.skeleton import KINECT_V2
@@ -73,8 +74,8 @@ class CameraStats:
     inferred_length_ratio: float
     #: the long limb bones (upper and lower arms and legs) against the trunk (SpineBase to Neck),
     #: each bone's median tracked length over the trunk's, as a share of the same in the adult
-    #: averages (:func:`~skelfix.synth.performer.bone_ratios`); median over bodies and bones; 1: the
-    #: averages' proportions. Kinect v2 only (NaN for other skeletons)
+    #: averages (:func:`~skelfix.model.anthropometry.bone_ratios`); median over bodies and
+    #: bones; 1: the averages' proportions. Kinect v2 only (NaN for other skeletons)
     limb_proportion: float
     #: the share of feet (each body's two) that the camera turns far: more than
     #: :data:`FOOT_FAR_DEG` (:func:`foot_turns`); NaN where no foot is tracked
@@ -127,7 +128,6 @@ def _asymmetry(rec: Recording, parts: Sequence[str]) -> float:
 def _body_shares(b: Body) -> npt.NDArray[np.float64]:
     """``(25,)`` each Kinect v2 bone's median tracked length against the trunk's (SpineBase to
     Neck), as a share of the same in the adult averages; NaN where either is not measured."""
-    from .performer import TRUNK_BONES, bone_ratios
 
     prior = bone_ratios()
     trunk = [KINECT_V2.index(n) for n in TRUNK_BONES]
@@ -150,12 +150,11 @@ def _limb_proportion(rec: Recording) -> float:
 
 
 def segment_shares(recs: Sequence[Recording]) -> dict[str, tuple[float, float, int]]:
-    """Per segment of :data:`skelfix.synth.performer.SEGMENT_BONES`, people as the camera of
+    """Per segment of :data:`skelfix.model.anthropometry.SEGMENT_BONES`, people as the camera of
     ``recs`` (Kinect v2) measures them: (the median over bodies of the segment's share, as in
     :attr:`CameraStats.limb_proportion` — its bones' mean in each body —, the standard deviation
     of that share between bodies, the number of bodies that measured it). The figures behind
-    :data:`skelfix.synth.performer.KINECT_V2_SHARES`."""
-    from .performer import SEGMENT_BONES
+    :data:`skelfix.model.anthropometry.KINECT_V2_SHARES`."""
 
     per: dict[str, list[float]] = {k: [] for k in SEGMENT_BONES}
     for rec in recs:

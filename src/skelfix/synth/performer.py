@@ -25,13 +25,14 @@ seeds are several takes. :data:`TUNING_MOTIONS`
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
 from ..errors import ConfigError, RecordingError
+from ..model.anthropometry import KINECT_V2_SHARES, SEGMENT_BONES, TRUNK_BONES, bone_ratios
 from ..model.frames import WORLD
 from ..model.metrics import bone_lengths
 from ..model.recording import Body, Recording, State
@@ -40,17 +41,12 @@ from ..model.rotations import unit_rows as _unit
 from ..model.skeleton import KINECT_V2
 
 __all__ = [
-    "KINECT_V2_SHARES",
     "MOTIONS",
     "SCENARIO_MOTIONS",
-    "SEGMENT_BONES",
-    "TRUNK_BONES",
     "TUNING_MOTIONS",
     "Pose",
     "Proportions",
     "as_kinect_v2_measures",
-    "bone_ratios",
-    "kinect_v2_bone_ratios",
     "kinect_v2_scale",
     "perform",
 ]
@@ -71,35 +67,9 @@ _RATIOS = {
 #: people's spread of a segment's share of the height around the average (a standard deviation,
 #: as a fraction): anthropometric tables put limb segments' share within a few per cent
 PERSON_SPREAD = 0.04
-#: People as a Kinect v2 measures them, calibrated on the shared real files
-#: (:func:`skelfix.synth.calibration.segment_shares`: each tracked bone's median length against the
-#: trunk, SpineBase to Neck, as a share of the averages; 12 bodies in 10 takes): per segment, (the
-#: median share, rounded, and its spread between bodies, a standard deviation as a fraction,
-#: about nine tenths of the real files', which the camera's own scatter widens). The camera
-#: puts the limb joints short against its trunk and the hips and shoulders narrow, and its trunk
-#: joints in nearly fixed proportion (the trunk bones' shares spread 1 % or less between bodies,
-#: the limbs' 7-26 %). The benchmark's and tuning takes' people (:meth:`Proportions.person`,
-#: each share a segment's) and the ``skelfix`` method's length prior
-#: (:func:`kinect_v2_bone_ratios`, each share its bones') are both these; segments not listed
-#: are the averages', with :data:`PERSON_SPREAD`.
-KINECT_V2_SHARES = {
-    "spine_low": (1.02, 0.005), "spine_high": (0.98, 0.003), "neck": (0.97, 0.01),
-    "head": (0.96, 0.08), "shoulder_w": (0.90, 0.06), "upper_arm": (0.86, 0.07),
-    "forearm": (0.80, 0.11), "hand": (0.77, 0.22), "hand_tip": (0.98, 0.18), "thumb": (1.25, 0.28),
-    "hip_w": (0.77, 0.10), "thigh": (0.79, 0.11), "shin": (0.85, 0.12), "foot": (0.78, 0.14),
-}  # fmt: skip
-#: the trunk the shares are measured against: the bones ending at these (SpineBase to Neck)
-TRUNK_BONES = ("SpineMid", "SpineShoulder", "Neck")
-#: the Kinect v2 bones (named by the joint they end at) whose length each segment sets
-SEGMENT_BONES = {
-    "spine_low": ("SpineMid",), "spine_high": ("SpineShoulder",), "neck": ("Neck",),
-    "head": ("Head",), "shoulder_w": ("ShoulderLeft", "ShoulderRight"),
-    "upper_arm": ("ElbowLeft", "ElbowRight"), "forearm": ("WristLeft", "WristRight"),
-    "hand": ("HandLeft", "HandRight"), "hand_tip": ("HandTipLeft", "HandTipRight"),
-    "thumb": ("ThumbLeft", "ThumbRight"),
-    "hip_w": ("HipLeft", "HipRight"), "thigh": ("KneeLeft", "KneeRight"),
-    "shin": ("AnkleLeft", "AnkleRight"), "foot": ("FootLeft", "FootRight"),
-}  # fmt: skip
+#: People as a Kinect v2 measures them (:data:`skelfix.model.anthropometry.KINECT_V2_SHARES`):
+#: the benchmark's and tuning takes' people (:meth:`Proportions.person`, each share a segment's);
+#: segments not listed are the averages', with :data:`PERSON_SPREAD`.
 
 
 @dataclass(frozen=True)
@@ -484,24 +454,6 @@ TUNING_MOTIONS: dict[str, Callable[[FloatArray, Pose, float, float], None]] = {
     "pace-turn": _pace_turn,
     "throw": _throw,
 }
-
-
-def bone_ratios(shares: Mapping[str, float] | None = None) -> FloatArray:
-    """``(25,)`` each Kinect v2 bone's length (joint to parent) over body height, for the adult
-    averages of :class:`Proportions`, each bone of a segment of ``shares`` (segment name ->
-    share, :data:`SEGMENT_BONES`) times its share; NaN for the root."""
-    rest = _fk(Pose(1), Proportions(1.0))[0]
-    out = np.full(KINECT_V2.n_joints, np.nan)
-    out[_BONE_ENDS] = bone_lengths(rest[None], KINECT_V2)[0]
-    for segment, share in (shares or {}).items():
-        out[[_J(n) for n in SEGMENT_BONES[segment]]] *= share
-    return out
-
-
-def kinect_v2_bone_ratios() -> FloatArray:
-    """:func:`bone_ratios` of people as a Kinect v2 measures them (the median shares of
-    :data:`KINECT_V2_SHARES`): the population prior of the ``skelfix`` method's bone lengths."""
-    return bone_ratios({k: share for k, (share, _) in KINECT_V2_SHARES.items()})
 
 
 def _fk(pose: Pose, prop: Proportions) -> FloatArray:

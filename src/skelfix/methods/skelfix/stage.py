@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import MethodError
+from ...model.anthropometry import kinect_v2_bone_ratios
 from ...model.jit import INDEX
 from ...model.skeleton import KINECT_V2, Topology
 from ..base import BONE_CV, FloatArray, Stage
@@ -73,8 +74,6 @@ _FEET = ("FootLeft", "AnkleLeft", "FootRight", "AnkleRight")
 def _prior(topology: Topology) -> tuple[FloatArray, npt.NDArray[np.uintp]]:
     """The population prior (each bone over body height) and the trunk bones, for Kinect v2;
     none (NaN, empty) for other topologies."""
-    from ...synth.performer import kinect_v2_bone_ratios
-
     if topology is not KINECT_V2:
         return np.full(topology.n_joints, np.nan), np.zeros(0, dtype=INDEX)
     return kinect_v2_bone_ratios(), np.asarray([topology.index(n) for n in _TRUNK], dtype=INDEX)
@@ -126,7 +125,7 @@ class SkelfixTracker(Stage):
     ) -> None:
         """``prior``: ``(J,)`` each bone's length over body height, the population prior
         (NaN: none for that bone; default: people as a Kinect v2 measures them,
-        :func:`skelfix.synth.performer.kinect_v2_bone_ratios`, on Kinect v2 only)."""
+        :func:`skelfix.model.anthropometry.kinect_v2_bone_ratios`, on Kinect v2 only)."""
         if not topology.has_bones:
             raise MethodError(
                 f"method skelfix needs a skeleton with bones; {topology.name} has none (a "

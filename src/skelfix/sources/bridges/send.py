@@ -15,16 +15,15 @@ import math
 import socket
 from collections.abc import Generator
 from pathlib import Path
-from urllib.parse import urlparse
 
 import numpy as np
 import numpy.typing as npt
 
+from ...address import parse_address, resolvable
 from ...errors import ConfigError
 from ...formats import read
 from ...model.mapping import to_kinect_v2
 from ...model.recording import Recording
-from ...sinks.vr import resolvable
 from ..replay import apaced, paced
 
 log = logging.getLogger("skelfix.send")
@@ -87,7 +86,8 @@ def bridge(to: str, frames: Generator[BridgeFrame, None, None], name: str) -> in
     messages sent."""
     scheme, host, port, _ = _target(to)
     if scheme != "udp":
-        raise ConfigError(f"a camera bridge sends over UDP: --to udp://HOST:PORT, got {to!r}")
+        raise ConfigError(f"a camera bridge sends over UDP: udp://HOST:PORT, got {to!r}",
+                          parameter="to")  # fmt: skip
     resolvable(host)
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     sent = 0
@@ -105,14 +105,8 @@ def bridge(to: str, frames: Generator[BridgeFrame, None, None], name: str) -> in
 
 
 def _target(to: str) -> tuple[str, str, int, str]:
-    u = urlparse(to)
-    try:
-        _ = u.port
-    except ValueError:
-        raise ConfigError(f"--to takes a port from 1 to 65535, got {to!r}") from None
-    if u.scheme not in ("udp", "ws", "wss") or not u.hostname or not u.port:
-        raise ConfigError(f"--to must be udp://HOST:PORT or ws://HOST:PORT/ingest, got {to!r}")
-    return u.scheme, u.hostname, u.port, u.path or "/ingest"
+    a = parse_address(to, ("udp", "ws", "wss"), default_path="/ingest", parameter="to")
+    return a.scheme, a.host, a.port, a.path
 
 
 #: seconds to connect and complete the WebSocket handshake before giving up
