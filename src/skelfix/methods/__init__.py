@@ -28,12 +28,13 @@ Kalman filter they share and :mod:`._jit` compiles every kernel.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from ..errors import MethodError
 from ..model.jit import COMPILED
+from ..model.recording import Recording
 from ..model.skeleton import Topology
 from .base import Stage
 from .baselines import (
@@ -47,7 +48,7 @@ from .baselines import (
     RawMethod,
 )
 from .paper import BoneCorrection, CorrectionParams, KalmanParams, KalmanStage, PaperMethod
-from .skelfix import SkelfixParams, SkelfixTracker
+from .skelfix import SkelfixParams, SkelfixTracker, smooth_many
 
 __all__ = [
     "COMPILED",
@@ -60,6 +61,10 @@ __all__ = [
 ]
 
 
+#: a whole-recording method: (recordings, topology, settings, spec) -> the cleaned recordings
+Smoother = Callable[[Sequence[Recording], Topology, dict[str, Any], str], list[Recording]]
+
+
 @dataclass(frozen=True)
 class MethodSpec:
     """A method's name, one-line description, parameter dataclasses, presets and capabilities."""
@@ -69,10 +74,18 @@ class MethodSpec:
     params: tuple[type[Any], ...]
     build: Callable[[Topology, dict[str, Any], int], Stage]
     presets: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
-    #: a whole-recording method (non-causal): ``skelfix clean`` and the bench only, never live
-    offline: bool = False
+    #: a whole-recording method's smoother (non-causal; ``skelfix clean`` and the bench only,
+    #: never live): ``(recordings, topology, settings, spec) -> cleaned recordings``
+    smooth: (
+        Callable[[Sequence[Recording], Topology, dict[str, Any], str], list[Recording]] | None
+    ) = None
     #: whether its output can be sampled between camera frames (render-time interpolation)
     predicts: bool = False
+
+    @property
+    def offline(self) -> bool:
+        """Whether it smooths whole recordings (:attr:`smooth`) instead of running live."""
+        return self.smooth is not None
 
     @property
     def live(self) -> bool:
@@ -114,7 +127,7 @@ METHODS: dict[str, MethodSpec] = {
             "skelfix forwards and backwards, one length per bone (recordings only)",
             (SkelfixParams,),
             _offline_only,
-            offline=True,
+            smooth=smooth_many,
         ),
         MethodSpec("raw", "the input unchanged", (), lambda t, kw, b: RawMethod(t.n_joints, b)),
         MethodSpec(

@@ -25,12 +25,11 @@ import numpy.typing as npt
 from ..errors import ConfigError, RecordingError
 from ..methods import make_method, parse_method
 from ..methods.base import FloatArray, Stage
-from ..methods.skelfix import smooth_many
 from ..model.frames import CAMERA
 from ..model.recording import Body, Provenance, Recording, State
 from ..model.skeleton import KINECT_V2, TOPOLOGIES, Topology, topology_by_name
 
-__all__ = ["BodyFrame", "LivePipeline", "clean", "clean_many", "warm_up"]
+__all__ = ["BodyFrame", "LivePipeline", "clean", "clean_many"]
 
 DROP_AFTER_S = 1.0
 
@@ -310,13 +309,13 @@ def clean_many(
                 f"clean_many needs one topology; got {topo.name} and {r.topology.name}"
             )
     spec, kw = parse_method(method)
-    if spec.offline:
+    if spec.smooth is not None:
         if rate_hz is not None:
             raise ConfigError(
                 f"method {spec.name} works at the recording's frames; give no rate",
                 parameter="rate",
             )
-        return smooth_many(recordings, topo, kw, method)
+        return spec.smooth(recordings, topo, kw, method)
     batch = _Batch.stack(recordings)
     n = max(len(batch.slots), 1)
     stage = make_method(method, topo, n) if build is None else build(topo, n)
@@ -425,24 +424,3 @@ def _as_recording(
     st = _default_states(pos) if states is None else np.asarray(states, dtype=np.int8)
     body = Body("0", pos, st, np.ones(pos.shape[0], dtype=bool))
     return Recording(t, topology, [body], {"frame": CAMERA})
-
-
-def warm_up(methods: Sequence[str] = ("skelfix", "paper")) -> None:
-    """Compile (or load from numba's cache) what cleaning with ``methods`` runs, live and
-    offline and at a display rate, on a 1 s synthetic take, and the avatar's bone frames:
-    ``scripts/setup`` does it so that the first live session does not wait ~20 s for the
-    compiler."""
-    from ..synth.waving import waving
-
-    rec = waving(seconds=1.0, seed=0)
-    body = rec.bodies[0]
-    for m in methods:
-        clean_many([rec], m)
-        clean_many([rec], m, rate_hz=90.0)
-        live = LivePipeline(m, rec.topology)
-        for f in range(3):
-            live.process(float(rec.times[f]), {"w": BodyFrame(body.positions[f], body.states[f])})
-        live.sample(float(rec.times[2]) + 0.01)
-    from ..scene.avatar import bone_rotations  # the VR outputs' and BVH files' bone frames
-
-    bone_rotations(body.positions[:1])
