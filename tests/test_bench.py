@@ -107,7 +107,7 @@ def test_simulate_lists_and_writes_observation_and_truth(
 
 
 def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
-    from skelfix.bench.run import ABLATIONS
+    from skelfix.bench.score import ABLATIONS
 
     methods = ["raw", "one-euro", "paper", "skelfix", "skelfix-offline"]
     (tmp_path / "none").mkdir()  # an empty data folder: simulated takes only
@@ -237,7 +237,9 @@ def test_the_length_prior_measured_on_other_takes_still_steadies_the_real_bones(
     import numpy as np
 
     from skelfix.bench.cases import real_recordings
-    from skelfix.bench.run import _bone_cv, _leave_out, loo_copies, prior_cross_validated
+    from skelfix.bench.crossval import prior_cross_validated
+    from skelfix.bench.leave_out import leave_out, loo_copies
+    from skelfix.bench.score import bone_cv_pair
     from skelfix.methods.skelfix import SkelfixTracker
     from skelfix.model.anthropometry import bone_ratios
     from skelfix.pipeline import clean_many
@@ -254,8 +256,8 @@ def test_the_length_prior_measured_on_other_takes_still_steadies_the_real_bones(
         return SkelfixTracker(topo, batch=n, prior=bone_ratios())
 
     outs = clean_many([rec for _, rec in real], "skelfix", build=averages)
-    cv_averages = float(np.mean([_bone_cv(out)[0] for out in outs]))
-    loo_averages = float(np.mean(_leave_out("skelfix", loo_copies(real), real, averages)[0]))
+    cv_averages = float(np.mean([bone_cv_pair(out)[0] for out in outs]))
+    loo_averages = float(np.mean(leave_out("skelfix", loo_copies(real), real, averages)[0]))
     cv = r["cross_validated"]
     print(f"bone CV median: {cv['bone_cv_median_pct']:.2f} % (other takes' shares), "
           f"{cv_averages:.2f} % (averages); leave-out {cv['loo_mm']:.2f} mm "
@@ -271,11 +273,11 @@ def test_report_json_is_strict_json_with_figures_missing() -> None:
 
     import numpy as np
 
-    from skelfix.bench.run import _json_ready
+    from skelfix.bench.report import json_ready
 
     raw = {"a": [1.5, float("nan")], "b": {"c": np.float64("inf"), "d": np.int64(3)},
            "e": (np.float32(2.5), "text", None, True)}  # fmt: skip
-    text = json.dumps(_json_ready(raw), allow_nan=False)
+    text = json.dumps(json_ready(raw), allow_nan=False)
     back = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
     assert back == {"a": [1.5, None], "b": {"c": None, "d": 3}, "e": [2.5, "text", None, True]}
     assert not any(isinstance(v, float) and math.isnan(v) for v in back["a"])
@@ -320,7 +322,8 @@ def test_a_targets_interval_draws_motions_again_not_only_takes() -> None:
     sit exactly at 0.4 and at 0.8 of raw leave the ratio anywhere from 0.4 to 0.8 (whichever
     motions are drawn), where resampling the twenty takes alone would keep it near 0.6; every
     take at 0.5 leaves no doubt at all."""
-    from skelfix.bench.run import Table, interval
+    from skelfix.bench.score import Table
+    from skelfix.bench.targets import interval
 
     rng = np.random.default_rng(1)
     raw = [{"mpjpe_mm": float(v)} for v in rng.uniform(20, 40, size=20)]
@@ -348,7 +351,9 @@ def test_the_report_shows_each_motion_on_its_own() -> None:
     means over the motion's takes (as for a data set; the mean of the takes' ratios would be
     0.275), with its tracked-joint and jitter ratios and its lag, and flag the one worse than
     the baseline."""
-    from skelfix.bench.run import Table, _per_motion, per_motion
+    from skelfix.bench.report import per_motion_lines
+    from skelfix.bench.score import Table
+    from skelfix.bench.targets import per_motion
 
     def take(mpjpe: float, jitter: float, lag: float) -> dict[str, float]:
         return {"mpjpe_mm": mpjpe, "mpjpe_tracked_mm": mpjpe / 2, "jitter_mm": jitter,
@@ -370,6 +375,6 @@ def test_the_report_shows_each_motion_on_its_own() -> None:
     assert got["wave"][1]["lag_ms"] == pytest.approx(2.0)
     assert got["jab"][1]["mpjpe"] == pytest.approx(1.1)
     assert got["jab"][1]["lag_ms"] == pytest.approx(12.0)
-    text = "\n".join(_per_motion([t]))
+    text = "\n".join(per_motion_lines([t]))
     assert "| sim-x | jab | 2 | **1.10** | **1.10** | 0.80 | 12.0 |" in text
     assert "| sim-x | wave | 2 | 0.30 | 0.30 | 0.20 | 2.0 |" in text

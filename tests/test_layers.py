@@ -77,7 +77,7 @@ def test_no_back_edges() -> None:
     bad = []
     for src, dst, line in IMPORTS:
         a, b = _part(src), _part(dst)
-        if a == b or b == "__init__" and a == "__init__":
+        if a == b:
             continue
         if a in ALLOWED and b not in ALLOWED[a]:
             bad.append(f"{src}:{line} imports {dst} ({a} may use {sorted(ALLOWED[a])})")

@@ -785,7 +785,7 @@ def test_fast_punches_are_caught_up_with_and_a_one_frame_pop_is_not_chased() -> 
     (one frame off, then back) is no manoeuvre: the output moves by it exactly as without the
     rule. A 10 cm step overshoots less than without it (5.7 % against 19.8: the rule grows the
     variances, not their covariance, so the velocity is not pulled harder than the position)."""
-    from skelfix.bench.run import _overshoot
+    from skelfix.bench.score import step_overshoot
     from skelfix.model.metrics import error_jitter_mm
 
     hands = [J(n) for n in ("WristLeft", "WristRight", "HandLeft", "HandRight")]
@@ -805,4 +805,4 @@ def test_fast_punches_are_caught_up_with_and_a_one_frame_pop_is_not_chased() -> 
     moves = _pop_moves(obs, "WristRight", ("skelfix", "skelfix:maneuver_sigmas=0"), frames=1)
     assert moves["skelfix"][150:, wrist].max() > 0.005  # the pop did reach the output
     np.testing.assert_allclose(moves["skelfix"], moves["skelfix:maneuver_sigmas=0"], atol=1e-9)
-    assert _overshoot("skelfix") < 0.5 * _overshoot("skelfix:maneuver_sigmas=0")
+    assert step_overshoot("skelfix") < 0.5 * step_overshoot("skelfix:maneuver_sigmas=0")

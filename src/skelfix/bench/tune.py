@@ -13,12 +13,18 @@ Kinect v2 files' leave-joint-out (against the camera's own measurement, as the r
 it) per value, and which value each take would get were it chosen on the other takes (the
 report's cross-validation, over these values). A value the tuning takes favour may not carry
 over: their motions are not the report's, and the simulator is a model of the camera.
+
+``--record FILE`` (``docs/tuning.md``) appends the run — its command, date and every line
+printed — to the settings' tuning record, written whole or not at all.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import datetime
+import os
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -28,7 +34,9 @@ from ..methods.skelfix import SkelfixParams
 from ..model.recording import Recording
 from ..pipeline import clean_many
 from .cases import SimCase, real_recordings, tuning_cases
-from .run import cross_validated, hidden_joint_errors, hide_runs, loo_copies, nanmean, sim_metrics
+from .crossval import cross_validated
+from .leave_out import hidden_joint_errors, hide_runs, loo_copies
+from .score import nanmean, sim_metrics
 
 __all__ = ["leave_joint_out_mm", "main"]
 
@@ -52,17 +60,45 @@ def _number(value: str) -> float:
     return flags[value.lower()] if value.lower() in flags else float(value)
 
 
-def _real_check(setting: str, values: list[str], real: list[tuple[str, Recording]]) -> None:
+#: the record's first lines, when ``--record`` makes it
+RECORD_HEADER = """# How the `skelfix` settings were chosen
+
+Written by `python -m skelfix.bench.tune SETTING VALUE ... --record docs/tuning.md`: each run
+appends its command, date and figures. Each setting's meaning, unit, range and reason are in
+`skelfix.methods.skelfix.params` (one line each); this is the evidence behind them.
+"""
+
+
+def _say(lines: list[str], text: str) -> None:
+    print(text, flush=True)
+    lines.append(text)
+
+
+def record(path: Path, argv: list[str], lines: list[str]) -> None:
+    """Append one run to the tuning record at ``path`` (made with :data:`RECORD_HEADER` when
+    absent), atomically: the file is whole before and after, never half written."""
+    old = path.read_text(encoding="utf-8") if path.exists() else RECORD_HEADER
+    day = datetime.date.today().isoformat()
+    entry = [f"## `{' '.join(argv)}` ({day})", "", "```", *lines, "```", ""]
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(old.rstrip("\n") + "\n\n" + "\n".join(entry), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _real_check(
+    setting: str, values: list[str], real: list[tuple[str, Recording]], lines: list[str]
+) -> None:
     """Each value's leave-joint-out on the ``real`` files, and the cross-validation."""
     grid = {setting: tuple(_number(v) for v in values)}
     (r,) = cross_validated(loo_copies(real), real, grid)
     for v, mm in zip(values, r["value_mm"], strict=True):
-        print(f"{v:>10} {'real leave-out':<18}{mm:8.2f}  (mm against the camera, "
-              f"{len(r['takes'])} real takes)")  # fmt: skip
+        _say(lines, f"{v:>10} {'real leave-out':<18}{mm:8.2f}  (mm against the camera, "
+                    f"{len(r['takes'])} real takes)")  # fmt: skip
     chosen = ", ".join(f"{c:g}" for c in r["chosen"])
-    print(
+    _say(
+        lines,
         f"real files, each take's value chosen on the others: {chosen}; cross-validated "
-        f"{r['cross_validated_mm']:.2f} mm against the default's {r['default_mm']:.2f}"
+        f"{r['cross_validated_mm']:.2f} mm against the default's {r['default_mm']:.2f}",
     )
 
 
@@ -77,7 +113,12 @@ def main(argv: list[str] | None = None) -> int:
         metavar="DIR",
         help="the shared data folder: check the values on its real Kinect v2 files",
     )
+    ap.add_argument("--record", type=Path, metavar="FILE",
+                    help="append this run to the tuning record (docs/tuning.md)")  # fmt: skip
     args = ap.parse_args(argv)
+    if args.record is not None and not args.record.parent.is_dir():
+        ap.error(f"--record: no folder {args.record.parent}")
+    lines: list[str] = []
     real = real_recordings(args.real) if args.real is not None else []
     if args.real is not None and not real:
         ap.error(f"no real Kinect v2 files under {args.real} (the shared data folder)")
@@ -90,9 +131,9 @@ def main(argv: list[str] | None = None) -> int:
     scenes = tuning_cases(args.seconds, scenarios=True)
     plain = [c for c in scenes if c.dataset == "tuning"]
     groups = sorted({c.dataset for c in scenes})
-    print(f"{len(scenes)} tuning takes ({len(plain)} in the plain group); default {shown}")
-    print(f"{'value':>10} {'group':<18}{'MPJPE':>8}{'untracked':>11}{'tracked':>9}"
-          f"{'CV med %':>10}{'CV worst %':>12}{'jitter':>8}{'lag ms':>8}")  # fmt: skip
+    _say(lines, f"{len(scenes)} tuning takes ({len(plain)} in the plain group); default {shown}")
+    _say(lines, f"{'value':>10} {'group':<18}{'MPJPE':>8}{'untracked':>11}{'tracked':>9}"
+                f"{'CV med %':>10}{'CV worst %':>12}{'jitter':>8}{'lag ms':>8}")  # fmt: skip
     for v in values:
         outs = clean_many([c.observation for c in scenes], _spec(args.setting, v))
         rows: dict[str, list[dict[str, float]]] = {}
@@ -100,14 +141,17 @@ def main(argv: list[str] | None = None) -> int:
             rows.setdefault(case.dataset, []).append(sim_metrics(out, case))
         for g in groups:
             m = {k: nanmean([r[k] for r in rows[g]]) for k in rows[g][0]}
-            print(f"{v:>10} {g:<18}{m['mpjpe_mm']:8.2f}{m['mpjpe_untracked_mm']:11.2f}"
-                  f"{m['mpjpe_tracked_mm']:9.2f}{m['bone_cv_median_pct']:10.2f}"
-                  f"{m['bone_cv_worst_pct']:12.2f}{m['jitter_mm']:8.2f}"
-                  f"{m['lag_ms']:8.2f}")  # fmt: skip
+            _say(lines, f"{v:>10} {g:<18}{m['mpjpe_mm']:8.2f}{m['mpjpe_untracked_mm']:11.2f}"
+                        f"{m['mpjpe_tracked_mm']:9.2f}{m['bone_cv_median_pct']:10.2f}"
+                        f"{m['bone_cv_worst_pct']:12.2f}{m['jitter_mm']:8.2f}"
+                        f"{m['lag_ms']:8.2f}")  # fmt: skip
         loo = leave_joint_out_mm(_spec(args.setting, v), plain)
-        print(f"{v:>10} {'leave-joint-out':<18}{loo:8.2f}  (mm against the truth)", flush=True)
+        _say(lines, f"{v:>10} {'leave-joint-out':<18}{loo:8.2f}  (mm against the truth)")
     if real:
-        _real_check(args.setting, values, real)
+        _real_check(args.setting, values, real, lines)
+    if args.record is not None:
+        record(args.record, ["python -m skelfix.bench.tune", *(argv or sys.argv[1:])], lines)
+        print(f"appended to {args.record}")
     return 0
 
 

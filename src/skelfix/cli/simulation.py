@@ -98,7 +98,8 @@ def add_bench(sub: Subparsers) -> None:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from ..bench.run import DEFAULT_METHODS, run_bench
+    from ..bench.run import run_bench
+    from ..bench.score import DEFAULT_METHODS
 
     methods = args.methods or list(DEFAULT_METHODS)
     for m in methods:

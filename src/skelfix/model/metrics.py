@@ -1,4 +1,4 @@
-"""Metrics from ``design/method.md`` §6 that need no ground truth.
+"""Metrics from ``docs/method.md`` §6 that need no ground truth.
 
 All functions are pure; positions are ``(T, J, 3)`` metres, states ``(T, J)`` Kinect states.
 """
@@ -114,7 +114,7 @@ def jitter_mm(rec: Recording, joints: npt.NDArray[np.bool_] | None = None) -> fl
     return float(np.sqrt(sq / n)) * 1000.0 if n else float("nan")
 
 
-# --- Against ground truth (design/method.md §6) -------------------------------------------
+# --- Against ground truth (docs/method.md §6) -------------------------------------------
 
 
 def mpjpe_mm(

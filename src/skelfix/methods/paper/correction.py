@@ -29,7 +29,7 @@ least two bones, and "take the parent's direction" straightens that chain. For K
 makes WristLeft/Right, AnkleLeft/Right and FootLeft/Right limb joints; every other joint is fixed.
 (With the literal reading a knee would continue the hip bone, sideways out of the pelvis.)
 
-Parameters (:class:`CorrectionParams`, defaults as in ``design/method.md`` §2): which frames feed
+Parameters (:class:`CorrectionParams`, defaults as in ``docs/method.md`` §2): which frames feed
 the average (``feed="tracked"``: both ends ``Tracked``; ``"measured"``: both ends have a
 position), the cumulative mean (paper mode), ``warmup`` samples per bone before that bone is
 fitted or used for estimates, the ``anchor`` (the corrected parent, or the raw one), and

@@ -44,7 +44,7 @@ __all__ = ["KalmanParams", "KalmanStage", "Noise", "kalman_kernel", "sample_kern
 class Noise:
     """Measurement standard deviations in metres, by how the measurement was obtained.
 
-    Ordered as ``design/method.md`` asks: tracked < fitted < estimated < Kinect-inferred.
+    Ordered as ``docs/method.md`` asks: tracked < fitted < estimated < Kinect-inferred.
     """
 
     tracked: float = 0.005

@@ -2,7 +2,7 @@
 
 Where the paper corrects bone lengths *before* filtering and puts an unseen joint back to a rest
 direction, this tracker filters the skeleton as a tree and keeps the bone lengths *inside* the
-filter (``design/method.md`` §5). Per body it holds
+filter (``docs/method.md`` §5). Per body it holds
 
 - the root joint's position and velocity, and for every other joint its **bone vector** (joint
   minus parent) and that vector's velocity, each a constant-velocity Kalman filter per axis with
