@@ -418,3 +418,29 @@ def write_plots(
     source = real[0] if real else (builtin[0].name, builtin[0].observation) if builtin else None
     if source:
         _bone_length(plt, out_dir, source[0], source[1], methods)
+
+
+def dataset_json(t: Table, by_motion: list[tuple[str, int, dict[str, float]]]) -> dict[str, Any]:
+    """One data set's entry of ``report.json``: its rows, and where present its slow error,
+    quiet camera, ``skelfix`` per motion (``by_motion``: :func:`per_motion`) and real takes."""
+    out: dict[str, Any] = {"description": t.description, "takes": t.cases}
+    if np.isfinite(t.slow_error_mm):
+        out["slow_error_mm"] = round(t.slow_error_mm, 3)
+    if t.quiet:
+        out["quiet_camera"] = {m: rounded(row) for m, row in t.quiet.items()}
+    out["methods"] = {m: rounded(row) for m, row in t.rows.items()}
+    if by_motion:
+        out["skelfix_per_motion"] = {motion: {"takes": n, **rounded(row)}
+                                     for motion, n, row in by_motion}  # fmt: skip
+    if t.per_take:
+        out["per_take_loo_error_mm"] = {name: {m: round(v, 3) for m, v in row.items()}
+                                        for name, row in t.per_take.items()}  # fmt: skip
+    return out
+
+
+def target_json(row: Target) -> dict[str, Any]:
+    """One target of ``report.json``."""
+    ds, what, v, (lo, hi), bar, ok = row
+    return {"dataset": ds, "target": what, "skelfix": round(v, 4),
+            "interval_90": [round(lo, 4), round(hi, 4)] if np.isfinite(lo) else None,
+            "bar": bar, "met": ok}  # fmt: skip

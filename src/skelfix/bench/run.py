@@ -20,14 +20,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..methods import parse_method
 from ..synth.calibration import calibration_table
 from .cases import real_recordings, sim_cases
 from .crossval import cross_validated, prior_cross_validated
 from .leave_out import loo_copies
-from .report import json_ready, markdown, rounded, write_plots
+from .report import dataset_json, json_ready, markdown, target_json, write_plots
 from .score import (
     ABLATIONS,
     DEFAULT_METHODS,
@@ -92,55 +90,8 @@ def run_bench(
         "schema_version": SCHEMA_VERSION,
         "generated_by": "skelfix bench",
         "settings": settings,
-        "datasets": {
-            t.name: {
-                "description": t.description,
-                "takes": t.cases,
-                **(
-                    {"slow_error_mm": round(t.slow_error_mm, 3)}
-                    if np.isfinite(t.slow_error_mm)
-                    else {}
-                ),
-                **(
-                    {"quiet_camera": {m: rounded(row) for m, row in t.quiet.items()}}
-                    if t.quiet
-                    else {}
-                ),
-                "methods": {m: rounded(row) for m, row in t.rows.items()},
-                **(
-                    {
-                        "skelfix_per_motion": {
-                            motion: {"takes": n, **rounded(row)}
-                            for motion, n, row in by_motion[t.name]
-                        }
-                    }
-                    if by_motion[t.name]
-                    else {}
-                ),
-                **(
-                    {
-                        "per_take_loo_error_mm": {
-                            name: {m: round(v, 3) for m, v in row.items()}
-                            for name, row in t.per_take.items()
-                        }
-                    }
-                    if t.per_take
-                    else {}
-                ),
-            }
-            for t in tables
-        },
-        "targets": [
-            {
-                "dataset": ds,
-                "target": what,
-                "skelfix": round(v, 4),
-                "interval_90": [round(lo, 4), round(hi, 4)] if np.isfinite(lo) else None,
-                "bar": bar,
-                "met": ok,
-            }
-            for ds, what, v, (lo, hi), bar, ok in targets
-        ],
+        "datasets": {t.name: dataset_json(t, by_motion[t.name]) for t in tables},
+        "targets": [target_json(row) for row in targets],
         "cross_validated_real": cv,
         "prior_cross_validated_real": prior_cv,
         "machine": {

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 from ..errors import ConfigError, MissingExtraError
 from ..formats import ReadOptions
 from ..model.skeleton import topology_by_name
+from ..scene.room import FloorOptions
 
 if TYPE_CHECKING:
     Subparsers = argparse._SubParsersAction[argparse.ArgumentParser]
@@ -73,9 +74,9 @@ def add_floor_args(p: argparse.ArgumentParser) -> None:
                    help="the camera's downward tilt (degrees); the height is fitted")  # fmt: skip
 
 
-def floor_options(args: argparse.Namespace) -> dict[str, Any]:
+def floor_options(args: argparse.Namespace) -> FloorOptions:
     """The floor options as :class:`skelfix.scene.room.FloorEstimator` keywords (checked there)."""
-    out: dict[str, Any] = {}
+    out: FloorOptions = {}
     if args.floor is not None:
         try:
             a, b, c, d = (float(v) for v in args.floor.split(","))

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import TypedDict
 
 import numpy as np
 import numpy.typing as npt
@@ -148,6 +149,14 @@ def _robust_mean_dir(samples: FloatArray, within_deg: float = 8.0) -> tuple[Floa
     mean = _unit(kept.mean(axis=0))
     spread = float(np.sqrt(np.mean(_angle_deg(kept, mean[None]) ** 2)))
     return mean, spread
+
+
+class FloorOptions(TypedDict, total=False):
+    """The floor set by hand, as :class:`FloorEstimator`'s keywords."""
+
+    plane: tuple[float, float, float, float]
+    height_m: float
+    tilt_deg: float
 
 
 class FloorEstimator:

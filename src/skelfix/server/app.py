@@ -21,7 +21,7 @@ import time
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 from urllib.parse import urlparse
 
 from aiohttp import WSMsgType, web
@@ -29,9 +29,15 @@ from aiohttp import WSMsgType, web
 from ..formats import read
 from ..model.mapping import to_kinect_v2
 from ..model.recording import Recording
+from ..scene.room import FloorOptions
+from ..sinks import Sink
 from ..sources import apaced, frames, simulated
 from ..sources.ingest import UdpIngest, ingest_websocket, kernel_drops
 from .hub import Client, Hub
+
+if TYPE_CHECKING:
+    from ..sources.camera import CameraSpec
+    from ..sources.mediapipe_pose import PoseSettings
 
 __all__ = ["ServeOptions", "make_app", "serve"]
 
@@ -53,9 +59,9 @@ class ServeOptions:
     cert_dir: Path | None = None
     record: Path | None = None
     seed: int = 0
-    sinks: list[Any] | None = None
+    sinks: list[Sink] | None = None
     #: the floor set by hand (FloorEstimator's plane, height_m, tilt_deg)
-    floor: dict[str, Any] | None = None
+    floor: FloorOptions | None = None
     #: VR outputs at this rate (Hz), predicted between camera frames; None: at camera frames
     vr_rate_hz: float | None = None
     #: origins (scheme://host[:port]) besides the page's own allowed on /ws and /ingest
@@ -65,8 +71,8 @@ class ServeOptions:
     #: a connection that has not sent a complete request head by then is closed (s)
     header_timeout_s: float = 10.0
     #: a live camera through MediaPipe (skelfix.sources.camera.CameraSpec) and its settings
-    camera: Any = None
-    pose: Any = None
+    camera: CameraSpec | None = None
+    pose: PoseSettings | None = None
     #: publish the room on NATS (serve --nats URL --room NAME)
     nats_url: str | None = None
     nats_room: str = "default"
@@ -351,14 +357,14 @@ async def _publish_stats(hub: Hub, publisher: Any) -> None:
         publisher.note_config()  # a method switched from a viewer reaches the recording
 
 
-def _start_camera(hub: Hub, opts: ServeOptions) -> Any:
+def _start_camera(hub: Hub, spec: CameraSpec, pose: PoseSettings | None) -> Any:
     """The live camera's threads; each pose-estimated frame is handed to the hub on the
     event loop."""
     from ..sources.camera import CameraFrame, CameraRunner
     from ..sources.mediapipe_pose import PoseSettings
 
     loop = asyncio.get_running_loop()
-    name = opts.camera.name
+    name = spec.name
 
     def take(f: CameraFrame) -> None:
         hub.submit(f.t, f.bodies(), source=name, captured=f.captured)
@@ -367,7 +373,7 @@ def _start_camera(hub: Hub, opts: ServeOptions) -> Any:
         if not loop.is_closed():
             loop.call_soon_threadsafe(take, f)
 
-    runner = CameraRunner(opts.camera, opts.pose or PoseSettings(), deliver, loop=True)
+    runner = CameraRunner(spec, pose or PoseSettings(), deliver, loop=True)
     hub.cameras[name] = runner.stats
     return runner.start()
 
@@ -382,7 +388,7 @@ async def _sources(app: web.Application) -> AsyncIterator[None]:
     elif opts.simulate:
         rec = await asyncio.to_thread(simulated, opts.simulate, opts.seed)
         tasks.append(asyncio.create_task(_replay(hub, rec, True)))
-    camera = _start_camera(hub, opts) if opts.camera is not None else None
+    camera = _start_camera(hub, opts.camera, opts.pose) if opts.camera is not None else None
     if opts.nats_url:
         from .nats_link import NatsPublisher
 
@@ -417,7 +423,9 @@ async def _sources(app: web.Application) -> AsyncIterator[None]:
 
 def make_app(opts: ServeOptions) -> web.Application:
     """The service: sources → hub (pipeline, room frame, encoding, sinks) → viewers."""
-    hub = Hub(method=opts.method, record=opts.record, floor_options=dict(opts.floor or {}))
+    hub = Hub(
+        method=opts.method, record=opts.record, floor_options=FloorOptions(**(opts.floor or {}))
+    )
     hub.sinks = list(opts.sinks or [])
     app = web.Application(client_max_size=1 << 20, middlewares=[_guard])
     app[HUB] = hub

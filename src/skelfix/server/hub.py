@@ -23,7 +23,8 @@ import numpy.typing as npt
 from ..methods import live_method_names, parse_method
 from ..model.skeleton import KINECT_V2
 from ..pipeline import BodyFrame, LivePipeline
-from ..scene.room import FloorEstimator
+from ..scene.room import FloorEstimator, FloorOptions
+from ..sinks import Sink
 from ..sinks.recorder import Recorder
 from ..sources.ingest_schema import DROP_REASONS
 from .feed import DETAIL_EVERY, ViewBody, encode_frame, frame_json, schema
@@ -99,7 +100,7 @@ class Hub:
     method: str = "skelfix"
     record: Path | None = None
     #: the floor set by hand: FloorEstimator's plane, height_m, tilt_deg
-    floor_options: dict[str, Any] = field(default_factory=dict)
+    floor_options: FloorOptions = field(default_factory=lambda: FloorOptions())
     started: float = field(default_factory=time.monotonic)
 
     def __post_init__(self) -> None:
@@ -143,7 +144,7 @@ class Hub:
         self.cameras: dict[str, Any] = {}
         #: NATS publishers (serve --nats): every frame's binary message, offered
         self.publishers: list[Any] = []
-        self.sinks: list[Any] = []  # VR outputs: .send(t, room-frame joints) for one body
+        self.sinks: list[Sink] = []  # VR outputs: .send(t, room-frame joints) for one body
         #: VR outputs at their own rate (Hz; None: at the camera's frames)
         self.sink_rate_hz: float | None = None
 

@@ -4,10 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Protocol
-
-import numpy as np
-import numpy.typing as npt
 
 from ..errors import RecordingError
 from ..formats import read
@@ -15,14 +11,9 @@ from ..model.mapping import to_kinect_v2
 from ..pipeline import clean
 from ..scene.room import FloorEstimator, room_frame
 from ..sources.replay import paced
+from . import Sink
 
 __all__ = ["Sink", "stream"]
-
-
-class Sink(Protocol):
-    def send(self, t: float, pos: npt.NDArray[np.float64]) -> None: ...
-
-    def close(self) -> None: ...
 
 
 def stream(

@@ -55,11 +55,17 @@ from ..errors import ConfigError, RecordingError
 from ..model.frames import CAMERA, WORLD
 from ..model.recording import Body, Recording, State
 from ..model.skeleton import KINECT_V2
+from .occlusion import occluded, occluded_by
 
 __all__ = ["CAMERAS", "Camera", "SimParams", "observe"]
 
+
 FloatArray = npt.NDArray[np.float64]
+
+
 _J = KINECT_V2.index
+
+
 _N = KINECT_V2.n_joints
 
 
@@ -196,20 +202,16 @@ class SimParams:
         return replace(self, noise_m=0.0, pop_rate=0.0, flicker_rate=0.0, swap_rate=0.0)
 
 
-# Capsules (parent joint, child joint, radius m): the body's volumes for occlusion.
-_CAPSULES = [
-    ("SpineBase", "SpineShoulder", 0.14), ("SpineShoulder", "Neck", 0.06), ("Head", "Head", 0.1),
-    ("ShoulderLeft", "ElbowLeft", 0.05), ("ElbowLeft", "WristLeft", 0.04),
-    ("ShoulderRight", "ElbowRight", 0.05), ("ElbowRight", "WristRight", 0.04),
-    ("HipLeft", "KneeLeft", 0.08), ("KneeLeft", "AnkleLeft", 0.06),
-    ("HipRight", "KneeRight", 0.08), ("KneeRight", "AnkleRight", 0.06),
-]  # fmt: skip
 #: (girdle joint, the trunk joint it hangs from): their fast errors share SimParams.girdle_share
 _GIRDLE_TRUNKS = [(_J(g + side), _J(t))
                   for g, t in (("Shoulder", "SpineShoulder"), ("Hip", "SpineBase"))
                   for side in ("Left", "Right")]  # fmt: skip
+
+
 #: joints the real Kinect keeps reporting Tracked when something hides them
 _TRUNK = [_J(n) for n in ("SpineBase", "SpineMid", "SpineShoulder", "Neck", "HipLeft", "HipRight")]
+
+
 _FLICKER = [
     _J(n)
     for n in (
@@ -319,61 +321,6 @@ def _runs(
     return on
 
 
-def _capsule_hits(ray: FloatArray, dist_j: FloatArray, a: FloatArray, b: FloatArray,
-                  radius: float, margin: float) -> npt.NDArray[np.bool_]:  # fmt: skip
-    """``(T, J)``: the ray to each joint (unit ``ray`` ``(T, J, 3)``, length ``dist_j``) passes
-    within ``radius`` of the segment ``a``–``b`` ``(T, 3)`` in front of the joint."""
-    ab = b - a
-    ab_len2 = np.maximum(np.sum(ab * ab, -1), 1e-12)
-    # Closest points between each ray (s·r, s in [0, dist]) and the segment a + u·ab.
-    d1 = np.einsum("tji,ti->tj", ray, ab)
-    d2 = np.einsum("tji,ti->tj", ray, a)
-    ab_a = np.sum(ab * a, -1)[:, None]
-    denom = ab_len2[:, None] - d1 * d1
-    u = np.where(denom > 1e-9, (d1 * d2 - ab_a) / np.maximum(denom, 1e-9), 0.0)
-    u = np.clip(u, 0.0, 1.0)
-    seg = a[:, None, :] + u[..., None] * ab[:, None, :]
-    s = np.clip(np.einsum("tji,tji->tj", ray, seg), 0.0, dist_j)
-    gap = np.linalg.norm(s[..., None] * ray - seg, axis=-1)
-    with np.errstate(invalid="ignore"):
-        return np.asarray((gap < radius) & (s < dist_j - margin - radius * 0.5))
-
-
-def _rays(cam: FloatArray) -> tuple[FloatArray, FloatArray]:
-    dist_j = np.linalg.norm(cam, axis=-1)  # (T, J)
-    return cam / dist_j[..., None], dist_j
-
-
-def _occluded(cam: FloatArray, margin: float) -> npt.NDArray[np.bool_]:
-    """``(T, J)``: the line of sight from the camera (origin) to the joint crosses a capsule of
-    its own body."""
-    occ = np.zeros((cam.shape[0], _N), dtype=bool)
-    ray, dist_j = _rays(cam)
-    for a_name, b_name, radius in _CAPSULES:
-        own = {_J(a_name), _J(b_name)}
-        hit = _capsule_hits(ray, dist_j, cam[:, _J(a_name)], cam[:, _J(b_name)], radius, margin)
-        for j in own:
-            hit[:, j] = False
-        # A joint is not hidden by the capsule of the bone it ends or starts.
-        for j in range(_N):
-            p = KINECT_V2.parents[j]
-            if p in own or any(KINECT_V2.parents[k] == j for k in own):
-                hit[:, j] = False
-        occ |= hit
-    return occ
-
-
-def _occluded_by(cam: FloatArray, other: FloatArray, margin: float) -> npt.NDArray[np.bool_]:
-    """``(T, J)``: the line of sight to each joint of ``cam`` crosses a capsule of another
-    body ``other`` ``(T, J, 3)`` (camera space)."""
-    occ = np.zeros((cam.shape[0], _N), dtype=bool)
-    ray, dist_j = _rays(cam)
-    for a_name, b_name, radius in _CAPSULES:
-        occ |= _capsule_hits(ray, dist_j, other[:, _J(a_name)], other[:, _J(b_name)], radius,
-                             margin)  # fmt: skip
-    return occ
-
-
 def _facing_yaw(truth: FloatArray) -> FloatArray:
     """Angle (rad) between the body's facing direction and the direction to the camera."""
     left = truth[:, _J("HipLeft")] - truth[:, _J("HipRight")]
@@ -390,6 +337,8 @@ def _facing_yaw(truth: FloatArray) -> FloatArray:
 #: joints that hang in the rest pose when the camera cannot see them at all (outside its view):
 #: the bone points down (knees, ankles) or forward along the floor (feet)
 _HANG = {_J(n): "down" for n in ("KneeLeft", "KneeRight", "AnkleLeft", "AnkleRight")}
+
+
 _HANG.update({_J("FootLeft"): "forward", _J("FootRight"): "forward"})
 
 
@@ -543,9 +492,9 @@ def _see(
     states = np.full((n, _N), State.TRACKED, dtype=np.int8)
     # Occlusion (by its own body and by the others): inferred (or lost) runs, with wrong but
     # plausible positions.
-    occ = _occluded(truth, p.occlusion_margin_m)
+    occ = occluded(truth, p.occlusion_margin_m)
     for other in blockers:
-        occ |= _occluded_by(truth, other, p.occlusion_margin_m)
+        occ |= occluded_by(truth, other, p.occlusion_margin_m)
     flick = np.zeros((n, _N), dtype=bool)
     flick[:, _FLICKER] = _runs(rng, n, len(_FLICKER), p.flicker_rate, p.flicker_mean_frames)
     outside = np.zeros((n, _N), dtype=bool)
