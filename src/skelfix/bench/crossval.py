@@ -125,8 +125,8 @@ def prior_cross_validated(
     return {
         "shipped": {k: mean("shipped_" + k) for k in ("loo_mm", "bone_cv_median_pct",
                                                       "bone_cv_worst_pct")},
-            "cross_validated": {k: mean(k) for k in ("loo_mm", "bone_cv_median_pct",
+        "cross_validated": {k: mean(k) for k in ("loo_mm", "bone_cv_median_pct",
                                                  "bone_cv_worst_pct")},
-            "limb_shares": [min(a for a, _ in folds), max(b for _, b in folds)] if folds else [],
-            "per_take": per_take,
+        "limb_shares": [min(a for a, _ in folds), max(b for _, b in folds)] if folds else [],
+        "per_take": per_take,
     }  # fmt: skip

@@ -184,7 +184,7 @@ def _ablation(tables: list[Table]) -> list[str]:
     keys = {
         "sim": ["coverage_pct", "mpjpe_mm", "mpjpe_untracked_mm", "bone_cv_median_pct",
                 "bone_cv_worst_pct", "jitter_ratio", "lag_ms"],
-            "real": ["loo_coverage_pct", "loo_error_mm", "bone_cv_median_pct", "bone_cv_worst_pct",
+        "real": ["loo_coverage_pct", "loo_error_mm", "bone_cv_median_pct", "bone_cv_worst_pct",
                  "jitter_ratio"],
     }  # fmt: skip
     out: list[str] = []

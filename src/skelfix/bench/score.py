@@ -159,10 +159,10 @@ def sim_metrics(out: Recording, case: SimCase) -> dict[str, float]:
     frames = case.observation.bodies[0].extras["source_frame"]
     return {
         "mpjpe_mm": all_mm, "mpjpe_tracked_mm": tr_mm, "mpjpe_untracked_mm": un_mm,
-            "coverage_pct": cover * 100, "untracked_coverage_pct": un_cover * 100,
-            "bone_cv_median_pct": med, "bone_cv_worst_pct": worst,
-            "jitter_mm": error_jitter_mm(o, t, frames),
-            "lag_ms": lag_ms(o, t, case.truth.times),
+        "coverage_pct": cover * 100, "untracked_coverage_pct": un_cover * 100,
+        "bone_cv_median_pct": med, "bone_cv_worst_pct": worst,
+        "jitter_mm": error_jitter_mm(o, t, frames),
+        "lag_ms": lag_ms(o, t, case.truth.times),
     }  # fmt: skip
 
 

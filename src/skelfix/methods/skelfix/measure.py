@@ -38,9 +38,9 @@ _SIGMA_ROOT_INFERRED = 0.03
 
 @jit_noalloc
 def filter_joint(b: Arr, v: Arr, cov: Arr, bi: int, j: int, z0: float, z1: float, z2: float,
-                 r: float, dt: float, q0: float, q_share: float, prm: Arr, alive: bool,
-                 adapt: bool, r_var: float, coast: float, robust: float, o0: float, o1: float,
-                 o2: float, innov: Arr, pull: float) -> tuple[bool, float]:  # fmt: skip
+            r: float, dt: float, q0: float, q_share: float, prm: Arr, alive: bool,
+            adapt: bool, r_var: float, coast: float, robust: float, o0: float, o1: float,
+            o2: float, innov: Arr, pull: float) -> tuple[bool, float]:  # fmt: skip
     """Point ``j``'s filter, its process noise grown with speed (all of it times ``q_share``)
     and, unmeasured (``r`` NaN), its velocity decaying by ``coast`` (e^(−dt/coast_tau_s)); where
     ``adapt``, the innovation updates the noise estimate ``r_var``; on a manoeuvre (this
