@@ -315,3 +315,73 @@ def test_a_marker_set_is_refused_by_skelfix_with_the_methods_that_take_it(
     out = skelfix.read(tmp_path / "out.csv")
     assert out.n_frames == n
     assert np.isfinite(out.bodies[0].positions).all()
+
+
+def _digest(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.mark.parametrize(
+    ("argv", "line"),
+    [
+        (["clean", "{x}", "-o", "{x}"], r"the output .*x\.csv is the input: it would be replaced"),
+        (["convert", "{x}", "{x}"], r"the output .*x\.csv is the input: it would be replaced"),
+        (["clean", "{d}", "-o", "{d}"], r"the output folder .* is inside the input"),
+        (["clean", "{d}", "-o", "{d}/out"], r"the output folder .*out is inside the input"),
+        (["clean", "{d}", "-o", "{o}", "--report", "{tmp}/nosuch/r.json"],
+         r"cannot write .*r\.json: no such folder .*nosuch \(--report\)"),
+        (["clean", "{d}", "-o", "{mine}"],
+         r"mine.*a\.csv exists and no earlier clean of .* made it"),
+    ],
+)  # fmt: skip
+def test_no_command_writes_over_its_input_or_a_file_it_did_not_make(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, argv: list[str], line: str
+) -> None:
+    """Each is refused in one line before any work, and every file is as it was."""
+    x = tmp_path / "x.csv"
+    skelfix.write(waving(seconds=1.0, seed=3), x)
+    d = tmp_path / "d"
+    d.mkdir()
+    skelfix.write(waving(seconds=1.0, seed=4), d / "a.csv")
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "a.csv").write_text("a file of the user's, not skelfix's\n")
+    files = [x, d / "a.csv", mine / "a.csv"]
+    before = [_digest(f) for f in files]
+    fill = {"x": str(x), "d": str(d), "o": str(tmp_path / "o"), "tmp": str(tmp_path),
+            "mine": str(mine)}  # fmt: skip
+    code, got = _one_line(capsys, [a.format(**fill) for a in argv])
+    assert code == 2
+    assert __import__("re").search(line, got), got
+    assert [_digest(f) for f in files] == before
+    assert not (tmp_path / "o").exists()
+    assert not (d / "out").exists()
+
+
+def test_folder_mode_takes_the_single_files_options_and_absolute_paths(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """--from, --partial and --topology reach every file of a folder (a truncated file is kept
+    with --partial, refused without), and the tasks name absolute paths (for Dask workers)."""
+    from skelfix.dataset.batch import plan
+
+    d = tmp_path / "in"
+    d.mkdir()
+    skelfix.write(waving(seconds=1.0, seed=5), d / "a.csv")
+    text = (d / "a.csv").read_text().splitlines(keepends=True)
+    (d / "cut.csv").write_text("".join(text[: len(text) // 2]) + text[len(text) // 2][:7])
+    monkeypatch.chdir(tmp_path)
+    code, got = _one_line(capsys, ["clean", "in", "-o", "out", "--from", "skelfix-csv"])
+    assert code == 1
+    assert "cut.csv" in got
+    assert "failed" in got
+    code, got = _one_line(capsys, ["clean", "in", "-o", "out2", "--from", "skelfix-csv",
+                                   "--partial"])  # fmt: skip
+    assert code == 0, got
+    assert (tmp_path / "out2" / "cut.csv").is_file()
+    tasks = plan("in", Path("out3"), "skelfix", fmt="skelfix-csv", partial=True)
+    assert all(Path(t.src).is_absolute() and Path(t.dst).is_absolute() for t in tasks)
+    assert {t.fmt for t in tasks} == {"skelfix-csv"}
+    assert all(t.partial for t in tasks)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -188,6 +189,7 @@ def add_convert(sub: Subparsers) -> None:
 
 
 def _cmd_convert(args: argparse.Namespace) -> int:
+    _check_output_file(Path(args.output), [Path(args.input)])
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
     rec, note = for_output(rec, args.output, args.to, args.body, args.kinect_v2)
     fmt = write(rec, args.output, args.to)
@@ -240,6 +242,7 @@ def _cmd_clean(args: argparse.Namespace) -> int:
         return _clean_many_files(args)
     if args.jobs != 1 or args.dask or args.report:
         raise ConfigError("--jobs, --dask and --report are for a folder or a glob of files")
+    _check_output_file(Path(args.output), [Path(args.input)])
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
     out = _clean_with_progress(rec, args, offline)
     out, note = for_output(out, args.output, args.to, None, False)
@@ -263,8 +266,12 @@ def _clean_many_files(args: argparse.Namespace) -> int:
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise ConfigError(f"{outdir} is a file: many recordings go to a folder")
+    report = Path(args.report) if args.report else None
+    if report is not None:
+        _check_output_file(report, [], "report")
     tasks = plan(args.input, outdir, args.method, rate=args.rate, drop_after_s=args.drop_after,
-                 to=args.to)  # fmt: skip
+                 to=args.to, options=read_options(args), fmt=args.from_,
+                 partial=args.partial)  # fmt: skip
     t0 = time.perf_counter()
     counts = {"body_frames": 0, "failed": 0}
     with tqdm(total=len(tasks), unit="file", desc="clean", file=sys.stderr, leave=False,
@@ -280,16 +287,43 @@ def _clean_many_files(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"{rate:,.0f} body-frames/s, {counts['failed']} failed")
 
         results = run_tasks(tasks, outdir, jobs=args.jobs, dask=args.dask, on_result=one)
-    report = summary(results, time.perf_counter() - t0)
-    if args.report:
-        Path(args.report).write_text(json.dumps(report, indent=2) + "\n")
-    rate = report["body_frames_per_s"] or 0
-    print(f"{report['files']} files: {report['cleaned']} cleaned, {report['skipped']} already "
-          f"done, {report['failed']} failed; {report['body_frames']:,} body-frames in "
-          f"{report['wall_s']:.1f} s ({rate:,.0f} body-frames/s)")  # fmt: skip
-    for f in report["failures"][:20]:
+    summed = summary(results, time.perf_counter() - t0)
+    if report is not None:
+        _write_atomically(report, json.dumps(summed, indent=2) + "\n")
+    report_ = summed
+    rate = report_["body_frames_per_s"] or 0
+    print(f"{report_['files']} files: {report_['cleaned']} cleaned, {report_['skipped']} already "
+          f"done, {report_['failed']} failed; {report_['body_frames']:,} body-frames in "
+          f"{report_['wall_s']:.1f} s ({rate:,.0f} body-frames/s)")  # fmt: skip
+    for f in report_["failures"][:20]:
         print(f"  failed: {f['file']}: {f['reason']}")
-    return 1 if report["failed"] else 0
+    return 1 if report_["failed"] else 0
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and a.samefile(b))
+    except OSError:
+        return False
+
+
+def _check_output_file(out: Path, inputs: list[Path], what: str = "output") -> None:
+    """Before any work: the output's folder exists and the output is none of the inputs."""
+    folder = out.parent if str(out.parent) else Path(".")
+    if not folder.is_dir():
+        raise ConfigError(f"cannot write {out}: no such folder {folder}", parameter=what)
+    if out.is_dir():
+        raise ConfigError(f"the {what} {out} is a folder; give a file name", parameter=what)
+    for src in inputs:
+        if _same_file(out, src):
+            raise ConfigError(f"the {what} {out} is the input: it would be replaced; write "
+                              "the result to another file", parameter=what)  # fmt: skip
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
 
 
 def _clean_with_progress(rec: Recording, args: argparse.Namespace, offline: bool) -> Recording:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import glob
 import json
 import os
+import re
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -27,8 +28,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, MissingExtraError, SkelfixError
-from ..formats import FORMATS, for_output, read, write
+from ..formats import FORMATS, ReadOptions, for_output, read, write
 from ..model.recording import Recording
+from ..model.skeleton import topology_by_name
 from ..pipeline import clean, clean_many
 
 __all__ = [
@@ -63,13 +65,23 @@ class CleanTask:
     rate: float | None = None
     drop_after_s: float = 1.0
     to: str | None = None
+    #: the reader (None: detected), keep a truncated file's frames, the reader's options
+    fmt: str | None = None
+    partial: bool = False
+    bvh_unit_m: float | None = None
+    topology: str | None = None
 
     def key(self) -> dict[str, Any]:
         """What decides whether an earlier output is still good."""
         st = os.stat(self.src)
         return {"src": self.src, "size": st.st_size, "mtime_ns": st.st_mtime_ns,
                 "method": self.method, "rate": self.rate, "drop_after_s": self.drop_after_s,
-                "to": self.to}  # fmt: skip
+                "to": self.to, "fmt": self.fmt, "partial": self.partial,
+                "bvh_unit_m": self.bvh_unit_m, "topology": self.topology}  # fmt: skip
+
+    def options(self) -> ReadOptions:
+        topo = topology_by_name(self.topology) if self.topology else None
+        return ReadOptions(bvh_unit_m=self.bvh_unit_m, topology=topo)
 
 
 @dataclass
@@ -104,7 +116,7 @@ def clean_files(tasks: Sequence[CleanTask]) -> list[FileResult]:
     groups: dict[tuple[Any, ...], list[tuple[int, Recording]]] = {}
     for k, task in enumerate(tasks):
         try:
-            rec = read(task.src)
+            rec = read(task.src, task.fmt, partial=task.partial, options=task.options())
         except _FILE_ERRORS as e:
             results[k].error = _reason(e)
             continue
@@ -153,8 +165,13 @@ def plan(
     rate: float | None = None,
     drop_after_s: float = 1.0,
     to: str | None = None,
+    options: ReadOptions | None = None,
+    fmt: str | None = None,
+    partial: bool = False,
 ) -> list[CleanTask]:
-    """The tasks for a folder or a glob of recordings (sorted; outputs mirror the inputs)."""
+    """The tasks for a folder or a glob of recordings (sorted; outputs mirror the inputs), every
+    path absolute (workers elsewhere, a Dask cluster's, have other working folders), checked
+    by :func:`check_outputs` before any is run."""
     if _is_glob(source):
         root = Path(source.split("*")[0].split("?")[0].split("[")[0])
         root = root if root.is_dir() else root.parent
@@ -167,13 +184,43 @@ def plan(
     if not files:
         raise ConfigError(f"no recordings in {source}")
     ext = FORMATS[to].extensions[0] if to else ".csv"
+    opts = options or ReadOptions()
+    topo = opts.topology.name if opts.topology is not None else None
+    root, out_root = root.resolve(), outdir.resolve()
+    if out_root == root or out_root.is_relative_to(root):
+        raise ConfigError(f"the output folder {outdir} is inside the input {source}: the cleaned "
+                          "files would be read as recordings next time; choose a folder outside "
+                          "it", parameter="output")  # fmt: skip
     tasks = []
     for f in files:
+        f = f.resolve()
         rel = f.relative_to(root) if f.is_relative_to(root) else Path(f.name)
         name = rel.name[: -len(".gz")] if rel.name.endswith(".gz") else rel.name
-        dst = outdir / rel.parent / (Path(name).stem + ext)
-        tasks.append(CleanTask(str(f), str(dst), method, rate, drop_after_s, to))
+        dst = out_root / rel.parent / (Path(name).stem + ext)
+        tasks.append(CleanTask(str(f), str(dst), method, rate, drop_after_s, to, fmt, partial,
+                               opts.bvh_unit_m, topo))  # fmt: skip
+    check_outputs(tasks, outdir)
     return tasks
+
+
+def check_outputs(tasks: Sequence[CleanTask], outdir: Path) -> None:
+    """:class:`ConfigError` before any work when an output would replace an input, two inputs
+    would make one output, or an output exists that an earlier ``clean`` of this folder did not
+    make (it is not in the folder's manifest): no run writes over a file it did not make."""
+    sources = {t.src for t in tasks}
+    made = Manifest(outdir.resolve()).made if outdir.exists() else set()
+    seen: dict[str, str] = {}
+    for t in tasks:
+        if t.dst in sources:
+            raise ConfigError(f"{t.dst} is an input: cleaning it would replace it",
+                              parameter="output")  # fmt: skip
+        if t.dst in seen:
+            raise ConfigError(f"{seen[t.dst]} and {t.src} would both be written to {t.dst}",
+                              parameter="output")  # fmt: skip
+        seen[t.dst] = t.src
+        if t.dst not in made and Path(t.dst).exists():
+            raise ConfigError(f"{t.dst} exists and no earlier clean of {outdir} made it: move it "
+                              "or choose another output folder", parameter="output")  # fmt: skip
 
 
 def _readable(p: Path) -> bool:
@@ -190,6 +237,10 @@ def _ends_a_line(path: Path) -> bool:
         return f.read(1) == b"\n"
 
 
+#: the output named at the start of a manifest line that a crash cut short
+_TORN_DST = re.compile(r'\{"dst": "((?:[^"\\]|\\.)*)"')
+
+
 class Manifest:
     """``OUTDIR/.skelfix-clean.jsonl``: the finished outputs and what they were made from, one
     JSON line per file appended as it finishes (the last line about an output wins). Appending
@@ -200,14 +251,20 @@ class Manifest:
     def __init__(self, outdir: Path) -> None:
         self.path = outdir / MANIFEST
         self.done: dict[str, Any] = {}
+        #: every output a run of this folder wrote, also those whose line a crash cut short
+        self.made: set[str] = set()
         if self.path.is_file():
             with open(self.path, "rb") as f:
                 for line in f:
                     try:
                         entry = json.loads(line)
                         self.done[entry["dst"]] = entry["key"]
+                        self.made.add(entry["dst"])
                     except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError):
-                        continue  # a damaged line: that file is made again
+                        # a damaged line: that file is made again, and it is ours to replace
+                        torn = _TORN_DST.match(line.decode("utf-8", "replace"))
+                        if torn:
+                            self.made.add(json.loads(f'"{torn.group(1)}"'))
         self._out: Any = None
         self._flushed_at = time.monotonic()
 
