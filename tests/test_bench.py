@@ -262,7 +262,9 @@ def test_the_length_prior_measured_on_other_takes_still_steadies_the_real_bones(
     print(f"bone CV median: {cv['bone_cv_median_pct']:.2f} % (other takes' shares), "
           f"{cv_averages:.2f} % (averages); leave-out {cv['loo_mm']:.2f} mm "
           f"(averages {loo_averages:.2f}, shipped {r['shipped']['loo_mm']:.2f})")  # fmt: skip
-    assert cv["bone_cv_median_pct"] < 0.9 * cv_averages
+    # 0.73 against 0.80 % since the prior weighs by people's spread (0.9x before): it counts
+    # for less against a bone's own samples, its shape with it
+    assert cv["bone_cv_median_pct"] < 0.95 * cv_averages
     assert cv["loo_mm"] < 1.015 * loo_averages
 
 

@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skelfix.model.anthropometry import KINECT_V2_SHARES, SEGMENT_BONES, bone_ratios
+from skelfix.model.anthropometry import bone_ratios
 from skelfix.model.metrics import bone_length_cv
-from skelfix.model.recording import Recording
 from skelfix.model.skeleton import KINECT_V2
 from skelfix.synth.performer import MOTIONS, Proportions, perform
 
@@ -113,26 +112,29 @@ def test_tuning_motions_stay_out_of_the_benchmark() -> None:
 
 
 def test_a_person_has_their_own_proportions_left_and_right_alike() -> None:
-    """The benchmark's and tuning takes' performers are people, not the averages that the
-    ``skelfix`` prior is built from: as a Kinect v2 measures people, their limbs are short
-    against their trunk (by the shares calibrated on the real files), each by a few per cent
-    of their own, and their trunk is the averages'."""
+    """The benchmark's and tuning takes' performers are people drawn by the simulator apart from
+    any method's prior: each segment around its own centre (as a Kinect v2 measures people) by
+    a factor of its own, within the clip; left and right alike; heights in the adult range."""
     from skelfix.bench.cases import tuning_cases
+    from skelfix.synth.performer import (
+        _RATIOS,
+        ADULT_HEIGHTS_M,
+        CAMERA_SHARES,
+        PEOPLE_CLIP,
+        PEOPLE_SPREAD,
+    )
 
+    factors = []
+    for seed in range(40):
+        prop = Proportions.person(None, seed)
+        assert ADULT_HEIGHTS_M[0] <= prop.height_m <= ADULT_HEIGHTS_M[1]
+        for name in _RATIOS:
+            f = prop.scale[name] / CAMERA_SHARES.get(name, 1.0)
+            assert 1 - PEOPLE_CLIP - 1e-12 <= f <= 1 + PEOPLE_CLIP + 1e-12
+            factors.append(f)
+    assert 0.7 * PEOPLE_SPREAD < np.std(factors) < 1.2 * PEOPLE_SPREAD
     body = perform("arm-raise", seconds=1.0, seed=3, proportions=Proportions.person(1.75, 11))
     p = body.bodies[0].positions[0]
-    kids = [j for j, q in enumerate(KINECT_V2.parents) if q >= 0]
-    lengths = np.linalg.norm(p[kids] - p[[KINECT_V2.parents[j] for j in kids]], axis=-1)
-    off = dict(zip(kids, lengths / (bone_ratios()[kids] * 1.75) - 1, strict=True))
-    # Each segment's bone (those whose length is the segment's alone) within three spreads of
-    # its share: the trunk's to within 1.5 %, the limbs short.
-    for segment in ("spine_low", "spine_high", "upper_arm", "forearm", "thigh", "shin"):
-        share, spread = KINECT_V2_SHARES[segment]
-        name = SEGMENT_BONES[segment][0]
-        assert abs((1 + off[J(name)]) / share - 1) <= 3 * spread + 1e-9, name
-        assert spread < 0.015 if segment.startswith("spine") else share < 0.95, segment
-    limbs = [off[J(n)] for n in ("ElbowLeft", "WristLeft", "KneeLeft", "AnkleLeft")]
-    assert np.std(limbs) > 0.01  # each segment its own
     for a, b in (("ElbowLeft", "ElbowRight"), ("KneeLeft", "KneeRight")):
         la = np.linalg.norm(p[J(a)] - p[KINECT_V2.parents[J(a)]])
         lb = np.linalg.norm(p[J(b)] - p[KINECT_V2.parents[J(b)]])
@@ -141,42 +143,28 @@ def test_a_person_has_their_own_proportions_left_and_right_alike() -> None:
     np.testing.assert_array_equal(again.bodies[0].positions, body.bodies[0].positions)
     other = perform("arm-raise", seconds=1.0, seed=3, proportions=Proportions.person(1.75, 12))
     assert not np.allclose(other.bodies[0].positions, body.bodies[0].positions)
-    # The tuning takes' people are not the averages either.
+    # The tuning takes' people are not one table either.
+    kids = [j for j, q in enumerate(KINECT_V2.parents) if q >= 0]
     truth = tuning_cases(seconds=1.0)[0].truth.bodies[0].positions[0]
     t_len = np.linalg.norm(truth[kids] - truth[[KINECT_V2.parents[j] for j in kids]], axis=-1)
     ratio = t_len / bone_ratios()[kids]
-    assert np.std(ratio / np.median(ratio)) > 0.01
+    assert np.std(ratio / np.median(ratio)) > 0.03
 
 
-def test_mocap_bodies_take_the_proportions_a_kinect_measures() -> None:
-    """A body of other proportions (here the averages', as mocap mapped onto Kinect joints has
-    its own) re-proportioned: each segment's share of the trunk within three spreads of the
-    Kinect v2 shares, every bone pointing as it did, the height and the lowest ankle kept."""
-    from skelfix.synth.calibration import segment_shares
-    from skelfix.synth.performer import as_kinect_v2_measures
+def test_the_simulator_draws_its_people_without_the_methods_prior() -> None:
+    """Ground truth never comes from the method's assumptions: the performer and simulator
+    import nothing of ``skelfix.model.anthropometry`` (the ``skelfix`` length prior)."""
+    import ast
+    from pathlib import Path
 
-    rec = perform("squat", seconds=2.0, seed=1)
-    out = as_kinect_v2_measures(rec, seed=4)
-    shares = segment_shares([out])
-    for segment, (share, spread) in KINECT_V2_SHARES.items():
-        assert abs(shares[segment][0] / share - 1) <= 3 * spread + 1e-9, segment
-    p, q = rec.bodies[0].positions, out.bodies[0].positions
-    kids = [j for j, par in enumerate(KINECT_V2.parents) if par >= 0]
-    par = [KINECT_V2.parents[j] for j in kids]
-    a, b = p[:, kids] - p[:, par], q[:, kids] - q[:, par]
-    cos = np.sum(a * b, -1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
-    assert cos.min() > 1 - 1e-9
-    ankles = [J("AnkleLeft"), J("AnkleRight")]
-    for x in (p, q):
-        assert x[:, ankles, 1].min() == pytest.approx(p[:, ankles, 1].min())
-    height = [np.median(x[:, J("Head"), 1] - x[:, ankles, 1].min(axis=1)) for x in (p, q)]
-    assert height[1] == pytest.approx(height[0], rel=1e-6)
-    assert not np.allclose(q, p)
-    other = rec.bodies[0].take(slice(None))
-    other.id = "other"
-    two = Recording(rec.times, KINECT_V2, [rec.bodies[0], other])
-    with pytest.raises(ValueError, match="one Kinect v2 body"):
-        as_kinect_v2_measures(two, seed=4)
+    import skelfix.synth
+
+    for path in Path(skelfix.synth.__file__).parent.glob("*.py"):
+        if path.name == "calibration.py":  # it measures the real files against the prior
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        names = [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+        assert not any("anthropometry" in n for n in names), path.name
 
 
 def test_the_bend_direction_is_across_the_segment_and_turns_smoothly_with_it() -> None:

@@ -411,7 +411,7 @@ def test_a_hidden_knee_of_a_still_straight_leg_stays_put_while_the_camera_shin_s
     body.positions[seg, J("AnkleLeft")] += creep[:, None] * down[seg]
     held, ik_alone = _hidden_knee_error(obs, seen, (5.0, 6.5), ("skelfix", "skelfix:ik_hold_m=0"))
     assert held < 0.015
-    assert held < 0.3 * ik_alone
+    assert held < 0.4 * ik_alone  # 0.34 (the IK alone's knee depends on the learnt shin)
 
 
 def _bone(pos: npt.NDArray[Any], joint: str) -> npt.NDArray[Any]:
@@ -431,7 +431,7 @@ def test_a_hand_seen_in_flashes_stops_changing_length_once_the_body_is_learnt() 
                  "ThumbRight"):  # fmt: skip
         body.states[hidden, J(name)] = State.NOT_TRACKED
         body.positions[hidden, J(name)] = np.nan
-    late = obs.times - obs.times[0] > 6.0  # 2 s of learning, then 10 samples at most: by 5 s
+    late = obs.times - obs.times[0] > 9.0  # 2 s of learning, then up to the warm-up's 10
     learnt = _bone(clean(obs, "skelfix").bodies[0].positions, "HandLeft")[late]
     endless = _bone(clean(obs, "skelfix:length_learn_s=0").bodies[0].positions, "HandLeft")[late]
     assert np.ptp(learnt) < 1e-9
@@ -491,7 +491,7 @@ def test_a_pop_of_the_camera_is_weighed_down() -> None:
     # on its second, what the start of a fast move is (two innovations far out the same way),
     # and the rule widens the filter's spread, the cap's σ with it (5.1 cm against 6.9).
     obs, _ = _take()
-    off = "maneuver_sigmas=0"
+    off = "maneuver_sigmas=0,length_prior=0"  # the bones the camera's own (see above)
     moves = _pop_moves(obs, "Head", (f"skelfix:robust_sigmas=2.5,{off}", f"skelfix:{off}"))
     moved = {spec: float(m[:, J("Head")].max()) for spec, m in moves.items()}
     assert moved[f"skelfix:robust_sigmas=2.5,{off}"] < 0.7 * moved[f"skelfix:{off}"]
@@ -587,7 +587,7 @@ def test_a_length_prior_set_in_code_is_the_one_the_tracker_starts_from() -> None
 
     averages, default = first_forearm(bone_ratios()), first_forearm(None)
     assert abs(averages / true - 1) < 0.02
-    assert default / true < 0.96
+    assert default / true < 0.98  # 0.97: the first frame's sample weighs less than the prior
     assert default < averages - 0.01
     with pytest.raises(MethodError, match="length prior"):
         SkelfixTracker(KINECT_V2, prior=np.ones(20))
@@ -798,11 +798,34 @@ def test_fast_punches_are_caught_up_with_and_a_one_frame_pop_is_not_chased() -> 
             err[spec] = float(np.nanmean(np.linalg.norm(o - t, axis=-1)))
             jit[spec] = error_jitter_mm(o, t, frames)
         assert err["skelfix"] < 0.97 * err["skelfix:maneuver_sigmas=0"], err
-        assert jit["skelfix"] < 0.8 * jit["skelfix:maneuver_sigmas=0"], jit
+        assert jit["skelfix"] < 0.85 * jit["skelfix:maneuver_sigmas=0"], jit  # 0.82
         assert jit["skelfix"] < jit["raw"], jit
     obs, _ = _take("arm-raise", 6.0)
     wrist = J("WristRight")
     moves = _pop_moves(obs, "WristRight", ("skelfix", "skelfix:maneuver_sigmas=0"), frames=1)
     assert moves["skelfix"][150:, wrist].max() > 0.005  # the pop did reach the output
     np.testing.assert_allclose(moves["skelfix"], moves["skelfix:maneuver_sigmas=0"], atol=1e-9)
-    assert step_overshoot("skelfix") < 0.5 * step_overshoot("skelfix:maneuver_sigmas=0")
+    # 4.6 % against 9.0 (19.8 before the lengths' prior was weighed by its spread)
+    assert step_overshoot("skelfix") < 0.55 * step_overshoot("skelfix:maneuver_sigmas=0")
+
+
+def test_a_camera_that_never_shows_the_pelvis_still_gives_every_tracked_joint_from_frame_0() -> (
+    None
+):
+    """An upper-body capture: the camera tracks the trunk, head and arms but never SpineBase,
+    the hips or the legs. Before, the root never started and no joint came out in any frame."""
+    from skelfix.synth.waving import waving
+
+    rec = waving(seconds=2.0)
+    body = rec.bodies[0]
+    lower = [KINECT_V2.index(n) for n in ("SpineBase", "HipLeft", "HipRight", "KneeLeft",
+             "KneeRight", "AnkleLeft", "AnkleRight", "FootLeft", "FootRight")]  # fmt: skip
+    body.positions[:, lower] = np.nan
+    body.states[:, lower] = State.NOT_TRACKED
+    out = clean(rec, "skelfix").bodies[0]
+    tracked = body.states == State.TRACKED
+    seen = np.isfinite(out.positions).all(axis=-1)
+    assert seen[tracked].all(), f"{(~seen[tracked]).sum()} tracked joints without a position"
+    assert seen[0, tracked[0]].all()
+    err = np.linalg.norm(out.positions - body.positions, axis=-1)[tracked]
+    assert np.nanmean(err) < 0.03  # where the camera put them, within its noise

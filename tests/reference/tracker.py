@@ -162,12 +162,12 @@ class ReferenceTracker(Stage):
         if self.fixed is not None:
             return self.fixed
         s, n = self.len_sum, self.len_n
-        # The population prior's scale: the body's height from its trunk bones' sample means.
-        prior, trunk = self.prior, self.trunk
-        t_n = n[:, trunk]
-        got = (t_n > 0) & np.isfinite(prior[trunk])
-        h_num = np.where(got, self.len_sum[:, trunk] / np.maximum(t_n, 1e-12), 0.0).sum(axis=1)
-        h_den = np.where(got, prior[trunk], 0.0).sum(axis=1)
+        # The population prior's scale: the body's height from every measured bone's samples,
+        # each counted by its samples (sum of lengths over sum of count times ratio).
+        prior = self.prior
+        got = (n > 0) & np.isfinite(prior)
+        h_num = np.where(got, self.len_sum, 0.0).sum(axis=1)
+        h_den = np.where(got, n * np.nan_to_num(prior), 0.0).sum(axis=1)
         height = np.where(h_den > 0, h_num / np.where(h_den > 0, h_den, 1.0), 1.70)
         if self.params.symmetric_lengths:
             s2, n2 = s[:, self.mirror], n[:, self.mirror]
@@ -185,16 +185,22 @@ class ReferenceTracker(Stage):
             mid = self.mirror == np.arange(self.n_joints)
             s[:, mid] /= 2
             n[:, mid] /= 2
-        w: FloatArray | float = self.params.length_prior
-        if self.params.length_prior > 0:
+        w = self.params.length_prior
+        if w > 0:
             spread = self.params.length_spread
+            guess = prior * height[:, None]
             if spread > 0:
-                # As many samples as a sample's noise (two joints') over the population's spread.
+                # The samples' mean by its precision (the camera's fixed misplacement plus the
+                # noise over the count), the prior by its spread among people.
+                bias = self.params.length_bias_m**2
                 var = 2 * self.params.noise_tracked**2
                 with np.errstate(invalid="ignore", divide="ignore"):
-                    need = var / (spread * prior * height[:, None]) ** 2
-                w = np.maximum(self.params.length_prior, np.nan_to_num(need))
-            with_prior = (s + w * prior * height[:, None]) / (n + w)
+                    w_data = np.where(n > 0, 1.0 / (bias + var / np.where(n > 0, n, 1.0)), 0.0)
+                    w_prior = self.params.length_prior / (spread * guess) ** 2
+                    mean = np.where(n > 0, s / np.where(n > 0, n, 1.0), 0.0)
+                    with_prior = (mean * w_data + guess * w_prior) / (w_data + w_prior)
+            else:
+                with_prior = (s + w * guess) / (n + w)
             return np.where(np.isfinite(prior), with_prior,
                             np.where(n > 0, s / np.maximum(n, 1e-12), np.nan))  # fmt: skip
         return np.where(n > 0, s / np.maximum(n, 1e-12), np.nan)
@@ -516,6 +522,22 @@ class ReferenceTracker(Stage):
             zr = np.where(use[:, None], mean_guess, np.where(fuse[:, None], blend, zr))
             sig_r = np.where(use, 2 * p.noise_tracked,
                              np.where(fuse, np.sqrt(1.0 / (w_g + w_k)), sig_r))  # fmt: skip
+        # A root neither measured nor alive (a camera that never shows the pelvis) starts below
+        # a tracked child, along the line from that child's first tracked child, at its bone's
+        # length: the first such child and grandchild in index order.
+        for bi in np.flatnonzero(~np.isfinite(sig_r) & ~self.alive[:, r0]):
+            found = False
+            for c in kids:
+                if found or not tracked[bi, c] or not np.isfinite(lengths[bi, c]):
+                    continue
+                for g in np.flatnonzero((self.parents == c) & tracked[bi]):
+                    d = z[bi, c] - z[bi, g]
+                    n = float(np.linalg.norm(d))
+                    if g != c and n > 0:
+                        zr[bi] = z[bi, c] + d / n * lengths[bi, c]
+                        sig_r[bi] = 2 * p.noise_tracked
+                        found = True
+                        break
         root_idx = np.array([r0])
         var = np.asarray(sig_r**2, dtype=np.float64)[:, None]
         self._kalman(root_idx, dt, zr[:, None], var, p.accel_psd_root)

@@ -2,11 +2,13 @@
 
 - ``sim-builtin``: every built-in motion (:mod:`skelfix.synth.performer`), several seeds, several
   camera placements, seen by the simulated Kinect (:mod:`skelfix.synth.simulator`);
-- ``sim-cmu``: the CMU BVH files of the data folder, mapped onto Kinect v2 joints, each person
-  given the proportions a Kinect v2 measures people with
-  (:func:`~skelfix.synth.performer.as_kinect_v2_measures`: the mapping's own joint placement puts
-  the legs 1.19 of the averages' share against the trunk, the real Kinect v2 files 0.79), put
-  on the floor facing the camera, seen the same way;
+- ``sim-cmu``: the CMU BVH files of the data folder, mapped onto Kinect v2 joints with their
+  recorded proportions (the mapping's own joint placement puts the legs 1.19 of the averages'
+  share against the trunk, the real Kinect v2 files 0.79), put on the floor facing the camera,
+  seen the same way;
+- ``sim-unusual``: bodies far from the middle of the simulator's people (long legs and short
+  arms, a 1.2 m child, broad with long arms, 1.98 m tall), four built-in motions, seen from the
+  front;
 - ``sim-upper``: legs out of view, as with a seated user or a camera close to the body (the
   simulated camera's field of view on, aimed at the chest from near), every built-in motion and
   ``seated``;
@@ -42,7 +44,6 @@ from ..synth.performer import (
     SCENARIO_MOTIONS,
     TUNING_MOTIONS,
     Proportions,
-    as_kinect_v2_measures,
     perform,
 )
 from ..synth.simulator import CAMERAS, Camera, SimParams, observe
@@ -120,10 +121,37 @@ def cmu_ground_truth(path: Path) -> Recording:
     return rec
 
 
-def _person(height_m: float, seed: int) -> Proportions:
+def _person(height_m: float | None, seed: int) -> Proportions:
     """The simulated performer of the takes of ``seed``: one person, with their own segment
-    proportions (the same person for every motion and camera of that seed)."""
+    proportions and (``height_m`` None) height (the same person for every motion and camera
+    of that seed)."""
     return Proportions.person(height_m, seed=7000 + seed)
+
+
+#: the ``sim-unusual`` bodies: (name, height m or None to draw, child, segment factors)
+UNUSUAL_BODIES: tuple[tuple[str, float | None, bool, dict[str, float]], ...] = (
+    ("long-legs", None, False, {"thigh": 1.15, "shin": 1.15, "upper_arm": 0.87, "forearm": 0.87}),
+    ("child", 1.2, True, {}),
+    ("broad", None, False, {"shoulder_w": 1.15, "hip_w": 1.12, "upper_arm": 1.13,
+                            "forearm": 1.13}),
+    ("tall", 1.98, False, {}),
+)  # fmt: skip
+UNUSUAL_MOTIONS = ("arm-raise", "squat", "walk-circle", "jab")
+
+
+def unusual_cases(seconds: float, seeds: tuple[int, ...], quiet: bool = False) -> list[SimCase]:
+    """The ``sim-unusual`` takes (:data:`UNUSUAL_BODIES` doing :data:`UNUSUAL_MOTIONS`)."""
+    out: list[SimCase] = []
+    for b, (name, height, child, factors) in enumerate(UNUSUAL_BODIES):
+        for seed in seeds:
+            base = Proportions.person(height, seed=7300 + 10 * b + seed, child=child)
+            scale = {k: v * factors.get(k, 1.0) for k, v in base.scale.items()}
+            prop = Proportions(base.height_m, scale)
+            for motion in UNUSUAL_MOTIONS:
+                gt = perform(motion, seconds=seconds, seed=seed, proportions=prop)
+                out.append(_case("sim-unusual", f"{motion}/{name}/s{seed}", gt, CAMERAS["front"],
+                                 None, seed + 60 * b, quiet=quiet))  # fmt: skip
+    return out
 
 
 def _takes(seeds: tuple[int, ...], cameras: list[str]) -> list[tuple[int, str]]:
@@ -195,18 +223,18 @@ def scenario_cases(
         )
         for mi, motion in enumerate(motions):
             for seed in seeds:
-                gt = perform(motion, seconds=seconds, seed=seed, proportions=_person(1.75, seed))
+                gt = perform(motion, seconds=seconds, seed=seed, proportions=_person(None, seed))
                 others: list[Recording] = []
                 if ds == "sim-side2":  # face to face, 1.1 m apart, side-on to the camera
                     partner = perform(names[(mi + 1) % len(names)], seconds=seconds,
                                       seed=seed + 40,
-                                      proportions=_person(1.62, seed + 40))  # fmt: skip
+                                      proportions=_person(None, seed + 40))  # fmt: skip
                     gt = placed(gt, 90.0)
                     others = [placed(partner, -90.0, dx=1.1)]
                 elif ds == "sim-crossing":
                     walker = perform(names[(mi + 2) % len(names)], seconds=seconds,
                                      seed=seed + 80,
-                                     proportions=_person(1.80, seed + 80))  # fmt: skip
+                                     proportions=_person(None, seed + 80))  # fmt: skip
                     others = [_crossing(walker, 1.0, 1.6, 7.0)]
                 for cam, (camera, params) in list(cameras.items())[: 1 if quick else None]:
                     label = f"tuning-{ds[4:]}" if tuning else ds
@@ -230,14 +258,15 @@ def sim_cases(
     out: list[SimCase] = []
     for motion in MOTIONS:
         for seed, cam in _takes(seeds, cams):
-            gt = perform(motion, seconds=seconds, seed=seed, proportions=_person(1.75, seed))
+            gt = perform(motion, seconds=seconds, seed=seed, proportions=_person(None, seed))
             out.append(_case("sim-builtin", f"{motion}/{cam}/s{seed}", gt, CAMERAS[cam], None,
                              seed, quiet=quiet))  # fmt: skip
     out += scenario_cases(seconds, seeds, quick, quiet=quiet)
+    out += unusual_cases(seconds, seeds, quiet=quiet)
     bvh_dir = data_dir / "cmu_mocap_bvh" if data_dir else None
     if bvh_dir and bvh_dir.is_dir():
-        for i, path in enumerate(sorted(bvh_dir.glob("*.bvh"))):
-            gt = as_kinect_v2_measures(cmu_ground_truth(path), seed=9000 + i)
+        for path in sorted(bvh_dir.glob("*.bvh")):
+            gt = cmu_ground_truth(path)
             for seed, cam in _takes(seeds, cams):
                 out.append(_case("sim-cmu", f"{path.stem}/{cam}/s{seed}", gt, CAMERAS[cam],
                                  None, seed, quiet=quiet))  # fmt: skip

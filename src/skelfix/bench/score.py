@@ -15,14 +15,17 @@ from __future__ import annotations
 
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from ..methods.base import FloatArray
 from ..model.metrics import (
     bone_length_cv,
+    bone_lengths,
     error_jitter_mm,
     jitter_mm,
     lag_ms,
@@ -147,6 +150,25 @@ def bone_cv_pair(rec: Recording, first_only: bool = False) -> tuple[float, float
     return (float(np.median(cvs)) * 100, float(np.max(cvs)) * 100) if cvs else (np.nan, np.nan)
 
 
+#: the learned lengths are scored from this many seconds into a take
+LENGTHS_AFTER_S = 2.0
+
+
+def length_errors_mm(out: Recording, truth: Recording, after_s: float = LENGTHS_AFTER_S
+                     ) -> FloatArray:  # fmt: skip
+    """Each bone's learned-length error (mm): the median over the output's frames from
+    ``after_s`` seconds on of its length, against the truth's median length of that bone; one
+    value per bone with both (NaN: none)."""
+    topo = out.topology
+    late = out.times - out.times[0] >= after_s
+    got = bone_lengths(out.bodies[0].positions[late], topo)
+    want = bone_lengths(truth.bodies[0].positions, topo)
+    with warnings.catch_warnings():  # a bone never placed: NaN, no warning
+        warnings.simplefilter("ignore", RuntimeWarning)
+        g = np.nanmedian(got, axis=0) if late.any() else np.full(got.shape[1], np.nan)
+        return np.asarray(np.abs(g - np.nanmedian(want, axis=0)) * 1000)
+
+
 def sim_metrics(out: Recording, case: SimCase) -> dict[str, float]:
     o = out.bodies[0].positions
     t = case.truth.bodies[0].positions
@@ -157,7 +179,11 @@ def sim_metrics(out: Recording, case: SimCase) -> dict[str, float]:
     un_mm, un_cover = mpjpe_mm(o, t, ~tracked)
     med, worst = bone_cv_pair(out, first_only=True)
     frames = case.observation.bodies[0].extras["source_frame"]
+    lerr = length_errors_mm(out, case.truth)
+    lerr = lerr[np.isfinite(lerr)]
     return {
+        "length_err_median_mm": float(np.median(lerr)) if lerr.size else float("nan"),
+        "length_err_p90_mm": float(np.percentile(lerr, 90)) if lerr.size else float("nan"),
         "mpjpe_mm": all_mm, "mpjpe_tracked_mm": tr_mm, "mpjpe_untracked_mm": un_mm,
         "coverage_pct": cover * 100, "untracked_coverage_pct": un_cover * 100,
         "bone_cv_median_pct": med, "bone_cv_worst_pct": worst,
@@ -225,10 +251,11 @@ def evaluate(
         "sim-upper": "legs out of view (seated, or the camera near): built-in motions",
         "sim-side2": "two people face to face, seen side-on (arms hidden by the other person)",
         "sim-crossing": "someone crossing between the camera and the performer",
+        "sim-unusual": "unusual bodies (long legs and short arms, a child, broad, tall), front",
         "real-kinect2": "real Kinect v2 recordings (no ground truth): shape, jitter, "
         "leave-joint-out",
     }
-    for ds in ("sim-builtin", "sim-cmu", "sim-upper", "sim-side2", "sim-crossing"):
+    for ds in ("sim-builtin", "sim-cmu", "sim-upper", "sim-side2", "sim-crossing", "sim-unusual"):
         mine = [c for c in cases if c.dataset == ds]
         if mine:
             tables[ds] = Table(ds, descriptions[ds], len(mine),

@@ -10,6 +10,7 @@ COLUMNS = {
     "mpjpe_mm": "MPJPE mm", "mpjpe_tracked_mm": "tracked mm", "mpjpe_untracked_mm": "untracked mm",
     "coverage_pct": "coverage %", "untracked_coverage_pct": "untracked cov. %",
     "bone_cv_median_pct": "bone CV med %", "bone_cv_worst_pct": "bone CV worst %",
+    "length_err_median_mm": "length err med mm", "length_err_p90_mm": "length err p90 mm",
     "jitter_mm": "jitter mm/f²", "jitter_ratio": "jitter / raw", "lag_ms": "lag ms",
     "overshoot_pct": "overshoot %", "loo_error_mm": "leave-out mm", "loo_coverage_pct":
     "leave-out cov. %",

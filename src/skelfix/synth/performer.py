@@ -31,10 +31,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import ConfigError, RecordingError
-from ..model.anthropometry import KINECT_V2_SHARES, SEGMENT_BONES, TRUNK_BONES, bone_ratios
+from ..errors import ConfigError
 from ..model.frames import WORLD
-from ..model.metrics import bone_lengths
 from ..model.recording import Body, Recording, State
 from ..model.rotations import bend_direction
 from ..model.rotations import unit_rows as _unit
@@ -46,15 +44,12 @@ __all__ = [
     "TUNING_MOTIONS",
     "Pose",
     "Proportions",
-    "as_kinect_v2_measures",
-    "kinect_v2_scale",
     "perform",
+    "person_scale",
 ]
 
 FloatArray = npt.NDArray[np.float64]
 _J = KINECT_V2.index
-#: the joint each of :attr:`~skelfix.model.skeleton.Topology.bones` ends at (Kinect v2)
-_BONE_ENDS = np.asarray(KINECT_V2.bones, dtype=np.intp)[:, 1]
 
 
 #: each segment's length over the standing height, adult averages
@@ -64,12 +59,25 @@ _RATIOS = {
     "hand_tip": 0.035, "thumb": 0.035, "hip_w": 0.05, "thigh": 0.24, "shin": 0.23, "foot": 0.075,
     "ankle_h": 0.04,
 }  # fmt: skip
-#: people's spread of a segment's share of the height around the average (a standard deviation,
-#: as a fraction): anthropometric tables put limb segments' share within a few per cent
-PERSON_SPREAD = 0.04
-#: People as a Kinect v2 measures them (:data:`skelfix.model.anthropometry.KINECT_V2_SHARES`):
-#: the benchmark's and tuning takes' people (:meth:`Proportions.person`, each share a segment's);
-#: segments not listed are the averages', with :data:`PERSON_SPREAD`.
+#: The simulator's own people, drawn apart from any method's assumptions. The centre: each
+#: segment as a Kinect v2 measures people against the adult averages above (its joints put the
+#: limbs short against its trunk and the hips and shoulders narrow), the median over the 12
+#: bodies of the shared real files (:func:`skelfix.synth.calibration.segment_shares`, checked
+#: by ``test_simulator``); segments not listed: the averages'.
+CAMERA_SHARES = {
+    "spine_low": 1.02, "spine_high": 0.98, "neck": 0.97, "head": 0.96, "shoulder_w": 0.90,
+    "upper_arm": 0.86, "forearm": 0.80, "hand": 0.77, "hand_tip": 0.98, "thumb": 1.25,
+    "hip_w": 0.77, "thigh": 0.79, "shin": 0.85, "foot": 0.78,
+}  # fmt: skip
+#: each person's segments around that centre: every segment its own normal factor of this
+#: spread (a standard deviation, as a fraction), clipped at ``1 ± PEOPLE_CLIP``; left and right
+#: alike. Wider than people are (anthropometric tables put limb segments' shares of stature
+#: within a few per cent) so that no method can lean on the centre
+PEOPLE_SPREAD = 0.07
+PEOPLE_CLIP = 0.15
+#: standing heights (m) the simulator's adults and children are drawn from, evenly
+ADULT_HEIGHTS_M = (1.5, 2.0)
+CHILD_HEIGHTS_M = (1.1, 1.4)
 
 
 @dataclass(frozen=True)
@@ -84,70 +92,31 @@ class Proportions:
             raise ConfigError(f"height_m must be a human height in metres, got {self.height_m}")
 
     @classmethod
-    def person(cls, height_m: float, seed: int) -> Proportions:
-        """One adult whose trunk is an average adult's of ``height_m``, as a Kinect v2 measures
-        people (:func:`kinect_v2_scale` of ``seed``). People differ from the averages (and from
-        each other) segment by segment, so a body built from one table alone would hand any
-        method that assumes it the exact answer."""
-        return cls(height_m, kinect_v2_scale(seed))
+    def person(cls, height_m: float | None, seed: int, *, child: bool = False) -> Proportions:
+        """One person of ``height_m`` (None: drawn from :data:`ADULT_HEIGHTS_M`, or
+        :data:`CHILD_HEIGHTS_M` for a ``child``), each segment their own
+        (:func:`person_scale` of ``seed``). People differ from the averages (and from each
+        other) segment by segment, so a body built from one table alone would hand any method
+        that assumes it the exact answer."""
+        if height_m is None:
+            lo, hi = CHILD_HEIGHTS_M if child else ADULT_HEIGHTS_M
+            height_m = float(np.random.default_rng(seed + 1_000_003).uniform(lo, hi))
+        return cls(height_m, person_scale(seed))
 
     def length(self, name: str) -> float:
         return _RATIOS[name] * self.height_m * self.scale.get(name, 1.0)
 
 
-def kinect_v2_scale(seed: int) -> dict[str, float]:
-    """One body's segments as a Kinect v2 measures people (:data:`KINECT_V2_SHARES`), each
-    its share of the averages: its median share times a normal factor of its spread between
-    bodies (:data:`PERSON_SPREAD` for segments not listed; left and right alike; clipped at
-    three spreads), drawn from ``seed``."""
+def person_scale(seed: int) -> dict[str, float]:
+    """One body's segments, each its share of the adult averages: its centre
+    (:data:`CAMERA_SHARES`) times a normal factor of :data:`PEOPLE_SPREAD` clipped at
+    :data:`PEOPLE_CLIP`, drawn from ``seed``."""
     rng = np.random.default_rng(seed)
     scale = {}
     for name in sorted(_RATIOS):
-        share, spread = KINECT_V2_SHARES.get(name, (1.0, PERSON_SPREAD))
-        factor = np.clip(rng.normal(1.0, spread), 1 - 3 * spread, 1 + 3 * spread)
-        scale[name] = float(share * factor)
+        factor = np.clip(rng.normal(1.0, PEOPLE_SPREAD), 1 - PEOPLE_CLIP, 1 + PEOPLE_CLIP)
+        scale[name] = float(CAMERA_SHARES.get(name, 1.0) * factor)
     return scale
-
-
-def as_kinect_v2_measures(rec: Recording, seed: int) -> Recording:
-    """``rec``'s Kinect v2 body (one), every bone of a segment of :data:`SEGMENT_BONES` set to
-    the length that segment has in a body as a Kinect v2 measures people (:func:`kinect_v2_scale`
-    of ``seed``) against this body's own trunk (its SpineBase-to-Neck bones' median lengths),
-    then the whole body scaled back to its height (head over the lower ankle, the take's
-    median), every bone's direction kept, the root where it was and the lowest ankle of the
-    take at the height it had. Mocap put on Kinect v2 joints has the joint placement of its
-    own markers and mapping; a Kinect v2 watching the same person places them as it places
-    everyone."""
-    if rec.topology is not KINECT_V2 or len(rec.bodies) != 1:
-        raise RecordingError("as_kinect_v2_measures takes one Kinect v2 body")
-    pos = rec.bodies[0].positions
-    parents = np.asarray(KINECT_V2.parents)
-    length = np.full(KINECT_V2.n_joints, np.nan)  # per joint: its bone's median
-    length[_BONE_ENDS] = np.nanmedian(bone_lengths(pos, KINECT_V2), axis=0)
-    averages = bone_ratios()
-    trunk = [_J(n) for n in TRUNK_BONES]
-    per_trunk = np.sum(length[trunk]) / np.sum(averages[trunk])
-    k = np.ones(KINECT_V2.n_joints)
-    for segment, share in kinect_v2_scale(seed).items():
-        for j in map(_J, SEGMENT_BONES.get(segment, ())):
-            k[j] = share * averages[j] * per_trunk / length[j]
-    ankles = [_J("AnkleLeft"), _J("AnkleRight")]
-
-    def rebuilt(k: FloatArray) -> FloatArray:
-        out = pos.copy()
-        for j in KINECT_V2.order()[1:]:
-            out[:, j] = out[:, parents[j]] + (pos[:, j] - pos[:, parents[j]]) * k[j]
-        return out
-
-    def stature(p: FloatArray) -> float:
-        return float(np.nanmedian(p[:, _J("Head"), 1] - np.nanmin(p[:, ankles, 1], axis=1)))
-
-    out = rebuilt(k * stature(pos) / stature(rebuilt(k)))  # the person's height kept
-    out[..., 1] += np.nanmin(pos[:, ankles, 1]) - np.nanmin(out[:, ankles, 1])
-    body = rec.bodies[0]
-    return Recording(rec.times.copy(), KINECT_V2,
-                     [Body(body.id, out, body.states.copy(), body.present.copy())],
-                     dict(rec.meta))  # fmt: skip
 
 
 @dataclass

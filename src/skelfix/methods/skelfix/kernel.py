@@ -46,6 +46,7 @@ from .indices import (
     I_FUSE_ROOT,
     I_IK_RESIDUAL,
     I_INFERRED_GATE,
+    I_LEN_BIAS,
     I_NEVER_Q,
     I_NOISE_TRACKED,
     I_PRIOR_W,
@@ -135,8 +136,8 @@ def tracker_kernel(
         coast = math.exp(-dt / prm[I_COAST_TAU])  # per frame, not per joint
         ik_rate = 1.0 - math.exp(-dt / prm[I_IK_RESIDUAL]) if prm[I_IK_RESIDUAL] > 0 else 0.0
         body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, has_fixed, prior,
-                     prm[I_PRIOR_W], trunk, 2 * prm[I_NOISE_TRACKED] ** 2, prm[I_SPREAD],
-                     prm[I_SYM_TOL], lengths)  # fmt: skip
+                     prm[I_PRIOR_W], 2 * prm[I_NOISE_TRACKED] ** 2, prm[I_SPREAD],
+                     prm[I_SYM_TOL], prm[I_LEN_BIAS] ** 2, lengths)  # fmt: skip
         predicted_tree(b_s, v_s, bi, dt, lengths, order, parents, constrain, pred_b, pred)
         if swap_run.shape[1] > 0:
             side_on = facing_side_on(pred, trunk, root, prm[I_SWAP_FACING])
@@ -165,8 +166,9 @@ def tracker_kernel(
         )  # fmt: skip
         if learnt:
             body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, False, prior,
-                         prm[I_PRIOR_W], trunk, 2 * prm[I_NOISE_TRACKED] ** 2,
-                         prm[I_SPREAD], prm[I_SYM_TOL], lengths)  # fmt: skip
+                         prm[I_PRIOR_W], 2 * prm[I_NOISE_TRACKED] ** 2,
+                         prm[I_SPREAD], prm[I_SYM_TOL], prm[I_LEN_BIAS] ** 2,
+                         lengths)  # fmt: skip
         for j in range(n_joints):
             out[bi, j, 0], out[bi, j, 1], out[bi, j, 2] = math.nan, math.nan, math.nan
             prov[bi, j] = P_UNTRACKED
@@ -174,7 +176,7 @@ def tracker_kernel(
         sig, zx, zy, zz = root_measurement(z, tracked, inferred, root, root_kids, b_s, v_s, bi,
                                            dt, alive, prm[I_NOISE_TRACKED], trunk, pred,
                                            prm[I_WHOLE_BODY] > 0,
-                                           prm[I_FUSE_ROOT] > 0)  # fmt: skip
+                                           prm[I_FUSE_ROOT] > 0, parents, lengths)  # fmt: skip
         alive[bi, root], _ = filter_joint(
             b_s, v_s, cov, bi, root, zx, zy, zz, sig * sig, dt, prm[I_ACCEL_ROOT], 1.0, prm,
             alive[bi, root], False, 0.0, coast, 0.0, 0.0, 0.0, 0.0, innov, 1.0,
@@ -286,7 +288,7 @@ def trees(b: Arr, lengths: Arr, order: Arr, parents: Arr, constrain: bool, pred_
 @jit_noalloc
 def sample_kernel(b: Arr, v: Arr, dt: Arr, len_sum: Arr, len_n: Arr, mirror: Arr,
                   symmetric: bool, fixed: Arr, has_fixed: bool, prior: Arr, prior_w: float,
-                  trunk: Arr, sample_var: float, spread: float, sym_tol: float, order: Arr,
+                  sample_var: float, spread: float, sym_tol: float, bias_var: float, order: Arr,
                   parents: Arr, constrain: bool, fit_res: Arr, fit_w: Arr, fit_turns: Arr,
                   sweeps: int,
                   lengths: Arr, pred_b: Arr, shift: Arr, acc: Arr,
@@ -298,6 +300,6 @@ def sample_kernel(b: Arr, v: Arr, dt: Arr, len_sum: Arr, len_n: Arr, mirror: Arr
     and ``acc`` ``(J, 5)``: scratch."""
     for bi in range(b.shape[0]):
         body_lengths(len_sum, len_n, bi, mirror, symmetric, fixed, has_fixed, prior, prior_w,
-                     trunk, sample_var, spread, sym_tol, lengths)  # fmt: skip
+                     sample_var, spread, sym_tol, bias_var, lengths)  # fmt: skip
         predicted_tree(b, v, bi, dt[bi], lengths, order, parents, constrain, pred_b, out[bi])
         fit_tree(out, bi, fit_res, fit_w, order, parents, fit_turns, sweeps, pred_b, shift, acc)

@@ -39,20 +39,25 @@ _ACROSS_SIGMAS_GLIDING = 6.0
 @jit_noalloc
 def body_lengths(len_sum: Arr, len_n: Arr, bi: int, mirror: Arr, symmetric: bool,
                  fixed: Arr, has_fixed: bool, prior: Arr, prior_w: float,
-                 trunk: Arr, sample_var: float, spread: float, sym_tol: float,
+                 sample_var: float, spread: float, sym_tol: float, bias_var: float,
                  out: Arr) -> None:  # fmt: skip
     """Body ``bi``'s bone lengths ``(J,)`` m from its row of ``len_sum``/``len_n``/``fixed``
-    ``(B, J)``: fixed ones, else the mean of the samples (left and right pooled when
+    ``(B, J)``: fixed ones, else the posterior mean of the samples (left and right pooled when
     ``symmetric``, while the two sides' means agree within ``sym_tol`` of the length and 3 σ
-    of their difference) with the population prior counted as ``prior_w`` samples (``prior``
-    ``(J,)``: each bone over body height, NaN: none; the height from the ``trunk`` bones'
-    samples, else :data:`DEFAULT_HEIGHT_M`); NaN where there is neither."""
+    of their difference) and the population prior (``prior`` ``(J,)``: each bone over body
+    height, NaN: none) scaled to the body, each weighed by its precision: the samples' mean by
+    ``1 / (bias_var + sample_var / n)`` (``bias_var``: the camera's own misplacement of a bone,
+    which no number of samples averages away), the prior by ``prior_w / (spread · prior ·
+    height)²`` (people's spread around it; ``spread`` 0: the prior as ``prior_w`` samples), so
+    that the prior's weight falls as the bone's own evidence grows. The
+    height: every measured bone's samples against its prior (the longer and the better measured
+    a bone, the more it says), else :data:`DEFAULT_HEIGHT_M`; a bone never measured is its
+    prior at that height. NaN where there is neither."""
     hs, hr = 0.0, 0.0
-    for q in range(trunk.shape[0]):
-        j = trunk[q]
+    for j in range(out.shape[0]):
         if len_n[bi, j] > 0 and not math.isnan(prior[j]):
-            hs += len_sum[bi, j] / len_n[bi, j]
-            hr += prior[j]
+            hs += len_sum[bi, j]
+            hr += len_n[bi, j] * prior[j]
     height = hs / hr if hr > 0 else DEFAULT_HEIGHT_M
     for j in range(out.shape[0]):
         if has_fixed:
@@ -69,10 +74,15 @@ def body_lengths(len_sum: Arr, len_n: Arr, bi: int, mirror: Arr, symmetric: bool
             if not apart:
                 s, n = s + s2, n + n2
         if prior_w > 0 and not math.isnan(prior[j]):
-            w = prior_w
-            if spread > 0:  # as many samples as a sample's noise over the population's spread
-                w = max(prior_w, sample_var / (spread * prior[j] * height) ** 2)
-            out[j] = (s + w * prior[j] * height) / (n + w)
+            guess = prior[j] * height
+            if spread > 0 and n > 0:
+                w_data = 1.0 / (bias_var + sample_var / n)
+                w_prior = prior_w / (spread * guess) ** 2
+                out[j] = (s / n * w_data + guess * w_prior) / (w_data + w_prior)
+            elif spread > 0:
+                out[j] = guess
+            else:
+                out[j] = (s + prior_w * guess) / (n + prior_w)
         else:
             out[j] = s / max(n, 1e-12) if n > 0 else math.nan
 

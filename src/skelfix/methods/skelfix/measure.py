@@ -108,7 +108,8 @@ def maneuver(innov: Arr, bi: int, j: int, i0: float, i1: float, i2: float, s: fl
 def root_measurement(z: Arr, tracked: Arr, inferred: Arr, root: int,
                      root_kids: Arr, b: Arr, v: Arr, bi: int, dt: float,
                      alive: Arr, noise: float, trunk: Arr, pred: Arr,
-                     whole: bool, fuse: bool) -> tuple[float, float, float, float]:  # fmt: skip
+                     whole: bool, fuse: bool, parents: Arr,
+                     lengths: Arr) -> tuple[float, float, float, float]:  # fmt: skip
     """The root's σ (NaN: none) and measurement: as the camera gave it, else the mean of its
     tracked children minus their predicted bones (σ 2·``noise``); with ``fuse``, an inferred
     root's guess and that mean blended by inverse variance (a root the camera only guesses,
@@ -116,7 +117,11 @@ def root_measurement(z: Arr, tracked: Arr, inferred: Arr, root: int,
     With ``whole``, every tracked ``trunk``
     joint also places the root (its position minus its predicted offset from the root,
     ``pred`` the predicted tree): the body's translation from the whole trunk, not from one
-    joint the camera may see poorly."""
+    joint the camera may see poorly. A root neither measured nor yet alive (a camera that never
+    shows the pelvis: an upper-body capture) starts below a tracked child, along the line from
+    that child's own tracked child, at its bone's length (the paper's rule: the average length
+    along the last direction), so that the joints the camera tracks come out from the first
+    frame."""
     sig = noise if tracked[root] else (_SIGMA_ROOT_INFERRED if inferred[root] else math.nan)
     zx, zy, zz = z[root, 0], z[root, 1], z[root, 2]
     if whole and alive[bi, root] and is_seen(pred, root):
@@ -152,6 +157,19 @@ def root_measurement(z: Arr, tracked: Arr, inferred: Arr, root: int,
             w = wg + wk
             return (math.sqrt(1.0 / w), (zx * wg + ax / cnt * wk) / w,
                     (zy * wg + ay / cnt * wk) / w, (zz * wg + az / cnt * wk) / w)  # fmt: skip
+    if math.isnan(sig) and not alive[bi, root]:
+        for q in range(root_kids.shape[0]):
+            c = root_kids[q]
+            if not tracked[c] or math.isnan(lengths[c]):
+                continue
+            for g in range(z.shape[0]):
+                if g == c or parents[g] != c or not tracked[g]:
+                    continue
+                ux, uy, uz, n = unit(z[c, 0] - z[g, 0], z[c, 1] - z[g, 1], z[c, 2] - z[g, 2])
+                if n > 0:
+                    length = lengths[c]
+                    return (2 * noise, z[c, 0] + ux * length, z[c, 1] + uy * length,
+                            z[c, 2] + uz * length)  # fmt: skip
     return sig, zx, zy, zz
 
 

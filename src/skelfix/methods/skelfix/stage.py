@@ -219,12 +219,12 @@ class SkelfixTracker(Stage):
     def _length_args(
         self,
     ) -> tuple[npt.NDArray[np.uintp], bool, FloatArray, bool, FloatArray, float,
-               npt.NDArray[np.uintp], float, float, float]:  # fmt: skip
+               float, float, float, float]:  # fmt: skip
         """:func:`body_lengths`'s arguments after the body's index: its tables and settings."""
         prm = self.params
         return (self.mirror, prm.symmetric_lengths, *self._fixed_lengths(), self.prior,
-                prm.length_prior, self.trunk, 2 * prm.noise_tracked**2, prm.length_spread,
-                prm.symmetric_tolerance)  # fmt: skip
+                prm.length_prior, 2 * prm.noise_tracked**2, prm.length_spread,
+                prm.symmetric_tolerance, prm.length_bias_m**2)  # fmt: skip
 
     def lengths(self) -> FloatArray:
         """Current bone-length estimate ``(B, J)`` m (NaN where no sample yet; root NaN)."""
