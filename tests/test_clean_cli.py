@@ -86,3 +86,17 @@ def test_clean_keeps_topology(tmp_path: Path, example: Path) -> None:
     out = tmp_path / "c.skeleton"
     assert main(["clean", str(example), "-o", str(out)]) == 0
     assert skelfix.read(out).topology is KINECT_V2
+
+
+def test_clean_defaults_to_the_method_that_sees_the_whole_take_and_says_so(
+    tmp_path: Path, example: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A whole recording is cleaned by skelfix-offline (the best on every data set of the
+    bench) unless a display rate asks for a live method; the line written names it."""
+    out = tmp_path / "c.csv"
+    assert main(["clean", str(example), "-o", str(out)]) == 0
+    assert "skelfix-offline" in capsys.readouterr().out
+    assert skelfix.read(out).meta.get("method") in (None, "skelfix-offline")
+    assert main(["clean", str(example), "-o", str(tmp_path / "r.csv"), "--rate", "60"]) == 0
+    line = capsys.readouterr().out
+    assert "(skelfix-csv, skelfix, 60 Hz" in line

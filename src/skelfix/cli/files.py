@@ -201,7 +201,7 @@ def _cmd_convert(args: argparse.Namespace) -> int:
 def add_clean(sub: Subparsers) -> None:
     p = sub.add_parser(
         "clean",
-        help="clean a recording with a method (default: skelfix)",
+        help="clean a recording (default method: skelfix-offline, which sees the whole take)",
         description="Run a clean-up method over a recording and write the result; "
         "the skelfix CSV keeps each joint's provenance. Given a folder or a glob, every "
         "recording in it goes to the output folder (same relative paths; --jobs N local "
@@ -215,7 +215,9 @@ def add_clean(sub: Subparsers) -> None:
                    help="many files: on this Dask scheduler (skelfix[scale])")  # fmt: skip
     p.add_argument("--report", default=None, metavar="FILE.json",
                    help="many files: write the summary (every file, failures)")  # fmt: skip
-    p.add_argument("--method", default="skelfix", help="method spec (see 'skelfix methods')")
+    p.add_argument("--method", default=None,
+                   help="method spec (see 'skelfix methods'); default: skelfix-offline, the "
+                        "best on every data set of the bench, or skelfix with --rate")  # fmt: skip
     p.add_argument(
         "--rate",
         type=rate_hz,
@@ -236,7 +238,13 @@ def add_clean(sub: Subparsers) -> None:
     p.set_defaults(func=_cmd_clean)
 
 
+#: ``clean``'s method when none is given: it sees the whole take (a display rate needs a live one)
+CLEAN_DEFAULT, CLEAN_DEFAULT_AT_A_RATE = "skelfix-offline", "skelfix"
+
+
 def _cmd_clean(args: argparse.Namespace) -> int:
+    if args.method is None:
+        args.method = CLEAN_DEFAULT if args.rate is None else CLEAN_DEFAULT_AT_A_RATE
     offline = parse_method(args.method)[0].offline  # a bad spec is one line before any work
     if Path(args.input).is_dir() or any(c in args.input for c in "*?["):
         return _clean_many_files(args)
