@@ -147,6 +147,30 @@ def test_recorded_ids_and_times_read_back(tmp_path: Path) -> None:
     assert np.all(np.diff(back.times) > 0)
 
 
+def test_an_id_with_quotes_and_commas_keeps_both_recorded_csvs_readable(tmp_path: Path) -> None:
+    """A body id starting with a quote (or holding a comma) made both ``--record`` CSVs
+    unreadable; the writer quotes it as the standard csv module does, and Python's own csv
+    reader, as well as skelfix's, reads every row and the id as it was."""
+    import csv
+
+    from skelfix.pipeline import BodyFrame
+    from skelfix.sinks.recorder import Recorder
+
+    rec = Recorder(tmp_path / "take")
+    pos = np.array(_joints(0.0), dtype=float)[:, :3]
+    bf = BodyFrame(pos, np.full(25, 2, dtype=np.int8), np.zeros(25, np.uint8))
+    odd = ['"hello', "a,b", 'x"y']
+    for k in range(3):
+        rec.write(k / 30, {i: bf for i in odd}, {i: bf for i in odd})
+    rec.close()
+    for name in ("take.raw.csv", "take.clean.csv"):
+        with open(tmp_path / name, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+        assert all(len(r) == len(rows[0]) for r in rows)
+        assert {r[2] for r in rows[1:]} == set(odd)
+        assert {b.id for b in skelfix.read(tmp_path / name).bodies} == set(odd)
+
+
 def test_crafted_files_cannot_claim_memory(tmp_path: Path) -> None:
     """A file's claims (frame counts, body ids) cost nothing until the data is there."""
     import tracemalloc

@@ -131,3 +131,48 @@ def test_fast_joint_parsing_agrees_with_the_checked_path() -> None:
         if fast is not None:
             np.testing.assert_array_equal(fast[0], checked[0])
             np.testing.assert_array_equal(fast[1], checked[1])
+
+
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        ('{"v": 1, "t": ' + "9" * 400 + ', "bodies": []}', "not_finite"),  # 10**400
+        ('{"v": 1, "t": ' + "1" * 5000 + ', "bodies": []}', "not_finite"),  # over 4,300 digits
+        ('{"v": 1, "t": 1.0, "bodies": [{"id": 1, "joints": [[' + "7" * 30
+         + ', 0, 2, 2]]}]}', "not_finite"),
+        ('{"v": 1, "t": Infinity, "bodies": []}', "not_finite"),
+    ],
+)  # fmt: skip
+def test_numbers_no_frame_can_hold_are_refused_as_they_are_read(text: str, reason: str) -> None:
+    """Before Python's own int and float conversions (which raise ValueError, OverflowError
+    or take seconds on such input): one reason, counted."""
+    with pytest.raises(IngestError) as e:
+        parse_ingest(text)
+    assert e.value.reason == reason
+
+
+def test_an_unforeseen_parse_error_is_counted_and_logged_once_a_second(
+    monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Whatever a message raises in the parser, ingest drops it by reason and logs one line a
+    second, not a traceback per datagram."""
+    import skelfix.sources.ingest as ingest_module
+
+    class Hub:
+        def __init__(self) -> None:
+            self.drops: list[str] = []
+
+        def drop(self, reason: str, detail: str = "", source: str | None = None) -> None:
+            self.drops.append(reason)
+
+    def broken(data: bytes | str) -> None:
+        raise KeyError("a case nobody foresaw")
+
+    monkeypatch.setattr(ingest_module, "parse_ingest", broken)
+    hub = Hub()
+    with caplog.at_level("WARNING"):
+        for _ in range(500):
+            assert ingest_module.ingest(hub, b"{}", "udp 1.2.3.4:5") is False  # type: ignore[arg-type]
+    assert hub.drops == ["bad_schema"] * 500
+    assert 1 <= len(caplog.records) <= 2
+    assert all("Traceback" not in r.getMessage() for r in caplog.records)

@@ -274,6 +274,15 @@ _CHUNK_FRAMES = 2048
 _Row = tuple[str, str, str, str]
 
 
+def _csv_field(text: str) -> str:
+    """``text`` as one CSV field, quoted as the standard ``csv`` module quotes it (a comma or a
+    quote inside): the id reads back as it was, in any CSV reader. A line break (which no
+    camera's id has, and ingest refuses) becomes ``_``: a row is one line."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="").writerow([text.replace("\r", "_").replace("\n", "_")])
+    return buf.getvalue()
+
+
 def _body_rows(frames: Sequence[str], times: Sequence[str], bid: str, names: Sequence[str],
                pos: FloatArray, states: npt.NDArray[np.int8],
                prov: npt.NDArray[np.uint8] | None) -> list[_Row]:  # fmt: skip
@@ -282,7 +291,7 @@ def _body_rows(frames: Sequence[str], times: Sequence[str], bid: str, names: Seq
     pieces are joined once, with every other body's, where the text is written (no string is
     made per row)."""
     n, j = states.shape
-    bid = bid.replace(",", "_").replace("\n", "_")
+    bid = _csv_field(bid)
     cols = prov.reshape(-1) if prov is not None else _TAILS.shape[1] - 1
     tails = _TAILS[states.reshape(-1), cols].tolist()
     starts = [f"{f},{t},{bid}," for f, t in zip(frames, times, strict=True)]

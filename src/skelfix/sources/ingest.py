@@ -8,7 +8,9 @@ not move forward, is dropped and counted by reason (the hub's ``drops``); nothin
 from __future__ import annotations
 
 import asyncio
+import logging
 import os
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -21,6 +23,8 @@ if TYPE_CHECKING:
     from aiohttp import web
 
 __all__ = ["FrameSink", "UdpIngest", "ingest", "ingest_websocket", "kernel_drops"]
+
+log = logging.getLogger(__name__)
 
 
 class FrameSink(Protocol):
@@ -43,16 +47,32 @@ class FrameSink(Protocol):
 
 
 def ingest(hub: FrameSink, data: bytes | str, source: str = "ingest") -> bool:
-    """One ingest message from ``source`` (its address) into ``hub``; whether it was taken."""
+    """One ingest message from ``source`` (its address) into ``hub``; whether it was taken.
+    Never raises: a message the parser did not foresee is dropped as ``bad_schema`` and logged
+    (at most once a second), not a traceback per datagram."""
     try:
         msg = parse_ingest(data)
     except IngestError as e:
         hub.drop(e.reason, f"from {source}: {e}", source)
         return False
+    except Exception as e:  # a case the schema's checks missed: counted, the service goes on
+        _throttled(f"ingest from {source}: {type(e).__name__}: {str(e)[:120]}")
+        hub.drop("bad_schema", f"from {source}: {type(e).__name__}", source)
+        return False
     if not hub.check_time(msg.t, msg.bodies, source):
         return False
     hub.submit(msg.t, msg.bodies, floor=msg.floor, source=source, up=msg.up)
     return True
+
+
+_last_logged = [0.0]
+
+
+def _throttled(text: str) -> None:
+    now = time.monotonic()
+    if now - _last_logged[0] >= 1.0:
+        _last_logged[0] = now
+        log.warning("%s (such errors are logged at most once a second)", text)
 
 
 class UdpIngest(asyncio.DatagramProtocol):

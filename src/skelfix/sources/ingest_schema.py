@@ -67,6 +67,25 @@ MAX_COORDINATE_M = 20.0
 MAX_ID_CHARS = 64
 
 
+class _NumberError(ValueError):
+    """A number no frame can hold (checked while the JSON is read, before Python's own
+    conversions: an integer of thousands of digits, NaN, Infinity)."""
+
+
+#: an integer of more digits than this is refused as read (ids: 20 digits at most)
+MAX_INT_DIGITS = 24
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_INT_DIGITS:
+        raise _NumberError(f"an integer of {len(text)} digits")
+    return int(text)
+
+
+def _no_constant(text: str) -> float:
+    raise _NumberError(f"{text} is not a number a frame can hold")
+
+
 @dataclass
 class IngestFrame:
     t: float
@@ -83,9 +102,11 @@ def parse_ingest(data: bytes | str) -> IngestFrame:
     if len(raw) > MAX_INGEST_BYTES:
         raise IngestError("too_large", f"{len(raw)} bytes > {MAX_INGEST_BYTES}")
     try:
-        msg = json.loads(raw)
+        msg = json.loads(raw, parse_int=_bounded_int, parse_constant=_no_constant)
     except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
         raise IngestError("not_json", str(e)[:80]) from None
+    except _NumberError as e:
+        raise IngestError("not_finite", str(e)) from None
     if not isinstance(msg, dict):
         raise IngestError("bad_schema", "the message must be a JSON object")
     if msg.get("v") != INGEST_VERSION:
