@@ -385,3 +385,46 @@ def test_folder_mode_takes_the_single_files_options_and_absolute_paths(
     assert all(Path(t.src).is_absolute() and Path(t.dst).is_absolute() for t in tasks)
     assert {t.fmt for t in tasks} == {"skelfix-csv"}
     assert all(t.partial for t in tasks)
+
+
+@pytest.mark.parametrize(
+    ("blocked", "argv", "extra"),
+    [
+        ("aiohttp", ["serve"], "server"),
+        ("aiohttp", ["demo"], "server"),
+        ("aiohttp", ["relay", "--nats", "nats://127.0.0.1:4222"], "server"),
+        ("pythonosc", ["stream", "{take}", "--vmc", "udp://127.0.0.1:9"], "vr"),
+        ("matplotlib", ["figure", "{take}", "-o", "{png}"], "figures"),
+    ],
+)
+def test_a_missing_extra_is_named_in_one_line(
+    tmp_path: Path, take: Path, blocked: str, argv: list[str], extra: str
+) -> None:
+    """In a fresh process where the optional package cannot be imported (its entry in
+    sys.modules is None, as Python's import system reads it), each command names the extra to
+    install, with no traceback."""
+    import subprocess
+    import sys
+
+    args = [a.format(take=take, png=tmp_path / "f.png") for a in argv]
+    code = (f"import sys; sys.modules[{blocked!r}] = None\n"
+            f"from skelfix.cli import main; sys.exit(main({args!r}))")  # fmt: skip
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr
+    assert f"pip install 'skelfix[{extra}]'" in r.stderr.strip().splitlines()[-1]
+
+
+def test_max_connections_of_zero_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    code, line = _one_line(capsys, ["serve", "--max-connections", "0"])
+    assert code == 2
+    assert "--max-connections takes a number >= 1, got 0" in line
+
+
+def test_a_vr_target_of_port_zero_is_refused(
+    capsys: pytest.CaptureFixture[str], take: Path
+) -> None:
+    code, line = _one_line(capsys, ["stream", str(take), "--vmc", "udp://127.0.0.1:0"])
+    assert code == 2
+    assert "a port from 1 to 65535" in line
+    assert line.endswith("(--vmc)")

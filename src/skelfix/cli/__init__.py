@@ -66,6 +66,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: the optional dependencies and the extra that brings each (pyproject.toml)
+OPTIONAL_MODULES = {
+    "aiohttp": "server", "cryptography": "server", "pythonosc": "vr", "matplotlib": "figures",
+    "mediapipe": "camera", "cv2": "camera", "distributed": "scale", "dask": "scale",
+    "nats": "scale",
+}  # fmt: skip
+
 #: the command line's option for each library parameter an error can name
 FLAGS = {
     "body": "--body",
@@ -98,6 +105,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         msg = text.splitlines()[0] if text else type(e).__name__
         flag = FLAGS.get(getattr(e, "parameter", None) or "")
         print(f"skelfix: error: {msg}" + (f" ({flag})" if flag else ""), file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as e:
+        extra = OPTIONAL_MODULES.get((e.name or "").split(".")[0])
+        if extra is None:
+            raise  # not an optional dependency: a bug, its traceback shows
+        print(
+            f"skelfix: error: {args.command if 'command' in args else 'this'} needs {e.name}: "
+            f"pip install 'skelfix[{extra}]' (or 'skelfix[all]')",
+            file=sys.stderr,
+        )
         return 2
     except KeyboardInterrupt:
         return 130

@@ -144,6 +144,7 @@ def _vr_sinks(args: argparse.Namespace) -> list[Any]:
 
 
 def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> Any:
+    need("aiohttp", "server", f"skelfix {getattr(args, 'command', None) or 'serve'}")
     from ..server.app import ServeOptions
 
     source = (
@@ -154,6 +155,8 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
     if source is not None and source not in MOTIONS:
         raise ConfigError(f"--simulate takes one of {', '.join(MOTIONS)}, got {source!r}")
     need("aiohttp", "server", "skelfix serve")
+    if args.max_connections < 1:
+        raise ConfigError(f"--max-connections takes a number >= 1, got {args.max_connections}")
     if sum(bool(x) for x in (args.simulate, args.replay, args.camera)) > 1:
         raise ConfigError("--simulate, --replay and --camera are each a source: give one")
     camera = None
@@ -203,9 +206,10 @@ def add_serve(sub: Subparsers) -> None:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
+    opts = _serve_options(args, "walk-circle")  # names a missing extra before any import
     from ..server.app import serve
 
-    serve(_serve_options(args, "walk-circle"))
+    serve(opts)
     return 0
 
 
@@ -220,9 +224,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     import threading
     import webbrowser
 
+    opts = _serve_options(args, "walk-circle")  # names a missing extra before any import
     from ..server.app import serve
 
-    opts = _serve_options(args, "walk-circle")
     url = f"{'https' if opts.https else 'http'}://{opts.host}:{opts.port}/"
     if (
         os.environ.get("DISPLAY")
