@@ -67,7 +67,7 @@ async def _switch(url: str, origin: str, spec: str) -> list[str]:
 
 
 def test_a_bad_method_spec_changes_nothing_and_health_stays_true() -> None:
-    with running_server("--simulate", "arm-raise") as (base, port):
+    with running_server("--simulate", "arm-raise", "--allow-method-specs") as (base, port):
         before = get_json(base + "/metrics")["frames_in"]
         errors = asyncio.run(_switch(f"ws://127.0.0.1:{port}/ws", f"http://127.0.0.1:{port}",
                                      "lerp:alpha=2"))  # fmt: skip
@@ -79,6 +79,45 @@ def test_a_bad_method_spec_changes_nothing_and_health_stays_true() -> None:
     assert metrics["method"] == "skelfix"
     assert metrics["errors"] == 0
     assert health["status"] == "ok"
+
+
+@pytest.mark.parametrize(
+    ("flags", "spec", "message"),
+    [
+        ((), "skelfix:tree_fit_sweeps=10000000", "a viewer may choose one of skelfix, "),
+        (("--allow-method-specs",), "skelfix:tree_fit_sweeps=10000000",
+         "tree_fit_sweeps must be in [0, 20]"),
+        (("--allow-method-specs",), "kinect-holt:prediction=inf", "prediction must be in [0, 10]"),
+        (("--allow-method-specs",), "skelfix:init_speed_m_s=1e308",
+         "init_speed_m_s must be in (0, 100]"),
+        (("--allow-method-specs",), "skelfix:noise_inferred=1e-308",
+         "noise_inferred must be in [0.0001, 1]"),
+    ],
+)  # fmt: skip
+def test_one_viewer_message_cannot_freeze_or_blank_the_service(
+    flags: tuple[str, ...], spec: str, message: str
+) -> None:
+    """The attack of the last round: one /ws message froze the service (tree_fit_sweeps of
+    ten million) or blanked every output (inf, 1e308, 1e-308). A viewer may now switch only
+    to the named methods and presets, and every setting has a range that keeps the output
+    finite and the work bounded; the service answers and keeps its method."""
+    with running_server("--simulate", "arm-raise", *flags) as (base, port):
+        errors = asyncio.run(_switch(f"ws://127.0.0.1:{port}/ws", f"http://127.0.0.1:{port}",
+                                     spec))  # fmt: skip
+        health = get_json(base + "/health")
+        metrics = get_json(base + "/metrics")
+    assert errors, "the refusal is sent back to the viewer"
+    assert message in errors[0]
+    assert health["status"] == "ok"
+    assert metrics["method"] == "skelfix"
+
+
+def test_a_viewer_may_switch_to_a_named_method_or_preset() -> None:
+    with running_server("--simulate", "arm-raise") as (base, port):
+        for spec in ("paper", "kinect-holt:very-smooth"):
+            assert asyncio.run(_switch(f"ws://127.0.0.1:{port}/ws",
+                                       f"http://127.0.0.1:{port}", spec)) == []  # fmt: skip
+            wait_for(lambda spec=spec: get_json(base + "/metrics")["method"] == spec)
 
 
 def test_a_spoofing_sender_blocks_no_one() -> None:

@@ -57,6 +57,7 @@ __all__ = [
     "Stage",
     "live_method_names",
     "make_method",
+    "named_live_methods",
     "parse_method",
 ]
 
@@ -171,6 +172,13 @@ METHODS: dict[str, MethodSpec] = {
         ),
     )
 }
+
+
+def named_live_methods() -> list[str]:
+    """Every live method by name and each of its presets (``NAME:PRESET``): what a viewer may
+    switch to without settings of its own."""
+    return [n for m in METHODS.values() if m.live
+            for n in (m.name, *(f"{m.name}:{p}" for p in m.presets))]  # fmt: skip
 
 
 def live_method_names() -> list[str]:

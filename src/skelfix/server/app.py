@@ -68,6 +68,8 @@ class ServeOptions:
     allow_origins: list[str] | None = None
     #: open connections at most (beyond: closed at once, counted)
     max_connections: int = 256
+    #: a viewer may switch to any method spec (settings included), not only named methods
+    allow_method_specs: bool = False
     #: a connection that has not sent a complete request head by then is closed (s)
     header_timeout_s: float = 10.0
     #: a live camera through MediaPipe (skelfix.sources.camera.CameraSpec) and its settings
@@ -339,7 +341,7 @@ async def _viewer_ws(request: web.Request) -> web.WebSocketResponse:
     def command(text: str) -> None:
         cmd = json.loads(text)
         if isinstance(cmd, dict) and cmd.get("type") == "method":
-            hub.set_method(str(cmd.get("name")))
+            hub.set_method(str(cmd.get("name")), from_viewer=True)
 
     fmt = "json" if request.query.get("format") == "json" else "binary"
     config = hub.config(_room_url(request.app[OPTS]))
@@ -427,6 +429,7 @@ def make_app(opts: ServeOptions) -> web.Application:
         method=opts.method, record=opts.record, floor_options=FloorOptions(**(opts.floor or {}))
     )
     hub.sinks = list(opts.sinks or [])
+    hub.allow_method_specs = opts.allow_method_specs
     app = web.Application(client_max_size=1 << 20, middlewares=[_guard])
     app[HUB] = hub
     app[OPTS] = opts

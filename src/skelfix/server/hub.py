@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..methods import live_method_names, parse_method
+from ..errors import MethodError
+from ..methods import live_method_names, named_live_methods, parse_method
 from ..model.skeleton import KINECT_V2
 from ..pipeline import BodyFrame, LivePipeline
 from ..scene.room import FloorEstimator, FloorOptions
@@ -145,6 +146,8 @@ class Hub:
         #: NATS publishers (serve --nats): every frame's binary message, offered
         self.publishers: list[Any] = []
         self.sinks: list[Sink] = []  # VR outputs: .send(t, room-frame joints) for one body
+        #: a viewer may set any method spec (serve --allow-method-specs), not only named ones
+        self.allow_method_specs = False
         #: VR outputs at their own rate (Hz; None: at the camera's frames)
         self.sink_rate_hz: float | None = None
 
@@ -187,8 +190,16 @@ class Hub:
             self.jumps.pop((source, bid), None)
         return True
 
-    def set_method(self, spec: str) -> None:
-        """Switch the live method; a bad spec raises and changes nothing."""
+    def set_method(self, spec: str, *, from_viewer: bool = False) -> None:
+        """Switch the live method; a bad spec raises and changes nothing. A viewer may choose
+        only the registry's named live methods and their presets (``NAME`` or ``NAME:PRESET``)
+        unless the service was started with ``allow_method_specs``: a spec's settings are any
+        number a stranger on the page types."""
+        if from_viewer and not self.allow_method_specs and spec not in named_live_methods():
+            named = ", ".join(named_live_methods())
+            named = ", ".join(named_live_methods())
+            raise MethodError(f"a viewer may choose one of {named}; got {spec[:80]!r} (serve "
+                              "--allow-method-specs takes any spec)")  # fmt: skip
         _warm(spec)  # checked before it is kept
         self.method = spec
         for src in self.sources.values():

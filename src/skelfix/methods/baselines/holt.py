@@ -47,9 +47,13 @@ class HoltParams:
             v = getattr(self, name)
             if not 0 <= v <= 1:
                 raise MethodError(f"{name} must be in [0, 1], got {v}")
-        for name in ("prediction", "jitter_radius", "max_deviation_radius"):
-            if not getattr(self, name) >= 0:
-                raise MethodError(f"{name} must be >= 0, got {getattr(self, name)}")
+        # Finite and bounded: the SDK's own range is 0-1 m for the radii and a few frames of
+        # prediction; inf or 1e308 turns every output into inf or NaN.
+        for name, hi in (("prediction", 10.0), ("jitter_radius", 10.0),
+                         ("max_deviation_radius", 10.0)):  # fmt: skip
+            v = getattr(self, name)
+            if not 0 <= v <= hi:
+                raise MethodError(f"{name} must be in [0, {hi:g}], got {v}", parameter=name)
 
 
 HOLT_PRESETS: dict[str, HoltParams] = {

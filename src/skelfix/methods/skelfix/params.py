@@ -58,6 +58,9 @@ _POSITIVE_OR_INF = Range(0, lo_open=True)
 _NON_NEGATIVE = Range(0, finite=True)
 _SHARE = Range(0, 1, lo_open=True)  # (0, 1]
 _ANY = Range()
+#: a noise σ (m) a filter can divide by and square without over- or underflow
+_NOISE = Range(1e-4, 1.0)
+_BOUNDED_POSITIVE = Range(0, 1e3, lo_open=True)
 
 
 def _s(default: Any, rng: Range, unit: str, doc: str) -> Any:
@@ -78,13 +81,13 @@ class SkelfixParams:
 
     # One line a setting (the table is the statement; E501 waived for it in pyproject.toml).
     # fmt: off
-    accel_psd_root: float = _s(0.02, _POSITIVE, "m²/s³", "white-acceleration noise density of the root's constant-velocity model; tuning takes")
-    accel_psd_bone: float = _s(0.02, _POSITIVE, "m²/s³", "the same for each bone vector; tuning takes")
-    noise_tracked: float = _s(0.008, _POSITIVE, "m", "σ of a tracked measurement until the filter has learnt each joint's own (adapt_noise); Kinect v2's frame-to-frame noise")
-    noise_inferred: float = _s(0.03, _POSITIVE, "m", "σ of an inferred guess as a direction; chosen with inferred_gate_deg on the tuning takes")
+    accel_psd_root: float = _s(0.02, _BOUNDED_POSITIVE, "m²/s³", "white-acceleration noise density of the root's constant-velocity model; tuning takes")
+    accel_psd_bone: float = _s(0.02, _BOUNDED_POSITIVE, "m²/s³", "the same for each bone vector; tuning takes")
+    noise_tracked: float = _s(0.008, _NOISE, "m", "σ of a tracked measurement until the filter has learnt each joint's own (adapt_noise); Kinect v2's frame-to-frame noise")
+    noise_inferred: float = _s(0.03, _NOISE, "m", "σ of an inferred guess as a direction; chosen with inferred_gate_deg on the tuning takes")
     coast_tau_s: float = _s(0.15, _POSITIVE_OR_INF, "s", "time constant with which an unmeasured bone's velocity dies out; shorter lowers jitter but shortens a knee seen in flashes")
     max_root_coast_s: float = _s(1.0, _NON_NEGATIVE, "s", "how long the root may coast on its velocity unmeasured; about a walking step")
-    init_speed_m_s: float = _s(1.0, _POSITIVE, "m/s", "σ of a new joint's unknown velocity; a brisk limb")
+    init_speed_m_s: float = _s(1.0, Range(0, 100, lo_open=True), "m/s", "σ of a new joint's unknown velocity; a brisk limb")
     length_warmup: int = _s(10, _NON_NEGATIVE, "samples", "a bone's length is learnt from at least this many samples before it is held")
     length_gate: float = _s(0.2, _POSITIVE_OR_INF, "share", "a length sample further than this share from the estimate is refused (pops, swaps)")
     length_samples: int = _s(60, _NON_NEGATIVE, "samples", "stop refining a length after this many samples (0: never); two seconds at 30 Hz")
@@ -96,12 +99,12 @@ class SkelfixParams:
     swap_max_frames: int = _s(45, Range(1), "frames", "the camera is believed once it exchanged over 90 % of about this many recent frames (a filter that started swapped)")
     adapt_noise: bool = _s(True, _ANY, "flag", "each joint learns its own measurement noise from its innovations")
     use_ik: bool = _s(True, _ANY, "flag", "a hidden elbow or knee placed by two-bone IK from its chain's tracked ends")
-    noise_ik: float = _s(0.03, _POSITIVE, "m", "σ of an IK placement as a measurement")
+    noise_ik: float = _s(0.03, _NOISE, "m", "σ of an IK placement as a measurement")
     ik_slack: float = _s(0.02, _NON_NEGATIVE, "m", "reach kept short of full stretch so the IK's bend stays defined")
     adapt_rate: float = _s(0.02, Range(0, 1, lo_open=True, hi_open=True), "per frame", "how fast a joint's learnt noise follows its innovations (about 50 frames)")
     maneuver_sigmas: float = _s(2.0, _NON_NEGATIVE, "σ", "innovations beyond this, two frames running and the same way, are a manoeuvre (0: off); a pop is one frame")
-    maneuver_gain: float = _s(2.0, Range(1, finite=True), "factor", "a manoeuvre multiplies the position's and velocity's variances by this; 4 lowers error, raises jitter")
-    speed_gain: float = _s(5.0, _NON_NEGATIVE, "1/s", "process noise grows with the point's speed² times this; higher lowers lag, raises jitter")
+    maneuver_gain: float = _s(2.0, Range(1, 100, finite=True), "factor", "a manoeuvre multiplies the position's and velocity's variances by this; 4 lowers error, raises jitter")
+    speed_gain: float = _s(5.0, Range(0, 1000, finite=True), "1/s", "process noise grows with the point's speed² times this; higher lowers lag, raises jitter")
     inferred_gate_deg: float = _s(90.0, Range(0, 180, lo_open=True), "°", "an inferred guess further than this from the predicted bone is refused (180: never)")
     length_prior: float = _s(1.0, _NON_NEGATIVE, "factor", "weight of the population prior of bone lengths against its spread among people (1: as that spread says; 0: no prior)")
     inferred_decay_s: float = _s(0.5, _NON_NEGATIVE, "s", "an inferred guess's σ grows by noise_inferred every this long since the joint was tracked (0: never)")
@@ -120,7 +123,7 @@ class SkelfixParams:
     ik_hold_m: float = _s(0.06, _NON_NEGATIVE, "m", "a hidden IK joint keeps its last seen place until the reach changes by about this")
     length_learn_s: float = _s(2.0, _NON_NEGATIVE, "s", "a body learns its lengths over its first this long in view, then only bones short of the warm-up (0: no limit); longer raises bone CV")
     robust_sigmas: float = _s(0.0, _NON_NEGATIVE, "σ", "bone innovations beyond this are weighed down by Huber's rule (0: off; it did not carry over to held-out takes)")
-    tree_fit_sweeps: int = _s(2, Range(0, finite=True, whole=True), "passes", "passes of the tree fit that moves the skeleton, lengths kept, to the camera's tracked joints (0: off)")
+    tree_fit_sweeps: int = _s(2, Range(0, 20, finite=True, whole=True), "passes", "passes of the tree fit that moves the skeleton, lengths kept, to the camera's tracked joints (0: off)")
     tree_fit_tau_s: float = _s(0.1, _NON_NEGATIVE, "s", "the fit's targets: the camera's miss averaged over about this long (0: this frame's)")
     tree_fit_gate_m: float = _s(0.05, _NON_NEGATIVE, "m", "a miss further than this from that average is not learnt (pops, swaps)")
     # fmt: on
