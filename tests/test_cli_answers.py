@@ -428,3 +428,66 @@ def test_a_vr_target_of_port_zero_is_refused(
     assert code == 2
     assert "a port from 1 to 65535" in line
     assert line.endswith("(--vmc)")
+
+
+def _deep_bvh(depth: int) -> str:
+    text = "HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 3 Xposition Yposition Zposition\n"
+    for k in range(depth):
+        text += f"JOINT j{k}\n{{\nOFFSET 0 1 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n"
+    text += "End Site\n{\nOFFSET 0 1 0\n}\n" + "}\n" * depth + "}\nMOTION\nFrames: 1\n"
+    return text + "Frame Time: 0.033\n" + " ".join(["0"] * (3 + 3 * depth)) + "\n"
+
+
+def test_hostile_files_get_one_line_not_a_traceback(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, take: Path
+) -> None:
+    """The exact inputs of the last round's tracebacks, each with the one line it now gets."""
+    lines = take.read_text().splitlines()
+    neg = tmp_path / "neg.csv"
+    neg.write_text("\n".join([lines[0], "-1" + lines[1][1:], *lines[2:]]) + "\n")
+    ut = tmp_path / "joints_s01_e01.txt"
+    ut.write_text("-100000000000000000000 " + " ".join(["0.5"] * 60) + "\n")
+    kin = tmp_path / "big.csv"
+    kin.write_text("9" * 23 + "," + ",".join(["0.1,0.2,2.0,2"] * 25) + "\n")
+    cases = [
+        (["info", str(neg)], r"neg\.csv:2: a frame number is 0 or more"),
+        (["info", str(ut), "--format", "utkinect"], r"image index out of range"),
+        (["info", str(kin), "--format", "kinect-csv"], r"big\.csv:1: timestamp out of range"),
+    ]
+    for argv, line in cases:
+        code, got = _one_line(capsys, argv)
+        assert code == 2, got
+        assert __import__("re").search(line, got), got
+
+
+def test_a_bvh_nested_3000_joints_deep_is_read(tmp_path: Path) -> None:
+    """Parsed with a stack of its own, not Python's (a RecursionError before)."""
+    deep = tmp_path / "deep.bvh"
+    deep.write_text(_deep_bvh(3000))
+    rec = skelfix.read(deep)
+    assert rec.topology.n_joints == 3002  # the root, 3000 joints and the End Site
+    assert rec.n_frames == 1
+
+
+def test_info_reads_the_npz_skelfix_writes(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    p = tmp_path / "take.npz"
+    skelfix.write(waving(seconds=1.0, seed=2), p)
+    assert main(["info", str(p)]) == 0
+    assert "format      npz" in capsys.readouterr().out
+
+
+def test_figure_writes_where_it_says(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, take: Path
+) -> None:
+    pytest.importorskip("matplotlib")
+    folder = tmp_path / "figs"
+    folder.mkdir()
+    code, line = _one_line(capsys, ["figure", str(take), "-o", str(folder)])
+    assert code == 2
+    assert "is a folder: give the figure's file name" in line
+    code, line = _one_line(capsys, ["figure", str(take), "-o", str(tmp_path / "fig")])
+    assert code == 0
+    assert line == f"wrote {tmp_path / 'fig.png'}"
+    assert (tmp_path / "fig.png").is_file()

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, FormatError, UnknownFormatError
 from ..formats import FORMATS, detect_format, for_output, read, write
 from ..formats._text import read_text
 from ..formats.kinect_v1 import read_utkinect_labels
@@ -143,7 +143,10 @@ def _cmd_info(args: argparse.Namespace) -> int:
     path = Path(args.file)
     fmt = args.format
     if fmt is None:
-        fmt = detect_format(path, read_text(path))
+        try:  # by the name alone first: a binary format (npz) has no text to read
+            fmt = detect_format(path, "")
+        except (FormatError, UnknownFormatError):
+            fmt = detect_format(path, read_text(path))
     if fmt == "utkinect-labels":
         labels = read_utkinect_labels(path, read_text(path))
         d: dict[str, Any] = {
@@ -407,6 +410,12 @@ def _cmd_figure(args: argparse.Namespace) -> int:
             f"--frame takes 0 to {rec.n_frames - 1} for {args.input}, got {args.frame}"
         )
     out = Path(args.output)
+    if out.is_dir():
+        raise ConfigError(f"{out} is a folder: give the figure's file name (e.g. {out}/fig.png)",
+                          parameter="output")  # fmt: skip
+    if not out.suffix:  # matplotlib would add .png: say so, and write where it says
+        out = out.with_suffix(".png")
+    _check_output_file(out, [Path(args.input)])
     if args.overlap:
         overlap_figure(
             rec,

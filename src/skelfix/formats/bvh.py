@@ -80,6 +80,12 @@ class _Tokens:
         self.k += 1
         return self.toks[self.k - 1]
 
+    def peek(self) -> tuple[str, int]:
+        """The next word, left to be read (the end of the file as for :meth:`next`)."""
+        tok = self.next("CHANNELS, JOINT, End Site or }")
+        self.k -= 1
+        return tok
+
     def number(self, what: str) -> float:
         tok, ln = self.next("a number")
         return parse_float(tok, path=self.path, line=ln, what=what)
@@ -91,52 +97,65 @@ class _Tokens:
         return ln
 
 
-def _parse_joint(tk: _Tokens, name: str, parent: int, joints: list[BvhJoint], n_ch: int) -> int:
+def _joint_head(tk: _Tokens, name: str, parent: int, joints: list[BvhJoint], n_ch: int) -> int:
+    """A joint's ``{``, OFFSET and CHANNELS (appended to ``joints``); the channel count after."""
     tk.expect("{")
     tk.expect("OFFSET")
     off = [tk.number("OFFSET") for _ in range(3)]
-    me = len(joints)
     joint = BvhJoint(name, parent, (off[0], off[1], off[2]))
     joints.append(joint)
-    tok, ln = tk.next("CHANNELS")
-    if tok == "CHANNELS":
-        count_tok, ln = tk.next("a channel count")
-        count = parse_int(count_tok, path=tk.path, line=ln, what="channel count")
-        if not 0 <= count <= 6:
+    tok, ln = tk.peek()
+    if tok != "CHANNELS":
+        return n_ch
+    tk.next("CHANNELS")
+    count_tok, ln = tk.next("a channel count")
+    count = parse_int(count_tok, path=tk.path, line=ln, what="channel count")
+    if not 0 <= count <= 6:
+        raise FormatError(
+            "channel count out of range",
+            path=tk.path,
+            line=ln,
+            expected="0..6",
+            found=count_tok,
+        )
+    for _ in range(count):
+        ch, ln = tk.next("a channel name")
+        if ch not in _CHANNELS:
             raise FormatError(
-                "channel count out of range",
+                "unknown channel",
                 path=tk.path,
                 line=ln,
-                expected="0..6",
-                found=count_tok,
+                expected=" / ".join(_CHANNELS),
+                found=ch,
             )
-        for _ in range(count):
-            ch, ln = tk.next("a channel name")
-            if ch not in _CHANNELS:
-                raise FormatError(
-                    "unknown channel",
-                    path=tk.path,
-                    line=ln,
-                    expected=" / ".join(_CHANNELS),
-                    found=ch,
-                )
-            joint.channels.append(ch)
-        if len(set(joint.channels)) != len(joint.channels):
-            raise FormatError(f"joint {name} repeats a channel", path=tk.path, line=ln)
-        joint.first_channel = n_ch
-        n_ch += count
+        joint.channels.append(ch)
+    if len(set(joint.channels)) != len(joint.channels):
+        raise FormatError(f"joint {name} repeats a channel", path=tk.path, line=ln)
+    joint.first_channel = n_ch
+    return n_ch + count
+
+
+def _parse_joints(tk: _Tokens, name: str, joints: list[BvhJoint]) -> int:
+    """The ROOT and every joint below it, however deep (an explicit stack of the open joints,
+    not Python's call stack); returns the channel count."""
+    n_ch = _joint_head(tk, name, -1, joints, 0)
+    open_joints = [0]  # indices into ``joints`` of the joints whose ``}`` is still to come
+    while open_joints:
+        me = open_joints[-1]
         tok, ln = tk.next("JOINT, End Site or }")
-    while tok != "}":
-        if tok == "JOINT":
+        if tok == "}":
+            open_joints.pop()
+        elif tok == "JOINT":
             child, ln = tk.next("a joint name")
-            n_ch = _parse_joint(tk, child, me, joints, n_ch)
+            n_ch = _joint_head(tk, child, me, joints, n_ch)
+            open_joints.append(len(joints) - 1)
         elif tok == "End":
             tk.expect("Site")
             tk.expect("{")
             tk.expect("OFFSET")
             vals = [tk.number("End Site OFFSET") for _ in range(3)]
             tk.expect("}")
-            joints.append(BvhJoint(f"{name}_End", me, (vals[0], vals[1], vals[2])))
+            joints.append(BvhJoint(f"{joints[me].name}_End", me, (vals[0], vals[1], vals[2])))
         else:
             raise FormatError(
                 "unexpected word in a joint",
@@ -145,7 +164,6 @@ def _parse_joint(tk: _Tokens, name: str, parent: int, joints: list[BvhJoint], n_
                 expected="JOINT, End Site or }",
                 found=tok,
             )
-        tok, ln = tk.next("JOINT, End Site or }")
     return n_ch
 
 
@@ -158,7 +176,7 @@ def parse_bvh_hierarchy(text: str, path: str = "<input>") -> tuple[list[BvhJoint
     tk.expect("ROOT")
     name, _ = tk.next("the root's name")
     joints: list[BvhJoint] = []
-    n_ch = _parse_joint(tk, name, -1, joints, 0)
+    n_ch = _parse_joints(tk, name, joints)
     tok, ln = tk.next("MOTION")
     if tok != "MOTION":
         raise FormatError(

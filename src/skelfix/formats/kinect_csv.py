@@ -83,6 +83,10 @@ def read_kinect_csv(path: Path, text: str) -> Recording:
                 )
             raise FormatError(msg, path=where, line=ln, frame=len(ticks), expected=expected)
         tick = parse_int(fields[0].strip(), path=where, line=ln, what="timestamp")
+        if not 0 <= tick < 2**63:  # the SDK's TimeSpan ticks: a signed 64-bit count
+            raise FormatError("timestamp out of range", path=where, line=ln, frame=len(ticks),
+                              expected="0 to 2^63 - 1 (100 ns ticks)",
+                              found=fields[0].strip()[:40])  # fmt: skip
         if ticks and tick <= ticks[-1]:
             raise FormatError(
                 "timestamp does not increase",

@@ -108,6 +108,9 @@ def read_utkinect(path: Path, text: str) -> Recording:
                 found=f"{len(toks)} numbers",
             )
         idx = parse_int(toks[0], path=where, line=ln, what="image index")
+        if not 0 <= idx < 2**62:  # an image index, 0 on: stored as int64
+            raise FormatError("image index out of range", path=where, line=ln,
+                              expected="0 to 2^62", found=toks[0][:40])  # fmt: skip
         if index and idx < index[-1]:
             raise FormatError(
                 "image index goes backwards",

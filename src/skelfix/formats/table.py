@@ -135,6 +135,9 @@ def _frame_time(row: list[str], ln: int, frames: list[float], where: str) -> int
     """The row's frame (appending its time to ``frames`` when it starts a new one)."""
     frame = parse_int(row[0], path=where, line=ln, what="frame")
     t = parse_float(row[1], path=where, line=ln, what="time_s")
+    if frame < 0:
+        raise FormatError("a frame number is 0 or more", path=where, line=ln,
+                          expected=f"frame {len(frames)}", found=row[0])  # fmt: skip
     if frame == len(frames):
         if frames and t < frames[-1]:
             raise FormatError("time goes backwards", path=where, line=ln, frame=frame,
