@@ -252,8 +252,8 @@ def test_port_in_use_is_one_line_and_says_nothing_of_serving(
 
 def test_help_is_true(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["--help"]) == 0
-    text = capsys.readouterr().out
-    assert "clean a recording with a method (default: skelfix)" in text
+    text = " ".join(capsys.readouterr().out.split())  # as argparse wraps it
+    assert "clean a recording (default method: skelfix-offline, which sees the whole take)" in text
     for command in ("serve", "bench", "calibrate"):
         assert main([command, "--help"]) == 0
         assert len(capsys.readouterr().out.split("\n\n")[1]) > 40, command  # a description

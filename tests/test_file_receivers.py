@@ -102,7 +102,7 @@ def test_skelfix_csv_as_the_standard_csv_module_reads_it(tmp_path: Path) -> None
         if b is None:
             assert row["body"] == row["joint"] == row["x"] == ""
             continue
-        assert row["body"] == b.id.replace(",", "_")
+        assert row["body"] == b.id  # quoted as the csv module quotes it, read back whole
         assert row["joint"] == joints[j]
         for axis, key in enumerate("xyz"):
             v = b.positions[f, j, axis]

@@ -119,4 +119,6 @@ def test_clean_a_folder_into_npz(tmp_path: Path) -> None:
     assert [p.stem for p in made] == ["S001C001P000R001A001", "S001C001P001R001A001"]
     with np.load(made[0], allow_pickle=False) as z:
         assert np.isfinite(z["positions"]).all(axis=-1).mean() > 0.9
-        assert json.loads(str(z["meta"]))["method"] == "skelfix"
+        assert (
+            json.loads(str(z["meta"]))["method"] == "skelfix-offline"
+        )  # the default for whole recordings
