@@ -26,7 +26,7 @@ HEIGHT_MISSES = {
     "standing: quad-stretch, camera 3 m away, 2.2 m high",
     "sitting: seated, camera 2.5 m away, 1 m high",
     # legs never seen: their lengths are the prior at the height the trunk and arms give, and
-    # this person (drawn by the simulator, each segment its own) has legs 4.8 cm off that
+    # this person (drawn by the simulator, each segment its own) has legs off that: 3.2 cm
     "legs out of view: shoulder-stretch, camera 1 m away, 1 m high",
 }  # the seated take 2.8 m away, 1.8 m high: 3.0 cm with the calibrated length prior, at the bar
 #: known misses of the 2° tilt target: the seated body's axis (shins and seat) is the weakest

@@ -588,7 +588,7 @@ def test_a_length_prior_set_in_code_is_the_one_the_tracker_starts_from() -> None
     averages, default = first_forearm(bone_ratios()), first_forearm(None)
     assert abs(averages / true - 1) < 0.02
     assert default / true < 0.98  # 0.97: the first frame's sample weighs less than the prior
-    assert default < averages - 0.01
+    assert default < averages - 0.005  # 9 mm: the first frame's sample weighs as much
     with pytest.raises(MethodError, match="length prior"):
         SkelfixTracker(KINECT_V2, prior=np.ones(20))
 

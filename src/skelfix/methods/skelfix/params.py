@@ -116,7 +116,7 @@ class SkelfixParams:
     found_again_s: float = _s(0.2, _NON_NEGATIVE, "s", "that limit rises evenly to none over this long (0: the first frame only)")
     never_tracked_q: float = _s(0.1, _SHARE, "share", "process noise of a joint known only from guesses, as a share of a seen joint's (1: like any)")
     length_spread: float = _s(0.05, _NON_NEGATIVE, "share", "people's spread of a bone's length around the prior (segments' shares of stature vary by a few per cent)")
-    length_bias_m: float = _s(0.01, _NON_NEGATIVE, "m", "the camera's own misplacement of a bone's length, which no number of samples averages away (so the prior keeps a share)")
+    length_bias_m: float = _s(0.008, _NON_NEGATIVE, "m", "the camera's own misplacement of a bone's length, which no number of samples averages away (so the prior keeps a share)")
     length_gate_sigma: float = _s(3.0, _NON_NEGATIVE, "σ", "the length gate is never narrower than this many σ of one sample (short bones)")
     symmetric_tolerance: float = _s(0.0, _NON_NEGATIVE, "share", "left and right pooled only while they agree within this share (0: always); pooling is better on the real takes")
     ik_residual_s: float = _s(0.3, _NON_NEGATIVE, "s", "the IK corrected by the camera's own miss of it, averaged over this long (0: uncorrected)")
