@@ -316,3 +316,61 @@ def test_the_https_key_is_private_and_the_certificate_names_the_lan_address(
     assert lan != first
     assert {"localhost", "127.0.0.1", "10.1.2.3"} <= _names(cert)
     assert stat.S_IMODE(key.stat().st_mode) == 0o600
+
+
+def _health(base: str) -> dict[str, object]:
+    try:
+        return dict(get_json(base + "/health"))
+    except urllib.error.HTTPError as e:  # 503 carries the same JSON
+        body = json.loads(e.read())
+        e.close()
+        return dict(body)
+
+
+def test_health_says_degraded_while_frames_arrive_and_nothing_comes_out() -> None:
+    """Bodies whose every joint is untracked: frames arrive, no finite joint comes out; after
+    a second /health says ``degraded`` (HTTP 503) with the reason, and ``ok`` again once real
+    joints flow."""
+    udp = free_port(socket.SOCK_DGRAM)
+    empty = [[None, None, None, 0]] * 25
+    with (
+        running_server("--no-source", "--listen", f"udp://127.0.0.1:{udp}") as (base, _),
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx,
+    ):
+        assert _health(base)["status"] == "ok"
+        t = 0.0
+        deadline = time.monotonic() + 20
+        health: dict[str, object] = {}
+        while time.monotonic() < deadline:
+            msg = {"v": 1, "t": t, "bodies": [{"id": "a", "joints": empty}]}
+            tx.sendto(json.dumps(msg).encode(), ("127.0.0.1", udp))
+            t += 1 / 30
+            time.sleep(1 / 30)
+            health = _health(base) if int(t * 30) % 10 == 0 else health
+            if health.get("status") == "degraded":
+                break
+        assert health.get("status") == "degraded", health
+        assert "no finite joint in the output" in str(health["reason"])
+        for _ in range(60):
+            msg = {"v": 1, "t": t, "bodies": [{"id": "a", "joints": _joints()}]}
+            tx.sendto(json.dumps(msg).encode(), ("127.0.0.1", udp))
+            t += 1 / 30
+            time.sleep(1 / 30)
+        assert wait_for(lambda: _health(base)["status"] == "ok")
+
+
+def test_bodies_of_a_sender_that_stops_are_forgotten_on_a_timer() -> None:
+    """A burst of made-up ids, then silence: the bodies are let go without another frame
+    (they were held until one arrived)."""
+    udp = free_port(socket.SOCK_DGRAM)
+    with (
+        running_server("--no-source", "--listen", f"udp://127.0.0.1:{udp}") as (base, _),
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx,
+    ):
+        for k in range(30):
+            bodies = [{"id": f"ghost{k}-{i}", "joints": _joints(0.3 * i)} for i in range(6)]
+            tx.sendto(json.dumps({"v": 1, "t": k / 30, "bodies": bodies}).encode(),
+                      ("127.0.0.1", udp))  # fmt: skip
+            time.sleep(1 / 30)
+        assert wait_for(lambda: get_json(base + "/metrics")["bodies_tracked"] > 0, timeout=5)
+        assert wait_for(lambda: get_json(base + "/metrics")["bodies_tracked"] == 0, timeout=10)

@@ -97,6 +97,16 @@ class LivePipeline:
         a :class:`BodyFrame`. Returns every body's cleaned frame."""
         return self.process(t, {bid: _body_frame(bid, b) for bid, b in bodies.items()})
 
+    def forget_stale(self, idle_s: float) -> int:
+        """Forget every body when no frame has come for ``idle_s`` seconds of the caller's clock
+        (more than ``drop_after_s``): a source that stopped sending holds nothing. Returns how
+        many were forgotten."""
+        if idle_s <= self.drop_after_s or not self.bodies:
+            return 0
+        n = len(self.bodies)
+        self.bodies.clear()
+        return n
+
     def process(self, t: float, frame: Mapping[str, BodyFrame]) -> dict[str, BodyFrame]:
         """Clean one frame of every body present (``t`` seconds, non-decreasing)."""
         if self.last_t is not None and t < self.last_t:

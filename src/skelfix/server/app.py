@@ -260,12 +260,18 @@ async def _favicon(_: web.Request) -> web.Response:
 
 
 async def _health(request: web.Request) -> web.Response:
-    """``ok``, or ``failing`` (HTTP 503) while every frame for the last 2 s raised."""
+    """``ok``; ``failing`` (HTTP 503) while every frame for the last 2 s raised; ``degraded``
+    (503, with the ``reason``) while frames arrive and no finite joint has come out for 1 s."""
     hub = request.app[HUB]
-    failing = hub.failing_since is not None and time.monotonic() - hub.failing_since > 2.0
-    body = {"status": "failing" if failing else "ok", "errors": hub.errors,
-            "uptime_s": round(time.monotonic() - hub.started, 1)}  # fmt: skip
-    return web.json_response(body, status=503 if failing else 200)
+    now = time.monotonic()
+    failing = hub.failing_since is not None and now - hub.failing_since > 2.0
+    reason = None if failing else hub.degraded(now)
+    status = "failing" if failing else "degraded" if reason else "ok"
+    body: dict[str, Any] = {"status": status, "errors": hub.errors,
+                            "uptime_s": round(now - hub.started, 1)}  # fmt: skip
+    if reason:
+        body["reason"] = reason
+    return web.json_response(body, status=200 if status == "ok" else 503)
 
 
 async def _metrics(request: web.Request) -> web.Response:
@@ -380,6 +386,14 @@ def _start_camera(hub: Hub, spec: CameraSpec, pose: PoseSettings | None) -> Any:
     return runner.start()
 
 
+async def _forget(hub: Hub, every_s: float = 1.0) -> None:
+    """Sources and bodies not seen for a while are forgotten on a timer, not only when a frame
+    arrives: a flood of made-up ids that stops leaves nothing held."""
+    while True:
+        await asyncio.sleep(every_s)
+        hub.forget_idle(time.monotonic())
+
+
 async def _sources(app: web.Application) -> AsyncIterator[None]:
     """The sources run for as long as the app: a replay or the simulator, and UDP ingest."""
     hub, opts = app[HUB], app[OPTS]
@@ -402,6 +416,7 @@ async def _sources(app: web.Application) -> AsyncIterator[None]:
     if opts.vr_rate_hz and hub.sinks:
         hub.sink_rate_hz = opts.vr_rate_hz
         tasks.append(asyncio.create_task(_tick_sinks(hub, opts.vr_rate_hz)))
+    tasks.append(asyncio.create_task(_forget(hub)))
     transport = None
     if opts.listen_udp:
         loop = asyncio.get_running_loop()

@@ -122,6 +122,10 @@ class Hub:
         self.connections: Any = None
         self._pruned = 0.0
         self.failing_since: float | None = None
+        #: when a frame with bodies last arrived, and when the output last had a finite joint
+        #: (monotonic s): /health is degraded while bodies arrive and none comes out
+        self.last_bodies_in: float | None = None
+        self.last_finite_out: float | None = None
         self._stats_text, self._stats_made = "", -1.0
         self.seq = 0
         self.frames_in = 0
@@ -210,6 +214,23 @@ class Hub:
     def bodies_tracked(self) -> int:
         return sum(len(s.pipeline.bodies) for s in self.sources.values())
 
+    def degraded(self, now: float, after_s: float = 1.0) -> str | None:
+        """Why the output is unusable, or None: bodies have arrived within ``after_s`` but no
+        finite joint has come out for longer than that."""
+        if self.last_bodies_in is None or now - self.last_bodies_in > after_s:
+            return None
+        since = self.last_finite_out if self.last_finite_out is not None else self.started
+        if now - since <= after_s:
+            return None
+        return (f"no finite joint in the output for {now - since:.1f} s while frames arrive "
+                f"(method {self.method})")  # fmt: skip
+
+    def forget_idle(self, now: float) -> None:
+        """:meth:`_prune`, and every source's bodies not seen for its pipeline's drop time."""
+        self._prune(now)
+        for src in self.sources.values():
+            src.pipeline.forget_stale(now - src.last_mono)
+
     def _prune(self, now: float) -> None:
         """Forget sources and bodies not seen for :data:`FORGET_AFTER_S` (memory stays bounded
         however many ids a sender makes up)."""
@@ -286,6 +307,10 @@ class Hub:
         t0 = time.perf_counter()
         cleaned = src.pipeline.process(t, frame)
         t1 = time.perf_counter()
+        if frame:
+            self.last_bodies_in = time.monotonic()
+        if any(np.isfinite(out.positions).any() for out in cleaned.values()):
+            self.last_finite_out = time.monotonic()
         view = []
         seen: list[tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]] = []
         motion = src.pipeline.motion()
