@@ -374,3 +374,25 @@ def test_bodies_of_a_sender_that_stops_are_forgotten_on_a_timer() -> None:
             time.sleep(1 / 30)
         assert wait_for(lambda: get_json(base + "/metrics")["bodies_tracked"] > 0, timeout=5)
         assert wait_for(lambda: get_json(base + "/metrics")["bodies_tracked"] == 0, timeout=10)
+
+
+def test_a_sender_not_named_cannot_move_the_shared_floor() -> None:
+    """One datagram with ``"floor": [1, 0, 0, 1.5]`` from any UDP port rolled the room 90
+    degrees for every viewer and VR output; a sender's floor and up are now taken only from
+    hosts named with ``--floor-from``, the others refused and counted."""
+    udp = free_port(socket.SOCK_DGRAM)
+    joints = _joints()
+    with (
+        running_server(
+            "--no-source", "--listen", f"udp://127.0.0.1:{udp}", "--floor-from", "10.9.9.9"
+        ) as (base, _),  # fmt: skip
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx,
+    ):
+        before = get_json(base + "/config")["camera"]
+        for k, floor in enumerate(([1, 0, 0, 1.5], [0, 1, 0, 1e300])):
+            msg = {"v": 1, "t": k / 30, "floor": floor, "bodies": [{"id": "a", "joints": joints}]}
+            tx.sendto(json.dumps(msg).encode(), ("127.0.0.1", udp))
+        assert wait_for(lambda: get_json(base + "/metrics")["floor_hints_refused"] >= 1)
+        after = get_json(base + "/config")["camera"]
+    assert after.get("source") != "the camera's own"
+    assert after["tilt_deg"] == pytest.approx(before["tilt_deg"], abs=5.0)

@@ -288,7 +288,8 @@ def test_floor_set_by_hand_and_from_the_camera() -> None:
     assert cam["source"] == "manual"
     assert cam["confidence"] == 1.0
     udp = free_port(socket.SOCK_DGRAM)
-    with running_server("--no-source", "--listen", f"udp://127.0.0.1:{udp}") as (base, _):
+    with running_server("--no-source", "--listen", f"udp://127.0.0.1:{udp}",
+                        "--floor-from", "127.0.0.1") as (base, _):  # fmt: skip
         joints = [[0.01 * j, 0.05 * j, 2.0, 2] for j in range(25)]
         a = np.sin(np.radians(20))
         msg = {"v": 1, "t": 1.0, "floor": [0.0, np.cos(np.radians(20)), -a, 1.4],

@@ -40,6 +40,9 @@ def _add_http_args(p: argparse.ArgumentParser, default_port: int, max_connection
                    help=f"open connections at most (default {max_connections})")  # fmt: skip
     p.add_argument("--header-timeout", type=seconds, default=10.0, metavar="S",
                    help="close a connection without a whole request in S s")  # fmt: skip
+    p.add_argument("--floor-from", action="append", default=None, metavar="HOST",
+                   help="take the floor and up hints of this bridge's datagrams (a host or "
+                        "host:port; repeatable); any other sender's are refused")  # fmt: skip
     p.add_argument("--allow-method-specs", action="store_true",
                    help="let a viewer switch to any method spec with settings, not only the "
                         "named methods and presets")  # fmt: skip
@@ -191,7 +194,7 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         record=Path(args.record) if args.record else None, seed=args.seed,
         sinks=_vr_sinks(args), floor=floor_options(args), vr_rate_hz=args.vr_rate,
         allow_origins=args.allow_origin, max_connections=args.max_connections,
-        allow_method_specs=args.allow_method_specs,
+        allow_method_specs=args.allow_method_specs, floor_from=args.floor_from,
         header_timeout_s=args.header_timeout, camera=camera, pose=pose_settings(args),
         nats_url=args.nats, nats_room=check_room(args.room_name, "--room-name"),
         nats_record=(args.nats_keep, args.nats_max_mb << 20) if args.nats_record else None,

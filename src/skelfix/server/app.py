@@ -70,6 +70,8 @@ class ServeOptions:
     max_connections: int = 256
     #: a viewer may switch to any method spec (settings included), not only named methods
     allow_method_specs: bool = False
+    #: network senders (host or host:port) whose floor and up hints are taken
+    floor_from: list[str] | None = None
     #: a connection that has not sent a complete request head by then is closed (s)
     header_timeout_s: float = 10.0
     #: a live camera through MediaPipe (skelfix.sources.camera.CameraSpec) and its settings
@@ -445,6 +447,7 @@ def make_app(opts: ServeOptions) -> web.Application:
     )
     hub.sinks = list(opts.sinks or [])
     hub.allow_method_specs = opts.allow_method_specs
+    hub.floor_from = set(opts.floor_from or [])
     app = web.Application(client_max_size=1 << 20, middlewares=[_guard])
     app[HUB] = hub
     app[OPTS] = opts

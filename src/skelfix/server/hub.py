@@ -152,6 +152,10 @@ class Hub:
         self.sinks: list[Sink] = []  # VR outputs: .send(t, room-frame joints) for one body
         #: a viewer may set any method spec (serve --allow-method-specs), not only named ones
         self.allow_method_specs = False
+        #: the network senders (host, or host:port) whose floor and up hints are taken
+        #: (serve --floor-from); the others' are refused and counted in ``hints_refused``
+        self.floor_from: set[str] = set()
+        self.hints_refused = 0
         #: VR outputs at their own rate (Hz; None: at the camera's frames)
         self.sink_rate_hz: float | None = None
 
@@ -214,6 +218,15 @@ class Hub:
     def bodies_tracked(self) -> int:
         return sum(len(s.pipeline.bodies) for s in self.sources.values())
 
+    def _hints_from(self, source: str) -> bool:
+        """Whether ``source`` (``"udp HOST:PORT"``, ``"ws HOST:PORT"``, a camera's name) may set
+        the floor and up: a camera of this service, or a host named in ``floor_from``."""
+        if not source.startswith(("udp ", "ws ")):
+            return True  # a local source: the service's own camera, replay or simulator
+        address = source.split(" ", 1)[1]
+        host = address.rsplit(":", 1)[0].strip("[]")
+        return host in self.floor_from or address in self.floor_from
+
     def degraded(self, now: float, after_s: float = 1.0) -> str | None:
         """Why the output is unusable, or None: bodies have arrived within ``after_s`` but no
         finite joint has come out for longer than that."""
@@ -260,7 +273,9 @@ class Hub:
         local camera grabbed the frame (for its capture→clean latency)."""
         arrived = time.perf_counter()
         try:
-            if floor is not None:
+            if (floor is not None or up is not None) and not self._hints_from(source):
+                self.hints_refused += 1  # any sender could roll the room for everyone
+            elif floor is not None:
                 self.floor.set_plane(floor, "the camera's own")
             elif up is not None:
                 self.floor.set_up(up, "the camera's gravity sensor")
@@ -459,6 +474,7 @@ class Hub:
             "frames_in": self.frames_in, "frames_out": self.frames_out,
             "bytes_out": self.bytes_out, "drops": dict(self.drops),
             "drops_total": sum(self.drops.values()), "errors": self.errors,
+            "floor_hints_refused": self.hints_refused,
             "clients": len(self.clients), "bodies_tracked": self.bodies_tracked,
             "bodies_seen": self.bodies_seen, "method": self.method,
             "latency_ms": p50_p99(self.latency_ms),
