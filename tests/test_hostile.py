@@ -272,8 +272,8 @@ def test_a_udp_flood_is_counted_not_hidden() -> None:
 def test_half_open_connections_cannot_starve_the_service() -> None:
     """Hundreds of connections that never finish a request: the cap closes the excess at once,
     the header timeout the rest, and /health answers again within that timeout."""
-    with running_server("--simulate", "arm-raise", "--max-connections", "64",
-                        "--header-timeout", "1") as (base, port):  # fmt: skip
+    with running_server("--simulate", "arm-raise", "--max-connections", "64", "--header-timeout",
+                        "1", "--peer-rate", "10000") as (base, port):  # fmt: skip
         held = []
         try:
             for _ in range(150):  # bounded: a few hundred loopback sockets at most
@@ -396,3 +396,23 @@ def test_a_sender_not_named_cannot_move_the_shared_floor() -> None:
         after = get_json(base + "/config")["camera"]
     assert after.get("source") != "the camera's own"
     assert after["tilt_deg"] == pytest.approx(before["tilt_deg"], abs=5.0)
+
+
+def test_one_peer_reopening_connections_fast_is_refused_and_others_are_served() -> None:
+    """One client opening 200 connections at once (half-open, never finished): beyond the
+    per-peer rate they are closed as they arrive, and /health answers at once."""
+    with running_server("--simulate", "arm-raise", "--peer-rate", "50") as (base, port):
+        held = []
+        try:
+            for _ in range(200):
+                s = socket.create_connection(("127.0.0.1", port), timeout=5)
+                s.sendall(b"GET /health HTTP/1.1\r\nHost: 127.0.0.1\r\n")
+                held.append(s)
+            time.sleep(1.2)  # the window of the rate moves on
+            health = get_json(base + "/health")
+            metrics = get_json(base + "/metrics")
+        finally:
+            for s in held:
+                s.close()
+    assert health["status"] == "ok"
+    assert metrics["connections"]["peer_rate"] >= 100

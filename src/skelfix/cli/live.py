@@ -38,6 +38,8 @@ def _add_http_args(p: argparse.ArgumentParser, default_port: int, max_connection
                    help=f"HTTP(S) port (default {default_port})")  # fmt: skip
     p.add_argument("--max-connections", type=int, default=max_connections, metavar="N",
                    help=f"open connections at most (default {max_connections})")  # fmt: skip
+    p.add_argument("--peer-rate", type=int, default=50, metavar="N",
+                   help="new connections one address may open a second (default 50)")  # fmt: skip
     p.add_argument("--header-timeout", type=seconds, default=10.0, metavar="S",
                    help="close a connection without a whole request in S s")  # fmt: skip
     p.add_argument("--floor-from", action="append", default=None, metavar="HOST",
@@ -163,6 +165,8 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
     need("aiohttp", "server", "skelfix serve")
     if args.max_connections < 1:
         raise ConfigError(f"--max-connections takes a number >= 1, got {args.max_connections}")
+    if args.peer_rate < 1:
+        raise ConfigError(f"--peer-rate takes a number >= 1, got {args.peer_rate}")
     if sum(bool(x) for x in (args.simulate, args.replay, args.camera)) > 1:
         raise ConfigError("--simulate, --replay and --camera are each a source: give one")
     camera = None
@@ -195,6 +199,7 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         sinks=_vr_sinks(args), floor=floor_options(args), vr_rate_hz=args.vr_rate,
         allow_origins=args.allow_origin, max_connections=args.max_connections,
         allow_method_specs=args.allow_method_specs, floor_from=args.floor_from,
+        peer_connections_per_s=args.peer_rate,
         header_timeout_s=args.header_timeout, camera=camera, pose=pose_settings(args),
         nats_url=args.nats, nats_room=check_room(args.room_name, "--room-name"),
         nats_record=(args.nats_keep, args.nats_max_mb << 20) if args.nats_record else None,

@@ -10,6 +10,7 @@ paced by its timestamps, UDP ingest and WebSocket ingest (formats in :mod:`.wire
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import ipaddress
 import json
@@ -45,6 +46,10 @@ log = logging.getLogger(__name__)
 STATIC = Path(__file__).parent / "static"
 
 
+#: new connections a second one peer (an IP address) may open; a browser opens a handful
+PEER_CONNECTIONS_PER_S = 50
+
+
 @dataclass
 class ServeOptions:
     host: str = "127.0.0.1"
@@ -72,6 +77,8 @@ class ServeOptions:
     allow_method_specs: bool = False
     #: network senders (host or host:port) whose floor and up hints are taken
     floor_from: list[str] | None = None
+    #: new connections one peer may open a second (beyond: closed at once, counted)
+    peer_connections_per_s: int = PEER_CONNECTIONS_PER_S
     #: a connection that has not sent a complete request head by then is closed (s)
     header_timeout_s: float = 10.0
     #: a live camera through MediaPipe (skelfix.sources.camera.CameraSpec) and its settings
@@ -170,6 +177,11 @@ class _Guarded(asyncio.Protocol):
             g.count("over_cap")
             transport.close()
             return
+        peer = transport.get_extra_info("peername")
+        if peer and not g.admit(str(peer[0]), time.monotonic()):
+            g.count("peer_rate")
+            transport.close()
+            return
         self.timer = asyncio.get_running_loop().call_later(g.timeout_s, self._slow)
         self.inner.connection_made(transport)
 
@@ -228,10 +240,30 @@ class ConnectionGuard:
     """The listening socket's protocol factory: at most ``cap`` open connections, and a head
     within ``timeout_s`` — half-open or slow clients cannot starve the descriptors."""
 
-    def __init__(self, inner: Any, cap: int, timeout_s: float) -> None:
+    def __init__(self, inner: Any, cap: int, timeout_s: float,
+                 per_peer_per_s: int = PEER_CONNECTIONS_PER_S) -> None:  # fmt: skip
         self.inner, self.cap, self.timeout_s = inner, cap, timeout_s
+        self.per_peer_per_s = per_peer_per_s
         self.active = 0
-        self.closed = {"over_cap": 0, "slow_header": 0}
+        self.closed = {"over_cap": 0, "slow_header": 0, "peer_rate": 0}
+        #: each peer's connection times over the last second (peers idle for longer let go)
+        self.recent: dict[str, collections.deque[float]] = {}
+
+    def admit(self, host: str, now: float) -> bool:
+        """Whether ``host`` may open another connection: at most :attr:`per_peer_per_s` a
+        second each, so that one client reopening half-open connections cannot keep the
+        service from everyone else (the cap alone is global)."""
+        times = self.recent.setdefault(host, collections.deque())
+        while times and now - times[0] > 1.0:
+            times.popleft()
+        if len(self.recent) > 4096:  # many peers: forget the idle ones
+            for h in [h for h, q in self.recent.items() if not q or now - q[-1] > 1.0]:
+                del self.recent[h]
+            times = self.recent.setdefault(host, times)
+        if len(times) >= self.per_peer_per_s:
+            return False
+        times.append(now)
+        return True
 
     def count(self, why: str) -> None:
         self.closed[why] += 1
@@ -523,7 +555,8 @@ async def _run(
     server: asyncio.base_events.Server | None = None
     try:
         assert runner.server is not None  # set up above
-        guard = ConnectionGuard(runner.server, opts.max_connections, opts.header_timeout_s)
+        guard = ConnectionGuard(runner.server, opts.max_connections, opts.header_timeout_s,
+                                opts.peer_connections_per_s)  # fmt: skip
         app[HUB].connections = guard
         try:
             server = await loop.create_server(
