@@ -23,13 +23,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from ..formats import write_atomically
 from ..methods.skelfix import SkelfixParams
 from ..model.recording import Recording
 from ..pipeline import clean_many
@@ -80,9 +80,7 @@ def record(path: Path, argv: list[str], lines: list[str]) -> None:
     old = path.read_text(encoding="utf-8") if path.exists() else RECORD_HEADER
     day = datetime.date.today().isoformat()
     entry = [f"## `{' '.join(argv)}` ({day})", "", "```", *lines, "```", ""]
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(old.rstrip("\n") + "\n\n" + "\n".join(entry), encoding="utf-8")
-    os.replace(tmp, path)
+    write_atomically(path, (old.rstrip("\n") + "\n\n" + "\n".join(entry)).encode())
 
 
 def _real_check(

@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -14,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, FormatError, UnknownFormatError
-from ..formats import FORMATS, detect_format, for_output, read, write
+from ..formats import FORMATS, detect_format, for_output, read, write, write_atomically
 from ..formats._text import read_text
 from ..formats.kinect_v1 import read_utkinect_labels
 from ..methods import METHODS, parse_method
@@ -300,7 +299,7 @@ def _clean_many_files(args: argparse.Namespace) -> int:
         results = run_tasks(tasks, outdir, jobs=args.jobs, dask=args.dask, on_result=one)
     summed = summary(results, time.perf_counter() - t0)
     if report is not None:
-        _write_atomically(report, json.dumps(summed, indent=2) + "\n")
+        write_atomically(report, (json.dumps(summed, indent=2) + "\n").encode())
     report_ = summed
     rate = report_["body_frames_per_s"] or 0
     print(f"{report_['files']} files: {report_['cleaned']} cleaned, {report_['skipped']} already "
@@ -329,12 +328,6 @@ def _check_output_file(out: Path, inputs: list[Path], what: str = "output") -> N
         if _same_file(out, src):
             raise ConfigError(f"the {what} {out} is the input: it would be replaced; write "
                               "the result to another file", parameter=what)  # fmt: skip
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 def _clean_with_progress(rec: Recording, args: argparse.Namespace, offline: bool) -> Recording:

@@ -45,7 +45,10 @@ from .ntu import read_ntu, write_ntu
 from .table import HEADER, read_table, write_table
 from .uiprmd import read_uiprmd_kinect, read_uiprmd_vicon
 
-__all__ = ["FORMATS", "Format", "ReadOptions", "detect_format", "for_output", "read", "write"]
+__all__ = [
+    "FORMATS", "Format", "ReadOptions", "detect_format", "for_output", "read", "write",
+    "write_atomically",
+]  # fmt: skip
 
 log = logging.getLogger(__name__)
 
@@ -276,6 +279,15 @@ def write(rec: Recording, path: str | os.PathLike[str], fmt: str | None = None) 
         buf = io.StringIO()
         spec.writer(rec, buf)
         data = buf.getvalue().encode("utf-8")
+    write_atomically(p, data)
+    return spec.name
+
+
+def write_atomically(path: str | os.PathLike[str], data: bytes) -> None:
+    """``data`` to ``path`` through a temporary file beside it renamed into place: an
+    interrupted write leaves the old file whole, or none (every file skelfix writes)."""
+    p = Path(path)
+    folder = p.parent if str(p.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{p.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -286,7 +298,6 @@ def write(rec: Recording, path: str | os.PathLike[str], fmt: str | None = None) 
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    return spec.name
 
 
 def for_output(rec: Recording, output: str, to: str | None, body: str | None,
