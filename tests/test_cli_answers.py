@@ -491,3 +491,16 @@ def test_figure_writes_where_it_says(
     assert code == 0
     assert line == f"wrote {tmp_path / 'fig.png'}"
     assert (tmp_path / "fig.png").is_file()
+
+
+def test_serve_record_never_replaces_an_earlier_recording(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """serve --record opened both CSVs for writing and truncated yesterday's take."""
+    earlier = tmp_path / "take.raw.csv"
+    earlier.write_text("yesterday's take\n")
+    code, line = _one_line(capsys, ["serve", "--record", str(tmp_path / "take")])
+    assert code == 2
+    assert "take.raw.csv exists: --record would replace it" in line
+    assert line.endswith("(--record)")
+    assert earlier.read_text() == "yesterday's take\n"

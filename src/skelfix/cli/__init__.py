@@ -81,6 +81,7 @@ FLAGS = {
     "method": "--method",
     "output": "-o",
     "rate": "--rate",
+    "record": "--record",
     "report": "--report",
     "tilt_deg": "--tilt",
     "to": "--to",

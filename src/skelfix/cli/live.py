@@ -165,6 +165,15 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
     need("aiohttp", "server", "skelfix serve")
     if args.max_connections < 1:
         raise ConfigError(f"--max-connections takes a number >= 1, got {args.max_connections}")
+    if args.record:
+        stem = Path(args.record).with_suffix("")
+        for made in (Path(f"{stem}.raw.csv"), Path(f"{stem}.clean.csv")):
+            if made.exists():  # an earlier recording: never truncated
+                raise ConfigError(f"{made} exists: --record would replace it; choose another "
+                                  "name or move it", parameter="record")  # fmt: skip
+        if not (stem.parent if str(stem.parent) else Path(".")).is_dir():
+            raise ConfigError(f"cannot write {stem}.raw.csv: no such folder {stem.parent}",
+                              parameter="record")  # fmt: skip
     if args.peer_rate < 1:
         raise ConfigError(f"--peer-rate takes a number >= 1, got {args.peer_rate}")
     if sum(bool(x) for x in (args.simulate, args.replay, args.camera)) > 1:
