@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from skelfix.methods.base import FloatArray, Stage, finite_points
-from skelfix.methods.skelfix import SkelfixParams
+from skelfix.methods.skelfix import SkelfixParams, limits
 from skelfix.methods.skelfix.stage import _ik_children, _swap_groups
 from skelfix.model.anthropometry import kinect_v2_bone_ratios
 from skelfix.model.recording import Provenance, State
@@ -103,7 +103,10 @@ class ReferenceTracker(Stage):
             self.trunk = np.asarray([topology.index(n) for n in names], dtype=np.intp)
             feet = ("FootLeft", "AnkleLeft", "FootRight", "AnkleRight")
             self.feet = np.asarray([topology.index(n) for n in feet], dtype=np.intp)
+            hips = ("SpineBase", "SpineShoulder", "HipLeft", "HipRight", "KneeLeft", "KneeRight")
+            self.hips: dict[str, int] | None = {n: topology.index(n) for n in hips}
         else:
+            self.hips = None
             self.feet = np.zeros(0, dtype=np.intp)
             self.prior = np.full(topology.n_joints, np.nan)
             self.trunk = np.zeros(0, dtype=np.intp)
@@ -562,10 +565,12 @@ class ReferenceTracker(Stage):
             u_meas, _ = _unit(meas)
             inf = inferred[:, idx] & np.isfinite(length)
             if p.inferred_gate_deg < 180:
-                # A guess pointing far from where the filter expects the bone is not believed.
+                # A guess pointing far from where the filter expects the bone is not believed,
+                # while the joint was tracked lately (never tracked: no track to protect).
                 u_pred, _ = _unit(b_pred[:, idx])
                 cos = np.sum(u_meas * u_pred, axis=-1)
-                inf &= ~(cos < np.cos(np.radians(p.inferred_gate_deg)))
+                recent = t[:, None] - self.t_seen[:, idx] <= p.inferred_gate_s
+                inf &= ~((cos < np.cos(np.radians(p.inferred_gate_deg))) & recent)
             guess = u_meas * length[..., None]
             # No length yet (a joint first seen as inferred): the camera's guess as it is.
             first = inferred[:, idx] & ~np.isfinite(length)
@@ -618,6 +623,8 @@ class ReferenceTracker(Stage):
                 self.b[:, idx] = np.where(known[..., None], u * length[..., None], self.b[:, idx])
                 vr = np.sum(self.v[:, idx] * u, axis=-1, keepdims=True)
                 self.v[:, idx] = np.where(known[..., None], self.v[:, idx] - vr * u, self.v[:, idx])
+            if p.joint_limits and self.hips is not None:
+                self._limit_thighs(idx, alive & ~tr, pred)
             out[:, idx] = np.where(alive[..., None], anchor + self.b[:, idx], np.nan)
             code = np.where(
                 tr,
@@ -635,6 +642,43 @@ class ReferenceTracker(Stage):
         self.last_var = np.where(self.alive, self.p00, np.nan)
         self.last_swapped = swapped
         return out, prov
+
+    def _limit_thighs(
+        self, idx: npt.NDArray[np.intp], use: npt.NDArray[np.bool_], pred: FloatArray
+    ) -> None:
+        """Each untracked knee among ``idx`` (where ``use``) turned into the hip's range: its
+        thigh's angles in the predicted trunk's frame (side plane: from straight down, forward
+        positive; out of it: outward positive) clamped, the velocity stopped where it moved."""
+        assert self.hips is not None
+        h = self.hips
+        flex_max, ext_max, abd_max, add_max = np.radians(limits.HIP_RANGE_DEG)
+        down, _ = _unit(pred[:, h["SpineBase"]] - pred[:, h["SpineShoulder"]])
+        right = pred[:, h["HipRight"]] - pred[:, h["HipLeft"]]
+        right, _ = _unit(right - np.sum(right * down, -1, keepdims=True) * down)
+        forward = np.cross(-down, right)  # up × right, the frame right-handed
+        for knee, side in (("KneeLeft", -1.0), ("KneeRight", 1.0)):
+            col = np.flatnonzero(idx == h[knee])
+            if col.size == 0:
+                continue
+            c = int(col[0])
+            j = h[knee]
+            u, size = _unit(self.b[:, j])
+            out = side * right
+            flex = np.arctan2(np.sum(u * forward, -1), np.sum(u * down, -1))
+            abd = np.arcsin(np.clip(np.sum(u * out, -1), -1, 1))
+            inside = (flex >= -ext_max) & (flex <= flex_max)
+            # Outside: the nearer end of the range, measured round the circle.
+            gap_lo = np.abs(np.angle(np.exp(1j * (flex + ext_max))))
+            gap_hi = np.abs(np.angle(np.exp(1j * (flex - flex_max))))
+            flex2 = np.where(inside, flex, np.where(gap_lo < gap_hi, -ext_max, flex_max))
+            abd2 = np.clip(abd, -add_max, abd_max)
+            moved = use[:, c] & ((flex2 != flex) | (abd2 != abd)) & np.isfinite(flex)
+            moved &= size > 1e-9
+            new = (np.cos(abd2)[:, None] * (np.cos(flex2)[:, None] * down
+                                            + np.sin(flex2)[:, None] * forward)
+                   + np.sin(abd2)[:, None] * out) * size[:, None]  # fmt: skip
+            self.b[:, j] = np.where(moved[:, None], new, self.b[:, j])
+            self.v[:, j] = np.where(moved[:, None], 0.0, self.v[:, j])
 
     def _remember_poles(
         self, idx: npt.NDArray[np.intp], z: FloatArray, tracked: npt.NDArray[np.bool_],

@@ -47,6 +47,7 @@ from .indices import (
     I_IK_RESIDUAL,
     I_INFERRED_GATE,
     I_LEN_BIAS,
+    I_LIMITS,
     I_NEVER_Q,
     I_NOISE_TRACKED,
     I_PRIOR_W,
@@ -64,6 +65,7 @@ from .indices import (
     I_WHOLE_BODY,
 )
 from .lengths import DEFAULT_HEIGHT_M, body_lengths, sample_lengths
+from .limits import limit_thigh
 from .measure import bone_measurement, filter_joint, found_pull, root_measurement
 from .points import is_seen, is_seen_at
 from .swaps import facing_side_on, repair_swaps
@@ -101,7 +103,7 @@ def tracker_kernel(
     t: Arr, positions: Arr, states: Arr, active: Arr, out: Arr, prov: Arr, prm: Arr,
     order: Arr, parents: Arr, mirror: Arr, ik_child: Arr,
     pair_l: Arr, pair_r: Arr, pair_group: Arr, root_kids: Arr, prior: Arr, trunk: Arr,
-    feet: Arr, fit_turns: Arr, b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
+    feet: Arr, fit_turns: Arr, limbs: Arr, b_s: Arr, v_s: Arr, cov: Arr, alive: Arr, t_last: Arr,
     t_root: Arr, t_seen: Arr, t_found: Arr, len_sum: Arr, len_n: Arr, t_learn: Arr,
     r_var: Arr, innov: Arr, swap_run: Arr, pole: Arr, ik_res: Arr, fit_res: Arr, fit_w: Arr,
     fixed: Arr, has_fixed: bool, last_var: Arr, last_swapped: Arr,
@@ -116,7 +118,8 @@ def tracker_kernel(
     makes no array.
 
     Longer than the house's ~80 lines on purpose: it is the frame's order of steps (load, swap
-    repair, lengths, root, every bone parent before child, tree fit, provenance), each step a named
+    repair, lengths, root, every bone parent before child with its joint limits, tree fit,
+    provenance), each step a named
     helper above, kept in one place so that the order reads as the package docstring states it.
     """
     n_bodies, n_joints = states.shape
@@ -126,6 +129,7 @@ def tracker_kernel(
     z, pred_b, pred = pts[0], pts[1], pts[2]
     swapped, tracked, inferred, guessed, gliding = flags[0], flags[1], flags[2], flags[3], flags[4]
     cos_gate = math.cos(math.radians(prm[I_INFERRED_GATE]))
+    limit = prm[I_LIMITS] > 0 and limbs.shape[0] == 6
     for bi in range(n_bodies):
         if not active[bi]:
             continue
@@ -228,6 +232,8 @@ def tracker_kernel(
             if alive[bi, j] and not math.isnan(ax):
                 if constrain and not math.isnan(length):
                     project_bone(b_s, v_s, bi, j, length)
+                if limit and not tracked[j] and (j == limbs[4] or j == limbs[5]):
+                    limit_thigh(b_s, v_s, bi, j, 1.0 if j == limbs[5] else -1.0, pred, limbs)
                 out[bi, j, 0] = ax + b_s[bi, j, 0]
                 out[bi, j, 1] = ay + b_s[bi, j, 1]
                 out[bi, j, 2] = az + b_s[bi, j, 2]

@@ -19,6 +19,7 @@ from .indices import (
     I_FOUND_S,
     I_INFERRED_DECAY,
     I_INFERRED_GATE,
+    I_INFERRED_GATE_S,
     I_INIT_SPEED,
     I_MANEUVER,
     I_MANEUVER_GAIN,
@@ -180,12 +181,13 @@ def bone_measurement(j: int, z: Arr, ax: float, ay: float, az: float, tracked: A
                      cos_gate: float) -> tuple[float, float, float, float]:  # fmt: skip
     """Bone ``j``'s variance (NaN: none) and measurement (joint minus its parent's output,
     the anchor ``a*``): tracked as measured; inferred as a direction at the bone's length,
-    refused beyond ``inferred_gate_deg`` (its cosine ``cos_gate``) of the predicted bone, its
+    refused beyond ``inferred_gate_deg`` (its cosine ``cos_gate``) of the predicted bone while the
+    joint was tracked within ``inferred_gate_s`` (never tracked: a guess against guesses, not), its
     σ growing by one ``noise_inferred`` every ``inferred_decay_s`` since the joint was last tracked
     (``unseen_s``; a camera's guess grows stale); first seen inferred, as is."""
     mx, my, mz = z[j, 0] - ax, z[j, 1] - ay, z[j, 2] - az
     inf = inferred[j] and not math.isnan(length)
-    if inf and prm[I_INFERRED_GATE] < 180:
+    if inf and prm[I_INFERRED_GATE] < 180 and unseen_s <= prm[I_INFERRED_GATE_S]:
         ux, uy, uz, _ = unit(mx, my, mz)
         wx, wy, wz, _ = unit(b[bi, j, 0] + v[bi, j, 0] * dt, b[bi, j, 1] + v[bi, j, 1] * dt,
                              b[bi, j, 2] + v[bi, j, 2] * dt)  # fmt: skip

@@ -21,6 +21,7 @@ from .kernel import (
     tracker_kernel,
     trees,
 )
+from .limits import LIMIT_JOINTS
 from .params import SkelfixParams, pack
 
 __all__ = ["SkelfixTracker"]
@@ -172,6 +173,8 @@ class SkelfixTracker(Stage):
                 )
             self.prior = np.array(prior, dtype=np.float64)
         self.fit_turns = _fit_turns(topology)
+        limbs = LIMIT_JOINTS if topology is KINECT_V2 else ()
+        self.limbs = np.asarray([topology.index(n) for n in limbs], dtype=INDEX)
         #: after :meth:`step`, ``(B, J)``: each bone vector's (the root position's) variance, m²
         self.last_var = np.full((batch, topology.n_joints), np.nan)
         #: the joints whose measurement the last step exchanged with its mirror twin
@@ -248,8 +251,8 @@ class SkelfixTracker(Stage):
         those before ``last_var``, ``last_swapped`` and the scratch."""
         return (
             self._prm, self.order, self.parents, self.mirror, self.ik_child, *self._pairs,
-            self.children_of_root, self.prior, self.trunk, self.feet, self.fit_turns, self.b,
-            self.v,
+            self.children_of_root, self.prior, self.trunk, self.feet, self.fit_turns, self.limbs,
+            self.b, self.v,
             self.cov, self.alive, self.t_last, self.t_root, self.t_seen, self.t_found,
             self.len_sum, self.len_n, self.t_learn,
             self.r_var, self.innov, self.swap_run, self.pole, self.ik_res, self.fit_res, self.fit_w,
