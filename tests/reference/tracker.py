@@ -624,7 +624,10 @@ class ReferenceTracker(Stage):
                 vr = np.sum(self.v[:, idx] * u, axis=-1, keepdims=True)
                 self.v[:, idx] = np.where(known[..., None], self.v[:, idx] - vr * u, self.v[:, idx])
             if p.joint_limits and self.hips is not None:
-                self._limit_thighs(idx, alive & ~tr, pred)
+                # Only a knee with its IK child (the ankle) untracked too: a guess.
+                child = self.ik_child[idx, 0]
+                below = (child >= 0) & tracked[:, np.maximum(child, 0)]
+                self._limit_thighs(idx, alive & ~tr & ~below, pred)
             out[:, idx] = np.where(alive[..., None], anchor + self.b[:, idx], np.nan)
             code = np.where(
                 tr,

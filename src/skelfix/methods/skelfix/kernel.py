@@ -232,7 +232,10 @@ def tracker_kernel(
             if alive[bi, j] and not math.isnan(ax):
                 if constrain and not math.isnan(length):
                     project_bone(b_s, v_s, bi, j, length)
-                if limit and not tracked[j] and (j == limbs[4] or j == limbs[5]):
+                # A knee with nothing tracked below it is a guess; one the IK places from a
+                # tracked ankle has the camera's geometry (the limits would overrule it).
+                if (limit and not tracked[j] and (j == limbs[4] or j == limbs[5])
+                        and not (ik_child[j, 0] >= 0 and tracked[ik_child[j, 0]])):  # fmt: skip
                     limit_thigh(b_s, v_s, bi, j, 1.0 if j == limbs[5] else -1.0, pred, limbs)
                 out[bi, j, 0] = ax + b_s[bi, j, 0]
                 out[bi, j, 1] = ay + b_s[bi, j, 1]

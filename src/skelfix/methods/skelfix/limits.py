@@ -8,7 +8,10 @@ hip's range in the trunk's frame (``down`` from the chest to the pelvis, ``out``
 pelvis's middle to the hip's side, ``forward`` from the two, the internal frame being
 right-handed, :mod:`skelfix.model.frames`): its angle in the body's side plane from straight down
 (flexion forward, extension back) and its angle out of that plane (abduction out, adduction
-across). A tracked knee is the camera's, as measured.
+across). A tracked knee is the camera's, as measured; so is one the two-bone IK places from a
+tracked ankle (the chain's geometry is measured: on the shared seated take the camera tracks
+knees beyond these ranges in the trunk's frame, and limiting them there cost 3.6 mm of
+leave-joint-out). The limits are for a knee with nothing tracked below it: a guess.
 """
 
 from __future__ import annotations

@@ -127,7 +127,7 @@ class SkelfixParams:
     tree_fit_tau_s: float = _s(0.1, _NON_NEGATIVE, "s", "the fit's targets: the camera's miss averaged over about this long (0: this frame's)")
     tree_fit_gate_m: float = _s(0.05, _NON_NEGATIVE, "m", "a miss further than this from that average is not learnt (pops, swaps)")
     inferred_gate_s: float = _s(1.0, _NON_NEGATIVE, "s", "inferred_gate_deg holds only this long after the joint was last tracked; later the prediction is a guess too, and the camera's is taken (legs out of view)")
-    joint_limits: bool = _s(True, _ANY, "flag", "a thigh whose knee is not tracked is turned into the hip's range (limits.HIP_RANGE_DEG); Kinect v2 only")
+    joint_limits: bool = _s(True, _ANY, "flag", "a thigh whose knee and ankle are not tracked is turned into the hip's range (limits.HIP_RANGE_DEG); Kinect v2 only")
     # fmt: on
 
     def __post_init__(self) -> None:
