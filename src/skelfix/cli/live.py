@@ -45,6 +45,9 @@ def _add_http_args(p: argparse.ArgumentParser, default_port: int, max_connection
     p.add_argument("--floor-from", action="append", default=None, metavar="HOST",
                    help="take the floor and up hints of this bridge's datagrams (a host or "
                         "host:port; repeatable); any other sender's are refused")  # fmt: skip
+    p.add_argument("--calibration", default=None, metavar="FILE",
+                   help="keep the headset calibration in FILE (one per camera): used at start "
+                        "if it exists, rewritten at each new lock")  # fmt: skip
     p.add_argument("--allow-method-specs", action="store_true",
                    help="let a viewer switch to any method spec with settings, not only the "
                         "named methods and presets")  # fmt: skip
@@ -197,6 +200,8 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
     for path in (args.replay, args.room):
         if path is not None and not Path(path).is_file():
             raise ConfigError(f"no such file: {path}")
+    if args.calibration is not None and not Path(args.calibration).parent.is_dir():
+        raise ConfigError(f"--calibration {args.calibration}: no such folder")
     if args.room and Path(args.room).suffix.lower() not in (".glb", ".gltf", ".ply"):
         raise ConfigError(f"--room takes a .glb, .gltf or .ply model, got {args.room}")
     return ServeOptions(
@@ -209,6 +214,7 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         allow_origins=args.allow_origin, max_connections=args.max_connections,
         allow_method_specs=args.allow_method_specs, floor_from=args.floor_from,
         peer_connections_per_s=args.peer_rate,
+        calibration=Path(args.calibration) if args.calibration else None,
         header_timeout_s=args.header_timeout, camera=camera, pose=pose_settings(args),
         nats_url=args.nats, nats_room=check_room(args.room_name, "--room-name"),
         nats_record=(args.nats_keep, args.nats_max_mb << 20) if args.nats_record else None,

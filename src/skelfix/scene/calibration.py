@@ -141,6 +141,11 @@ class CalibrationOptions:
     wearer_gone_s: float = 3.0
     #: the offset's prior weight: how many pairs' worth of evidence it counts as, per axis
     offset_prior_pairs: float = 30.0
+    #: the floors' agreement as a prior on the vertical shift (0: both sides fitted the floor),
+    #: in pairs: the fit cannot tell the headset's height above the head joint from the floors'
+    #: disagreement (a nod barely changes the offset's height), and splits what it sees between
+    #: them by these weights: about 2 cm for the floors against 3 cm for the offset
+    floor_prior_pairs: float = 60.0
     #: the clock offset between headset and server is taken as the least seen gap over this many
     #: samples (the one with the least network delay)
     clock_samples: int = 200
@@ -310,15 +315,16 @@ class HeadsetCalibration:
         p, h, rot = cam_p[ok], h[ok], rot[ok]
         prior = np.asarray(HEADSET_OFFSET_M)
         wp = math.sqrt(self.options.offset_prior_pairs)
-        a = np.zeros((3 * n + 3, 8))
-        y = np.zeros(3 * n + 3)
+        a = np.zeros((3 * n + 4, 8))
+        y = np.zeros(3 * n + 4)
         a[0 : 3 * n : 3, 0], a[0 : 3 * n : 3, 1], a[0 : 3 * n : 3, 2] = p[:, 0], p[:, 2], 1.0
         a[1 : 3 * n : 3, 3] = 1.0
         a[2 : 3 * n : 3, 0], a[2 : 3 * n : 3, 1], a[2 : 3 * n : 3, 4] = p[:, 2], -p[:, 0], 1.0
         a[: 3 * n, 5:8] = rot.reshape(3 * n, 3)
         y[0 : 3 * n : 3], y[1 : 3 * n : 3], y[2 : 3 * n : 3] = h[:, 0], h[:, 1] - p[:, 1], h[:, 2]
-        a[3 * n :, 5:8] = wp * np.eye(3)
-        y[3 * n :] = wp * prior
+        a[3 * n : 3 * n + 3, 5:8] = wp * np.eye(3)
+        y[3 * n : 3 * n + 3] = wp * prior
+        a[3 * n + 3, 3] = math.sqrt(self.options.floor_prior_pairs)  # y = 0: the floors agree
         sol = np.linalg.lstsq(a, y, rcond=None)[0]
         yaw = math.atan2(sol[1], sol[0])
         c, s = math.cos(yaw), math.sin(yaw)

@@ -84,6 +84,8 @@ class ServeOptions:
     #: a live camera through MediaPipe (skelfix.sources.camera.CameraSpec) and its settings
     camera: CameraSpec | None = None
     pose: PoseSettings | None = None
+    #: the headset calibration kept here between runs (one file per camera); None: not kept
+    calibration: Path | None = None
     #: publish the room on NATS (serve --nats URL --room NAME)
     nats_url: str | None = None
     nats_room: str = "default"
@@ -346,10 +348,12 @@ async def _feed(ws: web.WebSocketResponse, hub: Hub, client: Client) -> None:
 async def viewer_session(
     request: web.Request, feed: Any, clients: set[Client], config: dict[str, Any],
     command: Callable[[str], None], fmt: str = "binary",
+    binary: Callable[[bytes, float], None] | None = None,
 ) -> web.WebSocketResponse:  # fmt: skip
     """One viewer's WebSocket (``serve``'s and a relay's): ``config`` on connect, then the
     newest frame of ``feed`` (its ``sent``/``stats_json``) as it comes; each text message goes
-    to ``command``, whose ``ValueError``/``TypeError`` is sent back as an error message."""
+    to ``command``, whose ``ValueError``/``TypeError`` is sent back as an error message; each
+    binary one to ``binary`` with its arrival (``time.perf_counter``), if given."""
     # No per-message deflate: frames are compact already, and compressing each one for each
     # client was the live path's largest cost and the source of its latency tail.
     ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 16, compress=False)
@@ -360,6 +364,9 @@ async def viewer_session(
     task = asyncio.create_task(_feed(ws, feed, client))
     try:
         async for msg in ws:
+            if msg.type == WSMsgType.BINARY and binary is not None:
+                binary(msg.data, time.perf_counter())
+                continue
             if msg.type != WSMsgType.TEXT:
                 continue
             try:
@@ -382,10 +389,12 @@ async def _viewer_ws(request: web.Request) -> web.WebSocketResponse:
         cmd = json.loads(text)
         if isinstance(cmd, dict) and cmd.get("type") == "method":
             hub.set_method(str(cmd.get("name")), from_viewer=True)
+        elif isinstance(cmd, dict) and cmd.get("type") == "calibration":
+            hub.calibration_command(cmd)
 
     fmt = "json" if request.query.get("format") == "json" else "binary"
     config = hub.config(_room_url(request.app[OPTS]))
-    return await viewer_session(request, hub, hub.clients, config, command, fmt)
+    return await viewer_session(request, hub, hub.clients, config, command, fmt, hub.headset)
 
 
 async def _ingest_ws(request: web.Request) -> web.WebSocketResponse:
@@ -480,6 +489,8 @@ def make_app(opts: ServeOptions) -> web.Application:
     hub.sinks = list(opts.sinks or [])
     hub.allow_method_specs = opts.allow_method_specs
     hub.floor_from = set(opts.floor_from or [])
+    if opts.calibration is not None:
+        hub.restore_calibration(opts.calibration)
     app = web.Application(client_max_size=1 << 20, middlewares=[_guard])
     app[HUB] = hub
     app[OPTS] = opts

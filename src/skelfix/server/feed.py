@@ -43,6 +43,33 @@ frame as JSON text instead: ``{"type": "frame", "t", "seq", "bodies": [{"id", "c
 "state", "provenance", "model", "velocity"}]}`` (metres, m/s, ``null`` for none), for
 debugging.
 
+**From a viewer in an XR session** (``/ws``, the other way), kind 2, the headset's pose (and
+the controllers', when present) in the XR reference space (``local-floor``: metres, floor at
+y = 0, +Y up, −Z forward), at 20 Hz or more; a SteamVR/OpenXR bridge may send the same::
+
+    offset size  field
+    0      1     magic 0x53 ('S')
+    1      1     version = 2
+    2      1     kind = 2 (headset pose)
+    3      1     number of poses P (1-3)
+    4      8     float64 t: when the pose held, on the sender's own clock, seconds
+    12     32P   P pose blocks
+
+    pose block:
+    0      1     uint8 device: 0 headset, 1 left controller, 2 right controller
+    1      3     reserved (0)
+    4      12    float32 x, y, z: position, metres
+    16     16    float32 qx, qy, qz, qw: orientation, a unit quaternion
+
+The sender's clock is mapped onto the server's by the least gap seen between a message's ``t``
+and its arrival (:class:`skelfix.scene.calibration.HeadsetCalibration`). A message of another
+length, version or kind, a device twice or unknown, a number not finite, a position more than
+:data:`MAX_HEADSET_RANGE_M` from the origin or a quaternion whose norm is off 1 by more than
+0.05 is dropped and counted (``/metrics`` ``drops.headset_malformed``). Text messages from a
+viewer: ``{"type": "method", "name"}``; ``{"type": "calibration", "action": "reset"}`` (the
+reference space was reset: a recenter), ``"nudge"`` with ``yaw_deg`` and ``move`` ``[x, y, z]``
+(m), or ``"clear"`` (forget the calibration).
+
 Messages from capture bridges: :mod:`skelfix.sources.ingest_schema`.
 """
 
@@ -64,7 +91,9 @@ from ..methods.base import finite_points
 from ..model.recording import PROVENANCE_WORDS, STATE_WORDS
 
 __all__ = [
+    "HeadsetPose",
     "decode_frame",
+    "decode_headset",
     "encode_frame",
     "frame_json",
     "predict",
@@ -88,6 +117,15 @@ FLAG_BITS = {"detail": 1, "motion": 2}
 PACKED_BITS = {"state": (0, 2), "provenance": (2, 3), "raw_missing": (5, 1),
                "raw_saturated": (6, 1)}  # fmt: skip
 MOTION_MODELS = {"hold": 0, "joint_cv": 1, "bone_cv": 2}
+
+
+KIND_HEADSET = 2
+HEADSET_FIELDS = (("magic", "B"), ("version", "B"), ("kind", "B"), ("poses", "B"), ("t", "d"))
+POSE_FIELDS = (("device", "B"), ("reserved", "3x"), ("x", "f"), ("y", "f"), ("z", "f"),
+               ("qx", "f"), ("qy", "f"), ("qz", "f"), ("qw", "f"))  # fmt: skip
+DEVICES = {"headset": 0, "left": 1, "right": 2}
+#: a headset pose further than this from the reference space's origin is refused (metres)
+MAX_HEADSET_RANGE_M = 100.0
 
 
 def _struct(fields: tuple[tuple[str, str], ...]) -> struct.Struct:
@@ -115,6 +153,8 @@ def _bits(packed: npt.NDArray[np.uint8], name: str) -> npt.NDArray[np.uint8]:
 
 _HEADER = _struct(HEADER_FIELDS)
 _BODY = _struct(BODY_FIELDS)
+_HEADSET = _struct(HEADSET_FIELDS)
+_POSE = _struct(POSE_FIELDS)
 #: cleaned positions: int16 millimetres; raw positions: int8 offsets in 4 mm units
 POSITION_UNIT_M = 0.001
 RAW_OFFSET_UNIT_M = 0.004
@@ -161,7 +201,54 @@ def schema() -> dict[str, Any]:
                    "raw_saturated_bit": PACKED_BITS["raw_saturated"][0]},
         "provenance": {(w or "none"): int(c) for c, w in PROVENANCE_WORDS.items()},
         "state": {w: int(c) for c, w in STATE_WORDS.items()},
+        "headset": {"kind": KIND_HEADSET, "size": _HEADSET.size,
+                    **{k: v for k, v in _offsets(HEADSET_FIELDS).items() if k in ("poses", "t")},
+                    "pose_size": _POSE.size, "devices": dict(DEVICES),
+                    "pose": {k: v for k, v in _offsets(POSE_FIELDS).items()
+                             if k in ("device", "x", "qx")}},
     }  # fmt: skip
+
+
+@dataclass(frozen=True)
+class HeadsetPose:
+    """One kind-2 message: the sender's time and each device's position and quaternion."""
+
+    t: float
+    devices: dict[str, tuple[tuple[float, float, float], tuple[float, float, float, float]]]
+
+
+def decode_headset(data: bytes) -> HeadsetPose:
+    """A viewer's headset-pose message (the layout above); :class:`FormatError` saying what is
+    wrong with it otherwise."""
+    if len(data) < _HEADSET.size:
+        raise FormatError(f"headset pose: {len(data)} bytes, the header alone is {_HEADSET.size}")
+    magic, version, kind, n, t = _HEADSET.unpack_from(data)
+    if (magic, version, kind) != (MAGIC, WIRE_VERSION, KIND_HEADSET):
+        raise FormatError(f"headset pose: magic/version/kind {magic}/{version}/{kind}, expected "
+                          f"{MAGIC}/{WIRE_VERSION}/{KIND_HEADSET}")  # fmt: skip
+    if not 1 <= n <= len(DEVICES):
+        raise FormatError(f"headset pose: {n} poses, 1-{len(DEVICES)} expected")
+    if len(data) != _HEADSET.size + n * _POSE.size:
+        raise FormatError(f"headset pose: {len(data)} bytes for {n} poses, expected "
+                          f"{_HEADSET.size + n * _POSE.size}")  # fmt: skip
+    if not math.isfinite(t):
+        raise FormatError("headset pose: its time is not finite")
+    names = {v: k for k, v in DEVICES.items()}
+    devices: dict[str, Any] = {}
+    for i in range(n):
+        device, *vals = _POSE.unpack_from(data, _HEADSET.size + i * _POSE.size)
+        name = names.get(device)
+        if name is None or name in devices:
+            raise FormatError(f"headset pose: device {device} unknown or given twice")
+        if not all(math.isfinite(v) for v in vals):
+            raise FormatError(f"headset pose: {name}'s numbers are not all finite")
+        pos, quat = tuple(vals[:3]), tuple(vals[3:])
+        if math.hypot(*pos) > MAX_HEADSET_RANGE_M:
+            raise FormatError(f"headset pose: {name} is {math.hypot(*pos):.0f} m from the origin")
+        if abs(math.hypot(*quat) - 1) > 0.05:
+            raise FormatError(f"headset pose: {name}'s quaternion has norm {math.hypot(*quat):.3f}")
+        devices[name] = (pos, quat)
+    return HeadsetPose(float(t), devices)
 
 
 def _q(a: npt.NDArray[np.float64], unit: float, lo: int, hi: int, missing: int) -> Any:

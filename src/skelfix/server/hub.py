@@ -20,20 +20,25 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import MethodError
+from ..errors import FormatError, MethodError
+from ..formats import write_atomically
 from ..methods import live_method_names, named_live_methods, parse_method
 from ..model.skeleton import KINECT_V2
 from ..pipeline import BodyFrame, LivePipeline
+from ..scene.calibration import HeadsetCalibration
 from ..scene.room import FloorEstimator, FloorOptions
 from ..sinks import Sink
 from ..sinks.recorder import Recorder
 from ..sources.ingest_schema import DROP_REASONS
-from .feed import DETAIL_EVERY, ViewBody, encode_frame, frame_json, schema
+from .feed import DETAIL_EVERY, ViewBody, decode_headset, encode_frame, frame_json, schema
 from .stats import p50_p99, percentile, rate_hz
 
 __all__ = ["Client", "Hub"]
 
 log = logging.getLogger(__name__)
+
+#: the joint the headset calibration pairs with the headset
+_HEAD = KINECT_V2.index("Head")
 
 
 def _warm(method: str) -> None:
@@ -158,8 +163,85 @@ class Hub:
         self.hints_refused = 0
         #: VR outputs at their own rate (Hz; None: at the camera's frames)
         self.sink_rate_hz: float | None = None
+        #: the room in the headset's space (viewers in XR send the headset's pose)
+        self.calibration = HeadsetCalibration()
+        #: where the calibration is kept between runs (serve --calibration FILE); None: not kept
+        self.calibration_file: Path | None = None
+        self.headset_poses = 0
 
     # -- input ---------------------------------------------------------------------------
+    def restore_calibration(self, path: Path) -> None:
+        """Keep the calibration in ``path``: the one saved there is used now (if any), and each
+        new lock is written there (whole or not at all)."""
+        self.calibration_file = path
+        if path.exists():
+            self.calibration.restore(path)
+
+    def headset(self, data: bytes, arrived: float) -> None:
+        """A viewer's headset-pose message (:func:`~skelfix.server.feed.decode_headset`): to
+        the calibration; a malformed one dropped and counted."""
+        try:
+            pose = decode_headset(data)
+        except FormatError as e:
+            self.drop("headset_malformed", str(e), "viewer")
+            return
+        self.headset_poses += 1
+        head = pose.devices.get("headset")
+        if head is not None:
+            self.calibration.add_headset(pose.t, head[0], head[1], arrived)
+
+    def calibration_command(self, cmd: dict[str, Any]) -> None:
+        """``{"type": "calibration", "action": "reset" | "nudge" | "clear", ...}`` from a
+        viewer; ``ValueError`` for one that makes no sense (sent back to it)."""
+        action = cmd.get("action")
+        now = time.perf_counter()
+        if action == "reset":
+            self.calibration.reset(now)
+        elif action == "clear":
+            self.calibration = HeadsetCalibration(self.calibration.options)
+        elif action == "nudge":
+            yaw = cmd.get("yaw_deg", 0.0)
+            move = cmd.get("move", [0.0, 0.0, 0.0])
+            ok = isinstance(yaw, int | float) and isinstance(move, list) and len(move) == 3
+            ok = ok and all(isinstance(v, int | float) for v in move)
+            if not ok or not (abs(yaw) <= 45 and all(abs(v) <= 1 for v in move)):
+                raise ValueError(
+                    "a nudge is yaw_deg (at most 45) and move [x, y, z] (m, at most 1 each)"
+                )
+            self.calibration.nudge(float(yaw), (float(move[0]), float(move[1]), float(move[2])))
+        else:
+            raise ValueError(f"calibration action {action!r}: reset, nudge or clear")
+
+    def _calibrate(self, arrived: float, view: list[ViewBody]) -> None:
+        """This frame's head joints (room frame) to the calibration; a new lock saved."""
+        if not self.headset_poses:
+            return  # no headset has spoken: nothing to pair
+        try:
+            locks = self.calibration.locks
+            heads = {str(v.number): v.cleaned[_HEAD] for v in view}
+            self.calibration.add_heads(arrived, heads)
+            if self.calibration.locks > locks and self.calibration_file is not None:
+                write_atomically(self.calibration_file, self.calibration.saved())
+        except Exception:  # the calibration must not take the service down; logged, counted
+            self.errors += 1
+            log.exception("the headset calibration failed")
+
+    def room_to_output(self, room: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Room-frame joints where the VR outputs want them: in the headset's space once the
+        calibration is locked, else as they are."""
+        xf = self.calibration.transform
+        if self.calibration.state != "locked" or xf is None:
+            return room
+        return xf.apply(room)
+
+    def _sink_body(self, numbers: list[int]) -> int:
+        """Which body the VR outputs follow: the wearer once locked, else the first."""
+        fit = self.calibration.fit
+        locked = self.calibration.state == "locked" and fit is not None and fit.body.isdigit()
+        if locked and fit is not None and int(fit.body) in numbers:
+            return int(fit.body)
+        return min(numbers)
+
     def drop(self, reason: str, detail: str = "", source: str | None = None) -> None:
         self.drops[reason] = self.drops.get(reason, 0) + 1
         if source is not None:
@@ -350,9 +432,10 @@ class Hub:
                 model=model, velocity=velocity @ self.floor.rotation.T, detail=due == 0,
             ))  # fmt: skip
         if self.sinks and view and self.sink_rate_hz is None:
-            first = min(view, key=lambda v: v.number)  # the avatar follows the first body
+            number = self._sink_body([v.number for v in view])  # the wearer, else the first
+            chosen = next(v for v in view if v.number == number)
             for s in self.sinks:
-                s.send(t, first.cleaned)
+                s.send(t, self.room_to_output(chosen.cleaned))
         self.seq += 1
         binary = encode_frame(t, self.seq, view)
         text = frame_json(t, self.seq, view) if any(c.fmt == "json" for c in self.clients) else ""
@@ -364,6 +447,7 @@ class Hub:
         for p in self.publishers:
             p.offer("frames", binary)
         self._after_sending(self._update_floor, seen)
+        self._after_sending(self._calibrate, arrived, view)
         if self.recorder:
             self.recorder.write(t, frame, cleaned)
 
@@ -380,8 +464,9 @@ class Hub:
             live = [b for b in poses if (self.last_source, b) in self.numbers]
             if not live:
                 return
-            first = min(live, key=lambda b: self.numbers[(self.last_source, b)])
-            room = self.floor.to_room(poses[first])
+            by_number = {self.numbers[(self.last_source, b)]: b for b in live}
+            chosen = by_number[self._sink_body(list(by_number))]  # the wearer, else the first
+            room = self.room_to_output(self.floor.to_room(poses[chosen]))
             for s in self.sinks:
                 s.send(t, room)
         except Exception:  # an output must not take the service down; logged and counted
@@ -443,6 +528,7 @@ class Hub:
             "camera": {**self.floor.describe(), "fov_deg": [70.6, 60.0]},
             "room": room_url, "method": self.method,
             "methods": live_method_names(),
+            "calibration": self.calibration.describe(),
         }  # fmt: skip
 
     def stats_json(self) -> str:
@@ -462,6 +548,7 @@ class Hub:
             "bodies": self.bodies_tracked,
             "camera": self.floor.describe(),
             "sources": self.source_stats(),
+            "calibration": self.calibration.describe(),
         }  # fmt: skip
 
     def metrics(self) -> dict[str, Any]:

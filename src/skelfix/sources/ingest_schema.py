@@ -55,7 +55,7 @@ MAX_BODIES = 6
 DROP_REASONS = (
     "too_large", "not_json", "bad_version", "bad_schema", "wrong_joint_count", "not_finite",
     "bad_state", "too_many_bodies", "time_backwards", "time_jump", "implausible", "bad_id",
-    "too_many_sources", "foreign_origin", "foreign_host",
+    "too_many_sources", "foreign_origin", "foreign_host", "headset_malformed",
 )  # fmt: skip
 
 

@@ -12,6 +12,7 @@ let wire = null;      // config.wire: offsets, units, sentinels, bit fields, cod
 let colourByCode = [];
 const RAW_COLOUR = 0x8a8f96;
 const MAX_PREDICT_S = 0.1;
+const MAX_LATENCY_S = 0.25;  // the most camera latency the calibration searches
 const stats = { framesIn: 0, framesDrawn: 0, bodies: 0, lastSeq: 0, bytes: 0 };
 window.skelfixStats = stats;
 
@@ -30,6 +31,17 @@ const sun = new THREE.DirectionalLight(0xffffff, 1.2);
 sun.position.set(2, 4, 1);
 scene.add(sun);
 
+// Everything of the room frame hangs here: in an XR session, once the server's headset
+// calibration is locked, this group is the room in the headset's space (its matrix), so the
+// wearer sees their body around them and a spectator sees the person where they stand.
+const world = new THREE.Group();
+world.matrixAutoUpdate = false;
+scene.add(world);
+let calibration = null;  // the server's: {state, matrix, rms_m, latency_ms, wearer, ...}
+let headJoint = -1;
+window.skelfixXR = { frames: 0, twoEyes: 0, predicted: 0, posesSent: 0, calibrated: 0,
+  last: null, resets: 0 };
+
 const view = new THREE.PerspectiveCamera(55, window.innerWidth / window.innerHeight, 0.05, 50);
 view.position.set(1.7, 1.7, 0.2);
 const controls = new OrbitControls(view, renderer.domElement);
@@ -41,17 +53,17 @@ const floor = new THREE.Mesh(new THREE.PlaneGeometry(8, 8),
   new THREE.MeshStandardMaterial({ color: 0x3b4149, roughness: 0.9 }));
 floor.rotation.x = -Math.PI / 2;
 floor.position.set(0, 0, 2.5);
-scene.add(floor);
+world.add(floor);
 const grid = new THREE.GridHelper(8, 16, 0x6a7380, 0x4a525c);
 grid.position.set(0, 0.002, 2.5);
-scene.add(grid);
+world.add(grid);
 const defaultRoom = new THREE.Group();
 const wallMat = new THREE.MeshStandardMaterial({ color: 0x59616b, side: THREE.BackSide,
   transparent: true, opacity: 0.35 });
 const walls = new THREE.Mesh(new THREE.BoxGeometry(8, 2.8, 8), wallMat);
 walls.position.set(0, 1.4, 2.5);
 defaultRoom.add(walls);
-scene.add(defaultRoom);
+world.add(defaultRoom);
 const kinect = new THREE.Group();
 const sensor = new THREE.Mesh(new THREE.BoxGeometry(0.25, 0.07, 0.07),
   new THREE.MeshStandardMaterial({ color: 0x111111 }));
@@ -59,8 +71,8 @@ kinect.add(sensor);
 const fovCam = new THREE.PerspectiveCamera(60, 70.6 / 60, 0.5, 4.5);
 const fovHelper = new THREE.CameraHelper(fovCam);
 kinect.add(fovCam);
-scene.add(kinect);
-scene.add(fovHelper);
+world.add(kinect);
+scene.add(fovHelper);  // it follows fovCam's world matrix, the world group's included
 
 function placeCamera(cam) {
   kinect.position.set(0, cam.height_m, 0);
@@ -84,11 +96,11 @@ async function loadRoom(url) {
         : new THREE.PointsMaterial({ size: 0.01, color: 0xbbbbbb });
       const cloud = geom.index ? new THREE.Mesh(geom, new THREE.MeshStandardMaterial({ color: 0xaaaaaa }))
         : new THREE.Points(geom, mat);
-      scene.add(cloud);
+      world.add(cloud);
     } else {
       const { GLTFLoader } = await import('three/addons/loaders/GLTFLoader.js');
       const gltf = await new GLTFLoader().loadAsync(url);
-      scene.add(gltf.scene);
+      world.add(gltf.scene);
     }
     defaultRoom.visible = false;
   } catch (err) {
@@ -124,7 +136,7 @@ function makeSkeleton(nJoints) {
     color: RAW_COLOUR, transparent: true, opacity: 0.6 }));
   group.add(lines);
   group.add(rawLines);
-  scene.add(group);
+  world.add(group);
   return { group, joints, rawJoints, lines, rawLines, prev: null, cur: null, seen: 0 };
 }
 
@@ -273,7 +285,7 @@ function onFrame(frame) {
     live.add(body.number);
   }
   for (const [num, sk] of skeletons) {
-    if (!live.has(num) && now - sk.seen > 1.0) { scene.remove(sk.group); skeletons.delete(num); }
+    if (!live.has(num) && now - sk.seen > 1.0) { world.remove(sk.group); skeletons.delete(num); }
   }
   stats.framesIn += 1;
   stats.bodies = frame.bodies.length;
@@ -283,9 +295,12 @@ function onFrame(frame) {
 function drawSkeleton(sk, now) {
   const cur = sk.cur;
   if (!cur || !sk.raw) return;
-  // Render time on the stream's clock, at most MAX_PREDICT_S past the frame.
-  const streamNow = now + clock.offset;
-  const dt = Math.min(Math.max(streamNow - cur.t, 0), MAX_PREDICT_S);
+  // Render time on the stream's clock, at most MAX_PREDICT_S past the frame; in a headset
+  // with the calibration locked, the camera's measured latency further: the wearer's body is
+  // drawn where it is now, not where the camera saw it.
+  const streamNow = now + clock.offset + cameraLead();
+  const dt = Math.min(Math.max(streamNow - cur.t, 0), MAX_PREDICT_S + cameraLead());
+  sk.lastDt = dt;
   const shiftRaw = layout === 'side' ? -1.0 : 0.0;
   const positions = sk.lines.geometry.attributes.position.array;
   const rawPositions = sk.rawLines.geometry.attributes.position.array;
@@ -331,6 +346,7 @@ function updateHud() {
     + `bodies      ${stats.bodies}\ncamera      ${fmt(s.camera?.height_m, 2)} m, `
     + `tilt ${fmt(s.camera?.tilt_deg)}°\nfloor       ${s.camera?.source ?? '–'}, `
     + `confidence ${fmt(s.camera?.confidence, 2)}`
+    + `\nheadset     ${calibrationWords()}`
     + Object.entries(s.sources || {}).map(([name, c]) => `\nsource ${name}`
       + (c.state ? ` (${c.state})` : '')
       + `\n  ${fmt(c.rate_hz)} /s, dropped ${c.dropped}`
@@ -338,9 +354,110 @@ function updateHud() {
         + `p99 ${fmt(c.capture_to_clean_ms.p99)} ms` : '')).join('');
 }
 
+function cameraLead() {
+  const c = calibration;
+  if (!renderer.xr.isPresenting || !c || c.state !== 'locked' || !(c.latency_ms > 0)) return 0;
+  return Math.min(c.latency_ms / 1000, MAX_LATENCY_S);
+}
+
+function calibrationWords() {
+  const c = calibration;
+  if (!c) return '–';
+  if (c.state !== 'locked') return `${c.state}: ${c.why}`;
+  return `locked on body ${c.wearer || '?'}, residual ${(c.rms_m * 100).toFixed(1)} cm, `
+    + `camera latency ${c.latency_ms} ms`;
+}
+
+// The headset's pose to the server (the wire's kind 2: its layout from config.wire.headset),
+// at most every 1/60 s, stamped with the XR frame's own clock.
+let socket = null;
+let lastPoseSent = -Infinity;
+function sendHeadset(xrFrame, timeMs) {
+  const h = wire && wire.headset;
+  if (!h || !socket || socket.readyState !== WebSocket.OPEN) return null;
+  const ref = renderer.xr.getReferenceSpace();
+  const pose = xrFrame.getViewerPose(ref);
+  if (!pose) return null;
+  const t = (xrFrame.predictedDisplayTime ?? timeMs) / 1000;
+  if (t - lastPoseSent < 1 / 60) return pose;
+  lastPoseSent = t;
+  const devices = [[h.devices.headset, pose.transform]];
+  for (const src of xrFrame.session.inputSources) {
+    if (!src.gripSpace || !(src.handedness in h.devices) || devices.length >= 3) continue;
+    const p = xrFrame.getPose(src.gripSpace, ref);
+    if (p) devices.push([h.devices[src.handedness], p.transform]);
+  }
+  const buf = new ArrayBuffer(h.size + h.pose_size * devices.length);
+  const dv = new DataView(buf);
+  dv.setUint8(0, wire.magic);
+  dv.setUint8(1, wire.version);
+  dv.setUint8(wire.header.kind, h.kind);
+  dv.setUint8(h.poses, devices.length);
+  dv.setFloat64(h.t, t, true);
+  devices.forEach(([device, tr], i) => {
+    const o = h.size + i * h.pose_size;
+    dv.setUint8(o + h.pose.device, device);
+    const { x, y, z } = tr.position;
+    [x, y, z].forEach((v, k) => dv.setFloat32(o + h.pose.x + 4 * k, v, true));
+    const q = tr.orientation;
+    [q.x, q.y, q.z, q.w].forEach((v, k) => dv.setFloat32(o + h.pose.qx + 4 * k, v, true));
+  });
+  socket.send(buf);
+  window.skelfixXR.posesSent += 1;
+  return pose;
+}
+
+function sendCalibration(cmd) {
+  if (socket && socket.readyState === WebSocket.OPEN) {
+    socket.send(JSON.stringify({ type: 'calibration', ...cmd }));
+  }
+}
+
+// A recenter (the reference space reset) tells the server to start the fit again.
+renderer.xr.addEventListener('sessionstart', () => {
+  lastPoseSent = -Infinity;
+  renderer.xr.getReferenceSpace().addEventListener('reset', () => {
+    window.skelfixXR.resets += 1;
+    sendCalibration({ action: 'reset' });
+  });
+});
+
+// Nudges by hand: [ and ] turn by a degree, the arrows and PageUp/PageDown move by a
+// centimetre, Backspace forgets the calibration; in XR the left stick turns, the right moves.
+const NUDGE_KEYS = { '[': { yaw_deg: -1 }, ']': { yaw_deg: 1 },
+  ArrowLeft: { move: [-0.01, 0, 0] }, ArrowRight: { move: [0.01, 0, 0] },
+  ArrowUp: { move: [0, 0, -0.01] }, ArrowDown: { move: [0, 0, 0.01] },
+  PageUp: { move: [0, 0.01, 0] }, PageDown: { move: [0, -0.01, 0] } };
+window.addEventListener('keydown', (e) => {
+  if (e.key === 'Backspace') sendCalibration({ action: 'clear' });
+  else if (NUDGE_KEYS[e.key]) sendCalibration({ action: 'nudge', ...NUDGE_KEYS[e.key] });
+});
+let lastStickNudge = 0;
+function stickNudges(xrFrame, timeMs) {
+  if (timeMs - lastStickNudge < 250) return;
+  for (const src of xrFrame.session.inputSources) {
+    const axes = src.gamepad?.axes;
+    if (!axes || axes.length < 4) continue;
+    const [x, y] = [axes[2], axes[3]];
+    if (Math.abs(x) < 0.6 && Math.abs(y) < 0.6) continue;
+    lastStickNudge = timeMs;
+    if (src.handedness === 'left') sendCalibration({ action: 'nudge', yaw_deg: Math.sign(x) });
+    else sendCalibration({ action: 'nudge', move: [0.01 * Math.sign(x) * (Math.abs(x) >= 0.6),
+      0, 0.01 * Math.sign(y) * (Math.abs(y) >= 0.6)] });
+  }
+}
+
+function placeWorld() {
+  const c = calibration;
+  if (renderer.xr.isPresenting && c && c.state === 'locked' && c.matrix) world.matrix.fromArray(c.matrix);
+  else world.matrix.identity();
+  world.matrixWorldNeedsUpdate = true;
+}
+
 function connect() {
   const proto = location.protocol === 'https:' ? 'wss' : 'ws';
   const ws = new WebSocket(`${proto}://${location.host}/ws`);
+  socket = ws;
   ws.binaryType = 'arraybuffer';
   ws.onmessage = (ev) => {
     if (typeof ev.data === 'string') {
@@ -351,6 +468,8 @@ function connect() {
         useBones(msg.bones, msg.joints.length);
         placeCamera(msg.camera);
         loadRoom(msg.room);
+        calibration = msg.calibration || null;
+        headJoint = msg.joints.indexOf('Head');
         const sel = document.getElementById('method');
         sel.innerHTML = '';
         for (const m of msg.methods) {
@@ -362,6 +481,7 @@ function connect() {
       } else if (msg.type === 'stats') {
         serverStats = msg;
         if (msg.camera) placeCamera({ ...msg.camera, fov_deg: [70.6, 60] });
+        if (msg.calibration) calibration = msg.calibration;
       }
       return;
     }
@@ -374,9 +494,16 @@ function connect() {
 }
 connect();
 
-renderer.setAnimationLoop(() => {
+renderer.setAnimationLoop((timeMs, xrFrame) => {
   const now = performance.now() / 1000;
+  let pose = null;
+  if (xrFrame) {
+    pose = sendHeadset(xrFrame, timeMs);
+    stickNudges(xrFrame, timeMs);
+  }
+  placeWorld();
   for (const sk of skeletons.values()) drawSkeleton(sk, now);
+  if (xrFrame) xrFrameDone(pose);
   renderer.render(scene, view);
   stats.framesDrawn += 1;
   const t = performance.now();
@@ -387,6 +514,32 @@ renderer.setAnimationLoop(() => {
     updateHud();
   }
 });
+
+// What an XR frame drew, for a test in an emulated headset: both eyes, the prediction, and
+// where the wearer's head was drawn against the headset's pose in the same frame.
+function xrFrameDone(pose) {
+  const x = window.skelfixXR;
+  x.frames += 1;
+  if (pose && pose.views.length === 2) x.twoEyes += 1;
+  const drawn = [...skeletons.values()].filter((sk) => sk.cur);
+  if (drawn.length && drawn.every((sk) => sk.lastDt > 0)) x.predicted += 1;  // between frames
+  const c = calibration;
+  const locked = c && c.state === 'locked' && c.matrix;
+  if (!locked || !pose || headJoint < 0) return;
+  const sk = skeletons.get(Number(c.wearer));
+  if (!sk || !sk.joints[headJoint].visible) return;
+  x.calibrated += 1;
+  const head = new THREE.Vector3();
+  world.updateMatrixWorld(true);
+  sk.joints[headJoint].getWorldPosition(head);
+  // The same head as the camera's newest frame has it (no prediction), for comparison.
+  const atFrame = new Float32Array(sk.cur.J * 3);
+  predict(sk.cur, 0, atFrame);
+  const seen = new THREE.Vector3().fromArray(atFrame, 3 * headJoint).applyMatrix4(world.matrixWorld);
+  const p = pose.transform.position, q = pose.transform.orientation;
+  x.last = { head: [head.x, head.y, head.z], headset: [p.x, p.y, p.z], quat: [q.x, q.y, q.z, q.w],
+    locks: c.locks, dt: sk.lastDt, atFrame: [seen.x, seen.y, seen.z] };
+}
 
 window.addEventListener('resize', () => {
   view.aspect = window.innerWidth / window.innerHeight;
