@@ -539,6 +539,10 @@ function xrFrameDone(pose) {
   const p = pose.transform.position, q = pose.transform.orientation;
   x.last = { head: [head.x, head.y, head.z], headset: [p.x, p.y, p.z], quat: [q.x, q.y, q.z, q.w],
     locks: c.locks, dt: sk.lastDt, atFrame: [seen.x, seen.y, seen.z] };
+  if (sk.rawJoints[headJoint].visible) {
+    const raw = sk.rawJoints[headJoint].getWorldPosition(new THREE.Vector3());
+    x.last.rawHead = [raw.x, raw.y, raw.z];
+  }
 }
 
 window.addEventListener('resize', () => {
