@@ -49,6 +49,7 @@ RECENTER_AT_S = 12.0
 class Trial:
     lock_s: float
     error_cm: float
+    across_cm: float
     yaw_deg: float
     latency_ms: float
     rms_cm: float
@@ -128,7 +129,7 @@ def run_trial(seed: int, *, second_person: bool, wearer_in_view: bool = True,
     wearer_id = room.bodies[0].id if wearer_in_view else ""
     lock_t = math.nan
     relock_t = math.nan
-    errors: list[tuple[float, float]] = []
+    errors: list[tuple[float, float, float]] = []
     for arrive, kind, i in events:
         if kind == 0:
             part = 0 if ht[i] < ht[0] + RECENTER_AT_S else 1
@@ -157,18 +158,19 @@ def run_trial(seed: int, *, second_person: bool, wearer_in_view: bool = True,
                 relock_t = t_true - (obs.times[0] + RECENTER_AT_S)
             truth_xf = hidden[0 if before else 1]
             if (before or not math.isnan(relock_t)) and np.isfinite(head[i]).all():
-                miss = np.linalg.norm(calib.transform.apply(head[i]) - truth_xf.apply(head[i]))
+                d = calib.transform.apply(head[i]) - truth_xf.apply(head[i])
                 dyaw = math.degrees(
                     math.remainder(calib.transform.yaw_rad - truth_xf.yaw_rad, 2 * math.pi)
                 )
-                errors.append((float(miss), abs(dyaw)))
+                errors.append((float(np.linalg.norm(d)), abs(dyaw), float(np.hypot(d[0], d[2]))))
     fit = calib.fit
     wrong = calib.locks > 0 and (not wearer_in_view or (fit is not None and fit.body != wearer_id))
     # The error after lock: from 1 s after each lock on (the window filling), the median.
-    err = np.asarray(errors) if errors else np.full((1, 2), np.nan)
+    err = np.asarray(errors) if errors else np.full((1, 3), np.nan)
     return Trial(
         lock_s=lock_t,
         error_cm=float(np.median(err[:, 0])) * 100,
+        across_cm=float(np.median(err[:, 2])) * 100,
         yaw_deg=float(np.median(err[:, 1])),
         latency_ms=abs(fit.latency_s - latency_s) * 1000 if fit is not None else math.nan,
         rms_cm=fit.rms_m * 100 if fit is not None else math.nan,
@@ -183,7 +185,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     ap.add_argument("--trials", type=int, default=20, help="trials of each kind (20)")
     args = ap.parse_args(argv)
-    print(f"{'trial':>5} {'people':>14} {'lock s':>7} {'err cm':>7} {'yaw °':>6} {'lat ms':>7} "
+    print(f"{'trial':>5} {'people':>14} {'lock s':>7} {'err cm':>7} {'across':>6} {'yaw °':>6} "
+          f"{'lat ms':>7} "
           f"{'rms cm':>7} {'relock s':>8} wrong")  # fmt: skip
     rows: list[Trial] = []
     false_locks = 0
@@ -192,7 +195,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                        ("other only", True, False)):  # fmt: skip
             tr = run_trial(k, second_person=second, wearer_in_view=present,
                            latency_s=0.04 + 0.01 * (k % 8))  # fmt: skip
-            print(f"{k:>5} {label:>14} {tr.lock_s:7.2f} {tr.error_cm:7.2f} {tr.yaw_deg:6.2f} "
+            print(f"{k:>5} {label:>14} {tr.lock_s:7.2f} {tr.error_cm:7.2f} {tr.across_cm:6.2f} "
+                  f"{tr.yaw_deg:6.2f} "
                   f"{tr.latency_ms:7.1f} {tr.rms_cm:7.2f} {tr.relock_s:8.2f} {tr.wrong_body}",
                   flush=True)  # fmt: skip
             if present:
@@ -209,6 +213,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     never = sum(math.isnan(r.lock_s) for r in rows)
     print(f"{n} trials with the wearer in view: lock median {median('lock_s'):.2f} s (worst "
           f"{worst('lock_s'):.2f}, {never} never), error median {median('error_cm'):.2f} cm "
+          f"(across the floor {median('across_cm'):.2f}, worst {worst('across_cm'):.2f}) "
           f"{median('yaw_deg'):.2f}° (worst {worst('error_cm'):.2f} cm {worst('yaw_deg'):.2f}°), "
           f"latency error median {median('latency_ms'):.1f} ms (worst {worst('latency_ms'):.1f}), "
           f"relock median {median('relock_s'):.2f} s (worst {worst('relock_s'):.2f})")  # fmt: skip

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import math
 import os
 import signal
 import socket
@@ -66,10 +67,35 @@ async def _client(url: str, latencies: list[float], sizes: list[int], stop: asyn
                 return
 
 
+# The headset-pose message as ``server/feed.py`` lays it out: header, then one pose block.
+_HEADSET = struct.Struct("<BBBBd")
+_POSE = struct.Struct("<B3x3f4f")
+
+
+async def _headset(url: str, stop: asyncio.Event) -> None:
+    """A viewer in XR: reads the feed and sends the headset's pose at 60 Hz (walking a circle),
+    so that the calibration works on every frame's bodies (searching: its costliest state)."""
+    import aiohttp
+
+    async with aiohttp.ClientSession() as s, s.ws_connect(url) as ws:
+        reader = asyncio.create_task(ws.receive())
+        start = time.perf_counter()
+        while not stop.is_set():
+            t = time.perf_counter() - start
+            pose = _POSE.pack(0, math.sin(0.8 * t), 1.6, -2.0 + math.cos(0.8 * t), 0, 0, 0, 1)
+            await ws.send_bytes(_HEADSET.pack(0x53, 2, 2, 1, t) + pose)
+            if reader.done():
+                reader = asyncio.create_task(ws.receive())
+            await asyncio.sleep(1 / 60)
+        reader.cancel()
+
+
 async def _run(
-    ports: list[int], udp: int, bodies: int, rate: float, seconds: float, clients: int
-) -> tuple[list[list[float]], list[int], float]:
-    """Clients split over ``ports`` (serve's own, or relays'), frames sent to ``udp``."""
+    ports: list[int], udp: int, bodies: int, rate: float, seconds: float, clients: int,
+    headset: bool = False,
+) -> tuple[list[list[float]], list[int], float]:  # fmt: skip
+    """Clients split over ``ports`` (serve's own, or relays'), frames sent to ``udp``; with
+    ``headset``, one more viewer sending the headset's pose."""
     stop = asyncio.Event()
     lat: list[list[float]] = [[] for _ in range(clients)]
     sizes: list[int] = []
@@ -81,6 +107,8 @@ async def _run(
         )
         for k in range(clients)
     ]
+    if headset:
+        tasks.append(asyncio.create_task(_headset(f"ws://127.0.0.1:{ports[0]}/ws", stop)))
     await asyncio.sleep(1.0)
     frames = [json.loads(m) for _, m in ingest_messages(waving(seconds=10.0, seed=5))]
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
@@ -129,7 +157,8 @@ def _json(url: str) -> dict[str, object]:
 
 
 def measure(bodies: int, rate: float, seconds: float, clients: int, method: str,
-            relays: int = 0, nats: str = "nats://127.0.0.1:4222") -> dict[str, object]:  # fmt: skip
+            relays: int = 0, nats: str = "nats://127.0.0.1:4222", headset: bool = False
+            ) -> dict[str, object]:  # fmt: skip
     """One run: serve (and ``relays`` relays over NATS, the clients split over them)."""
     port, udp = _free_port(socket.SOCK_STREAM), _free_port(socket.SOCK_DGRAM)
     room = f"bench{os.getpid()}"
@@ -143,7 +172,9 @@ def measure(bodies: int, rate: float, seconds: float, clients: int, method: str,
             ports.append(_free_port(socket.SOCK_STREAM))
             procs.append(_start(["relay", "--nats", nats, "--room", room], ports[-1]))
         cpu0 = _cpu_seconds(procs[0].pid)
-        lat, sizes, wall = asyncio.run(_run(ports or [port], udp, bodies, rate, seconds, clients))
+        lat, sizes, wall = asyncio.run(
+            _run(ports or [port], udp, bodies, rate, seconds, clients, headset)
+        )
         cpu = _cpu_seconds(procs[0].pid) - cpu0
         metrics = _json(f"http://127.0.0.1:{port}/metrics")
     finally:
@@ -176,9 +207,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--relays", type=int, default=0,
                     help="viewers through this many relays over NATS (0: direct)")  # fmt: skip
     ap.add_argument("--nats", default="nats://127.0.0.1:4222")
+    ap.add_argument("--headset", choices=("off", "on", "both"), default="off",
+                    help="a viewer in XR sending the headset's pose at 60 Hz as well; both: "
+                         "a run without, then one with, side by side")  # fmt: skip
     args = ap.parse_args(argv)
+    if args.headset == "both":
+        runs = [measure(args.bodies, args.rate, args.seconds, args.clients, args.method,
+                        args.relays, args.nats, headset=h) for h in (False, True)]  # fmt: skip
+        for r, h in zip(runs, ("without", "with"), strict=True):
+            srv = r["metrics"]["latency_ms"]  # type: ignore[index]
+            cal = r["metrics"].get("calibration", {})  # type: ignore[attr-defined]
+            solve = r["metrics"]["stage_ms"]["calibration"]  # type: ignore[index]
+            print(f"{h} a headset: ingest -> client p50 {r['p50_ms']:.2f} ms, p99 "
+                  f"{r['p99_ms']:.2f} ms; server-side p99 {srv['p99']:.2f} ms; serve CPU "
+                  f"{r['serve_cpu_pct']:.1f} %; calibration {cal.get('state', '-')} "
+                  f"({cal.get('headset_poses', 0)} poses; its work per frame p50/p99 "
+                  f"{solve['p50']}/{solve['p99']} ms)")  # fmt: skip
+        return 0
     r = measure(args.bodies, args.rate, args.seconds, args.clients, args.method, args.relays,
-                args.nats)  # fmt: skip
+                args.nats, headset=args.headset == "on")  # fmt: skip
     metrics = r["metrics"]
     assert isinstance(metrics, dict)
     via = f"through {args.relays} relay(s) over NATS" if args.relays else "direct"

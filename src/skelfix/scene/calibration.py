@@ -120,6 +120,8 @@ class CalibrationOptions:
     #: the camera's latency is searched from 0 to this, on a grid of ``latency_step_s``
     max_latency_s: float = 0.25
     latency_step_s: float = 0.01
+    #: the first look at every body's lag: this grid, then the best body's within one step
+    coarse_step_s: float = 0.05
     #: the wearer's fit: its RMS residual at most this ...
     lock_rms_m: float = 0.035
     #: ... and at most this share of any other body's
@@ -141,11 +143,12 @@ class CalibrationOptions:
     wearer_gone_s: float = 3.0
     #: the offset's prior weight: how many pairs' worth of evidence it counts as, per axis
     offset_prior_pairs: float = 30.0
-    #: the floors' agreement as a prior on the vertical shift (0: both sides fitted the floor),
-    #: in pairs: the fit cannot tell the headset's height above the head joint from the floors'
-    #: disagreement (a nod barely changes the offset's height), and splits what it sees between
-    #: them by these weights: about 2 cm for the floors against 3 cm for the offset
-    floor_prior_pairs: float = 60.0
+    #: a pair missing by more than this many times the median miss (and by more than
+    #: ``outlier_floor_m``) is an outlier of the camera's and left out of the fit, as long as
+    #: at least ``min_inliers`` of the pairs stay
+    outlier_factor: float = 2.5
+    outlier_floor_m: float = 0.02
+    min_inliers: float = 0.75
     #: the clock offset between headset and server is taken as the least seen gap over this many
     #: samples (the one with the least network delay)
     clock_samples: int = 200
@@ -210,6 +213,12 @@ class HeadsetCalibration:
         self._last_solve = -math.inf
         self._wearer_seen = -math.inf
         self._now = -math.inf
+        #: each body's latest first look (RMS, lag), one body a camera frame in turn
+        self._looks: dict[str, tuple[float, float]] = {}
+        self._look_turn = 0
+        self._h_cache: (
+            tuple[tuple[int, float, float], tuple[FloatArray, FloatArray, FloatArray]] | None
+        ) = None
         self.why = "no headset yet"
 
     # -- input ----------------------------------------------------------------------------------
@@ -247,9 +256,27 @@ class HeadsetCalibration:
         self._trim(t)
         if self.state == "locked":
             self._watch(t, heads)
+        else:
+            self._look_at_next()
         if t - self._last_solve >= self.options.solve_every_s:
             self._last_solve = t
             self._solve(t)
+
+    def _look_at_next(self) -> None:
+        """One body's first look per camera frame, in turn: a search's work spread over the
+        frames (a few bodies' looks at once would hold the live service up for milliseconds)."""
+        bodies = sorted(self._tracks)
+        for gone in [b for b in self._looks if b not in self._tracks]:
+            del self._looks[gone]
+        if not bodies:
+            return
+        self._look_turn = (self._look_turn + 1) % len(bodies)
+        body = bodies[self._look_turn]
+        look = self._coarse(body)
+        if look is None:
+            self._looks.pop(body, None)
+        else:
+            self._looks[body] = look
 
     def reset(self, now: float, why: str = "the headset's reference space was reset") -> None:
         """Forget the paths (a recenter the viewer announced): the fit starts again."""
@@ -273,6 +300,7 @@ class HeadsetCalibration:
         self._h_q.clear()
         self._tracks.clear()
         self._misses.clear()
+        self._looks.clear()
         self._agree = ("", 0)
 
     def _trim(self, now: float) -> None:
@@ -286,14 +314,22 @@ class HeadsetCalibration:
                 tr.t.popleft()
                 tr.p.popleft()
 
+    def _headset_arrays(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The headset's path as arrays, made once per change of it (a solve reads it for
+        every body and lag)."""
+        key = (len(self._h_t), self._h_t[-1], self._h_t[0])
+        if self._h_cache is None or self._h_cache[0] != key:
+            arrays = (np.fromiter(self._h_t, dtype=np.float64), np.asarray(self._h_p),
+                      np.asarray(self._h_q))  # fmt: skip
+            self._h_cache = (key, arrays)
+        return self._h_cache[1]
+
     def _headset_at(
         self, times: FloatArray
     ) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
         """The headset's position and rotation matrix at ``times`` (linear and normalised
         linear interpolation between its samples) and where they are known."""
-        ht = np.fromiter(self._h_t, dtype=np.float64)
-        hp = np.asarray(self._h_p)
-        hq = np.asarray(self._h_q)
+        ht, hp, hq = self._headset_arrays()
         ok = (times >= ht[0]) & (times <= ht[-1])
         i = np.clip(np.searchsorted(ht, times) - 1, 0, len(ht) - 2)
         span = np.maximum(ht[i + 1] - ht[i], 1e-9)
@@ -307,24 +343,91 @@ class HeadsetCalibration:
     def _fit_at(self, cam_t: FloatArray, cam_p: FloatArray, lag: float
                 ) -> tuple[float, RoomToHeadset, FloatArray, int] | None:  # fmt: skip
         """The fit pairing each head joint with the headset ``lag`` s before its stamp:
-        (RMS residual, transform, offset, pairs)."""
+        (RMS residual, transform, offset, pairs). Robust to the camera's outliers (a head joint
+        thrown off for a few frames): pairs missing by more than ``outlier_factor`` times the
+        median miss are left out and the fit solved again, as long as most pairs stay."""
         h, rot, ok = self._headset_at(cam_t - lag)
         n = int(ok.sum())
         if n < 10:
             return None
         p, h, rot = cam_p[ok], h[ok], rot[ok]
+        xf, off, miss = self._solve_pairs(p, h, rot)
+        o = self.options
+        keep = miss <= max(o.outlier_factor * float(np.median(miss)), o.outlier_floor_m)
+        if not keep.all() and keep.mean() >= o.min_inliers:
+            xf, off, _ = self._solve_pairs(p[keep], h[keep], rot[keep])
+            miss = self._misses_of(xf, off, p[keep], h[keep], rot[keep])
+        rms = float(np.sqrt(np.mean(miss * miss)))
+        return rms, xf, off, n
+
+    def _scores(self, cam_t: FloatArray, cam_p: FloatArray, lags: FloatArray) -> FloatArray:
+        """The RMS residual of the plain fit (:meth:`_solve_pairs`, no outliers left out) at
+        every lag at once, by its normal equations; inf where fewer than 10 pairs meet."""
+        n, nl = len(cam_t), len(lags)
+        h, rot, ok = self._headset_at((cam_t[None, :] - lags[:, None]).ravel())
+        h, rot, ok = h.reshape(nl, n, 3), rot.reshape(nl, n, 3, 3), ok.reshape(nl, n)
+        w = ok.astype(np.float64)
+        p = cam_p
+        wp = math.sqrt(self.options.offset_prior_pairs)
+        # The rows of :meth:`_solve_pairs` per pair and axis (x, y, z), then the prior's.
+        a = np.zeros((nl, n, 3, 8))
+        a[:, :, 0, 0], a[:, :, 0, 1], a[:, :, 0, 2] = p[:, 0], p[:, 2], 1.0
+        a[:, :, 1, 3] = 1.0
+        a[:, :, 2, 0], a[:, :, 2, 1], a[:, :, 2, 4] = p[:, 2], -p[:, 0], 1.0
+        a[:, :, :, 5:8] = rot
+        y = np.stack([h[..., 0], h[..., 1] - p[:, 1], h[..., 2]], axis=-1)
+        prior_a = np.zeros((3, 8))
+        prior_a[:, 5:8] = wp * np.eye(3)
+        prior_y = wp * np.asarray(HEADSET_OFFSET_M)
+        # Flattened to (lag, row, column) for BLAS: the pairs' rows weighted by whether they met.
+        a2 = a.reshape(nl, 3 * n, 8)
+        y2 = y.reshape(nl, 3 * n)
+        w2 = np.repeat(w, 3, axis=1)
+        aw = a2 * w2[..., None]
+        ata = aw.transpose(0, 2, 1) @ a2 + prior_a.T @ prior_a
+        aty = (aw.transpose(0, 2, 1) @ y2[..., None])[..., 0] + prior_a.T @ prior_y
+        sol = np.linalg.solve(ata, aty[..., None])[..., 0]
+        yaw = np.arctan2(sol[:, 1], sol[:, 0])
+        c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+        moved = y.copy()
+        moved[..., 0] -= c * p[:, 0] + s * p[:, 2]
+        moved[..., 2] -= -s * p[:, 0] + c * p[:, 2]
+        m2 = moved.reshape(nl, 3 * n)
+        b2, bw = a2[..., 2:], aw[..., 2:]
+        pb = prior_a[:, 2:]
+        btb = bw.transpose(0, 2, 1) @ b2 + pb.T @ pb
+        bty = (bw.transpose(0, 2, 1) @ m2[..., None])[..., 0] + pb.T @ prior_y
+        rest = np.linalg.solve(btb, bty[..., None])[..., 0]
+        miss = (b2 @ rest[..., None])[..., 0] - m2
+        count = w.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rms = np.sqrt(np.sum(miss * miss * w2, axis=1) / count)
+        return np.asarray(np.where(count >= 10, rms, np.inf))
+
+    @staticmethod
+    def _misses_of(xf: RoomToHeadset, off: FloatArray, p: FloatArray, h: FloatArray,
+                   rot: FloatArray) -> FloatArray:  # fmt: skip
+        miss = xf.apply(p) + np.einsum("nij,j->ni", rot, off) - h
+        return np.asarray(np.linalg.norm(miss, axis=1))
+
+    def _solve_pairs(self, p: FloatArray, h: FloatArray, rot: FloatArray
+                     ) -> tuple[RoomToHeadset, FloatArray, FloatArray]:  # fmt: skip
+        """Least squares over the pairs (head ``p``, headset ``h`` turned ``rot``) with the
+        offset's prior: (transform, offset, each pair's miss). The offset's height is the
+        prior's: a nod barely changes it, so it cannot be told from the floors' disagreement,
+        which the vertical shift takes."""
+        n = len(p)
         prior = np.asarray(HEADSET_OFFSET_M)
         wp = math.sqrt(self.options.offset_prior_pairs)
-        a = np.zeros((3 * n + 4, 8))
-        y = np.zeros(3 * n + 4)
+        a = np.zeros((3 * n + 3, 8))
+        y = np.zeros(3 * n + 3)
         a[0 : 3 * n : 3, 0], a[0 : 3 * n : 3, 1], a[0 : 3 * n : 3, 2] = p[:, 0], p[:, 2], 1.0
         a[1 : 3 * n : 3, 3] = 1.0
         a[2 : 3 * n : 3, 0], a[2 : 3 * n : 3, 1], a[2 : 3 * n : 3, 4] = p[:, 2], -p[:, 0], 1.0
         a[: 3 * n, 5:8] = rot.reshape(3 * n, 3)
         y[0 : 3 * n : 3], y[1 : 3 * n : 3], y[2 : 3 * n : 3] = h[:, 0], h[:, 1] - p[:, 1], h[:, 2]
-        a[3 * n : 3 * n + 3, 5:8] = wp * np.eye(3)
-        y[3 * n : 3 * n + 3] = wp * prior
-        a[3 * n + 3, 3] = math.sqrt(self.options.floor_prior_pairs)  # y = 0: the floors agree
+        a[3 * n :, 5:8] = wp * np.eye(3)
+        y[3 * n :] = wp * prior
         sol = np.linalg.lstsq(a, y, rcond=None)[0]
         yaw = math.atan2(sol[1], sol[0])
         c, s = math.cos(yaw), math.sin(yaw)
@@ -335,34 +438,54 @@ class HeadsetCalibration:
         rest = np.linalg.lstsq(a[:, 2:], moved, rcond=None)[0]
         t, off = rest[:3], rest[3:]
         xf = RoomToHeadset(yaw, (float(t[0]), float(t[1]), float(t[2])))
-        miss = xf.apply(p) + np.einsum("nij,j->ni", rot, off) - h
-        rms = float(np.sqrt(np.mean(np.sum(miss * miss, axis=1))))
-        return rms, xf, off, n
+        return xf, off, self._misses_of(xf, off, p, h, rot)
 
-    def _fit_body(self, body: str) -> _Fit | None:
+    def _pairs(self, body: str) -> tuple[FloatArray, FloatArray] | None:
+        """``body``'s head path (times, positions), if it is long enough to fit."""
         track = self._tracks.get(body)
-        o = self.options
-        if track is None or len(self._h_t) < 10:
+        if track is None or len(self._h_t) < 10 or not track.t:
             return None
         cam_t = np.fromiter(track.t, dtype=np.float64)
-        if cam_t[-1] - cam_t[0] < o.min_pairs_s:
+        if cam_t[-1] - cam_t[0] < self.options.min_pairs_s:
             return None
-        cam_p = np.asarray(track.p)
-        lags = np.arange(0.0, o.max_latency_s + 1e-9, o.latency_step_s)
-        fits = [self._fit_at(cam_t, cam_p, float(lag)) for lag in lags]
-        score = np.array([f[0] if f is not None else np.inf for f in fits])
+        return cam_t, np.asarray(track.p)
+
+    def _coarse(self, body: str) -> tuple[float, float] | None:
+        """A first look at ``body``: (RMS, lag) of the plain fit at its best lag on the coarse
+        grid, over every other pair."""
+        pairs = self._pairs(body)
+        if pairs is None:
+            return None
+        lags = np.arange(0.0, self.options.max_latency_s + 1e-9, self.options.coarse_step_s)
+        score = self._scores(pairs[0][::2], pairs[1][::2], lags)
+        k = int(np.argmin(score))
+        return (float(score[k]), float(lags[k])) if np.isfinite(score[k]) else None
+
+    def _fit_body(self, body: str, around: float) -> _Fit | None:
+        """``body``'s fit at its best lag on the fine grid within a coarse step of ``around``,
+        refined between the grid's points, over every pair, the camera's outliers left out."""
+        pairs = self._pairs(body)
+        if pairs is None:
+            return None
+        cam_t, cam_p = pairs
+        o = self.options
+        lo = max(0.0, around - o.coarse_step_s)
+        hi = min(o.max_latency_s, around + o.coarse_step_s)
+        lags = np.arange(lo, hi + 1e-9, o.latency_step_s)
+        score = self._scores(cam_t, cam_p, lags)
         if not np.isfinite(score).any():
             return None
         k = int(np.argmin(score))
         lag = float(lags[k])
-        if 0 < k < len(lags) - 1 and np.isfinite(score[k - 1]) and np.isfinite(score[k + 1]):
+        if 0 < k < len(lags) - 1 and np.isfinite(score[[k - 1, k + 1]]).all():
             # The least squared residual between the grid's points (a parabola through three).
             e0, e1, e2 = score[k - 1] ** 2, score[k] ** 2, score[k + 1] ** 2
             den = e0 - 2 * e1 + e2
             if den > 0:
                 lag += float(np.clip(0.5 * (e0 - e2) / den, -0.5, 0.5)) * o.latency_step_s
-        best = self._fit_at(cam_t, cam_p, lag) or fits[k]
-        assert best is not None
+        best = self._fit_at(cam_t, cam_p, lag) or self._fit_at(cam_t, cam_p, float(lags[k]))
+        if best is None:
+            return None
         rms, xf, off, n = best
         return _Fit(body, xf, off, lag, rms, n)
 
@@ -376,7 +499,7 @@ class HeadsetCalibration:
             self.why = "no headset poses yet" if not self._h_t else "too few headset poses"
             return
         if self.state == "locked" and self.fit is not None:
-            fit = self._fit_body(self.fit.body)
+            fit = self._fit_body(self.fit.body, around=self.fit.latency_s)
             if fit is not None and fit.rms_m <= 2 * o.lock_rms_m:
                 self._take(fit)
             return
@@ -386,13 +509,22 @@ class HeadsetCalibration:
                         f"{o.min_spread_m * 100:.0f} cm are needed to fix the turn")  # fmt: skip
             self._agree = ("", 0)
             return
-        fits = sorted((f for f in map(self._fit_body, list(self._tracks)) if f is not None),
-                      key=lambda f: f.rms_m)  # fmt: skip
-        if not fits:
+        # Every body on the coarse grid, then the best one finely (the solve's cost stays a
+        # few milliseconds with six people in view).
+        for body in self._tracks:  # a body new in view is looked at now, once
+            if body not in self._looks and (look := self._coarse(body)) is not None:
+                self._looks[body] = look
+        looks = sorted((c, b) for b, c in self._looks.items() if b in self._tracks)
+        if not looks:
             self.why = "no body in view long enough"
             return
-        best = fits[0]
-        rival = fits[1].rms_m if len(fits) > 1 else math.inf
+        (first_rms, first_lag), first = looks[0]
+        best = self._fit_body(first, around=first_lag)
+        if best is None:
+            self.why = "no body in view long enough"
+            return
+        # Alike by the same measure: the first look's RMS, each at its own best lag.
+        rival = looks[1][0][0] if len(looks) > 1 else math.inf
         if best.rms_m > o.lock_rms_m:
             self.why = (f"no body's head follows the headset (best {best.rms_m * 100:.1f} cm "
                         "RMS)")  # fmt: skip
@@ -405,7 +537,7 @@ class HeadsetCalibration:
                         "the usual)")  # fmt: skip
             self._agree = ("", 0)
             return
-        if best.rms_m > o.ambiguity * rival:
+        if first_rms > o.ambiguity * rival:
             self.why = "two bodies fit the headset alike"
             self._agree = ("", 0)
             return

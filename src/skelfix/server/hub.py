@@ -143,7 +143,7 @@ class Hub:
         self.last_ingest_t: dict[tuple[str, str], tuple[float, float]] = {}
         self.jumps: dict[tuple[str, str], int] = {}
         self.stage_ms: dict[str, deque[float]] = {
-            k: deque(maxlen=600) for k in ("pipeline", "encode")
+            k: deque(maxlen=600) for k in ("pipeline", "encode", "calibration")
         }
         self.latency_ms: deque[float] = deque(maxlen=5000)
         self.in_times: deque[float] = deque(maxlen=120)
@@ -219,7 +219,9 @@ class Hub:
         try:
             locks = self.calibration.locks
             heads = {str(v.number): v.cleaned[_HEAD] for v in view}
+            t0 = time.perf_counter()
             self.calibration.add_heads(arrived, heads)
+            self.stage_ms["calibration"].append((time.perf_counter() - t0) * 1000)
             if self.calibration.locks > locks and self.calibration_file is not None:
                 write_atomically(self.calibration_file, self.calibration.saved())
         except Exception:  # the calibration must not take the service down; logged, counted
@@ -570,4 +572,5 @@ class Hub:
             "sources": self.source_stats(),
             "cameras": {n: c.as_dict() for n, c in self.cameras.items()},
             "nats": [p.metrics() for p in self.publishers],
+            "calibration": {**self.calibration.describe(), "headset_poses": self.headset_poses},
         }  # fmt: skip
