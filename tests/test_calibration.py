@@ -194,3 +194,25 @@ def test_serve_uses_the_kept_calibration_and_refuses_a_torn_one(tmp_path: Path) 
         running_server("--calibration", str(tmp_path / "nosuch" / "c.json")),
     ):
         pass
+
+
+def test_the_headset_path_kept_up_to_date_is_the_path() -> None:
+    """The arrays the fit reads, kept up to date sample by sample, equal the path made anew,
+    through trims, a reset and solves."""
+    calib = HeadsetCalibration()
+    rng = np.random.default_rng(0)
+    checked = 0
+    for k in range(3000):
+        t = k / 72
+        calib.add_headset(t, rng.normal(size=3), UPRIGHT, t + 0.002)
+        if k % 3 == 0:
+            calib.add_heads(t, {"1": rng.normal(size=3)})
+        if k == 1500:
+            calib.reset(t)
+        if k % 7 == 0 and calib._h_t:
+            kept = calib._headset_arrays()
+            anew = (np.fromiter(calib._h_t, float), np.asarray(calib._h_p), np.asarray(calib._h_q))
+            for a, b in zip(kept, anew, strict=True):
+                np.testing.assert_array_equal(a, b)
+            checked += 1
+    assert checked > 400

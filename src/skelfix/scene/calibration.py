@@ -216,9 +216,9 @@ class HeadsetCalibration:
         #: each body's latest first look (RMS, lag), one body a camera frame in turn
         self._looks: dict[str, tuple[float, float]] = {}
         self._look_turn = 0
-        self._h_cache: (
-            tuple[tuple[int, float, float], tuple[FloatArray, FloatArray, FloatArray]] | None
-        ) = None
+        #: the headset's path as arrays, and how many samples had been added when they were made
+        self._h_cache: tuple[int, tuple[FloatArray, FloatArray, FloatArray]] | None = None
+        self._h_added = 0
         self.why = "no headset yet"
 
     # -- input ----------------------------------------------------------------------------------
@@ -236,6 +236,7 @@ class HeadsetCalibration:
         if self._h_t and t <= self._h_t[-1]:
             return  # out of order or repeated: the path keeps one time each
         self._h_t.append(t)
+        self._h_added += 1
         self._h_p.append(p)
         self._h_q.append(q / np.linalg.norm(q))
         self._trim(t)
@@ -298,6 +299,7 @@ class HeadsetCalibration:
         self._h_t.clear()
         self._h_p.clear()
         self._h_q.clear()
+        self._h_cache = None
         self._tracks.clear()
         self._misses.clear()
         self._looks.clear()
@@ -315,14 +317,28 @@ class HeadsetCalibration:
                 tr.p.popleft()
 
     def _headset_arrays(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """The headset's path as arrays, made once per change of it (a solve reads it for
-        every body and lag)."""
-        key = (len(self._h_t), self._h_t[-1], self._h_t[0])
-        if self._h_cache is None or self._h_cache[0] != key:
+        """The headset's path as arrays, kept up to date by the samples added since (a solve
+        reads it for every body and lag; building it anew every frame was most of the work)."""
+        n, added = len(self._h_t), self._h_added
+        cache = self._h_cache
+        if cache is not None and cache[0] == added and len(cache[1][0]) == n:
+            return cache[1]
+        k = added - cache[0] if cache is not None else n + 1
+        if cache is None or k > n:
             arrays = (np.fromiter(self._h_t, dtype=np.float64), np.asarray(self._h_p),
                       np.asarray(self._h_q))  # fmt: skip
-            self._h_cache = (key, arrays)
-        return self._h_cache[1]
+        else:
+            keep = n - k  # the older samples still in the window: the cached arrays' last ones
+            (old_t, old_p, old_q), new = cache[1], range(n - k, n)
+            arrays = (
+                np.concatenate([old_t[len(old_t) - keep :], [self._h_t[i] for i in new]]),
+                np.concatenate([old_p[len(old_p) - keep :],
+                                np.reshape([self._h_p[i] for i in new], (-1, 3))]),
+                np.concatenate([old_q[len(old_q) - keep :],
+                                np.reshape([self._h_q[i] for i in new], (-1, 4))]),
+            )  # fmt: skip
+        self._h_cache = (added, arrays)
+        return arrays
 
     def _headset_at(
         self, times: FloatArray
