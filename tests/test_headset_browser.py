@@ -311,10 +311,13 @@ def test_the_wearer_sees_their_head_where_the_headset_is(tmp_path: Path) -> None
     assert np.median(before[:, 0]) <= 0.03
     assert np.median(after[:, 0]) <= 0.03
     assert np.percentile(across, 90) <= 0.06
-    # In height the walk's bob, drawn some 100 ms ahead of the camera's newest frame by a motion
-    # model here (the emulator renders in software: its frames come late), costs more.
-    assert np.median(full[0]) <= 0.05
-    assert np.median(full[1]) <= 0.05
+    # In height: the headset's height above the head joint cannot be seen from any motion (the
+    # fit keeps its prior's 3 cm; the driver's headset sits 6 cm above), and the walk's bob,
+    # drawn some 100 ms ahead of the camera's newest frame here (the emulator renders in
+    # software: its frames come late), costs more.
+    up = np.concatenate([before[:, 1], after[:, 1]])
+    assert abs(np.median(up)) <= 0.05
+    assert np.sqrt(np.mean(up**2)) <= 0.07
     assert xr["resets"] >= 1
     assert r["calibration"]["locks"] >= 2
     assert r["calibration"]["state"] == "locked"
