@@ -33,11 +33,15 @@ from ..model.frames import WORLD
 from ..model.recording import Body, Recording, State
 from ..model.rotations import axis_rotation
 from ..model.skeleton import KINECT_V2, Topology
+from ._budget import check_arrays
 from ._text import cut_short, parse_float, parse_floats, parse_int, recording_meta
 
 __all__ = ["CMU_UNIT_M", "BvhJoint", "parse_bvh_hierarchy", "read_bvh"]
 
 CMU_UNIT_M = (1.0 / 0.45) * 2.54 / 100.0
+#: bytes a joint takes per frame while the file is read: its position and rotation in forward
+#: kinematics, the body's position, state and more (float64)
+_JOINT_FRAME_BYTES = (3 + 9 + 3) * 8 + 2
 _CHANNELS = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
 
 
@@ -293,6 +297,9 @@ def read_bvh(path: Path, text: str, unit_m: float | None = None) -> Recording:
     dt = parse_float(dt_text, path=where, line=k, what="frame time")
     if dt <= 0:
         raise FormatError("frame time must be positive", path=where, line=k, found=dt_text)
+    frames_here = min(n_frames, len(lines) - k)  # a frame takes a line: no more than remain
+    check_arrays(frames_here * (len(joints) * _JOINT_FRAME_BYTES + 8 * n_ch), len(text),
+                 f"{len(joints):,} joints over {frames_here:,} frames", where)  # fmt: skip
     values: list[list[float]] = []
 
     def cut(message: str, line: int, found: str) -> TruncatedFileError:

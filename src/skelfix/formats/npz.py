@@ -23,6 +23,7 @@ against about 3.1 kB in the skelfix CSV (a 10 s take, measured), and writing it 
 from __future__ import annotations
 
 import json
+import math
 import zipfile
 from pathlib import Path
 from typing import IO, Any
@@ -32,6 +33,7 @@ import numpy as np
 from ..errors import FormatError, RecordingError
 from ..model.recording import Body, Provenance, Recording, State
 from ..model.skeleton import TOPOLOGIES, Topology
+from ._budget import check_arrays
 
 __all__ = ["read_npz", "write_npz"]
 
@@ -114,9 +116,61 @@ def _check_codes(data: dict[str, Any], where: str) -> None:
         raise FormatError("infinite positions", path=where, expected="finite metres or NaN")
 
 
+#: each array's kinds of data (numpy ``dtype.kind``) and number of axes
+_KINDS = {
+    "times": ("fiu", 1), "positions": ("fiu", 4), "states": ("iub", 3), "present": ("biu", 2),
+    "provenance": ("iu", 3), "body_ids": ("U", 1), "joints": ("U", 1), "parents": ("iu", 1),
+    "topology": ("U", 0), "meta": ("U", 0),
+}  # fmt: skip
+
+
+def _check_kinds(data: dict[str, Any], where: str) -> None:
+    """Every array of the module docstring holds its kind of data over its number of axes."""
+    for key, (kinds, ndim) in _KINDS.items():
+        a = data.get(key)
+        if a is not None and (a.dtype.kind not in kinds or a.ndim != ndim):
+            raise FormatError(f"{key} is not what the format holds", path=where,
+                              expected=f"{ndim} axes of {kinds} data (numpy kinds)",
+                              found=f"{a.ndim} axes of {a.dtype}")  # fmt: skip
+
+
+def _check_sizes(path: Path, where: str) -> None:
+    """What the archive's arrays would take, from the zip's own headers and each array's
+    ``.npy`` header, checked before anything is decompressed (:mod:`._budget`): a few MB of
+    compressed zeros unpack to gigabytes, and a header may claim a shape its data lacks."""
+    if not zipfile.is_zipfile(path):
+        return  # not an archive at all: the reader says so
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+            unpacked = sum(i.file_size for i in infos)
+            check_arrays(unpacked, path.stat().st_size,
+                         f"{len(infos)} arrays of {unpacked:,} bytes unpacked", where)  # fmt: skip
+            for info in infos:
+                if not info.filename.endswith(".npy"):
+                    continue
+                with zf.open(info) as fh:
+                    fmt = np.lib.format
+                    one = fmt.read_magic(fh) == (1, 0)  # type: ignore[no-untyped-call]
+                    header = fmt.read_array_header_1_0 if one else fmt.read_array_header_2_0
+                    shape, _, dtype = header(fh)  # type: ignore[no-untyped-call]
+                claimed = math.prod(shape) * dtype.itemsize
+                if claimed > info.file_size:
+                    raise FormatError(
+                        f"{info.filename[:-4]} claims more data than it holds", path=where,
+                        expected=f"at most {info.file_size:,} bytes",
+                        found=f"shape {shape} of {dtype}: {claimed:,} bytes",
+                    )  # fmt: skip
+    except FormatError:
+        raise
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as e:
+        raise FormatError(f"not a readable .npz ({e})", path=where) from e
+
+
 def read_npz(path: Path) -> Recording:
     """A recording written by :func:`write_npz` (or by anyone with the same arrays)."""
     where = str(path)
+    _check_sizes(path, where)
     try:
         # Opened here and closed here: numpy leaves its own file open when the zip is bad.
         with open(path, "rb") as fh:
@@ -134,6 +188,7 @@ def read_npz(path: Path) -> Recording:
     if missing:
         raise FormatError("arrays missing", path=where, expected=", ".join(_REQUIRED),
                           found=f"no {', '.join(missing)}")  # fmt: skip
+    _check_kinds(data, where)
     topo = _topology(str(data["topology"]), [str(s) for s in data["joints"]], where)
     times = np.asarray(data["times"], dtype=np.float64)
     n, j = times.shape[0] if times.ndim == 1 else -1, topo.n_joints

@@ -28,6 +28,7 @@ from ..model.frames import CAMERA
 from ..model.jit import COMPILED, Arr, jit
 from ..model.recording import Body, Recording, State
 from ..model.skeleton import KINECT_V2
+from ._budget import check_arrays
 from ._scan import NOT_INT, scan_numbers
 from ._text import (
     cut_short,
@@ -50,6 +51,9 @@ _INFO_INT = (True, True, True, True, True, True, False, False, True)  # after bo
 _MAX_BODIES = 64
 #: distinct body ids in one take (NTU takes have a handful)
 _MAX_BODY_IDS = 64
+#: bytes a body's arrays take per frame: positions, state, depth and colour pixels, orientation
+#: (float64 and int8 per joint), the body's info line and its presence
+_BODY_FRAME_BYTES = _J * (3 * 8 + 1 + 2 * 8 + 2 * 8 + 4 * 8) + 9 * 8 + 1
 
 
 class _Lines:
@@ -117,17 +121,26 @@ def _count(lines: _Lines, what: str, limit: int) -> int:
 
 class _Builder:
     """Bodies that grow with the frames actually read (never with what the header claims):
-    capacity doubles as needed, so memory is proportional to the data."""
+    capacity doubles as needed, and all of it stays within the file's allowance
+    (:mod:`._budget`)."""
 
-    def __init__(self, n_frames: int) -> None:
+    def __init__(self, n_frames: int, text: str, where: str) -> None:
         self.n = min(n_frames, 256)
         self.bodies: dict[str, Body] = {}
+        self.text_bytes, self.where = len(text), where
+        # The frames the take will have if the file holds what it says (a frame takes a line).
+        self.frames_bound = min(n_frames, text.count("\n") + 1)
+
+    def _check(self, n_bodies: int, n_frames: int) -> None:
+        check_arrays(n_bodies * n_frames * _BODY_FRAME_BYTES, self.text_bytes,
+                     f"{n_bodies} bodies over {n_frames:,} frames", self.where)  # fmt: skip
 
     def grow(self, frame: int) -> None:
         """Make room for ``frame`` in every body."""
         if frame < self.n:
             return
         new = max(2 * self.n, frame + 1)
+        self._check(len(self.bodies), new)
         for b in self.bodies.values():
             _resize(b, new)
         self.n = new
@@ -138,6 +151,7 @@ class _Builder:
             if len(self.bodies) >= _MAX_BODY_IDS:
                 raise FormatError(f"more than {_MAX_BODY_IDS} body ids in one take", path=where,
                                   line=line, frame=frame, found=f"body {body_id}")  # fmt: skip
+            self._check(len(self.bodies) + 1, max(self.n, self.frames_bound))
             b = Body.empty(body_id, self.n, _J)
             b.extras = {
                 "depth_xy": np.zeros((self.n, _J, 2)),
@@ -276,6 +290,8 @@ def _read_fast(text: str, where: str) -> Recording | None:
     rank[order] = np.arange(len(order))
     slot, ids = rank[slot], [str(int(uniq[o])) for o in order]
     nb = len(ids)
+    check_arrays(nb * n_frames * _BODY_FRAME_BYTES, len(text),
+                 f"{nb} bodies over {n_frames:,} frames", where)  # fmt: skip
     pos = np.full((nb, n_frames, _J, 3), np.nan)
     states = np.zeros((nb, n_frames, _J), dtype=np.int8)
     present = np.zeros((nb, n_frames), dtype=bool)
@@ -309,7 +325,7 @@ def _read_careful(text: str, where: str) -> Recording:
     if not text.strip():
         raise FormatError("empty file", path=where, expected="the frame count on line 1")
     n_frames = _count(lines, "frame count", 10_000_000)
-    build = _Builder(n_frames)
+    build = _Builder(n_frames, text, where)
     for f in range(n_frames):
         lines.frame = f
         lines.partial = lambda f=f: build.recording(f, where) if f else None  # type: ignore[misc]

@@ -34,6 +34,7 @@ from ..errors import FormatError, TruncatedFileError
 from ..model.frames import CAMERA
 from ..model.recording import PROVENANCE_WORDS, STATE_WORDS, Body, FloatArray, Provenance, Recording
 from ..model.skeleton import KINECT_V2, TOPOLOGIES, Topology
+from ._budget import check_arrays
 from ._text import (
     cut_short,
     fmt_float,
@@ -178,8 +179,10 @@ def _joint_entry(row: list[str], ln: int, frame: int, where: str) -> _Entry | No
     return (frame, body_id, joint, x, y, z, state, prov, ln)
 
 
-def _bodies(entries: _Entries, n: int, topo: Topology, where: str) -> list[Body]:
-    """The parsed rows as bodies of ``n`` frames (a joint given twice is an error)."""
+def _bodies(entries: _Entries, n: int, topo: Topology, where: str,
+            text_bytes: int) -> list[Body]:  # fmt: skip
+    """The parsed rows as bodies of ``n`` frames (a joint given twice is an error), within the
+    allowance of a file of ``text_bytes`` (:mod:`._budget`)."""
     to_topo = np.zeros(len(entries.joints), dtype=np.intp)
     for name, k in entries.joints.items():
         try:
@@ -203,6 +206,8 @@ def _bodies(entries: _Entries, n: int, topo: Topology, where: str) -> list[Body]
     xyz = np.frombuffer(entries.xyz, dtype=np.float64).reshape(-1, 3)
     state = np.frombuffer(entries.state, dtype=np.int8)
     prov = np.frombuffer(entries.prov, dtype=np.uint8)
+    check_arrays(len(entries.bodies) * n * (topo.n_joints * (3 * 8 + 2) + 1), text_bytes,
+                 f"{len(entries.bodies)} bodies over {n:,} frames", where)  # fmt: skip
     out = []
     for bid, i in entries.bodies.items():
         rows = body == i
@@ -248,7 +253,7 @@ def read_table(path: Path, text: str, topology: Topology | None = None) -> Recor
     return Recording(
         times=np.asarray(frames),
         topology=topo,
-        bodies=_bodies(entries, len(frames), topo, where),
+        bodies=_bodies(entries, len(frames), topo, where, len(text)),
         meta=recording_meta("skelfix-csv", where, CAMERA, None, True),
     )
 
