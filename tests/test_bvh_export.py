@@ -208,3 +208,54 @@ def _ntu(rec: skelfix.Recording, tmp_path: Path) -> Path:
     p = tmp_path / "in.skeleton"
     skelfix.write(rec, p)
     return p
+
+
+_LEGS = [KINECT_V2.index(f"{j}{s}") for s in ("Left", "Right")
+         for j in ("Hip", "Knee", "Ankle", "Foot")]  # fmt: skip
+
+
+def test_an_upper_body_take_is_written_with_its_legs_at_rest(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    """A partial body (no leg ever seen, as any upper-body capture) is written: its joints as
+    bvhio reads them where the camera saw them, the legs never seen in the rest pose below the
+    hips, and the log names them."""
+    obs, _ = observe(perform("arm-raise", seconds=6.0, seed=4), seed=4)
+    obs = skelfix.clean(obs)  # lengths held, as a BVH's OFFSETs are
+    b = obs.bodies[0]
+    b.positions[:, _LEGS] = np.nan
+    b.states[:, _LEGS] = 0
+    out = tmp_path / "upper.bvh"
+    with caplog.at_level("WARNING"):
+        skelfix.write(obs, out)
+    assert "8 joints never seen keep the rest pose: HipLeft, KneeLeft" in caplog.text
+    got = _bvhio_positions(out)
+    _, want = _expected(obs)
+    upper = [j for j in range(25) if j not in _LEGS]
+    held = _held(np.where(np.isfinite(want), want, 0.0))[:, upper]
+    err = np.linalg.norm(got[:, upper] - want[:, upper], axis=-1)
+    assert held.mean() > 0.2
+    assert err[held].max() < 0.001
+    y = got[..., 1]
+    for side in ("Left", "Right"):
+        hip, knee, foot = (KINECT_V2.index(f"{j}{side}") for j in ("Hip", "Knee", "Foot"))
+        assert (y[:, foot] < y[:, knee]).all()
+        assert (y[:, knee] < y[:, hip]).all()
+        assert 0.6 < np.median(y[:, hip] - y[:, foot]) < 1.1  # a leg's length, hanging
+
+
+def test_bvh_in_and_out_in_every_direction(tmp_path: Path) -> None:
+    """A BVH that skelfix wrote converts and cleans to BVH again (it was refused as not in the
+    camera's frame), and bvhio reads the copy's joints where it reads the original's."""
+    obs, _ = observe(perform("squat", seconds=3.0, seed=5), seed=5)
+    first = tmp_path / "first.bvh"
+    skelfix.write(skelfix.clean(obs), first)
+    for args in (["convert", str(first), str(tmp_path / "again.bvh")],
+                 ["clean", str(first), "-o", str(tmp_path / "cleaned.bvh")]):  # fmt: skip
+        assert main(args) == 0, args
+    again = _bvhio_positions(tmp_path / "again.bvh")
+    original = _bvhio_positions(first)
+    assert np.abs(again - original).max() < 1e-4
+    cleaned = _bvhio_positions(tmp_path / "cleaned.bvh")
+    assert cleaned.shape == original.shape
+    assert np.median(np.linalg.norm(cleaned - original, axis=-1)) < 0.02

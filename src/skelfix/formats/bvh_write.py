@@ -7,7 +7,9 @@ take's median bone lengths — which ``skelfix`` holds constant, so a reader tha
 or ignores non-root position channels (three.js's ``BVHLoader``, Blender, many others) gets
 the joints back. Units: metres (Blender's import at scale 1.0 gives real size); the **room
 frame** (:data:`skelfix.model.frames.ROOM`: floor at y = 0, +Y up, the person facing the camera
-along −Z), fitted by :func:`skelfix.scene.room.room_frame` for a camera-space recording.
+along −Z), fitted by :func:`skelfix.scene.room.room_frame` for a camera-space recording; a
+recording in a motion-capture frame (:data:`~skelfix.model.frames.WORLD`, +Y up: a BVH read
+back) is written in its own.
 
 Rotations: a joint with an avatar bone (:mod:`skelfix.scene.avatar`) takes that bone's
 rotation, which puts its main child exactly on the measured bone; a joint without one takes
@@ -31,6 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import FormatError
+from ..model.frames import WORLD
 from ..model.recording import Recording
 from ..model.skeleton import KINECT_V2
 from ..scene.avatar import BONES, bone_rotations, t_pose
@@ -52,21 +55,43 @@ _BONE_AT = {
 }
 
 
-def _fill(pos: FloatArray) -> tuple[FloatArray, int]:
+def _fill(pos: FloatArray) -> tuple[FloatArray, int, list[int]]:
+    """Every joint of every frame given a position: a joint missing in some frames holds its
+    nearest earlier one (its first, before it is first seen); a joint never seen in the take
+    keeps the rest pose (:func:`t_pose`, at the body's size) from a neighbour that has one.
+    Returns (positions, joint-frames held, joints never seen)."""
     out = pos.copy()
-    held = 0
-    for f in range(out.shape[0]):
-        bad = ~np.isfinite(out[f]).all(axis=-1)
-        if bad.any():
-            held += int(bad.sum())
-            if f == 0:
-                raise FormatError(
-                    "BVH needs every joint in the first frame",
-                    expected="25 joints with positions",
-                    found=f"{int(bad.sum())} missing",
-                )
-            out[f, bad] = out[f - 1, bad]
-    return out, held
+    n, n_joints = out.shape[:2]
+    finite = np.isfinite(out).all(axis=-1)
+    seen = finite.any(axis=0)
+    held = int((~finite[:, seen]).sum())
+    frames = np.arange(n)
+    for j in np.flatnonzero(seen):
+        last = np.maximum.accumulate(np.where(finite[:, j], frames, -1))
+        last[last < 0] = int(np.flatnonzero(finite[:, j])[0])
+        out[:, j] = out[last, j]
+    never = [int(j) for j in np.flatnonzero(~seen)]
+    if not seen.any():
+        raise FormatError("the body has no joint in any frame", expected="a joint with a position")
+    rest = t_pose()
+    parents = KINECT_V2.parents
+    ratios = [np.median(np.linalg.norm(out[:, j] - out[:, p], axis=-1))
+              / np.linalg.norm(rest[j] - rest[p])
+              for j, p in enumerate(parents) if p >= 0 and seen[j] and seen[p]]  # fmt: skip
+    scale = float(np.median(ratios)) if ratios else 1.0
+    pending = set(never)
+    while pending:
+        for j in sorted(pending):
+            p = parents[j]
+            placed = [c for c in range(n_joints) if parents[c] == j and c not in pending]
+            if p >= 0 and p not in pending:
+                out[:, j] = out[:, p] + (rest[j] - rest[p]) * scale
+            elif placed:
+                out[:, j] = out[:, placed[0]] - (rest[placed[0]] - rest[j]) * scale
+            else:
+                continue
+            pending.discard(j)
+    return out, held, never
 
 
 def _uniform(times: FloatArray, pos: FloatArray) -> tuple[float, FloatArray]:
@@ -175,14 +200,18 @@ def write_bvh(rec: Recording, out: TextIO) -> None:
     require_topology(rec, KINECT_V2, "BVH export")
     if not rec.bodies:
         raise FormatError("no body to write", expected="a recording with a body")
-    rec = room_frame(rec)
+    if rec.meta.get("frame") != WORLD:  # a motion-capture frame (a BVH read) is +Y up already
+        rec = room_frame(rec)
     body = rec.bodies[0]
     idx = np.flatnonzero(body.present)
     if idx.size == 0:
         raise FormatError("the body has no frame", expected="a body present in some frame")
-    pos, held = _fill(body.positions[idx])
+    pos, held, never = _fill(body.positions[idx])
     if held:
-        log.warning("BVH export: %d joint-frames had no position and hold their last one", held)
+        log.warning("BVH export: %d joint-frames had no position and hold their nearest one", held)
+    if never:
+        names = ", ".join(KINECT_V2.joints[j] for j in never)
+        log.warning("BVH export: %d joints never seen keep the rest pose: %s", len(never), names)
     dt, pos = _uniform(rec.times[idx], pos)
     rot = _rotations(pos)
     rest = t_pose()

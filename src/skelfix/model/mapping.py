@@ -207,6 +207,20 @@ def _mixed(rec: Recording, table: _MIX) -> Recording:
     return Recording(times=rec.times.copy(), topology=KINECT_V2, bodies=bodies, meta=meta)
 
 
+def _by_name(rec: Recording) -> Recording:
+    """The Kinect v2 joints of a skeleton that has them all by name (and more, such as the end
+    sites of a BVH), each with its own states and provenance."""
+    pick = np.array([rec.topology.index(name) for name in KINECT_V2.joints])
+    bodies = []
+    for b in rec.bodies:
+        out = Body(b.id, b.positions[:, pick].copy(), b.states[:, pick].copy(), b.present.copy(),
+                   None if b.provenance is None else b.provenance[:, pick].copy())  # fmt: skip
+        bodies.append(out)
+    meta = dict(rec.meta, mapped_from=f"{rec.topology.name} (Kinect v2 joint names)")
+    meta.pop("bvh_joints", None)
+    return Recording(times=rec.times.copy(), topology=KINECT_V2, bodies=bodies, meta=meta)
+
+
 def to_kinect_v2(rec: Recording) -> Recording:
     """A recording mapped onto Kinect v2 joints (identity for Kinect v2 input).
 
@@ -219,6 +233,8 @@ def to_kinect_v2(rec: Recording) -> Recording:
         return rec
     if rec.topology.name in _CAMERA_MAPS:
         return _mixed(rec, _CAMERA_MAPS[rec.topology.name])
+    if set(rec.topology.joints) >= set(KINECT_V2.joints):
+        return _by_name(rec)  # a Kinect v2 skeleton with more joints (a BVH skelfix wrote)
     family = bvh_family(rec.topology.joints)
     if family is None:
         raise RecordingError(
