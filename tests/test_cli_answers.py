@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import re
 import socket
 import stat
 import threading
@@ -504,3 +505,54 @@ def test_serve_record_never_replaces_an_earlier_recording(
     assert "take.raw.csv exists: --record would replace it" in line
     assert line.endswith("(--record)")
     assert earlier.read_text() == "yesterday's take\n"
+
+
+def test_convert_says_the_frames_the_file_holds(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """A body present in a quarter of a take, kept with --body and written as BVH: the line
+    gives the frames of the file (its 'Frames:' line), not the take's (343 against 86 before)."""
+    rec = waving(seconds=4.0, seed=2)
+    other = rec.bodies[0].take(slice(None))
+    other.id = "guest"
+    other.present[rec.n_frames // 4 :] = False
+    other.positions[rec.n_frames // 4 :] = np.nan
+    rec.bodies.append(other)
+    src = tmp_path / "two.csv"
+    skelfix.write(rec, src)
+    out = tmp_path / "guest.bvh"
+    assert main(["convert", str(src), str(out), "--body", "guest"]) == 0
+    said = capsys.readouterr().out
+    frames = int(re.search(r"Frames:\s*(\d+)", out.read_text()).group(1))  # type: ignore[union-attr]
+    assert frames == rec.n_frames // 4
+    assert f"(bvh, {frames} frames, 1 body" in said
+
+
+def test_calibrate_without_real_files_says_so(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    assert main(["calibrate", "--data", str(tmp_path)]) == 0
+    out, err = capsys.readouterr()
+    assert f"no real Kinect v2 recordings under {tmp_path}" in err
+    assert "simulated" in out
+
+
+def test_the_first_run_says_it_is_compiling(tmp_path: Path, take: Path) -> None:
+    """A first run (numba's cache empty: here a cache folder of its own) says in one line that
+    it compiles, before the work; a run that loads the cache says nothing of it."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    env.pop("SKELFIX_NO_JIT", None)
+    said = []
+    for k in range(2):
+        out = tmp_path / f"out{k}.csv"
+        cmd = [sys.executable, "-m", "skelfix", "clean", str(take), "-o", str(out), "--method",
+               "lerp"]  # fmt: skip
+        done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        said.append(done.stderr)
+    line = "skelfix: compiling the kernels, first run only"
+    assert said[0].startswith(line), said[0]
+    assert "compiling" not in said[1], said[1]

@@ -44,13 +44,16 @@ def test_a_foreign_page_cannot_use_the_websockets_and_rebinding_is_refused() -> 
         assert asyncio.run(_ws(f"ws://127.0.0.1:{port}/ws", None)) == 101  # not a browser
         assert asyncio.run(_ws(f"ws://127.0.0.1:{port}/ws", "http://evil.example")) == 403
         assert asyncio.run(_ws(f"ws://127.0.0.1:{port}/ingest", "http://evil.example")) == 403
+        # A port out of range or not a number is a foreign origin, not an HTTP 500.
+        assert asyncio.run(_ws(f"ws://127.0.0.1:{port}/ws", "http://127.0.0.1:99999")) == 403
+        assert asyncio.run(_ws(f"ws://127.0.0.1:{port}/ws", "http://127.0.0.1:x")) == 403
         req = urllib.request.Request(base + "/config", headers={"Host": f"evil.example:{port}"})
         with pytest.raises(urllib.error.HTTPError) as e:
             urllib.request.urlopen(req, timeout=5)
         assert e.value.code == 421
         e.value.close()
         drops = get_json(base + "/metrics")["drops"]
-    assert drops["foreign_origin"] == 2
+    assert drops["foreign_origin"] == 4
     assert drops["foreign_host"] == 1
 
 

@@ -13,7 +13,15 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, FormatError, UnknownFormatError
-from ..formats import FORMATS, detect_format, for_output, read, write, write_atomically
+from ..formats import (
+    FORMATS,
+    detect_format,
+    for_output,
+    frames_written,
+    read,
+    write,
+    write_atomically,
+)
 from ..formats._text import read_text
 from ..formats.kinect_v1 import read_utkinect_labels
 from ..methods import METHODS, parse_method
@@ -195,7 +203,7 @@ def _cmd_convert(args: argparse.Namespace) -> int:
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
     rec, note = for_output(rec, args.output, args.to, args.body, args.kinect_v2)
     fmt = write(rec, args.output, args.to)
-    print(f"wrote {args.output} ({fmt}, {rec.n_frames} frames, {len(rec.bodies)} "
+    print(f"wrote {args.output} ({fmt}, {frames_written(rec, fmt)} frames, {len(rec.bodies)} "
           f"{'body' if len(rec.bodies) == 1 else 'bodies'}{note})")  # fmt: skip
     return 0
 
@@ -258,7 +266,8 @@ def _cmd_clean(args: argparse.Namespace) -> int:
     out, note = for_output(out, args.output, args.to, None, False)
     fmt = write(out, args.output, args.to)
     rate = f", {args.rate:g} Hz" if args.rate else ""
-    print(f"wrote {args.output} ({fmt}, {args.method}{rate}, {out.n_frames} frames{note})")
+    frames = frames_written(out, fmt)
+    print(f"wrote {args.output} ({fmt}, {args.method}{rate}, {frames} frames{note})")
     return 0
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from ..bench.cases import cmu_ground_truth
@@ -132,7 +133,13 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     from ..bench.cases import real_recordings, sim_cases
     from ..synth.calibration import calibration_table
 
-    real = real_recordings(_data_dir(args.data))
+    data = _data_dir(args.data)
+    real = real_recordings(data)
+    if not real:
+        where = f"under {data}" if data is not None else f"({DEFAULT_DATA} does not exist)"
+        note = (f"skelfix: note: no real Kinect v2 recordings {where}: the table shows the "
+                "simulated camera alone, with nothing to compare it with; give --data")  # fmt: skip
+        print(note, file=sys.stderr)
     sims = [(c.name, c.observation) for c in sim_cases(None, quick=False) if c.name.endswith("/s0")]
     print(calibration_table(real, sims))
     return 0

@@ -37,7 +37,7 @@ from ..model.recording import Recording
 from ..model.skeleton import KINECT_V2, TOPOLOGIES, Topology
 from ._text import read_text, suffix
 from .bvh import read_bvh
-from .bvh_write import write_bvh
+from .bvh_write import bvh_frames, write_bvh
 from .kinect_csv import read_kinect_csv, write_kinect_csv
 from .kinect_v1 import read_msr_action3d, read_utkinect
 from .npz import read_npz, write_npz
@@ -46,8 +46,8 @@ from .table import HEADER, read_table, write_table
 from .uiprmd import read_uiprmd_kinect, read_uiprmd_vicon
 
 __all__ = [
-    "FORMATS", "Format", "ReadOptions", "detect_format", "for_output", "read", "write",
-    "write_atomically",
+    "FORMATS", "Format", "ReadOptions", "detect_format", "for_output", "frames_written", "read",
+    "write", "write_atomically",
 ]  # fmt: skip
 
 log = logging.getLogger(__name__)
@@ -281,6 +281,12 @@ def write(rec: Recording, path: str | os.PathLike[str], fmt: str | None = None) 
         data = buf.getvalue().encode("utf-8")
     write_atomically(p, data)
     return spec.name
+
+
+def frames_written(rec: Recording, fmt: str) -> int:
+    """The frames a file of ``fmt`` holds for ``rec``: a BVH its one body's, from its first
+    frame to its last on a uniform grid; every other format every frame."""
+    return bvh_frames(rec) if fmt == "bvh" else rec.n_frames
 
 
 def write_atomically(path: str | os.PathLike[str], data: bytes) -> None:

@@ -40,7 +40,7 @@ from ..scene.avatar import BONES, bone_rotations, t_pose
 from ..scene.room import room_frame
 from ._text import require_topology
 
-__all__ = ["LINK_SUFFIX", "write_bvh"]
+__all__ = ["LINK_SUFFIX", "bvh_frames", "write_bvh"]
 
 log = logging.getLogger(__name__)
 FloatArray = npt.NDArray[np.float64]
@@ -94,12 +94,26 @@ def _fill(pos: FloatArray) -> tuple[FloatArray, int, list[int]]:
     return out, held, never
 
 
+def _grid(times: FloatArray) -> tuple[float, int]:
+    """(frame time, frames) of the uniform grid from the first to the last of ``times``."""
+    if len(times) < 2:
+        return 1 / 30, len(times)
+    dt = float(np.median(np.diff(times)))
+    return dt, int(np.floor((times[-1] - times[0]) / dt + 0.5)) + 1
+
+
+def bvh_frames(rec: Recording) -> int:
+    """The frames :func:`write_bvh` writes for ``rec``: its first body's, on the grid."""
+    if not rec.bodies:
+        return 0
+    return _grid(rec.times[rec.bodies[0].present])[1]
+
+
 def _uniform(times: FloatArray, pos: FloatArray) -> tuple[float, FloatArray]:
     """(frame time, positions on the uniform grid from the first to the last frame)."""
     if len(times) < 2:
         return 1 / 30, pos
-    dt = float(np.median(np.diff(times)))
-    n = int(np.floor((times[-1] - times[0]) / dt + 0.5)) + 1
+    dt, n = _grid(times)
     grid = times[0] + np.arange(n) * dt
     k = np.clip(np.searchsorted(times, grid, side="right") - 1, 0, len(times) - 2)
     w = np.clip((grid - times[k]) / (times[k + 1] - times[k]), 0.0, 1.0)[:, None, None]

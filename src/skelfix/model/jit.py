@@ -9,7 +9,9 @@ implementation to keep in step.
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar, cast
@@ -68,10 +70,39 @@ def drop_stale_caches(root: Path) -> bool:
     return True
 
 
+def _say_when_compiling() -> None:
+    """One line, the first time in a process that numba compiles one of skelfix's functions
+    (a cache miss: the first run after an install or an edit), so that a minute of compiling is
+    not a minute of silence. Loading from the cache says nothing."""
+    from numba.core import event
+
+    class _Once(event.Listener):
+        said = False
+
+        def on_start(self, ev: event.Event) -> None:
+            fn = getattr(ev.data.get("dispatcher"), "py_func", None)
+            if self.said or not getattr(fn, "__module__", "").startswith("skelfix"):
+                return
+            self.said = True
+            line = ("compiling the kernels, first run only (up to a minute; later runs load "
+                    "them from numba's cache)")  # fmt: skip
+            log = logging.getLogger("skelfix")
+            if log.hasHandlers():
+                log.info(line)
+            else:  # at import, before the command line (or the host) has set up logging
+                print(f"skelfix: {line}", file=sys.stderr, flush=True)
+
+        def on_end(self, ev: event.Event) -> None:
+            pass
+
+    event.register("numba:compile", _Once())  # type: ignore[no-untyped-call]
+
+
 if COMPILED:
     import numba
 
     drop_stale_caches(Path(__file__).resolve().parents[1])
+    _say_when_compiling()
 
     def jit(fn: F) -> F:
         """Compile ``fn`` with numba (cached on disk, releasing the GIL)."""

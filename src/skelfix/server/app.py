@@ -126,9 +126,11 @@ def _origin_allowed(origin: str, request: web.Request, opts: ServeOptions) -> bo
     o = urlparse(origin)
     scheme = "https" if opts.https else "http"
     default = 443 if o.scheme == "https" else 80
-    return o.scheme == scheme and f"{o.hostname}:{o.port or default}" == (
-        f"{_hostname(request.host)}:{opts.port}"
-    )
+    try:
+        port = o.port or default
+    except ValueError:  # a port out of range or not a number: no page of this server
+        return False
+    return o.scheme == scheme and f"{o.hostname}:{port}" == f"{_hostname(request.host)}:{opts.port}"
 
 
 def _hostname(host_header: str) -> str:
