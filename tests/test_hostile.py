@@ -419,3 +419,58 @@ def test_one_peer_reopening_connections_fast_is_refused_and_others_are_served() 
                 s.close()
     assert health["status"] == "ok"
     assert metrics["connections"]["peer_rate"] >= 100
+
+
+def test_a_flood_of_new_ids_holds_a_bounded_number_and_spares_a_real_bridge() -> None:
+    """The last round's attack: 278 datagrams a second, each with 6 new ids, from one sender,
+    while a bridge sends one person at 30 Hz from another. A source holds at most
+    LivePipeline.max_bodies (the oldest let go and counted), so the bridge keeps its rate and
+    /health answers (before: the bridge fell from 29.4 to 3.3 fps, /health took 528 ms, and
+    7,446 bodies stayed held)."""
+    import threading
+
+    from skelfix.pipeline.live import MAX_LIVE_BODIES
+
+    udp = free_port(socket.SOCK_DGRAM)
+    with (
+        running_server("--no-source", "--listen", f"udp://127.0.0.1:{udp}") as (base, _),
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as flood,
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as bridge,
+    ):
+        stop = threading.Event()
+
+        def send_flood() -> None:
+            k = 0
+            while not stop.is_set():
+                bodies = [{"id": f"ghost{k}-{i}", "joints": _joints(0.3 * i)} for i in range(6)]
+                msg = {"v": 1, "t": k / 278, "bodies": bodies}
+                flood.sendto(json.dumps(msg).encode(), ("127.0.0.1", udp))
+                k += 1
+                time.sleep(1 / 278)
+
+        thread = threading.Thread(target=send_flood, daemon=True)
+        thread.start()
+        held, health_ms = [], []
+        try:
+            start = time.monotonic()
+            for k in range(6 * 30):  # six seconds of the bridge
+                msg = {"v": 1, "t": k / 30, "bodies": [{"id": "person", "joints": _joints()}]}
+                bridge.sendto(json.dumps(msg).encode(), ("127.0.0.1", udp))
+                if k % 30 == 29:
+                    t0 = time.perf_counter()
+                    metrics = get_json(base + "/metrics")
+                    health_ms.append((time.perf_counter() - t0) * 1000)
+                    held.append(metrics["bodies_tracked"])
+                time.sleep(max(0.0, start + (k + 1) / 30 - time.monotonic()))
+            metrics = get_json(base + "/metrics")
+            port = bridge.getsockname()[1]
+        finally:
+            stop.set()
+            thread.join()
+    rate = metrics["sources"][f"udp 127.0.0.1:{port}"]["rate_hz"]
+    print(f"bridge {rate:.1f} Hz, bodies held {held}, /metrics {max(health_ms):.0f} ms at most, "
+          f"evicted {metrics['bodies_evicted']}")  # fmt: skip
+    assert max(held) <= MAX_LIVE_BODIES + 1
+    assert metrics["bodies_evicted"] > 1000
+    assert rate > 25
+    assert max(health_ms) < 250

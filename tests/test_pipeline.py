@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from skelfix.errors import RecordingError
 from skelfix.methods import METHODS, make_method, parse_method
 from skelfix.model.recording import Body, Provenance, Recording
 from skelfix.model.skeleton import KINECT_V2
@@ -145,3 +146,22 @@ def test_clean_reports_progress_on_every_frame() -> None:
     np.testing.assert_array_equal(
         out.bodies[0].positions, clean(rec, "skelfix").bodies[0].positions
     )
+
+
+def test_a_live_pipeline_holds_at_most_max_bodies() -> None:
+    """New ids without end: the body seen longest ago is let go for each new one beyond
+    max_bodies (counted), never one of the frame's own; more in one frame is an error."""
+    rec = waving(seconds=1.0, seed=5)
+    pos, states = rec.bodies[0].positions[0], rec.bodies[0].states[0]
+    live = LivePipeline("skelfix", max_bodies=3)
+    for k in range(10):
+        out = live.process(
+            k / 30, {"keeps": BodyFrame(pos, states), f"new{k}": BodyFrame(pos, states)}
+        )
+        assert set(out) == {"keeps", f"new{k}"}
+        assert len(live.bodies) <= 3
+        assert "keeps" in live.bodies
+    assert live.evicted == 8  # new0 to new7
+    assert set(live.bodies) == {"keeps", "new8", "new9"}
+    with pytest.raises(RecordingError, match="4 bodies in one frame: at most 3"):
+        live.process(1.0, {str(k): BodyFrame(pos, states) for k in range(4)})

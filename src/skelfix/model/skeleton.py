@@ -56,6 +56,8 @@ class Topology:
     mirror_pairs: tuple[tuple[str, str], ...] = ()
     description: str = ""
     _index: dict[str, int] = field(init=False, repr=False, compare=False)
+    _children: tuple[tuple[int, ...], ...] = field(init=False, repr=False, compare=False)
+    _order: tuple[int, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if len(self.joints) != len(self.parents):
@@ -69,6 +71,18 @@ class Topology:
         for i, p in enumerate(self.parents):
             if p < -1 or p >= len(self.joints) or p == i:
                 raise ConfigError(f"topology {self.name}: joint {self.joints[i]} has parent {p}")
+        # The tree's tables, made once (a new body's method asks for them hundreds of times).
+        kids: list[list[int]] = [[] for _ in self.joints]
+        for j, p in enumerate(self.parents):
+            if p >= 0:
+                kids[p].append(j)
+        object.__setattr__(self, "_children", tuple(tuple(k) for k in kids))
+        order = [j for j, p in enumerate(self.parents) if p == -1]
+        k = 0
+        while k < len(order):
+            order.extend(kids[order[k]])
+            k += 1
+        object.__setattr__(self, "_order", tuple(order))
         for left, right in self.mirror_pairs:
             if left not in index or right not in index:
                 raise ConfigError(f"topology {self.name}: mirror pair {left}/{right} unknown")
@@ -112,16 +126,13 @@ class Topology:
             raise UnknownNameError(f"topology {self.name} has no joint {joint!r}") from None
 
     def children(self, joint: int) -> tuple[int, ...]:
-        return tuple(j for j, p in enumerate(self.parents) if p == joint)
+        if 0 <= joint < len(self._children):
+            return self._children[joint]
+        return tuple(j for j, p in enumerate(self.parents) if p == joint)  # -1: the roots
 
     def order(self) -> tuple[int, ...]:
         """Joint indices with every parent before its children (breadth-first from roots)."""
-        out: list[int] = [j for j, p in enumerate(self.parents) if p == -1]
-        k = 0
-        while k < len(out):
-            out.extend(self.children(out[k]))
-            k += 1
-        return tuple(out)
+        return self._order
 
     def mirror(self) -> tuple[int, ...]:
         """For each joint, the index of its left/right twin (itself when on the midline)."""

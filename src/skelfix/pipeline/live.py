@@ -32,6 +32,9 @@ from ..model.skeleton import KINECT_V2, TOPOLOGIES, Topology, topology_by_name
 __all__ = ["BodyFrame", "LivePipeline", "clean", "clean_many"]
 
 DROP_AFTER_S = 1.0
+#: bodies one live pipeline holds at most: a Kinect tracks 6, and a person who leaves and comes
+#: back within :data:`DROP_AFTER_S` has a new id while the old is still held
+MAX_LIVE_BODIES = 12
 
 
 @dataclass
@@ -75,13 +78,18 @@ class LivePipeline:
 
     ``topology`` is a :class:`~skelfix.model.skeleton.Topology` or its name (``"kinect_v2"``);
     a body not seen for ``drop_after_s`` seconds is forgotten and starts afresh when it comes back.
+    At most ``max_bodies`` are held: a new one beyond them lets go of the one seen longest ago
+    (counted in ``evicted``), so a sender that makes up ids without end holds no more.
     """
 
     method: str = "skelfix"
     topology: Topology | str = KINECT_V2
     drop_after_s: float = DROP_AFTER_S
+    max_bodies: int = MAX_LIVE_BODIES
     bodies: dict[str, _Live] = field(default_factory=dict)
     last_t: float | None = None
+    #: bodies let go to make room for new ones (:attr:`max_bodies`)
+    evicted: int = 0
 
     def __post_init__(self) -> None:
         if isinstance(self.topology, str):
@@ -90,6 +98,8 @@ class LivePipeline:
         make_method(self.method, self._topology)  # fail now on a bad spec
         if not self.drop_after_s > 0:
             raise ConfigError(f"drop_after_s must be positive, got {self.drop_after_s}")
+        if self.max_bodies < 1:
+            raise ConfigError(f"max_bodies must be 1 or more, got {self.max_bodies}")
 
     def push(self, t: float, bodies: Mapping[str, BodyInput]) -> dict[str, BodyFrame]:
         """One camera frame at ``t`` s (non-decreasing): per body id its positions ``(J, 3)`` m
@@ -123,16 +133,27 @@ class LivePipeline:
                     f"body {bid}: expected positions ({j}, 3) and states ({j},) for "
                     f"{topo.name}, got {np.shape(bf.positions)} and {np.shape(bf.states)}"
                 )
+        if len(frame) > self.max_bodies:
+            raise RecordingError(f"{len(frame)} bodies in one frame: at most {self.max_bodies}")
         out: dict[str, BodyFrame] = {}
         tt = np.array([t], dtype=np.float64)
         for bid, bf in frame.items():
             live = self.bodies.get(bid)
             if live is None:
+                self._make_room(frame)
                 live = self.bodies[bid] = _Live(make_method(self.method, topo), t)
             pos, prov = live.stage.step(tt, bf.positions[None], bf.states[None])
             live.last_seen = t
             out[bid] = BodyFrame(pos[0], bf.states.copy(), prov[0])
         return out
+
+    def _make_room(self, frame: Mapping[str, BodyFrame]) -> None:
+        """Room for one more body: the one not in ``frame`` seen longest ago let go."""
+        while len(self.bodies) >= self.max_bodies:
+            oldest = min((b for b in self.bodies if b not in frame),
+                         key=lambda b: self.bodies[b].last_seen)  # fmt: skip
+            del self.bodies[oldest]
+            self.evicted += 1
 
     def motion(self) -> dict[str, tuple[int, FloatArray]]:
         """Every live body's motion model and velocities ``(J, 3)`` m/s after the last frame

@@ -150,6 +150,8 @@ class Hub:
         self.out_times: deque[float] = deque(maxlen=120)
         self.recorder = Recorder(self.record) if self.record else None
         self.bodies_seen = 0
+        #: bodies a source's pipeline let go to make room (LivePipeline.max_bodies)
+        self.bodies_evicted = 0
         #: local cameras by source name: their CameraStats (rate, drops, latency)
         self.cameras: dict[str, Any] = {}
         #: NATS publishers (serve --nats): every frame's binary message, offered
@@ -404,7 +406,9 @@ class Hub:
         self.in_times.append(time.monotonic())
         frame = {bid: BodyFrame(p, s) for bid, p, s in ((k, v[0], v[1]) for k, v in bodies.items())}
         t0 = time.perf_counter()
+        evicted = src.pipeline.evicted
         cleaned = src.pipeline.process(t, frame)
+        self.bodies_evicted += src.pipeline.evicted - evicted
         t1 = time.perf_counter()
         if frame:
             self.last_bodies_in = time.monotonic()
@@ -565,7 +569,8 @@ class Hub:
             "drops_total": sum(self.drops.values()), "errors": self.errors,
             "floor_hints_refused": self.hints_refused,
             "clients": len(self.clients), "bodies_tracked": self.bodies_tracked,
-            "bodies_seen": self.bodies_seen, "method": self.method,
+            "bodies_seen": self.bodies_seen, "bodies_evicted": self.bodies_evicted,
+            "method": self.method,
             "latency_ms": p50_p99(self.latency_ms),
             "stage_ms": {k: p50_p99(v) for k, v in self.stage_ms.items()},
             "skipped_for_slow_clients": sum(c.skipped for c in self.clients),
