@@ -117,6 +117,13 @@ CASES = [
     (["info", "{noext}"], 2, r"name it, one of .* \(--from; info: --format\)"),
     (["send", "{take}", "--to", "udp://127.0.0.1:{closed}", "--speed", "0"], 0,
      r"sent \d+ frames .*UDP cannot confirm that anything received them"),
+    (["clean", "{take}", "-o", "{out}", "--method", "skelfix:length_prior=1,length_prior=0"], 2,
+     r"method skelfix: length_prior is given twice in 'skelfix:length_prior=1,length_prior=0'"),
+    (["clean", "{take}", "-o", "{out}", "--method", "skelfix:=1"], 2,
+     r"method skelfix: a value without a setting's name: '=1'"),
+    (["clean", "{take}", "-o", "{out}", "--method", "skelfix:noise_tracked=0.01,,"], 2,
+     r"method skelfix: an empty setting in"),
+    (["convert", "{one}", "{out}"], 0, r"wrote .*\(skelfix-csv, 1 frame, 1 body\)"),
 ]  # fmt: skip
 
 
@@ -138,9 +145,11 @@ def test_answers(
 ) -> None:
     noext = tmp_path / "mystery"
     noext.write_text("hello\n")
+    one = tmp_path / "one.skeleton"
+    skelfix.write(skelfix.read(take).take(slice(0, 1)), one)
     fill = {"take": str(take), "two": str(two_bodies), "out": str(tmp_path / "o.csv"),
             "png": str(tmp_path / "f.png"), "bvh": str(tmp_path / "o.bvh"),
-            "noext": str(noext), "closed": str(_closed_udp_port())}  # fmt: skip
+            "noext": str(noext), "closed": str(_closed_udp_port()), "one": str(one)}  # fmt: skip
     args = [a.format(**fill) for a in argv]
     got_code, got_line = _one_line(capsys, args)
     assert got_code == code, got_line

@@ -218,3 +218,10 @@ def pose_settings(args: argparse.Namespace) -> Any:
         tracked_visibility=args.tracked_visibility,
         inferred_visibility=args.inferred_visibility,
     )
+
+
+def counted(n: int, word: str) -> str:
+    """``n`` and ``word``, plural unless ``n`` is 1: ``1 frame``, ``2 frames``, ``0 bodies``."""
+    if n == 1:
+        return f"1 {word}"
+    return f"{n} {word[:-1] + 'ies' if word.endswith('y') else word + 's'}"

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import ConfigError
-from ._common import Subparsers, add_pose_args, need, pose_settings, seconds
+from ._common import Subparsers, add_pose_args, counted, need, pose_settings, seconds
 
 __all__ = ["COMMANDS"]
 
@@ -66,7 +66,7 @@ def _cmd_capture(args: argparse.Namespace) -> int:
         sys.stderr.write("\n")
     found = int(rec.bodies[0].present.sum())
     took = time.monotonic() - t0
-    line = f"{rec.n_frames} frames in {took:.1f} s, a body in {found}"
+    line = f"{counted(rec.n_frames, 'frame')} in {took:.1f} s, a body in {found}"
     if args.output:
         fmt = write(rec, args.output)
         line += f"; wrote {args.output} ({fmt})"

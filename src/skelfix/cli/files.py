@@ -29,7 +29,7 @@ from ..model.metrics import bone_length_cv, state_shares
 from ..model.recording import Recording
 from ..pipeline import clean, clean_many
 from ..synth.waving import waving
-from ._common import Subparsers, add_read_args, need, rate_hz, read_options, seconds
+from ._common import Subparsers, add_read_args, counted, need, rate_hz, read_options, seconds
 
 __all__ = ["COMMANDS", "info_dict"]
 
@@ -203,8 +203,8 @@ def _cmd_convert(args: argparse.Namespace) -> int:
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
     rec, note = for_output(rec, args.output, args.to, args.body, args.kinect_v2)
     fmt = write(rec, args.output, args.to)
-    print(f"wrote {args.output} ({fmt}, {frames_written(rec, fmt)} frames, {len(rec.bodies)} "
-          f"{'body' if len(rec.bodies) == 1 else 'bodies'}{note})")  # fmt: skip
+    print(f"wrote {args.output} ({fmt}, {counted(frames_written(rec, fmt), 'frame')}, "
+          f"{counted(len(rec.bodies), 'body')}{note})")  # fmt: skip
     return 0
 
 
@@ -267,7 +267,7 @@ def _cmd_clean(args: argparse.Namespace) -> int:
     fmt = write(out, args.output, args.to)
     rate = f", {args.rate:g} Hz" if args.rate else ""
     frames = frames_written(out, fmt)
-    print(f"wrote {args.output} ({fmt}, {args.method}{rate}, {frames} frames{note})")
+    print(f"wrote {args.output} ({fmt}, {args.method}{rate}, {counted(frames, 'frame')}{note})")
     return 0
 
 
@@ -453,7 +453,7 @@ def add_example(sub: Subparsers) -> None:
 def _cmd_example(args: argparse.Namespace) -> int:
     rec = waving(seconds=args.seconds, seed=args.seed)
     fmt = write(rec, args.output, args.to)
-    print(f"wrote {args.output} ({fmt}, {rec.n_frames} frames)")
+    print(f"wrote {args.output} ({fmt}, {counted(rec.n_frames, 'frame')})")
     return 0
 
 

@@ -15,6 +15,7 @@ from ._common import (
     Subparsers,
     add_floor_args,
     add_pose_args,
+    counted,
     duration,
     floor_options,
     megabytes,
@@ -298,7 +299,7 @@ def _cmd_send(args: argparse.Namespace) -> int:
 
         bridge = kinect2.run_bridge if args.bridge == "kinect2" else azure.run_bridge
         n = bridge(args.to, seconds=args.seconds)
-        print(f"sent {n} frames from the {args.bridge} camera to {args.to}")
+        print(f"sent {counted(n, 'frame')} from the {args.bridge} camera to {args.to}")
         return 0
     if args.file is None:
         raise ConfigError("send needs a recording FILE, or --from kinect2|azure")
@@ -307,9 +308,10 @@ def _cmd_send(args: argparse.Namespace) -> int:
         need("aiohttp", "server", "skelfix send over a WebSocket")
     n = send(Path(args.file), args.to, speed=args.speed, loop=args.loop)
     if udp:
-        print(f"sent {n} frames to {args.to} (UDP cannot confirm that anything received them)")
+        print(f"sent {counted(n, 'frame')} to {args.to} (UDP cannot confirm that anything "
+              "received them)")  # fmt: skip
     else:
-        print(f"sent {n} frames to {args.to}")
+        print(f"sent {counted(n, 'frame')} to {args.to}")
     return 0
 
 
@@ -347,8 +349,8 @@ def _cmd_stream(args: argparse.Namespace) -> int:
     sent = sum(s.udp.sent for s in sinks)
     if n and not sent:
         raise OSError(f"streamed {n} frames but no datagram could be sent (see the warnings)")
-    print(f"streamed {n} frames ({sent} datagrams, the largest {largest} bytes; UDP cannot "
-          "confirm that anything received them)")  # fmt: skip
+    print(f"streamed {counted(n, 'frame')} ({sent} datagrams, the largest {largest} bytes; "
+          "UDP cannot confirm that anything received them)")  # fmt: skip
     return 0
 
 

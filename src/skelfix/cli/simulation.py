@@ -12,7 +12,7 @@ from ..formats import write
 from ..methods import parse_method
 from ..synth.performer import MOTIONS, TUNING_MOTIONS, Proportions, perform
 from ..synth.simulator import CAMERAS, Camera, observe
-from ._common import DEFAULT_DATA, Subparsers, person_height, seconds
+from ._common import DEFAULT_DATA, Subparsers, counted, person_height, seconds
 
 __all__ = ["COMMANDS"]
 
@@ -77,7 +77,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     truth_path = out.with_name(f"{out.stem}.truth{out.suffix}")
     fmt = write(obs, out, args.to)
     write(truth, truth_path, args.to)
-    print(f"wrote {out} ({fmt}, {obs.n_frames} frames) and its ground truth {truth_path}")
+    print(
+        f"wrote {out} ({fmt}, {counted(obs.n_frames, 'frame')}) and its ground truth {truth_path}"
+    )
     return 0
 
 

@@ -210,10 +210,21 @@ def parse_method(spec: str) -> tuple[MethodSpec, dict[str, Any]]:
     kw: dict[str, Any] = {}
     if m.presets:
         kw.update(m.presets.get("default", {}))
-    for part in filter(None, (a.strip() for a in args.split(","))):
+    given: set[str] = set()
+    parts = [a.strip() for a in args.split(",")] if args.strip() else []
+    if "" in parts:
+        raise MethodError(f"method {name}: an empty setting in {spec!r} (settings are "
+                          "key=value or a preset, separated by single commas)")  # fmt: skip
+    for part in parts:
         if "=" in part:
             key, _, val = part.partition("=")
-            kw[key.strip()] = _value(val.strip())
+            key = key.strip()
+            if not key:
+                raise MethodError(f"method {name}: a value without a setting's name: {part!r}")
+            if key in given:
+                raise MethodError(f"method {name}: {key} is given twice in {spec!r}")
+            given.add(key)
+            kw[key] = _value(val.strip())
         elif part in m.presets:
             kw.update(m.presets[part])
         else:
