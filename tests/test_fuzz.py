@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 import skelfix
 from skelfix.cli import main
 from skelfix.errors import FormatError, SkelfixError, TruncatedFileError
+from skelfix.synth.waving import waving
 
 from .conftest import as_params, path_id, shared_files
 from .samples import make_samples
@@ -178,11 +179,24 @@ def test_real_files_cut_in_half_fail_cleanly_in_the_cli(
     assert main(["info", str(cut), "--partial"]) == 0
 
 
+def _take(folder: Path) -> Path:
+    p = folder / "take.csv"
+    skelfix.write(waving(seconds=1.0, seed=1), p)
+    return p
+
+
 def test_cli_reports_missing_and_binary_files(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     assert main(["info", str(tmp_path / "nope.skeleton")]) == 2
-    assert "No such file" in capsys.readouterr().err
+    assert (
+        capsys.readouterr().err
+        == f"skelfix: error: {tmp_path / 'nope.skeleton'}: no such file or directory\n"
+    )
+    assert main(["info", str(tmp_path)]) == 2  # the system's errors in words, not [Errno 21]
+    assert capsys.readouterr().err == f"skelfix: error: {tmp_path}: is a directory\n"
+    assert main(["convert", str(_take(tmp_path)), "/proc/x.csv"]) == 2  # not the temporary file
+    assert capsys.readouterr().err.startswith("skelfix: error: /proc/x.csv: cannot write here")
     blob = tmp_path / "x.csv"
     blob.write_bytes(bytes(range(256)) * 4)
     assert main(["info", str(blob)]) == 2

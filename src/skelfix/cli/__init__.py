@@ -91,6 +91,17 @@ FLAGS = {
 }
 
 
+def _os_words(e: OSError) -> str:
+    """An error of the system in words: ``/root: is a directory``, not ``[Errno 21] Is a
+    directory: '/root'`` (the message of an OSError raised here with words of its own kept)."""
+    if e.strerror is None:
+        return str(e)
+    what = e.strerror[:1].lower() + e.strerror[1:]
+    if e.filename is None:
+        return what
+    return f"{e.filename}: {what}" + (f" (and {e.filename2})" if e.filename2 else "")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -102,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         code: int = args.func(args)
         return code
     except (SkelfixError, OSError) as e:  # anything else is a bug: its traceback shows
-        text = str(e)
+        text = _os_words(e) if isinstance(e, OSError) else str(e)
         msg = text.splitlines()[0] if text else type(e).__name__
         flag = FLAGS.get(getattr(e, "parameter", None) or "")
         print(f"skelfix: error: {msg}" + (f" ({flag})" if flag else ""), file=sys.stderr)

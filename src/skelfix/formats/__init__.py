@@ -294,7 +294,10 @@ def write_atomically(path: str | os.PathLike[str], data: bytes) -> None:
     interrupted write leaves the old file whole, or none (every file skelfix writes)."""
     p = Path(path)
     folder = p.parent if str(p.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{p.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{p.name}.", suffix=".tmp")
+    except OSError as e:  # said of the file asked for, not of the temporary one
+        raise OSError(e.errno, f"cannot write here: {e.strerror}", str(p)) from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
