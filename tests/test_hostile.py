@@ -474,3 +474,48 @@ def test_a_flood_of_new_ids_holds_a_bounded_number_and_spares_a_real_bridge() ->
     assert metrics["bodies_evicted"] > 1000
     assert rate > 25
     assert max(health_ms) < 250
+
+
+def test_a_method_is_tried_on_the_last_frames_before_it_takes_over() -> None:
+    """A spec inside every range can still blank the output for this camera: here every joint
+    comes inferred and skelfix:use_inferred=false would draw nothing. The switch is tried on
+    the last frames, off the event loop, and refused with the reason; the method stays."""
+    udp = free_port(socket.SOCK_DGRAM)
+    flags = ("--no-source", "--listen", f"udp://127.0.0.1:{udp}", "--allow-method-specs")
+    inferred = [[0.01 * j, 0.05 * j - 0.5, 2.0, 1] for j in range(25)]
+    with (
+        running_server(*flags) as (base, port),
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx,
+    ):
+        for k in range(60):
+            msg = {"v": 1, "t": k / 30, "bodies": [{"id": "p", "joints": inferred}]}
+            tx.sendto(json.dumps(msg).encode(), ("127.0.0.1", udp))
+            time.sleep(1 / 60)
+        assert wait_for(lambda: get_json(base + "/metrics")["frames_in"] >= 50)
+        url, origin = f"ws://127.0.0.1:{port}/ws", f"http://127.0.0.1:{port}"
+        errors = asyncio.run(_switch(url, origin, "skelfix:use_inferred=false"))
+        kept = get_json(base + "/metrics")["method"]
+        assert asyncio.run(_switch(url, origin, "paper")) == []  # a method that draws: taken
+        assert wait_for(lambda: get_json(base + "/metrics")["method"] == "paper")
+    assert errors
+    assert "refused: it gave no finite joint in" in errors[0]
+    assert kept == "skelfix"
+
+
+def test_a_method_whose_trial_overruns_its_budget_is_refused(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import skelfix.server.hub as hub_module
+    from skelfix.errors import MethodError
+
+    hub = Hub()
+    pos = np.array(_joints(0.0), dtype=float)[:, :3]
+    for k in range(60):
+        hub.submit(k / 30, {"p": (pos, np.full(25, 2, dtype=np.int8))}, source="udp 10.0.0.9:5")
+    monkeypatch.setattr(hub_module, "TRIAL_BUDGET_S", 1e-6)
+    with pytest.raises(MethodError, match=r"refused: it took more than 1e-06 s over the last 60"):
+        asyncio.run(hub.switch_method("paper"))
+    assert hub.method == "skelfix"
+    monkeypatch.setattr(hub_module, "TRIAL_BUDGET_S", 5.0)
+    asyncio.run(hub.switch_method("paper"))
+    assert hub.method == "paper"

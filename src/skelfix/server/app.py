@@ -19,7 +19,7 @@ import signal
 import socket
 import ssl
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -347,14 +347,24 @@ async def _feed(ws: web.WebSocketResponse, hub: Hub, client: Client) -> None:
             await ws.send_str(hub.stats_json())
 
 
+async def _answer(ws: web.WebSocketResponse, pending: Awaitable[None]) -> None:
+    """Await a command's work; its ``ValueError``/``TypeError`` back to the viewer."""
+    try:
+        await pending
+    except (ValueError, TypeError) as e:
+        with contextlib.suppress(ConnectionError, RuntimeError):
+            await ws.send_str(json.dumps({"type": "error", "message": str(e)}))
+
+
 async def viewer_session(
     request: web.Request, feed: Any, clients: set[Client], config: dict[str, Any],
-    command: Callable[[str], None], fmt: str = "binary",
+    command: Callable[[str], Awaitable[None] | None], fmt: str = "binary",
     binary: Callable[[bytes, float], None] | None = None,
 ) -> web.WebSocketResponse:  # fmt: skip
     """One viewer's WebSocket (``serve``'s and a relay's): ``config`` on connect, then the
     newest frame of ``feed`` (its ``sent``/``stats_json``) as it comes; each text message goes
-    to ``command``, whose ``ValueError``/``TypeError`` is sent back as an error message; each
+    to ``command`` (awaited when it returns an awaitable: a method's trial), whose
+    ``ValueError``/``TypeError`` is sent back as an error message; each
     binary one to ``binary`` with its arrival (``time.perf_counter``), if given."""
     # No per-message deflate: frames are compact already, and compressing each one for each
     # client was the live path's largest cost and the source of its latency tail.
@@ -364,6 +374,7 @@ async def viewer_session(
     clients.add(client)
     await ws.send_str(json.dumps(config))
     task = asyncio.create_task(_feed(ws, feed, client))
+    trials: set[asyncio.Task[None]] = set()
     try:
         async for msg in ws:
             if msg.type == WSMsgType.BINARY and binary is not None:
@@ -372,7 +383,10 @@ async def viewer_session(
             if msg.type != WSMsgType.TEXT:
                 continue
             try:
-                command(msg.data)
+                pending = command(msg.data)
+                if pending is not None:  # a method's trial: this viewer's messages go on
+                    trials.add(asyncio.create_task(_answer(ws, pending)))
+                    trials = {t for t in trials if not t.done()}
             except (ValueError, TypeError) as e:
                 await ws.send_str(json.dumps({"type": "error", "message": str(e)}))
     finally:
@@ -387,12 +401,13 @@ async def _viewer_ws(request: web.Request) -> web.WebSocketResponse:
     """``/ws``: config on connect, then frames (:mod:`.wire`); takes ``{"type": "method"}``."""
     hub = request.app[HUB]
 
-    def command(text: str) -> None:
+    def command(text: str) -> Awaitable[None] | None:
         cmd = json.loads(text)
         if isinstance(cmd, dict) and cmd.get("type") == "method":
-            hub.set_method(str(cmd.get("name")), from_viewer=True)
+            return hub.switch_method(str(cmd.get("name")), from_viewer=True)
         elif isinstance(cmd, dict) and cmd.get("type") == "calibration":
             hub.calibration_command(cmd)
+        return None
 
     fmt = "json" if request.query.get("format") == "json" else "binary"
     config = hub.config(_room_url(request.app[OPTS]))

@@ -54,6 +54,35 @@ def _warm(method: str) -> None:
     scratch.sample(0.01)
 
 
+#: the frames a method is tried on before it takes over (about two seconds at 30 Hz)
+TRIAL_FRAMES = 60
+#: seconds a method's trial may take over them, in a worker thread
+TRIAL_BUDGET_S = 2.0
+
+
+def _trial(spec: str, frames: list[tuple[str, float, dict[str, BodyFrame]]]) -> str | None:
+    """What is wrong with ``spec`` on ``frames`` (source, time, bodies), or ``None``: it raised,
+    or gave no finite joint where the frames had some."""
+    try:
+        _warm(spec)
+        pipelines: dict[str, LivePipeline] = {}
+        finite_in = finite_out = 0
+        for source, t, bodies in frames:
+            pipe = pipelines.setdefault(source, LivePipeline(spec, KINECT_V2))
+            if pipe.last_t is not None and t < pipe.last_t:
+                pipe = pipelines[source] = LivePipeline(spec, KINECT_V2)
+            with np.errstate(all="ignore"):
+                out = pipe.process(t, bodies)
+            finite_in += sum(bool(np.isfinite(b.positions).any()) for b in bodies.values())
+            finite_out += sum(bool(np.isfinite(b.positions).all(axis=-1).any())
+                              for b in out.values())  # fmt: skip
+    except (ArithmeticError, ValueError, MethodError) as e:
+        return f"it failed on the last frames ({type(e).__name__}: {str(e)[:120]})"
+    if finite_in and not finite_out:
+        return f"it gave no finite joint in {finite_in} body-frames of the last frames"
+    return None
+
+
 class Client:
     """One viewer connection: the newest frame waits in ``slot`` until the sender takes it."""
 
@@ -150,6 +179,8 @@ class Hub:
         self.out_times: deque[float] = deque(maxlen=120)
         self.recorder = Recorder(self.record) if self.record else None
         self.bodies_seen = 0
+        #: the last frames that came, a method's trial before it takes over (switch_method)
+        self.recent: deque[tuple[str, float, dict[str, BodyFrame]]] = deque(maxlen=TRIAL_FRAMES)
         #: bodies a source's pipeline let go to make room (LivePipeline.max_bodies)
         self.bodies_evicted = 0
         #: local cameras by source name: their CameraStats (rate, drops, latency)
@@ -284,16 +315,37 @@ class Hub:
             self.jumps.pop((source, bid), None)
         return True
 
-    def set_method(self, spec: str, *, from_viewer: bool = False) -> None:
-        """Switch the live method; a bad spec raises and changes nothing. A viewer may choose
-        only the registry's named live methods and their presets (``NAME`` or ``NAME:PRESET``)
-        unless the service was started with ``allow_method_specs``: a spec's settings are any
-        number a stranger on the page types."""
+    def _may_choose(self, spec: str, from_viewer: bool) -> None:
+        """A viewer may choose only the registry's named live methods and their presets
+        (``NAME`` or ``NAME:PRESET``) unless the service was started with
+        ``allow_method_specs``: a spec's settings are any number a stranger on the page types."""
         if from_viewer and not self.allow_method_specs and spec not in named_live_methods():
-            named = ", ".join(named_live_methods())
             named = ", ".join(named_live_methods())
             raise MethodError(f"a viewer may choose one of {named}; got {spec[:80]!r} (serve "
                               "--allow-method-specs takes any spec)")  # fmt: skip
+
+    async def switch_method(self, spec: str, *, from_viewer: bool = False) -> None:
+        """:meth:`set_method` after a trial: the method is run over the last frames that came
+        (:data:`TRIAL_FRAMES`, every source) in a worker thread, off the event loop, within
+        :data:`TRIAL_BUDGET_S`; one that takes longer, raises, or gives no finite joint where
+        the frames had some is refused and the method in use is kept."""
+        self._may_choose(spec, from_viewer)
+        parse_method(spec)  # a bad spec: its own message
+        frames = list(self.recent)
+        try:
+            verdict = await asyncio.wait_for(asyncio.to_thread(_trial, spec, frames),
+                                             TRIAL_BUDGET_S)  # fmt: skip
+        except TimeoutError:
+            verdict = (f"it took more than {TRIAL_BUDGET_S:g} s over the last {len(frames)} "
+                       "frames")  # fmt: skip
+        if verdict is not None:
+            raise MethodError(f"method {spec[:80]} refused: {verdict}; {self.method} kept")
+        self.set_method(spec)
+
+    def set_method(self, spec: str, *, from_viewer: bool = False) -> None:
+        """Switch the live method; a bad spec raises and changes nothing (a viewer's choice:
+        :meth:`switch_method`, which tries it first)."""
+        self._may_choose(spec, from_viewer)
         _warm(spec)  # checked before it is kept
         self.method = spec
         for src in self.sources.values():
@@ -405,6 +457,7 @@ class Hub:
         self.frames_in += 1
         self.in_times.append(time.monotonic())
         frame = {bid: BodyFrame(p, s) for bid, p, s in ((k, v[0], v[1]) for k, v in bodies.items())}
+        self.recent.append((source, t, frame))
         t0 = time.perf_counter()
         evicted = src.pipeline.evicted
         cleaned = src.pipeline.process(t, frame)
