@@ -179,3 +179,36 @@ def test_nothing_seen_is_the_default_with_no_confidence() -> None:
     assert not est.fitted
     assert est.floor.confidence == 0.0
     assert est.height_m == 1.0
+
+
+def test_a_ghost_far_from_the_people_does_not_move_the_floor() -> None:
+    """The attack of the last round: a plausible body from another sender, 3 m below the
+    person (or 12 m), dragged the camera's height to 4.65 m or 13.14 m, since the fit took
+    the lowest tenth of every foot. Each body's floor is now weighed against the others' and
+    the floor the most samples agree on is fitted; a second real person agrees and counts."""
+    from skelfix.server.hub import Hub
+    from skelfix.synth.waving import waving
+
+    rec = waving(seconds=10.0, seed=2)
+    b = rec.bodies[0]
+    heights = {}
+    for ghost_drop in (0.0, 3.0, 12.0):
+        hub = Hub()
+        for f in range(rec.n_frames):
+            t = float(rec.times[f])
+            hub.submit(t, {"person": (b.positions[f], b.states[f])}, source="udp 10.0.0.2:1")
+            if f % 2 and ghost_drop:  # the ghost sends half as many frames
+                ghost = b.positions[f] + [1.5, -ghost_drop, 1.0]
+                hub.submit(t, {"ghost": (ghost, b.states[f])}, source="udp 10.0.0.66:9")
+            elif f % 2:  # a second person beside the first, on the same floor
+                friend = b.positions[f] + [1.0, 0.0, 0.5]
+                hub.submit(t, {"friend": (friend, b.states[f])}, source="udp 10.0.0.3:1")
+        hub.floor.fit()
+        heights[ghost_drop] = hub.floor.height_m
+    alone = FloorEstimator()
+    for f in range(rec.n_frames):
+        alone.add(b.positions[f], b.states[f])
+    alone.fit()
+    print({k: round(v, 3) for k, v in heights.items()}, round(alone.height_m, 3))
+    for drop, h in heights.items():
+        assert abs(h - alone.height_m) < 0.03, (drop, h)

@@ -159,6 +159,26 @@ class FloorOptions(TypedDict, total=False):
     tilt_deg: float
 
 
+#: bodies whose own floors lie within this (m) agree on one floor
+AGREE_M = 0.15
+
+
+def _agreeing(points: FloatArray, keys: list[str], n: FloatArray) -> npt.NDArray[np.bool_]:
+    """The samples of the bodies that agree on the floor: each body's floor (its lowest tenth
+    along ``n``) against the others', and the group within :data:`AGREE_M` of one another that
+    holds the most samples kept. One body (or none named): every sample."""
+    names = np.asarray(keys)
+    bodies = np.unique(names)
+    if len(bodies) < 2:
+        return np.ones(len(points), dtype=bool)
+    along = points @ n
+    own = np.array([np.percentile(along[names == b], 10) for b in bodies])
+    count = np.array([np.count_nonzero(names == b) for b in bodies])
+    near = np.abs(own[:, None] - own[None, :]) <= AGREE_M
+    best = int(np.argmax(near @ count))
+    return np.isin(names, bodies[near[best]])
+
+
 class FloorEstimator:
     """Collects bodies frame by frame (:meth:`add`, :meth:`frame_done`) and fits the floor.
 
@@ -181,6 +201,8 @@ class FloorEstimator:
             k: deque(maxlen=capacity) for k in ("standing", "seated", "trunk")
         }
         self.ankles: deque[FloatArray] = deque(maxlen=capacity)
+        #: the body each foot and ankle sample came from (:meth:`add`'s ``body``)
+        self.keys: dict[str, deque[str]] = {k: deque(maxlen=capacity) for k in ("feet", "ankles")}
         #: per body-frame added: whether its feet / ankles were tracked (what share of the time
         #: the legs are really in view: a few stray "tracked" ankles of legs out of view are not)
         self.seen: dict[str, deque[bool]] = {k: deque(maxlen=capacity) for k in ("feet", "ankles")}
@@ -214,8 +236,10 @@ class FloorEstimator:
         self._apply(self._fit() if self._fixed_complete() else self.floor)
 
     # -- what the bodies say ---------------------------------------------------------------
-    def add(self, positions: FloatArray, states: npt.NDArray[np.int8]) -> None:
-        """Feed one body's cleaned camera-space joints ``(J, 3)`` and camera states ``(J,)``.
+    def add(self, positions: FloatArray, states: npt.NDArray[np.int8], body: str = "") -> None:
+        """Feed one body's cleaned camera-space joints ``(J, 3)`` and camera states ``(J,)``;
+        ``body`` names it (the fit takes the floor the most samples agree on, body by body, so a
+        ghost far from the people does not move it).
 
         Feet, ankles and hips every time; the body's axis every :data:`UP_EVERY`-th call (it
         changes slowly, and costs the most)."""
@@ -227,6 +251,7 @@ class FloorEstimator:
         for name, joints, store in (("feet", _FEET, self.feet), ("ankles", _ANKLES, self.ankles)):
             here = [j for j in joints if tracked[j]]
             store.extend(pos[j].copy() for j in here)
+            self.keys[name].extend(body for _ in here)
             self.seen[name].append(bool(here))
         base, top = _J("SpineBase"), _J("SpineShoulder")
         if tracked[base] and tracked[top]:
@@ -295,6 +320,8 @@ class FloorEstimator:
         if self.fixed_normal is not None:
             return self.fixed_normal, self.fixed_source, 1.0
         feet = np.asarray(self.feet)
+        if len(feet):
+            feet = feet[_agreeing(feet, list(self.keys["feet"]), self.floor.normal)]
         if len(feet) >= _MIN_FEET:
             centred = feet - feet.mean(axis=0)
             extent = np.sqrt(np.linalg.eigvalsh(centred.T @ centred / len(feet)))
@@ -321,6 +348,7 @@ class FloorEstimator:
                                     (self.ankles, ANKLE_JOINT_HEIGHT_M, "ankles")):  # fmt: skip
             if len(points) >= _MIN_FEET and np.mean(self.seen[name]) >= _MIN_SEEN_SHARE:
                 along = np.asarray(points) @ n
+                along = along[_agreeing(np.asarray(points), list(self.keys[name]), n)]
                 return float(-np.percentile(along, 10)) + above, name, 0.9
         if len(self.hips) >= _MIN_UP:
             base = np.array([h for h, _ in self.hips]) @ n

@@ -468,7 +468,7 @@ class Hub:
         if any(np.isfinite(out.positions).any() for out in cleaned.values()):
             self.last_finite_out = time.monotonic()
         view = []
-        seen: list[tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]] = []
+        seen: list[tuple[str, npt.NDArray[np.float64], npt.NDArray[np.int8]]] = []
         motion = src.pipeline.motion()
         for bid, out in cleaned.items():
             key = (source, bid)
@@ -477,7 +477,7 @@ class Hub:
                 self.numbers[key] = self.next_number
                 self.bodies_seen += 1
                 self.detail_due[key] = 0
-            seen.append((out.positions, out.states))
+            seen.append((f"{source} {bid}", out.positions, out.states))
             raw = frame[bid]
             model, velocity = motion[bid]
             due = self.detail_due.get(key, 0)
@@ -533,12 +533,12 @@ class Hub:
             log.exception("VR outputs at t=%s failed", t)
 
     def _update_floor(
-        self, seen: list[tuple[npt.NDArray[np.float64], npt.NDArray[np.int8]]]
+        self, seen: list[tuple[str, npt.NDArray[np.float64], npt.NDArray[np.int8]]]
     ) -> None:
         """What this frame's bodies say about the floor (and a refit now and then)."""
         try:
-            for positions, states in seen:
-                self.floor.add(positions, states)
+            for body, positions, states in seen:
+                self.floor.add(positions, states, body)
             self.floor.frame_done()
         except Exception:  # the floor must not take the service down; logged and counted
             self.errors += 1
