@@ -124,6 +124,9 @@ CASES = [
     (["clean", "{take}", "-o", "{out}", "--method", "skelfix:noise_tracked=0.01,,"], 2,
      r"method skelfix: an empty setting in"),
     (["convert", "{one}", "{out}"], 0, r"wrote .*\(skelfix-csv, 1 frame, 1 body\)"),
+    # capture's output checked before a frame is read (and before its extra is asked for)
+    (["capture", "video", "{take}", "-o", "{take}"], 2, r"the output .* is the input"),
+    (["capture", "video", "{take}", "-o", "{noext}.xyz"], 2, r"no writer for extension '.xyz'"),
 ]  # fmt: skip
 
 

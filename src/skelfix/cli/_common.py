@@ -225,3 +225,23 @@ def counted(n: int, word: str) -> str:
     if n == 1:
         return f"1 {word}"
     return f"{n} {word[:-1] + 'ies' if word.endswith('y') else word + 's'}"
+
+
+def same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and a.samefile(b))
+    except OSError:
+        return False
+
+
+def check_output_file(out: Path, inputs: list[Path], what: str = "output") -> None:
+    """Before any work: the output's folder exists and the output is none of the inputs."""
+    folder = out.parent if str(out.parent) else Path(".")
+    if not folder.is_dir():
+        raise ConfigError(f"cannot write {out}: no such folder {folder}", parameter=what)
+    if out.is_dir():
+        raise ConfigError(f"the {what} {out} is a folder; give a file name", parameter=what)
+    for src in inputs:
+        if same_file(out, src):
+            raise ConfigError(f"the {what} {out} is the input: it would be replaced; write "
+                              "the result to another file", parameter=what)  # fmt: skip

@@ -8,7 +8,15 @@ import time
 from pathlib import Path
 
 from ..errors import ConfigError
-from ._common import Subparsers, add_pose_args, counted, need, pose_settings, seconds
+from ._common import (
+    Subparsers,
+    add_pose_args,
+    check_output_file,
+    counted,
+    need,
+    pose_settings,
+    seconds,
+)
 
 __all__ = ["COMMANDS"]
 
@@ -32,9 +40,13 @@ def add_capture(sub: Subparsers) -> None:
 
 
 def _cmd_capture(args: argparse.Namespace) -> int:
+    from ..formats import write, writer_for
+
+    if args.output:  # before anything else: a take with nowhere to go is lost
+        check_output_file(Path(args.output), [Path(args.file)] if args.file else [])
+        writer_for(args.output)
     need("mediapipe", "camera", "skelfix capture")
     need("cv2", "camera", "skelfix capture")
-    from ..formats import write
     from ..sources.camera import capture_recording, parse_camera, video_frames, webcam_frames
 
     settings = pose_settings(args)
@@ -49,8 +61,6 @@ def _cmd_capture(args: argparse.Namespace) -> int:
             raise ConfigError("capture webcam takes no file (the device is --device N)")
         spec = parse_camera(f"webcam:{args.device}")
         frames = webcam_frames(args.device, args.seconds)
-    if args.output and not Path(args.output).parent.is_dir():
-        raise ConfigError(f"cannot write {args.output}: no such folder {Path(args.output).parent}")
     t0 = time.monotonic()
     last = [t0]
 

@@ -29,7 +29,16 @@ from ..model.metrics import bone_length_cv, state_shares
 from ..model.recording import Recording
 from ..pipeline import clean, clean_many
 from ..synth.waving import waving
-from ._common import Subparsers, add_read_args, counted, need, rate_hz, read_options, seconds
+from ._common import (
+    Subparsers,
+    add_read_args,
+    check_output_file,
+    counted,
+    need,
+    rate_hz,
+    read_options,
+    seconds,
+)
 
 __all__ = ["COMMANDS", "info_dict"]
 
@@ -199,7 +208,7 @@ def add_convert(sub: Subparsers) -> None:
 
 
 def _cmd_convert(args: argparse.Namespace) -> int:
-    _check_output_file(Path(args.output), [Path(args.input)])
+    check_output_file(Path(args.output), [Path(args.input)])
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
     rec, note = for_output(rec, args.output, args.to, args.body, args.kinect_v2)
     fmt = write(rec, args.output, args.to)
@@ -260,7 +269,7 @@ def _cmd_clean(args: argparse.Namespace) -> int:
         return _clean_many_files(args)
     if args.jobs != 1 or args.dask or args.report:
         raise ConfigError("--jobs, --dask and --report are for a folder or a glob of files")
-    _check_output_file(Path(args.output), [Path(args.input)])
+    check_output_file(Path(args.output), [Path(args.input)])
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
     out = _clean_with_progress(rec, args, offline)
     out, note = for_output(out, args.output, args.to, None, False)
@@ -287,7 +296,7 @@ def _clean_many_files(args: argparse.Namespace) -> int:
         raise ConfigError(f"{outdir} is a file: many recordings go to a folder")
     report = Path(args.report) if args.report else None
     if report is not None:
-        _check_output_file(report, [], "report")
+        check_output_file(report, [], "report")
     tasks = plan(args.input, outdir, args.method, rate=args.rate, drop_after_s=args.drop_after,
                  to=args.to, options=read_options(args), fmt=args.from_,
                  partial=args.partial)  # fmt: skip
@@ -317,26 +326,6 @@ def _clean_many_files(args: argparse.Namespace) -> int:
     for f in report_["failures"][:20]:
         print(f"  failed: {f['file']}: {f['reason']}")
     return 1 if report_["failed"] else 0
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    try:
-        return a.resolve() == b.resolve() or (a.exists() and b.exists() and a.samefile(b))
-    except OSError:
-        return False
-
-
-def _check_output_file(out: Path, inputs: list[Path], what: str = "output") -> None:
-    """Before any work: the output's folder exists and the output is none of the inputs."""
-    folder = out.parent if str(out.parent) else Path(".")
-    if not folder.is_dir():
-        raise ConfigError(f"cannot write {out}: no such folder {folder}", parameter=what)
-    if out.is_dir():
-        raise ConfigError(f"the {what} {out} is a folder; give a file name", parameter=what)
-    for src in inputs:
-        if _same_file(out, src):
-            raise ConfigError(f"the {what} {out} is the input: it would be replaced; write "
-                              "the result to another file", parameter=what)  # fmt: skip
 
 
 def _clean_with_progress(rec: Recording, args: argparse.Namespace, offline: bool) -> Recording:
@@ -417,7 +406,7 @@ def _cmd_figure(args: argparse.Namespace) -> int:
                           parameter="output")  # fmt: skip
     if not out.suffix:  # matplotlib would add .png: say so, and write where it says
         out = out.with_suffix(".png")
-    _check_output_file(out, [Path(args.input)])
+    check_output_file(out, [Path(args.input)])
     if args.overlap:
         overlap_figure(
             rec,

@@ -47,7 +47,7 @@ from .uiprmd import read_uiprmd_kinect, read_uiprmd_vicon
 
 __all__ = [
     "FORMATS", "Format", "ReadOptions", "detect_format", "for_output", "frames_written", "read",
-    "write", "write_atomically",
+    "write", "write_atomically", "writer_for",
 ]  # fmt: skip
 
 log = logging.getLogger(__name__)
@@ -246,6 +246,12 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def writer_for(path: str | os.PathLike[str], fmt: str | None = None) -> Format:
+    """The writer of ``fmt``, or of ``path``'s extension; ``UnknownFormatError`` when none is
+    (checked before work whose result would have nowhere to go)."""
+    return _writer_for(Path(path), fmt)
 
 
 def _writer_for(path: Path, fmt: str | None) -> Format:
