@@ -252,7 +252,12 @@ def add_clean(sub: Subparsers) -> None:
         help="forget a body gone for longer than this (s)",
     )
     p.add_argument("--from", dest="from_", default=None, help="reader (default: detected)")
-    p.add_argument("--to", default=None, help="writer (default: from the extension)")
+    p.add_argument(
+        "--to",
+        default=None,
+        help="writer (default: from the extension); for a folder of NTU RGB+D "
+        "takes also pyskl: one pyskl/mmaction2 annotation file, -o OUT.pkl",
+    )
     add_read_args(p)
     p.set_defaults(func=_cmd_clean)
 
@@ -269,6 +274,9 @@ def _cmd_clean(args: argparse.Namespace) -> int:
         return _clean_many_files(args)
     if args.jobs != 1 or args.dask or args.report:
         raise ConfigError("--jobs, --dask and --report are for a folder or a glob of files")
+    if args.to == PYSKL:
+        raise ConfigError("--to pyskl makes one annotation file of a folder of NTU RGB+D takes: "
+                          "give the folder", parameter="to")  # fmt: skip
     check_output_file(Path(args.output), [Path(args.input)])
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
     out = _clean_with_progress(rec, args, offline)
@@ -291,15 +299,30 @@ def _clean_many_files(args: argparse.Namespace) -> int:
         raise ConfigError(f"--jobs takes a number of processes >= 1, got {args.jobs}")
     if args.dask:
         need("distributed", "scale", "--dask")
-    outdir = Path(args.output)
+    pkl = Path(args.output) if args.to == PYSKL else None
+    if pkl is not None:
+        if pkl.suffix != ".pkl":
+            raise ConfigError(f"--to pyskl writes one pickle: -o NAME.pkl, got {pkl}",
+                              parameter="output")  # fmt: skip
+        check_output_file(pkl, [], "output")
+        outdir = pkl.with_name(pkl.name + ".parts")  # each take cleaned, kept for a resume
+    else:
+        outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise ConfigError(f"{outdir} is a file: many recordings go to a folder")
     report = Path(args.report) if args.report else None
     if report is not None:
         check_output_file(report, [], "report")
     tasks = plan(args.input, outdir, args.method, rate=args.rate, drop_after_s=args.drop_after,
-                 to=args.to, options=read_options(args), fmt=args.from_,
+                 to="npz" if pkl else args.to, options=read_options(args), fmt=args.from_,
                  partial=args.partial)  # fmt: skip
+    if pkl is not None:
+        from ..dataset.pyskl import ntu_name
+
+        odd = [t.src for t in tasks if ntu_name(t.src) is None]
+        if odd:
+            raise ConfigError(f"--to pyskl takes NTU RGB+D takes (SsssCcccPpppRrrrAaaa."
+                              f"skeleton); {len(odd)} are not, such as {odd[0]}")  # fmt: skip
     t0 = time.perf_counter()
     counts = {"body_frames": 0, "failed": 0}
     with tqdm(total=len(tasks), unit="file", desc="clean", file=sys.stderr, leave=False,
@@ -315,6 +338,8 @@ def _clean_many_files(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"{rate:,.0f} body-frames/s, {counts['failed']} failed")
 
         results = run_tasks(tasks, outdir, jobs=args.jobs, dask=args.dask, on_result=one)
+    if pkl is not None:
+        _assemble_pyskl(pkl, [r for r in results if r.error is None])
     summed = summary(results, time.perf_counter() - t0)
     if report is not None:
         write_atomically(report, (json.dumps(summed, indent=2) + "\n").encode())
@@ -326,6 +351,22 @@ def _clean_many_files(args: argparse.Namespace) -> int:
     for f in report_["failures"][:20]:
         print(f"  failed: {f['file']}: {f['reason']}")
     return 1 if report_["failed"] else 0
+
+
+#: ``clean DIR --to pyskl -o OUT.pkl``: one annotation file of the folder's cleaned takes
+PYSKL = "pyskl"
+
+
+def _assemble_pyskl(pkl: Path, done: list[Any]) -> None:
+    """The pyskl annotation file from the cleaned takes (their parts, read one at a time)."""
+    from ..dataset.pyskl import annotation, splits, write_pickle
+
+    names = {r.dst: Path(r.src).name.split(".")[0] for r in done}
+    order = sorted(names, key=lambda d: names[d])
+    split = splits(names.values())
+    n = write_pickle(pkl, split, (annotation(read(d), names[d]) for d in order))
+    sizes = ", ".join(f"{k} {len(v)}" for k, v in split.items())
+    print(f"wrote {pkl} (pyskl, {counted(n, 'take')}: {sizes})")
 
 
 def _clean_with_progress(rec: Recording, args: argparse.Namespace, offline: bool) -> Recording:
