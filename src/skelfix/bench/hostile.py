@@ -42,7 +42,8 @@ if sys.argv[1] == "-":
     raise SystemExit(0)
 try:
     rec = skelfix.read(sys.argv[1])
-    print(f"read: {len(rec.bodies)} bodies, {rec.n_frames} frames")
+    n = len(rec.bodies)
+    print(f"read: {n} {'body' if n == 1 else 'bodies'}, {rec.n_frames} frames")
 except MemoryError:
     print("over the limit (MemoryError)")
 except SkelfixError as e:
