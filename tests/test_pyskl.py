@@ -122,11 +122,11 @@ def test_a_second_run_resumes_and_an_interrupted_one_leaves_the_file_whole(
 
     real, calls = pyskl.annotation, []
 
-    def dies_on_the_third(rec: Recording, name: str) -> dict[str, Any]:
+    def dies_on_the_third(rec: Recording, name: str, raw: Recording) -> dict[str, Any]:
         calls.append(name)
         if len(calls) == 3:
             raise KeyboardInterrupt  # as a user's Ctrl-C in the middle of the file
-        return real(rec, name)
+        return real(rec, name, raw)
 
     monkeypatch.setattr(pyskl, "annotation", dies_on_the_third)
     assert main(args) == 130
@@ -165,3 +165,33 @@ def test_the_shared_ntu_takes(tmp_path: Path, pattern: str) -> None:
         assert a["total_frames"] == raw.n_frames
         people = 2 if int(a["frame_dir"][-3:]) >= 50 else 1  # NTU-60's two-person actions
         assert a["keypoint"].shape[0] == min(people, len(raw.bodies)), a["frame_dir"]
+
+
+def test_a_phantom_is_left_out_and_both_people_kept(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A two-person take where the camera also fitted a skeleton to an object (a new fit each
+    frame, moving more than either person): the two people are the annotation's, the phantom
+    is left out and the line says why (the motion rank alone would have kept it)."""
+    src = tmp_path / "in"
+    src.mkdir()
+    a, b = waving(seconds=3.0, seed=1).bodies[0], waving(seconds=3.0, seed=2).bodies[0]
+    rng = np.random.default_rng(4)
+    anchor = a.positions[:, :1] + [1.5, 0.0, 1.0]
+    fit = anchor + rng.uniform([-0.3, -0.6, -0.2], [0.3, 0.6, 0.2], a.positions.shape)
+    bodies = [a, Body("72057594037931199", b.positions + [0.9, 0, 0.3], b.states, b.present),
+              Body("72057594037931300", fit, a.states.copy(), a.present.copy())]  # fmt: skip
+    rec = waving(seconds=3.0, seed=1)
+    skelfix.write(Recording(rec.times, rec.topology, bodies, dict(rec.meta)),
+                  src / "S001C002P001R001A055.skeleton")  # fmt: skip
+    pkl = tmp_path / "out.pkl"
+    assert main(["clean", str(src), "--to", "pyskl", "-o", str(pkl)]) == 0
+    out = capsys.readouterr().out
+    assert "1 body left out" in out
+    assert "left out: S001C002P001R001A055 body 72057594037931300: bones vary" in out
+    (anno,) = _load(pkl)["annotations"]
+    assert anno["keypoint"].shape[0] == 2
+    part = skelfix.read(tmp_path / "out.pkl.parts" / "S001C002P001R001A055.npz")
+    first = part.bodies[0]
+    here = first.present[:, None] & np.isfinite(first.positions).all(axis=-1)
+    assert np.allclose(anno["keypoint"][0][here], first.positions[here], atol=1e-6)

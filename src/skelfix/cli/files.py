@@ -7,6 +7,7 @@ import argparse
 import dataclasses
 import json
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -359,14 +360,26 @@ PYSKL = "pyskl"
 
 def _assemble_pyskl(pkl: Path, done: list[Any]) -> None:
     """The pyskl annotation file from the cleaned takes (their parts, read one at a time)."""
-    from ..dataset.pyskl import annotation, splits, write_pickle
+    from ..dataset.pyskl import annotation, dropped, splits, write_pickle
 
     names = {r.dst: Path(r.src).name.split(".")[0] for r in done}
+    sources = {r.dst: r.src for r in done}
     order = sorted(names, key=lambda d: names[d])
     split = splits(names.values())
-    n = write_pickle(pkl, split, (annotation(read(d), names[d]) for d in order))
+    left_out: list[str] = []
+
+    def annotations() -> Iterator[dict[str, Any]]:
+        for d in order:
+            rec, raw = read(d), read(sources[d])  # people are told on the camera's own take
+            left_out.extend(f"{names[d]} body {i}: {why}" for i, why in dropped(rec, raw))
+            yield annotation(rec, names[d], raw)
+
+    n = write_pickle(pkl, split, annotations())
     sizes = ", ".join(f"{k} {len(v)}" for k, v in split.items())
-    print(f"wrote {pkl} (pyskl, {counted(n, 'take')}: {sizes})")
+    print(f"wrote {pkl} (pyskl, {counted(n, 'take')}: {sizes}; "
+          f"{counted(len(left_out), 'body')} left out)")  # fmt: skip
+    for line in left_out[:20]:
+        print(f"  left out: {line}")
 
 
 def _clean_with_progress(rec: Recording, args: argparse.Namespace, offline: bool) -> Recording:

@@ -15,8 +15,11 @@ The file (pyskl's ``tools/data/README.md``) is a pickled dict of two fields:
   tools write it) and ``keypoint_score`` ``(M, T, 25)`` float32, what the clean-up knows of
   each joint (:data:`SCORES`): 1 where the camera tracked it, less where the camera inferred it
   or the method estimated it, 0 where there is none. ``M`` is at most 2 (the datasets' most
-  people in a take): the bodies that move the most (the sum of their joints' variance over
-  the take, as the tools rank them) are kept.
+  people in a take): of the bodies that are people (:func:`skelfix.dataset.people.is_person`:
+  the phantoms a Kinect fits to furniture are dropped), those that move the most (the sum of
+  their joints' variance over the take, as the tools rank them); where none is, the body that
+  moves the most stands in. People are told on the take as the camera gave it (a clean-up gives
+  a phantom steady bones too). :func:`dropped` says which bodies were left out, and why.
 
 The pickle is written as a stream, one take at a time (:func:`write_pickle`): memory is that of
 the largest take, not of the folder, and the file is written to a temporary name and renamed
@@ -40,8 +43,18 @@ import numpy.typing as npt
 from ..errors import ConfigError
 from ..model.recording import Provenance, Recording, State
 from ..model.skeleton import KINECT_V2
+from .people import is_person
 
-__all__ = ["SCORES", "XSUB_TRAINING_PERFORMERS", "annotation", "ntu_name", "splits", "write_pickle"]
+__all__ = [
+    "SCORES",
+    "XSUB_TRAINING_PERFORMERS",
+    "annotation",
+    "dropped",
+    "kept_bodies",
+    "ntu_name",
+    "splits",
+    "write_pickle",
+]
 
 #: performers (``P`` numbers) of the cross-subject training set; NTU-60 uses those up to 40
 XSUB_TRAINING_PERFORMERS = frozenset({
@@ -121,24 +134,53 @@ def _state_scores(states: npt.NDArray[np.int8]) -> npt.NDArray[np.float32]:
     return table[states.astype(np.uint8)]
 
 
-def annotation(rec: Recording, frame_dir: str) -> dict[str, Any]:
-    """One take's annotation (the module docstring): its Kinect v2 bodies that move the most,
-    at most :data:`MAX_PEOPLE`."""
+def _motion(rec: Recording, k: int) -> float:
+    """How much body ``k`` moves: its joints' variance over the take, summed over x, y, z."""
+    b = rec.bodies[k]
+    pos = b.positions[b.present].reshape(-1, 3)
+    pos = pos[np.isfinite(pos).all(axis=-1)]
+    return float(np.var(pos, axis=0).sum()) if len(pos) > 1 else 0.0
+
+
+def _judged(rec: Recording, raw: Recording | None) -> list[tuple[bool, str]]:
+    """Each body of ``rec`` judged a person or not on the camera's own body of the same id in
+    ``raw`` when given: a clean-up gives any body steady bones, a phantom's too."""
+    by_id = {b.id: b for b in raw.bodies} if raw is not None else {}
+    return [is_person(by_id.get(b.id, b)) for b in rec.bodies]
+
+
+def kept_bodies(rec: Recording, raw: Recording | None = None) -> list[int]:
+    """The bodies an annotation holds (the module docstring), in the take's order; people are
+    told on ``raw``, the take before cleaning, when given."""
+    judged = _judged(rec, raw)
+    people = [k for k in range(len(rec.bodies)) if judged[k][0]]
+    if not people and rec.bodies:  # no one passes: the body that moves the most stands in
+        people = [max(range(len(rec.bodies)), key=lambda k: _motion(rec, k))]
+    return sorted(sorted(people, key=lambda k: -_motion(rec, k))[:MAX_PEOPLE])
+
+
+def dropped(rec: Recording, raw: Recording | None = None) -> list[tuple[str, str]]:
+    """(id, reason) of each body :func:`annotation` leaves out: not a person, or a third one."""
+    kept = set(kept_bodies(rec, raw))
+    judged = _judged(rec, raw)
+    out = []
+    for k, b in enumerate(rec.bodies):
+        if k not in kept:
+            ok, why = judged[k]
+            out.append((b.id, f"a person beyond the {MAX_PEOPLE} who move most" if ok else why))
+    return out
+
+
+def annotation(rec: Recording, frame_dir: str, raw: Recording | None = None) -> dict[str, Any]:
+    """One take's annotation (the module docstring): :func:`kept_bodies` of the cleaned ``rec``
+    (people told on ``raw``, the take as the camera gave it, when given)."""
     if rec.topology is not KINECT_V2:
         raise ConfigError(f"{frame_dir}: a pyskl NTU annotation holds Kinect v2 joints; this "
                           f"take has {rec.topology.name}")  # fmt: skip
     info = ntu_name(frame_dir)
     if info is None:
         raise ConfigError(f"not an NTU RGB+D name (SsssCcccPpppRrrrAaaa): {frame_dir}")
-
-    def motion(k: int) -> float:
-        b = rec.bodies[k]
-        pos = b.positions[b.present].reshape(-1, 3)
-        pos = pos[np.isfinite(pos).all(axis=-1)]
-        return float(np.var(pos, axis=0).sum()) if len(pos) > 1 else 0.0
-
-    kept = sorted(range(len(rec.bodies)), key=lambda k: -motion(k))[:MAX_PEOPLE]
-    kept.sort()  # in the take's own order
+    kept = kept_bodies(rec, raw)
     n = rec.n_frames
     keypoint = np.zeros((len(kept), n, KINECT_V2.n_joints, 3), dtype=np.float32)
     score = np.zeros((len(kept), n, KINECT_V2.n_joints), dtype=np.float32)
