@@ -155,3 +155,41 @@ def test_the_dataset_benchmark_prints_every_run_and_where_a_file_goes(
     assert "--jobs 2 on two files: " in out  # its workers' start-up, said apart
     if "Dask" in rows[-1]:
         assert "Dask workers started and warmed" in out
+
+
+def test_a_report_folder_accounts_for_every_repair(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--report FOLDER: report.json with each file's repairs, report.md with the totals and the
+    files with the most, and the plots. The totals are checked against the cleaned files'
+    own provenance, counted here; bone CV and jitter fall from before to after."""
+    from skelfix.model.recording import Provenance
+
+    src = tmp_path / "in"
+    src.mkdir()
+    for k, motion in enumerate(("squat", "walk-circle", "arm-raise")):
+        obs, _ = observe(perform(motion, seconds=4.0, seed=k), seed=k)
+        skelfix.write(obs, src / f"{motion}.csv")
+    out, report = tmp_path / "out", tmp_path / "report"
+    assert main(["clean", str(src), "-o", str(out), "--to", "npz", "--report", str(report)]) == 0
+    assert "report.md" in capsys.readouterr().out
+    summed = json.loads((report / "report.json").read_text())
+    md = (report / "report.md").read_text()
+    counted = dict.fromkeys(("estimated", "fitted", "predicted", "swapped"), 0)
+    for r in summed["results"]:
+        cleaned = skelfix.read(r["dst"])
+        for b in cleaned.bodies:
+            assert b.provenance is not None
+            prov = b.provenance[b.present]
+            for name in counted:
+                counted[name] += int(np.count_nonzero(prov == Provenance[name.upper()]))
+        a = r["repairs"]
+        assert a["bone_cv_pct"][1] < a["bone_cv_pct"][0]  # the lengths held
+        assert a["jitter_mm"][1] < a["jitter_mm"][0]
+        assert a["not_people"] == []
+    assert counted["estimated"] > 0
+    assert f"| estimated (the camera gave none) | {counted['estimated']:,} |" in md
+    assert f"| swap repaired (left and right) | {counted['swapped']:,} |" in md
+    assert "## The files with the most repaired" in md
+    for png in ("repairs.png", "bone_cv.png"):
+        assert (report / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

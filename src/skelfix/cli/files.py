@@ -233,8 +233,9 @@ def add_clean(sub: Subparsers) -> None:
                    help="many files: N worker processes (default 1)")  # fmt: skip
     p.add_argument("--dask", default=None, metavar="tcp://HOST:8786",
                    help="many files: on this Dask scheduler (skelfix[scale])")  # fmt: skip
-    p.add_argument("--report", default=None, metavar="FILE.json",
-                   help="many files: write the summary (every file, failures)")  # fmt: skip
+    p.add_argument("--report", default=None, metavar="FILE.json|FOLDER",
+                   help="many files: the summary (every file, its repairs, the failures) as "
+                        "JSON, or a folder: report.json, report.md and plots")  # fmt: skip
     p.add_argument("--method", default=None,
                    help="method spec (see 'skelfix methods'); default: skelfix-offline, the "
                         "best on every data set of the bench, or skelfix with --rate")  # fmt: skip
@@ -312,8 +313,15 @@ def _clean_many_files(args: argparse.Namespace) -> int:
     if outdir.exists() and not outdir.is_dir():
         raise ConfigError(f"{outdir} is a file: many recordings go to a folder")
     report = Path(args.report) if args.report else None
-    if report is not None:
+    if report is not None and report.suffix == ".json":
         check_output_file(report, [], "report")
+    elif report is not None:  # a folder (made if missing): report.json, report.md, plots
+        if report.exists() and not report.is_dir():
+            raise ConfigError(f"--report {report} is a file: give NAME.json or a folder",
+                              parameter="report")  # fmt: skip
+        if not (report.parent if str(report.parent) else Path(".")).is_dir():
+            raise ConfigError(f"cannot write {report}: no such folder {report.parent}",
+                              parameter="report")  # fmt: skip
     tasks = plan(args.input, outdir, args.method, rate=args.rate, drop_after_s=args.drop_after,
                  to="npz" if pkl else args.to, options=read_options(args), fmt=args.from_,
                  partial=args.partial)  # fmt: skip
@@ -342,8 +350,12 @@ def _clean_many_files(args: argparse.Namespace) -> int:
     if pkl is not None:
         _assemble_pyskl(pkl, [r for r in results if r.error is None])
     summed = summary(results, time.perf_counter() - t0)
-    if report is not None:
+    if report is not None and report.suffix == ".json":
         write_atomically(report, (json.dumps(summed, indent=2) + "\n").encode())
+    elif report is not None:
+        from ..dataset.account import write_report
+
+        print(f"wrote {', '.join(str(p) for p in write_report(report, summed))}")
     report_ = summed
     rate = report_["body_frames_per_s"] or 0
     print(f"{report_['files']} files: {report_['cleaned']} cleaned, {report_['skipped']} already "

@@ -32,6 +32,7 @@ from ..formats import FORMATS, ReadOptions, for_output, read, write
 from ..model.recording import Recording
 from ..model.skeleton import topology_by_name
 from ..pipeline import clean, clean_many
+from .account import account
 
 __all__ = [
     "CHUNK",
@@ -93,6 +94,8 @@ class FileResult:
     seconds: float = 0.0
     skipped: bool = False
     error: str | None = None
+    #: what cleaning repaired (:func:`skelfix.dataset.account.account`)
+    repairs: dict[str, Any] | None = None
 
 
 _FILE_ERRORS = (SkelfixError, ValueError, OSError, UnicodeDecodeError)
@@ -147,6 +150,7 @@ def clean_files(tasks: Sequence[CleanTask]) -> list[FileResult]:
                 continue
             res.frames = rec.n_frames
             res.body_frames = int(sum(int(b.present.sum()) for b in rec.bodies))
+            res.repairs = account(rec, out)
     per_file = (time.perf_counter() - t0) / max(len(tasks), 1)
     for res in results:
         res.seconds = per_file
