@@ -64,7 +64,6 @@ def _trial(spec: str, frames: list[tuple[str, float, dict[str, BodyFrame]]]) -> 
     """What is wrong with ``spec`` on ``frames`` (source, time, bodies), or ``None``: it raised,
     or gave no finite joint where the frames had some."""
     try:
-        _warm(spec)
         pipelines: dict[str, LivePipeline] = {}
         finite_in = finite_out = 0
         for source, t, bodies in frames:
@@ -332,6 +331,9 @@ class Hub:
         self._may_choose(spec, from_viewer)
         parse_method(spec)  # a bad spec: its own message
         frames = list(self.recent)
+        # Loaded (or, after an upgrade, compiled) first and outside the budget: the budget is
+        # for the method's work on the frames, not for the compiler's.
+        await asyncio.to_thread(_warm, spec)
         try:
             verdict = await asyncio.wait_for(asyncio.to_thread(_trial, spec, frames),
                                              TRIAL_BUDGET_S)  # fmt: skip
