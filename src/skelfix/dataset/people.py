@@ -48,6 +48,8 @@ _J = KINECT_V2.index
 _BONES = [(KINECT_V2.parents[j], j) for j in range(KINECT_V2.n_joints)
           if KINECT_V2.parents[j] >= 0 and "Tip" not in KINECT_V2.joints[j]
           and "Thumb" not in KINECT_V2.joints[j]]  # fmt: skip
+_BONE_PARENT = np.array([a for a, _ in _BONES])
+_BONE_CHILD = np.array([b for _, b in _BONES])
 
 
 def _frames(body: Body) -> npt.NDArray[np.float64]:
@@ -62,6 +64,22 @@ def _median_length(pos: npt.NDArray[np.float64], a: int, b: int) -> float:
     return float(np.median(d)) if len(d) else float("nan")
 
 
+def _quantiles(d: npt.NDArray[np.float64], qs: tuple[float, ...]) -> list[npt.NDArray[np.float64]]:
+    """Each column's quantiles ``qs`` over its finite values (linear between order statistics,
+    as numpy's default), every column in one sort: ``numpy.nanpercentile`` takes them one by one."""
+    s = np.sort(d, axis=0)  # NaN sorts last
+    n = np.isfinite(d).sum(axis=0)
+    cols = np.arange(d.shape[1])
+    out = []
+    for q in qs:
+        at = (n - 1) * q
+        lo = np.floor(at).astype(np.intp)
+        hi = np.minimum(lo + 1, n - 1)
+        w = at - lo
+        out.append(s[lo, cols] * (1 - w) + s[hi, cols] * w)
+    return out
+
+
 def is_person(body: Body) -> tuple[bool, str]:
     """Whether ``body`` (Kinect v2) is a person by the module's rule, and why not."""
     pos = _frames(body)
@@ -73,14 +91,14 @@ def is_person(body: Body) -> tuple[bool, str]:
                                                              SHOULDERS_M)):  # fmt: skip
         if not lo <= got <= hi:
             return False, f"{what} {got:.2f} m (a person's: {lo}-{hi} m)"
-    spreads = []
-    for a, b in _BONES:
-        d = np.linalg.norm(pos[:, a] - pos[:, b], axis=-1)
-        d = d[np.isfinite(d)]
-        if len(d) >= MIN_FRAMES and np.median(d) > 0:
-            q1, q3 = np.percentile(d, [25, 75])
-            spreads.append((q3 - q1) / np.median(d))
-    spread = float(np.median(spreads)) if spreads else float("inf")
+    d = np.linalg.norm(pos[:, _BONE_CHILD] - pos[:, _BONE_PARENT], axis=-1)  # (T, bones)
+    enough = np.isfinite(d).sum(axis=0) >= MIN_FRAMES
+    spread = float("inf")
+    if enough.any():
+        q1, med, q3 = _quantiles(d[:, enough], (0.25, 0.5, 0.75))
+        ok = med > 0
+        if ok.any():
+            spread = float(np.median((q3[ok] - q1[ok]) / med[ok]))
     if spread > MAX_BONE_SPREAD:
         return False, f"bones vary {spread:.0%} (a person's at most {MAX_BONE_SPREAD:.0%})"
     return True, "a person"
