@@ -5,9 +5,11 @@ frames, one or two bodies, in ``S0xx`` folders: simulated Kinect takes written i
 format), then cleans it with ``skelfix clean``'s own function three ways in the same run —
 ``--jobs 1``, ``--jobs 2`` and a local Dask cluster of 2 worker processes, writing the skelfix
 CSV, and ``--jobs 1`` writing ``.npz`` — and prints wall time, files/s and body-frames/s for
-each, the NTU text parse alone (files/s, body-frames/s), where one file's time goes on one core
-(read, clean, write each format), and the projected time for NTU RGB+D 120 (114,480 files,
-about 15 M body-frames) at each rate.
+each, the NTU text parse alone (files/s, body-frames/s), the common reader alone
+(:func:`common_reader`, the shape of the dataset's ``read_skeleton_file`` as most pipelines port
+it) and each run's files/s per core over it, where one file's time goes on one core (read,
+clean, write each format), and the projected time for NTU RGB+D 120 (114,480 files, about 15 M
+body-frames) at each rate.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from ..pipeline import clean_many
 from ..synth.performer import MOTIONS, perform
 from ..synth.simulator import observe
 
-__all__ = ["main", "make_tree"]
+__all__ = ["common_reader", "main", "make_tree"]
 
 #: NTU RGB+D 120: files and body-frames (about 130 body-frames a file)
 NTU120_FILES = 114_480
@@ -67,6 +69,34 @@ def make_tree(root: Path, n_files: int, seed: int = 0) -> int:
         write(rec, path, "ntu")
         total += sum(int(b.present.sum()) for b in rec.bodies)
     return total
+
+
+_BODY_KEYS = ("bodyID", "clipedEdges", "handLeftConfidence", "handLeftState",
+              "handRightConfidence", "handRightState", "isResticted", "leanX", "leanY",
+              "trackingState")  # fmt: skip
+_JOINT_KEYS = ("x", "y", "z", "depthX", "depthY", "colorX", "colorY", "orientationW",
+               "orientationX", "orientationY", "orientationZ", "trackingState")  # fmt: skip
+
+
+def common_reader(path: Path) -> dict[str, Any]:
+    """The reader most NTU pipelines run, in the shape of the dataset's own
+    ``read_skeleton_file`` as it is commonly ported to Python (written here from the format):
+    the file line by line, a dict per body and per joint, every value through ``float``. The
+    baseline of the bench's speed ratio, not a reader of skelfix's."""
+    with open(path) as f:
+        frames = []
+        for _ in range(int(f.readline())):
+            bodies = []
+            for _ in range(int(f.readline())):
+                body: dict[str, Any] = dict(zip(_BODY_KEYS, f.readline().split(), strict=True))
+                joints = []
+                for _ in range(int(f.readline())):
+                    values = map(float, f.readline().split())
+                    joints.append(dict(zip(_JOINT_KEYS, values, strict=True)))
+                body["jointInfo"] = joints
+                bodies.append(body)
+            frames.append({"numBody": len(bodies), "bodyInfo": bodies})
+    return {"numFrame": len(frames), "frameInfo": frames}
 
 
 def _warm(method: str) -> None:
@@ -128,6 +158,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"NTU text parse alone: {len(sample) / read_s:,.0f} files/s, "
               f"{read_frames / read_s:,.0f} body-frames/s (one core)")  # fmt: skip
         print("one file on one core, ms: " + ", ".join(f"{k} {v:.2f}" for k, v in stages.items()))
+        t1 = time.perf_counter()
+        for p in sample:
+            common_reader(p)
+        common = len(sample) / (time.perf_counter() - t1)
+        print(f"the common reader alone (read_skeleton_file's shape): {common:,.0f} files/s "
+              "(one core)")  # fmt: skip
         start = _pool_start_s(files, work / "start", args.method)
         print(f"--jobs 2 on two files: {start:.1f} s (its workers' start-up, in its row's wall "
               f"time; NTU-120's projection would pay it once)")  # fmt: skip
@@ -154,8 +190,9 @@ def main(argv: list[str] | None = None) -> int:
             runs.append(("Dask, 2 local workers", {"dask": client}))
         except ImportError:
             print("(no dask.distributed: pip install 'skelfix[scale]' for the Dask row)")
-        print(f"\n| run ({args.method}) | wall s | files/s | body-frames/s | NTU-120 projected |")
-        print("|---|---:|---:|---:|---:|")
+        print(f"\n| run ({args.method}) | wall s | files/s | body-frames/s | NTU-120 projected "
+              "| per core / the common reader |")  # fmt: skip
+        print("|---|---:|---:|---:|---:|---:|")
         for label, kw in runs:
             out = work / f"out-{label.replace(' ', '_').replace(',', '').replace('-', '')}"
             tasks = plan(str(work / "in"), out, args.method,
@@ -165,8 +202,9 @@ def main(argv: list[str] | None = None) -> int:
             rep = summary(results, time.perf_counter() - t1)
             rate = float(rep["body_frames_per_s"] or 0)
             hours = NTU120_BODY_FRAMES / rate / 3600 if rate else float("nan")
+            per_core = float(rep["files_per_s"] or 0) / (2 if "2" in label else 1)
             print(f"| {label} | {rep['wall_s']:.1f} | {rep['files_per_s']} | {rate:,.0f} | "
-                  f"{hours:.2f} h |")  # fmt: skip
+                  f"{hours:.2f} h | {per_core / common:.2f} |")  # fmt: skip
             if rep["failed"]:
                 print(f"  ({rep['failed']} failed: {rep['failures'][:1]})")
             shutil.rmtree(out, ignore_errors=True)

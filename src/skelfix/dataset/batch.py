@@ -341,6 +341,9 @@ def _results(todo: Sequence[CleanTask], jobs: int, dask: str | Any | None) -> It
 
         # forkserver: workers do not inherit this process's threads (a progress bar's).
         ctx = multiprocessing.get_context("forkserver")
+        # The server imports skelfix once and each worker is forked from it with it imported,
+        # instead of every worker importing numpy, numba and skelfix for itself.
+        ctx.set_forkserver_preload([__name__])
         with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
             pending: set[Future[list[FileResult]]] = set()
             queue = iter(chunks)
