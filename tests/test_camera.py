@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
+import re
 import subprocess
 import sys
 import time
@@ -123,6 +125,9 @@ def test_capture_video_follows_the_photographs_motion(
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
+    # MediaPipe's native start-up notes (TensorFlow Lite, absl) are kept off the terminal
+    notes = re.compile(r"^(INFO: |WARNING: All log messages|[IW]\d{4} )", re.M)
+    assert not notes.search(done.stderr), done.stderr
     rec = skelfix.read(out)
     assert rec.n_frames == len(scale)
     np.testing.assert_allclose(np.diff(rec.times), 1 / 30, atol=1e-3)  # the file's own clock
@@ -217,3 +222,16 @@ def test_the_viewer_shows_the_cameras_figures(video: tuple[Path, Any, Any]) -> N
     assert f"source video:{path} (running)" in text
     rate = float(text.split(f"source video:{path} (running)\n")[1].split(" /s")[0])
     assert 15 < rate < 45
+
+
+def test_native_notes_are_dropped_and_anything_else_kept(capfd: pytest.CaptureFixture[str]) -> None:
+    from skelfix.sources.mediapipe_pose import _native_notes
+
+    with _native_notes():
+        os.write(2, b"INFO: Created TensorFlow Lite XNNPACK delegate for CPU.\n")
+        os.write(2, b"W0000 00:00:1.5 1 inference_feedback_manager.cc:114] Feedback\n")
+        os.write(2, b"E0000 00:00:1.5 1 calculator.cc:1] a real error\n")
+    err = capfd.readouterr().err
+    assert "a real error" in err
+    assert "XNNPACK" not in err
+    assert "Feedback" not in err

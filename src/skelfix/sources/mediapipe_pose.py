@@ -24,8 +24,15 @@ time, which machines without internet cannot.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import math
 import os
+import re
+import sys
+import tempfile
+import threading
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,6 +43,8 @@ from ..errors import CameraError, ConfigError
 from ..model.mapping import to_kinect_v2
 from ..model.recording import Body, Recording, State
 from ..model.skeleton import BLAZEPOSE, blazepose_with_synthetic
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "CameraError",
@@ -187,31 +196,88 @@ def to_kinect_body(
     return PoseBody(pos, kst, visibility.astype(np.float64), t * TO_KINECT)
 
 
+#: MediaPipe's native start-up notes (TensorFlow Lite's and absl's INFO and WARNING lines,
+#: written to the process's stderr by C++ on every start): not the user's business
+_NATIVE_NOTE = re.compile(r"^(INFO: |WARNING: All log messages before absl|[IW]\d{4} )")
+#: one sifting at a time: fd 2 is the process's, and estimators run in threads of their own
+_SIFTING = threading.Lock()
+#: frames whose native output is sifted (the graph writes its notes while it starts: a second)
+_NOISY_FRAMES = 30
+
+
+@contextlib.contextmanager
+def _native_notes() -> Iterator[None]:
+    """Native writes to stderr (fd 2) sifted while the body runs: MediaPipe's start-up notes
+    dropped (logged at debug, so ``-v`` shows them), anything else written back as it was."""
+    if not _SIFTING.acquire(blocking=False):  # another estimator sifts already: fd 2 is one
+        yield
+        return
+    try:
+        with _sifted():
+            yield
+    finally:
+        _SIFTING.release()
+
+
+@contextlib.contextmanager
+def _sifted() -> Iterator[None]:
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as caught:
+        os.dup2(caught.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            caught.seek(0)
+            lines = caught.read().decode("utf-8", "replace").splitlines(keepends=True)
+            notes = [ln for ln in lines if _NATIVE_NOTE.match(ln)]
+            rest = "".join(ln for ln in lines if not _NATIVE_NOTE.match(ln))
+            if notes:
+                log.debug("MediaPipe's start-up notes:\n%s", "".join(notes).rstrip())
+            if rest:
+                sys.stderr.write(rest)
+
+
 class PoseEstimator:
     """MediaPipe Pose in tracking mode on a stream of RGB images (one body, the most
-    prominent)."""
+    prominent). Its native start-up notes are kept off the terminal (:func:`_native_notes`)."""
 
     def __init__(self, settings: PoseSettings | None = None, *, still_images: bool = False):
         self.settings = settings or PoseSettings()
         os.environ.setdefault("GLOG_minloglevel", "2")  # TensorFlow Lite's start-up notes
+        # Sifted from the import to the end of the first frames: MediaPipe's threads write
+        # their notes as the graph starts, while frames already flow.
+        self._sift = contextlib.ExitStack()
+        self._sift.enter_context(_native_notes())
         try:
-            from mediapipe.python.solutions import pose as mp_pose
-        except ImportError as e:
-            raise CameraError(
-                "the MediaPipe camera path needs pip install 'skelfix[camera]' "
-                f"(mediapipe 0.10.21 and OpenCV): {e}"
-            ) from None
-        s = self.settings
-        self._pose: Any = mp_pose.Pose(
-            static_image_mode=still_images,
-            model_complexity=s.model_complexity,
-            min_detection_confidence=s.min_detection_confidence,
-            min_tracking_confidence=s.min_tracking_confidence,
-        )
+            try:
+                from mediapipe.python.solutions import pose as mp_pose
+            except ImportError as e:
+                raise CameraError(
+                    "the MediaPipe camera path needs pip install 'skelfix[camera]' "
+                    f"(mediapipe 0.10.21 and OpenCV): {e}"
+                ) from None
+            s = self.settings
+            self._pose: Any = mp_pose.Pose(
+                static_image_mode=still_images,
+                model_complexity=s.model_complexity,
+                min_detection_confidence=s.min_detection_confidence,
+                min_tracking_confidence=s.min_tracking_confidence,
+            )
+        except BaseException:
+            self._sift.close()
+            raise
         self._k: Intrinsics | None = None
+        self._frames = 0
 
     def close(self) -> None:
-        self._pose.close()
+        try:
+            self._pose.close()
+        finally:
+            self._sift.close()
 
     def __enter__(self) -> PoseEstimator:
         return self
@@ -229,6 +295,9 @@ class PoseEstimator:
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise ConfigError(f"expected an (H, W, 3) uint8 RGB image, got {rgb.shape} {rgb.dtype}")
         result = self._pose.process(rgb)
+        self._frames += 1
+        if self._frames == _NOISY_FRAMES:
+            self._sift.close()  # started: stderr as it was
         if result.pose_landmarks is None or result.pose_world_landmarks is None:
             return None
         img = result.pose_landmarks.landmark
