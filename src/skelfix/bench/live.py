@@ -140,14 +140,16 @@ async def _run(
 def _start(args: list[str], port: int) -> subprocess.Popen[bytes]:
     proc = subprocess.Popen([sys.executable, "-m", "skelfix", *args, "--port", str(port)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    for _ in range(300):
+    # Up to two minutes: a first start after an install or an edit compiles the kernels.
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
         try:
             urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=1)
             return proc
         except OSError:
             time.sleep(0.1)
     proc.kill()
-    raise RuntimeError(f"skelfix {args[0]} did not come up on port {port}")
+    raise RuntimeError(f"skelfix {args[0]} did not come up on port {port} in 120 s")
 
 
 def _json(url: str) -> dict[str, object]:
@@ -197,6 +199,11 @@ def measure(bodies: int, rate: float, seconds: float, clients: int, method: str,
     }  # fmt: skip
 
 
+def _ms(x: float | None) -> str:
+    """A figure of /metrics (None where nothing was measured) as the bench prints it."""
+    return "-" if x is None else f"{x:.2f}"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m skelfix.bench.live", description=__doc__)
     ap.add_argument("--bodies", type=int, default=6)
@@ -222,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r['p99_ms']:.2f} ms; server-side p99 {srv['p99']:.2f} ms; serve CPU "
                   f"{r['serve_cpu_pct']:.1f} %; calibration {cal.get('state', '-')} "
                   f"({cal.get('headset_poses', 0)} poses; its work per frame p50/p99 "
-                  f"{solve['p50']}/{solve['p99']} ms)")  # fmt: skip
+                  f"{_ms(solve['p50'])}/{_ms(solve['p99'])} ms)")  # fmt: skip
         return 0
     r = measure(args.bodies, args.rate, args.seconds, args.clients, args.method, args.relays,
                 args.nats, headset=args.headset == "on")  # fmt: skip
