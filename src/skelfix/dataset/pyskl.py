@@ -29,10 +29,8 @@ into place, so an interrupted run leaves the earlier file or none.
 from __future__ import annotations
 
 import io
-import os
 import pickle
 import re
-import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
@@ -41,6 +39,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import ConfigError
+from ..formats import atomic_output
 from ..model.recording import Provenance, Recording, State
 from ..model.skeleton import KINECT_V2
 from .people import is_person
@@ -211,23 +210,13 @@ def write_pickle(path: Path, split: dict[str, list[str]], annotations: Iterable[
     """``{"split": split, "annotations": [...]}`` to ``path`` as a standard pickle (``pickle.load``
     reads it), each annotation written as it comes; atomically (a temporary file renamed into
     place). Returns how many annotations it holds."""
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
     count = 0
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(pickle.PROTO + b"\x03" + pickle.EMPTY_DICT + pickle.MARK)
-            f.write(_body("split") + _body(split))
-            f.write(_body("annotations") + pickle.EMPTY_LIST)
-            for a in annotations:
-                f.write(pickle.MARK + _body(a) + pickle.APPENDS)
-                count += 1
-            f.write(pickle.SETITEMS + pickle.STOP)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_output(path) as f:
+        f.write(pickle.PROTO + b"\x03" + pickle.EMPTY_DICT + pickle.MARK)
+        f.write(_body("split") + _body(split))
+        f.write(_body("annotations") + pickle.EMPTY_LIST)
+        for a in annotations:
+            f.write(pickle.MARK + _body(a) + pickle.APPENDS)
+            count += 1
+        f.write(pickle.SETITEMS + pickle.STOP)
     return count

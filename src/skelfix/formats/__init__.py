@@ -23,11 +23,12 @@ name                extensions    read  write  what
 
 from __future__ import annotations
 
+import contextlib
 import io
 import logging
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, TextIO
@@ -46,8 +47,17 @@ from .table import HEADER, read_table, write_table
 from .uiprmd import read_uiprmd_kinect, read_uiprmd_vicon
 
 __all__ = [
-    "FORMATS", "Format", "ReadOptions", "detect_format", "for_output", "frames_written", "read",
-    "write", "write_atomically", "writer_for",
+    "FORMATS",
+    "Format",
+    "ReadOptions",
+    "atomic_output",
+    "detect_format",
+    "for_output",
+    "frames_written",
+    "read",
+    "write",
+    "write_atomically",
+    "writer_for",
 ]  # fmt: skip
 
 log = logging.getLogger(__name__)
@@ -295,9 +305,11 @@ def frames_written(rec: Recording, fmt: str) -> int:
     return bvh_frames(rec) if fmt == "bvh" else rec.n_frames
 
 
-def write_atomically(path: str | os.PathLike[str], data: bytes) -> None:
-    """``data`` to ``path`` through a temporary file beside it renamed into place: an
-    interrupted write leaves the old file whole, or none (every file skelfix writes)."""
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike[str]) -> Iterator[IO[bytes]]:
+    """A binary file to write ``path`` through: a temporary file beside it, renamed into place
+    when the block ends, removed if it raises, so an interrupted write leaves the old file
+    whole, or none (every file skelfix writes)."""
     p = Path(path)
     folder = p.parent if str(p.parent) else Path(".")
     try:
@@ -306,13 +318,19 @@ def write_atomically(path: str | os.PathLike[str], data: bytes) -> None:
         raise OSError(e.errno, f"cannot write here: {e.strerror}", str(p)) from None
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+            yield fh
         # mkstemp makes the file private (0600); a recording is an ordinary file: 0666 & ~umask.
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_atomically(path: str | os.PathLike[str], data: bytes) -> None:
+    """``data`` to ``path`` through :func:`atomic_output`."""
+    with atomic_output(path) as fh:
+        fh.write(data)
 
 
 def for_output(rec: Recording, output: str, to: str | None, body: str | None,
