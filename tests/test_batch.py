@@ -193,3 +193,13 @@ def test_a_report_folder_accounts_for_every_repair(
     assert "## The files with the most repaired" in md
     for png in ("repairs.png", "bone_cv.png"):
         assert (report / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # Its own report is written again; a user's report.md in another folder is never replaced.
+    assert main(["clean", str(src), "-o", str(out), "--to", "npz", "--report", str(report)]) == 0
+    theirs = tmp_path / "notes"
+    theirs.mkdir()
+    (theirs / "report.md").write_text("my own notes\n")
+    capsys.readouterr()
+    assert main(["clean", str(src), "-o", str(out), "--to", "npz", "--report", str(theirs)]) == 2
+    assert "holds report.md, which no earlier report made" in capsys.readouterr().err
+    assert (theirs / "report.md").read_text() == "my own notes\n"
+    assert not (theirs / "report.json").exists()

@@ -322,6 +322,13 @@ def _clean_many_files(args: argparse.Namespace) -> int:
         if not (report.parent if str(report.parent) else Path(".")).is_dir():
             raise ConfigError(f"cannot write {report}: no such folder {report.parent}",
                               parameter="report")  # fmt: skip
+        from ..dataset.account import foreign_files
+
+        foreign = foreign_files(report)
+        if foreign:
+            raise ConfigError(f"--report {report} holds {foreign[0].name}, which no earlier "
+                              "report made: it would be replaced; choose another folder",
+                              parameter="report")  # fmt: skip
     tasks = plan(args.input, outdir, args.method, rate=args.rate, drop_after_s=args.drop_after,
                  to="npz" if pkl else args.to, options=read_options(args), fmt=args.from_,
                  partial=args.partial)  # fmt: skip

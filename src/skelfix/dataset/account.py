@@ -26,7 +26,7 @@ from ..model.metrics import MIN_SAMPLES, jitter_mm
 from ..model.recording import Provenance, Recording, State
 from .people import is_person
 
-__all__ = ["account", "write_report"]
+__all__ = ["REPORT_FILES", "account", "foreign_files", "write_report"]
 
 _KINDS = {"estimated": Provenance.ESTIMATED, "fitted": Provenance.FITTED,
           "predicted": Provenance.PREDICTED, "swapped": Provenance.SWAPPED}  # fmt: skip
@@ -87,6 +87,23 @@ def _share(a: dict[str, Any]) -> float:
     """The share of a file's joint-frames the method estimated, predicted or swap-repaired."""
     n = a["joint_frames"]
     return sum(a[k] for k in _REPAIRS) / n if n else 0.0
+
+
+#: the files :func:`write_report` writes into its folder
+REPORT_FILES = ("report.json", "report.md", "repairs.png", "bone_cv.png")
+
+
+def foreign_files(folder: Path) -> list[Path]:
+    """The files of :data:`REPORT_FILES` in ``folder`` that no earlier report made (its
+    ``report.json`` missing or not a report's): writing the report would replace them."""
+    there = [folder / n for n in REPORT_FILES if (folder / n).exists()]
+    try:
+        ours = {"files", "results", "failures"} <= set(
+            json.loads((folder / "report.json").read_text())
+        )
+    except (OSError, ValueError, TypeError):
+        ours = False
+    return [] if ours else there
 
 
 def write_report(folder: Path, summed: dict[str, Any]) -> list[Path]:
