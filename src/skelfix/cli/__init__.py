@@ -83,6 +83,7 @@ FLAGS = {
     "rate": "--rate",
     "record": "--record",
     "report": "--report",
+    "save_body": "--save-body",
     "tilt_deg": "--tilt",
     "to": "--to",
     "vmc": "--vmc",

@@ -245,3 +245,19 @@ def check_output_file(out: Path, inputs: list[Path], what: str = "output") -> No
         if same_file(out, src):
             raise ConfigError(f"the {what} {out} is the input: it would be replaced; write "
                               "the result to another file", parameter=what)  # fmt: skip
+
+
+def add_body_arg(p: argparse.ArgumentParser) -> None:
+    """``--body FILE``: start from a person's lengths learned in an earlier session."""
+    p.add_argument("--body", dest="body_file", default=None, metavar="FILE",
+                   help="a person's bone lengths from an earlier session (clean --save-body, "
+                        "the viewer's /body): bodies that are them start from those")  # fmt: skip
+
+
+def known_body(args: argparse.Namespace) -> Any:
+    """The :class:`~skelfix.model.person.KnownBody` of ``--body FILE``, or ``None``."""
+    if getattr(args, "body_file", None) is None:
+        return None
+    from ..formats.body import read_body
+
+    return read_body(args.body_file)

@@ -32,9 +32,11 @@ from ..pipeline import clean, clean_many
 from ..synth.waving import waving
 from ._common import (
     Subparsers,
+    add_body_arg,
     add_read_args,
     check_output_file,
     counted,
+    known_body,
     need,
     rate_hz,
     read_options,
@@ -260,6 +262,10 @@ def add_clean(sub: Subparsers) -> None:
         help="writer (default: from the extension); for a folder of NTU RGB+D "
         "takes also pyskl: one pyskl/mmaction2 annotation file, -o OUT.pkl",
     )
+    add_body_arg(p)
+    p.add_argument("--save-body", default=None, metavar="FILE",
+                   help="one recording: write the bone lengths of its most tracked body, for "
+                        "--body when the person comes back")  # fmt: skip
     add_read_args(p)
     p.set_defaults(func=_cmd_clean)
 
@@ -272,7 +278,11 @@ def _cmd_clean(args: argparse.Namespace) -> int:
     if args.method is None:
         args.method = CLEAN_DEFAULT if args.rate is None else CLEAN_DEFAULT_AT_A_RATE
     offline = parse_method(args.method)[0].offline  # a bad spec is one line before any work
+    body = known_body(args)  # a bad file is one line before any work too
     if Path(args.input).is_dir() or any(c in args.input for c in "*?["):
+        if args.save_body:
+            raise ConfigError("--save-body keeps one person's lengths: give one recording",
+                              parameter="save_body")  # fmt: skip
         return _clean_many_files(args)
     if args.jobs != 1 or args.dask or args.report:
         raise ConfigError("--jobs, --dask and --report are for a folder or a glob of files")
@@ -280,14 +290,55 @@ def _cmd_clean(args: argparse.Namespace) -> int:
         raise ConfigError("--to pyskl makes one annotation file of a folder of NTU RGB+D takes: "
                           "give the folder", parameter="to")  # fmt: skip
     check_output_file(Path(args.output), [Path(args.input)])
+    if args.save_body:
+        others = [Path(args.input), Path(args.output)] + (
+            [Path(args.body_file)] if args.body_file else []
+        )
+        check_output_file(Path(args.save_body), others, "save_body")
+        _check_body_target(Path(args.save_body))
     rec = read(args.input, args.from_, partial=args.partial, options=read_options(args))
-    out = _clean_with_progress(rec, args, offline)
+    out = _clean_with_progress(rec, args, offline, body)
+    saved = _save_body(rec, Path(args.save_body)) if args.save_body else ""
     out, note = for_output(out, args.output, args.to, None, False)
     fmt = write(out, args.output, args.to)
     rate = f", {args.rate:g} Hz" if args.rate else ""
     frames = frames_written(out, fmt)
-    print(f"wrote {args.output} ({fmt}, {args.method}{rate}, {counted(frames, 'frame')}{note})")
+    known = ""
+    if body is not None:
+        n = int(body.claims(rec.bodies).sum())
+        known = f", {counted(n, 'body')} started from {args.body_file}"
+    print(f"wrote {args.output} ({fmt}, {args.method}{rate}, {counted(frames, 'frame')}"
+          f"{note}{known}){saved}")  # fmt: skip
     return 0
+
+
+def _check_body_target(path: Path) -> None:
+    """``--save-body FILE`` replaces an earlier body file (the person's lengths, updated), never
+    any other file."""
+    if not path.exists():
+        return
+    from ..formats.body import read_body
+
+    try:
+        read_body(path)
+    except (FormatError, OSError):
+        why = f"--save-body {path} exists and is not a body file: it would be replaced"
+        raise ConfigError(f"{why}; choose another name", parameter="save_body") from None
+
+
+def _save_body(rec: Recording, path: Path) -> str:
+    """``--save-body``: the lengths of the recording's most tracked body to ``path``; what to
+    print after the output's line."""
+    from ..formats.body import write_body
+    from ..pipeline import learn_body
+
+    body = learn_body(rec)
+    write_body(body, path)
+    guessed = int((~body.measured & (rec.topology.parent_array() >= 0)).sum())
+    note = (
+        f"; {counted(guessed, 'bone')} never tracked, predicted from the others" if guessed else ""
+    )
+    return f"\nwrote {path} ({body.source}'s lengths{note})"
 
 
 def _clean_many_files(args: argparse.Namespace) -> int:
@@ -331,7 +382,7 @@ def _clean_many_files(args: argparse.Namespace) -> int:
                               parameter="report")  # fmt: skip
     tasks = plan(args.input, outdir, args.method, rate=args.rate, drop_after_s=args.drop_after,
                  to="npz" if pkl else args.to, options=read_options(args), fmt=args.from_,
-                 partial=args.partial)  # fmt: skip
+                 partial=args.partial, body=args.body_file)  # fmt: skip
     if pkl is not None:
         from ..dataset.pyskl import ntu_name
 
@@ -401,18 +452,19 @@ def _assemble_pyskl(pkl: Path, done: list[Any]) -> None:
         print(f"  left out: {line}")
 
 
-def _clean_with_progress(rec: Recording, args: argparse.Namespace, offline: bool) -> Recording:
+def _clean_with_progress(rec: Recording, args: argparse.Namespace, offline: bool,
+                         body: Any = None) -> Recording:  # fmt: skip
     """``clean``, with a progress bar on a terminal when the take is long (tqdm; an offline
-    method runs its passes without one)."""
+    method runs its passes without one); ``body``: ``--body``'s known person."""
     show = sys.stderr.isatty() and rec.n_frames * max(len(rec.bodies), 1) > 20_000
     if not show or offline:
-        return clean(rec, args.method, rate=args.rate, drop_after_s=args.drop_after)
+        return clean(rec, args.method, rate=args.rate, drop_after_s=args.drop_after, body=body)
     from tqdm import tqdm
 
     with tqdm(total=rec.n_frames, unit="frame", desc=args.method, file=sys.stderr,
               leave=False) as bar:  # fmt: skip
         out = clean_many([rec], args.method, rate_hz=args.rate, drop_after_s=args.drop_after,
-                         progress=bar.update)[0]  # fmt: skip
+                         progress=bar.update, body=body)[0]  # fmt: skip
     return out
 
 

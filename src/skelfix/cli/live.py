@@ -13,11 +13,13 @@ from ..methods import parse_method
 from ..synth.performer import MOTIONS
 from ._common import (
     Subparsers,
+    add_body_arg,
     add_floor_args,
     add_pose_args,
     counted,
     duration,
     floor_options,
+    known_body,
     megabytes,
     need,
     person_height,
@@ -72,6 +74,7 @@ def _add_serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--listen", default=None, metavar="udp://HOST:PORT", help="UDP ingest")
     p.add_argument("--no-source", action="store_true", help="ingest only (no built-in source)")
     p.add_argument("--method", default="skelfix", help="clean-up method (see 'skelfix methods')")
+    add_body_arg(p)
     p.add_argument("--room", default=None, metavar="FILE", help="room model: .glb/.gltf/.ply")
     p.add_argument("--https", action="store_true", help="HTTPS with a self-signed certificate")
     p.add_argument(
@@ -219,6 +222,7 @@ def _serve_options(args: argparse.Namespace, simulate_default: str | None) -> An
         header_timeout_s=args.header_timeout, camera=camera, pose=pose_settings(args),
         nats_url=args.nats, nats_room=check_room(args.room_name, "--room-name"),
         nats_record=(args.nats_keep, args.nats_max_mb << 20) if args.nats_record else None,
+        body=known_body(args),
     )  # fmt: skip
 
 
@@ -319,6 +323,7 @@ def add_stream(sub: Subparsers) -> None:
     p = sub.add_parser("stream", help="send a recording, cleaned, to VR engines (VMC, VRChat, VMT)")
     p.add_argument("file")
     p.add_argument("--method", default="skelfix")
+    add_body_arg(p)
     p.add_argument("--rate", type=rate_hz, default=None, metavar="HZ", help="output rate")
     p.add_argument("--speed", type=speed, default=1.0, help="times real time; 0 = flat out")
     p.add_argument("--loop", action="store_true")
@@ -344,6 +349,7 @@ def _cmd_stream(args: argparse.Namespace) -> int:
         speed=args.speed,
         loop=args.loop,
         floor=FloorEstimator(capacity=1 << 20, **floor_options(args)),
+        body=known_body(args),
     )
     largest = max(s.udp.largest for s in sinks)
     sent = sum(s.udp.sent for s in sinks)

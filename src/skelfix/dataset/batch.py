@@ -17,6 +17,7 @@ address), so that the same command scales from a laptop to a cluster.
 from __future__ import annotations
 
 import glob
+import hashlib
 import json
 import os
 import re
@@ -29,6 +30,7 @@ from typing import Any
 
 from ..errors import ConfigError, MissingExtraError, SkelfixError
 from ..formats import FORMATS, ReadOptions, for_output, read, write
+from ..formats.body import read_body
 from ..model.recording import Recording
 from ..model.skeleton import topology_by_name
 from ..pipeline import clean, clean_many
@@ -71,14 +73,19 @@ class CleanTask:
     partial: bool = False
     bvh_unit_m: float | None = None
     topology: str | None = None
+    #: a known person's body file (``--body``): the takes' bodies that are them start from it
+    body: str | None = None
 
     def key(self) -> dict[str, Any]:
         """What decides whether an earlier output is still good."""
         st = os.stat(self.src)
-        return {"src": self.src, "size": st.st_size, "mtime_ns": st.st_mtime_ns,
-                "method": self.method, "rate": self.rate, "drop_after_s": self.drop_after_s,
-                "to": self.to, "fmt": self.fmt, "partial": self.partial,
-                "bvh_unit_m": self.bvh_unit_m, "topology": self.topology}  # fmt: skip
+        key = {"src": self.src, "size": st.st_size, "mtime_ns": st.st_mtime_ns,
+               "method": self.method, "rate": self.rate, "drop_after_s": self.drop_after_s,
+               "to": self.to, "fmt": self.fmt, "partial": self.partial,
+               "bvh_unit_m": self.bvh_unit_m, "topology": self.topology}  # fmt: skip
+        if self.body is not None:  # its lengths, not its name, decide the output
+            key["body"] = hashlib.sha256(Path(self.body).read_bytes()).hexdigest()
+        return key
 
     def options(self) -> ReadOptions:
         topo = topology_by_name(self.topology) if self.topology else None
@@ -123,17 +130,20 @@ def clean_files(tasks: Sequence[CleanTask]) -> list[FileResult]:
         except _FILE_ERRORS as e:
             results[k].error = _reason(e)
             continue
-        key = (rec.topology.name, task.method, task.rate, task.drop_after_s)
+        key = (rec.topology.name, task.method, task.rate, task.drop_after_s, task.body)
         groups.setdefault(key, []).append((k, rec))
-    for (_, method, rate, drop_after_s), members in groups.items():
+    for (_, method, rate, drop_after_s, body_file), members in groups.items():
         try:
+            body = read_body(body_file) if body_file else None
             outs = clean_many([r for _, r in members], method, rate_hz=rate,
-                              drop_after_s=drop_after_s)  # fmt: skip
+                              drop_after_s=drop_after_s, body=body)  # fmt: skip
         except _FILE_ERRORS:  # one of them cannot be cleaned: each alone, to say which
             outs = []
             for _, r in members:
                 try:
-                    outs.append(clean(r, method, rate=rate, drop_after_s=drop_after_s))
+                    body = read_body(body_file) if body_file else None
+                    outs.append(clean(r, method, rate=rate, drop_after_s=drop_after_s,
+                                      body=body))  # fmt: skip
                 except _FILE_ERRORS as e:
                     outs.append(e)  # type: ignore[arg-type]
         for (k, rec), out in zip(members, outs, strict=True):
@@ -172,6 +182,7 @@ def plan(
     options: ReadOptions | None = None,
     fmt: str | None = None,
     partial: bool = False,
+    body: str | None = None,
 ) -> list[CleanTask]:
     """The tasks for a folder or a glob of recordings (sorted; outputs mirror the inputs), every
     path absolute (workers elsewhere, a Dask cluster's, have other working folders), checked
@@ -190,6 +201,7 @@ def plan(
     ext = FORMATS[to].extensions[0] if to else ".csv"
     opts = options or ReadOptions()
     topo = opts.topology.name if opts.topology is not None else None
+    known = str(Path(body).resolve()) if body is not None else None
     root, out_root = root.resolve(), outdir.resolve()
     if out_root == root or out_root.is_relative_to(root):
         raise ConfigError(f"the output folder {outdir} is inside the input {source}: the cleaned "
@@ -202,7 +214,7 @@ def plan(
         name = rel.name[: -len(".gz")] if rel.name.endswith(".gz") else rel.name
         dst = out_root / rel.parent / (Path(name).stem + ext)
         tasks.append(CleanTask(str(f), str(dst), method, rate, drop_after_s, to, fmt, partial,
-                               opts.bvh_unit_m, topo))  # fmt: skip
+                               opts.bvh_unit_m, topo, known))  # fmt: skip
     check_outputs(tasks, outdir)
     return tasks
 

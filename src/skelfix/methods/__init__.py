@@ -34,6 +34,7 @@ from typing import Any
 
 from ..errors import MethodError
 from ..model.jit import COMPILED
+from ..model.person import KnownBody
 from ..model.recording import Recording
 from ..model.skeleton import Topology
 from .base import Stage
@@ -62,8 +63,11 @@ __all__ = [
 ]
 
 
-#: a whole-recording method: (recordings, topology, settings, spec) -> the cleaned recordings
-Smoother = Callable[[Sequence[Recording], Topology, dict[str, Any], str], list[Recording]]
+#: a whole-recording method: (recordings, topology, settings, spec, a known person or None) ->
+#: the cleaned recordings
+Smoother = Callable[
+    [Sequence[Recording], Topology, dict[str, Any], str, KnownBody | None], list[Recording]
+]
 
 
 @dataclass(frozen=True)
@@ -76,10 +80,8 @@ class MethodSpec:
     build: Callable[[Topology, dict[str, Any], int], Stage]
     presets: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
     #: a whole-recording method's smoother (non-causal; ``skelfix clean`` and the bench only,
-    #: never live): ``(recordings, topology, settings, spec) -> cleaned recordings``
-    smooth: (
-        Callable[[Sequence[Recording], Topology, dict[str, Any], str], list[Recording]] | None
-    ) = None
+    #: never live): :data:`Smoother`
+    smooth: Smoother | None = None
     #: whether its output can be sampled between camera frames (render-time interpolation)
     predicts: bool = False
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, overload
 
 import numpy as np
@@ -26,10 +27,11 @@ from ..errors import ConfigError, RecordingError
 from ..methods import make_method, parse_method
 from ..methods.base import FloatArray, Stage
 from ..model.frames import CAMERA
+from ..model.person import KnownBody, measured_lengths
 from ..model.recording import Body, Provenance, Recording, State
 from ..model.skeleton import KINECT_V2, TOPOLOGIES, Topology, topology_by_name
 
-__all__ = ["BodyFrame", "LivePipeline", "clean", "clean_many"]
+__all__ = ["BodyFrame", "LivePipeline", "clean", "clean_many", "learn_body"]
 
 DROP_AFTER_S = 1.0
 #: bodies one live pipeline holds at most: a Kinect tracks 6, and a person who leaves and comes
@@ -90,12 +92,17 @@ class LivePipeline:
     last_t: float | None = None
     #: bodies let go to make room for new ones (:attr:`max_bodies`)
     evicted: int = 0
+    #: a person known from an earlier session (:mod:`skelfix.model.person`): each new body
+    #: starts from their lengths until its own bones say it is someone else
+    body: KnownBody | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.topology, str):
             self.topology = topology_by_name(self.topology)
         self._topology: Topology = self.topology
-        make_method(self.method, self._topology)  # fail now on a bad spec
+        probe = make_method(self.method, self._topology)  # fail now on a bad spec
+        if self.body is not None:
+            _knower(probe, self.method).know(self.body)  # the topology checked now
         if not self.drop_after_s > 0:
             raise ConfigError(f"drop_after_s must be positive, got {self.drop_after_s}")
         if self.max_bodies < 1:
@@ -141,7 +148,10 @@ class LivePipeline:
             live = self.bodies.get(bid)
             if live is None:
                 self._make_room(frame)
-                live = self.bodies[bid] = _Live(make_method(self.method, topo), t)
+                stage = make_method(self.method, topo)
+                if self.body is not None:
+                    _knower(stage, self.method).know(self.body)
+                live = self.bodies[bid] = _Live(stage, t)
             pos, prov = live.stage.step(tt, bf.positions[None], bf.states[None])
             live.last_seen = t
             out[bid] = BodyFrame(pos[0], bf.states.copy(), prov[0])
@@ -154,6 +164,17 @@ class LivePipeline:
                          key=lambda b: self.bodies[b].last_seen)  # fmt: skip
             del self.bodies[oldest]
             self.evicted += 1
+
+    def known_body(self, body_id: str) -> KnownBody:
+        """What the method has learned of a live body's bones, to start from when the person
+        comes back (``clean --body``, ``serve --body``); raises when too little was seen."""
+        live = self.bodies.get(body_id)
+        if live is None:
+            known = ", ".join(self.bodies) or "none"
+            raise RecordingError(f"no live body {body_id!r} (live: {known})")
+        stage = _knower(live.stage, self.method)
+        counts, lengths = stage.len_n[0], stage.lengths()[0]
+        return KnownBody.from_measurements(self._topology, lengths, counts, f"live body {body_id}")
 
     def motion(self) -> dict[str, tuple[int, FloatArray]]:
         """Every live body's motion model and velocities ``(J, 3)`` m/s after the last frame
@@ -168,6 +189,16 @@ class LivePipeline:
         """Every live body's output at render time ``t`` (≥ the last frame), ``(J, 3)`` each."""
         tt = np.array([t], dtype=np.float64)
         return {bid: np.asarray(live.stage.sample(tt)[0]) for bid, live in self.bodies.items()}
+
+
+def _knower(stage: Stage, method: str) -> Any:
+    """``stage`` as one that starts from a known person's lengths (the ``skelfix`` tracker's
+    :meth:`~skelfix.methods.skelfix.SkelfixTracker.know`); raises for any other."""
+    if not hasattr(stage, "know"):
+        raise ConfigError(
+            f"a known body's lengths are the skelfix methods' (skelfix, skelfix-offline); "
+            f"{method} has none to start from", parameter="body")  # fmt: skip
+    return stage
 
 
 def _grid(times: FloatArray, rate_hz: float) -> FloatArray:
@@ -323,8 +354,13 @@ def clean_many(
     drop_after_s: float = DROP_AFTER_S,
     progress: Callable[[int], Any] | None = None,
     build: Callable[[Topology, int], Stage] | None = None,
+    body: KnownBody | None = None,
 ) -> list[Recording]:
     """Clean several recordings of one topology in one batch (every body of every recording).
+
+    ``body``: a person known from an earlier session; the bodies that are them
+    (:meth:`~skelfix.model.person.KnownBody.claims`, judged on the whole take) start from
+    their lengths.
 
     ``progress(n)``: called now and then with the number of frames done since the last call.
     ``build(topology, bodies)``: makes the live method's stage instead of ``method``'s defaults
@@ -346,10 +382,13 @@ def clean_many(
                 f"method {spec.name} works at the recording's frames; give no rate",
                 parameter="rate",
             )
-        return spec.smooth(recordings, topo, kw, method)
+        return spec.smooth(recordings, topo, kw, method, body)
     batch = _Batch.stack(recordings)
     n = max(len(batch.slots), 1)
     stage = make_method(method, topo, n) if build is None else build(topo, n)
+    if body is not None:
+        theirs = body.claims([b for _, b in batch.slots])
+        _knower(stage, method).know(body, theirs, judged=True)
     if rate_hz is None:
         rows = _at_frames(stage, batch, recordings, drop_after_s, progress)
         grids: list[FloatArray] | None = None
@@ -389,6 +428,7 @@ def clean(
     states: npt.ArrayLike | None = ...,
     rate: float | None = ...,
     drop_after_s: float = ...,
+    body: KnownBody | None = ...,
 ) -> Recording: ...
 
 
@@ -402,6 +442,7 @@ def clean(
     states: npt.ArrayLike | None = ...,
     rate: float | None = ...,
     drop_after_s: float = ...,
+    body: KnownBody | None = ...,
 ) -> FloatArray: ...
 
 
@@ -414,6 +455,7 @@ def clean(
     states: npt.ArrayLike | None = None,
     rate: float | None = None,
     drop_after_s: float = DROP_AFTER_S,
+    body: KnownBody | None = None,
 ) -> Recording | FloatArray:
     """Clean a recording, or one body's positions, with ``method`` (names: ``skelfix methods``).
 
@@ -421,14 +463,44 @@ def clean(
     array ``(T, J, 3)`` of metres (NaN: missing) for one body of ``topology`` (a topology or
     its name; by default the one with ``J`` joints), at ``times`` ``(T,)`` s (default 30 Hz)
     with Kinect ``states`` ``(T, J)`` (default: tracked where finite) — returned as an array
-    of the same shape, or on the regular grid at ``rate`` Hz when given.
+    of the same shape, or on the regular grid at ``rate`` Hz when given. ``body``: a person
+    known from an earlier session (:func:`clean_many`).
     """
     if isinstance(data, Recording):
-        return clean_many([data], method, rate_hz=rate, drop_after_s=drop_after_s)[0]
+        return clean_many([data], method, rate_hz=rate, drop_after_s=drop_after_s, body=body)[0]
     rec = _as_recording(data, topology, times, states)
-    out = clean_many([rec], method, rate_hz=rate, drop_after_s=drop_after_s)[0]
+    out = clean_many([rec], method, rate_hz=rate, drop_after_s=drop_after_s, body=body)[0]
     positions: FloatArray = out.bodies[0].positions
     return positions
+
+
+def learn_body(rec: Recording, body_id: str | None = None) -> KnownBody:
+    """A recorded person's bone lengths, to start from when they come back (``clean
+    --save-body``): those ``skelfix-offline`` learns over the whole take (the camera's raw
+    joint-to-joint distances are long and noisy: on the simulator's takes their median is
+    twice as far from the truth), each with the frames that measured it. ``body_id``: whose
+    (default: the body tracked most)."""
+    if not rec.bodies:
+        raise RecordingError("nobody is in the recording: no lengths to learn")
+    topo = rec.topology
+    if body_id is None:
+        seen = [int(measured_lengths(b, topo)[1].sum()) for b in rec.bodies]
+        chosen = rec.bodies[int(np.argmax(seen))]
+    else:
+        chosen = rec.body(body_id)
+    alone = Recording(rec.times, topo, [chosen], dict(rec.meta))
+    out = clean_many([alone], "skelfix-offline")[0].bodies[0]
+    parents = topo.parent_array()
+    bones = np.flatnonzero(parents >= 0)
+    placed = out.positions[out.present]
+    lengths = np.full(topo.n_joints, np.nan)
+    if placed.shape[0]:
+        span = np.linalg.norm(placed[:, bones] - placed[:, parents[bones]], axis=-1)
+        ok = np.isfinite(span).any(axis=0)
+        lengths[bones[ok]] = np.nanmedian(span[:, ok], axis=0)
+    counts = measured_lengths(chosen, topo)[1]
+    name = Path(str(rec.meta.get("source", "recording"))).name
+    return KnownBody.from_measurements(topo, lengths, counts, f"{name} body {chosen.id}")
 
 
 def _as_recording(

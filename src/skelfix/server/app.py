@@ -27,8 +27,11 @@ from urllib.parse import urlparse
 
 from aiohttp import WSMsgType, web
 
+from ..errors import RecordingError
 from ..formats import read
+from ..formats.body import body_json
 from ..model.mapping import to_kinect_v2
+from ..model.person import KnownBody
 from ..model.recording import Recording
 from ..scene.room import FloorOptions
 from ..sinks import Sink
@@ -91,6 +94,8 @@ class ServeOptions:
     nats_room: str = "default"
     #: also record the room in JetStream: (max age s, max bytes); None: do not
     nats_record: tuple[float, int] | None = None
+    #: a person known from an earlier session (serve --body): new bodies start from them
+    body: KnownBody | None = None
 
 
 async def _replay(hub: Hub, rec: Recording, loop: bool) -> None:
@@ -320,6 +325,20 @@ async def _config(request: web.Request) -> web.Response:
     return web.json_response(request.app[HUB].config(_room_url(request.app[OPTS])))
 
 
+async def _body(request: web.Request) -> web.Response:
+    """``GET /body[?id=ID]``: a live body's bone lengths as a body file (``serve --body``,
+    ``clean --body``); ID a source's body id or the viewer's number, default the body most
+    measured. 404 with the reason when there is none or too little of it was seen."""
+    wanted = request.query.get("id")
+    try:
+        known = request.app[HUB].known_body(wanted[:64] if wanted else None)
+    except RecordingError as e:
+        return web.json_response({"error": str(e)}, status=404)
+    return web.json_response(
+        body_json(known), headers={"Content-Disposition": 'attachment; filename="body.json"'}
+    )
+
+
 async def _room(request: web.Request) -> web.StreamResponse:
     room = request.app[OPTS].room
     if room is None:
@@ -500,9 +519,8 @@ async def _sources(app: web.Application) -> AsyncIterator[None]:
 
 def make_app(opts: ServeOptions) -> web.Application:
     """The service: sources → hub (pipeline, room frame, encoding, sinks) → viewers."""
-    hub = Hub(
-        method=opts.method, record=opts.record, floor_options=FloorOptions(**(opts.floor or {}))
-    )
+    hub = Hub(method=opts.method, record=opts.record,
+              floor_options=FloorOptions(**(opts.floor or {})), known=opts.body)  # fmt: skip
     hub.sinks = list(opts.sinks or [])
     hub.allow_method_specs = opts.allow_method_specs
     hub.floor_from = set(opts.floor_from or [])
@@ -512,7 +530,8 @@ def make_app(opts: ServeOptions) -> web.Application:
     app[HUB] = hub
     app[OPTS] = opts
     routes = {"/": _index, "/favicon.ico": _favicon, "/health": _health, "/metrics": _metrics,
-              "/config": _config, "/ws": _viewer_ws, "/ingest": _ingest_ws}  # fmt: skip
+              "/config": _config, "/ws": _viewer_ws, "/ingest": _ingest_ws,
+              "/body": _body}  # fmt: skip
     for path, handler in routes.items():
         app.router.add_get(path, handler)
     room_url = _room_url(opts)

@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import FormatError, MethodError
+from ..errors import FormatError, MethodError, RecordingError
 from ..formats import write_atomically
 from ..methods import live_method_names, named_live_methods, parse_method
+from ..model.person import KnownBody
 from ..model.skeleton import KINECT_V2
 from ..pipeline import BodyFrame, LivePipeline
 from ..scene.calibration import HeadsetCalibration
@@ -136,10 +137,15 @@ class Hub:
     #: the floor set by hand: FloorEstimator's plane, height_m, tilt_deg
     floor_options: FloorOptions = field(default_factory=lambda: FloorOptions())
     started: float = field(default_factory=time.monotonic)
+    #: a person known from an earlier session (``serve --body``): new bodies start from their
+    #: lengths (with the skelfix method; any other has none to start from)
+    known: KnownBody | None = None
 
     def __post_init__(self) -> None:
         parse_method(self.method)
         _warm(self.method)
+        if self.known is not None:
+            self._pipeline(self.method)  # a method that cannot start from it: said now
         #: per source (a replay, a bridge's address): its own clock and clean-up state, so that
         #: one sender on another clock, or a spoofed time, touches nothing of the others'
         self.sources: dict[str, _Source] = {}
@@ -351,8 +357,30 @@ class Hub:
         _warm(spec)  # checked before it is kept
         self.method = spec
         for src in self.sources.values():
-            src.pipeline = LivePipeline(spec, KINECT_V2)
+            src.pipeline = self._pipeline(spec)
         log.info("method now %s", spec)
+
+    def _pipeline(self, spec: str) -> LivePipeline:
+        """A source's live clean-up with ``spec``, its new bodies started from the known
+        person where the method can (``skelfix``; the others start every body afresh)."""
+        knows = self.known is not None and parse_method(spec)[0].name == "skelfix"
+        return LivePipeline(spec, KINECT_V2, body=self.known if knows else None)
+
+    def known_body(self, body_id: str | None) -> KnownBody:
+        """What the live method has learned of a body's bones (``/body``): the body
+        ``body_id`` (a source's id or the viewer's number), else the one most measured."""
+        found = []
+        for name, src in self.sources.items():
+            for bid, live in src.pipeline.bodies.items():
+                number = self.numbers.get((name, bid))
+                if body_id is None or body_id in (bid, str(number)):
+                    n = getattr(live.stage, "len_n", None)
+                    found.append((0.0 if n is None else float(np.sum(n)), bid, src.pipeline))
+        if not found:
+            which = f"no live body {body_id!r}" if body_id else "nobody is in view"
+            raise RecordingError(f"{which}: the lengths come from a body being tracked")
+        _, bid, pipeline = max(found, key=lambda f: f[0])
+        return pipeline.known_body(bid)
 
     @property
     def bodies_tracked(self) -> int:
@@ -445,10 +473,10 @@ class Hub:
             if len(self.sources) >= MAX_SOURCES:
                 self.drop("too_many_sources", f"{source}: {len(self.sources)} already", source)
                 return
-            src = self.sources[source] = _Source(LivePipeline(self.method, KINECT_V2))
+            src = self.sources[source] = _Source(self._pipeline(self.method))
         if src.last_t is not None and t < src.last_t:
             # The source restarted (a replay looping): its clean-up starts afresh.
-            src.pipeline = LivePipeline(self.method, KINECT_V2)
+            src.pipeline = self._pipeline(self.method)
         src.last_t, src.last_mono = t, now
         src.frames += 1
         src.times.append(now)

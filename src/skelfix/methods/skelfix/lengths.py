@@ -44,10 +44,11 @@ def body_lengths(len_sum: Arr, len_n: Arr, bi: int, mirror: Arr, symmetric: bool
     """Body ``bi``'s bone lengths ``(J,)`` m from its row of ``len_sum``/``len_n``/``fixed``
     ``(B, J)``: fixed ones, else the posterior mean of the samples (left and right pooled when
     ``symmetric``, while the two sides' means agree within ``sym_tol`` of the length and 3 σ
-    of their difference) and the population prior (``prior`` ``(J,)``: each bone over body
-    height, NaN: none) scaled to the body, each weighed by its precision: the samples' mean by
-    ``1 / (bias_var + sample_var / n)`` (``bias_var``: the camera's own misplacement of a bone,
-    which no number of samples averages away), the prior by ``prior_w / (spread · prior ·
+    of their difference) and the length prior (``prior`` ``(B, J)``: each bone over body
+    height, NaN: none; the population's, or a known person's) scaled to the body, each
+    weighed by its precision: the samples' mean by ``1 / (bias_var + sample_var / n)``
+    (``bias_var``: the camera's own misplacement of a bone, which no number of samples
+    averages away), the prior by ``prior_w / (spread · prior ·
     height)²`` (people's spread around it; ``spread`` 0: the prior as ``prior_w`` samples), so
     that the prior's weight falls as the bone's own evidence grows. The
     height: every measured bone's samples against its prior (the longer and the better measured
@@ -55,9 +56,9 @@ def body_lengths(len_sum: Arr, len_n: Arr, bi: int, mirror: Arr, symmetric: bool
     prior at that height. NaN where there is neither."""
     hs, hr = 0.0, 0.0
     for j in range(out.shape[0]):
-        if len_n[bi, j] > 0 and not math.isnan(prior[j]):
+        if len_n[bi, j] > 0 and not math.isnan(prior[bi, j]):
             hs += len_sum[bi, j]
-            hr += len_n[bi, j] * prior[j]
+            hr += len_n[bi, j] * prior[bi, j]
     height = hs / hr if hr > 0 else DEFAULT_HEIGHT_M
     for j in range(out.shape[0]):
         if has_fixed:
@@ -73,8 +74,8 @@ def body_lengths(len_sum: Arr, len_n: Arr, bi: int, mirror: Arr, symmetric: bool
                 apart = abs(m1 - m2) > allowed
             if not apart:
                 s, n = s + s2, n + n2
-        if prior_w > 0 and not math.isnan(prior[j]):
-            guess = prior[j] * height
+        if prior_w > 0 and not math.isnan(prior[bi, j]):
+            guess = prior[bi, j] * height
             if spread > 0 and n > 0:
                 w_data = 1.0 / (bias_var + sample_var / n)
                 w_prior = prior_w / (spread * guess) ** 2

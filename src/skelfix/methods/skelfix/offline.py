@@ -27,6 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...model.jit import Arr, jit_noalloc
+from ...model.person import KnownBody
 from ...model.recording import Body, Recording
 from ...model.skeleton import Topology
 from ..base import FloatArray
@@ -94,11 +95,14 @@ def smooth_many(
     topology: Topology,
     kw: dict[str, Any],
     method: str = "skelfix-offline",
+    body: KnownBody | None = None,
 ) -> list[Recording]:
     """Every body of ``recordings`` smoothed offline (see the module docstring).
 
     ``kw`` are :class:`~skelfix.methods.skelfix.SkelfixParams` settings; ``method`` is the spec
-    recorded in each result's ``meta["method"]``.
+    recorded in each result's ``meta["method"]``; ``body`` a person known from an earlier
+    session, whose bodies (:meth:`~skelfix.model.person.KnownBody.claims`) start from their
+    lengths instead of the population's.
     """
     params = SkelfixParams(**kw)
     slots = [(k, b) for k, r in enumerate(recordings) for b in r.bodies]
@@ -118,6 +122,8 @@ def smooth_many(
         times[m:, s] = (t[-1] if m else 0.0) + np.arange(1, n - m + 1) / 30.0
     whole = dataclasses.replace(params, length_samples=0)
     first = SkelfixTracker(topology, whole, batch)
+    if body is not None:
+        first.know(body, body.claims([b for _, b in slots]), judged=True)
     _run(first, times, pos, st)
     lengths = first.lengths()
     fwd = SkelfixTracker(topology, params, batch)

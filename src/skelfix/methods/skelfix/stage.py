@@ -11,6 +11,7 @@ import numpy.typing as npt
 from ...errors import MethodError
 from ...model.anthropometry import kinect_v2_bone_ratios
 from ...model.jit import INDEX
+from ...model.person import KnownBody
 from ...model.skeleton import KINECT_V2, Topology
 from ..base import BONE_CV, FloatArray, Stage
 from .kernel import (
@@ -21,6 +22,7 @@ from .kernel import (
     tracker_kernel,
     trees,
 )
+from .lengths import DEFAULT_HEIGHT_M
 from .limits import LIMIT_JOINTS
 from .params import SkelfixParams, pack
 
@@ -162,16 +164,29 @@ class SkelfixTracker(Stage):
         # :meth:`sample`'s scratch (lengths, two (J, 3) and the fit's sums), made once too
         self._sample_scratch = (np.empty(j), np.empty((j, 3)), np.empty((j, 3)), np.empty((j, 5)))
         self.order = np.asarray(topology.order(), dtype=INDEX)
-        self.prior, self.trunk = _prior(topology)
+        population, self.trunk = _prior(topology)
         names = _FEET if topology is KINECT_V2 else ()
         self.feet = np.asarray([topology.index(n) for n in names], dtype=INDEX)
         if prior is not None:
-            if topology is not KINECT_V2 or np.shape(prior) != (topology.n_joints,):
+            if (
+                topology is not KINECT_V2
+                or np.shape(prior)[-1:] != (topology.n_joints,)
+                or (np.ndim(prior) == 2 and np.shape(prior)[0] != batch)
+                or np.ndim(prior) > 2
+            ):
                 raise MethodError(
                     f"method skelfix: a length prior is {KINECT_V2.n_joints} Kinect v2 bones' "
-                    f"shares of a height; got shape {np.shape(prior)} for {topology.name}"
+                    f"shares of a height (per body or for all); got shape {np.shape(prior)} for "
+                    f"{topology.name} and {batch} bodies"
                 )
-            self.prior = np.array(prior, dtype=np.float64)
+            population = np.asarray(prior, dtype=np.float64)
+        #: ``(B, J)`` each body's length prior, each bone over body height (NaN: none): the
+        #: population's, or a known person's (:meth:`know`)
+        self.prior = np.array(np.broadcast_to(population, (batch, topology.n_joints)))
+        self._population = self.prior.copy()
+        #: ``(B,)`` bodies given a known person's lengths that are not yet judged to be them
+        self.pending = np.zeros(batch, dtype=bool)
+        self._known: KnownBody | None = None
         self.fit_turns = _fit_turns(topology)
         limbs = LIMIT_JOINTS if topology is KINECT_V2 else ()
         self.limbs = np.asarray([topology.index(n) for n in limbs], dtype=INDEX)
@@ -207,6 +222,35 @@ class SkelfixTracker(Stage):
             "fit_w": np.zeros((batch, j)),
             "swap_run": np.zeros((batch, len(self.groups))),
         }
+
+    def know(self, body: KnownBody, rows: npt.NDArray[np.bool_] | None = None,
+             judged: bool = False) -> None:  # fmt: skip
+        """Start the bodies where ``rows`` ``(B,)`` (default: all) from a known person's
+        lengths instead of the population's prior: their own measurements still refine them
+        (weighed as against the prior). Unless ``judged`` (the caller has checked that they are
+        that person), each such body is judged as its bones are measured
+        (:meth:`KnownBody.judge`) and goes back to the population's prior if it is not them."""
+        if body.topology is not self.topology:
+            raise MethodError(
+                f"a known body of {body.topology.name} cannot start a {self.topology.name} body"
+            )
+        rows = np.ones(self.batch, dtype=bool) if rows is None else np.asarray(rows, dtype=bool)
+        self._known = body
+        self.prior[rows] = body.ratios(DEFAULT_HEIGHT_M)
+        self.pending |= rows & (not judged)
+
+    def _judge(self) -> None:
+        """Judge the bodies still pending (:meth:`know`) on what they have measured."""
+        assert self._known is not None
+        for i in np.flatnonzero(self.pending):
+            n = self.len_n[i]
+            own = np.divide(self.len_sum[i], n, out=np.full(self.n_joints, np.nan), where=n > 0)
+            verdict = self._known.judge(own, n)
+            if verdict is None:
+                continue
+            self.pending[i] = False
+            if not verdict:
+                self.prior[i] = self._population[i]
 
     def fix_lengths(self, lengths: FloatArray) -> None:
         """Use these bone lengths ``(B, J)`` m from now on instead of estimating them."""
@@ -275,12 +319,16 @@ class SkelfixTracker(Stage):
             *self._rest(),
         )  # fmt: skip
         self.last_out = out
+        if self.pending.any():
+            self._judge()
         return out, prov
 
     def frames(self, times: FloatArray, positions: FloatArray, states: npt.NDArray[np.int8],
                present: npt.NDArray[np.bool_], f0: int, f1: int, out: FloatArray,
                prov: npt.NDArray[np.uint8]) -> None:  # fmt: skip
         tracker_frames(times, positions, states, present, f0, f1, out, prov, self._rest())
+        if self.pending.any():
+            self._judge()
 
     def frames_traced(self, times: FloatArray, positions: FloatArray,
                       states: npt.NDArray[np.int8], out: FloatArray,
