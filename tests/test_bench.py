@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -116,7 +117,7 @@ def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
     text = (tmp_path / "report.md").read_text()
     targets = text.split("## Targets for `skelfix`")[1].split("\n## ")[0]
     rows = [r for r in targets.splitlines() if r.startswith("| sim-builtin |")]
-    assert len(rows) == 7  # the seven simulated targets, each with its figure and bar
+    assert len(rows) == 8  # the eight simulated targets, each with its figure and bar
     report = json.loads((tmp_path / "report.json").read_text())
     sim = report["datasets"]["sim-builtin"]["methods"]
     mpjpe_ratio = sim["skelfix"]["mpjpe_mm"] / min(
@@ -130,7 +131,7 @@ def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
     lo, hi = first["interval_90"]
     assert f"| {lo:.2f}–{hi:.2f} |" in rows[0]
     assert lo < hi
-    assert len([t for t in report["targets"] if t["dataset"] == "sim-builtin"]) == 7
+    assert len([t for t in report["targets"] if t["dataset"] == "sim-builtin"]) == 8
     # The floor: the camera's slow error, as the simulator made it, against the same baseline.
     from skelfix.bench.cases import sim_cases
 
@@ -156,6 +157,21 @@ def test_bench_with_skelfix_has_targets_and_ablation(tmp_path: Path) -> None:
     row = next(r for r in quiet.splitlines() if r.startswith("| sim-builtin |"))
     assert row.startswith(f"| sim-builtin | {0.6 * best:.2f} | {quiet_raw:.2f} | ")
     assert f"| {got['skelfix']['mpjpe_mm']:.2f} | {sim['skelfix']['mpjpe_mm']:.2f} |" in row
+
+    # The first second: raw's error there, scored here from the takes (the output is the camera's)
+    def first_second(c: Any) -> float:
+        b = c.observation.bodies[0]
+        t = c.observation.times - c.observation.times[np.flatnonzero(b.present)[0]]
+        early = (t >= 0) & (t < 1.0)
+        return mpjpe_mm(b.positions[early], c.truth.bodies[0].positions[early])[0]
+
+    raw_first = np.mean([first_second(c) for c in builtin])
+    assert sim["raw"]["first_mm"] == pytest.approx(raw_first, abs=1e-3)
+    firsts = text.split("## The first second")[1].split("\n## ")[0]
+    row = next(r for r in firsts.splitlines() if r.startswith("| sim-builtin |"))
+    assert row.startswith(f"| sim-builtin | {raw_first:.1f} / ")
+    assert f"{sim['skelfix']['first_mm']:.1f} / {sim['skelfix']['first_untracked_mm']:.1f}" in row
+    assert "first second: untracked error / paper" in targets
     ablation = text.split("## Ablation")[1].split("\n## ")[0]
     for spec in ABLATIONS.values():
         assert f"`{spec}`" in ablation

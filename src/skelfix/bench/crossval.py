@@ -60,7 +60,7 @@ def cross_validated(
         for v in values:
             flag = isinstance(getattr(SkelfixParams(), name), bool)
             text = ("true" if v else "false") if flag else f"{v:g}"
-            _, _, by_take = leave_out(f"skelfix:{name}={text}", loo, real)
+            by_take = leave_out(f"skelfix:{name}={text}", loo, real)[2]
             per[v] = {t: float(np.mean(e)) for t, e in by_take.items()}
         takes = sorted(set.intersection(*(set(d) for d in per.values())))
         if len(takes) < 3:

@@ -76,17 +76,30 @@ def leave_out(
     loo: list[tuple[str, Recording, int, slice]],
     real: list[tuple[str, Recording]],
     build: Callable[[Topology, int], Stage] | None = None,
-) -> tuple[list[float], list[float], dict[str, list[float]]]:
+) -> tuple[list[float], list[float], dict[str, list[float]], list[float]]:
     """Method ``m`` on every leave-joint-out copy, against the camera's own measurement of
-    the hidden joint: errors (mm), coverages, errors by take."""
+    the hidden joint: errors (mm), coverages, errors by take, and the errors of the runs that
+    start in the body's first second in view (:data:`FIRST_S`)."""
     originals = dict(real)
     runs = [(h, j, seg, originals[name].bodies[0].positions[seg, j]) for name, h, j, seg in loo]
-    errs, covers = [], []
+    errs, covers, first = [], [], []
     by_take: dict[str, list[float]] = {}
     scores = hidden_joint_errors(m, runs, build)
-    for (name, _, _, _), (err, cover) in zip(loo, scores, strict=True):
+    for (name, rec, _, seg), (err, cover) in zip(loo, scores, strict=True):
         covers.append(cover)
         if np.isfinite(err):
             errs.append(err)
             by_take.setdefault(name, []).append(err)
-    return errs, covers, by_take
+            if in_first_second(rec, seg.start):
+                first.append(err)
+    return errs, covers, by_take, first
+
+
+#: the first second a body is in view: until its lengths and velocities are known
+FIRST_S = 1.0
+
+
+def in_first_second(rec: Recording, frame: int) -> bool:
+    """Whether ``frame`` is within :data:`FIRST_S` of the first frame of ``rec``'s first body."""
+    present = np.flatnonzero(rec.bodies[0].present)
+    return bool(present.size) and rec.times[frame] - rec.times[present[0]] < FIRST_S

@@ -57,6 +57,41 @@ def _targets(rows: list[Target]) -> list[str]:
     return [*out, ""]
 
 
+#: the methods the first-second table compares
+_FIRST_METHODS = ("raw", "paper", "skelfix", "skelfix-offline")
+
+
+def _first_second(tables: list[Table], methods: Sequence[str]) -> list[str]:
+    """A row per data set: each method's error over a body's first second in view, where its
+    lengths and velocities are not yet known (simulated: MPJPE and the camera's untracked
+    joints; real: the leave-joint-out runs that start then)."""
+    shown = [m for m in _FIRST_METHODS if m in methods]
+    if not shown:
+        return []
+    lines = [
+        "## The first second",
+        "",
+        "A body's first second in view, before its lengths and velocities are known. Simulated: "
+        "MPJPE / untracked joints, mm; real: leave-joint-out of the runs that start in it, mm "
+        "(runs).",
+        "",
+        "| data set | " + " | ".join(shown) + " |",
+        "|---|" + "---:|" * len(shown),
+    ]
+    for t in tables:
+        cells = []
+        for m in shown:
+            r = t.rows.get(m, {})
+            if "first_mm" in r:
+                cells.append(f"{r['first_mm']:.1f} / {r['first_untracked_mm']:.1f}")
+            elif "loo_first_mm" in r:
+                cells.append(f"{r['loo_first_mm']:.1f} ({r['loo_first_runs']:.0f})")
+            else:
+                cells.append("n/a")
+        lines.append(f"| {t.name} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
 def _floor(tables: list[Table]) -> list[str]:
     """How far each simulated data set's MPJPE is from the camera's slow error, which no filter
     with a lag of milliseconds takes out."""
@@ -294,6 +329,7 @@ def markdown(
             lines.append(f"| {m} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += _targets(targets)
+    lines += _first_second(tables, methods)
     lines += _floor(tables)
     lines += _quiet(tables)
     lines += per_motion_lines(tables)

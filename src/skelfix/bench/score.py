@@ -36,7 +36,7 @@ from ..model.recording import Body, Recording, State
 from ..model.skeleton import KINECT_V2
 from ..pipeline import BodyFrame, LivePipeline, clean_many
 from .cases import SimCase
-from .leave_out import leave_out, loo_copies
+from .leave_out import FIRST_S, leave_out, loo_copies
 
 DEFAULT_METHODS = (
     "raw", "kinect-holt", "kinect-holt:some-latency", "kinect-holt:very-smooth",
@@ -181,7 +181,13 @@ def sim_metrics(out: Recording, case: SimCase) -> dict[str, float]:
     frames = case.observation.bodies[0].extras["source_frame"]
     lerr = length_errors_mm(out, case.truth)
     lerr = lerr[np.isfinite(lerr)]
+    seen = np.flatnonzero(case.observation.bodies[0].present)
+    start = case.observation.times[seen[0]] if seen.size else np.inf
+    since = case.observation.times - start
+    early = (since >= 0) & (since < FIRST_S)  # the body's first second in view
     return {
+        "first_mm": mpjpe_mm(o[early], t[early])[0],
+        "first_untracked_mm": mpjpe_mm(o[early], t[early], ~tracked[early])[0],
         "length_err_median_mm": float(np.median(lerr)) if lerr.size else float("nan"),
         "length_err_p90_mm": float(np.percentile(lerr, 90)) if lerr.size else float("nan"),
         "mpjpe_mm": all_mm, "mpjpe_tracked_mm": tr_mm, "mpjpe_untracked_mm": un_mm,
@@ -281,12 +287,14 @@ def evaluate(
                         "jitter_mm": jitter_mm(out),
                     }
                 )
-            errs, covers, by_take = leave_out(m, loo, real)
+            errs, covers, by_take, first = leave_out(m, loo, real)
             for name, e in by_take.items():
                 tables["real-kinect2"].per_take.setdefault(name, {})[m] = float(np.mean(e))
             row = {k: nanmean([r[k] for r in rows]) for k in rows[0]}
             row["loo_error_mm"] = nanmean(errs) if errs else float("nan")
             row["loo_coverage_pct"] = 100 * nanmean(covers) if covers else float("nan")
+            row["loo_first_mm"] = nanmean(first) if first else float("nan")
+            row["loo_first_runs"] = float(len(first))
             tables["real-kinect2"].rows[m] = row
         overshoot[m] = step_overshoot(m)
         progress.step(m)

@@ -93,6 +93,11 @@ def target_rows(tables: list[Table]) -> list[Target]:
                 rows.append((t.name, "tracked-joint error / raw's", r,
                              interval(t, "mpjpe_tracked_mm", "raw"), "≤ 1.00",
                              r <= 1.0))  # fmt: skip
+            if "paper" in t.rows:
+                r = ratio(me["first_untracked_mm"], t.rows["paper"]["first_untracked_mm"])
+                rows.append((t.name, "first second: untracked error / paper", r,
+                             interval(t, "first_untracked_mm", "paper"), "≤ 1.00",
+                             r <= 1.0))  # fmt: skip
             v = me["bone_cv_median_pct"]
             rows.append((t.name, "bone CV, median bone %", v,
                          interval(t, "bone_cv_median_pct"), "≤ 0.50", v <= 0.5))  # fmt: skip
@@ -107,6 +112,9 @@ def target_rows(tables: list[Table]) -> list[Target]:
         elif "paper" in t.rows:
             r = ratio(me["loo_error_mm"], t.rows["paper"]["loo_error_mm"])
             rows.append((t.name, "leave-joint-out error / paper", r, none, "≤ 0.70", r <= 0.7))
+            r = ratio(me["loo_first_mm"], t.rows["paper"]["loo_first_mm"])
+            rows.append((t.name, "first second: leave-joint-out / paper", r, none, "≤ 1.00",
+                         r <= 1.0))  # fmt: skip
             worst = max(t.per_take.items(), key=lambda kv: kv[1].get("skelfix", np.nan) /
                         kv[1].get("paper", np.nan), default=None)  # fmt: skip
             if worst is not None:
