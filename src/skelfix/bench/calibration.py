@@ -116,7 +116,9 @@ def run_trial(seed: int, *, second_person: bool, wearer_in_view: bool = True,
     ht = np.arange(true_t[0], true_t[-1], 1 / HEADSET_HZ)
     ok = np.isfinite(head).all(axis=1)
     hp_room = np.stack([np.interp(ht, true_t[ok], head[ok, k]) for k in range(3)], axis=1)
-    yaw = np.interp(ht, true_t[ok], yaw_body[ok])
+    # The head turns on the body as a wearer looks about (±30°, every 6-7 s), and nods.
+    look = np.radians(30) * np.sin(2 * np.pi * 0.15 * ht + rng.uniform(0, 2 * np.pi))
+    yaw = np.interp(ht, true_t[ok], yaw_body[ok]) + look
     pitch = np.radians(8) * np.sin(2 * np.pi * 0.3 * ht)
     calib = HeadsetCalibration()
     events: list[tuple[float, int, int]] = []

@@ -210,8 +210,10 @@ def _walk_circle(t: FloatArray, pose: Pose, tempo: float, amp: float) -> None:
     angle = speed * t / radius
     pose.x[:] = radius * np.sin(angle)
     pose.z[:] = -radius * np.cos(angle)
-    # Heading along the tangent: the performer turns through side-on twice a lap.
-    pose.yaw[:] = angle + np.pi / 2
+    # Facing the way they walk: a yaw of -pi/2 - angle turns the body's front onto the path's
+    # direction of travel, (cos angle, sin angle) in x, z (angle + pi/2, as it was, walked them
+    # forwards, sideways and backwards by turns). They turn through side-on twice a lap.
+    pose.yaw[:] = -np.pi / 2 - angle
     gait = 2 * np.pi * t * tempo / 1.1
     for side, sign in (("Left", 1.0), ("Right", -1.0)):
         swing = np.sin(gait + (0 if sign > 0 else np.pi))
