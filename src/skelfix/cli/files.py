@@ -262,6 +262,9 @@ def add_clean(sub: Subparsers) -> None:
         help="writer (default: from the extension); for a folder of NTU RGB+D "
         "takes also pyskl: one pyskl/mmaction2 annotation file, -o OUT.pkl",
     )
+    p.add_argument("--no-scores", action="store_true",
+                   help="--to pyskl: no keypoint_score (mmaction2's and pyskl's stock NTU 3D "
+                        "pipelines assert a 3D annotation has none)")  # fmt: skip
     add_body_arg(p)
     p.add_argument("--save-body", default=None, metavar="FILE",
                    help="one recording: write the bone lengths of its most tracked body, for "
@@ -279,6 +282,9 @@ def _cmd_clean(args: argparse.Namespace) -> int:
         args.method = CLEAN_DEFAULT if args.rate is None else CLEAN_DEFAULT_AT_A_RATE
     offline = parse_method(args.method)[0].offline  # a bad spec is one line before any work
     body = known_body(args)  # a bad file is one line before any work too
+    if args.no_scores and args.to != PYSKL:
+        raise ConfigError("--no-scores leaves keypoint_score out of --to pyskl's file; give "
+                          "--to pyskl too", parameter="to")  # fmt: skip
     if Path(args.input).is_dir() or any(c in args.input for c in "*?["):
         if args.save_body:
             raise ConfigError("--save-body keeps one person's lengths: give one recording",
@@ -406,7 +412,7 @@ def _clean_many_files(args: argparse.Namespace) -> int:
 
         results = run_tasks(tasks, outdir, jobs=args.jobs, dask=args.dask, on_result=one)
     if pkl is not None:
-        _assemble_pyskl(pkl, [r for r in results if r.error is None])
+        _assemble_pyskl(pkl, [r for r in results if r.error is None], not args.no_scores)
     summed = summary(results, time.perf_counter() - t0)
     if report is not None and report.suffix == ".json":
         write_atomically(report, (json.dumps(summed, indent=2) + "\n").encode())
@@ -428,7 +434,7 @@ def _clean_many_files(args: argparse.Namespace) -> int:
 PYSKL = "pyskl"
 
 
-def _assemble_pyskl(pkl: Path, done: list[Any]) -> None:
+def _assemble_pyskl(pkl: Path, done: list[Any], scores: bool = True) -> None:
     """The pyskl annotation file from the cleaned takes (their parts, read one at a time)."""
     from ..dataset.pyskl import annotation, dropped, splits, write_pickle
 
@@ -442,7 +448,7 @@ def _assemble_pyskl(pkl: Path, done: list[Any]) -> None:
         for d in order:
             rec, raw = read(d), read(sources[d])  # people are told on the camera's own take
             left_out.extend(f"{names[d]} body {i}: {why}" for i, why in dropped(rec, raw))
-            yield annotation(rec, names[d], raw)
+            yield annotation(rec, names[d], raw, scores)
 
     n = write_pickle(pkl, split, annotations())
     sizes = ", ".join(f"{k} {len(v)}" for k, v in split.items())

@@ -170,9 +170,12 @@ def dropped(rec: Recording, raw: Recording | None = None) -> list[tuple[str, str
     return out
 
 
-def annotation(rec: Recording, frame_dir: str, raw: Recording | None = None) -> dict[str, Any]:
+def annotation(rec: Recording, frame_dir: str, raw: Recording | None = None,
+               scores: bool = True) -> dict[str, Any]:  # fmt: skip
     """One take's annotation (the module docstring): :func:`kept_bodies` of the cleaned ``rec``
-    (people told on ``raw``, the take as the camera gave it, when given)."""
+    (people told on ``raw``, the take as the camera gave it, when given). ``scores`` false:
+    no ``keypoint_score``, as mmaction2's and pyskl's stock NTU 3D pipelines need (their
+    ``GenSkeFeat(dataset='nturgb+d')`` asserts that a 3D annotation has none)."""
     if rec.topology is not KINECT_V2:
         raise ConfigError(f"{frame_dir}: a pyskl NTU annotation holds Kinect v2 joints; this "
                           f"take has {rec.topology.name}")  # fmt: skip
@@ -188,8 +191,11 @@ def annotation(rec: Recording, frame_dir: str, raw: Recording | None = None) -> 
         here = b.present[:, None, None] & np.isfinite(b.positions)
         keypoint[m] = np.where(here, b.positions, 0.0)
         score[m] = _scores(rec, k)
-    return {"frame_dir": frame_dir, "label": info["action"] - 1, "total_frames": n,
-            "keypoint": keypoint, "keypoint_score": score}  # fmt: skip
+    out = {"frame_dir": frame_dir, "label": info["action"] - 1, "total_frames": n,
+           "keypoint": keypoint, "keypoint_score": score}  # fmt: skip
+    if not scores:
+        del out["keypoint_score"]
+    return out
 
 
 def _body(obj: Any) -> bytes:
