@@ -84,7 +84,7 @@ def _first_second(tables: list[Table], methods: Sequence[str]) -> list[str]:
             r = t.rows.get(m, {})
             if "first_mm" in r:
                 cells.append(f"{r['first_mm']:.1f} / {r['first_untracked_mm']:.1f}")
-            elif "loo_first_mm" in r:
+            elif "loo_first_mm" in r and np.isfinite(r["loo_first_mm"]):
                 cells.append(f"{r['loo_first_mm']:.1f} ({r['loo_first_runs']:.0f})")
             else:
                 cells.append("n/a")
