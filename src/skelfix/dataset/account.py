@@ -19,11 +19,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from ..formats import write_atomically
-from ..model.metrics import MIN_SAMPLES, jitter_mm
-from ..model.recording import Provenance, Recording, State
+from ..model.metrics import bone_length_cv, jitter_mm
+from ..model.recording import Provenance, Recording
 from .people import is_person
 
 __all__ = ["REPORT_FILES", "account", "foreign_files", "write_report"]
@@ -34,22 +33,9 @@ _KINDS = {"estimated": Provenance.ESTIMATED, "fitted": Provenance.FITTED,
 
 def _median_cv_pct(rec: Recording) -> float | None:
     """The median over bodies and bones of a bone's length CV over its frames with both ends
-    tracked (as :func:`skelfix.model.metrics.bone_length_cv` counts them), in one pass."""
-    bones = np.asarray(rec.topology.bones, dtype=np.intp).reshape(-1, 2)
-    cvs: list[npt.NDArray[np.float64]] = []
-    for b in rec.bodies:
-        length = np.linalg.norm(b.positions[:, bones[:, 1]] - b.positions[:, bones[:, 0]], axis=-1)
-        tracked = b.states == State.TRACKED
-        ok = b.present[:, None] & tracked[:, bones[:, 0]] & tracked[:, bones[:, 1]]
-        ok &= np.isfinite(length)
-        n = ok.sum(axis=0)
-        x = np.where(ok, length, 0.0)
-        mean = x.sum(axis=0) / np.maximum(n, 1)
-        var = (np.where(ok, (length - mean) ** 2, 0.0)).sum(axis=0) / np.maximum(n, 1)
-        keep = (n >= MIN_SAMPLES) & (mean > 0)
-        cvs.append(np.sqrt(var[keep]) / mean[keep])
-    flat = np.concatenate(cvs) if cvs else np.zeros(0)
-    return round(100 * float(np.median(flat)), 3) if flat.size else None
+    tracked (:func:`skelfix.model.metrics.bone_length_cv`), in %."""
+    cvs = [c.cv for c in bone_length_cv(rec)]
+    return round(100 * float(np.median(cvs)), 3) if cvs else None
 
 
 def _finite(x: float) -> float | None:

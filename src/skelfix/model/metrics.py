@@ -44,19 +44,19 @@ def bone_lengths(positions: npt.NDArray[np.float64], topology: Topology) -> npt.
 
 
 def _body_cvs(body: Body, topology: Topology, tracked_only: bool, min_samples: int) -> list[BoneCV]:
+    """Every bone of one body at once (the frames each one counts, their mean and spread)."""
+    bones = np.asarray(topology.bones, dtype=np.intp).reshape(-1, 2)
     lengths = bone_lengths(body.positions, topology)
-    bones = topology.bones
+    ok = body.present[:, None] & np.isfinite(lengths)
+    if tracked_only:
+        tracked = body.states == State.TRACKED
+        ok &= tracked[:, bones[:, 0]] & tracked[:, bones[:, 1]]
+    n = ok.sum(axis=0)
+    mean = np.where(ok, lengths, 0.0).sum(axis=0) / np.maximum(n, 1)
+    var = np.where(ok, (lengths - mean) ** 2, 0.0).sum(axis=0) / np.maximum(n, 1)
     names = topology.bone_names()
-    out = []
-    for k, (p, j) in enumerate(bones):
-        ok = body.present & np.isfinite(lengths[:, k])
-        if tracked_only:
-            ok &= (body.states[:, p] == State.TRACKED) & (body.states[:, j] == State.TRACKED)
-        x = lengths[ok, k]
-        if x.size < min_samples or x.mean() <= 0:
-            continue
-        out.append(BoneCV(body.id, names[k], float(x.std() / x.mean()), float(x.mean()), x.size))
-    return out
+    return [BoneCV(body.id, names[k], float(np.sqrt(var[k]) / mean[k]), float(mean[k]), int(n[k]))
+            for k in range(len(names)) if n[k] >= min_samples and mean[k] > 0]  # fmt: skip
 
 
 def bone_length_cv(
