@@ -125,7 +125,8 @@ def test_skelfix_kernel_equals_reference_where_hips_and_shoulders_disagree() -> 
 
 def test_numba_caches_go_when_any_source_changes(tmp_path: Path) -> None:
     """numba would keep a caller's cache after an edit to a helper in another file; the
-    package drops every cache when any source differs from the one they were made from."""
+    package drops every cache when any source compiled code can depend on differs from the
+    one they were made from."""
     from skelfix.model.jit import drop_stale_caches
 
     (tmp_path / "methods" / "__pycache__").mkdir(parents=True)
@@ -141,5 +142,16 @@ def test_numba_caches_go_when_any_source_changes(tmp_path: Path) -> None:
     assert not drop_stale_caches(tmp_path)
     assert cached.exists()
     (tmp_path / "methods" / "cv.py").write_text("x = 3\n")  # the helper's file, not the caller's
+    assert drop_stale_caches(tmp_path)
+    assert not cached.exists()
+    # A file outside the core counts only when it defines compiled code itself.
+    cached.write_bytes(b"new")
+    (tmp_path / "server").mkdir()
+    (tmp_path / "server" / "hub.py").write_text("z = 1\n")
+    assert not drop_stale_caches(tmp_path)
+    (tmp_path / "server" / "hub.py").write_text("z = 2\n")  # the service edited: caches kept
+    assert not drop_stale_caches(tmp_path)
+    assert cached.exists()
+    (tmp_path / "server" / "hub.py").write_text("@jit_noalloc\ndef f(): pass\n")
     assert drop_stale_caches(tmp_path)
     assert not cached.exists()

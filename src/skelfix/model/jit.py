@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -47,16 +48,26 @@ INDEX = np.uintp
 COMPILED = not os.environ.get("SKELFIX_NO_JIT")
 
 
+#: a line that makes a compiled function (the decorators of this module, or numba's own)
+_COMPILED_HERE = re.compile(rb"^@(jit|jit_noalloc|jit_kernel|numba\.|njit)\b", re.MULTILINE)
+
+
 def drop_stale_caches(root: Path) -> bool:
     """Delete numba's on-disk caches under the package ``root`` when any of its sources has
     changed since they were made; returns whether it did.
 
     numba checks a cached function against its own file only: after an edit to a helper in
     another file (``cv.py``, under the ``paper`` kernel) the caller's old machine code would
-    go on running. A digest of every source, kept beside the caches, catches that."""
+    go on running. A digest of the sources compiled code can depend on, kept beside the
+    caches, catches that: every file of ``model/`` and ``methods/`` (the kernels, their helpers
+    and the constants frozen into them, such as the settings' indices) and any other file that
+    defines a compiled function (a jitted function calls only jitted ones). An edit elsewhere
+    (the server, the command line, a bench) keeps the caches."""
     digest = hashlib.sha1()
     for p in sorted(root.rglob("*.py")):
-        digest.update(p.relative_to(root).as_posix().encode() + b"\0" + p.read_bytes())
+        rel, data = p.relative_to(root), p.read_bytes()
+        if rel.parts[0] in ("model", "methods") or _COMPILED_HERE.search(data):
+            digest.update(rel.as_posix().encode() + b"\0" + data)
     stamp = root / "__pycache__" / "numba-sources.sha1"
     try:
         if stamp.is_file() and stamp.read_text() == digest.hexdigest():
