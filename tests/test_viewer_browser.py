@@ -29,7 +29,9 @@ ARGS = [
 ]
 
 
-async def _shoot(url: str, out: Path) -> tuple[dict[str, float], list[str]]:
+async def _shoot(url: str, out: Path) -> tuple[dict[str, float], list[str], bytes]:
+    """The viewer's figures once it draws, its errors, and the body file its "save the body's
+    lengths" link downloads."""
     errors: list[str] = []
     async with playwright_api.async_playwright() as p:
         browser = await p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
@@ -44,8 +46,12 @@ async def _shoot(url: str, out: Path) -> tuple[dict[str, float], list[str]]:
         await page.wait_for_timeout(800)
         stats = await page.evaluate("window.skelfixStats")
         await page.screenshot(path=str(out))
+        async with page.expect_download() as info:
+            await page.click("#save-body")
+        saved = out.with_suffix(".body.json")
+        await (await info.value).save_as(saved)
         await browser.close()
-    return stats, errors
+    return stats, errors, saved.read_bytes()
 
 
 def test_viewer_receives_frames_and_draws_skeletons(tmp_path: Path) -> None:
@@ -53,9 +59,13 @@ def test_viewer_receives_frames_and_draws_skeletons(tmp_path: Path) -> None:
         pytest.fail("three.js is missing from the package: run scripts/build-viewer")
     shot = tmp_path / "viewer.png"
     with running_server("--simulate", "arm-raise") as (base, _):
-        stats, errors = asyncio.run(_shoot(base + "/", shot))
+        stats, errors, body = asyncio.run(_shoot(base + "/", shot))
     assert errors == []
     assert stats["bodies"] == 1
+    (tmp_path / "body.json").write_bytes(body)
+    from skelfix.formats.body import read_body
+
+    assert read_body(tmp_path / "body.json").measured.sum() >= 12  # a body file --body takes
     assert stats["bytes"] > 20 * 200
     import matplotlib.image as mpimg
 
