@@ -1,11 +1,10 @@
 """A body that comes back: the ``skelfix`` method started cold and from a known person.
 
-Each simulated person is seen twice by the simulated camera, as two sessions of one user: a
-first take (a built-in motion, camera in front), whose camera-tracked bones make the person's
-body file (``clean --save-body``: :func:`~skelfix.pipeline.learn_body`), and a
-second take of another motion, seen from a camera of the report's (in front, or near with the
-legs out of view, ``sim-upper``). The second take is cleaned live (``skelfix``, frame by
-frame as ``serve`` does) three ways:
+Each simulated person is seen in two sessions by the simulated camera: a first take
+(``arm-raise``, camera in front), whose lengths make the person's body file (``clean
+--save-body``: :func:`~skelfix.pipeline.learn_body`), and second takes of other motions, seen
+from a camera of the report's (in front, or near with the legs out of view, ``sim-upper``).
+Each second take is cleaned live (``skelfix``, frame by frame as ``serve`` does) three ways:
 
 - **cold**: the population's prior, as a new user gets;
 - **warm**: started from the person's own body file;
@@ -41,13 +40,10 @@ from .cases import FOV, SCENARIOS, UNUSUAL_BODIES, camera_seed
 
 __all__ = ["main"]
 
-#: (first take's motion, second take's motion, the second take's camera)
-_SESSIONS = (
-    ("arm-raise", "squat", "front"),
-    ("squat", "jab", "front"),
-    ("walk-circle", "reach-across", "upper"),
-    ("jab", "march", "upper"),
-)
+#: each person's first take, whose lengths make their body file (camera in front)
+_FIRST = "arm-raise"
+#: the second takes: (motion, camera)
+_SESSIONS = (("squat", "front"), ("jab", "front"), ("reach-across", "upper"), ("march", "upper"))
 _FIRST_S = 1.0
 
 
@@ -80,14 +76,14 @@ def _people(n: int) -> list[tuple[str, Proportions]]:
 def _takes(people: list[tuple[str, Proportions]], seconds: float) -> list[_Take]:
     out = []
     for p, (who, prop) in enumerate(people):
-        for a, b, cam in _SESSIONS:
-            gt1 = perform(a, seconds=seconds, seed=p, proportions=prop)
-            first, _ = observe(gt1, camera=CAMERAS["front"], seed=camera_seed("warm1", a, p))
+        gt1 = perform(_FIRST, seconds=seconds, seed=p, proportions=prop)
+        first, _ = observe(gt1, camera=CAMERAS["front"], seed=camera_seed("warm1", _FIRST, p))
+        for b, cam in _SESSIONS:
             gt2 = perform(b, seconds=seconds, seed=p + 50, proportions=prop)
             camera, params = _second_camera(cam)
             obs, truth = observe(gt2, camera=camera, params=params,  # type: ignore[arg-type]
                                  seed=camera_seed("warm2", f"{b}/{cam}", p))  # fmt: skip
-            out.append(_Take(p, f"{who}: {a}->{b}/{cam}", first, obs, truth))
+            out.append(_Take(p, f"{who}: {_FIRST}->{b}/{cam}", first, obs, truth))
     return out
 
 
@@ -143,7 +139,7 @@ def run(people: int = 4, seconds: float = 8.0) -> dict[str, dict[str, float]]:
     who = _people(people)
     takes = _takes(who, seconds)
     files = {}
-    for take in takes:  # each person's file from their first take of _SESSIONS[0]
+    for take in takes:  # each person's file from their first take
         if take.person not in files:
             files[take.person] = learn_body(take.first)
     rows: dict[str, list[dict[str, float]]] = {}
