@@ -107,7 +107,10 @@ def _knee_up_take(seed: int, tracked_first: bool) -> tuple[
 def test_limits_and_gate_window_kernel_equals_reference() -> None:
     """The compiled kernel and the plain-numpy reference agree frame by frame where the limits
     and the inferred gate's window act; and they act: off, the knee is put beside the body in
-    some frames of the four takes, on, in at most two."""
+    some frames of the four takes (114 when written), on, in at most three: the first frame of
+    a knee never tracked, where nothing of the body is known yet, in both takes that start so,
+    and one frame of one of them (two before the simulator's walk-circle faced the way it
+    walks)."""
     bad = [0, 0]
     for seed in (0, 1):
         for tracked_first in (False, True):
@@ -124,5 +127,5 @@ def test_limits_and_gate_window_kernel_equals_reference() -> None:
                     got.append(ra[0])
                 with np.errstate(invalid="ignore"):
                     bad[k] += int(impossible_knee(np.asarray(got), "Right").sum())
-    assert bad[0] <= 2, bad
+    assert bad[0] <= 3, bad
     assert bad[1] >= 6, bad

@@ -122,12 +122,11 @@ def test_a_second_run_resumes_and_an_interrupted_one_leaves_the_file_whole(
 
     real, calls = pyskl.annotation, []
 
-    def dies_on_the_third(rec: Recording, name: str, raw: Recording,
-                          scores: bool = True) -> dict[str, Any]:  # fmt: skip
+    def dies_on_the_third(rec: Recording, name: str, *args: Any) -> dict[str, Any]:
         calls.append(name)
         if len(calls) == 3:
             raise KeyboardInterrupt  # as a user's Ctrl-C in the middle of the file
-        return real(rec, name, raw, scores)
+        return real(rec, name, *args)
 
     monkeypatch.setattr(pyskl, "annotation", dies_on_the_third)
     assert main(args) == 130

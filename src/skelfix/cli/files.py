@@ -436,7 +436,7 @@ PYSKL = "pyskl"
 
 def _assemble_pyskl(pkl: Path, done: list[Any], scores: bool = True) -> None:
     """The pyskl annotation file from the cleaned takes (their parts, read one at a time)."""
-    from ..dataset.pyskl import annotation, dropped, splits, write_pickle
+    from ..dataset.pyskl import annotation, dropped, judged, splits, write_pickle
 
     names = {r.dst: Path(r.src).name.split(".")[0] for r in done}
     sources = {r.dst: r.src for r in done}
@@ -447,8 +447,10 @@ def _assemble_pyskl(pkl: Path, done: list[Any], scores: bool = True) -> None:
     def annotations() -> Iterator[dict[str, Any]]:
         for d in order:
             rec, raw = read(d), read(sources[d])  # people are told on the camera's own take
-            left_out.extend(f"{names[d]} body {i}: {why}" for i, why in dropped(rec, raw))
-            yield annotation(rec, names[d], raw, scores)
+            verdicts = judged(rec, raw)  # once per take: kept, left out and written alike
+            left_out.extend(f"{names[d]} body {i}: {why}"
+                            for i, why in dropped(rec, raw, verdicts))  # fmt: skip
+            yield annotation(rec, names[d], raw, scores, verdicts)
 
     n = write_pickle(pkl, split, annotations())
     sizes = ", ".join(f"{k} {len(v)}" for k, v in split.items())

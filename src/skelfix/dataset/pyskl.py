@@ -141,37 +141,43 @@ def _motion(rec: Recording, k: int) -> float:
     return float(np.var(pos, axis=0).sum()) if len(pos) > 1 else 0.0
 
 
-def _judged(rec: Recording, raw: Recording | None) -> list[tuple[bool, str]]:
-    """Each body of ``rec`` judged a person or not on the camera's own body of the same id in
-    ``raw`` when given: a clean-up gives any body steady bones, a phantom's too."""
+Judged = list[tuple[bool, str]]
+
+
+def judged(rec: Recording, raw: Recording | None) -> Judged:
+    """Each body of ``rec`` judged a person or not (and why) on the camera's own body of the
+    same id in ``raw`` when given: a clean-up gives any body steady bones, a phantom's too.
+    :func:`kept_bodies`, :func:`dropped` and :func:`annotation` take it, judged once."""
     by_id = {b.id: b for b in raw.bodies} if raw is not None else {}
     return [is_person(by_id.get(b.id, b)) for b in rec.bodies]
 
 
-def kept_bodies(rec: Recording, raw: Recording | None = None) -> list[int]:
+def kept_bodies(rec: Recording, raw: Recording | None = None,
+                verdicts: Judged | None = None) -> list[int]:  # fmt: skip
     """The bodies an annotation holds (the module docstring), in the take's order; people are
-    told on ``raw``, the take before cleaning, when given."""
-    judged = _judged(rec, raw)
-    people = [k for k in range(len(rec.bodies)) if judged[k][0]]
+    told on ``raw``, the take before cleaning, when given (or by ``verdicts``, :func:`judged`)."""
+    verdicts = judged(rec, raw) if verdicts is None else verdicts
+    people = [k for k in range(len(rec.bodies)) if verdicts[k][0]]
     if not people and rec.bodies:  # no one passes: the body that moves the most stands in
         people = [max(range(len(rec.bodies)), key=lambda k: _motion(rec, k))]
     return sorted(sorted(people, key=lambda k: -_motion(rec, k))[:MAX_PEOPLE])
 
 
-def dropped(rec: Recording, raw: Recording | None = None) -> list[tuple[str, str]]:
+def dropped(rec: Recording, raw: Recording | None = None,
+            verdicts: Judged | None = None) -> list[tuple[str, str]]:  # fmt: skip
     """(id, reason) of each body :func:`annotation` leaves out: not a person, or a third one."""
-    kept = set(kept_bodies(rec, raw))
-    judged = _judged(rec, raw)
+    verdicts = judged(rec, raw) if verdicts is None else verdicts
+    kept = set(kept_bodies(rec, raw, verdicts))
     out = []
     for k, b in enumerate(rec.bodies):
         if k not in kept:
-            ok, why = judged[k]
+            ok, why = verdicts[k]
             out.append((b.id, f"a person beyond the {MAX_PEOPLE} who move most" if ok else why))
     return out
 
 
 def annotation(rec: Recording, frame_dir: str, raw: Recording | None = None,
-               scores: bool = True) -> dict[str, Any]:  # fmt: skip
+               scores: bool = True, verdicts: Judged | None = None) -> dict[str, Any]:  # fmt: skip
     """One take's annotation (the module docstring): :func:`kept_bodies` of the cleaned ``rec``
     (people told on ``raw``, the take as the camera gave it, when given). ``scores`` false:
     no ``keypoint_score``, as mmaction2's and pyskl's stock NTU 3D pipelines need (their
@@ -182,7 +188,7 @@ def annotation(rec: Recording, frame_dir: str, raw: Recording | None = None,
     info = ntu_name(frame_dir)
     if info is None:
         raise ConfigError(f"not an NTU RGB+D name (SsssCcccPpppRrrrAaaa): {frame_dir}")
-    kept = kept_bodies(rec, raw)
+    kept = kept_bodies(rec, raw, verdicts)
     n = rec.n_frames
     keypoint = np.zeros((len(kept), n, KINECT_V2.n_joints, 3), dtype=np.float32)
     score = np.zeros((len(kept), n, KINECT_V2.n_joints), dtype=np.float32)
