@@ -90,7 +90,7 @@ def leave_out(
         if np.isfinite(err):
             errs.append(err)
             by_take.setdefault(name, []).append(err)
-            if in_first_second(rec, seg.start):
+            if first_second(rec)[seg.start]:
                 first.append(err)
     return errs, covers, by_take, first
 
@@ -99,7 +99,10 @@ def leave_out(
 FIRST_S = 1.0
 
 
-def in_first_second(rec: Recording, frame: int) -> bool:
-    """Whether ``frame`` is within :data:`FIRST_S` of the first frame of ``rec``'s first body."""
+def first_second(rec: Recording) -> npt.NDArray[np.bool_]:
+    """``(T,)`` the frames within :data:`FIRST_S` of the first frame of ``rec``'s first body."""
     present = np.flatnonzero(rec.bodies[0].present)
-    return bool(present.size) and rec.times[frame] - rec.times[present[0]] < FIRST_S
+    if not present.size:
+        return np.zeros(rec.n_frames, dtype=bool)
+    since = rec.times - rec.times[present[0]]
+    return np.asarray((since >= 0) & (since < FIRST_S))

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ..methods.base import FloatArray
 from ..model.metrics import (
@@ -36,7 +37,7 @@ from ..model.recording import Body, Recording, State
 from ..model.skeleton import KINECT_V2
 from ..pipeline import BodyFrame, LivePipeline, clean_many
 from .cases import SimCase
-from .leave_out import FIRST_S, leave_out, loo_copies
+from .leave_out import first_second, leave_out, loo_copies
 
 DEFAULT_METHODS = (
     "raw", "kinect-holt", "kinect-holt:some-latency", "kinect-holt:very-smooth",
@@ -154,13 +155,13 @@ def bone_cv_pair(rec: Recording, first_only: bool = False) -> tuple[float, float
 LENGTHS_AFTER_S = 2.0
 
 
-def length_errors_mm(out: Recording, truth: Recording, after_s: float = LENGTHS_AFTER_S
-                     ) -> FloatArray:  # fmt: skip
+def length_errors_mm(out: Recording, truth: Recording, after_s: float = LENGTHS_AFTER_S,
+                     frames: npt.NDArray[np.bool_] | None = None) -> FloatArray:  # fmt: skip
     """Each bone's learned-length error (mm): the median over the output's frames from
-    ``after_s`` seconds on of its length, against the truth's median length of that bone; one
-    value per bone with both (NaN: none)."""
+    ``after_s`` seconds on (or over ``frames`` ``(T,)``, where given) of its length, against
+    the truth's median length of that bone; one value per bone with both (NaN: none)."""
     topo = out.topology
-    late = out.times - out.times[0] >= after_s
+    late = out.times - out.times[0] >= after_s if frames is None else frames
     got = bone_lengths(out.bodies[0].positions[late], topo)
     want = bone_lengths(truth.bodies[0].positions, topo)
     with warnings.catch_warnings():  # a bone never placed: NaN, no warning
@@ -181,10 +182,7 @@ def sim_metrics(out: Recording, case: SimCase) -> dict[str, float]:
     frames = case.observation.bodies[0].extras["source_frame"]
     lerr = length_errors_mm(out, case.truth)
     lerr = lerr[np.isfinite(lerr)]
-    seen = np.flatnonzero(case.observation.bodies[0].present)
-    start = case.observation.times[seen[0]] if seen.size else np.inf
-    since = case.observation.times - start
-    early = (since >= 0) & (since < FIRST_S)  # the body's first second in view
+    early = first_second(case.observation)  # the body's first second in view
     return {
         "first_mm": mpjpe_mm(o[early], t[early])[0],
         "first_untracked_mm": mpjpe_mm(o[early], t[early], ~tracked[early])[0],

@@ -22,7 +22,6 @@ are drawn by the simulator (``Proportions.person``), never from the method's pri
 from __future__ import annotations
 
 import argparse
-import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,13 +29,15 @@ import numpy as np
 import numpy.typing as npt
 
 from ..methods.skelfix.lengths import DEFAULT_HEIGHT_M
-from ..model.metrics import bone_lengths, mpjpe_mm
+from ..model.metrics import mpjpe_mm
 from ..model.person import KnownBody
 from ..model.recording import Body, Recording, State
 from ..pipeline import BodyFrame, LivePipeline, learn_body
 from ..synth.performer import Proportions, perform
 from ..synth.simulator import CAMERAS, SimParams, observe
 from .cases import FOV, SCENARIOS, UNUSUAL_BODIES, camera_seed
+from .leave_out import first_second
+from .score import LENGTHS_AFTER_S, length_errors_mm
 
 __all__ = ["main"]
 
@@ -44,7 +45,6 @@ __all__ = ["main"]
 _FIRST = "arm-raise"
 #: the second takes: (motion, camera)
 _SESSIONS = (("squat", "front"), ("jab", "front"), ("reach-across", "upper"), ("march", "upper"))
-_FIRST_S = 1.0
 
 
 @dataclass
@@ -88,12 +88,8 @@ def _takes(people: list[tuple[str, Proportions]], seconds: float) -> list[_Take]
 
 
 def _length_err_mm(out: Recording, truth: Recording, frames: npt.NDArray[np.bool_]) -> float:
-    """Median over bones of |the output's median length over ``frames`` − the truth's|, mm."""
-    got = bone_lengths(out.bodies[0].positions[frames], out.topology)
-    want = bone_lengths(truth.bodies[0].positions, out.topology)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        err = np.abs(np.nanmedian(got, axis=0) - np.nanmedian(want, axis=0)) * 1000
+    """Median over bones of the learned-length error over ``frames`` (mm)."""
+    err = length_errors_mm(out, truth, frames=frames)
     err = err[np.isfinite(err)]
     return float(np.median(err)) if err.size else float("nan")
 
@@ -101,8 +97,8 @@ def _length_err_mm(out: Recording, truth: Recording, frames: npt.NDArray[np.bool
 def _scores(out: Recording, take: _Take) -> dict[str, float]:
     o, t = out.bodies[0].positions, take.truth.bodies[0].positions
     untracked = take.obs.bodies[0].states != State.TRACKED
-    early = take.obs.times - take.obs.times[0] < _FIRST_S
-    late = take.obs.times - take.obs.times[0] >= 2.0
+    early = first_second(take.obs)
+    late = take.obs.times - take.obs.times[0] >= LENGTHS_AFTER_S
     return {
         "first_mm": mpjpe_mm(o[early], t[early])[0],
         "first_untracked_mm": mpjpe_mm(o[early], t[early], untracked[early])[0],

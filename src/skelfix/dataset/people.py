@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..model.metrics import bone_lengths
 from ..model.recording import Body
 from ..model.skeleton import KINECT_V2
 
@@ -44,12 +45,11 @@ TRUNK_M = (0.2, 0.8)
 SHOULDERS_M = (0.12, 0.6)
 
 _J = KINECT_V2.index
-#: the bones of the trunk and limbs (not the hands' tips and thumbs, which a Kinect misplaces)
-_BONES = [(KINECT_V2.parents[j], j) for j in range(KINECT_V2.n_joints)
-          if KINECT_V2.parents[j] >= 0 and "Tip" not in KINECT_V2.joints[j]
-          and "Thumb" not in KINECT_V2.joints[j]]  # fmt: skip
-_BONE_PARENT = np.array([a for a, _ in _BONES])
-_BONE_CHILD = np.array([b for _, b in _BONES])
+#: the bones of the trunk and limbs (not the hands' tips and thumbs, which a Kinect
+#: misplaces), as indices into :attr:`~skelfix.model.skeleton.Topology.bones`
+_LIMB_BONES = np.array([k for k, (_, j) in enumerate(KINECT_V2.bones)
+                        if "Tip" not in KINECT_V2.joints[j]
+                        and "Thumb" not in KINECT_V2.joints[j]])  # fmt: skip
 
 
 def _frames(body: Body) -> npt.NDArray[np.float64]:
@@ -91,7 +91,7 @@ def is_person(body: Body) -> tuple[bool, str]:
                                                              SHOULDERS_M)):  # fmt: skip
         if not lo <= got <= hi:
             return False, f"{what} {got:.2f} m (a person's: {lo}-{hi} m)"
-    d = np.linalg.norm(pos[:, _BONE_CHILD] - pos[:, _BONE_PARENT], axis=-1)  # (T, bones)
+    d = bone_lengths(pos, KINECT_V2)[:, _LIMB_BONES]  # (T, bones)
     enough = np.isfinite(d).sum(axis=0) >= MIN_FRAMES
     spread = float("inf")
     if enough.any():

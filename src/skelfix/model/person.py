@@ -23,6 +23,7 @@ import numpy.typing as npt
 
 from ..errors import RecordingError
 from .anthropometry import kinect_v2_bone_ratios
+from .metrics import bone_lengths
 from .recording import Body, State
 from .skeleton import KINECT_V2, Topology
 
@@ -49,18 +50,17 @@ _KNOW_BONES = 6
 
 
 def measured_lengths(body: Body, topology: Topology) -> tuple[FloatArray, npt.NDArray[np.int64]]:
-    """Each bone's median length ``(J,)`` m over the frames in which the camera tracked both its
-    ends, and how many such frames ``(J,)`` (the root and bones never so seen: NaN, 0)."""
-    parents = topology.parent_array()
-    bones = np.flatnonzero(parents >= 0)
+    """Each bone's median length ``(J,)`` m (the bone named by its child joint) over the frames
+    in which the camera tracked both its ends, and how many such frames ``(J,)`` (the root and
+    bones never so seen: NaN, 0)."""
+    bones = np.asarray(topology.bones, dtype=np.intp).reshape(-1, 2)
+    length = bone_lengths(body.positions, topology)  # (T, bones)
     tracked = body.states == State.TRACKED
-    both = tracked[:, bones] & tracked[:, parents[bones]] & body.present[:, None]
-    vec = body.positions[:, bones] - body.positions[:, parents[bones]]
-    length = np.linalg.norm(vec, axis=-1)
+    both = tracked[:, bones[:, 0]] & tracked[:, bones[:, 1]] & body.present[:, None]
     both &= np.isfinite(length) & (length > 0)
     out = np.full(topology.n_joints, np.nan)
     counts = np.zeros(topology.n_joints, dtype=np.int64)
-    for k, j in enumerate(bones):
+    for k, j in enumerate(bones[:, 1]):
         seen = length[both[:, k], k]
         counts[j] = seen.size
         if seen.size:

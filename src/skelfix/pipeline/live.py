@@ -27,6 +27,7 @@ from ..errors import ConfigError, RecordingError
 from ..methods import make_method, parse_method
 from ..methods.base import FloatArray, Stage
 from ..model.frames import CAMERA
+from ..model.metrics import bone_lengths
 from ..model.person import KnownBody, measured_lengths
 from ..model.recording import Body, Provenance, Recording, State
 from ..model.skeleton import KINECT_V2, TOPOLOGIES, Topology, topology_by_name
@@ -483,22 +484,18 @@ def learn_body(rec: Recording, body_id: str | None = None) -> KnownBody:
     if not rec.bodies:
         raise RecordingError("nobody is in the recording: no lengths to learn")
     topo = rec.topology
-    if body_id is None:
-        seen = [int(measured_lengths(b, topo)[1].sum()) for b in rec.bodies]
-        chosen = rec.bodies[int(np.argmax(seen))]
-    else:
-        chosen = rec.body(body_id)
+    candidates = rec.bodies if body_id is None else [rec.body(body_id)]
+    counts_of = [measured_lengths(b, topo)[1] for b in candidates]
+    most = int(np.argmax([c.sum() for c in counts_of]))
+    chosen, counts = candidates[most], counts_of[most]
     alone = Recording(rec.times, topo, [chosen], dict(rec.meta))
     out = clean_many([alone], "skelfix-offline")[0].bodies[0]
-    parents = topo.parent_array()
-    bones = np.flatnonzero(parents >= 0)
-    placed = out.positions[out.present]
+    span = bone_lengths(out.positions[out.present], topo)  # (frames, bones)
+    ok = np.isfinite(span).any(axis=0)
     lengths = np.full(topo.n_joints, np.nan)
-    if placed.shape[0]:
-        span = np.linalg.norm(placed[:, bones] - placed[:, parents[bones]], axis=-1)
-        ok = np.isfinite(span).any(axis=0)
-        lengths[bones[ok]] = np.nanmedian(span[:, ok], axis=0)
-    counts = measured_lengths(chosen, topo)[1]
+    lengths[np.asarray(topo.bones, dtype=np.intp).reshape(-1, 2)[ok, 1]] = np.nanmedian(
+        span[:, ok], axis=0
+    )
     name = Path(str(rec.meta.get("source", "recording"))).name
     return KnownBody.from_measurements(topo, lengths, counts, f"{name} body {chosen.id}")
 
